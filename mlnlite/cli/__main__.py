@@ -1,0 +1,5 @@
+"""Allow ``python -m mlnlite.cli``."""
+
+from mlnlite.cli import entry
+
+entry()
