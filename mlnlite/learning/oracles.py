@@ -1,0 +1,218 @@
+"""Expected clause counts for discriminative learning: exactly, or from MC-SAT samples.
+
+The gradient of the conditional log-likelihood ``log P(y | e)`` of the query atoms
+``y`` given the evidence ``e`` is ``n(y, e) - E_w[n(Y, e)]`` and its Hessian is
+``-Cov_w[n(Y, e)]`` (Singla and Domingos 2005; Lowd and Domingos 2007). An *oracle*
+returns those moments, summed over the training networks, at given weights:
+
+* :class:`ExactOracle` enumerates the worlds of small networks (networks of the same
+  structure, e.g. many samples of one model, are enumerated once);
+* :class:`SamplingOracle` draws MC-SAT samples (Poon and Domingos 2006) with the
+  inference package and estimates the moments from the sampled worlds' counts,
+  warm-starting each chain from its last state, as Alchemy does.
+
+Both also give the counts of a MAP state, for the voted perceptron.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.learning.counts import check_labels, true_counts
+from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, Enumeration
+
+__all__ = ["ExactOracle", "Moments", "SamplingOracle", "network_key"]
+
+
+@dataclass(frozen=True)
+class Moments:
+    """Moments of the clause counts at some weights, summed over the training networks.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (n_origins,)
+        ``E_w[n]``.
+    cov : ndarray, shape (n_origins, n_origins)
+        ``Cov_w[n]`` (the negative Hessian of the log-likelihood).
+    log_likelihood : float
+        Exact ``log P(y | e)`` when known; otherwise an estimate: the sum over query
+        atoms of ``log`` of the (smoothed) marginal probability of the observed value.
+    exact : bool
+        Whether ``log_likelihood`` is exact.
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+    log_likelihood: float
+    exact: bool
+
+
+def network_key(net: GroundNetwork) -> str:
+    """Return a digest of a network's structure (clauses, origins, blocks, not its labels)."""
+    h = hashlib.sha1()
+    for a in (
+        net.clause_ptr,
+        net.clause_lits,
+        net.hard,
+        net.clause_origin,
+        net.multiplicity,
+        net.block_ptr,
+        net.block_atoms,
+    ):
+        h.update(np.ascontiguousarray(a).tobytes())
+        h.update(b"|")
+    return h.hexdigest()
+
+
+class ExactOracle:
+    """Exact moments of the clause counts by enumeration (small networks only).
+
+    Parameters
+    ----------
+    networks : sequence of GroundNetwork
+        Training networks (``truth`` on every atom).
+    n_origins : int
+        Number of first-order clauses.
+    max_worlds : int, default 65536
+        Refuse a network with more worlds than this.
+    """
+
+    exact = True
+
+    def __init__(
+        self,
+        networks: Sequence[GroundNetwork],
+        n_origins: int,
+        max_worlds: int = DEFAULT_MAX_WORLDS,
+    ) -> None:
+        self.n_origins = n_origins
+        enums: dict[str, Enumeration] = {}
+        self._groups: list[tuple[Enumeration, int]] = []
+        observed = np.zeros(n_origins)
+        multiplicity: dict[str, int] = {}
+        for i, net in enumerate(networks):
+            x = check_labels(net, what=f"training database {i + 1}")
+            key = network_key(net)
+            if key not in enums:
+                enums[key] = Enumeration.of(net, n_origins, max_worlds)
+            multiplicity[key] = multiplicity.get(key, 0) + 1
+            observed += true_counts(net, x, n_origins)
+        self._groups = [(enums[k], m) for k, m in multiplicity.items()]
+        self.observed = observed
+
+    def moments(self, w: np.ndarray) -> Moments:
+        """Return the exact moments and ``log P(y | e)`` at weights ``w``."""
+        mean = np.zeros(self.n_origins)
+        cov = np.zeros((self.n_origins, self.n_origins))
+        log_z = 0.0
+        for enum, m in self._groups:
+            mu, c, lz = enum.moments(w)
+            mean += m * mu
+            cov += m * c
+            log_z += m * lz
+        return Moments(mean, cov, float(self.observed @ w - log_z), exact=True)
+
+    def map_counts(self, w: np.ndarray) -> np.ndarray:
+        """Return the summed counts of a most probable world of every network."""
+        out = np.zeros(self.n_origins)
+        for enum, m in self._groups:
+            out += m * enum.counts[enum.map_index(w)]
+        return out
+
+
+# A sampler draws ``n`` worlds of a weighted network, warm-started from ``start``.
+StateSampler = Callable[[GroundNetwork, int, np.ndarray, int], np.ndarray]
+
+
+class SamplingOracle:
+    """Moments of the clause counts estimated from MC-SAT samples.
+
+    Parameters
+    ----------
+    networks : sequence of GroundNetwork
+        Training networks (``truth`` on every atom).
+    n_origins : int
+        Number of first-order clauses.
+    n_samples : int, default 100
+        Samples per network and per call (Alchemy's default is 5 MC-SAT steps; more
+        samples give a less noisy gradient and a usable Hessian estimate).
+    sampler : callable, optional
+        ``sampler(weighted_network, n, start_state, seed) -> bool [n, n_atoms]``;
+        defaults to MC-SAT from :mod:`mlnlite.inference`.
+    seed : int, default 0
+        Seed of the first call; each call uses the next one.
+    """
+
+    exact = False
+
+    def __init__(
+        self,
+        networks: Sequence[GroundNetwork],
+        n_origins: int,
+        *,
+        n_samples: int = 100,
+        sampler: StateSampler | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.n_origins = n_origins
+        self.networks = list(networks)
+        self.labels = [
+            check_labels(n, what=f"training database {i + 1}") for i, n in enumerate(networks)
+        ]
+        self.observed = sum(
+            (true_counts(n, x, n_origins) for n, x in zip(self.networks, self.labels, strict=True)),
+            np.zeros(n_origins),
+        )
+        self.n_samples = n_samples
+        self.sampler = sampler if sampler is not None else default_sampler
+        self.seed = seed
+        # Chains start at the training world (a state satisfying the hard clauses).
+        self._starts = [x.copy() for x in self.labels]
+        self.sample_seconds = 0.0
+
+    def moments(self, w: np.ndarray) -> Moments:
+        """Return moments estimated from fresh samples at weights ``w``."""
+        mean = np.zeros(self.n_origins)
+        cov = np.zeros((self.n_origins, self.n_origins))
+        ll = 0.0
+        t0 = time.perf_counter()
+        for i, net in enumerate(self.networks):
+            self.seed += 1
+            states = self.sampler(
+                net.with_origin_weights(w), self.n_samples, self._starts[i], self.seed
+            )
+            self._starts[i] = states[-1].copy()
+            counts = true_counts(net, states, self.n_origins)
+            mu = counts.mean(axis=0)
+            centred = counts - mu
+            mean += mu
+            cov += centred.T @ centred / max(len(counts) - 1, 1)
+            # Smoothed marginals, so an atom never sampled at its value costs log(1/(S+2)).
+            p = (states.sum(axis=0) + 1.0) / (len(states) + 2.0)
+            x = self.labels[i]
+            ll += float(np.log(np.where(x, p, 1.0 - p)).sum())
+        self.sample_seconds += time.perf_counter() - t0
+        return Moments(mean, cov, ll, exact=False)
+
+    def map_counts(self, w: np.ndarray) -> np.ndarray:
+        """Return the summed counts of MAP states found by :func:`mlnlite.inference.map_state`."""
+        from mlnlite.inference import map_state
+
+        out = np.zeros(self.n_origins)
+        for net in self.networks:
+            res = map_state(net.with_origin_weights(w))
+            out += true_counts(net, np.asarray(res.state, dtype=bool), self.n_origins)
+        return out
+
+
+def default_sampler(net: GroundNetwork, n: int, start: np.ndarray, seed: int) -> np.ndarray:
+    """Draw ``n`` MC-SAT worlds of ``net`` with :mod:`mlnlite.inference` (see its docs)."""
+    from mlnlite.learning._mcsat_adapter import mcsat_states
+
+    return mcsat_states(net, n, start, seed)

@@ -1,0 +1,191 @@
+"""Weighted pseudo-log-likelihood of training networks, and its L-BFGS-B optimisation.
+
+The pseudo-log-likelihood (Besag 1975; Richardson and Domingos 2006, sec. 6.1)
+is the sum over ground atoms of ``log P(X_l = x_l | MB(X_l))``. Each conditional
+depends on the weights only through the change of the clause counts when the
+atom is flipped, so the whole objective is a function of one sparse matrix
+``D`` (moves x first-order clauses) computed once from the training world:
+
+    log P(x_l | MB) = -log(1 + sum_m exp(-D[m] @ w))
+
+where ``m`` runs over the moves of term ``l``: for a free atom, its flip; for a
+``!`` block (Alchemy semantics: exactly one atom of the block is true), moving the
+truth from the observed atom to each other atom of the block, so the conditional
+is over *which* atom of the block is true. Moves that would break a hard clause
+have probability zero and are dropped. Objective and gradient then cost one sparse
+product each way.
+
+By default each predicate's terms are weighted by ``1 / (number of its terms)``
+in each database, as Alchemy does (``-gNoEqualPredWt`` turns it off), so that
+predicates with many groundings do not drown the others.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.learning.counts import check_labels, move_deltas
+
+__all__ = ["PseudoLikelihood", "build_moves"]
+
+
+def build_moves(net: GroundNetwork, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the moves of every pseudo-likelihood term of ``net`` at world ``x``.
+
+    Returns
+    -------
+    move_ptr, move_atoms : ndarray
+        CSR lists of the atoms each move flips.
+    move_term : ndarray of int64
+        The term (conditional) each move belongs to; terms are numbered free atoms
+        first (in atom order), then blocks (in block order).
+    """
+    block_of = net.atom_block()
+    free = np.flatnonzero(block_of < 0)
+    n_free = len(free)
+    # Free atoms: one move per atom, flipping it alone.
+    ptr_parts = [np.arange(n_free + 1, dtype=np.int64) * 1]
+    atoms_parts = [free.astype(np.int64)]
+    term_parts = [np.arange(n_free, dtype=np.int64)]
+    if net.n_blocks:
+        sizes = np.diff(net.block_ptr)
+        ba = net.block_atoms.astype(np.int64)
+        member_block = np.repeat(np.arange(net.n_blocks, dtype=np.int64), sizes)
+        true_atom = np.full(net.n_blocks, -1, dtype=np.int64)
+        is_true = x[ba]
+        true_atom[member_block[is_true]] = ba[is_true]
+        others = ~is_true
+        # Block moves: {observed true atom, one other atom}.
+        m_block = member_block[others]
+        pairs = np.stack([true_atom[m_block], ba[others]], axis=1).reshape(-1)
+        start = ptr_parts[0][-1]
+        ptr_parts.append(start + 2 * np.arange(1, len(m_block) + 1, dtype=np.int64))
+        atoms_parts.append(pairs)
+        term_parts.append(n_free + m_block)
+    return (
+        np.concatenate(ptr_parts),
+        np.concatenate(atoms_parts),
+        np.concatenate(term_parts),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PseudoLikelihood:
+    """The weighted pseudo-log-likelihood of one or several training networks.
+
+    Build with :meth:`from_networks`; evaluate with :meth:`value_and_grad`.
+
+    Attributes
+    ----------
+    D : scipy.sparse.csr_matrix, shape (n_moves, n_origins)
+        Count decrease of every possible move (hard-breaking moves removed).
+    move_term : ndarray of int64, shape (n_moves,)
+        Term of each move, sorted ascending.
+    term_weight : ndarray of float64, shape (n_terms,)
+        Weight of each term (``1 / terms of its predicate`` or 1).
+    n_origins : int
+        Number of first-order clauses (length of the weight vector).
+    """
+
+    D: sp.csr_matrix
+    move_term: np.ndarray
+    term_weight: np.ndarray
+    n_origins: int
+
+    @classmethod
+    def from_networks(
+        cls,
+        networks: Sequence[GroundNetwork],
+        n_origins: int,
+        *,
+        equal_predicate_weight: bool = True,
+    ) -> PseudoLikelihood:
+        """Precompute the move matrix of every training network.
+
+        Parameters
+        ----------
+        networks : sequence of GroundNetwork
+            Networks grounded with ``training=True`` (``truth`` set on every atom).
+        n_origins : int
+            Number of first-order clauses.
+        equal_predicate_weight : bool, default True
+            Weight each predicate's terms by ``1 / (number of its terms)`` per network.
+        """
+        Ds: list[sp.csr_matrix] = []
+        terms: list[np.ndarray] = []
+        tweights: list[np.ndarray] = []
+        offset = 0
+        for i, net in enumerate(networks):
+            x = check_labels(net, what=f"training database {i + 1}")
+            ptr, atoms, term = build_moves(net, x)
+            D, breaks = move_deltas(net, x, ptr, atoms, n_origins)
+            n_terms = int(term.max()) + 1 if len(term) else 0
+            # A term's predicate: that of its first flipped atom (for a block, the true atom).
+            first_atom = np.zeros(n_terms, dtype=np.int64)
+            first_atom[term[::-1]] = atoms[ptr[:-1]][::-1]
+            pred = net.atom_predicate[first_atom]
+            if equal_predicate_weight and n_terms:
+                per_pred = np.bincount(pred)
+                w = 1.0 / per_pred[pred]
+            else:
+                w = np.ones(n_terms)
+            keep = ~breaks
+            Ds.append(D[keep])
+            terms.append(term[keep] + offset)
+            tweights.append(w)
+            offset += n_terms
+        D_all = sp.vstack(Ds, format="csr") if Ds else sp.csr_matrix((0, n_origins))
+        move_term = np.concatenate(terms) if terms else np.zeros(0, dtype=np.int64)
+        order = np.argsort(move_term, kind="stable")
+        return cls(
+            D=D_all[order].tocsr(),
+            move_term=move_term[order],
+            term_weight=np.concatenate(tweights) if tweights else np.zeros(0),
+            n_origins=n_origins,
+        )
+
+    @property
+    def n_terms(self) -> int:
+        """Number of conditionals (free atoms plus blocks)."""
+        return int(len(self.term_weight))
+
+    def value_and_grad(self, w: np.ndarray) -> tuple[float, np.ndarray]:
+        """Return the weighted pseudo-log-likelihood at ``w`` and its gradient.
+
+        Parameters
+        ----------
+        w : ndarray of float64, shape (n_origins,)
+            One weight per first-order clause.
+
+        Returns
+        -------
+        value : float
+            ``sum_l a_l log P(x_l | MB(x_l))`` (to be maximised).
+        grad : ndarray of float64, shape (n_origins,)
+        """
+        w = np.asarray(w, dtype=np.float64)
+        if len(self.move_term) == 0:
+            return 0.0, np.zeros(self.n_origins)
+        z = -(self.D @ w)  # log-odds of each moved world against the observed one
+        terms, starts = np.unique(self.move_term, return_index=True)
+        # The observed world contributes exp(0); stabilise with max(0, max z).
+        mx = np.maximum(np.maximum.reduceat(z, starts), 0.0)
+        mx_m = np.repeat(mx, np.diff(np.append(starts, len(z))))
+        s = np.add.reduceat(np.exp(z - mx_m), starts)
+        lse = mx + np.log(np.exp(-mx) + s)
+        a = self.term_weight[terms]
+        value = -float(a @ lse)
+        lse_m = np.repeat(lse, np.diff(np.append(starts, len(z))))
+        a_m = np.repeat(a, np.diff(np.append(starts, len(z))))
+        p = np.exp(z - lse_m)  # conditional probability of each moved world
+        grad = np.asarray(self.D.T @ (a_m * p)).ravel()
+        return value, grad
+
+    def value(self, w: np.ndarray) -> float:
+        """Return the weighted pseudo-log-likelihood at ``w``."""
+        return self.value_and_grad(w)[0]
