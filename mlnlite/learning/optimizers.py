@@ -205,6 +205,11 @@ def scaled_conjugate_gradient(
         # The improvement: exact when the oracle is, else its convexity bound.
         actual = -(obj_new - obj) if mom_new.exact else float(g_new @ (alpha * d))
         if not actual < 0:
+            if mom_new.exact and -predicted <= 1e-13 * max(1.0, abs(obj)):
+                # Any further gain is below the objective's rounding error.
+                out.converged, out.message = True, "objective converged to machine precision"
+                out.curve.append(obj)
+                break
             lam = min(lam * 4.0, max_lambda)
             out.curve.append(obj)
             if progress:

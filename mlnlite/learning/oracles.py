@@ -81,6 +81,8 @@ class ExactOracle:
         Number of first-order clauses.
     max_worlds : int, default 65536
         Refuse a network with more worlds than this.
+    network_weights : sequence of float, optional
+        How many times each training network counts (e.g. repeated observations).
     """
 
     exact = True
@@ -90,19 +92,21 @@ class ExactOracle:
         networks: Sequence[GroundNetwork],
         n_origins: int,
         max_worlds: int = DEFAULT_MAX_WORLDS,
+        network_weights: Sequence[float] | None = None,
     ) -> None:
         self.n_origins = n_origins
         enums: dict[str, Enumeration] = {}
         self._groups: list[tuple[Enumeration, int]] = []
         observed = np.zeros(n_origins)
-        multiplicity: dict[str, int] = {}
+        multiplicity: dict[str, float] = {}
         for i, net in enumerate(networks):
             x = check_labels(net, what=f"training database {i + 1}")
             key = network_key(net)
             if key not in enums:
                 enums[key] = Enumeration.of(net, n_origins, max_worlds)
-            multiplicity[key] = multiplicity.get(key, 0) + 1
-            observed += true_counts(net, x, n_origins)
+            m = 1.0 if network_weights is None else float(network_weights[i])
+            multiplicity[key] = multiplicity.get(key, 0.0) + m
+            observed += m * true_counts(net, x, n_origins)
         self._groups = [(enums[k], m) for k, m in multiplicity.items()]
         self.observed = observed
 

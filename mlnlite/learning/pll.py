@@ -104,6 +104,7 @@ class PseudoLikelihood:
         n_origins: int,
         *,
         equal_predicate_weight: bool = True,
+        network_weights: Sequence[float] | None = None,
     ) -> PseudoLikelihood:
         """Precompute the move matrix of every training network.
 
@@ -115,6 +116,9 @@ class PseudoLikelihood:
             Number of first-order clauses.
         equal_predicate_weight : bool, default True
             Weight each predicate's terms by ``1 / (number of its terms)`` per network.
+        network_weights : sequence of float, optional
+            Multiply every term of network ``i`` by ``network_weights[i]`` (e.g. how
+            many times an identical training world was observed).
         """
         Ds: list[sp.csr_matrix] = []
         terms: list[np.ndarray] = []
@@ -134,6 +138,8 @@ class PseudoLikelihood:
                 w = 1.0 / per_pred[pred]
             else:
                 w = np.ones(n_terms)
+            if network_weights is not None:
+                w = w * float(network_weights[i])
             keep = ~breaks
             Ds.append(D[keep])
             terms.append(term[keep] + offset)
