@@ -1,0 +1,445 @@
+"""The weight learners, in the fit/predict style.
+
+``GenerativeLearner`` maximises the weighted pseudo-log-likelihood
+(:mod:`mlnlite.learning.pll`) with L-BFGS-B; ``DiscriminativeLearner`` maximises
+the conditional log-likelihood of the non-evidence atoms given the evidence with
+scaled conjugate gradient, diagonal Newton or the voted perceptron
+(:mod:`mlnlite.learning.optimizers`), the expected counts exact on small networks
+and from MC-SAT otherwise (:mod:`mlnlite.learning.oracles`).
+
+Both follow scikit-learn: ``__init__`` only stores its keyword arguments,
+``fit(model, databases)`` validates them, learns and returns ``self``; the learned
+state ends in ``_``: ``weights_`` (one per first-order clause, ``clauses_``),
+``n_iter_``, ``curve_`` (objective per iteration), ``converged_``, ``fit_seconds_``.
+A :class:`ConvergenceWarning` is issued when an iteration or time limit stopped
+the optimiser. ``fit_networks`` learns from ground networks directly.
+
+Alchemy's defaults, kept here: Gaussian prior mean 0, standard deviation 100 for
+generative and 2 for discriminative learning (``learnwts.cpp``:
+``GEN_DEFAULT_STD_DEV``, ``DISC_DEFAULT_STD_DEV``); L-BFGS-B up to 10,000
+iterations, stopping at a 1e-5 relative change of the objective
+(``-gMaxIter``, ``-gConvThresh``); 100 discriminative iterations (``-dNumIter``);
+SCG's initial trust parameter 100 (``-cgLambda``). One difference: Alchemy
+takes each formula's weight in the input file as its prior mean; mlnlite uses
+``prior_mean`` for every clause (the input weights of UW-CSE and most files are
+placeholders).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from mlnlite.errors import MLNValueError, check_param
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.learning.exact import DEFAULT_MAX_WORLDS
+from mlnlite.learning.optimizers import (
+    GaussianPrior,
+    OptimizeResult,
+    scaled_conjugate_gradient,
+    voted_perceptron,
+)
+from mlnlite.learning.oracles import ExactOracle, SamplingOracle
+from mlnlite.learning.pll import PseudoLikelihood
+
+__all__ = ["ConvergenceWarning", "DiscriminativeLearner", "GenerativeLearner"]
+
+GEN_DEFAULT_STD_DEV = 100.0
+DISC_DEFAULT_STD_DEV = 2.0
+
+
+class ConvergenceWarning(UserWarning):
+    """The optimiser stopped at an iteration or time limit before converging."""
+
+
+class _Learner:
+    """What both learners share: validation, preparation, results, output."""
+
+    _owner = "Learner"
+    _default_std = GEN_DEFAULT_STD_DEV
+
+    def __init__(self, **params: Any) -> None:
+        self._params = params
+        for k, v in params.items():
+            setattr(self, k, v)
+
+    def get_params(self) -> dict[str, Any]:
+        """Return the constructor's keyword arguments."""
+        return dict(self._params)
+
+    # ------------------------------------------------------------- fitting
+    def fit(self, model: Any, databases: Sequence[Any]) -> _Learner:
+        """Learn the clause weights of ``model`` from training databases; return ``self``.
+
+        Parameters
+        ----------
+        model : mlnlite.logic.model.MLN
+            The model (as read by :func:`mlnlite.io.read_mln`).
+        databases : sequence of mlnlite.io.Database
+            Training databases.
+        """
+        from mlnlite.learning.training import prepare
+
+        self._validate()
+        t0 = time.perf_counter()
+        ts = prepare(
+            model,
+            databases,
+            self.query_predicates,
+            add_units=self.add_unit_clauses,
+            multiple_databases=self.multiple_databases,
+            learn_hard=self.learn_hard,
+        )
+        self.training_ = ts
+        self.ground_seconds_ = time.perf_counter() - t0
+        self._fit(ts.networks, ts.n_origins, ts.init, ts.learnable)
+        self.clauses_ = ts.clause_texts
+        self.hard_ = ts.hard
+        self.fit_seconds_ = time.perf_counter() - t0
+        return self
+
+    def fit_networks(
+        self,
+        networks: Sequence[GroundNetwork],
+        n_origins: int,
+        *,
+        init: np.ndarray | None = None,
+        learnable: np.ndarray | None = None,
+    ) -> _Learner:
+        """Learn one weight per origin from labelled ground networks; return ``self``.
+
+        Parameters
+        ----------
+        networks : sequence of GroundNetwork
+            Networks grounded with ``training=True``.
+        n_origins : int
+            Number of first-order clauses (weights).
+        init : ndarray, optional
+            Starting weights (and values of the non-learnable ones); zeros by default.
+        learnable : ndarray of bool, optional
+            Which weights to learn; all by default.
+        """
+        self._validate()
+        t0 = time.perf_counter()
+        init = np.zeros(n_origins) if init is None else np.asarray(init, dtype=np.float64)
+        learn = np.ones(n_origins, bool) if learnable is None else np.asarray(learnable, bool)
+        self._fit(list(networks), n_origins, init, learn)
+        self.fit_seconds_ = time.perf_counter() - t0
+        return self
+
+    def _prior(self, n: int) -> GaussianPrior:
+        std = None if self.no_prior else (self.prior_stddev or self._default_std)
+        return GaussianPrior.of(n, self.prior_mean, std)
+
+    def _finish(self, res: OptimizeResult) -> None:
+        self.weights_ = res.w
+        self.n_iter_ = res.n_iter
+        self.curve_ = np.asarray(res.curve, dtype=np.float64)
+        self.converged_ = res.converged
+        self.message_ = res.message
+        if not res.converged:
+            warnings.warn(
+                f"{self._owner} stopped before converging: {res.message}",
+                ConvergenceWarning,
+                stacklevel=3,
+            )
+
+    def _validate(self) -> None:
+        o = self._owner
+        p = self.prior_stddev
+        check_param("prior_stddev", o, p, p is None or (float(p) > 0), "a float in (0, inf)")
+        m = self.max_iter
+        check_param("max_iter", o, m, isinstance(m, int) and m >= 1, "an int in [1, inf)")
+        t = self.time_limit
+        check_param("time_limit", o, t, t is None or float(t) > 0, "a float in (0, inf) or None")
+
+    def _fit(
+        self, networks: list[GroundNetwork], n: int, init: np.ndarray, learn: np.ndarray
+    ) -> None:
+        raise NotImplementedError  # each learner's objective
+
+    # ------------------------------------------------------------- output
+    def to_mln(self) -> str:
+        """Return the learned model as ``.mln`` text (see :mod:`mlnlite.learning.output`)."""
+        from mlnlite.learning.output import learned_mln_text
+
+        self._check_fitted()
+        return learned_mln_text(self.training_, self.weights_, header=self._header())
+
+    def write(self, path: str) -> None:
+        """Write the learned model to ``path`` as a ``.mln`` file."""
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(self.to_mln())
+
+    def _header(self) -> str:
+        return f"learned by mlnlite ({self._owner})"
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "training_"):
+            raise MLNValueError(f"this {self._owner} is not fitted from a model yet: call fit()")
+
+
+class GenerativeLearner(_Learner):
+    """Weighted pseudo-log-likelihood learning with L-BFGS-B (Alchemy's ``learnwts -g``).
+
+    Parameters
+    ----------
+    query_predicates : sequence of str, optional
+        Predicates whose atoms enter the pseudo-likelihood (``-ne``); all if empty.
+    prior_mean : float, default 0
+        Mean of the Gaussian prior of every weight (``-priorMean``).
+    prior_stddev : float, optional
+        Its standard deviation (``-priorStdDev``); default 100, as Alchemy.
+    no_prior : bool, default False
+        No prior at all (``-noPrior``).
+    equal_predicate_weight : bool, default True
+        Weight each predicate's terms by one over their number (off: ``-gNoEqualPredWt``).
+    max_iter : int, default 10000
+        L-BFGS-B iterations (``-gMaxIter``).
+    conv_thresh : float, default 1e-5
+        Relative change of the objective at which L-BFGS-B stops (``-gConvThresh``).
+    time_limit : float, optional
+        Seconds.
+    add_unit_clauses, multiple_databases, learn_hard : bool
+        See :func:`mlnlite.learning.training.prepare`.
+
+    References
+    ----------
+    Richardson, M. and Domingos, P. (2006). Markov logic networks. *Machine
+    Learning* 62, 107-136. Byrd, Lu, Nocedal and Zhu (1995), L-BFGS-B.
+    """
+
+    _owner = "GenerativeLearner"
+    _default_std = GEN_DEFAULT_STD_DEV
+
+    def __init__(
+        self,
+        *,
+        query_predicates: Sequence[str] | None = None,
+        prior_mean: float = 0.0,
+        prior_stddev: float | None = None,
+        no_prior: bool = False,
+        equal_predicate_weight: bool = True,
+        max_iter: int = 10000,
+        conv_thresh: float = 1e-5,
+        time_limit: float | None = None,
+        add_unit_clauses: bool = True,
+        multiple_databases: bool = False,
+        learn_hard: bool = False,
+    ) -> None:
+        super().__init__(
+            query_predicates=query_predicates,
+            prior_mean=prior_mean,
+            prior_stddev=prior_stddev,
+            no_prior=no_prior,
+            equal_predicate_weight=equal_predicate_weight,
+            max_iter=max_iter,
+            conv_thresh=conv_thresh,
+            time_limit=time_limit,
+            add_unit_clauses=add_unit_clauses,
+            multiple_databases=multiple_databases,
+            learn_hard=learn_hard,
+        )
+
+    def _fit(
+        self, networks: list[GroundNetwork], n: int, init: np.ndarray, learn: np.ndarray
+    ) -> None:
+        pll = PseudoLikelihood.from_networks(
+            networks, n, equal_predicate_weight=self.equal_predicate_weight
+        )
+        prior = self._prior(n)
+        L = np.flatnonzero(learn)
+        curve: list[float] = []
+        deadline = np.inf if self.time_limit is None else time.perf_counter() + self.time_limit
+        stopped = {"time": False}
+
+        def full(theta: np.ndarray) -> np.ndarray:
+            w = init.copy()
+            w[L] = theta
+            return w
+
+        def negative(theta: np.ndarray) -> tuple[float, np.ndarray]:
+            w = full(theta)
+            v, g = pll.value_and_grad(w)
+            return -(v + prior.log_density(w)), -(g + prior.grad(w))[L]
+
+        def callback(intermediate_result: Any) -> None:
+            curve.append(-float(intermediate_result.fun))
+            if time.perf_counter() > deadline:
+                stopped["time"] = True
+                raise StopIteration
+
+        if len(L) == 0:
+            self._finish(OptimizeResult(init.copy(), 0, [], True, "nothing to learn"))
+            return
+        res = minimize(
+            negative,
+            init[L],
+            jac=True,
+            method="L-BFGS-B",
+            callback=callback,
+            options={"maxiter": self.max_iter, "ftol": self.conv_thresh, "gtol": 1e-8},
+        )
+        message = str(res.message)
+        converged = bool(res.success) and not stopped["time"]
+        if stopped["time"]:
+            message = f"time limit of {self.time_limit:g} s reached"
+        elif res.nit >= self.max_iter:
+            converged, message = False, f"iteration limit of {self.max_iter} reached"
+        self._finish(OptimizeResult(full(res.x), int(res.nit), curve, converged, message))
+        self.pll_ = -float(res.fun)
+
+
+class DiscriminativeLearner(_Learner):
+    """Conditional log-likelihood learning (Alchemy's ``learnwts -d``).
+
+    Parameters
+    ----------
+    query_predicates : sequence of str
+        Non-evidence predicates (``-ne``); required.
+    method : {'cg', 'newton', 'vp'}, default 'cg'
+        Preconditioned scaled conjugate gradient (``-dCG``, Alchemy's default),
+        diagonal Newton (``-dNewton``) or voted perceptron (``-dVP``).
+    counts : {'auto', 'exact', 'mcsat'}, default 'auto'
+        Where expected counts come from: enumeration, MC-SAT, or enumeration when
+        every network has at most ``max_worlds`` worlds.
+    n_samples : int, default 100
+        MC-SAT samples per network per iteration.
+    prior_mean, prior_stddev, no_prior
+        Gaussian prior (standard deviation 2 by default, as Alchemy).
+    max_iter : int, default 100
+        Iterations (``-dNumIter``).
+    time_limit : float, optional
+        Seconds.
+    lambda0 : float, default 100
+        Initial trust parameter of SCG and diagonal Newton (``-cgLambda``).
+    precondition : bool, default True
+        Diagonal preconditioning (off: ``-cgNoPrecond``).
+    learning_rate : float, default 0.1
+        Voted perceptron step.
+    tol : float, default 1e-4
+        Gradient tolerance in standard deviations of the counts.
+    seed : int, default 0
+        Seed of MC-SAT.
+    max_worlds : int, default 65536
+        Size limit of exact enumeration.
+    add_unit_clauses, multiple_databases, learn_hard : bool
+        See :func:`mlnlite.learning.training.prepare`.
+
+    References
+    ----------
+    Lowd, D. and Domingos, P. (2007). Efficient weight learning for Markov logic
+    networks. *PKDD*. Singla, P. and Domingos, P. (2005). Discriminative training of
+    Markov logic networks. *AAAI*.
+    """
+
+    _owner = "DiscriminativeLearner"
+    _default_std = DISC_DEFAULT_STD_DEV
+
+    def __init__(
+        self,
+        *,
+        query_predicates: Sequence[str] | None = None,
+        method: str = "cg",
+        counts: str = "auto",
+        n_samples: int = 100,
+        prior_mean: float = 0.0,
+        prior_stddev: float | None = None,
+        no_prior: bool = False,
+        max_iter: int = 100,
+        time_limit: float | None = None,
+        lambda0: float = 100.0,
+        precondition: bool = True,
+        learning_rate: float = 0.1,
+        tol: float = 1e-4,
+        seed: int = 0,
+        max_worlds: int = DEFAULT_MAX_WORLDS,
+        add_unit_clauses: bool = True,
+        multiple_databases: bool = False,
+        learn_hard: bool = False,
+    ) -> None:
+        super().__init__(
+            query_predicates=query_predicates,
+            method=method,
+            counts=counts,
+            n_samples=n_samples,
+            prior_mean=prior_mean,
+            prior_stddev=prior_stddev,
+            no_prior=no_prior,
+            max_iter=max_iter,
+            time_limit=time_limit,
+            lambda0=lambda0,
+            precondition=precondition,
+            learning_rate=learning_rate,
+            tol=tol,
+            seed=seed,
+            max_worlds=max_worlds,
+            add_unit_clauses=add_unit_clauses,
+            multiple_databases=multiple_databases,
+            learn_hard=learn_hard,
+        )
+
+    def _validate(self) -> None:
+        super()._validate()
+        o = self._owner
+        check_param("method", o, self.method, self.method in ("cg", "newton", "vp"),
+                    "one of {'cg', 'newton', 'vp'}")  # fmt: skip
+        check_param("counts", o, self.counts, self.counts in ("auto", "exact", "mcsat"),
+                    "one of {'auto', 'exact', 'mcsat'}")  # fmt: skip
+        s = self.n_samples
+        check_param("n_samples", o, s, isinstance(s, int) and s >= 2, "an int in [2, inf)")
+
+    def fit(self, model: Any, databases: Sequence[Any]) -> DiscriminativeLearner:
+        """Learn the clause weights of ``model`` from training databases; return ``self``."""
+        check_param(
+            "query_predicates",
+            self._owner,
+            self.query_predicates,
+            bool(self.query_predicates),
+            "a non-empty list of predicates (discriminative learning needs -ne)",
+        )
+        super().fit(model, databases)
+        return self
+
+    def _oracle(self, networks: list[GroundNetwork], n: int) -> ExactOracle | SamplingOracle:
+        use_exact = self.counts == "exact"
+        if self.counts == "auto":
+            use_exact = all(_n_worlds(net) <= self.max_worlds for net in networks)
+        if use_exact:
+            return ExactOracle(networks, n, max_worlds=self.max_worlds)
+        return SamplingOracle(networks, n, n_samples=self.n_samples, seed=self.seed)
+
+    def _fit(
+        self, networks: list[GroundNetwork], n: int, init: np.ndarray, learn: np.ndarray
+    ) -> None:
+        oracle = self._oracle(networks, n)
+        self.exact_counts_ = oracle.exact
+        prior = self._prior(n)
+        kw: dict[str, Any] = {"max_iter": self.max_iter, "time_limit": self.time_limit}
+        if self.method == "vp":
+            res = voted_perceptron(
+                oracle, init, learn, prior, learning_rate=self.learning_rate, **kw
+            )
+        else:
+            res = scaled_conjugate_gradient(
+                oracle,
+                init,
+                learn,
+                prior,
+                lambda0=self.lambda0,
+                precondition=self.precondition,
+                conjugate=self.method == "cg",
+                tol=self.tol,
+                **kw,
+            )
+        self._finish(res)
+
+
+def _n_worlds(net: GroundNetwork) -> float:
+    n_free = net.n_atoms - len(net.block_atoms)
+    return float(2.0**n_free * np.prod(np.diff(net.block_ptr).astype(float)))

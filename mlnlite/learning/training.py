@@ -1,0 +1,199 @@
+"""From a model and training databases to labelled ground networks with aligned weights.
+
+What Alchemy's ``learnwts`` does before optimising, in one place:
+
+* check the non-evidence predicates (they must be declared) and the databases
+  (not empty; no ``?`` atom among the labels);
+* add a unit clause for every predicate that has none (``-noAddUnitClauses``
+  turns it off), so each predicate's base rate gets a weight;
+* merge the databases into one domain, or keep one network per database
+  (``-multipleDatabases``);
+* ground every database with ``training=True`` and align the networks' clause
+  origins by clause text, because ``+`` expands per database domain;
+* decide which weights are learned: not hard ones (unless asked; then their rows
+  become soft) and not Tuffy's ``@`` fixed ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mlnlite.errors import MLNEvidenceError, MLNValueError
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.io import Database
+from mlnlite.logic.model import MLN
+from mlnlite.logic.syntax import Atom, Not, Var, WeightedFormula
+
+__all__ = ["TrainingSet", "add_unit_clauses", "merge_databases", "prepare", "query_predicates"]
+
+
+@dataclass(frozen=True, eq=False)
+class TrainingSet:
+    """Labelled networks sharing one weight vector.
+
+    Attributes
+    ----------
+    model : MLN
+        The model learned (with the added unit clauses).
+    clause_texts : list of str
+        The first-order clauses, one weight each (index = origin).
+    networks : list of GroundNetwork
+        One per training database (or one for all), origins re-numbered to
+        ``clause_texts``; rows of learned hard clauses made soft.
+    init : ndarray
+        Starting weights (the file's weight for fixed clauses, 0 otherwise).
+    learnable : ndarray of bool
+        Which weights are learned.
+    hard : ndarray of bool
+        Which clauses stay hard (written with a final period).
+    """
+
+    model: MLN
+    clause_texts: list[str]
+    networks: list[GroundNetwork]
+    init: np.ndarray
+    learnable: np.ndarray
+    hard: np.ndarray
+
+    @property
+    def n_origins(self) -> int:
+        """Number of first-order clauses."""
+        return len(self.clause_texts)
+
+
+def _is_unit(f: WeightedFormula, pred: str) -> bool:
+    g = f.formula.formula if isinstance(f.formula, Not) else f.formula
+    if not isinstance(g, Atom) or g.predicate != pred:
+        return False
+    names = [a.name for a in g.args if isinstance(a, Var) and not a.per_constant]
+    return len(names) == len(g.args) == len(set(names))
+
+
+def add_unit_clauses(mln: MLN) -> MLN:
+    """Return a copy of ``mln`` with a unit clause (weight to learn) per predicate lacking one."""
+    formulas = list(mln.formulas)
+    types = list(mln.formula_types)
+    for name, decl in mln.predicates.items():
+        if any(_is_unit(f, name) for f in mln.formulas):
+            continue
+        vs = tuple(Var(f"a{i + 1}") for i in range(decl.arity))
+        formulas.append(WeightedFormula(Atom(name, vs), None))
+        types.append({v.name: t for v, t in zip(vs, decl.arg_types, strict=True)})
+    return replace(mln, formulas=formulas, formula_types=types)
+
+
+def query_predicates(mln: MLN, names: Sequence[str] | None) -> list[str]:
+    """Return the validated non-evidence predicates (all predicates when ``names`` is empty)."""
+    if not names:
+        return list(mln.predicates)
+    return [mln.predicate(n.strip()).name for n in names if n.strip()]
+
+
+def merge_databases(databases: Sequence[Database]) -> Database:
+    """Return one database holding every atom and function value (Alchemy's single domain)."""
+    out = Database(source="+".join(db.source for db in databases))
+    for db in databases:
+        for pred, table in db.atoms.items():
+            out.atoms.setdefault(pred, {}).update(table)
+        for f, table in db.functions.items():
+            out.functions.setdefault(f, {}).update(table)
+    return out
+
+
+def _check_database(db: Database, query: Sequence[str], index: int) -> None:
+    name = f"training database {index + 1} ({db.source})"
+    if db.n_atoms == 0 and not db.functions:
+        raise MLNEvidenceError(f"{name} is empty: it has no ground atom to learn from")
+    for pred in query:
+        for args, value in db.atoms.get(pred, {}).items():
+            if value is None:
+                raise MLNEvidenceError(
+                    f"{name} has the unknown atom ?{pred}({', '.join(args)}); learning "
+                    "needs every atom of a non-evidence predicate true or false",
+                    suggestion="remove the '?' line (absent atoms are false)",
+                )
+
+
+def prepare(
+    mln: MLN,
+    databases: Sequence[Database],
+    query: Sequence[str] | None = None,
+    *,
+    add_units: bool = True,
+    multiple_databases: bool = False,
+    learn_hard: bool = False,
+) -> TrainingSet:
+    """Ground the training databases and line up one weight per first-order clause.
+
+    Parameters
+    ----------
+    mln : MLN
+        The model as read.
+    databases : sequence of Database
+        Training databases: the non-evidence predicates' atoms are labels, the
+        rest evidence (closed world).
+    query : sequence of str, optional
+        Non-evidence predicates (``-ne``); all predicates when empty.
+    add_units : bool, default True
+        Add a unit clause per predicate lacking one.
+    multiple_databases : bool, default False
+        One network per database; otherwise the databases form one domain.
+    learn_hard : bool, default False
+        Learn the weights of hard clauses as well (their rows become soft).
+
+    Returns
+    -------
+    TrainingSet
+    """
+    from mlnlite.grounding import ground
+
+    if not databases:
+        raise MLNValueError("weight learning needs at least one training database")
+    preds = query_predicates(mln, query)
+    for i, db in enumerate(databases):
+        _check_database(db, preds, i)
+    model = add_unit_clauses(mln) if add_units else mln
+    dbs = list(databases) if multiple_databases else [merge_databases(databases)]
+    index: dict[str, int] = {}
+    meta: list[tuple[bool, bool, float]] = []  # hard, fixed, weight per clause
+    networks: list[GroundNetwork] = []
+    for db in dbs:
+        net = ground(model, db, query=preds, training=True)
+        clauses = model.clauses(_domains(model, db))
+        local_to_global = np.empty(max(len(clauses), 1), dtype=np.int32)
+        for k, cl in enumerate(clauses):
+            if cl.text not in index:
+                index[cl.text] = len(index)
+                meta.append((bool(cl.hard), bool(cl.fixed), float(cl.weight or 0.0)))
+            local_to_global[k] = index[cl.text]
+        networks.append(net)
+        networks[-1] = replace(
+            net,
+            clause_origin=local_to_global[net.clause_origin]
+            if net.n_clauses
+            else net.clause_origin,
+            origin_text=tuple(index),
+        )
+    hard = np.array([h for h, _, _ in meta], dtype=bool)
+    fixed = np.array([f for _, f, _ in meta], dtype=bool)
+    init = np.array([0.0 if (h or not f) else w for h, f, w in meta])
+    learnable = ~fixed & (~hard | learn_hard)
+    if learn_hard and hard.any():
+        networks = [_soften(n) for n in networks]
+        hard = np.zeros_like(hard)
+    texts = list(index)
+    networks = [replace(n, origin_text=tuple(texts)) for n in networks]
+    return TrainingSet(model, texts, networks, init, learnable, hard)
+
+
+def _domains(mln: MLN, db: Database) -> object:
+    from mlnlite.logic.model import Domains
+
+    return Domains.build(mln, [db])
+
+
+def _soften(net: GroundNetwork) -> GroundNetwork:
+    return replace(net, hard=np.zeros(net.n_clauses, dtype=bool), weights=np.zeros(net.n_clauses))
