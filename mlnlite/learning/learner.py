@@ -27,6 +27,7 @@ placeholders).
 
 from __future__ import annotations
 
+import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -132,6 +133,14 @@ class _Learner:
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
+    def _progress(self, total: int) -> Any:
+        """Return a tqdm bar on stderr when ``verbose``, else ``None``."""
+        if not getattr(self, "verbose", False):
+            return None
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=self._owner, unit="it", leave=False, file=sys.stderr)
+
     def _prior(self, n: int) -> GaussianPrior:
         std = None if self.no_prior else (self.prior_stddev or self._default_std)
         return GaussianPrior.of(n, self.prior_mean, std)
@@ -207,6 +216,8 @@ class GenerativeLearner(_Learner):
         Seconds.
     add_unit_clauses, multiple_databases, learn_hard : bool
         See :func:`mlnlite.learning.training.prepare`.
+    verbose : bool, default False
+        Show a progress bar on stderr.
 
     References
     ----------
@@ -231,6 +242,7 @@ class GenerativeLearner(_Learner):
         add_unit_clauses: bool = True,
         multiple_databases: bool = False,
         learn_hard: bool = False,
+        verbose: bool = False,
     ) -> None:
         super().__init__(
             query_predicates=query_predicates,
@@ -244,6 +256,7 @@ class GenerativeLearner(_Learner):
             add_unit_clauses=add_unit_clauses,
             multiple_databases=multiple_databases,
             learn_hard=learn_hard,
+            verbose=verbose,
         )
 
     def _fit(
@@ -268,8 +281,13 @@ class GenerativeLearner(_Learner):
             v, g = pll.value_and_grad(w)
             return -(v + prior.log_density(w)), -(g + prior.grad(w))[L]
 
+        bar = self._progress(self.max_iter)
+
         def callback(intermediate_result: Any) -> None:
             curve.append(-float(intermediate_result.fun))
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(objective=f"{curve[-1]:.5g}")
             if time.perf_counter() > deadline:
                 stopped["time"] = True
                 raise StopIteration
@@ -285,6 +303,8 @@ class GenerativeLearner(_Learner):
             callback=callback,
             options={"maxiter": self.max_iter, "ftol": self.conv_thresh, "gtol": 1e-8},
         )
+        if bar is not None:
+            bar.close()
         message = str(res.message)
         converged = bool(res.success) and not stopped["time"]
         if stopped["time"]:
@@ -330,6 +350,8 @@ class DiscriminativeLearner(_Learner):
         Size limit of exact enumeration.
     add_unit_clauses, multiple_databases, learn_hard : bool
         See :func:`mlnlite.learning.training.prepare`.
+    verbose : bool, default False
+        Show a progress bar on stderr.
 
     References
     ----------
@@ -362,6 +384,7 @@ class DiscriminativeLearner(_Learner):
         add_unit_clauses: bool = True,
         multiple_databases: bool = False,
         learn_hard: bool = False,
+        verbose: bool = False,
     ) -> None:
         super().__init__(
             query_predicates=query_predicates,
@@ -382,6 +405,7 @@ class DiscriminativeLearner(_Learner):
             add_unit_clauses=add_unit_clauses,
             multiple_databases=multiple_databases,
             learn_hard=learn_hard,
+            verbose=verbose,
         )
 
     def _validate(self) -> None:
@@ -420,7 +444,18 @@ class DiscriminativeLearner(_Learner):
         oracle = self._oracle(networks, n)
         self.exact_counts_ = oracle.exact
         prior = self._prior(n)
-        kw: dict[str, Any] = {"max_iter": self.max_iter, "time_limit": self.time_limit}
+        bar = self._progress(self.max_iter)
+
+        def progress(it: int, obj: float) -> None:
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(objective=f"{obj:.5g}")
+
+        kw: dict[str, Any] = {
+            "max_iter": self.max_iter,
+            "time_limit": self.time_limit,
+            "progress": progress,
+        }
         if self.method == "vp":
             res = voted_perceptron(
                 oracle, init, learn, prior, learning_rate=self.learning_rate, **kw
@@ -437,6 +472,8 @@ class DiscriminativeLearner(_Learner):
                 tol=self.tol,
                 **kw,
             )
+        if bar is not None:
+            bar.close()
         self._finish(res)
 
 

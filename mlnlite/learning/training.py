@@ -49,6 +49,12 @@ class TrainingSet:
         Which weights are learned.
     hard : ndarray of bool
         Which clauses stay hard (written with a final period).
+    fixed : ndarray of bool
+        Which clauses have a fixed (``@``) weight.
+    clause_formula : list of int
+        Index in ``model.formulas`` of each clause's formula (-1 when unknown).
+    n_user_formulas : int
+        Formulas of the input model; later ones are the added unit clauses.
     """
 
     model: MLN
@@ -57,6 +63,9 @@ class TrainingSet:
     init: np.ndarray
     learnable: np.ndarray
     hard: np.ndarray
+    fixed: np.ndarray
+    clause_formula: list[int]
+    n_user_formulas: int
 
     @property
     def n_origins(self) -> int:
@@ -158,7 +167,7 @@ def prepare(
     model = add_unit_clauses(mln) if add_units else mln
     dbs = list(databases) if multiple_databases else [merge_databases(databases)]
     index: dict[str, int] = {}
-    meta: list[tuple[bool, bool, float]] = []  # hard, fixed, weight per clause
+    meta: list[tuple[bool, bool, float, int]] = []  # hard, fixed, weight, formula
     networks: list[GroundNetwork] = []
     for db in dbs:
         net = ground(model, db, query=preds, training=True)
@@ -167,7 +176,9 @@ def prepare(
         for k, cl in enumerate(clauses):
             if cl.text not in index:
                 index[cl.text] = len(index)
-                meta.append((bool(cl.hard), bool(cl.fixed), float(cl.weight or 0.0)))
+                meta.append(
+                    (bool(cl.hard), bool(cl.fixed), float(cl.weight or 0.0), _formula_of(cl))
+                )
             local_to_global[k] = index[cl.text]
         networks.append(net)
         networks[-1] = replace(
@@ -177,16 +188,28 @@ def prepare(
             else net.clause_origin,
             origin_text=tuple(index),
         )
-    hard = np.array([h for h, _, _ in meta], dtype=bool)
-    fixed = np.array([f for _, f, _ in meta], dtype=bool)
-    init = np.array([0.0 if (h or not f) else w for h, f, w in meta])
+    hard = np.array([m[0] for m in meta], dtype=bool)
+    fixed = np.array([m[1] for m in meta], dtype=bool)
+    init = np.array([0.0 if (h or not f) else w for h, f, w, _ in meta])
     learnable = ~fixed & (~hard | learn_hard)
     if learn_hard and hard.any():
         networks = [_soften(n) for n in networks]
         hard = np.zeros_like(hard)
     texts = list(index)
     networks = [replace(n, origin_text=tuple(texts)) for n in networks]
-    return TrainingSet(model, texts, networks, init, learnable, hard)
+    formula_of = [m[3] for m in meta]
+    return TrainingSet(
+        model, texts, networks, init, learnable, hard, fixed, formula_of, len(mln.formulas)
+    )
+
+
+def _formula_of(clause: object) -> int:
+    """Return the index of the formula a first-order clause came from, or -1."""
+    for name in ("formula_index", "formula"):
+        v = getattr(clause, name, None)
+        if isinstance(v, int):
+            return v
+    return -1
 
 
 def _domains(mln: MLN, db: Database) -> object:

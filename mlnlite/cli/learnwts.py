@@ -1,0 +1,129 @@
+"""``mlnlite learnwts``: Alchemy's weight-learning command line.
+
+    mlnlite learnwts -g|-d -i in.mln -o out.mln -t a.db,b.db -ne Pred,...
+        [-dCG|-dNewton|-dVP] [-priorMean M] [-priorStdDev S] [-noPrior]
+        [-noAddUnitClauses] [-multipleDatabases] [-dNumIter N] [-gMaxIter N]
+        [--time-limit SECONDS]
+
+Progress goes to stderr; the learned model (each original formula as a comment,
+its clauses with their learned weights) to ``-o``; a summary line to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from typing import Any
+
+from mlnlite.errors import MLNValueError
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``learnwts`` parser and set its ``run`` function."""
+    p = subparsers.add_parser(
+        "learnwts",
+        help="learn clause weights from training databases",
+        description="Learn the weights of an MLN's clauses (Alchemy's learnwts).",
+        allow_abbrev=False,
+    )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("-g", action="store_true", help="generative learning (pseudo-likelihood)")
+    mode.add_argument("-d", action="store_true", help="discriminative learning (the default)")
+    p.add_argument("-i", required=True, metavar="IN.mln", help="input model")
+    p.add_argument("-o", required=True, metavar="OUT.mln", help="learned model to write")
+    p.add_argument("-t", required=True, metavar="A.db,B.db", help="training databases")
+    p.add_argument("-ne", default="", metavar="P,Q", help="non-evidence predicates")
+    alg = p.add_mutually_exclusive_group()
+    alg.add_argument("-dCG", action="store_true", help="scaled conjugate gradient (default)")
+    alg.add_argument("-dNewton", action="store_true", help="diagonal Newton")
+    alg.add_argument("-dVP", action="store_true", help="voted perceptron")
+    p.add_argument("-priorMean", type=float, default=0.0, help="prior mean [0]")
+    p.add_argument(
+        "-priorStdDev", type=float, default=None, help="prior stddev [100 for -g, 2 for -d]"
+    )
+    p.add_argument("-noPrior", action="store_true", help="no Gaussian prior")
+    p.add_argument("-noAddUnitClauses", action="store_true", help="do not add unit clauses")
+    p.add_argument("-multipleDatabases", action="store_true", help="each .db is a separate domain")
+    p.add_argument("-dNumIter", type=int, default=100, help="discriminative iterations [100]")
+    p.add_argument("-gMaxIter", type=int, default=10000, help="L-BFGS-B iterations [10000]")
+    p.add_argument("-gConvThresh", type=float, default=1e-5, help="L-BFGS-B tolerance [1e-5]")
+    p.add_argument(
+        "-gNoEqualPredWt", action="store_true", help="do not weight predicates equally in PLL"
+    )
+    p.add_argument("--learn-hard", action="store_true", help="learn weights of hard formulas")
+    p.add_argument(
+        "--counts",
+        choices=("auto", "exact", "mcsat"),
+        default="auto",
+        help="expected counts for -d: exact enumeration, MC-SAT, or exact when small [auto]",
+    )
+    p.add_argument("--samples", type=int, default=100, help="MC-SAT samples per iteration")
+    p.add_argument("-seed", type=int, default=0, help="random seed [0]")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds of optimisation")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def _split(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``learnwts``; return the exit status."""
+    from mlnlite.io import read_dbs, read_mln
+    from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
+
+    mln = read_mln(args.i)
+    dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
+    ne = _split(args.ne)
+    common = dict(
+        query_predicates=ne,
+        prior_mean=args.priorMean,
+        prior_stddev=args.priorStdDev,
+        no_prior=args.noPrior,
+        time_limit=args.time_limit,
+        add_unit_clauses=not args.noAddUnitClauses,
+        multiple_databases=args.multipleDatabases,
+        learn_hard=args.learn_hard,
+        verbose=not args.quiet,
+    )
+    learner: GenerativeLearner | DiscriminativeLearner
+    if args.g:
+        learner = GenerativeLearner(
+            max_iter=args.gMaxIter,
+            conv_thresh=args.gConvThresh,
+            equal_predicate_weight=not args.gNoEqualPredWt,
+            **common,
+        )
+    else:
+        if not ne:
+            raise MLNValueError(
+                "discriminative learning (-d) needs the non-evidence predicates: -ne Pred,..."
+            )
+        method = "newton" if args.dNewton else "vp" if args.dVP else "cg"
+        learner = DiscriminativeLearner(
+            method=method,
+            max_iter=args.dNumIter,
+            counts=args.counts,
+            n_samples=args.samples,
+            seed=args.seed,
+            **common,
+        )
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        learner.fit(mln, dbs)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    learner.write(args.o)
+    kind = "generative (pseudo-likelihood)" if args.g else f"discriminative ({learner.method})"
+    n_learned = int(learner.training_.learnable.sum())
+    print(
+        f"learnwts: {kind}; {len(learner.clauses_)} clauses, {n_learned} "
+        f"learned, {learner.n_iter_} iterations, {time.perf_counter() - t0:.2f} s; "
+        f"{learner.message_}; wrote {args.o}",
+        file=sys.stderr,
+    )
+    return 0

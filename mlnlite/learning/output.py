@@ -1,0 +1,66 @@
+"""Writing a learned model as an Alchemy ``.mln`` file that ``mlnlite infer`` reads back.
+
+Like Alchemy's ``learnwts`` output: the declarations as read, then every
+original formula as a ``//`` comment followed by its first-order clauses, each
+with its learned weight (hard clauses end with ``.``, Tuffy-fixed ones keep
+their ``@`` weight); the unit clauses learnwts added come last. A learned
+weight is per clause, so a formula whose CNF has several clauses gets several
+weights, as in Alchemy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mlnlite.learning.training import TrainingSet
+
+__all__ = ["learned_mln_text"]
+
+
+def _weight(w: float) -> str:
+    return f"{w:.6g}"
+
+
+def learned_mln_text(ts: TrainingSet, weights: np.ndarray, header: str = "") -> str:
+    """Return the ``.mln`` text of ``ts.model`` with learned clause ``weights``.
+
+    Parameters
+    ----------
+    ts : TrainingSet
+        What was learned (model, clause texts, which clauses are hard or fixed).
+    weights : ndarray, shape (n_origins,)
+        One weight per first-order clause.
+    header : str, optional
+        First comment line.
+    """
+    mln = ts.model
+    lines: list[str] = []
+    if header:
+        lines.append(f"// {header}")
+    for name, consts in mln.types.items():
+        if consts:
+            lines.append(f"{name} = {{{', '.join(consts)}}}")
+    for fd in mln.functions.values():
+        lines.append(str(fd))
+    for decl in mln.predicates.values():
+        lines.append(str(decl))
+    lines.append("")
+    n_user = ts.n_user_formulas
+    by_formula: dict[int, list[int]] = {}
+    for k, f in enumerate(ts.clause_formula):
+        by_formula.setdefault(f, []).append(k)
+    for f, ks in sorted(by_formula.items()):
+        if f >= n_user:
+            lines.append("// unit clause added by learnwts")
+        elif f >= 0:
+            lines.append(f"// {mln.formulas[f]}")
+        for k in ks:
+            text = ts.clause_texts[k]
+            if ts.hard[k]:
+                lines.append(f"{text}.")
+            elif ts.fixed[k]:
+                lines.append(f"@{_weight(float(weights[k]))} {text}")
+            else:
+                lines.append(f"{_weight(float(weights[k]))} {text}")
+        lines.append("")
+    return "\n".join(lines)
