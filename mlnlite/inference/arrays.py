@@ -1,0 +1,51 @@
+"""Kernel inputs built from a :class:`GroundNetwork` (tuples of contiguous arrays)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.inference.kernels.engine import build_occurrences, init_block_true
+
+
+def kernel_net(network: GroundNetwork) -> tuple:
+    """Return the fixed ``net`` tuple: clause CSR and atom-to-clause CSR."""
+    ptr = np.ascontiguousarray(network.clause_ptr, dtype=np.int64)
+    lits = np.ascontiguousarray(network.clause_lits, dtype=np.int32)
+    occ_ptr, occ_clause, occ_pos = build_occurrences(network.n_atoms, ptr, lits)
+    return (ptr, lits, occ_ptr, occ_clause, occ_pos)
+
+
+def kernel_blocks(network: GroundNetwork, truth: np.ndarray | None = None) -> tuple:
+    """Return the ``blk`` tuple; ``block_true`` is read from ``truth`` when given."""
+    blk = (
+        network.atom_block().astype(np.int32),
+        np.ascontiguousarray(network.block_ptr, dtype=np.int64),
+        np.ascontiguousarray(network.block_atoms, dtype=np.int32),
+        np.zeros(network.n_blocks, dtype=np.int32),
+    )
+    if truth is not None:
+        init_block_true(np.asarray(truth, dtype=np.bool_), blk)
+    return blk
+
+
+def soft_total(network: GroundNetwork) -> float:
+    """Return the sum of ``|w|`` over soft clauses."""
+    return float(np.abs(network.weights[~network.hard]).sum())
+
+
+def search_weights(network: GroundNetwork, hard_weight: float | None = None) -> np.ndarray:
+    """Return finite signed weights for local search: hard clauses get ``hard_weight``.
+
+    The default, the sum of soft ``|w|`` plus 10 (Alchemy's choice), makes one
+    broken hard clause cost more than every soft clause together.
+    """
+    hw = soft_total(network) + 10.0 if hard_weight is None else float(hard_weight)
+    return np.where(network.hard, hw, network.weights).astype(np.float64)
+
+
+def default_state(network: GroundNetwork) -> np.ndarray:
+    """Return the all-false state with the first atom of every block true."""
+    state = np.zeros(network.n_atoms, dtype=bool)
+    state[network.block_atoms[network.block_ptr[:-1]]] = True
+    return state

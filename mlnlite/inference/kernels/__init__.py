@@ -1,0 +1,1 @@
+"""Compiled (numba) kernels over the ground network's CSR arrays."""

@@ -1,0 +1,141 @@
+"""MC-SAT with a SampleSAT inner sampler, compiled.
+
+MC-SAT (Poon and Domingos 2006) is a slice sampler: from the current state it
+selects every satisfied soft clause with probability ``1 - exp(-|w|)`` (a
+clause with ``w < 0`` is read as the conjunction of its negated literals, which
+is "satisfied" when all its literals are false), adds every hard clause, and
+moves to a (near-)uniform sample of the states satisfying the selection.
+SampleSAT (Wei, Erenrich and Selman 2004) draws that sample by mixing WalkSAT
+moves, which reach solutions, with simulated-annealing moves at a fixed
+temperature (heat-bath acceptance), which spread over them. Selected constraints are encoded as
+engine weights ``+1`` (must be satisfied) and ``-1`` (every literal must be
+false), so the engine's cost is the number of violated constraints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from mlnlite.inference.kernels.engine import apply_move, block_partner, init_block_true, reset
+
+
+@njit(cache=True)
+def select_constraints(net: tuple, st: tuple, soft_w: np.ndarray, hard: np.ndarray) -> None:
+    """Overwrite the engine weights with one MC-SAT selection and refresh the state."""
+    w = st[1]
+    ntrue = st[2]
+    for c in range(len(soft_w)):
+        wc = soft_w[c]
+        if hard[c] or wc > 0.0 and ntrue[c] > 0 and np.random.random() < -np.expm1(-wc):
+            w[c] = 1.0
+        elif wc < 0.0 and ntrue[c] == 0 and np.random.random() < -np.expm1(wc):
+            w[c] = -1.0
+        else:
+            w[c] = 0.0
+    reset(net, st)
+
+
+@njit(cache=True)
+def samplesat(
+    net: tuple,
+    st: tuple,
+    blk: tuple,
+    moves: int,
+    p_walk: float,
+    noise: float,
+    temperature: float,
+    log: np.ndarray,
+) -> None:
+    """Run ``moves`` SampleSAT moves from a solution; end on the last solution visited.
+
+    While some constraint is violated, a move is a WalkSAT move with probability
+    ``p_walk`` (a random violated constraint; a random eligible atom with
+    probability ``noise``, else the one violating fewest constraints), otherwise
+    a simulated-annealing move at fixed temperature: a uniformly random atom
+    (block-respecting) flips with probability ``1 / (1 + exp(delta / T))``.
+    ``log`` (size >= 2 * moves)
+    records flips since the last solution so the walk can be undone to it.
+    """
+    clause_ptr, clause_lits = net[0], net[1]
+    truth, w, _, _, costly, _, counters, _ = st
+    n_atoms = len(truth)
+    n_log = 0
+    for _ in range(moves):
+        if counters[0] > 0 and np.random.random() < p_walk:
+            c = costly[np.random.randint(0, counters[0])]
+            lo = clause_ptr[c]
+            hi = clause_ptr[c + 1]
+            greedy = np.random.random() >= noise
+            chosen = -1
+            partner = -1
+            best_d = np.inf
+            seen = 0
+            for j in range(lo, hi):
+                lit = clause_lits[j]
+                a = abs(lit) - 1
+                if w[c] < 0.0 and truth[a] != (lit > 0):
+                    continue
+                d, p = block_partner(a, net, st, blk, greedy)
+                if d == np.inf:
+                    continue
+                seen += 1
+                if greedy:
+                    if d < best_d or (d == best_d and np.random.randint(0, seen) == 0):
+                        best_d = d
+                        chosen = a
+                        partner = p
+                elif np.random.randint(0, seen) == 0:
+                    chosen = a
+                    partner = p
+            if chosen < 0:
+                continue
+        else:
+            chosen = np.random.randint(0, n_atoms)
+            d, partner = block_partner(chosen, net, st, blk, False)
+            if d == np.inf:
+                continue
+            # Barker (heat-bath) acceptance: a move that changes nothing is taken
+            # half the time, so the walk is aperiodic (Metropolis would always
+            # take it, and an even number of moves would fix the flip parity).
+            if np.random.random() * (1.0 + np.exp(min(d / temperature, 700.0))) >= 1.0:
+                continue
+        apply_move(chosen, partner, net, st, blk)
+        log[n_log] = chosen
+        n_log += 1
+        if partner >= 0:
+            log[n_log] = partner
+            n_log += 1
+        if counters[0] == 0:
+            n_log = 0
+    if counters[0] > 0:
+        for i in range(n_log - 1, -1, -1):
+            apply_move(log[i], -1, net, st, blk)
+        init_block_true(truth, blk)
+
+
+@njit(cache=True)
+def mcsat_chunk(
+    net: tuple,
+    st: tuple,
+    blk: tuple,
+    soft_w: np.ndarray,
+    hard: np.ndarray,
+    n_steps: int,
+    record: bool,
+    moves: int,
+    p_walk: float,
+    noise: float,
+    temperature: float,
+    counts: np.ndarray,
+    log: np.ndarray,
+) -> None:
+    """Run ``n_steps`` MC-SAT steps; when ``record``, add each sample's truth to ``counts``."""
+    truth = st[0]
+    for _ in range(n_steps):
+        select_constraints(net, st, soft_w, hard)
+        samplesat(net, st, blk, moves, p_walk, noise, temperature, log)
+        if record:
+            for a in range(len(truth)):
+                if truth[a]:
+                    counts[a] += 1.0

@@ -1,0 +1,218 @@
+"""Cutting-plane inference (Riedel 2008): ground lazily, solve exactly, repeat.
+
+Start from a state, ask a :class:`ClauseSource` for the clauses that state
+makes costly (a violated positive or hard clause, a satisfied negative one), add
+them to the active set, solve the active set exactly with RC2, and repeat until
+the source reports nothing new. Then the state is optimal for the whole
+network: clauses outside the active set cost nothing in it, and the active
+optimum is a lower bound on the full one (every clause costs >= 0). The active
+optimum of each round is the reported lower bound.
+
+A source over a fully ground network is provided (:class:`NetworkClauseSource`);
+the grounder can supply one that grounds only costly clauses.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from mlnlite.grounding.network import GroundNetwork
+
+
+@dataclass(frozen=True, eq=False)
+class ClauseRows:
+    """Ground clause rows: CSR literals, signed weights, hard flags and a stable key each.
+
+    ``keys`` identify rows across calls (the same ground clause has the same key)
+    so the driver adds each clause once.
+    """
+
+    keys: np.ndarray  # int64 [k]
+    ptr: np.ndarray  # int64 [k + 1]
+    lits: np.ndarray  # int32 [nnz]
+    weights: np.ndarray  # float64 [k]; inf for hard rows
+    hard: np.ndarray  # bool [k]
+    origin: np.ndarray  # int32 [k]
+
+
+class ClauseSource(Protocol):
+    """What cutting-plane inference needs from a (possibly lazy) grounder."""
+
+    def template(self) -> GroundNetwork:
+        """Return a network with every atom and block and no clauses (names, blocks)."""
+        ...
+
+    def violated(self, state: np.ndarray) -> ClauseRows:
+        """Return the rows ``state`` makes costly (may include rows returned before)."""
+        ...
+
+
+class NetworkClauseSource:
+    """A :class:`ClauseSource` over a fully ground network (keys are row indices)."""
+
+    def __init__(self, network: GroundNetwork) -> None:
+        self.network = network
+
+    def template(self) -> GroundNetwork:
+        """Return the network's atoms and blocks without clauses."""
+        return _with_rows(self.network, _empty_rows())
+
+    def violated(self, state: np.ndarray) -> ClauseRows:
+        """Return the rows costly in ``state``."""
+        net = self.network
+        sat = net.satisfied(state)
+        costly = np.where(net.hard | (net.weights > 0), ~sat, sat & (net.weights < 0))
+        idx = np.flatnonzero(costly)
+        return rows_of(net, idx)
+
+
+def _empty_rows() -> ClauseRows:
+    return ClauseRows(
+        np.zeros(0, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros(0, np.int32),
+        np.zeros(0),
+        np.zeros(0, bool),
+        np.zeros(0, np.int32),
+    )
+
+
+def rows_of(network: GroundNetwork, idx: np.ndarray) -> ClauseRows:
+    """Return rows ``idx`` of ``network`` as :class:`ClauseRows` keyed by index."""
+    sizes = np.diff(network.clause_ptr)[idx]
+    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    take = np.repeat(network.clause_ptr[idx] - ptr[:-1], sizes) + np.arange(ptr[-1])
+    return ClauseRows(
+        idx.astype(np.int64),
+        ptr,
+        network.clause_lits[take.astype(np.int64)],
+        network.weights[idx],
+        network.hard[idx],
+        network.clause_origin[idx],
+    )
+
+
+def _with_rows(template: GroundNetwork, rows: ClauseRows) -> GroundNetwork:
+    return GroundNetwork(
+        atom_predicate=template.atom_predicate,
+        atom_args=template.atom_args,
+        is_query=template.is_query,
+        clause_ptr=rows.ptr,
+        clause_lits=rows.lits,
+        weights=rows.weights,
+        hard=rows.hard,
+        clause_origin=rows.origin,
+        block_ptr=template.block_ptr,
+        block_atoms=template.block_atoms,
+        predicate_names=template.predicate_names,
+        constant_names=template.constant_names,
+        origin_text=template.origin_text,
+    )
+
+
+def _concat(a: ClauseRows, b: ClauseRows) -> ClauseRows:
+    return ClauseRows(
+        np.concatenate([a.keys, b.keys]),
+        np.concatenate([a.ptr, a.ptr[-1] + b.ptr[1:]]),
+        np.concatenate([a.lits, b.lits]),
+        np.concatenate([a.weights, b.weights]),
+        np.concatenate([a.hard, b.hard]),
+        np.concatenate([a.origin, b.origin]),
+    )
+
+
+def _select(rows: ClauseRows, mask: np.ndarray) -> ClauseRows:
+    idx = np.flatnonzero(mask)
+    sizes = np.diff(rows.ptr)[idx]
+    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    take = np.repeat(rows.ptr[idx] - ptr[:-1], sizes) + np.arange(ptr[-1])
+    return ClauseRows(
+        rows.keys[idx], ptr, rows.lits[take.astype(np.int64)], rows.weights[idx],
+        rows.hard[idx], rows.origin[idx],
+    )
+
+
+@dataclass(frozen=True)
+class CpiOutcome:
+    """The last state, the last active optimum (a lower bound) and the round counters."""
+
+    state: np.ndarray
+    lower_bound: float
+    optimal: bool
+    timed_out: bool
+    rounds: int
+    active_clauses: int
+    seconds: float
+
+
+def solve_cpi(
+    source: ClauseSource,
+    init: np.ndarray | None = None,
+    time_limit: float | None = None,
+    max_rounds: int = 1000,
+    break_hard: bool = False,
+) -> CpiOutcome:
+    """Run cutting-plane inference with RC2 as the exact inner solver.
+
+    Parameters
+    ----------
+    source : ClauseSource
+        Supplies the atoms, blocks and costly clauses.
+    init : numpy.ndarray, optional
+        Start state; default all false with each block's first atom true.
+    time_limit : float, optional
+        Seconds for all rounds together.
+    max_rounds : int, default 1000
+        Safety cap on rounds (each round adds at least one clause, so the loop
+        ends anyway on a finite network).
+    break_hard : bool, default False
+        Passed to the inner RC2 solve.
+
+    Returns
+    -------
+    CpiOutcome
+        ``optimal`` when a round found nothing new.
+
+    Raises
+    ------
+    UnsatisfiableError
+        The active hard clauses (hence all of them) cannot be satisfied.
+    """
+    from mlnlite.inference.map import solve_components_rc2
+
+    t0 = time.perf_counter()
+    template = source.template()
+    from mlnlite.inference.arrays import default_state
+
+    state = default_state(template) if init is None else np.asarray(init, dtype=bool).copy()
+    active = _empty_rows()
+    seen: set[int] = set()
+    lower = 0.0
+    rounds = 0
+    while rounds < max_rounds:
+        rows = source.violated(state)
+        keys = rows.keys.tolist()
+        new = np.fromiter((k not in seen for k in keys), dtype=bool, count=len(keys))
+        if not new.any():
+            seconds = time.perf_counter() - t0
+            return CpiOutcome(state, lower, True, False, rounds, len(active.keys), seconds)
+        fresh = _select(rows, new)
+        seen.update(int(k) for k in fresh.keys)
+        active = _concat(active, fresh)
+        remaining = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        if remaining is not None and remaining <= 0:
+            break
+        partial = _with_rows(template, active)
+        res = solve_components_rc2(
+            partial, time_limit=remaining, break_hard=break_hard, default=state
+        )
+        rounds += 1
+        lower = max(lower, res.lower_bound)
+        state = res.state
+        if not res.optimal:
+            break
+    return CpiOutcome(state, lower, False, True, rounds, len(active.keys), time.perf_counter() - t0)

@@ -1,0 +1,132 @@
+"""MaxWalkSAT (Kautz, Selman and Jiang 1997) with Alchemy's tabu rule, over compiled kernels.
+
+Defaults follow Alchemy's ``infer``: noise 0.5, tabu length 10, one try, hard
+clauses weighted at the sum of the soft ``|w|`` plus 10. Moves respect blocks
+(making an atom of a block true turns its partner off; making one false turns
+the best other member on). The flip budget is per try; the time limit covers
+all tries; the driver runs the kernel in chunks of ``chunk`` flips between
+clock checks.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.inference.arrays import kernel_blocks, kernel_net, search_weights
+from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
+from mlnlite.inference.kernels.engine import seed as seed_kernels
+from mlnlite.inference.kernels.walksat import mws_chunk
+
+
+@dataclass(frozen=True)
+class WalksatOutcome:
+    """Best state over all tries and the search counters."""
+
+    state: np.ndarray
+    hard_violations: int
+    cost: float
+    flips: int
+    tries: int
+    timed_out: bool
+    seconds: float
+
+
+def solve_walksat(
+    network: GroundNetwork,
+    max_flips: int = 1_000_000,
+    tries: int = 1,
+    noise: float = 0.5,
+    tabu_length: int = 10,
+    seed: int = 0,
+    time_limit: float | None = None,
+    init: np.ndarray | None = None,
+    hard_weight: float | None = None,
+    chunk: int = 200_000,
+    progress: Callable[[int], None] | None = None,
+) -> WalksatOutcome:
+    """Run MaxWalkSAT and return the best state found.
+
+    Parameters
+    ----------
+    network : GroundNetwork
+        The network.
+    max_flips : int, default 1_000_000
+        Flip budget of each try (Alchemy's ``-mwsMaxSteps``).
+    tries : int, default 1
+        Restarts; the first try starts from ``init`` when given, the others
+        from uniformly random block-respecting states.
+    noise : float, default 0.5
+        Probability of a random instead of a greedy move.
+    tabu_length : int, default 10
+        Moves during which a flipped atom may not flip back (unless it improves
+        on the best cost).
+    seed : int, default 0
+        Seed of the kernel's random generator.
+    time_limit : float, optional
+        Seconds for all tries together.
+    init : numpy.ndarray, optional
+        Start state of the first try (must respect the blocks).
+    hard_weight : float, optional
+        Weight of hard clauses; default sum of soft ``|w|`` + 10.
+    chunk : int, default 200_000
+        Flips per kernel call between clock checks.
+    progress : callable, optional
+        Called with the number of flips made after each chunk.
+
+    Returns
+    -------
+    WalksatOutcome
+        Ranked by (broken hard clauses, cost): the best over tries.
+    """
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+    net = kernel_net(network)
+    w = search_weights(network, hard_weight)
+    seed_kernels(int(seed) % (2**32))
+    best: tuple[int, float, np.ndarray] | None = None
+    flips = 0
+    timed_out = False
+    done_tries = 0
+    for t in range(max(1, tries)):
+        blk = kernel_blocks(network)
+        if t == 0 and init is not None:
+            truth = np.asarray(init, dtype=np.bool_).copy()
+        else:
+            truth = random_state(network.n_atoms, blk)
+        init_block_true(truth, blk)
+        st = make_state(truth, w, net)
+        best_truth = st[0].copy()
+        best_cost = np.array([st[7][0]])
+        last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
+        step = 0
+        while step < max_flips:
+            n = min(chunk, max_flips - step)
+            made = mws_chunk(
+                net, st, blk, n, noise, tabu_length, last_flip, step, best_truth, best_cost
+            )
+            step += made
+            flips += made
+            if progress is not None:
+                progress(made)
+            if made < n:  # cost 0 reached
+                break
+            if deadline is not None and time.perf_counter() > deadline:
+                timed_out = True
+                break
+        done_tries += 1
+        state = best_truth.astype(bool)
+        key = (len(network.hard_violations(state)), network.cost(state))
+        if best is None or key < best[:2]:
+            best = (key[0], key[1], state)
+        if timed_out or (key[0] == 0 and key[1] == 0.0):
+            break
+    assert best is not None
+    return WalksatOutcome(
+        best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0
+    )
+

@@ -1,0 +1,45 @@
+"""Shared pieces of the samplers: start states and sample bookkeeping."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.inference.arrays import kernel_blocks, kernel_net
+from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
+from mlnlite.inference.kernels.walksat import mws_chunk
+from mlnlite.inference.marginal.diagnostics import r_hat
+from mlnlite.inference.sat import hard_model
+
+
+def hard_start(network: GroundNetwork, net: tuple, flips: int = 100_000) -> np.ndarray:
+    """Return a random-ish state satisfying every hard clause and block, or raise.
+
+    WalkSAT on the hard clauses alone from a uniformly random state (so chains
+    start apart); when it fails within ``flips``, a SAT solver with that state
+    as phases decides (and names a clause when none exists).
+    """
+    blk = kernel_blocks(network)
+    truth = random_state(network.n_atoms, blk)
+    if network.n_hard == 0:
+        return truth
+    init_block_true(truth, blk)
+    st = make_state(truth, network.hard.astype(np.float64), net)
+    best = st[0].copy()
+    best_cost = np.array([st[7][0]])
+    last = np.full(network.n_atoms, -(10**9), dtype=np.int64)
+    mws_chunk(net, st, blk, flips, 0.5, 10, last, 0, best, best_cost)
+    if best_cost[0] == 0.0:
+        return best.astype(bool)
+    return hard_model(network, phases=best)
+
+
+def split_r_hat(halves: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Return split R-hat from ``[chains, 2, n_atoms]`` true-counts and ``[chains, 2]`` sizes."""
+    c = counts.reshape(-1).astype(float)
+    sums = halves.reshape(-1, halves.shape[-1])
+    means = sums / np.maximum(c, 1.0)[:, None]
+    return r_hat(means, c)
+
+
+__all__ = ["hard_start", "kernel_net", "split_r_hat"]
