@@ -1,0 +1,115 @@
+"""Exact solution of the Transporter SMDP (value iteration on the known option model)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from domains.transporter import TransporterParams, discounted_cost, option_outcomes
+
+
+@dataclass(frozen=True)
+class TransporterSolution:
+    """The optimal value function of a Transporter configuration.
+
+    Attributes
+    ----------
+    q : numpy.ndarray
+        ``q[shape, weight, position, in_arm, option]``: optimal option values.
+    v : numpy.ndarray
+        ``v[shape, weight, position, in_arm]``: optimal state values (0 at the goal).
+    policy : numpy.ndarray
+        Greedy option per state (ties to the lowest index).
+    start_value : float
+        Expected optimal return from the start distribution.
+    start_time : float
+        Expected total time of the optimal policy from the start distribution.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    policy: np.ndarray
+    start_value: float
+    start_time: float
+
+
+def _sweep(
+    params: TransporterParams, policy: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Backward induction over position; evaluates ``policy`` if given, else optimises."""
+    pr = params
+    shape_n, w_n, L = 3, pr.max_weight + 1, pr.length
+    q = np.zeros((shape_n, w_n, L + 1, 2, 3))
+    v = np.zeros((shape_n, w_n, L + 1, 2))
+    t = np.zeros((shape_n, w_n, L + 1, 2))  # expected remaining time under the chosen option
+    qt = np.zeros_like(q)
+    g = pr.gamma
+    # Every option moves at least 1 ft, so positions > pos are final when pos is swept.
+    for pos in range(L - 1, -1, -1):
+        for shape in pr.shapes:
+            for w in range(w_n):
+                for arm in (0, 1):
+                    for a in range(3):
+                        val = tim = 0.0
+                        for prob, nxt, tau in option_outcomes(pr, (shape, w, pos, arm), a):
+                            val += prob * (-discounted_cost(tau, g) + g**tau * v[nxt])
+                            tim += prob * (tau + t[nxt])
+                        q[shape, w, pos, arm, a] = val
+                        qt[shape, w, pos, arm, a] = tim
+                    a_star = (
+                        int(policy[shape, w, pos, arm])
+                        if policy is not None
+                        else int(np.argmax(q[shape, w, pos, arm]))
+                    )
+                    v[shape, w, pos, arm] = q[shape, w, pos, arm, a_star]
+                    t[shape, w, pos, arm] = qt[shape, w, pos, arm, a_star]
+    return q, v, t
+
+
+def _start_mean(params: TransporterParams, arr: np.ndarray) -> float:
+    return float(
+        np.mean([arr[s, w, 0, 0] for s in params.shapes for w in range(params.max_weight + 1)])
+    )
+
+
+def transporter_value_iteration(params: TransporterParams | None = None) -> TransporterSolution:
+    """Solve a Transporter configuration exactly.
+
+    Parameters
+    ----------
+    params : TransporterParams, optional
+        The configuration (the defaults when None).
+
+    Returns
+    -------
+    TransporterSolution
+        Optimal values, the greedy policy and the expected start return and time.
+    """
+    pr = params or TransporterParams()
+    q, v, t = _sweep(pr, None)
+    policy = np.argmax(q, axis=-1)
+    return TransporterSolution(q, v, policy, _start_mean(pr, v), _start_mean(pr, t))
+
+
+def transporter_policy_value(
+    params: TransporterParams, policy: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Evaluate a deterministic policy exactly.
+
+    Parameters
+    ----------
+    params : TransporterParams
+        The configuration.
+    policy : numpy.ndarray
+        Option per state, shaped ``[3, max_weight + 1, length + 1, 2]``.
+
+    Returns
+    -------
+    values : numpy.ndarray
+        The policy's value of every state.
+    start_value : float
+        Its expected return from the start distribution.
+    """
+    _, v, _ = _sweep(params, policy)
+    return v, _start_mean(params, v)
