@@ -126,7 +126,7 @@ def scaled_conjugate_gradient(
     max_iter: int = 100,
     time_limit: float | None = None,
     lambda0: float = 100.0,
-    max_lambda: float = 1e10,
+    max_lambda: float = np.inf,
     precondition: bool = True,
     conjugate: bool = True,
     tol: float = 1e-4,
@@ -149,7 +149,8 @@ def scaled_conjugate_gradient(
     time_limit : float, optional
         Seconds; checked after each iteration.
     lambda0, max_lambda : float
-        Initial and largest trust parameter (Alchemy's ``-cgLambda``, ``-cgMaxLambda``).
+        Initial and largest trust parameter (Alchemy's ``-cgLambda``, ``-cgMaxLambda``;
+        no largest by default, as Alchemy).
     precondition : bool, default True
         Scale by the inverse diagonal Hessian (off: Alchemy's ``-cgNoPrecond``).
     conjugate : bool, default True
@@ -216,6 +217,9 @@ def scaled_conjugate_gradient(
                 progress(it, obj)
             if lam >= max_lambda:
                 out.message = "trust parameter reached its maximum"
+                break
+            if time.perf_counter() > deadline:
+                out.message = f"time limit of {time_limit:g} s reached"
                 break
             continue
         rho = actual / predicted if predicted < 0 else 0.0

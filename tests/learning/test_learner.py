@@ -1,0 +1,66 @@
+"""The estimators over ground networks: results, warnings, limits, counts."""
+
+import numpy as np
+import pytest
+from learning_helpers import random_network
+
+from mlnlite.errors import MLNValueError
+from mlnlite.learning.counts import true_counts
+from mlnlite.learning.learner import ConvergenceWarning, DiscriminativeLearner, GenerativeLearner
+from mlnlite.learning.oracles import ExactOracle, SamplingOracle
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_true_counts_match_the_networks_own_satisfaction(seed):
+    rng = np.random.default_rng(seed)
+    net, k = random_network(rng, n_atoms=8, n_clauses=20, n_origins=4, block_sizes=(3,), n_hard=2)
+    states = rng.random((7, net.n_atoms)) < 0.5
+    got = true_counts(net, states, k)
+    for s, row in zip(states, got, strict=True):
+        sat = net.satisfied(s) & ~net.hard
+        want = np.bincount(net.clause_origin[sat], weights=net.multiplicity[sat], minlength=k)
+        np.testing.assert_allclose(row, want)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_map_counts_from_the_maxsat_solver_equal_exact_ones(seed):
+    rng = np.random.default_rng(50 + seed)
+    net, k = random_network(rng, n_atoms=8, n_clauses=16, n_origins=3, block_sizes=(2,), n_hard=1)
+    w = rng.normal(0, 2, size=k)
+    ex = ExactOracle([net], k)
+    sa = SamplingOracle([net], k)
+    # Equal optimal log-weights (the MAP state itself may not be unique).
+    assert ex.map_counts(w) @ w == pytest.approx(sa.map_counts(w) @ w, abs=1e-9)
+
+
+def test_generative_results_and_curve():
+    rng = np.random.default_rng(0)
+    net, k = random_network(rng, n_atoms=8, n_clauses=20, n_origins=4)
+    g = GenerativeLearner(no_prior=False, prior_stddev=1.0).fit_networks([net], k)
+    assert g.converged_ and g.weights_.shape == (k,) and g.n_iter_ == len(g.curve_)
+    assert np.all(np.diff(g.curve_) >= -1e-9)  # L-BFGS-B never accepts a worse point
+    assert g.fit_seconds_ >= 0
+
+
+def test_stopping_early_warns():
+    rng = np.random.default_rng(1)
+    net, k = random_network(rng, n_atoms=8, n_clauses=20, n_origins=4)
+    with pytest.warns(ConvergenceWarning, match="iteration limit"):
+        d = DiscriminativeLearner(counts="exact", max_iter=1, tol=1e-12).fit_networks([net], k)
+    assert not d.converged_ and d.n_iter_ == 1
+    with pytest.warns(ConvergenceWarning, match="time limit"):
+        DiscriminativeLearner(counts="mcsat", max_iter=10**6, time_limit=0.5).fit_networks([net], k)
+
+
+def test_fixed_weights_stay_and_bad_parameters_are_named():
+    rng = np.random.default_rng(2)
+    net, k = random_network(rng, n_atoms=6, n_clauses=12, n_origins=3)
+    init = np.array([0.0, 2.5, 0.0])
+    learn = np.array([True, False, True])
+    for est in (GenerativeLearner(), DiscriminativeLearner(counts="exact", max_iter=300)):
+        est.fit_networks([net], k, init=init, learnable=learn)
+        assert est.weights_[1] == 2.5
+    with pytest.raises(MLNValueError, match="'method' parameter of DiscriminativeLearner"):
+        DiscriminativeLearner(method="sgd").fit_networks([net], k)
+    with pytest.raises(MLNValueError, match="prior_stddev"):
+        GenerativeLearner(prior_stddev=-1.0).fit_networks([net], k)
