@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from mlnlite.errors import MLNError, UnsatisfiableError
 
 # Subcommand modules, in the order `mlnlite --help` lists them.
-COMMANDS = ("check", "ground", "learnwts")
+COMMANDS = ("check", "ground", "infer", "learnwts")
 
 
 def build_parser() -> argparse.ArgumentParser:

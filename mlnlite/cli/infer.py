@@ -1,0 +1,181 @@
+"""``mlnlite infer``: Alchemy's inference command line.
+
+    mlnlite infer -i model.mln [-e evidence.db] -r out.result -q Pred,... [-f queries]
+        [-ms (MC-SAT, default) | -p (Gibbs) | -m (MAP, true atoms) | -a (MAP, 0/1)]
+        [--exact] [--solver rc2|walksat|cpi] [-maxSteps N] [-mwsMaxSteps N]
+        [-seed S] [--time-limit SECONDS] [-cw P,...] [-ow P,...] [--break-hard]
+
+The result file is Alchemy's ``.result`` format (see
+:mod:`mlnlite.io.result_writer`); MAP cost, lower bound and gap, and a summary
+line, go to stderr, with progress bars while it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from mlnlite.errors import MLNFileError
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``infer`` parser and set its ``run`` function."""
+    p = subparsers.add_parser(
+        "infer",
+        help="MAP states or marginal probabilities of query atoms",
+        description="Infer query atoms given evidence (Alchemy's infer).",
+        allow_abbrev=False,
+    )
+    p.add_argument("-i", required=True, metavar="MODEL.mln", help="input model")
+    p.add_argument("-e", default="", metavar="A.db,B.db", help="evidence databases")
+    p.add_argument("-r", required=True, metavar="OUT.result", help="result file to write")
+    p.add_argument("-q", default="", metavar="P,Q(x,A)", help="query predicates or atoms")
+    p.add_argument("-f", default=None, metavar="FILE", help="file of query atoms")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("-ms", action="store_true", help="MC-SAT marginals (the default)")
+    mode.add_argument("-p", action="store_true", help="Gibbs sampling marginals")
+    mode.add_argument("-m", action="store_true", help="MAP: write the true query atoms")
+    mode.add_argument("-a", action="store_true", help="MAP: write every query atom as 0/1")
+    p.add_argument("--exact", action="store_true", help="exact enumeration (small networks)")
+    p.add_argument(
+        "--solver", choices=("rc2", "walksat", "cpi"), default="rc2", help="MAP solver [rc2]"
+    )
+    p.add_argument("-maxSteps", type=int, default=1000, help="samples to record [1000]")
+    p.add_argument("-burnIn", type=int, default=100, help="burn-in steps [100]")
+    p.add_argument("-numChains", type=int, default=None, help="chains [1 MC-SAT, 4 Gibbs]")
+    p.add_argument(
+        "-mwsMaxSteps", type=int, default=1_000_000, help="MaxWalkSAT flips per try [1000000]"
+    )
+    p.add_argument("-tries", type=int, default=1, help="MaxWalkSAT tries [1]")
+    p.add_argument("-seed", type=int, default=0, help="random seed [0]")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds for inference")
+    p.add_argument("-cw", default="", metavar="P,Q", help="closed-world predicates")
+    p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
+    p.add_argument(
+        "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
+    )
+    p.set_defaults(run=run)
+
+
+def split_atoms(text: str) -> list[str]:
+    """Split ``P,Q(x,A)`` at commas outside parentheses."""
+    out: list[str] = []
+    depth = 0
+    cur = ""
+    for ch in text:
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "," and depth == 0:
+            if cur.strip():
+                out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    if cur.strip():
+        out.append(cur.strip())
+    return out
+
+
+def _queries(args: argparse.Namespace) -> list[str]:
+    queries = split_atoms(args.q)
+    if args.f:
+        path = Path(args.f)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as err:
+            raise MLNFileError(f"cannot read query file {path}: {err.strerror}") from err
+        for line in text.splitlines():
+            line = line.split("//")[0].strip()
+            queries.extend(split_atoms(line))
+    return queries
+
+
+def _bar(total: int | None, unit: str) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, file=sys.stderr, disable=None, leave=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, ground, infer and write; return the exit status."""
+    from mlnlite.grounding import ground
+    from mlnlite.inference import map_state, marginals
+    from mlnlite.io import parse_db, read_db, read_mln
+    from mlnlite.io.result_writer import query_values, write_result
+
+    t0 = time.perf_counter()
+    mln = read_mln(args.i)
+    dbs = [read_db(path, mln) for path in split_atoms(args.e)]
+    db = dbs[0] if dbs else parse_db("", mln, filename="<no evidence>")
+    for extra in dbs[1:]:  # several -e files are one world's evidence
+        for pred, atoms in extra.atoms.items():
+            for atom_args, value in atoms.items():
+                db.set(pred, atom_args, value)
+    network = ground(
+        mln,
+        db,
+        query=_queries(args),
+        closed_world=split_atoms(args.cw),
+        open_world=split_atoms(args.ow),
+    )
+    t_ground = time.perf_counter() - t0
+    print(
+        f"grounded {network.n_atoms} atoms, {network.n_clauses} clauses "
+        f"({network.n_hard} hard) in {t_ground:.2f} s",
+        file=sys.stderr,
+    )
+    t1 = time.perf_counter()
+    if args.m or args.a:
+        solver = "enumerate" if args.exact else args.solver
+        with _bar(args.mwsMaxSteps * args.tries if solver == "walksat" else None, "flip") as bar:
+            res = map_state(
+                network,
+                solver=solver,
+                time_limit=args.time_limit,
+                seed=args.seed,
+                max_flips=args.mwsMaxSteps,
+                tries=args.tries,
+                break_hard=args.break_hard,
+                progress=bar.update,
+            )
+        rows = query_values(network, res.state.astype(float))
+        n = write_result(args.r, rows, "true" if args.m else "all")
+        status = "optimal" if res.optimal else f"gap {res.gap:.4g}"
+        if res.stats.get("timed_out"):
+            status += ", timed out"
+        print(
+            f"MAP ({res.stats.get('solver')}): cost {res.cost:.4f} (sum of violated soft "
+            f"weights), lower bound {res.lower_bound:.4f}, {status}; "
+            f"hard clauses broken: {res.stats.get('hard_violations', 0)}",
+            file=sys.stderr,
+        )
+    else:
+        sampler = "exact" if args.exact else ("gibbs" if args.p else "mcsat")
+        with _bar(args.maxSteps if sampler != "exact" else None, "sample") as bar:
+            marg = marginals(
+                network,
+                sampler=sampler,
+                n_samples=args.maxSteps,
+                burn_in=args.burnIn,
+                seed=args.seed,
+                time_limit=args.time_limit,
+                chains=args.numChains,
+                progress=bar.update,
+            )
+        rows = query_values(network, marg.probabilities)
+        n = write_result(args.r, rows, "marginal")
+        extra = ""
+        if "r_hat_max" in marg.stats:
+            extra = f", max R-hat {marg.stats['r_hat_max']:.3f}"
+        if marg.stats.get("timed_out"):
+            extra += ", timed out"
+        print(f"{sampler}: {marg.stats.get('samples', 'exact')} samples{extra}", file=sys.stderr)
+    print(
+        f"wrote {n} atoms to {args.r}; grounding {t_ground:.2f} s, inference "
+        f"{time.perf_counter() - t1:.2f} s, total {time.perf_counter() - t0:.2f} s",
+        file=sys.stderr,
+    )
+    return 0
