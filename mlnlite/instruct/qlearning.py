@@ -1,0 +1,364 @@
+"""Tabular SMDP Q-learning (Bradtke and Duff 1994; thesis eq. 2.2) with epsilon-greedy.
+
+``Q(s, o) <- (1 - alpha) Q(s, o) + alpha [R + gamma**tau max_o' Q(s', o')]``, where
+``R`` is the discounted reward an option collected and ``tau`` its duration
+(``info["tau"]``). States are projected (``rho_D'``, thesis 2.3) before they index
+the table, so a learner can work on a subset of the features.
+
+On the thesis's domains (:mod:`domains`) whole episodes run in compiled kernels
+that call the domain's own dynamics with the env's own random generator: the
+result is exactly what stepping the Gymnasium env would give, without a Python
+object per step. Any other env with hashable observations runs through
+``env.step`` with the same update rule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from mlnlite.errors import MLNValueError, check_param
+from mlnlite.instruct import _qkernels as qk
+
+History = dict[str, np.ndarray]
+
+
+def _is_kernel_env(env: Any) -> bool:
+    return hasattr(env, "kernels") and hasattr(env, "feature_space")
+
+
+class SMDPQLearner:
+    """Tabular SMDP Q-learner with epsilon-greedy exploration.
+
+    Parameters
+    ----------
+    alpha : float
+        Learning rate in (0, 1] (thesis 3.5.3: 0.1).
+    epsilon : float
+        Exploration probability in [0, 1] (thesis 3.5.3: 0.07).
+    projection : sequence of str, optional
+        Feature names ``D'`` the learner sees (all features when None).
+    q_init : float
+        Initial value of every ``Q(s, o)``.
+    var_decay : float
+        Rate in (0, 1] of the exponentially weighted running mean and variance of
+        each ``Q(s, o)`` estimate (the Q-learner's confidence, thesis 3.5.2).
+    seed : int, optional
+        Seeds the env (``reset(seed=seed)`` at the start of :meth:`fit`) and,
+        independently, the learner's exploration.
+
+    Attributes
+    ----------
+    q_ : numpy.ndarray
+        ``Q`` values, one row per state met (``n_states_`` rows are in use).
+    counts_ : numpy.ndarray
+        Updates of every ``(state, option)``.
+    q_mean_, q_var_ : numpy.ndarray
+        Running mean and variance of every estimate.
+    history_ : dict of numpy.ndarray
+        Per episode: ``return`` (sum of option rewards), ``disc_return``
+        (discounted from the start), ``steps`` (options) and ``time`` (sum of tau).
+    """
+
+    def __init__(
+        self,
+        *,
+        alpha: float = 0.1,
+        epsilon: float = 0.07,
+        projection: Sequence[str] | None = None,
+        q_init: float = 0.0,
+        var_decay: float = 0.1,
+        seed: int | None = None,
+    ) -> None:
+        self.alpha = alpha
+        self.epsilon = epsilon
+        self.projection = projection
+        self.q_init = q_init
+        self.var_decay = var_decay
+        self.seed = seed
+
+    def _validate(self) -> None:
+        o = "SMDPQLearner"
+        ok = isinstance(self.alpha, (int, float)) and 0.0 < self.alpha <= 1.0
+        check_param("alpha", o, self.alpha, ok, "a float in the range (0, 1]")
+        ok = isinstance(self.epsilon, (int, float)) and 0.0 <= self.epsilon <= 1.0
+        check_param("epsilon", o, self.epsilon, ok, "a float in the range [0, 1]")
+        ok = isinstance(self.var_decay, (int, float)) and 0.0 < self.var_decay <= 1.0
+        check_param("var_decay", o, self.var_decay, ok, "a float in the range (0, 1]")
+        ok = isinstance(self.q_init, (int, float)) and np.isfinite(self.q_init)
+        check_param("q_init", o, self.q_init, ok, "a finite float")
+        ok = self.seed is None or (isinstance(self.seed, (int, np.integer)) and self.seed >= 0)
+        check_param("seed", o, self.seed, ok, "None or an int in the range [0, inf)")
+
+    # ------------------------------------------------------------------ fitting
+    def fit(
+        self,
+        env: Any,
+        n_episodes: int,
+        *,
+        starts: np.ndarray | None = None,
+        progress: Callable[[int], None] | None = None,
+        compiled: bool = True,
+    ) -> SMDPQLearner:
+        """Learn from scratch for ``n_episodes`` episodes of ``env``.
+
+        Parameters
+        ----------
+        env : gymnasium.Env
+            One of the thesis's domains (fast path) or any env with a ``Discrete``
+            action space, hashable observations and ``info["tau"]`` (1 if absent).
+        n_episodes : int
+            Episodes to run.
+        starts : numpy.ndarray, optional
+            Per-episode start vectors of a domain's kernel (row ``ep % len``),
+            e.g. :func:`domains.sorter.color_change_schedule`.
+        progress : callable, optional
+            Called with the number of episodes just finished, in chunks.
+        compiled : bool
+            Use the compiled kernels when the env has them (False forces
+            ``env.step``; both give identical results).
+
+        Returns
+        -------
+        SMDPQLearner
+            ``self``.
+        """
+        self._validate()
+        base = env.unwrapped
+        self._setup(base)
+        ss = np.random.SeedSequence(self.seed)
+        self._rng = np.random.default_rng(ss.spawn(1)[0])
+        env_seed = int(ss.generate_state(1)[0])
+        return self._run(env, n_episodes, starts, progress, compiled, env_seed)
+
+    def partial_fit(
+        self,
+        env: Any,
+        n_episodes: int,
+        *,
+        starts: np.ndarray | None = None,
+        progress: Callable[[int], None] | None = None,
+        compiled: bool = True,
+    ) -> SMDPQLearner:
+        """Continue learning for ``n_episodes`` more episodes (the env is not reseeded)."""
+        if not hasattr(self, "q_"):
+            return self.fit(env, n_episodes, starts=starts, progress=progress, compiled=compiled)
+        return self._run(env, n_episodes, starts, progress, compiled, None)
+
+    def _setup(self, base: Any) -> None:
+        n_act = getattr(base.action_space, "n", None)
+        if n_act is None:
+            raise MLNValueError("SMDPQLearner needs a Discrete action space (the options).")
+        self.n_actions_ = int(n_act)
+        self.gamma_ = float(getattr(base, "gamma", 1.0))
+        if _is_kernel_env(base):
+            self.projection_ = base.projection(self.projection)
+            self._cols, self._mult = self.projection_.columns, self.projection_.multipliers
+        else:
+            if self.projection is not None:
+                raise MLNValueError("A projection needs an env with named features (domains/).")
+            self.projection_ = None
+        self._index = qk.new_index()
+        self._pyindex: dict[Any, int] = {}
+        self._meta = np.zeros(1, dtype=np.int64)
+        self._alloc(1024)
+        self.history_ = {k: np.zeros(0) for k in ("return", "disc_return", "steps", "time")}
+
+    def _alloc(self, cap: int) -> None:
+        old = getattr(self, "q_", None)
+        a = self.n_actions_
+        q, n = np.full((cap, a), float(self.q_init)), np.zeros((cap, a), dtype=np.int64)
+        mean, var = np.full((cap, a), float(self.q_init)), np.zeros((cap, a))
+        keys = np.zeros(cap, dtype=np.int64)
+        if old is not None:
+            m = old.shape[0]
+            q[:m], n[:m], mean[:m], var[:m] = self.q_, self.counts_, self.q_mean_, self.q_var_
+            keys[:m] = self._keys
+        self.q_, self.counts_, self.q_mean_, self.q_var_, self._keys = q, n, mean, var, keys
+
+    def _run(
+        self,
+        env: Any,
+        n_episodes: int,
+        starts: np.ndarray | None,
+        progress: Callable[[int], None] | None,
+        compiled: bool,
+        env_seed: int | None,
+    ) -> SMDPQLearner:
+        ok = isinstance(n_episodes, (int, np.integer)) and n_episodes >= 0
+        check_param(
+            "n_episodes", "SMDPQLearner.fit", n_episodes, ok, "an int in the range [0, inf)"
+        )
+        base = env.unwrapped
+        out = {k: np.zeros(n_episodes) for k in ("return", "disc_return", "steps", "time")}
+        if _is_kernel_env(base) and compiled:
+            self._run_compiled(base, n_episodes, starts, progress, env_seed, out)
+        else:
+            if starts is not None:
+                raise MLNValueError("'starts' needs a domain env run by the compiled kernels.")
+            self._run_python(env, n_episodes, progress, env_seed, out)
+        self.history_ = {k: np.concatenate([self.history_[k], v]) for k, v in out.items()}
+        return self
+
+    def _run_compiled(
+        self,
+        base: Any,
+        n_ep: int,
+        starts: np.ndarray | None,
+        progress: Any,
+        env_seed: Any,
+        out: History,
+    ) -> None:
+        kern = base.kernels
+        if env_seed is not None:
+            base.reset(seed=env_seed)  # seeds np_random and draws what the world keeps
+        st = (
+            np.full((1, 1), -1, dtype=np.int64)
+            if starts is None
+            else np.asarray(starts, dtype=np.int64)
+        )
+        if st.ndim != 2 or st.shape[0] == 0:
+            raise MLNValueError(
+                f"'starts' must be a non-empty 2-D int array. Got shape {st.shape} instead."
+            )
+        chunk = max(1, min(n_ep, 2000))
+        ep, first_reset = 0, env_seed is None or starts is not None
+        while ep < n_ep:
+            stop = min(n_ep, ep + chunk)
+            nxt = qk.run_episodes(
+                kern.reset,
+                kern.step,
+                kern.params,
+                st,
+                base._state,
+                base.np_random,
+                self._rng,
+                self._cols,
+                self._mult,
+                self._index,
+                self._keys,
+                self._meta,
+                self.q_,
+                self.counts_,
+                self.q_mean_,
+                self.q_var_,
+                float(self.alpha),
+                float(self.epsilon),
+                float(self.var_decay),
+                self.gamma_,
+                float(self.q_init),
+                int(kern.max_steps),
+                first_reset,
+                ep,
+                stop,
+                out["return"],
+                out["disc_return"],
+                out["steps"],
+                out["time"],
+            )
+            if nxt < stop:
+                self._alloc(2 * self.q_.shape[0] + kern.max_steps)
+            first_reset = True
+            if progress is not None and nxt > ep:
+                progress(nxt - ep)
+            ep = nxt
+        base._done = True  # the kernels ran the env past any episode it knew of
+
+    def _key(self, obs: Any) -> Any:
+        if self.projection_ is not None:
+            return self.projection_.key(obs)
+        return tuple(np.asarray(obs).ravel().tolist()) if isinstance(obs, np.ndarray) else obs
+
+    def _row(self, obs: Any) -> int:
+        key = self._key(obs)
+        if self.projection_ is not None:
+            if self._meta[0] >= self.q_.shape[0]:
+                self._alloc(2 * self.q_.shape[0])
+            r0 = int(self._meta[0])
+            r = int(qk.row_of(self._index, self._keys, self._meta, int(key)))
+        else:
+            r0 = len(self._pyindex)
+            r = self._pyindex.setdefault(key, r0)
+            self._meta[0] = len(self._pyindex)
+            if r >= self.q_.shape[0]:
+                self._alloc(2 * self.q_.shape[0])
+        if r == r0:
+            self.q_[r] = self.q_init
+        return r
+
+    def _run_python(self, env: Any, n_ep: int, progress: Any, env_seed: Any, out: History) -> None:
+        g = self.gamma_
+        max_steps = getattr(getattr(env.unwrapped, "kernels", None), "max_steps", 10**9)
+        for ep in range(n_ep):
+            obs, _ = env.reset(seed=env_seed) if (ep == 0 and env_seed is not None) else env.reset()
+            row = self._row(obs)
+            total = disc = 0.0
+            g_acc, k, t = 1.0, 0, 0
+            while True:
+                a = int(qk.select(self.q_, row, float(self.epsilon), self._rng))
+                obs, r, term, trunc, info = env.step(a)
+                tau = int(info.get("tau", 1))
+                k, t = k + 1, t + tau
+                total += float(r)
+                disc += g_acc * float(r)
+                g_acc *= g**tau
+                nxt = self._row(obs)
+                qk.update(
+                    self.q_,
+                    self.counts_,
+                    self.q_mean_,
+                    self.q_var_,
+                    row,
+                    a,
+                    float(r),
+                    g**tau,
+                    nxt,
+                    bool(term),
+                    float(self.alpha),
+                    float(self.var_decay),
+                )
+                row = nxt
+                if term or trunc or k >= max_steps:
+                    break
+            out["return"][ep], out["disc_return"][ep], out["steps"][ep], out["time"][ep] = (
+                total,
+                disc,
+                k,
+                t,
+            )
+            if progress is not None:
+                progress(1)
+
+    # --------------------------------------------------------------- predicting
+    @property
+    def n_states_(self) -> int:
+        """Number of (projected) states met so far."""
+        return int(self._meta[0])
+
+    def _lookup(self, obs: Any) -> int:
+        if not hasattr(self, "q_"):
+            raise MLNValueError("This SMDPQLearner is not fitted yet; call fit(env, n_episodes).")
+        key = self._key(obs)
+        if self.projection_ is not None:
+            return int(self._index[int(key)]) if int(key) in self._index else -1
+        return self._pyindex.get(key, -1)
+
+    def q_values(self, obs: Any) -> np.ndarray:
+        """Return ``Q(s, .)`` of a state (``q_init`` everywhere for a state never met)."""
+        r = self._lookup(obs)
+        return np.full(self.n_actions_, float(self.q_init)) if r < 0 else self.q_[r].copy()
+
+    def predict(self, obs: Any) -> int:
+        """Return the greedy option of a state (the lowest index among equal values)."""
+        return int(np.argmax(self.q_values(obs)))
+
+    def value_stats(self, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return per option the running mean, variance (inf if never updated) and count."""
+        r = self._lookup(obs)
+        if r < 0:
+            z = np.zeros(self.n_actions_, dtype=np.int64)
+            return np.full(self.n_actions_, float(self.q_init)), np.full(self.n_actions_, np.inf), z
+        var = np.where(self.counts_[r] > 0, self.q_var_[r], np.inf)
+        return self.q_mean_[r].copy(), var, self.counts_[r].copy()
