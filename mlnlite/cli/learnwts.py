@@ -55,9 +55,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--learn-hard", action="store_true", help="learn weights of hard formulas")
     p.add_argument(
         "--counts",
-        choices=("auto", "exact", "mcsat"),
+        choices=("auto", "exact", "mcsat", "gibbs"),
         default="auto",
-        help="expected counts for -d: exact enumeration, MC-SAT, or exact when small [auto]",
+        help="expected counts for -d: exact, MC-SAT, Gibbs, or exact when small [auto]",
     )
     p.add_argument("--samples", type=int, default=100, help="MC-SAT samples per iteration")
     p.add_argument("-seed", type=int, default=0, help="random seed [0]")

@@ -14,7 +14,7 @@ import numpy as np
 
 from mlnlite.grounding.network import GroundNetwork
 
-__all__ = ["mcsat_states"]
+__all__ = ["gibbs_states", "mcsat_states"]
 
 # Kernel inputs depend only on the clauses, which re-weighting keeps (same arrays).
 _CACHE: list[tuple[np.ndarray, tuple]] = []
@@ -89,5 +89,36 @@ def mcsat_states(
         mcsat_chunk(
             kn, st, blk, soft_w, hard, 1, False, moves, p_walk, noise, temperature, dummy, log
         )
+        out[i] = st[0]
+    return out
+
+
+def gibbs_states(
+    net: GroundNetwork, n: int, start: np.ndarray, seed: int, *, burn_in: int = 10
+) -> np.ndarray:
+    """Return ``n`` Gibbs-sampling worlds (one sweep apart, blocks jointly), after ``burn_in``.
+
+    Uses :func:`mlnlite.inference.kernels.gibbs.gibbs_chunk` with the hard-clause
+    weight of :func:`mlnlite.inference.marginal.gibbs.gibbs`; ``start`` must satisfy
+    every hard clause and block.
+    """
+    from mlnlite.inference.arrays import kernel_blocks, soft_total
+    from mlnlite.inference.kernels.engine import make_state
+    from mlnlite.inference.kernels.engine import seed as seed_kernels
+    from mlnlite.inference.kernels.gibbs import gibbs_chunk
+
+    seed_kernels(int(seed) % (2**32))
+    kn = _kernel_net(net)
+    truth = np.ascontiguousarray(start, dtype=np.bool_).copy()
+    blk = kernel_blocks(net, truth)
+    w = np.where(net.hard, 1000.0 + 2.0 * soft_total(net), net.weights).astype(np.float64)
+    st = make_state(truth, w, kn)
+    free = np.flatnonzero(net.atom_block() < 0).astype(np.int64)
+    dummy = np.zeros(net.n_atoms)
+    if burn_in > 0:
+        gibbs_chunk(kn, st, blk, free, burn_in, False, dummy, dummy)
+    out = np.empty((n, net.n_atoms), dtype=bool)
+    for i in range(n):
+        gibbs_chunk(kn, st, blk, free, 1, False, dummy, dummy)
         out[i] = st[0]
     return out

@@ -38,7 +38,7 @@ from scipy.optimize import minimize
 
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.learning.exact import DEFAULT_MAX_WORLDS
+from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, components, n_worlds
 from mlnlite.learning.optimizers import (
     GaussianPrior,
     OptimizeResult,
@@ -325,9 +325,10 @@ class DiscriminativeLearner(_Learner):
     method : {'cg', 'newton', 'vp'}, default 'cg'
         Preconditioned scaled conjugate gradient (``-dCG``, Alchemy's default),
         diagonal Newton (``-dNewton``) or voted perceptron (``-dVP``).
-    counts : {'auto', 'exact', 'mcsat'}, default 'auto'
-        Where expected counts come from: enumeration, MC-SAT, or enumeration when
-        every network has at most ``max_worlds`` worlds.
+    counts : {'auto', 'exact', 'mcsat', 'gibbs'}, default 'auto'
+        Where expected counts come from: enumeration, MC-SAT, Gibbs sampling, or
+        enumeration when every connected component has at most ``max_worlds``
+        worlds and MC-SAT otherwise.
     n_samples : int, default 100
         MC-SAT samples per network per iteration.
     prior_mean, prior_stddev, no_prior
@@ -413,8 +414,8 @@ class DiscriminativeLearner(_Learner):
         o = self._owner
         check_param("method", o, self.method, self.method in ("cg", "newton", "vp"),
                     "one of {'cg', 'newton', 'vp'}")  # fmt: skip
-        check_param("counts", o, self.counts, self.counts in ("auto", "exact", "mcsat"),
-                    "one of {'auto', 'exact', 'mcsat'}")  # fmt: skip
+        check_param("counts", o, self.counts, self.counts in ("auto", "exact", "mcsat", "gibbs"),
+                    "one of {'auto', 'exact', 'mcsat', 'gibbs'}")  # fmt: skip
         s = self.n_samples
         check_param("n_samples", o, s, isinstance(s, int) and s >= 2, "an int in [2, inf)")
 
@@ -433,10 +434,15 @@ class DiscriminativeLearner(_Learner):
     def _oracle(self, networks: list[GroundNetwork], n: int) -> ExactOracle | SamplingOracle:
         use_exact = self.counts == "exact"
         if self.counts == "auto":
-            use_exact = all(_n_worlds(net) <= self.max_worlds for net in networks)
+            use_exact = all(
+                n_worlds(c) <= self.max_worlds for net in networks for c in components(net)
+            )
         if use_exact:
             return ExactOracle(networks, n, max_worlds=self.max_worlds)
-        return SamplingOracle(networks, n, n_samples=self.n_samples, seed=self.seed)
+        sampler = "gibbs" if self.counts == "gibbs" else "mcsat"
+        return SamplingOracle(
+            networks, n, n_samples=self.n_samples, seed=self.seed, sampler=sampler
+        )
 
     def _fit(
         self, networks: list[GroundNetwork], n: int, init: np.ndarray, learn: np.ndarray
@@ -475,8 +481,3 @@ class DiscriminativeLearner(_Learner):
         if bar is not None:
             bar.close()
         self._finish(res)
-
-
-def _n_worlds(net: GroundNetwork) -> float:
-    n_free = net.n_atoms - len(net.block_atoms)
-    return float(2.0**n_free * np.prod(np.diff(net.block_ptr).astype(float)))

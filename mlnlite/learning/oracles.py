@@ -25,7 +25,7 @@ import numpy as np
 
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.counts import check_labels, true_counts
-from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, Enumeration
+from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, Enumeration, components
 
 __all__ = ["ExactOracle", "Moments", "SamplingOracle", "network_key"]
 
@@ -71,7 +71,7 @@ def network_key(net: GroundNetwork) -> str:
 
 
 class ExactOracle:
-    """Exact moments of the clause counts by enumeration (small networks only).
+    """Exact moments of the clause counts by enumeration (small components only).
 
     Parameters
     ----------
@@ -101,12 +101,14 @@ class ExactOracle:
         multiplicity: dict[str, float] = {}
         for i, net in enumerate(networks):
             x = check_labels(net, what=f"training database {i + 1}")
-            key = network_key(net)
-            if key not in enums:
-                enums[key] = Enumeration.of(net, n_origins, max_worlds)
             m = 1.0 if network_weights is None else float(network_weights[i])
-            multiplicity[key] = multiplicity.get(key, 0.0) + m
             observed += m * true_counts(net, x, n_origins)
+            # Independent components are enumerated separately, identical ones once.
+            for comp in components(net):
+                key = network_key(comp)
+                if key not in enums:
+                    enums[key] = Enumeration.of(comp, n_origins, max_worlds)
+                multiplicity[key] = multiplicity.get(key, 0.0) + m
         self._groups = [(enums[k], m) for k, m in multiplicity.items()]
         self.observed = observed
 
@@ -146,9 +148,10 @@ class SamplingOracle:
     n_samples : int, default 100
         Samples per network and per call (Alchemy's default is 5 MC-SAT steps; more
         samples give a less noisy gradient and a usable Hessian estimate).
-    sampler : callable, optional
-        ``sampler(weighted_network, n, start_state, seed) -> bool [n, n_atoms]``;
-        defaults to MC-SAT from :mod:`mlnlite.inference`.
+    sampler : {'mcsat', 'gibbs'} or callable, default 'mcsat'
+        MC-SAT or Gibbs sampling (blocks jointly) with the kernels of
+        :mod:`mlnlite.inference`, or any
+        ``sampler(weighted_network, n, start_state, seed) -> bool [n, n_atoms]``.
     seed : int, default 0
         Seed of the first call; each call uses the next one.
     """
@@ -161,7 +164,7 @@ class SamplingOracle:
         n_origins: int,
         *,
         n_samples: int = 100,
-        sampler: StateSampler | None = None,
+        sampler: str | StateSampler = "mcsat",
         seed: int = 0,
     ) -> None:
         self.n_origins = n_origins
@@ -174,7 +177,7 @@ class SamplingOracle:
             np.zeros(n_origins),
         )
         self.n_samples = n_samples
-        self.sampler = sampler if sampler is not None else default_sampler
+        self.sampler = _SAMPLERS[sampler] if isinstance(sampler, str) else sampler
         self.seed = seed
         # Chains start at the training world (a state satisfying the hard clauses).
         self._starts = [x.copy() for x in self.labels]
@@ -215,8 +218,16 @@ class SamplingOracle:
         return out
 
 
-def default_sampler(net: GroundNetwork, n: int, start: np.ndarray, seed: int) -> np.ndarray:
-    """Draw ``n`` MC-SAT worlds of ``net`` with :mod:`mlnlite.inference` (see its docs)."""
+def _mcsat(net: GroundNetwork, n: int, start: np.ndarray, seed: int) -> np.ndarray:
     from mlnlite.learning._mcsat_adapter import mcsat_states
 
     return mcsat_states(net, n, start, seed)
+
+
+def _gibbs(net: GroundNetwork, n: int, start: np.ndarray, seed: int) -> np.ndarray:
+    from mlnlite.learning._mcsat_adapter import gibbs_states
+
+    return gibbs_states(net, n, start, seed)
+
+
+_SAMPLERS: dict[str, StateSampler] = {"mcsat": _mcsat, "gibbs": _gibbs}

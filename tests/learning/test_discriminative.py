@@ -15,6 +15,7 @@ CASES = [
     dict(block_sizes=(3,)),
     dict(block_sizes=(2, 2), n_hard=2),
     dict(n_atoms=7, n_clauses=14, n_origins=4, n_hard=2),
+    dict(n_atoms=9, n_clauses=4, n_origins=3, block_sizes=(2, 2), n_hard=1),  # disconnected
 ]
 
 
