@@ -101,6 +101,7 @@ class SMDPQLearner:
         starts: np.ndarray | None = None,
         progress: Callable[[int], None] | None = None,
         compiled: bool = True,
+        env_seed: int | None = None,
     ) -> SMDPQLearner:
         """Learn from scratch for ``n_episodes`` episodes of ``env``.
 
@@ -119,6 +120,9 @@ class SMDPQLearner:
         compiled : bool
             Use the compiled kernels when the env has them (False forces
             ``env.step``; both give identical results).
+        env_seed : int, optional
+            Seed of the env's ``reset``; derived from ``seed`` when None (an
+            experiment passes one per run so that its learners meet the same worlds).
 
         Returns
         -------
@@ -130,7 +134,8 @@ class SMDPQLearner:
         self._setup(base)
         ss = np.random.SeedSequence(self.seed)
         self._rng = np.random.default_rng(ss.spawn(1)[0])
-        env_seed = int(ss.generate_state(1)[0])
+        if env_seed is None:
+            env_seed = int(ss.generate_state(1)[0])
         return self._run(env, n_episodes, starts, progress, compiled, env_seed)
 
     def partial_fit(

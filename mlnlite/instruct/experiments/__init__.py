@@ -1,0 +1,31 @@
+"""Experiments: declarative descriptions, backends (local pool, Ray), curves and plots.
+
+>>> from mlnlite.instruct.experiments import get_experiment, run_experiment, plot
+>>> exp = get_experiment("transporter-smdpq").with_overrides(n_runs=4, n_episodes=2000)
+>>> out = run_experiment(exp, "out/transporter")        # doctest: +SKIP
+>>> plot(out)                                           # doctest: +SKIP
+"""
+
+from mlnlite.instruct.experiments.definitions import EXPERIMENTS, get_experiment
+from mlnlite.instruct.experiments.plotting import plot
+from mlnlite.instruct.experiments.runner import (
+    aggregate,
+    reference_line,
+    run_experiment,
+    run_one,
+    summarize,
+)
+from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
+
+__all__ = [
+    "EXPERIMENTS",
+    "Experiment",
+    "LearnerSpec",
+    "aggregate",
+    "get_experiment",
+    "plot",
+    "reference_line",
+    "run_experiment",
+    "run_one",
+    "summarize",
+]

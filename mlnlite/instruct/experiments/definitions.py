@@ -1,0 +1,82 @@
+"""The shipped experiments: the SMDP-Q baselines of thesis figs 3.3, 3.5 and 4.3/4.4.
+
+Later issues add learners (instruction models) to these definitions; the domain,
+episodes, runs and seeds stay, so curves remain comparable.
+"""
+
+from __future__ import annotations
+
+from domains.game import option_mdp_kwargs
+from mlnlite.errors import MLNValueError
+from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
+
+# Thesis 3.5.3: epsilon = 0.07, alpha = 0.1 (used for every SMDP-Q baseline here).
+SMDPQ = LearnerSpec("SMDP-Q", alpha=0.1, epsilon=0.07)
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment(
+            name="transporter-smdpq",
+            domain="transporter",
+            learners=(SMDPQ,),
+            n_episodes=15000,
+            n_runs=50,
+            metric="return",
+            smooth=250,
+            title="Transporter: SMDP Q-learning (thesis Fig 3.3 baseline)",
+            description="Fig 3.3 baseline: SMDP-Q on the Transporter, 15,000 episodes, 50 runs.",
+        ),
+        Experiment(
+            name="game-dos-training",
+            domain="game",
+            learners=(SMDPQ,),
+            n_episodes=60000,
+            n_runs=50,
+            env_kwargs=option_mdp_kwargs(size=5),
+            metric="steps",
+            smooth=1000,
+            title="Game: DOS training in the option MDP (thesis Fig 3.5 baseline)",
+            description="Fig 3.5: the option-MDP training of DOS, 60,000 episodes, 50 runs.",
+        ),
+        Experiment(
+            name="sorter-exp1-smdpq",
+            domain="sorter",
+            learners=(SMDPQ,),
+            n_episodes=1000,
+            n_runs=50,
+            starts="sorter_color_blocks",
+            block=200,
+            metric="steps",
+            smooth=10,
+            title="Sorter experiment 1: a colour replaced every 200 episodes (Fig 4.3)",
+            description="Fig 4.3 baseline: SMDP-Q, one start per 200 episodes, then a new colour.",
+        ),
+        Experiment(
+            name="sorter-exp2-smdpq",
+            domain="sorter",
+            learners=(SMDPQ,),
+            n_episodes=1000,
+            n_runs=50,
+            env_kwargs={"random_start": True},
+            metric="steps",
+            smooth=25,
+            title="Sorter experiment 2: random starts (Fig 4.4)",
+            description="Fig 4.4 setting: SMDP-Q with random starts, 1000 episodes, 50 runs.",
+        ),
+    )
+}
+
+
+def get_experiment(name: str) -> Experiment:
+    """Return a shipped experiment by name."""
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        import difflib
+
+        close = difflib.get_close_matches(name, EXPERIMENTS, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise MLNValueError(
+            f"Unknown experiment {name!r}.{hint} The experiments are: {', '.join(EXPERIMENTS)}."
+        ) from None

@@ -1,0 +1,258 @@
+"""Run an experiment: every (learner, run) task, saved as it finishes, resumable.
+
+Layout of an output directory::
+
+    config.json           the experiment, its fingerprint, the reference line
+    runs/L<j>_R<i>.npz    one run: per-episode return, disc_return, steps, time
+    curves.npz            per learner and metric: mean and std over runs, smoothed
+    curves.csv            the same as a table, one row per episode
+    plot.png              written by :func:`mlnlite.instruct.experiments.plotting.plot`
+
+A directory that already holds runs of the same experiment (same fingerprint) is
+resumed: only the missing runs are computed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mlnlite.errors import MLNValueError
+from mlnlite.instruct.experiments.backends import BACKENDS, Task, run_local, run_ray
+from mlnlite.instruct.experiments.spec import METRICS, Experiment
+from mlnlite.instruct.qlearning import SMDPQLearner
+
+
+def run_one(exp_data: dict[str, Any], learner: int, run: int) -> dict[str, Any]:
+    """Run one learner once; a pure function of its arguments (any backend calls it)."""
+    exp = Experiment.from_dict(exp_data)
+    spec = exp.learners[learner]
+    env_seed, seed = exp.seeds(run, learner)
+    q = SMDPQLearner(
+        alpha=spec.alpha,
+        epsilon=spec.epsilon,
+        projection=spec.projection,
+        q_init=spec.q_init,
+        seed=seed,
+    )
+    q.fit(exp.make_env(), exp.n_episodes, starts=exp.start_schedule(), env_seed=env_seed)
+    out: dict[str, Any] = {m: q.history_[m].astype(np.float32) for m in METRICS}
+    out["n_states"] = np.int64(q.n_states_)
+    return out
+
+
+def reference_line(exp: Experiment) -> dict[str, Any] | None:
+    """Return the exact optimum of the experiment's metric, or None where there is none."""
+    env = exp.make_env()
+    if exp.domain == "transporter":
+        from domains.solvers import transporter_value_iteration
+
+        sol = transporter_value_iteration(env.params)
+        value = {"return": sol.start_value, "disc_return": sol.start_value, "time": sol.start_time}
+        if exp.metric in value:
+            return {"value": value[exp.metric], "label": "optimum (value iteration)"}
+    if exp.domain == "game" and env.n_adversaries == 2 and exp.metric == "steps":
+        from domains.solvers import game_value_iteration
+
+        try:
+            sol = game_value_iteration(env)
+        except MLNValueError:
+            return None
+        return {"value": sol.start_steps, "label": "optimum (value iteration, option MDP)"}
+    if exp.domain == "sorter" and exp.metric == "steps":
+        from domains.solvers import sorter_optimum
+
+        obs, _ = env.reset(seed=0)
+        return {
+            "value": float(sorter_optimum(env, obs).min_steps),
+            "label": "optimum (exact search)",
+        }
+    return None
+
+
+def _run_path(out: Path, learner: int, run: int) -> Path:
+    return out / "runs" / f"L{learner}_R{run:03d}.npz"
+
+
+def _save_npz(path: Path, arrays: dict[str, Any]) -> None:
+    # Write then rename, so an interrupted experiment never leaves half a run behind.
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    os.close(fd)
+    os.chmod(tmp, 0o644)
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, path)
+
+
+def _prepare(exp: Experiment, out: Path) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    cfg_path = out / "config.json"
+    fp = exp.fingerprint()
+    if cfg_path.exists():
+        old = json.loads(cfg_path.read_text())
+        if old.get("fingerprint") != fp:
+            raise MLNValueError(
+                f"{out} holds results of a different experiment "
+                f"({old.get('experiment', {}).get('name')!r}, "
+                f"fingerprint {old.get('fingerprint')}); choose another --out or delete it."
+            )
+        if old.get("experiment", {}).get("n_runs") == exp.n_runs:
+            return old
+    cfg = {"experiment": exp.to_dict(), "fingerprint": fp, "reference": reference_line(exp)}
+    cfg_path.write_text(json.dumps(cfg, indent=2))
+    return cfg
+
+
+def run_experiment(
+    exp: Experiment,
+    out: str | Path,
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run every missing run of ``exp`` into ``out`` and write its curves.
+
+    Parameters
+    ----------
+    exp : Experiment
+        What to run.
+    out : path
+        Output directory (created; resumed when it holds runs of ``exp``).
+    backend : {"local", "ray"}
+        Local process pool (default) or Ray.
+    workers : int, optional
+        Processes of the local pool (all cores by default; 1 runs in-process).
+    address : str, optional
+        Ray cluster address; None starts a local Ray.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    pathlib.Path
+        The output directory.
+    """
+    if backend not in BACKENDS:
+        raise MLNValueError(
+            f"The 'backend' parameter must be one of {BACKENDS}. Got {backend!r} instead."
+        )
+    out = Path(out)
+    _prepare(exp, out)
+    tasks: list[Task] = [
+        (j, i)
+        for j in range(len(exp.learners))
+        for i in range(exp.n_runs)
+        if not _run_path(out, j, i).exists()
+    ]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = len(exp.learners) * exp.n_runs
+        bar = tqdm(
+            total=total, initial=total - len(tasks), desc=exp.name, unit="run", file=sys.stderr
+        )
+
+    def on_result(task: Task, result: dict[str, Any]) -> None:
+        _save_npz(_run_path(out, *task), result)
+        if bar is not None:
+            bar.update(1)
+
+    data = exp.to_dict()
+    try:
+        if tasks:
+            if backend == "ray":
+                run_ray(run_one, data, tasks, on_result, address=address)
+            else:
+                run_local(run_one, data, tasks, on_result, workers=workers)
+    finally:
+        if bar is not None:
+            bar.close()
+    aggregate(out)
+    return out
+
+
+def _smooth(x: np.ndarray, w: int) -> np.ndarray:
+    """Trailing moving average over the last ``w`` episodes (shorter at the start)."""
+    if w <= 1:
+        return x.astype(np.float64)
+    c = np.cumsum(np.insert(x.astype(np.float64), 0, 0.0, axis=-1), axis=-1)
+    n = x.shape[-1]
+    idx = np.arange(1, n + 1)
+    lo = np.maximum(idx - w, 0)
+    return (c[..., idx] - c[..., lo]) / (idx - lo)
+
+
+def aggregate(out: str | Path) -> dict[str, np.ndarray]:
+    """Combine the saved runs of ``out`` into ``curves.npz`` and ``curves.csv``."""
+    out = Path(out)
+    cfg = json.loads((out / "config.json").read_text())
+    exp = Experiment.from_dict(cfg["experiment"])
+    curves: dict[str, np.ndarray] = {}
+    cols: list[tuple[str, np.ndarray]] = []
+    for j, spec in enumerate(exp.learners):
+        paths = [_run_path(out, j, i) for i in range(exp.n_runs)]
+        missing = [p.name for p in paths if not p.exists()]
+        if missing:
+            raise MLNValueError(
+                f"{out} lacks {len(missing)} runs (e.g. {missing[0]}); run it again to resume."
+            )
+        runs = [np.load(p) for p in paths]
+        curves[f"{spec.label}/n_runs"] = np.array(len(runs))
+        curves[f"{spec.label}/n_states"] = np.array([int(r["n_states"]) for r in runs])
+        for m in METRICS:
+            x = np.stack([r[m].astype(np.float64) for r in runs])
+            s = _smooth(x, exp.smooth)
+            for name, arr in (
+                ("mean", x.mean(0)),
+                ("std", x.std(0)),
+                ("smooth_mean", s.mean(0)),
+                ("smooth_std", s.std(0)),
+            ):
+                curves[f"{spec.label}/{m}/{name}"] = arr
+            cols.append((f"{spec.label}:{m}:mean", x.mean(0)))
+            if m == exp.metric:
+                cols.append((f"{spec.label}:{m}:std", x.std(0)))
+    np.savez_compressed(out / "curves.npz", **curves)
+    header = ",".join(["episode", *(c for c, _ in cols)])
+    table = np.column_stack([np.arange(1, exp.n_episodes + 1), *(v for _, v in cols)])
+    np.savetxt(out / "curves.csv", table, delimiter=",", header=header, comments="", fmt="%.6g")
+    return curves
+
+
+def summarize(out: str | Path) -> list[dict[str, Any]]:
+    """Return per learner the metric in the last 10% of episodes and when it neared the optimum."""
+    out = Path(out)
+    cfg = json.loads((out / "config.json").read_text())
+    exp = Experiment.from_dict(cfg["experiment"])
+    curves = np.load(out / "curves.npz")
+    ref = cfg.get("reference")
+    rows = []
+    tail = max(1, exp.n_episodes // 10)
+    for spec in exp.learners:
+        mean = curves[f"{spec.label}/{exp.metric}/mean"]
+        sm = curves[f"{spec.label}/{exp.metric}/smooth_mean"]
+        row: dict[str, Any] = {
+            "learner": spec.label,
+            "metric": exp.metric,
+            "first": float(mean[: max(1, exp.n_episodes // 100)].mean()),
+            "final": float(mean[-tail:].mean()),
+            "n_runs": int(curves[f"{spec.label}/n_runs"]),
+        }
+        if ref is not None:
+            target = ref["value"]
+            close = np.abs(sm - target) <= 0.05 * abs(target)
+            hit = np.flatnonzero(close)
+            row["optimum"] = float(target)
+            row["within_5pct_at"] = int(hit[0]) + 1 if hit.size else None
+        rows.append(row)
+    return rows
