@@ -35,9 +35,12 @@ class TransporterSolution:
 
 
 def _sweep(
-    params: TransporterParams, policy: np.ndarray | None
+    params: TransporterParams, policy: np.ndarray | None, epsilon: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Backward induction over position; evaluates ``policy`` if given, else optimises."""
+    """Backward induction over position; evaluates ``policy`` if given, else optimises.
+
+    With ``epsilon`` > 0 the evaluated behaviour is epsilon-greedy around the policy.
+    """
     pr = params
     shape_n, w_n, L = 3, pr.max_weight + 1, pr.length
     q = np.zeros((shape_n, w_n, L + 1, 2, 3))
@@ -62,8 +65,9 @@ def _sweep(
                         if policy is not None
                         else int(np.argmax(q[shape, w, pos, arm]))
                     )
-                    v[shape, w, pos, arm] = q[shape, w, pos, arm, a_star]
-                    t[shape, w, pos, arm] = qt[shape, w, pos, arm, a_star]
+                    qs, ts = q[shape, w, pos, arm], qt[shape, w, pos, arm]
+                    v[shape, w, pos, arm] = (1 - epsilon) * qs[a_star] + epsilon * qs.mean()
+                    t[shape, w, pos, arm] = (1 - epsilon) * ts[a_star] + epsilon * ts.mean()
     return q, v, t
 
 
@@ -93,9 +97,9 @@ def transporter_value_iteration(params: TransporterParams | None = None) -> Tran
 
 
 def transporter_policy_value(
-    params: TransporterParams, policy: np.ndarray
+    params: TransporterParams, policy: np.ndarray, epsilon: float = 0.0
 ) -> tuple[np.ndarray, float]:
-    """Evaluate a deterministic policy exactly.
+    """Evaluate a deterministic (or epsilon-greedy) policy exactly.
 
     Parameters
     ----------
@@ -103,6 +107,9 @@ def transporter_policy_value(
         The configuration.
     policy : numpy.ndarray
         Option per state, shaped ``[3, max_weight + 1, length + 1, 2]``.
+    epsilon : float
+        Evaluate the epsilon-greedy behaviour around ``policy`` (what an
+        epsilon-greedy learner earns once it has learned ``policy``).
 
     Returns
     -------
@@ -111,5 +118,5 @@ def transporter_policy_value(
     start_value : float
         Its expected return from the start distribution.
     """
-    _, v, _ = _sweep(params, policy)
+    _, v, _ = _sweep(params, policy, epsilon)
     return v, _start_mean(params, v)

@@ -132,6 +132,17 @@ def test_value_iteration_is_optimal_and_matches_simulation(solution):
     assert abs(np.mean(returns) - solution.start_value) < 4 * se
 
 
+def test_epsilon_greedy_evaluation(solution):
+    pr = TransporterParams()
+    values = [transporter_policy_value(pr, solution.policy, e)[1] for e in (0.0, 0.07, 0.5)]
+    assert values[0] == pytest.approx(solution.start_value)
+    assert values[0] > values[1] > values[2]
+    # epsilon = 1 is the uniform random policy, whatever policy it is built around
+    other = np.zeros_like(solution.policy)
+    v1 = transporter_policy_value(pr, other, 1.0)[1]
+    assert v1 == pytest.approx(transporter_policy_value(pr, solution.policy, 1.0)[1])
+
+
 @settings(max_examples=15, deadline=None)
 @given(
     length=st.integers(2, 6),

@@ -30,7 +30,10 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="game-dos-training",
             domain="game",
-            learners=(SMDPQ,),
+            # Q0 = -20 (ours, near the true values of about -20): with the optimistic
+            # Q0 = 0 the 31,250-state table is still exploring after 60,000
+            # episodes (71 steps per episode at the end, against 36 with Q0 = -20).
+            learners=(LearnerSpec("SMDP-Q", alpha=0.1, epsilon=0.07, q_init=-20.0),),
             n_episodes=60000,
             n_runs=50,
             env_kwargs=option_mdp_kwargs(size=5),

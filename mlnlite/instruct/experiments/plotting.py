@@ -55,6 +55,9 @@ def plot(out: str | Path, path: str | Path | None = None) -> Path:
         ax.axhline(
             ref["value"], color="k", ls="--", lw=1, label=f"{ref['label']}: {ref['value']:.4g}"
         )
+        if "explore_value" in ref:
+            v = ref["explore_value"]
+            ax.axhline(v, color="k", ls=":", lw=1, label=f"{ref['explore_label']}: {v:.4g}")
     if exp.starts == "sorter_color_blocks":
         for b in range(exp.block, exp.n_episodes, exp.block):
             ax.axvline(b + 0.5, color="grey", lw=0.6, ls=":")

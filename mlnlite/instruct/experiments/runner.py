@@ -51,12 +51,19 @@ def reference_line(exp: Experiment) -> dict[str, Any] | None:
     """Return the exact optimum of the experiment's metric, or None where there is none."""
     env = exp.make_env()
     if exp.domain == "transporter":
-        from domains.solvers import transporter_value_iteration
+        from domains.solvers import transporter_policy_value, transporter_value_iteration
 
         sol = transporter_value_iteration(env.params)
         value = {"return": sol.start_value, "disc_return": sol.start_value, "time": sol.start_time}
         if exp.metric in value:
-            return {"value": value[exp.metric], "label": "optimum (value iteration)"}
+            ref = {"value": value[exp.metric], "label": "optimum (value iteration)"}
+            eps = {ls.epsilon for ls in exp.learners}
+            if exp.metric != "time" and len(eps) == 1 and next(iter(eps)) > 0:
+                # What an epsilon-greedy learner earns once it knows the optimal policy.
+                e = next(iter(eps))
+                ref["explore_value"] = transporter_policy_value(env.params, sol.policy, e)[1]
+                ref["explore_label"] = f"optimal policy with epsilon = {e:g} exploration"
+            return ref
     if exp.domain == "game" and env.n_adversaries == 2 and exp.metric == "steps":
         from domains.solvers import game_value_iteration
 
