@@ -18,7 +18,7 @@ __all__ = ["learned_mln_text"]
 
 
 def _weight(w: float) -> str:
-    return f"{w:.6g}"
+    return f"{w:.8g}"
 
 
 def learned_mln_text(ts: TrainingSet, weights: np.ndarray, header: str = "") -> str:
@@ -53,7 +53,10 @@ def learned_mln_text(ts: TrainingSet, weights: np.ndarray, header: str = "") -> 
         if f >= n_user:
             lines.append("// unit clause added by learnwts")
         elif f >= 0:
-            lines.append(f"// {mln.formulas[f]}")
+            wf = mln.formulas[f]
+            # A formula without a weight is shown as written, not with a placeholder 0.
+            shown = wf.formula if (wf.weight is None and not wf.hard) else wf
+            lines.append(f"// {shown}")
         for k in ks:
             text = ts.clause_texts[k]
             if ts.hard[k]:
