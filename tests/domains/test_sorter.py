@@ -137,3 +137,16 @@ def test_reset_option_errors():
     with pytest.raises(MLNValueError, match="options are 'colors' and 'robot'"):
         env.reset(options={"colours": (0,)})
     np.testing.assert_array_equal(env.reset(options={"robot": 2})[0][:2], [2, 0])
+
+
+def test_evidence_reads_into_the_engines_database():
+    from mlnlite.io import parse_db, parse_mln
+
+    mln = parse_mln(SORTER_DECLARATIONS)
+    env = SorterEnv()
+    env.reset(seed=0)
+    env.step(A["Pickup"])
+    db = parse_db("\n".join(env.evidence()), mln)
+    for pred, args, value in env.ground_atoms():
+        assert db.value(pred, args) == (1.0 if value else 0.0)
+    assert db.value("Color", ("O1", "C2")) == "absent"  # only true colours are listed
