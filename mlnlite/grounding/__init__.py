@@ -1,5 +1,16 @@
 """Ground networks and the grounder that builds them from a model and evidence."""
 
+from mlnlite.grounding.evidence import QuerySpec, parse_query
+from mlnlite.grounding.grounder import ClauseEstimate, estimate, ground, ground_many
 from mlnlite.grounding.network import FixedAtoms, GroundNetwork
 
-__all__ = ["FixedAtoms", "GroundNetwork"]
+__all__ = [
+    "ClauseEstimate",
+    "FixedAtoms",
+    "GroundNetwork",
+    "QuerySpec",
+    "estimate",
+    "ground",
+    "ground_many",
+    "parse_query",
+]

@@ -1,0 +1,354 @@
+"""Evidence as sorted key arrays, and the world assumption of every predicate.
+
+Each ground atom of predicate ``p`` has an integer *key*: the mixed-radix
+number of its arguments' positions within their types' domains. Evidence is
+kept as sorted key arrays per predicate, so that looking up the truth value
+of a million candidate atoms is one ``searchsorted``.
+
+World assumptions, as in Alchemy: a predicate with atoms in the database is
+closed-world (an absent atom is false) unless named by ``-ow``; a query
+predicate, or one without atoms in the database, is open-world unless named by
+``-cw``; Tuffy's ``*`` declares a predicate closed-world. Query atoms are always
+open, but a database atom of a query predicate is evidence for that atom.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mlnlite.errors import MLNEvidenceError, MLNGroundingError
+from mlnlite.io.db_reader import Database
+from mlnlite.logic.model import MLN, Domains
+from mlnlite.logic.syntax import PredicateDecl
+
+TRUE, FALSE, UNKNOWN = np.int8(1), np.int8(0), np.int8(-1)
+_MAX_KEY = 2**62
+
+
+@dataclass(frozen=True)
+class QuerySpec:
+    """A query: a predicate, optionally with some arguments fixed (``advisedBy(x, Ida)``)."""
+
+    predicate: str
+    args: tuple[str | None, ...] | None = None  # None: every atom; per position constant or None
+
+    def __str__(self) -> str:
+        if self.args is None:
+            return self.predicate
+        return f"{self.predicate}({','.join(a or '_' for a in self.args)})"
+
+
+def parse_query(text: str, mln: MLN) -> list[QuerySpec]:
+    """Parse ``Pred``, ``Pred/2`` or ``Pred(x, Const)`` items separated by commas."""
+    specs: list[QuerySpec] = []
+    depth, cur = 0, ""
+    items: list[str] = []
+    for ch in text:
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        if ch == "," and depth == 0:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    items.append(cur)
+    for item in (i.strip() for i in items):
+        if not item:
+            continue
+        if "(" in item:
+            name, _, rest = item.partition("(")
+            decl = mln.predicate(name.strip())
+            args = [a.strip() for a in rest.rstrip(")").split(",")]
+            if len(args) != decl.arity:
+                raise MLNEvidenceError(
+                    f"query atom {item} has {len(args)} arguments; {decl.name} takes {decl.arity}"
+                )
+            specs.append(
+                QuerySpec(decl.name, tuple(None if a[:1].islower() else a for a in args))
+            )
+        else:
+            specs.append(QuerySpec(mln.predicate(item).name))
+    return specs
+
+
+@dataclass
+class PredicateTable:
+    """Everything the grounder needs about one predicate."""
+
+    index: int
+    decl: PredicateDecl
+    domains: list[np.ndarray]  # constant ids per argument position
+    strides: np.ndarray  # int64 per position
+    n_atoms: int
+    closed_world: bool
+    true_keys: np.ndarray  # sorted int64
+    false_keys: np.ndarray  # sorted int64 (explicit; only matters for open-world)
+    unknown_keys: np.ndarray  # sorted int64 (explicit '?', and soft evidence)
+    soft_keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    soft_probs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    is_query: bool = False
+    query_keys: np.ndarray | None = None  # sorted; None = every atom of a query predicate
+    label_true: np.ndarray | None = None  # training: keys true in the database
+    label_unknown: np.ndarray | None = None  # training: keys '?' in the database
+
+    def values(self, keys: np.ndarray) -> np.ndarray:
+        """Return TRUE/FALSE/UNKNOWN (int8) for each key."""
+        out = np.full(len(keys), FALSE if self.closed_world else UNKNOWN, dtype=np.int8)
+        if self.closed_world:
+            out[_member(keys, self.unknown_keys)] = UNKNOWN
+        else:
+            out[_member(keys, self.false_keys)] = FALSE
+        out[_member(keys, self.true_keys)] = TRUE
+        return out
+
+    def decode(self, keys: np.ndarray) -> np.ndarray:
+        """Return constant ids, one column per argument, for atom keys."""
+        cols = [
+            dom[(keys // stride) % len(dom)]
+            for dom, stride in zip(self.domains, self.strides, strict=True)
+        ]
+        if not cols:
+            return np.zeros((len(keys), 0), dtype=np.int32)
+        return np.stack(cols, axis=1).astype(np.int32)
+
+
+def _member(keys: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
+    if len(sorted_set) == 0:
+        return np.zeros(len(keys), dtype=bool)
+    pos = np.searchsorted(sorted_set, keys)
+    pos = np.minimum(pos, len(sorted_set) - 1)
+    return sorted_set[pos] == keys
+
+
+@dataclass
+class EvidenceTables:
+    """Domains, constant lookups and per-predicate evidence for one database."""
+
+    mln: MLN
+    domains: Domains
+    predicates: dict[str, PredicateTable]
+    type_position: dict[str, np.ndarray]  # type -> position of constant id in the type, or -1
+    const_int: np.ndarray  # int64 value of integer constants
+    const_is_int: np.ndarray  # bool
+    functions: dict[str, tuple[np.ndarray, np.ndarray]]  # name -> (sorted arg keys, value ids)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_constants(self) -> int:
+        """Number of distinct constants."""
+        return len(self.domains.constant_names)
+
+    def keys_for(self, table: PredicateTable, args: Sequence[np.ndarray]) -> np.ndarray:
+        """Return atom keys for columns of constant ids (``-1`` where a constant is out of type)."""
+        key = np.zeros(len(args[0]) if args else 1, dtype=np.int64)
+        valid = np.ones(len(key), dtype=bool)
+        for col, ty, stride in zip(args, table.decl.arg_types, table.strides, strict=True):
+            pos = self.type_position[ty][col]
+            valid &= pos >= 0
+            key += pos.astype(np.int64) * stride
+        key[~valid] = -1
+        return key
+
+
+def build_evidence(
+    mln: MLN,
+    db: Database,
+    query: Iterable[QuerySpec] = (),
+    closed_world: Iterable[str] = (),
+    open_world: Iterable[str] = (),
+    *,
+    training: bool = False,
+    domains: Domains | None = None,
+) -> EvidenceTables:
+    """Index ``db`` against ``mln`` for grounding.
+
+    With ``training``, query predicates are the learner's non-evidence
+    predicates: their database atoms become labels, not evidence.
+    """
+    domains = domains or Domains.build(mln, [db])
+    query = list(query)
+    cw = {mln.predicate(p).name for p in closed_world}
+    ow = {mln.predicate(p).name for p in open_world}
+    both = cw & ow
+    if both:
+        raise MLNEvidenceError(
+            f"predicate {sorted(both)[0]} is named both closed-world (-cw) and open-world (-ow)"
+        )
+    query_preds = {q.predicate for q in query}
+    for q in query_preds & cw:
+        raise MLNEvidenceError(
+            f"query predicate {q} cannot be closed-world: query atoms are always open"
+        )
+    n_const = len(domains.constant_names)
+    type_position: dict[str, np.ndarray] = {}
+    for ty in mln.types:
+        pos = np.full(n_const, -1, dtype=np.int64)
+        ids = np.asarray(domains.of_type.get(ty, []), dtype=np.int64)
+        pos[ids] = np.arange(len(ids))
+        type_position[ty] = pos
+    const_is_int = np.array([_is_int(c) for c in domains.constant_names], dtype=bool)
+    const_int = np.array(
+        [int(c) if ok else 0 for c, ok in zip(domains.constant_names, const_is_int, strict=True)],
+        dtype=np.int64,
+    )
+    tables: dict[str, PredicateTable] = {}
+    warnings: list[str] = []
+    for index, (name, decl) in enumerate(mln.predicates.items()):
+        doms = [np.asarray(domains.of_type.get(t, []), dtype=np.int32) for t in decl.arg_types]
+        sizes = [len(d) for d in doms]
+        n_atoms = math.prod(sizes)
+        if n_atoms >= _MAX_KEY:
+            raise MLNGroundingError(
+                f"predicate {decl.signature} has {n_atoms:.3g} ground atoms: too many to number"
+            )
+        strides = np.ones(len(sizes), dtype=np.int64)
+        for i in range(len(sizes) - 2, -1, -1):
+            strides[i] = strides[i + 1] * sizes[i + 1]
+        in_db = bool(db.atoms.get(name))
+        if name in query_preds:
+            closed = False
+        elif name in cw:
+            closed = True
+        elif name in ow:
+            closed = False
+        elif decl.closed_world is not None:
+            closed = decl.closed_world
+        else:
+            closed = in_db
+        tables[name] = PredicateTable(
+            index=index,
+            decl=decl,
+            domains=doms,
+            strides=strides,
+            n_atoms=n_atoms,
+            closed_world=closed,
+            true_keys=np.zeros(0, np.int64),
+            false_keys=np.zeros(0, np.int64),
+            unknown_keys=np.zeros(0, np.int64),
+            is_query=name in query_preds,
+        )
+    ev = EvidenceTables(
+        mln, domains, tables, type_position, const_int, const_is_int, {}, warnings
+    )
+    for name, atoms in db.atoms.items():
+        _load_atoms(ev, tables[name], atoms, training and name in query_preds)
+    for t in tables.values():
+        if t.decl.block_args and not t.closed_world:
+            _close_blocks(ev, t)
+    for q in query:
+        _mark_query(ev, tables[q.predicate], q)
+    for fname, values in db.functions.items():
+        fd = mln.functions[fname]
+        arg_pos = [type_position[t] for t in fd.arg_types]
+        keys, vals = [], []
+        for args, val in values.items():
+            k = 0
+            for a, pos_arr, t in zip(args, arg_pos, fd.arg_types, strict=True):
+                k = k * max(len(domains.of_type.get(t, [])), 1) + int(
+                    pos_arr[domains.constant_ids[a]]
+                )
+            keys.append(k)
+            vals.append(domains.constant_ids[val])
+        order = np.argsort(keys)
+        ev.functions[fname] = (
+            np.asarray(keys, np.int64)[order],
+            np.asarray(vals, np.int32)[order],
+        )
+    return ev
+
+
+def _load_atoms(
+    ev: EvidenceTables,
+    t: PredicateTable,
+    atoms: dict[tuple[str, ...], float | None],
+    as_labels: bool,
+) -> None:
+    ids = ev.domains.constant_ids
+    if not atoms:
+        return
+    arg_lists = list(atoms)
+    cols = [
+        np.fromiter((ids[a[i]] for a in arg_lists), dtype=np.int64, count=len(arg_lists))
+        for i in range(t.decl.arity)
+    ]
+    keys = ev.keys_for(t, cols) if cols else np.zeros(len(arg_lists), dtype=np.int64)
+    vals = np.array([-1.0 if v is None else v for v in atoms.values()])
+    ok = keys >= 0
+    keys, vals = keys[ok], vals[ok]
+    if as_labels:
+        t.label_true = np.unique(keys[vals == 1.0])
+        t.label_unknown = np.unique(keys[(vals != 1.0) & (vals != 0.0)])
+        return
+    t.true_keys = np.unique(keys[vals == 1.0])
+    t.false_keys = np.unique(keys[vals == 0.0])
+    soft = (vals > 0.0) & (vals < 1.0)
+    t.soft_keys = keys[soft]
+    t.soft_probs = vals[soft]
+    t.unknown_keys = np.unique(np.concatenate([keys[vals == -1.0], t.soft_keys]))
+
+
+def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
+    """An evidence-true atom of a block makes the rest of its block false."""
+    if len(t.true_keys) == 0:
+        return
+    block_stride = np.zeros(len(t.strides), dtype=bool)
+    block_stride[list(t.decl.block_args)] = True
+    cols = t.decode(t.true_keys)
+    # Every atom sharing the non-block arguments of a true atom, but for itself.
+    extra: list[np.ndarray] = []
+    for row, key in zip(cols, t.true_keys, strict=True):
+        base = key - sum(
+            int(ev.type_position[t.decl.arg_types[i]][row[i]]) * int(t.strides[i])
+            for i in t.decl.block_args
+        )
+        grid = np.array([base], dtype=np.int64)
+        for i in t.decl.block_args:
+            grid = (grid[:, None] + np.arange(len(t.domains[i]))[None, :] * t.strides[i]).ravel()
+        extra.append(grid[grid != key])
+    more = np.concatenate(extra) if extra else np.zeros(0, np.int64)
+    # A block with two true atoms contradicts itself; report the first.
+    clash = _member(more, t.true_keys)
+    if clash.any():
+        from mlnlite.errors import UnsatisfiableError
+
+        bad = more[clash][0]
+        cols = t.decode(np.array([bad]))[0]
+        names = [ev.domains.constant_names[c] for c in cols]
+        raise UnsatisfiableError(
+            f"evidence gives two true atoms in one block of {t.decl} (one is "
+            f"{t.decl.name}({','.join(names)})): the '!' argument allows exactly one"
+        )
+    t.false_keys = np.unique(np.concatenate([t.false_keys, more]))
+
+
+def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
+    if q.args is None:
+        t.query_keys = None
+        t.is_query = True
+        return
+    ids = ev.domains.constant_ids
+    grids = []
+    for i, a in enumerate(q.args):
+        if a is None:
+            grids.append(np.arange(len(t.domains[i]), dtype=np.int64))
+        else:
+            if a not in ids or ev.type_position[t.decl.arg_types[i]][ids[a]] < 0:
+                raise MLNEvidenceError(
+                    f"query {q}: constant '{a}' is not of type '{t.decl.arg_types[i]}'"
+                )
+            grids.append(np.array([ev.type_position[t.decl.arg_types[i]][ids[a]]]))
+    keys = np.zeros(1, dtype=np.int64)
+    for g, stride in zip(grids, t.strides, strict=True):
+        keys = (keys[:, None] + g[None, :] * stride).ravel()
+    prev = t.query_keys if t.query_keys is not None and t.is_query else np.zeros(0, np.int64)
+    t.query_keys = np.unique(np.concatenate([prev, keys]))
+
+
+def _is_int(text: str) -> bool:
+    return text.lstrip("-").isdigit() and text not in ("-", "")

@@ -1,0 +1,282 @@
+"""Reading Alchemy ``.db`` evidence files.
+
+One ground atom per line (several separated by spaces or commas are accepted):
+``Friends(Anna, Bob)`` is true, ``!Smokes(Chris)`` false, ``?Cancer(Bob)``
+unknown; ``Ann = motherOf(Bob)`` gives a function value. Two extensions, as in
+Tuffy and pracmln: a leading probability is soft evidence (``0.7 Smokes(Anna)``)
+and a line ``---`` separates databases in one file (:func:`read_dbs`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mlnlite.errors import MLNEvidenceError, MLNSyntaxError, SourceLocation
+from mlnlite.io.lexer import Token, tokenize
+from mlnlite.io.mln_reader import read_file_text
+from mlnlite.logic.model import MLN
+
+
+@dataclass
+class Database:
+    """Evidence for one possible world.
+
+    ``atoms[pred]`` maps argument tuples (constant names) to a value: ``1.0``
+    true, ``0.0`` false, ``None`` unknown, or a probability in (0, 1) for soft
+    evidence. ``functions[f]`` maps argument tuples to the function's value.
+    A later line about the same atom overrides an earlier one.
+    """
+
+    atoms: dict[str, dict[tuple[str, ...], float | None]] = field(default_factory=dict)
+    functions: dict[str, dict[tuple[str, ...], str]] = field(default_factory=dict)
+    type_constants: dict[str, list[str]] = field(default_factory=dict)
+    source: str = "<evidence>"
+    warnings: list[str] = field(default_factory=list)
+
+    def set(self, pred: str, args: tuple[str, ...], value: float | None) -> None:
+        """Record an atom's value."""
+        self.atoms.setdefault(pred, {})[args] = value
+
+    def value(self, pred: str, args: tuple[str, ...]) -> float | None | str:
+        """Return the recorded value, or ``"absent"``."""
+        return self.atoms.get(pred, {}).get(args, "absent")
+
+    @property
+    def n_atoms(self) -> int:
+        """Number of atoms the database mentions."""
+        return sum(len(v) for v in self.atoms.values())
+
+    def typed_constants(self, mln: MLN) -> Iterator[tuple[str, str]]:
+        """Yield ``(type, constant)`` for every constant, by the argument types it fills."""
+        for pred, table in self.atoms.items():
+            decl = mln.predicates.get(pred)
+            if decl is None:
+                continue
+            for args in table:
+                yield from zip(decl.arg_types, args, strict=False)
+        for ty, consts in self.type_constants.items():
+            for c in consts:
+                yield ty, c
+        for fname, table in self.functions.items():
+            fd = mln.functions.get(fname)
+            if fd is None:
+                continue
+            for args, val in table.items():
+                yield from zip(fd.arg_types, args, strict=False)
+                yield fd.return_type, val
+
+
+def read_db(path: str | Path, mln: MLN) -> Database:
+    """Read one ``.db`` file (all of it, ignoring ``---`` separators) against a model."""
+    dbs = read_dbs(path, mln, split=False)
+    return dbs[0]
+
+
+def read_dbs(path: str | Path, mln: MLN, *, split: bool = True) -> list[Database]:
+    """Read a ``.db`` file into one database per ``---``-separated section."""
+    p = Path(path)
+    return parse_dbs(read_file_text(p), mln, str(p), split=split)
+
+
+def parse_db(text: str, mln: MLN, filename: str = "<string>") -> Database:
+    """Parse ``.db`` text as one database."""
+    return parse_dbs(text, mln, filename, split=False)[0]
+
+
+def parse_dbs(text: str, mln: MLN, filename: str = "<string>", *, split: bool = True) -> list[Database]:
+    """Parse ``.db`` text into databases, split at ``---`` lines when ``split``."""
+    lines = text.split("\n")
+    separators = [i for i, raw in enumerate(lines, start=1) if _is_separator(raw)]
+    # Tokenise the whole text once (comments may span lines), then walk line by line.
+    tokens = tokenize(_blank_separators(lines), filename)
+    reader = _DBLineReader(mln, filename, lines)
+    dbs = [Database(source=filename)]
+    next_sep = 0
+    line_tokens: list[Token] = []
+    for tok in tokens:
+        if tok.kind in ("NEWLINE", "EOF"):
+            if line_tokens:
+                reader.read_line(line_tokens, dbs[-1])
+                line_tokens = []
+            continue
+        while next_sep < len(separators) and separators[next_sep] < tok.line:
+            if split and (dbs[-1].n_atoms or dbs[-1].functions):
+                dbs.append(Database(source=filename))
+            next_sep += 1
+        if tok.kind == "DIRECTIVE":
+            raise MLNSyntaxError("directives are not allowed in a .db file", reader.loc(tok))
+        line_tokens.append(tok)
+    return dbs
+
+
+def _is_separator(line: str) -> bool:
+    stripped = line.strip()
+    return len(stripped) >= 3 and set(stripped) == {"-"}
+
+
+def _blank_separators(lines: list[str]) -> str:
+    # '---' lines would otherwise tokenise as three minus signs.
+    return "\n".join("" if _is_separator(line) else line for line in lines)
+
+
+@dataclass
+class _DBLineReader:
+    mln: MLN
+    filename: str
+    lines: list[str]
+
+    def loc(self, tok: Token) -> SourceLocation:
+        src = self.lines[tok.line - 1] if 0 < tok.line <= len(self.lines) else ""
+        return SourceLocation(self.filename, tok.line, tok.column, src)
+
+    def read_line(self, toks: list[Token], db: Database) -> None:
+        if len(toks) >= 3 and toks[0].kind == "IDENT" and toks[1].text == "=" and toks[2].text == "{":
+            self.read_type(toks, db)
+            return
+        i = 0
+        while i < len(toks):
+            i = self.read_atom(toks, i, db)
+            if i < len(toks) and toks[i].text == ",":
+                i += 1
+
+    def read_atom(self, toks: list[Token], i: int, db: Database) -> int:
+        start = toks[i]
+        prob: float | None = 1.0
+        # Soft evidence: a leading probability.
+        if start.kind == "NUMBER" and i + 1 < len(toks) and toks[i + 1].kind == "IDENT":
+            prob = float(start.text)
+            if not 0.0 <= prob <= 1.0:
+                raise MLNEvidenceError(
+                    f"soft evidence probability {start.text} is outside [0, 1]", self.loc(start)
+                )
+            i += 1
+        # Function value: Const = f(args)
+        if i + 2 < len(toks) and toks[i + 1].text == "=" and toks[i].kind in ("IDENT", "NUMBER", "STRING"):
+            return self.read_function(toks, i, db)
+        value: float | None = prob
+        tok = toks[i]
+        if tok.text == "!":
+            value = 0.0
+            i += 1
+        elif tok.text == "?" or (tok.kind == "IDENT" and tok.text.startswith("?")):
+            value = None
+            if tok.text == "?":
+                i += 1
+        if i >= len(toks):
+            raise MLNSyntaxError("expected a ground atom", self.loc(toks[-1]))
+        name_tok = toks[i]
+        name = name_tok.text.lstrip("?")
+        if name_tok.kind != "IDENT":
+            raise MLNSyntaxError(
+                f"expected a predicate name, found '{name_tok.text}'", self.loc(name_tok)
+            )
+        decl = self.mln.predicates.get(name)
+        if decl is None:
+            raise MLNEvidenceError(
+                f"evidence atom of unknown predicate '{name}'",
+                self.loc(name_tok),
+                suggestion=self.mln.suggest(name) or "declare it in the .mln file",
+            )
+        i += 1
+        args: list[str] = []
+        if i < len(toks) and toks[i].text == "(":
+            i += 1
+            while True:
+                if i >= len(toks):
+                    raise MLNSyntaxError("unbalanced '(': the atom is not closed", self.loc(toks[-1]))
+                t = toks[i]
+                if t.text == "-" and i + 1 < len(toks) and toks[i + 1].kind == "NUMBER":
+                    args.append("-" + toks[i + 1].text)
+                    i += 2
+                elif t.kind in ("IDENT", "NUMBER", "STRING"):
+                    args.append(t.text)
+                    i += 1
+                else:
+                    raise MLNSyntaxError(
+                        f"expected a constant, found '{t.text}'", self.loc(t)
+                    )
+                if i >= len(toks):
+                    raise MLNSyntaxError("unbalanced '(': the atom is not closed", self.loc(toks[-1]))
+                if toks[i].text == ",":
+                    i += 1
+                    continue
+                if toks[i].text == ")":
+                    i += 1
+                    break
+                raise MLNSyntaxError(
+                    f"expected ',' or ')', found '{toks[i].text}'", self.loc(toks[i])
+                )
+        if len(args) != decl.arity:
+            raise MLNEvidenceError(
+                f"predicate '{name}' takes {decl.arity} argument{'s' if decl.arity != 1 else ''},"
+                f" the evidence atom has {len(args)}",
+                self.loc(name_tok),
+                suggestion=f"it is declared as {decl}",
+            )
+        for ty, c in zip(decl.arg_types, args, strict=True):
+            if not _in_type(self.mln, db, ty, c):
+                # The world has no such atom: keep the file readable, say what was dropped.
+                db.warnings.append(
+                    f"{self.loc(name_tok)}: constant '{c}' is not of the enumerated type "
+                    f"'{ty}'; evidence atom {name}({','.join(args)}) ignored"
+                )
+                return i
+        db.set(name, tuple(args), value)
+        return i
+
+    def read_type(self, toks: list[Token], db: Database) -> None:
+        """pracmln extension: ``type = {A, B}`` in a database adds constants to a type."""
+        if toks[-1].text != "}":
+            raise MLNSyntaxError("expected '}' at the end of the domain", self.loc(toks[-1]))
+        consts = [t.text for t in toks[3:-1] if t.text != ","]
+        db.type_constants.setdefault(toks[0].text, []).extend(consts)
+
+    def read_function(self, toks: list[Token], i: int, db: Database) -> int:
+        val_tok = toks[i]
+        fname_tok = toks[i + 2]
+        fd = self.mln.functions.get(fname_tok.text)
+        if fd is None:
+            raise MLNEvidenceError(
+                f"function value for undeclared function '{fname_tok.text}'",
+                self.loc(fname_tok),
+                suggestion="declare it in the .mln file as `returntype name(argtypes)`",
+            )
+        i += 3
+        args: list[str] = []
+        if i < len(toks) and toks[i].text == "(":
+            i += 1
+            while i < len(toks) and toks[i].text != ")":
+                if toks[i].text != ",":
+                    args.append(toks[i].text)
+                i += 1
+            if i >= len(toks):
+                raise MLNSyntaxError("unbalanced '(': the term is not closed", self.loc(toks[-1]))
+            i += 1
+        if len(args) != len(fd.arg_types):
+            raise MLNEvidenceError(
+                f"function '{fd.name}' takes {len(fd.arg_types)} arguments, got {len(args)}",
+                self.loc(fname_tok),
+            )
+        for ty, c in zip(fd.arg_types, args, strict=True):
+            _check_constant(self.mln, ty, c, self.loc(fname_tok))
+        _check_constant(self.mln, fd.return_type, val_tok.text, self.loc(val_tok))
+        db.functions.setdefault(fd.name, {})[tuple(args)] = val_tok.text
+        return i
+
+
+def _in_type(mln: MLN, db: Database, type_name: str, const: str) -> bool:
+    enum = mln.types.get(type_name)
+    return enum is None or const in enum or const in db.type_constants.get(type_name, ())
+
+
+def _check_constant(mln: MLN, type_name: str, const: str, loc: SourceLocation) -> None:
+    enum = mln.types.get(type_name)
+    if enum is not None and const not in enum:
+        shown = ", ".join(enum[:6]) + (", ..." if len(enum) > 6 else "")
+        raise MLNEvidenceError(
+            f"constant '{const}' is not of type '{type_name}'",
+            loc,
+            suggestion=f"'{type_name}' is enumerated as {{{shown}}}",
+        )

@@ -1,0 +1,1 @@
+"""First-order logic: the syntax tree, the model, and conversion to clauses."""

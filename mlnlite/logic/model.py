@@ -1,0 +1,154 @@
+"""The first-order model: types, predicate and function declarations, weighted formulas.
+
+An :class:`MLN` is what the reader produces and the grounder consumes. It is a
+plain container; CNF conversion lives in :mod:`mlnlite.logic.cnf` and the set
+of constants of each type (which depends on the evidence) in :class:`Domains`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from mlnlite.errors import MLNDeclarationError, MLNTypeError, SourceLocation
+from mlnlite.logic.syntax import FunctionDecl, PredicateDecl, WeightedFormula
+
+if TYPE_CHECKING:
+    from mlnlite.logic.cnf import FOClause
+
+
+@dataclass
+class MLN:
+    """A Markov logic network as read from ``.mln`` files.
+
+    ``types`` maps each type to its enumerated constants, or to ``None`` when the
+    type is not enumerated (its constants are then those that appear in its
+    argument positions, collected in ``type_constants``). ``formula_types[i]``
+    maps each variable of formula ``i`` to its type.
+    """
+
+    types: dict[str, tuple[str, ...] | None] = field(default_factory=dict)
+    type_constants: dict[str, list[str]] = field(default_factory=dict)
+    predicates: dict[str, PredicateDecl] = field(default_factory=dict)
+    functions: dict[str, FunctionDecl] = field(default_factory=dict)
+    formulas: list[WeightedFormula] = field(default_factory=list)
+    formula_types: list[dict[str, str]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    sources: list[str] = field(default_factory=list)
+
+    # ----------------------------------------------------------- look-ups
+    def predicate(self, name: str, location: SourceLocation | None = None) -> PredicateDecl:
+        """Return the declaration of ``name`` (also accepts ``Name/arity``) or raise with a suggestion."""
+        base, _, arity = name.partition("/")
+        decl = self.predicates.get(base)
+        if decl is None:
+            raise MLNDeclarationError(
+                f"undeclared predicate '{base}'", location, suggestion=self.suggest(base)
+            )
+        if arity and arity.isdigit() and int(arity) != decl.arity:
+            raise MLNDeclarationError(
+                f"predicate '{base}' has arity {decl.arity}, not {arity}",
+                location,
+                suggestion=f"did you mean `{decl.signature}`?",
+            )
+        return decl
+
+    def suggest(self, name: str) -> str | None:
+        """Return "did you mean ..." text for a misspelt predicate name, if one is close."""
+        names = list(self.predicates)
+        lowered = {n.lower(): n for n in names}
+        if name.lower() in lowered:
+            close = [lowered[name.lower()]]
+        else:
+            close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        if not close:
+            return None
+        return f"did you mean `{self.predicates[close[0]].signature}`?"
+
+    def add_constant(self, type_name: str, constant: str, location: SourceLocation | None) -> None:
+        """Record that ``constant`` is of ``type_name``; reject it where the type is enumerated."""
+        if type_name not in self.types:
+            self.types[type_name] = None
+        enumerated = self.types[type_name]
+        if enumerated is not None:
+            if constant not in enumerated:
+                shown = ", ".join(enumerated[:6]) + (", ..." if len(enumerated) > 6 else "")
+                raise MLNTypeError(
+                    f"constant '{constant}' is not of type '{type_name}'",
+                    location,
+                    suggestion=f"'{type_name}' is enumerated as {{{shown}}}",
+                )
+            return
+        consts = self.type_constants.setdefault(type_name, [])
+        if constant not in consts:
+            consts.append(constant)
+
+    def clauses(self, domains: Domains | None = None) -> list[FOClause]:
+        """Return the model's first-order clauses (CNF, Alchemy weight rules, expansions).
+
+        ``EXIST`` and ``+`` expand over ``domains`` (by default, the constants the
+        model itself names). Index ``k`` of the list is the *origin* ``k`` of the
+        ground clauses built from it.
+        """
+        from mlnlite.logic.cnf import model_clauses
+
+        return model_clauses(self, domains or Domains.build(self))
+
+
+@dataclass
+class Domains:
+    """The constants of every type, given a model and its evidence.
+
+    Constants are numbered globally (``constant_names[i]``); ``of_type[t]`` holds
+    the ids of type ``t``'s constants in a fixed order (enumeration order, then
+    order of appearance), which the grounder uses for its atom numbering.
+    """
+
+    constant_names: list[str] = field(default_factory=list)
+    constant_ids: dict[str, int] = field(default_factory=dict)
+    of_type: dict[str, list[int]] = field(default_factory=dict)
+
+    def intern(self, name: str) -> int:
+        """Return the id of constant ``name``, numbering it if new."""
+        cid = self.constant_ids.get(name)
+        if cid is None:
+            cid = len(self.constant_names)
+            self.constant_ids[name] = cid
+            self.constant_names.append(name)
+        return cid
+
+    def add(self, type_name: str, name: str) -> int:
+        """Add constant ``name`` to ``type_name`` (idempotent); return its id."""
+        cid = self.intern(name)
+        members = self.of_type.setdefault(type_name, [])
+        if cid not in self._member_sets.setdefault(type_name, set()):
+            members.append(cid)
+            self._member_sets[type_name].add(cid)
+        return cid
+
+    def constants(self, type_name: str) -> list[str]:
+        """Return the constant names of a type."""
+        return [self.constant_names[c] for c in self.of_type.get(type_name, [])]
+
+    def __post_init__(self) -> None:
+        self._member_sets: dict[str, set[int]] = {
+            t: set(ids) for t, ids in self.of_type.items()
+        }
+
+    @classmethod
+    def build(cls, mln: MLN, databases: Sequence[object] | Iterable[object] = ()) -> Domains:
+        """Collect the constants of every type from the model and from databases."""
+        d = cls()
+        for t, enum in mln.types.items():
+            d.of_type.setdefault(t, [])
+            for c in enum or ():
+                d.add(t, c)
+        for t, consts in mln.type_constants.items():
+            for c in consts:
+                d.add(t, c)
+        for db in databases:
+            for t, c in db.typed_constants(mln):  # type: ignore[attr-defined]
+                d.add(t, c)
+        return d
