@@ -1,0 +1,66 @@
+"""``mlnlite check``: read a model (and evidence), report what it is and how big it grounds."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mlnlite.cli.common import add_model_arguments, load_evidence, load_model, split_list, warn
+from mlnlite.grounding import estimate
+from mlnlite.grounding.evidence import build_evidence
+from mlnlite.grounding.grounder import _query_specs
+from mlnlite.logic.model import Domains
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``check`` parser."""
+    p = subparsers.add_parser(
+        "check",
+        help="read a model and evidence; report predicates, clauses and the grounding estimate",
+        description="Read and check a model; exit 0 when all is well.",
+        allow_abbrev=False,
+    )
+    add_model_arguments(p)
+    p.set_defaults(run=run)
+
+
+def run(args: Any) -> int:
+    """Run ``check``."""
+    mln = load_model(args)
+    db = load_evidence(args, mln)
+    warn(mln.warnings + db.warnings)
+    specs = _query_specs(mln, split_list(args.q))
+    domains = Domains.build(mln, [db])
+    clauses = mln.clauses(domains)
+    ev = build_evidence(mln, db, specs, split_list(args.cw), split_list(args.ow), domains=domains)
+    print(
+        f"model: {', '.join(mln.sources)}: {len(mln.types)} types, {len(mln.predicates)} "
+        f"predicates, {len(mln.functions)} functions, {len(mln.formulas)} formulas, "
+        f"{len(clauses)} clauses"
+    )
+    print(f"evidence: {db.source}: {db.n_atoms} atoms")
+    print("predicates:")
+    for t in ev.predicates.values():
+        world = "closed-world" if t.closed_world else "open-world"
+        role = " query" if t.is_query else ""
+        if t.closed_world:
+            fixed = t.n_atoms - len(t.unknown_keys)
+        else:
+            fixed = len(t.true_keys) + len(t.false_keys)
+        print(
+            f"  {t.decl.signature:28s} {world:12s}{role:6s} {fixed:>10,} of {t.n_atoms:,} atoms "
+            f"fixed by evidence ({len(t.true_keys):,} true)"
+        )
+    print("formulas:")
+    ests = estimate(mln, db, specs, split_list(args.cw), split_list(args.ow))
+    by_formula: dict[int, list[float]] = {}
+    for e in ests:
+        by_formula.setdefault(e.clause.formula_index, []).append(e.bound)
+    for i, wf in enumerate(mln.formulas):
+        bounds = by_formula.get(i, [])
+        print(
+            f"  [{i}] {wf}\n       {len(bounds)} clause{'s' if len(bounds) != 1 else ''}, "
+            f"at most {sum(bounds):,.0f} ground clauses"
+        )
+    total = sum(e.bound for e in ests)
+    print(f"grounding estimate: at most {total:,.0f} ground clauses")
+    return 0

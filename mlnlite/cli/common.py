@@ -1,0 +1,76 @@
+"""What every subcommand shares: Alchemy's model/evidence flags and loading them."""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+from pathlib import Path
+from typing import Any
+
+from mlnlite.io.db_reader import Database, read_db
+from mlnlite.io.mln_reader import read_mln
+from mlnlite.logic.model import MLN
+
+
+def add_model_arguments(p: argparse.ArgumentParser, evidence_required: bool = False) -> None:
+    """Add ``-i -e -q -cw -ow`` as Alchemy spells them."""
+    p.add_argument("-i", required=True, metavar="MODEL.mln[,MORE.mln]", help="input model(s)")
+    p.add_argument(
+        "-e", required=evidence_required, default="", metavar="A.db[,B.db]", help="evidence"
+    )
+    p.add_argument(
+        "-q", default="", metavar="P,Q(x,A)", help="query predicates (Name or Name/arity) or atoms"
+    )
+    p.add_argument("-cw", default="", metavar="P,Q", help="closed-world predicates")
+    p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
+
+
+def split_list(text: str) -> list[str]:
+    """Split ``a,b(x,y),c`` at commas outside parentheses."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "," and depth == 0:
+            if cur.strip():
+                out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    if cur.strip():
+        out.append(cur.strip())
+    return out
+
+
+def load_model(args: Any) -> MLN:
+    """Read the ``-i`` files."""
+    files = split_list(args.i)
+    return read_mln(*files)
+
+
+def load_evidence(args: Any, mln: MLN) -> Database:
+    """Read the ``-e`` files into one database (later files override earlier atoms)."""
+    db = Database(source=args.e or "<no evidence>")
+    for path in split_list(args.e or ""):
+        part = read_db(Path(path), mln)
+        for pred, table in part.atoms.items():
+            for a, v in table.items():
+                db.set(pred, a, v)
+        for f, table in part.functions.items():
+            db.functions.setdefault(f, {}).update(table)
+        for t, consts in part.type_constants.items():
+            db.type_constants.setdefault(t, []).extend(consts)
+        db.warnings.extend(part.warnings)
+    return db
+
+
+def warn(lines: list[str]) -> None:
+    """Print warnings to stderr."""
+    for w in lines:
+        print(f"warning: {w}", file=sys.stderr)
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process in MB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

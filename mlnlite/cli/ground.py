@@ -1,0 +1,91 @@
+"""``mlnlite ground``: ground a model, print the network's statistics, export it."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from mlnlite.cli.common import (
+    add_model_arguments,
+    load_evidence,
+    load_model,
+    peak_rss_mb,
+    split_list,
+    warn,
+)
+from mlnlite.errors import MLNFileError
+from mlnlite.grounding import ground
+from mlnlite.grounding.export import write_cnf, write_wcnf
+from mlnlite.grounding.grounder import DEFAULT_MAX_CLAUSES
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``ground`` parser."""
+    p = subparsers.add_parser(
+        "ground",
+        help="ground a model given evidence; print the network's size; export WCNF/CNF",
+        description="Ground a model and report the ground network.",
+        allow_abbrev=False,
+    )
+    add_model_arguments(p)
+    p.add_argument("--wcnf", metavar="OUT.wcnf", help="write the network as weighted MaxSAT")
+    p.add_argument("--cnf", metavar="OUT.cnf", help="write the clauses as DIMACS CNF")
+    p.add_argument("--stats", action="store_true", help="also print per-formula counts")
+    p.add_argument("--show", type=int, default=0, metavar="N", help="print N ground clauses")
+    p.add_argument(
+        "--max-clauses",
+        type=float,
+        default=DEFAULT_MAX_CLAUSES,
+        help=f"refuse above this estimate [{DEFAULT_MAX_CLAUSES:,}]",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args: Any) -> int:
+    """Run ``ground``."""
+    t0 = time.perf_counter()
+    mln = load_model(args)
+    db = load_evidence(args, mln)
+    warn(mln.warnings + db.warnings)
+    t_read = time.perf_counter() - t0
+    net = ground(
+        mln,
+        db,
+        split_list(args.q),
+        split_list(args.cw),
+        split_list(args.ow),
+        max_clauses=args.max_clauses,
+        progress=sys.stderr.isatty(),
+    )
+    from mlnlite.inference.components import component_labels
+
+    n_comp, _ = component_labels(net)
+    n_soft = net.n_clauses - net.n_hard
+    print(f"ground atoms:      {net.n_atoms:,} ({int(net.is_query.sum()):,} query)")
+    print(f"ground clauses:    {net.n_clauses:,} ({n_soft:,} soft, {net.n_hard:,} hard)")
+    print(f"blocks:            {net.n_blocks:,}")
+    print(f"components:        {n_comp:,}")
+    print(f"estimate (bound):  {net.stats.get('estimate', 0):,.0f}")
+    print(f"seconds:           read {t_read:.2f}, ground {net.stats.get('seconds', 0):.2f}")
+    print(f"peak memory:       {peak_rss_mb():.0f} MB")
+    if args.stats:
+        import numpy as np
+
+        counts = np.bincount(net.clause_origin, minlength=len(net.origin_text))
+        print("ground clauses per first-order clause (first origin of merged rows):")
+        for k, text in enumerate(net.origin_text):
+            print(f"  {counts[k]:>10,}  {text}")
+    for c in range(min(args.show, net.n_clauses)):
+        w = "hard" if net.hard[c] else f"{net.weights[c]:.4g}"
+        print(f"  {w:>8}  {net.clause_text(c)}")
+    for flag, writer in ((args.wcnf, write_wcnf), (args.cnf, write_cnf)):
+        if flag:
+            try:
+                with Path(flag).open("w", encoding="utf-8") as fh:
+                    writer(net, fh)
+            except OSError as e:
+                raise MLNFileError(f"cannot write {flag}: {e.strerror}") from None
+            print(f"wrote {flag}")
+    return 0
