@@ -66,6 +66,15 @@ def test_learnwts_writes_a_model_that_infer_reads(files, flags, capsys):
     from mlnlite.io import read_mln
 
     assert read_mln(out).clauses()
+    # Learn-then-infer: `mlnlite infer` reads the learned model back.
+    result = files / "out.result"
+    (files / "ev.db").write_text("Smokes(Frank)\nFriends(Frank, Gina)\n")
+    rc = main(
+        ["infer", "-i", str(out), "-e", str(files / "ev.db"), "-r", str(result), "-q", "Cancer"]
+    )
+    assert rc == 0, capsys.readouterr().err
+    lines = result.read_text().split("\n")
+    assert any(line.startswith("Cancer(Frank)") for line in lines)
 
 
 def test_bad_input_gives_one_clear_message_and_status_1(files, capsys):
