@@ -170,7 +170,10 @@ def prepare(
     meta: list[tuple[bool, bool, float, int]] = []  # hard, fixed, weight, formula
     networks: list[GroundNetwork] = []
     for db in dbs:
-        net = ground(model, db, query=preds, training=True)
+        # Training databases are complete (Alchemy without -withEM): every evidence
+        # predicate is closed world, even one the database never mentions.
+        closed = [p for p in model.predicates if p not in preds]
+        net = ground(model, db, query=preds, closed_world=closed, training=True)
         clauses = model.clauses(_domains(model, db))
         local_to_global = np.empty(max(len(clauses), 1), dtype=np.int32)
         for k, cl in enumerate(clauses):
