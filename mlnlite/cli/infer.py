@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mlnlite.errors import MLNFileError
+from mlnlite.errors import MLNFileError, MLNValueError
 
 
 def register(subparsers: Any) -> None:
@@ -99,8 +99,32 @@ def _bar(total: int | None, unit: str) -> Any:
     return tqdm(total=total, unit=unit, file=sys.stderr, disable=None, leave=False)
 
 
+def _check_flags(args: argparse.Namespace) -> None:
+    """Refuse out-of-range numeric flags before any reading or grounding."""
+    checks = [
+        ("-maxSteps", args.maxSteps, args.maxSteps >= 1, "an int in the range [1, inf)"),
+        ("-burnIn", args.burnIn, args.burnIn >= 0, "an int in the range [0, inf)"),
+        ("-mwsMaxSteps", args.mwsMaxSteps, args.mwsMaxSteps >= 1, "an int in the range [1, inf)"),
+        ("-tries", args.tries, args.tries >= 1, "an int in the range [1, inf)"),
+        (
+            "-numChains", args.numChains, args.numChains is None or args.numChains >= 1,
+            "an int in the range [1, inf)",
+        ),
+        (
+            "--time-limit", args.time_limit, args.time_limit is None or args.time_limit > 0,
+            "a number of seconds in the range (0, inf)",
+        ),
+    ]
+    for flag, value, ok, allowed in checks:
+        if not ok:
+            raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
+    if not args.q and not args.f:
+        raise MLNValueError("no query: give query predicates or atoms with -q, or a file with -f")
+
+
 def run(args: argparse.Namespace) -> int:
     """Read, ground, infer and write; return the exit status."""
+    _check_flags(args)
     from mlnlite.grounding import ground
     from mlnlite.inference import map_state, marginals
     from mlnlite.io import parse_db, read_db, read_mln

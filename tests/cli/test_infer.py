@@ -1,25 +1,22 @@
+"""End-to-end tests of ``mlnlite infer`` on small models the tests write themselves."""
+
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mlnlite.errors import UnsatisfiableError
+from mlnlite.cli import main
 
-grounding = pytest.importorskip("mlnlite.grounding")
-if not hasattr(grounding, "ground"):
-    pytest.skip("the grounder has not landed yet", allow_module_level=True)
-
-from mlnlite.cli import infer  # noqa: E402
-
-
-def _run(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser()
-    infer.register(parser.add_subparsers())
-    args = parser.parse_args(["infer", *argv])
-    return int(args.run(args))
+SMOKERS = """person = {Anna, Bob, Chris, Daniel}
+Friends(person, person)
+Smokes(person)
+Cancer(person)
+1.5 Smokes(x) => Cancer(x)
+1.1 Friends(x, y) => (Smokes(x) <=> Smokes(y))
+"""
+SMOKERS_DB = "Friends(Anna, Bob)\nFriends(Bob, Chris)\nSmokes(Anna)\n!Smokes(Daniel)\n"
 
 
 def _values(path: Path) -> dict[str, float]:
@@ -30,24 +27,53 @@ def _values(path: Path) -> dict[str, float]:
     return out
 
 
+def _write(tmp_path: Path, name: str, text: str) -> str:
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
 def test_coin_marginals_exact_and_mcsat(tmp_path: Path) -> None:
-    mln = tmp_path / "coin.mln"
-    mln.write_text("flip = {1,...,20}\nHeads(flip)\n1 Heads(f)\n")
+    mln = _write(tmp_path, "coin.mln", "flip = {1,...,20}\nHeads(flip)\n1 Heads(f)\n")
     out = tmp_path / "out.result"
-    assert _run(["-i", str(mln), "-r", str(out), "-q", "Heads", "--exact"]) == 0
+    assert main(["infer", "-i", mln, "-r", str(out), "-q", "Heads", "--exact"]) == 0
     vals = _values(out)
     assert len(vals) == 20 and all(v == pytest.approx(0.7311, abs=1e-4) for v in vals.values())
-    assert _run(["-i", str(mln), "-r", str(out), "-q", "Heads", "-maxSteps", "2000"]) == 0
+    assert main(["infer", "-i", mln, "-r", str(out), "-q", "Heads", "-maxSteps", "2000"]) == 0
     assert np.allclose(list(_values(out).values()), 0.731, atol=0.05)
 
 
+def test_uniform_coin_is_one_half(tmp_path: Path) -> None:
+    mln = _write(tmp_path, "coin.mln", "flip = {1,...,20}\nHeads(flip)\n")
+    out = tmp_path / "out.result"
+    for flag in ("-ms", "-p"):
+        assert main(["infer", "-i", mln, "-r", str(out), "-q", "Heads", flag]) == 0
+        vals = list(_values(out).values())
+        assert len(vals) == 20 and abs(float(np.mean(vals)) - 0.5) < 0.05, flag
+
+
+def test_dice_marginals_one_sixth(tmp_path: Path) -> None:
+    text = "throw = {1,...,5}\nface = {1,...,6}\nOutcome(throw, face!)\n"
+    mln = _write(tmp_path, "dice.mln", text)
+    out = tmp_path / "out.result"
+    for flag in ("--exact", "-ms", "-p"):
+        argv = ["infer", "-i", mln, "-r", str(out), "-q", "Outcome", flag, "-maxSteps", "3000"]
+        assert main(argv) == 0
+        vals = _values(out)
+        assert len(vals) == 30
+        tol = 1e-4 if flag == "--exact" else 0.06
+        assert all(abs(v - 1 / 6) < tol for v in vals.values()), flag
+
+
 def test_dice_map_has_one_face_per_throw(tmp_path: Path) -> None:
-    mln = tmp_path / "dice.mln"
-    mln.write_text("throw = {1,...,20}\nface = {1,...,6}\nOutcome(throw, face!)\n")
+    mln = _write(
+        tmp_path, "dice.mln", "throw = {1,...,20}\nface = {1,...,6}\nOutcome(throw, face!)\n"
+        "0.5 Outcome(t, 3)\n"
+    )
     out = tmp_path / "out.result"
     for solver in ("rc2", "walksat", "cpi"):
-        argv = ["-i", str(mln), "-r", str(out), "-q", "Outcome", "-a", "--solver", solver]
-        assert _run(argv) == 0
+        argv = ["infer", "-i", mln, "-r", str(out), "-q", "Outcome", "-a", "--solver", solver]
+        assert main(argv) == 0
         vals = _values(out)
         assert len(vals) == 120
         per_throw: dict[str, float] = {}
@@ -55,13 +81,94 @@ def test_dice_map_has_one_face_per_throw(tmp_path: Path) -> None:
             throw = name.split("(")[1].split(",")[0]
             per_throw[throw] = per_throw.get(throw, 0.0) + v
         assert all(v == 1.0 for v in per_throw.values()), solver
+        assert all(vals[f"Outcome({t},3)"] == 1.0 for t in range(1, 21)), solver
 
 
-def test_unsatisfiable_hard_clauses_raise(tmp_path: Path) -> None:
-    mln = tmp_path / "bad.mln"
-    mln.write_text("thing = {A, B}\nP(thing)\nQ(thing)\nP(x) => Q(x).\nP(x) => !Q(x).\n")
-    db = tmp_path / "ev.db"
-    db.write_text("P(A)\n")
+def test_smokers_map_solvers_agree_and_write_true_atoms(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mln = _write(tmp_path, "smokers.mln", SMOKERS)
+    db = _write(tmp_path, "smokers.db", SMOKERS_DB)
     out = tmp_path / "out.result"
-    with pytest.raises(UnsatisfiableError):
-        _run(["-i", str(mln), "-e", str(db), "-r", str(out), "-q", "Q", "-m"])
+    results = {}
+    for solver in ("rc2", "walksat", "cpi"):
+        argv = ["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer", "-m"]
+        assert main([*argv, "--solver", solver]) == 0
+        results[solver] = set(out.read_text().split())
+        err = capsys.readouterr().err
+        assert "cost" in err and "lower bound" in err
+    assert results["rc2"] == results["walksat"] == results["cpi"]
+    # Evidence atoms of a query predicate are reported with their value.
+    assert "Smokes(Anna)" in results["rc2"] and "Smokes(Daniel)" not in results["rc2"]
+    assert {"Smokes(Bob)", "Cancer(Anna)", "Cancer(Bob)"} <= results["rc2"]
+
+
+def test_partly_ground_query_and_query_file(tmp_path: Path) -> None:
+    mln = _write(tmp_path, "smokers.mln", SMOKERS)
+    db = _write(tmp_path, "smokers.db", SMOKERS_DB)
+    qfile = _write(tmp_path, "q.db", "// queries\nCancer(Bob)\nSmokes(Chris)\n")
+    out = tmp_path / "out.result"
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Friends(x,Bob)",
+                 "--exact"]) == 0
+    assert set(_values(out)) == {f"Friends({p},Bob)" for p in ("Anna", "Bob", "Chris", "Daniel")}
+    assert _values(out)["Friends(Anna,Bob)"] == 1.0
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-f", qfile, "--exact"]) == 0
+    assert set(_values(out)) == {"Cancer(Bob)", "Smokes(Chris)"}
+
+
+def test_contradicting_hard_clauses_exit_2_naming_a_clause(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Evidence decides the contradiction (caught by the grounder).
+    mln = _write(tmp_path, "bad.mln", "thing = {A, B}\nP(thing)\nQ(thing)\nP(x) => Q(x).\n"
+                 "P(x) => !Q(x).\n")
+    db = _write(tmp_path, "ev.db", "P(A)\n")
+    out = str(tmp_path / "out.result")
+    assert main(["infer", "-i", mln, "-e", db, "-r", out, "-q", "Q", "-m"]) == 2
+    err = capsys.readouterr().err
+    assert "Q(x)" in err and "Traceback" not in err
+    # The search decides it (no evidence): every solver and sampler reports it.
+    mln2 = _write(tmp_path, "bad2.mln", "thing = {A, B}\nP(thing)\nQ(thing)\nP(x) v Q(x).\n"
+                  "P(x) v !Q(x).\n!P(x) v Q(x).\n!P(x) v !Q(x).\n1 P(x)\n")
+    for extra in (["-m", "--solver", "rc2"], ["-m", "--solver", "walksat"],
+                  ["-m", "--solver", "cpi"], ["-ms"], ["--exact"]):
+        assert main(["infer", "-i", mln2, "-r", out, "-q", "P,Q", *extra]) == 2, extra
+        err = capsys.readouterr().err
+        assert "unsatisfiable" in err.lower() or "hard" in err.lower(), extra
+        assert "P(" in err and "Traceback" not in err, extra
+
+
+def test_break_hard_returns_a_state(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mln = _write(tmp_path, "bad2.mln", "thing = {A, B}\nP(thing)\nQ(thing)\nP(x) v Q(x).\n"
+                 "P(x) v !Q(x).\n!P(x) v Q(x).\n!P(x) v !Q(x).\n")
+    out = tmp_path / "out.result"
+    assert main(["infer", "-i", mln, "-r", str(out), "-q", "P,Q", "-a", "--break-hard"]) == 0
+    assert len(_values(out)) == 4
+    assert "hard clauses broken: 2" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("model", "argv", "expect"),
+    [
+        ("person = {A}\nSmokes(person)\n1 Smokes(x) => \n", ["-q", "Smokes"], "bad.mln:3"),
+        ("person = {A}\nSmokes(person)\n1 Smokes(x)\n", ["-q", "Smoke"], "Smokes"),
+        ("person = {A}\nSmokes(person)\n1 Smokes(x)\n", ["-q", "Smokes", "-e", "/nonexistent.db"],
+         "nonexistent.db"),
+        ("person = {A}\nSmokes(person)\n1 Smokes(x)\n", ["-q", "Smokes", "-maxSteps", "0"],
+         "maxSteps"),
+    ],
+)
+def test_bad_input_exits_1_with_a_located_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], model: str, argv: list[str], expect: str
+) -> None:
+    mln = _write(tmp_path, "bad.mln", model)
+    out = str(tmp_path / "out.result")
+    assert main(["infer", "-i", mln, "-r", out, *argv]) == 1
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
+def test_missing_model_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = str(tmp_path / "out.result")
+    assert main(["infer", "-i", str(tmp_path / "none.mln"), "-r", out, "-q", "P"]) == 1
+    assert "none.mln" in capsys.readouterr().err

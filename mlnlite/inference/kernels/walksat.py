@@ -1,8 +1,17 @@
 """MaxWalkSAT with tabu, compiled (Kautz, Selman and Jiang 1997; tabu as in Alchemy).
 
 One call runs up to ``n_flips`` moves from the current state and keeps the best
-state seen; the Python driver calls it in chunks so a time limit can be honoured
-and restarts can be made.
+state seen *per connected component* (components are independent, so the best
+global state is the union of each component's best); the Python driver calls
+it in chunks so a time limit can be honoured and restarts can be made.
+
+The kernel keeps its own bookkeeping, a superset of the shared engine's
+(:mod:`mlnlite.inference.kernels.engine`): besides the number of true literals
+per clause it keeps the XOR of the true literals' atom ids, so the one true
+atom of a clause with a single true literal is known in O(1) and a flip costs
+one pass over the atom's clauses, with no inner loop unless a clause switches
+between satisfied and violated. State travels in the tuple
+``ws = (truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost)``.
 """
 
 from __future__ import annotations
@@ -10,42 +19,186 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mlnlite.inference.kernels.engine import apply_move, block_partner
+
+@njit(cache=True)
+def ws_make(truth: np.ndarray, w: np.ndarray, net: tuple) -> tuple:
+    """Return a MaxWalkSAT state for ``truth`` and signed weights ``w`` (both copied)."""
+    clause_ptr, clause_lits = net[0], net[1]
+    n_clauses = len(clause_ptr) - 1
+    n_atoms = len(truth)
+    truth = truth.copy()
+    w = w.copy()
+    ntrue = np.zeros(n_clauses, dtype=np.int32)
+    tsum = np.zeros(n_clauses, dtype=np.int32)
+    delta = np.zeros(n_atoms, dtype=np.float64)
+    costly = np.zeros(n_clauses, dtype=np.int32)
+    costly_pos = np.full(n_clauses, -1, dtype=np.int32)
+    counters = np.zeros(1, dtype=np.int64)
+    cost = np.zeros(1, dtype=np.float64)
+    for c in range(n_clauses):
+        n = 0
+        x = 0
+        for k in range(clause_ptr[c], clause_ptr[c + 1]):
+            lit = clause_lits[k]
+            a = abs(lit) - 1
+            if truth[a] == (lit > 0):
+                n += 1
+                x ^= a
+        ntrue[c] = n
+        tsum[c] = x
+        wc = w[c]
+        if wc == 0.0:
+            continue
+        if n == 0:
+            for k in range(clause_ptr[c], clause_ptr[c + 1]):
+                delta[abs(clause_lits[k]) - 1] -= wc
+        elif n == 1:
+            delta[x] += wc
+        if (wc > 0.0 and n == 0) or (wc < 0.0 and n > 0):
+            costly_pos[c] = counters[0]
+            costly[counters[0]] = c
+            counters[0] += 1
+            cost[0] += abs(wc)
+    return (truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost)
+
+
+@njit(cache=True, inline="always")
+def _add(c: int, costly: np.ndarray, costly_pos: np.ndarray, counters: np.ndarray) -> None:
+    costly_pos[c] = counters[0]
+    costly[counters[0]] = c
+    counters[0] += 1
+
+
+@njit(cache=True, inline="always")
+def _remove(c: int, costly: np.ndarray, costly_pos: np.ndarray, counters: np.ndarray) -> None:
+    i = costly_pos[c]
+    counters[0] -= 1
+    last = costly[counters[0]]
+    costly[i] = last
+    costly_pos[last] = i
+    costly_pos[c] = -1
 
 
 @njit(cache=True)
-def _eligible(c: int, j: int, net: tuple, st: tuple) -> bool:
+def ws_flip(a: int, net: tuple, ws: tuple) -> None:
+    """Flip atom ``a`` and update the bookkeeping (one pass over its clauses)."""
+    clause_ptr, clause_lits, occ_ptr, occ_clause, occ_pos = net
+    truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost = ws
+    cost[0] += delta[a]
+    va = not truth[a]
+    truth[a] = va
+    for k in range(occ_ptr[a], occ_ptr[a + 1]):
+        c = occ_clause[k]
+        n = ntrue[c]
+        wc = w[c]
+        if occ_pos[k] == va:  # the literal became true
+            ntrue[c] = n + 1
+            if wc != 0.0:
+                if n == 0:
+                    for j in range(clause_ptr[c], clause_ptr[c + 1]):
+                        delta[abs(clause_lits[j]) - 1] += wc
+                    delta[a] += wc
+                    if wc > 0.0:
+                        _remove(c, costly, costly_pos, counters)
+                    else:
+                        _add(c, costly, costly_pos, counters)
+                elif n == 1:
+                    delta[tsum[c]] -= wc
+            tsum[c] ^= a
+        else:  # the literal became false
+            ntrue[c] = n - 1
+            x = tsum[c] ^ a
+            tsum[c] = x
+            if wc != 0.0:
+                if n == 1:
+                    for j in range(clause_ptr[c], clause_ptr[c + 1]):
+                        delta[abs(clause_lits[j]) - 1] -= wc
+                    delta[a] -= wc
+                    if wc > 0.0:
+                        _add(c, costly, costly_pos, counters)
+                    else:
+                        _remove(c, costly, costly_pos, counters)
+                elif n == 2:
+                    delta[x] += wc
+
+
+@njit(cache=True)
+def _move_delta(
+    a: int, net: tuple, ws: tuple, blk: tuple, greedy: bool
+) -> tuple[float, int]:
+    # Cost change and partner of the block-respecting move that flips ``a``.
+    truth, delta = ws[0], ws[4]
+    block_of, block_ptr, block_atoms, block_true = blk
+    b = block_of[a]
+    if b < 0:
+        return delta[a], -1
+    lo = block_ptr[b]
+    hi = block_ptr[b + 1]
+    if hi - lo < 2:
+        return np.inf, -1
+    if not truth[a]:
+        t = block_true[b]
+        d0 = delta[t]
+        ws_flip(t, net, ws)
+        d = d0 + delta[a]
+        ws_flip(t, net, ws)
+        return d, t
+    d0 = delta[a]
+    ws_flip(a, net, ws)
+    if greedy:
+        best = np.inf
+        partner = -1
+        for k in range(lo, hi):
+            j = block_atoms[k]
+            if j != a and delta[j] < best:
+                best = delta[j]
+                partner = j
+    else:
+        r = np.random.randint(0, hi - lo - 1)
+        partner = block_atoms[lo + r]
+        if partner == a:
+            partner = block_atoms[hi - 1]
+        best = delta[partner]
+    ws_flip(a, net, ws)
+    return d0 + best, partner
+
+
+@njit(cache=True)
+def _eligible(lit: int, c: int, truth: np.ndarray, w: np.ndarray) -> bool:
     # A positive clause is fixed by making any literal true; a negative one
     # (costly because satisfied) only by falsifying one of its true literals.
-    lit = net[1][j]
-    if st[1][c] > 0.0:
+    if w[c] > 0.0:
         return True
-    return st[0][abs(lit) - 1] == (lit > 0)
+    return truth[abs(lit) - 1] == (lit > 0)
 
 
 @njit(cache=True)
 def mws_chunk(
     net: tuple,
-    st: tuple,
+    ws: tuple,
     blk: tuple,
+    comp: tuple,
     n_flips: int,
     noise: float,
     tabu_length: int,
     last_flip: np.ndarray,
     step0: int,
     best_truth: np.ndarray,
-    best_cost: np.ndarray,
 ) -> int:
     """Run at most ``n_flips`` MaxWalkSAT moves; return how many were made.
 
     Each move picks a random costly clause; with probability ``noise`` it flips
     a random eligible atom of it, otherwise the eligible atom whose (block-
     respecting) move lowers the cost most, skipping atoms flipped in the last
-    ``tabu_length`` moves unless the move would beat the best cost so far.
-    ``best_truth``/``best_cost[0]`` are updated in place. Stops early at cost 0.
+    ``tabu_length`` moves unless the move would beat the best cost of the
+    atom's component. ``comp = (comp_of, comp_ptr, comp_atoms, comp_cost,
+    best_comp_cost)``: per component its current and best cost, the best
+    state being kept in ``best_truth`` (updated in place). Stops early at cost 0.
     """
-    clause_ptr = net[0]
-    truth, _, _, _, costly, _, counters, cost = st
+    clause_ptr, clause_lits = net[0], net[1]
+    truth, w = ws[0], ws[1]
+    costly, counters = ws[5], ws[7]
+    comp_of, comp_ptr, comp_atoms, comp_cost, best_cc = comp
     step = step0
     for _ in range(n_flips):
         if counters[0] == 0:
@@ -55,34 +208,38 @@ def mws_chunk(
         hi = clause_ptr[c + 1]
         chosen = -1
         partner = -1
+        d_chosen = 0.0
         if np.random.random() < noise:
             n_el = 0
             for j in range(lo, hi):
-                if _eligible(c, j, net, st):
+                if _eligible(clause_lits[j], c, truth, w):
                     n_el += 1
             r = np.random.randint(0, n_el)
             for j in range(lo, hi):
-                if _eligible(c, j, net, st):
+                if _eligible(clause_lits[j], c, truth, w):
                     if r == 0:
-                        chosen = abs(net[1][j]) - 1
+                        chosen = abs(clause_lits[j]) - 1
                         break
                     r -= 1
-            d, partner = block_partner(chosen, net, st, blk, False)
-            if d == np.inf:
+            d_chosen, partner = _move_delta(chosen, net, ws, blk, False)
+            if d_chosen == np.inf:
                 step += 1
                 continue
         else:
             best_d = np.inf
             ties = 0
+            k = comp_of[abs(clause_lits[lo]) - 1]
             for j in range(lo, hi):
-                if not _eligible(c, j, net, st):
+                lit = clause_lits[j]
+                if not _eligible(lit, c, truth, w):
                     continue
-                a = abs(net[1][j]) - 1
-                d, p = block_partner(a, net, st, blk, True)
+                a = abs(lit) - 1
+                d, p = _move_delta(a, net, ws, blk, True)
                 if d == np.inf:
                     continue
-                tabu = step - last_flip[a] < tabu_length
-                if tabu and not (cost[0] + d < best_cost[0] - 1e-9):
+                if step - last_flip[a] < tabu_length and not (
+                    comp_cost[k] + d < best_cc[k] - 1e-9
+                ):
                     continue
                 if d < best_d - 1e-12:
                     best_d = d
@@ -97,12 +254,35 @@ def mws_chunk(
             if chosen < 0:
                 step += 1
                 continue
-        apply_move(chosen, partner, net, st, blk)
-        last_flip[chosen] = step
+            d_chosen = best_d
         if partner >= 0:
+            ws_flip(partner, net, ws)
+            ws_flip(chosen, net, ws)
+            b = blk[0][chosen]
+            blk[3][b] = chosen if truth[chosen] else partner
             last_flip[partner] = step
+        else:
+            ws_flip(chosen, net, ws)
+        last_flip[chosen] = step
         step += 1
-        if cost[0] < best_cost[0] - 1e-9:
-            best_cost[0] = cost[0]
-            best_truth[:] = truth
+        k = comp_of[chosen]
+        comp_cost[k] += d_chosen
+        if comp_cost[k] < best_cc[k] - 1e-9:
+            best_cc[k] = comp_cost[k]
+            for i in range(comp_ptr[k], comp_ptr[k + 1]):
+                best_truth[comp_atoms[i]] = truth[comp_atoms[i]]
     return step - step0
+
+
+@njit(cache=True)
+def component_costs(
+    ws: tuple, net: tuple, comp_of: np.ndarray, n_comp: int
+) -> np.ndarray:
+    """Return the current cost of each component (costly clauses summed)."""
+    clause_lits, clause_ptr = net[1], net[0]
+    w, costly, counters = ws[1], ws[5], ws[7]
+    out = np.zeros(n_comp, dtype=np.float64)
+    for i in range(counters[0]):
+        c = costly[i]
+        out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(w[c])
+    return out

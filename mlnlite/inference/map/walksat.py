@@ -3,7 +3,8 @@
 Defaults follow Alchemy's ``infer``: noise 0.5, tabu length 10, one try, hard
 clauses weighted at the sum of the soft ``|w|`` plus 10. Moves respect blocks
 (making an atom of a block true turns its partner off; making one false turns
-the best other member on). The flip budget is per try; the time limit covers
+the best other member on). The best state is kept per connected component,
+so the answer combines each component's best. The flip budget is per try; the time limit covers
 all tries; the driver runs the kernel in chunks of ``chunk`` flips between
 clock checks.
 """
@@ -18,9 +19,10 @@ import numpy as np
 
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import kernel_blocks, kernel_net, search_weights
-from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
+from mlnlite.inference.components import component_labels
+from mlnlite.inference.kernels.engine import init_block_true, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
-from mlnlite.inference.kernels.walksat import mws_chunk
+from mlnlite.inference.kernels.walksat import component_costs, mws_chunk, ws_make
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,11 @@ def solve_walksat(
     net = kernel_net(network)
     w = search_weights(network, hard_weight)
     seed_kernels(int(seed) % (2**32))
+    n_comp, labels = component_labels(network)
+    comp_of = labels.astype(np.int32)
+    order = np.argsort(comp_of, kind="stable").astype(np.int32)
+    comp_ptr = np.concatenate([[0], np.cumsum(np.bincount(comp_of, minlength=n_comp))])
+    comp_atoms = order
     best: tuple[int, float, np.ndarray] | None = None
     flips = 0
     timed_out = False
@@ -99,15 +106,16 @@ def solve_walksat(
         else:
             truth = random_state(network.n_atoms, blk)
         init_block_true(truth, blk)
-        st = make_state(truth, w, net)
+        st = ws_make(truth, w, net)
         best_truth = st[0].copy()
-        best_cost = np.array([st[7][0]])
+        cc = component_costs(st, net, comp_of, n_comp)
+        comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
         last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
         step = 0
         while step < max_flips:
             n = min(chunk, max_flips - step)
             made = mws_chunk(
-                net, st, blk, n, noise, tabu_length, last_flip, step, best_truth, best_cost
+                net, st, blk, comp, n, noise, tabu_length, last_flip, step, best_truth
             )
             step += made
             flips += made

@@ -6,8 +6,8 @@ import numpy as np
 
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import kernel_blocks, kernel_net
-from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
-from mlnlite.inference.kernels.walksat import mws_chunk
+from mlnlite.inference.kernels.engine import init_block_true, random_state
+from mlnlite.inference.kernels.walksat import mws_chunk, ws_make
 from mlnlite.inference.marginal.diagnostics import r_hat
 from mlnlite.inference.sat import hard_model
 
@@ -24,12 +24,15 @@ def hard_start(network: GroundNetwork, net: tuple, flips: int = 100_000) -> np.n
     if network.n_hard == 0:
         return truth
     init_block_true(truth, blk)
-    st = make_state(truth, network.hard.astype(np.float64), net)
+    st = ws_make(truth, network.hard.astype(np.float64), net)
     best = st[0].copy()
-    best_cost = np.array([st[7][0]])
-    last = np.full(network.n_atoms, -(10**9), dtype=np.int64)
-    mws_chunk(net, st, blk, flips, 0.5, 10, last, 0, best, best_cost)
-    if best_cost[0] == 0.0:
+    n = network.n_atoms
+    # One component spanning every atom: only the global best matters here.
+    comp = (np.zeros(n, np.int32), np.array([0, n]), np.arange(n, dtype=np.int32),
+            np.array([st[8][0]]), np.array([st[8][0]]))
+    last = np.full(n, -(10**9), dtype=np.int64)
+    mws_chunk(net, st, blk, comp, flips, 0.5, 10, last, 0, best)
+    if comp[4][0] <= 1e-9:
         return best.astype(bool)
     return hard_model(network, phases=best)
 
