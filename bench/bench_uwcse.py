@@ -12,8 +12,9 @@ trivial model (every pair gets the training frequency of ``advisedBy``) and the
 rule of thumb (0.5 when ``student(x)`` and ``professor(y)``, else 0).
 
 Each fold runs in a child process so its peak RSS is its own. pracmln runs the
-same protocol in a throw-away venv (``--pracmln-python``) where it finishes
-within ``--pracmln-timeout`` seconds.
+same protocol (its BPLL learner, its MC-SAT) in a throw-away venv
+(``--pracmln-python``, see ../shared/docs/BENCHMARKS.md) on ``--pracmln-areas``,
+reported where it finishes within ``--pracmln-timeout`` seconds.
 
 Usage::
 
@@ -212,6 +213,11 @@ def main() -> int:
     ap.add_argument("--disc-iter", type=int, default=100)
     ap.add_argument("--pracmln-python", default="/tmp/pracmln-venv/bin/python")
     ap.add_argument("--pracmln-timeout", type=float, default=600.0)
+    ap.add_argument(
+        "--pracmln-areas",
+        default="language",
+        help="held-out areas pracmln runs (its folds are slow)",
+    )
     ap.add_argument("--fold", help=argparse.SUPPRESS)
     ap.add_argument("--tmp", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -242,7 +248,7 @@ def main() -> int:
                 print(f"# {m} {a}: {rows[m][a]}", file=sys.stderr, flush=True)
         prac: dict[str, dict] = {}
         if Path(args.pracmln_python).exists():
-            for a in areas:
+            for a in [a for a in args.pracmln_areas.split(",") if a in areas]:
                 prac[a] = run_pracmln(a, tmp, args)
                 print(f"# pracmln {a}: {prac[a]}", file=sys.stderr, flush=True)
         report(rows, prac, areas)

@@ -24,15 +24,48 @@ from mlnlite.errors import MLNGroundingError, UnsatisfiableError
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.counts import satisfied_many, true_counts
 
-__all__ = ["DEFAULT_MAX_WORLDS", "Enumeration", "components", "enumerate_worlds", "n_worlds"]
+__all__ = [
+    "DEFAULT_MAX_WORLDS",
+    "Enumeration",
+    "components",
+    "enumerate_worlds",
+    "log2_worlds",
+    "n_worlds",
+]
 
 DEFAULT_MAX_WORLDS = 1 << 16
 
 
 def n_worlds(net: GroundNetwork) -> float:
     """Return the number of candidate worlds (2 per free atom, a block's size per block)."""
-    n_free = net.n_atoms - len(net.block_atoms)
-    return float(2.0**n_free * np.prod(np.diff(net.block_ptr).astype(np.float64)))
+    return float(np.exp2(min(log2_worlds(net).max(initial=0.0), 1e4)))
+
+
+def log2_worlds(net: GroundNetwork) -> np.ndarray:
+    """Return ``log2`` of the number of candidate worlds of each connected component."""
+    n_comp, label = _labels(net)
+    per_atom = np.ones(net.n_atoms)  # a free atom doubles the worlds
+    if net.n_blocks:
+        sizes = np.diff(net.block_ptr).astype(np.float64)
+        per_atom[net.block_atoms] = 0.0
+        first = net.block_atoms[net.block_ptr[:-1]]
+        per_atom[first] = np.log2(sizes)
+    return np.bincount(label, weights=per_atom, minlength=n_comp)
+
+
+def _labels(net: GroundNetwork) -> tuple[int, np.ndarray]:
+    """Return the connected components of the atoms (linked by clauses and blocks)."""
+    n = net.n_atoms
+    rows = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
+    atoms = np.abs(net.clause_lits).astype(np.int64) - 1
+    brow = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr)) + net.n_clauses
+    # Bipartite graph atoms -- (clauses and blocks); components of it split the atoms.
+    inc = sp.csr_matrix(
+        (np.ones(len(atoms) + len(brow)), (np.r_[atoms, net.block_atoms], np.r_[rows, brow])),
+        shape=(n, net.n_clauses + net.n_blocks),
+    )
+    n_comp, label = connected_components(inc @ inc.T, directed=False)
+    return int(n_comp), label
 
 
 def components(net: GroundNetwork) -> list[GroundNetwork]:
@@ -45,15 +78,8 @@ def components(net: GroundNetwork) -> list[GroundNetwork]:
     n = net.n_atoms
     if n == 0:
         return []
-    rows = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
+    n_comp, label = _labels(net)
     atoms = np.abs(net.clause_lits).astype(np.int64) - 1
-    brow = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr)) + net.n_clauses
-    # Bipartite graph atoms -- (clauses and blocks); components of it split the atoms.
-    inc = sp.csr_matrix(
-        (np.ones(len(atoms) + len(brow)), (np.r_[atoms, net.block_atoms], np.r_[rows, brow])),
-        shape=(n, net.n_clauses + net.n_blocks),
-    )
-    n_comp, label = connected_components(inc @ inc.T, directed=False)
     if n_comp == 1:
         return [net]
     clause_label = label[atoms[net.clause_ptr[:-1]]] if net.n_clauses else np.zeros(0, int)

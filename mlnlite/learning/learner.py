@@ -38,7 +38,7 @@ from scipy.optimize import minimize
 
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, components, n_worlds
+from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, log2_worlds
 from mlnlite.learning.optimizers import (
     GaussianPrior,
     OptimizeResult,
@@ -434,9 +434,8 @@ class DiscriminativeLearner(_Learner):
     def _oracle(self, networks: list[GroundNetwork], n: int) -> ExactOracle | SamplingOracle:
         use_exact = self.counts == "exact"
         if self.counts == "auto":
-            use_exact = all(
-                n_worlds(c) <= self.max_worlds for net in networks for c in components(net)
-            )
+            limit = np.log2(self.max_worlds)
+            use_exact = all(log2_worlds(net).max(initial=0.0) <= limit for net in networks)
         if use_exact:
             return ExactOracle(networks, n, max_worlds=self.max_worlds)
         sampler = "gibbs" if self.counts == "gibbs" else "mcsat"
