@@ -11,7 +11,7 @@ per clause it keeps the XOR of the true literals' atom ids, so the one true
 atom of a clause with a single true literal is known in O(1) and a flip costs
 one pass over the atom's clauses, with no inner loop unless a clause switches
 between satisfied and violated. State travels in the tuple
-``ws = (truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost)``.
+``ws = (truth, w, rec, delta, costly, costly_pos, counters, cost, occ_w, occ_other)``.
 """
 
 from __future__ import annotations
@@ -22,19 +22,33 @@ from numba import njit
 
 @njit(cache=True)
 def ws_make(truth: np.ndarray, w: np.ndarray, net: tuple) -> tuple:
-    """Return a MaxWalkSAT state for ``truth`` and signed weights ``w`` (both copied)."""
-    clause_ptr, clause_lits = net[0], net[1]
+    """Return a MaxWalkSAT state for ``truth`` and signed weights ``w`` (both copied).
+
+    Besides the state proper it holds per occurrence (the atom-to-clause CSR of
+    ``net``) the clause weight and, for two-literal clauses, the other atom
+    (``-1`` otherwise), so a flip reads those sequentially; ``rec[c] = (true
+    literals, XOR of their atom ids)`` is then the one random access per clause.
+    """
+    clause_ptr, clause_lits, occ_ptr, occ_clause, _ = net
     n_clauses = len(clause_ptr) - 1
     n_atoms = len(truth)
     truth = truth.copy()
     w = w.copy()
-    ntrue = np.zeros(n_clauses, dtype=np.int32)
-    tsum = np.zeros(n_clauses, dtype=np.int32)
+    rec = np.zeros((n_clauses, 2), dtype=np.int32)
     delta = np.zeros(n_atoms, dtype=np.float64)
     costly = np.zeros(n_clauses, dtype=np.int32)
     costly_pos = np.full(n_clauses, -1, dtype=np.int32)
     counters = np.zeros(1, dtype=np.int64)
     cost = np.zeros(1, dtype=np.float64)
+    occ_w = np.empty(len(occ_clause), dtype=np.float64)
+    occ_other = np.full(len(occ_clause), -1, dtype=np.int32)
+    for a in range(n_atoms):
+        for k in range(occ_ptr[a], occ_ptr[a + 1]):
+            c = occ_clause[k]
+            occ_w[k] = w[c]
+            if clause_ptr[c + 1] - clause_ptr[c] == 2:
+                b0 = abs(clause_lits[clause_ptr[c]]) - 1
+                occ_other[k] = abs(clause_lits[clause_ptr[c] + 1]) - 1 if b0 == a else b0
     for c in range(n_clauses):
         n = 0
         x = 0
@@ -44,8 +58,8 @@ def ws_make(truth: np.ndarray, w: np.ndarray, net: tuple) -> tuple:
             if truth[a] == (lit > 0):
                 n += 1
                 x ^= a
-        ntrue[c] = n
-        tsum[c] = x
+        rec[c, 0] = n
+        rec[c, 1] = x
         wc = w[c]
         if wc == 0.0:
             continue
@@ -59,7 +73,7 @@ def ws_make(truth: np.ndarray, w: np.ndarray, net: tuple) -> tuple:
             costly[counters[0]] = c
             counters[0] += 1
             cost[0] += abs(wc)
-    return (truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost)
+    return (truth, w, rec, delta, costly, costly_pos, counters, cost, occ_w, occ_other)
 
 
 @njit(cache=True, inline="always")
@@ -83,42 +97,58 @@ def _remove(c: int, costly: np.ndarray, costly_pos: np.ndarray, counters: np.nda
 def ws_flip(a: int, net: tuple, ws: tuple) -> None:
     """Flip atom ``a`` and update the bookkeeping (one pass over its clauses)."""
     clause_ptr, clause_lits, occ_ptr, occ_clause, occ_pos = net
-    truth, w, ntrue, tsum, delta, costly, costly_pos, counters, cost = ws
+    truth, _, rec, delta, costly, costly_pos, counters, cost, occ_w, occ_other = ws
     cost[0] += delta[a]
     va = not truth[a]
     truth[a] = va
     for k in range(occ_ptr[a], occ_ptr[a + 1]):
         c = occ_clause[k]
-        n = ntrue[c]
-        wc = w[c]
+        n = rec[c, 0]
         if occ_pos[k] == va:  # the literal became true
-            ntrue[c] = n + 1
-            if wc != 0.0:
+            rec[c, 0] = n + 1
+            x = rec[c, 1]
+            rec[c, 1] = x ^ a
+            if n < 2:
+                wc = occ_w[k]
+                if wc == 0.0:
+                    continue
                 if n == 0:
-                    for j in range(clause_ptr[c], clause_ptr[c + 1]):
-                        delta[abs(clause_lits[j]) - 1] += wc
-                    delta[a] += wc
+                    b = occ_other[k]
+                    if b >= 0:
+                        delta[b] += wc
+                    else:
+                        for j in range(clause_ptr[c], clause_ptr[c + 1]):
+                            delta[abs(clause_lits[j]) - 1] += wc
+                        delta[a] -= wc
+                    delta[a] += 2.0 * wc
                     if wc > 0.0:
                         _remove(c, costly, costly_pos, counters)
                     else:
                         _add(c, costly, costly_pos, counters)
-                elif n == 1:
-                    delta[tsum[c]] -= wc
-            tsum[c] ^= a
+                else:
+                    delta[x] -= wc
         else:  # the literal became false
-            ntrue[c] = n - 1
-            x = tsum[c] ^ a
-            tsum[c] = x
-            if wc != 0.0:
+            rec[c, 0] = n - 1
+            x = rec[c, 1] ^ a
+            rec[c, 1] = x
+            if n < 3:
+                wc = occ_w[k]
+                if wc == 0.0:
+                    continue
                 if n == 1:
-                    for j in range(clause_ptr[c], clause_ptr[c + 1]):
-                        delta[abs(clause_lits[j]) - 1] -= wc
-                    delta[a] -= wc
+                    b = occ_other[k]
+                    if b >= 0:
+                        delta[b] -= wc
+                    else:
+                        for j in range(clause_ptr[c], clause_ptr[c + 1]):
+                            delta[abs(clause_lits[j]) - 1] -= wc
+                        delta[a] += wc
+                    delta[a] -= 2.0 * wc
                     if wc > 0.0:
                         _add(c, costly, costly_pos, counters)
                     else:
                         _remove(c, costly, costly_pos, counters)
-                elif n == 2:
+                else:
                     delta[x] += wc
 
 
@@ -127,7 +157,7 @@ def _move_delta(
     a: int, net: tuple, ws: tuple, blk: tuple, greedy: bool
 ) -> tuple[float, int]:
     # Cost change and partner of the block-respecting move that flips ``a``.
-    truth, delta = ws[0], ws[4]
+    truth, delta = ws[0], ws[3]
     block_of, block_ptr, block_atoms, block_true = blk
     b = block_of[a]
     if b < 0:
@@ -197,7 +227,7 @@ def mws_chunk(
     """
     clause_ptr, clause_lits = net[0], net[1]
     truth, w = ws[0], ws[1]
-    costly, counters = ws[5], ws[7]
+    costly, counters = ws[4], ws[6]
     comp_of, comp_ptr, comp_atoms, comp_cost, best_cc = comp
     step = step0
     for _ in range(n_flips):
@@ -280,9 +310,52 @@ def component_costs(
 ) -> np.ndarray:
     """Return the current cost of each component (costly clauses summed)."""
     clause_lits, clause_ptr = net[1], net[0]
-    w, costly, counters = ws[1], ws[5], ws[7]
+    w, costly, counters = ws[1], ws[4], ws[6]
     out = np.zeros(n_comp, dtype=np.float64)
     for i in range(counters[0]):
         c = costly[i]
         out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(w[c])
     return out
+
+
+@njit(cache=True)
+def descend(net: tuple, ws: tuple, blk: tuple, max_moves: int) -> int:
+    """Make the best improving (block-respecting) move until none improves; return moves made.
+
+    Steepest descent in the one-flip neighbourhood: MaxWalkSAT's walk always
+    flips an atom of a costly clause, improving or not, so on networks whose
+    every costly clause is expensive to repair (UW-CSE) it drifts far above a
+    good start; descending first and polishing the best state found after the
+    walk keeps the answer at least at the local minimum below its start.
+    """
+    n_atoms = len(ws[0])
+    block_of = blk[0]
+    delta = ws[3]
+    made = 0
+    while made < max_moves:
+        best_d = -1e-9
+        best_a = -1
+        best_p = -1
+        for a in range(n_atoms):
+            if block_of[a] < 0:
+                if delta[a] < best_d:
+                    best_d = delta[a]
+                    best_a = a
+                    best_p = -1
+            else:
+                d, p = _move_delta(a, net, ws, blk, True)
+                if d < best_d:
+                    best_d = d
+                    best_a = a
+                    best_p = p
+        if best_a < 0:
+            break
+        if best_p >= 0:
+            ws_flip(best_p, net, ws)
+            ws_flip(best_a, net, ws)
+            b = block_of[best_a]
+            blk[3][b] = best_a if ws[0][best_a] else best_p
+        else:
+            ws_flip(best_a, net, ws)
+        made += 1
+    return made

@@ -4,9 +4,11 @@ Defaults follow Alchemy's ``infer``: noise 0.5, tabu length 10, one try, hard
 clauses weighted at the sum of the soft ``|w|`` plus 10. Moves respect blocks
 (making an atom of a block true turns its partner off; making one false turns
 the best other member on). The best state is kept per connected component,
-so the answer combines each component's best. The flip budget is per try; the time limit covers
-all tries; the driver runs the kernel in chunks of ``chunk`` flips between
-clock checks.
+so the answer combines each component's best. Each try first descends
+steepest to a local minimum and its best state is polished the same way (the
+walk alone drifts far above all-false on UW-CSE). The flip budget is per try;
+the time limit covers all tries; the driver runs the kernel in chunks of
+``chunk`` flips between clock checks.
 """
 
 from __future__ import annotations
@@ -18,11 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.inference.arrays import kernel_blocks, kernel_net, search_weights
+from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
 from mlnlite.inference.components import component_labels
 from mlnlite.inference.kernels.engine import init_block_true, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
-from mlnlite.inference.kernels.walksat import component_costs, mws_chunk, ws_make
+from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk, ws_make
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,7 @@ class WalksatOutcome:
     tries: int
     timed_out: bool
     seconds: float
+    descent_moves: int = 0
 
 
 def solve_walksat(
@@ -50,6 +53,7 @@ def solve_walksat(
     hard_weight: float | None = None,
     chunk: int = 200_000,
     progress: Callable[[int], None] | None = None,
+    descent: bool = True,
 ) -> WalksatOutcome:
     """Run MaxWalkSAT and return the best state found.
 
@@ -60,8 +64,9 @@ def solve_walksat(
     max_flips : int, default 1_000_000
         Flip budget of each try (Alchemy's ``-mwsMaxSteps``).
     tries : int, default 1
-        Restarts; the first try starts from ``init`` when given, the others
-        from uniformly random block-respecting states.
+        Restarts; the first try starts from ``init`` when given (else all
+        false, each block's first atom true), the others from uniformly random
+        block-respecting states.
     noise : float, default 0.5
         Probability of a random instead of a greedy move.
     tabu_length : int, default 10
@@ -79,6 +84,9 @@ def solve_walksat(
         Flips per kernel call between clock checks.
     progress : callable, optional
         Called with the number of flips made after each chunk.
+    descent : bool, default True
+        Descend steepest to a one-flip local minimum before each try's walk and
+        again from its best state after it (not counted in ``max_flips``).
 
     Returns
     -------
@@ -97,16 +105,19 @@ def solve_walksat(
     comp_atoms = order
     best: tuple[int, float, np.ndarray] | None = None
     flips = 0
+    descents = 0
     timed_out = False
     done_tries = 0
     for t in range(max(1, tries)):
         blk = kernel_blocks(network)
-        if t == 0 and init is not None:
-            truth = np.asarray(init, dtype=np.bool_).copy()
+        if t == 0:
+            truth = default_state(network) if init is None else np.asarray(init, np.bool_).copy()
         else:
             truth = random_state(network.n_atoms, blk)
         init_block_true(truth, blk)
         st = ws_make(truth, w, net)
+        if descent:
+            descents += descend(net, st, blk, network.n_atoms)
         best_truth = st[0].copy()
         cc = component_costs(st, net, comp_of, n_comp)
         comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
@@ -127,6 +138,11 @@ def solve_walksat(
                 timed_out = True
                 break
         done_tries += 1
+        if descent:  # polish: the walk's best state, then down to a local minimum
+            init_block_true(best_truth, blk)
+            st = ws_make(best_truth, w, net)
+            descents += descend(net, st, blk, network.n_atoms)
+            best_truth = st[0]
         state = best_truth.astype(bool)
         key = (len(network.hard_violations(state)), network.cost(state))
         if best is None or key < best[:2]:
@@ -135,6 +151,7 @@ def solve_walksat(
             break
     assert best is not None
     return WalksatOutcome(
-        best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0
+        best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0,
+        descents,
     )
 

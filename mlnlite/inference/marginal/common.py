@@ -29,7 +29,7 @@ def hard_start(network: GroundNetwork, net: tuple, flips: int = 100_000) -> np.n
     n = network.n_atoms
     # One component spanning every atom: only the global best matters here.
     comp = (np.zeros(n, np.int32), np.array([0, n]), np.arange(n, dtype=np.int32),
-            np.array([st[8][0]]), np.array([st[8][0]]))
+            np.array([st[7][0]]), np.array([st[7][0]]))
     last = np.full(n, -(10**9), dtype=np.int64)
     mws_chunk(net, st, blk, comp, flips, 0.5, 10, last, 0, best)
     if comp[4][0] <= 1e-9:
