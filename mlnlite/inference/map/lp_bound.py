@@ -22,76 +22,66 @@ from mlnlite.grounding.network import GroundNetwork
 def _problem(
     network: GroundNetwork,
 ) -> tuple[np.ndarray, float, sp.csr_matrix, np.ndarray, sp.csr_matrix]:
-    """Return ``(c, const, A, b, E)``: minimise ``c v + const`` s.t. ``A v >= b``, ``E v = 1``."""
+    """Return ``(c, const, A, b, E)``: minimise ``c v + const`` s.t. ``A v >= b``, ``E v = 1``.
+
+    Built with array operations over the clause CSR (no loop over clauses).
+    """
     n = network.n_atoms
-    c_obj = np.zeros(n)
-    const = 0.0
-    sizes = np.diff(network.clause_ptr)
-    rows: list[np.ndarray] = []
-    cols: list[np.ndarray] = []
-    vals: list[np.ndarray] = []
-    rhs: list[float] = []
-    n_aux = 0
-    n_rows = 0
-    extra_obj: list[float] = []
-    for c in range(network.n_clauses):
-        lits = network.clause(c)
-        atoms = np.abs(lits) - 1
-        sign = np.where(lits > 0, 1.0, -1.0)
-        n_neg = float((lits < 0).sum())
-        w = float(network.weights[c])
-        if network.hard[c]:
-            # sum of literal values >= 1
-            rows.append(np.full(len(atoms), n_rows))
-            cols.append(atoms)
-            vals.append(sign)
-            rhs.append(1.0 - n_neg)
-            n_rows += 1
-        elif sizes[c] == 1:
-            # Cost is w (1 - val) for w > 0 and |w| val for w < 0, val = x or 1 - x;
-            # in both cases the coefficient of x is -w * sign.
-            a, s = int(atoms[0]), float(sign[0])
-            c_obj[a] += -w * s
-            if w > 0 and s > 0:
-                const += w
-            elif w < 0 and s < 0:
-                const += -w
-        elif w > 0:
-            aux = n + n_aux
-            n_aux += 1
-            extra_obj.append(-w)
-            const += w
-            # sum of literal values - z >= 0
-            rows.append(np.full(len(atoms) + 1, n_rows))
-            cols.append(np.append(atoms, aux))
-            vals.append(np.append(sign, -1.0))
-            rhs.append(-n_neg)
-            n_rows += 1
-        elif w < 0:
-            aux = n + n_aux
-            n_aux += 1
-            extra_obj.append(-w)
-            # y - val >= 0 for each literal
-            for a, s in zip(atoms, sign, strict=True):
-                rows.append(np.array([n_rows, n_rows]))
-                cols.append(np.array([aux, a]))
-                vals.append(np.array([1.0, -s]))
-                rhs.append(0.0 if s > 0 else 1.0)
-                n_rows += 1
-    n_var = n + n_aux
-    c_full = np.concatenate([c_obj, np.asarray(extra_obj)])
-    if rows:
-        A = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(n_rows, n_var),
-        )
-    else:
-        A = sp.csr_matrix((0, n_var))
+    ptr = network.clause_ptr
+    lits = network.clause_lits.astype(np.int64)
+    sizes = np.diff(ptr)
+    w = network.weights
+    hard = network.hard
+    lit_clause = np.repeat(np.arange(network.n_clauses), sizes)
+    atoms = np.abs(lits) - 1
+    sign = np.where(lits > 0, 1.0, -1.0)
+    n_neg = np.bincount(lit_clause, weights=(lits < 0).astype(float), minlength=network.n_clauses)
+    unit = ~hard & (sizes == 1)
+    pos = ~hard & (sizes > 1) & (w > 0)
+    neg = ~hard & (sizes > 1) & (w < 0)
+    # Unit clauses: cost w (1 - val) for w > 0, |w| val for w < 0 (val = x or 1 - x):
+    # the coefficient of x is -w * sign either way.
+    ul = unit[lit_clause]
+    c_obj = np.bincount(atoms[ul], weights=-w[lit_clause[ul]] * sign[ul], minlength=n)
+    uw, us = w[lit_clause[ul]], sign[ul]
+    const = float(uw[(uw > 0) & (us > 0)].sum() - uw[(uw < 0) & (us < 0)].sum())
+    # One auxiliary variable per multi-literal soft clause.
+    aux_of = np.full(network.n_clauses, -1, dtype=np.int64)
+    multi = pos | neg
+    aux_of[multi] = n + np.arange(int(multi.sum()))
+    extra_obj = -w[multi]  # -w for z (positive), |w| for y (negative)
+    const += float(w[pos].sum())
+    # Row blocks: hard clauses, positive soft clauses, literals of negative soft clauses.
+    row_of = np.full(network.n_clauses, -1, dtype=np.int64)
+    one_row = hard | pos
+    row_of[one_row] = np.arange(int(one_row.sum()))
+    n1 = int(one_row.sum())
+    l1 = one_row[lit_clause]
+    rows = [row_of[lit_clause[l1]]]
+    cols = [atoms[l1]]
+    vals = [sign[l1]]
+    pos_ids = np.flatnonzero(pos)
+    rows.append(row_of[pos_ids])
+    cols.append(aux_of[pos_ids])
+    vals.append(-np.ones(len(pos_ids)))
+    rhs1 = np.where(hard, 1.0 - n_neg, -n_neg)[one_row]
+    ln = np.flatnonzero(neg[lit_clause])
+    r2 = n1 + np.arange(len(ln))
+    rows += [r2, r2]
+    cols += [aux_of[lit_clause[ln]], atoms[ln]]
+    vals += [np.ones(len(ln)), -sign[ln]]
+    rhs2 = np.where(sign[ln] > 0, 0.0, 1.0)
+    n_var = n + int(multi.sum())
+    n_rows = n1 + len(ln)
+    A = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n_rows, n_var),
+    )
     b_rows = np.repeat(np.arange(network.n_blocks), np.diff(network.block_ptr))
     E = sp.csr_matrix(
         (np.ones(len(b_rows)), (b_rows, network.block_atoms)), shape=(network.n_blocks, n_var)
     )
-    return c_full, const, A, np.asarray(rhs), E
+    return np.concatenate([c_obj, extra_obj]), const, A, np.concatenate([rhs1, rhs2]), E
 
 
 def lp_lower_bound(network: GroundNetwork, method: str = "auto") -> float:
@@ -102,7 +92,7 @@ def lp_lower_bound(network: GroundNetwork, method: str = "auto") -> float:
     network : GroundNetwork
         The network.
     method : {"auto", "clarabel", "highs"}, default "auto"
-        ``clarabel`` (through cvxpy), ``highs`` (SciPy); ``auto`` prefers Clarabel.
+        ``clarabel`` (through cvxpy), ``highs`` (SciPy); ``auto`` is HiGHS.
 
     Returns
     -------
@@ -114,12 +104,7 @@ def lp_lower_bound(network: GroundNetwork, method: str = "auto") -> float:
     if len(c) == 0:
         return max(const, 0.0)
     if method == "auto":
-        try:
-            import cvxpy  # noqa: F401
-
-            method = "clarabel"
-        except ImportError:
-            method = "highs"
+        method = "highs"
     if method == "clarabel":
         import cvxpy as cp
 
