@@ -2,8 +2,12 @@
 
     mlnlite infer -i model.mln [-e evidence.db] -r out.result -q Pred,... [-f queries]
         [-ms (MC-SAT, default) | -p (Gibbs) | -m (MAP, true atoms) | -a (MAP, 0/1)]
-        [--exact] [--solver rc2|walksat|cpi] [-maxSteps N] [-mwsMaxSteps N]
+        [--exact] [--solver rc2|walksat|cpi] [--lazy] [-maxSteps N] [-mwsMaxSteps N]
         [-seed S] [--time-limit SECONDS] [-cw P,...] [-ow P,...] [--break-hard]
+
+With ``--solver cpi``, a model whose full grounding the grounder refuses as too
+big is solved by cutting planes over lazily ground clauses
+(:class:`mlnlite.inference.map.lazy.LazyClauseSource`); ``--lazy`` forces that.
 
 The result file is Alchemy's ``.result`` format (see
 :mod:`mlnlite.io.result_writer`); MAP cost, lower bound and gap, and a summary
@@ -18,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mlnlite.errors import MLNFileError, MLNValueError
+from mlnlite.errors import MLNFileError, MLNGroundingError, MLNValueError
 
 
 def register(subparsers: Any) -> None:
@@ -56,6 +60,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
     p.add_argument(
         "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
+    )
+    p.add_argument(
+        "--lazy", action="store_true",
+        help="MAP by cutting planes over lazily ground clauses (implies --solver cpi); "
+        "used automatically with --solver cpi when the full grounding is too big",
     )
     p.set_defaults(run=run)
 
@@ -138,22 +147,42 @@ def run(args: argparse.Namespace) -> int:
         for pred, atoms in extra.atoms.items():
             for atom_args, value in atoms.items():
                 db.set(pred, atom_args, value)
-    network = ground(
-        mln,
-        db,
-        query=_queries(args),
-        closed_world=split_atoms(args.cw),
-        open_world=split_atoms(args.ow),
-    )
+    queries = _queries(args)
+    cw, ow = split_atoms(args.cw), split_atoms(args.ow)
+    lazy = args.lazy
+    if lazy and not (args.m or args.a):
+        raise MLNValueError("--lazy is for MAP inference: add -m or -a")
+    network = None
+    if not lazy:
+        try:
+            network = ground(mln, db, query=queries, closed_world=cw, open_world=ow)
+        except MLNGroundingError as err:
+            if not ((args.m or args.a) and args.solver == "cpi" and "above the limit" in str(err)):
+                raise
+            print(f"{err}; grounding lazily for cutting-plane inference", file=sys.stderr)
+            lazy = True
+    source = None
+    if lazy:
+        from mlnlite.inference.map.lazy import LazyClauseSource
+
+        source = LazyClauseSource(
+            mln, db, queries, cw, ow, break_hard=args.break_hard
+        )
+        template = source.template()
+        print(f"lazy: {template.n_atoms} atoms, clauses ground per round", file=sys.stderr)
+    else:
+        assert network is not None
+        template = network
+        t_ground = time.perf_counter() - t0
+        print(
+            f"grounded {network.n_atoms} atoms, {network.n_clauses} clauses "
+            f"({network.n_hard} hard) in {t_ground:.2f} s",
+            file=sys.stderr,
+        )
     t_ground = time.perf_counter() - t0
-    print(
-        f"grounded {network.n_atoms} atoms, {network.n_clauses} clauses "
-        f"({network.n_hard} hard) in {t_ground:.2f} s",
-        file=sys.stderr,
-    )
     t1 = time.perf_counter()
     if args.m or args.a:
-        solver = "enumerate" if args.exact else args.solver
+        solver = "enumerate" if args.exact else ("cpi" if lazy else args.solver)
         with _bar(args.mwsMaxSteps * args.tries if solver == "walksat" else None, "flip") as bar:
             res = map_state(
                 network,
@@ -164,12 +193,15 @@ def run(args: argparse.Namespace) -> int:
                 tries=args.tries,
                 break_hard=args.break_hard,
                 progress=bar.update,
+                source=source,
             )
-        rows = query_values(network, res.state.astype(float))
+        rows = query_values(template, res.state.astype(float))
         n = write_result(args.r, rows, "true" if args.m else "all")
         status = "optimal" if res.optimal else f"gap {res.gap:.4g}"
         if res.stats.get("timed_out"):
             status += ", timed out"
+        if source is not None and source.evidence_hard_violations:
+            status += f", {source.evidence_hard_violations} hard groundings broken by evidence"
         print(
             f"MAP ({res.stats.get('solver')}): cost {res.cost:.4f} (sum of violated soft "
             f"weights), lower bound {res.lower_bound:.4f}, {status}; "
@@ -177,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     else:
+        assert network is not None  # lazy grounding is for MAP only
         sampler = "exact" if args.exact else ("gibbs" if args.p else "mcsat")
         with _bar(args.maxSteps if sampler != "exact" else None, "sample") as bar:
             marg = marginals(

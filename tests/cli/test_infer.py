@@ -91,13 +91,16 @@ def test_smokers_map_solvers_agree_and_write_true_atoms(
     db = _write(tmp_path, "smokers.db", SMOKERS_DB)
     out = tmp_path / "out.result"
     results = {}
-    for solver in ("rc2", "walksat", "cpi"):
+    for solver in ("rc2", "walksat", "cpi", "lazy"):
         argv = ["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer", "-m"]
-        assert main([*argv, "--solver", solver]) == 0
+        flags = ["--lazy"] if solver == "lazy" else ["--solver", solver]
+        assert main([*argv, *flags]) == 0
         results[solver] = set(out.read_text().split())
         err = capsys.readouterr().err
         assert "cost" in err and "lower bound" in err
     assert results["rc2"] == results["walksat"] == results["cpi"]
+    # The lazy template reports only unknown atoms (no evidence-fixed query atoms).
+    assert results["lazy"] == results["rc2"] - {"Smokes(Anna)"}
     # Evidence atoms of a query predicate are reported with their value.
     assert "Smokes(Anna)" in results["rc2"] and "Smokes(Daniel)" not in results["rc2"]
     assert {"Smokes(Bob)", "Cancer(Anna)", "Cancer(Bob)"} <= results["rc2"]

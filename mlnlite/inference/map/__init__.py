@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mlnlite.errors import check_param
+from mlnlite.errors import MLNValueError, check_param
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state
 from mlnlite.inference.components import components
@@ -121,7 +121,7 @@ def _enumerate(network: GroundNetwork, max_worlds: int) -> MapResult:
 
 
 def map_state(
-    network: GroundNetwork,
+    network: GroundNetwork | None,
     solver: str = "rc2",
     *,
     time_limit: float | None = None,
@@ -141,8 +141,10 @@ def map_state(
 
     Parameters
     ----------
-    network : GroundNetwork
-        The network (for ``cpi`` with a lazy ``source``, its template).
+    network : GroundNetwork or None
+        The network; ``None`` for ``cpi`` with a lazy ``source`` (the result's
+        cost is then computed on the clauses the rounds grounded, which hold
+        every clause the final state makes costly).
     solver : {"rc2", "walksat", "cpi", "enumerate"}, default "rc2"
         See the module docstring.
     time_limit : float, optional
@@ -188,6 +190,8 @@ def map_state(
     check_param("tries", "map_state", tries, tries >= 1, "an int in the range [1, inf)")
     check_param("noise", "map_state", noise, 0.0 <= noise <= 1.0, "a float in the range [0, 1]")
     t0 = time.perf_counter()
+    if network is None and solver != "cpi":
+        raise MLNValueError(f"solver {solver!r} needs a ground network (only cpi grounds lazily)")
     if solver == "enumerate":
         return _enumerate(network, max_worlds)
     if solver == "rc2":
@@ -196,6 +200,8 @@ def map_state(
             res = _with_lp(network, res)
         return res
     if solver == "cpi":
+        if source is None and network is None:
+            raise MLNValueError("map_state needs a network, or a clause source for cpi")
         out = solve_cpi(
             source or NetworkClauseSource(network), init, time_limit, break_hard=break_hard
         )
@@ -207,7 +213,8 @@ def map_state(
             "break_hard": break_hard,
             "seconds": out.seconds,
         }
-        return _finish(network, out.state, out.lower_bound, out.optimal, stats)
+        target = network if network is not None else out.network
+        return _finish(target, out.state, out.lower_bound, out.optimal, stats)
     ws = solve_walksat(
         network, max_flips, tries, noise, tabu_length, seed, time_limit, init, progress=progress
     )

@@ -9,7 +9,7 @@ optimum is a lower bound on the full one (every clause costs >= 0). The active
 optimum of each round is the reported lower bound.
 
 A source over a fully ground network is provided (:class:`NetworkClauseSource`);
-the grounder can supply one that grounds only costly clauses.
+:class:`mlnlite.inference.map.lazy.LazyClauseSource` grounds only costly clauses.
 """
 
 from __future__ import annotations
@@ -147,6 +147,7 @@ class CpiOutcome:
     rounds: int
     active_clauses: int
     seconds: float
+    network: GroundNetwork | None = None  # the template with the active rows
 
 
 def solve_cpi(
@@ -199,7 +200,10 @@ def solve_cpi(
         new = np.fromiter((k not in seen for k in keys), dtype=bool, count=len(keys))
         if not new.any():
             seconds = time.perf_counter() - t0
-            return CpiOutcome(state, lower, True, False, rounds, len(active.keys), seconds)
+            return CpiOutcome(
+                state, lower, True, False, rounds, len(active.keys), seconds,
+                _with_rows(template, active),
+            )
         fresh = _select(rows, new)
         seen.update(int(k) for k in fresh.keys)
         active = _concat(active, fresh)
@@ -215,4 +219,7 @@ def solve_cpi(
         state = res.state
         if not res.optimal:
             break
-    return CpiOutcome(state, lower, False, True, rounds, len(active.keys), time.perf_counter() - t0)
+    return CpiOutcome(
+        state, lower, False, True, rounds, len(active.keys), time.perf_counter() - t0,
+        _with_rows(template, active),
+    )
