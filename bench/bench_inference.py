@@ -1,16 +1,29 @@
 """Inference benchmark: ``.venv/bin/python bench/bench_inference.py [--quick]``.
 
+``--samples cse,class,rc1000`` picks samples; ``--no-pracmln`` skips the peer.
+
 On Tuffy's samples (``../shared/benchdata/tuffy-samples/samples/{cse,class,rc1000}``)
-it grounds, then prints per MAP solver the cost (plain sum of violated soft
-weights, see GroundNetwork.cost), lower bound, gap, seconds and peak RSS, and
-MC-SAT seconds per 1,000 samples, next to the reference figures of
-``docs/BENCHMARKS.md``. Without the grounder or ``../shared`` it says so, and
-measures the kernels on a random network of cse's size instead.
+it prints what it measured next to the reference figures of BENCHMARKS.md, with
+ratios. Costs are printed in two conventions:
+
+* ``network``: :meth:`GroundNetwork.cost` of the network the grounder built
+  (identical ground clauses of different formulas merged, weights summed);
+* ``plain``: the sum of the weights of violated ground clauses, each grounding
+  of each formula on its own (evidence-decided clauses left out, a
+  negative-weight clause costing ``|w|`` when satisfied): BENCHMARKS.md's plain
+  figures. It is computed from the lazy source's rows, which are never merged
+  across formulas.
+
+pracmln is measured when a throw-away venv with it exists at ``$PRACMLN_PYTHON``
+(default ``/tmp/pracvenv/bin/python``; see BENCHMARKS.md for the install).
+Skips with a message when ``../shared`` is absent.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,99 +36,188 @@ from mlnlite.inference import map_state, marginals
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT.parent / "shared" / "benchdata" / "tuffy-samples" / "samples"
-REFERENCE = {
-    "cse": "Alchemy MWS 17,730.2 plain (3080.9 printed) in 17 s; Tuffy 17,508.5 plain "
-    "(2859.2 printed) in 3 m 29 s; all-false 18,141.1; Alchemy MC-SAT 1,000 samples 38 s",
-    "class": "Tuffy 5,141.2 plain in 12.9 s; all-false 9,173.0",
-    "rc1000": "unsatisfiable (Alchemy breaks 81,624 hard clauses, Tuffy 10,800)",
-}
-QUERY = {"cse": ["advisedBy"], "class": None, "rc1000": None}
+QUERY = {"cse": "advisedBy", "class": "category", "rc1000": "category"}
+PRACMLN = os.environ.get("PRACMLN_PYTHON", "/tmp/pracvenv/bin/python")
 
 
 def rss_mb() -> float:
-    return psutil.Process().memory_info().rss / 2**20
-
-
-def random_network(n: int, m: int, seed: int = 0) -> GroundNetwork:
-    rng = np.random.default_rng(seed)
-    k = rng.integers(1, 4, size=m)
-    clauses = []
-    for size in k:
-        atoms = rng.choice(n, size, replace=False) + 1
-        signs = rng.choice([-1, 1], size)
-        clauses.append(((atoms * signs).tolist(), float(rng.normal(0.5, 1.0))))
-    return GroundNetwork.from_clauses(n, clauses)
-
-
-def run_map(net: GroundNetwork, solver: str, **kw: object) -> None:
-    t0 = time.perf_counter()
-    res = map_state(net, solver=solver, **kw)  # type: ignore[arg-type]
-    dt = time.perf_counter() - t0
-    extra = ""
-    if "flips_per_second" in res.stats:
-        extra = f", {res.stats['flips_per_second'] / 1e6:.2f} M flips/s"
-    print(
-        f"  MAP {solver:8s} cost {res.cost:12.2f}  lower bound {res.lower_bound:12.2f}  "
-        f"gap {res.gap:10.2f}  optimal {res.optimal!s:5s}  hard broken "
-        f"{res.stats.get('hard_violations')}  {dt:6.2f} s{extra}  RSS {rss_mb():.0f} MB"
-    )
-
-
-def run_mcsat(net: GroundNetwork, n: int) -> None:
-    t0 = time.perf_counter()
-    marg = marginals(net, sampler="mcsat", n_samples=n, burn_in=0)
-    dt = time.perf_counter() - t0
-    print(
-        f"  MC-SAT {marg.stats['samples']} samples in {dt:.2f} s "
-        f"({dt * 1000 / max(n, 1):.2f} s per 1,000)  RSS {rss_mb():.0f} MB"
-    )
-
-
-def bench_samples(names: list[str], quick: bool) -> bool:
+    """Return the peak resident set size of this process in MB (current RSS where unknown)."""
     try:
-        from mlnlite.grounding import ground  # type: ignore[attr-defined]
-        from mlnlite.io import read_db, read_mln
-    except ImportError as err:
-        print(f"skipping Tuffy samples: the grounder is not available ({err})")
-        return False
-    if not SAMPLES.is_dir():
-        print(f"skipping Tuffy samples: {SAMPLES} is absent")
-        return False
-    for name in names:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    except ImportError:  # pragma: no cover
+        return psutil.Process().memory_info().rss / 2**20
+
+
+def plain_cost(source: object, template: GroundNetwork, net: GroundNetwork | None,
+               state: np.ndarray) -> float:
+    """Return the plain cost of a state of ``net`` (or of the template's atoms)."""
+    from mlnlite.inference.map.cpi import _with_rows
+
+    if net is not None:
+        vals = {net.atom_name(i): bool(state[i]) for i in range(net.n_atoms)}
+        lazy_state = np.array([vals.get(template.atom_name(i), False)
+                               for i in range(template.n_atoms)])
+    else:
+        lazy_state = state
+    rows = source.violated(lazy_state)  # type: ignore[attr-defined]
+    return _with_rows(template, rows).cost(lazy_state)
+
+
+def ratio(ours: float, theirs: float) -> str:
+    """Return ``theirs / ours`` as ``N.Nx faster``."""
+    return f"{theirs / max(ours, 1e-9):.1f}x faster" if ours > 0 else "n/a"
+
+
+def bench_cse(quick: bool) -> None:
+    from mlnlite.grounding import ground
+    from mlnlite.inference.map.lazy import LazyClauseSource
+    from mlnlite.io import read_db, read_mln
+
+    d = SAMPLES / "cse"
+    print("== cse (UW-CSE AI, query advisedBy)")
+    t0 = time.perf_counter()
+    mln = read_mln(d / "prog.mln")
+    db = read_db(d / "evidence.db", mln)
+    net = ground(mln, db, query=QUERY["cse"])
+    tg = time.perf_counter() - t0
+    print(f"  ground {tg:.2f} s: {net.n_atoms} atoms, {net.n_clauses} clauses (merged across "
+          f"formulas; Alchemy 4,624 / 161,932 in 15 s: {ratio(tg, 15)})")
+    src = LazyClauseSource(mln, db, QUERY["cse"])
+    tmpl = src.template()
+    zero = np.zeros(net.n_atoms, bool)
+    pf = plain_cost(src, tmpl, net, zero)
+    print(f"  all-false: network cost {net.cost(zero):.1f}, plain {pf:.1f} (BENCHMARKS: 18,141.1)")
+    flips = 1_000_000
+    map_state(net, solver="walksat", max_flips=1000, lower_bound=False)  # compile
+    t1 = time.perf_counter()
+    res = map_state(net, solver="walksat", max_flips=flips, seed=1)
+    tw = time.perf_counter() - t1
+    fps = res.stats["flips_per_second"]
+    pc = plain_cost(src, tmpl, net, res.state)
+    print(f"  MaxWalkSAT {flips:,} flips: network cost {res.cost:.1f}, plain {pc:.1f}; LP lower "
+          f"bound {res.lower_bound:.1f} (network), gap {res.gap:.1f} "
+          f"({100 * res.relative_gap:.1f}%); search {res.stats['search_seconds']:.2f} s, LP "
+          f"{res.stats.get('lp_seconds', 0):.2f} s, total {tw:.2f} s; {fps / 1e6:.2f} M flips/s")
+    print(f"    vs Alchemy plain 17,730.2 in 17 s ({pc - 17730.2:+.1f}; {ratio(tg + tw, 17)}), "
+          f"Tuffy plain 17,508.5 in 209 s ({pc - 17508.5:+.1f}; {ratio(tg + tw, 209)}); "
+          f"flips/s {fps / 7e5:.2f}x Alchemy's ~0.7 M")
+    t1 = time.perf_counter()
+    lz = map_state(None, solver="cpi", source=src, time_limit=20 if quick else 60)
+    tl = time.perf_counter() - t1
+    print(f"  lazy CPI (RC2 inside): plain cost {lz.cost:.1f}, lower bound {lz.lower_bound:.1f}, "
+          f"optimal {lz.optimal}, {lz.stats['rounds']} rounds, {lz.stats['active_clauses']} "
+          f"clauses, {tl:.1f} s{' (time limit)' if lz.stats['timed_out'] else ''}")
+    n = 200 if quick else 1000
+    marginals(net, sampler="mcsat", n_samples=10, burn_in=0)  # compile
+    t1 = time.perf_counter()
+    marg = marginals(net, sampler="mcsat", n_samples=n, burn_in=100)
+    tm = time.perf_counter() - t1
+    per = tm * 1000 / n
+    print(f"  MC-SAT {n} samples (+100 burn-in): {tm:.2f} s ({per:.2f} s per 1,000; end to "
+          f"end with grounding {tg + per:.2f} s); Alchemy 38 s: {ratio(tg + per, 38)}, "
+          f"Tuffy 130 s: {ratio(tg + per, 130)}; mean P(advisedBy) "
+          f"{float(marg.probabilities.mean()):.4f}")
+    print(f"  peak RSS {rss_mb():.0f} MB")
+
+
+def bench_class(quick: bool) -> None:
+    from mlnlite.errors import MLNGroundingError
+    from mlnlite.grounding import ground
+    from mlnlite.inference.map.lazy import LazyClauseSource
+    from mlnlite.io import read_db, read_mln
+
+    d = SAMPLES / "class"
+    print("== class (Cora, query category)")
+    mln = read_mln(d / "prog.mln")
+    db = read_db(d / "evidence.db", mln)
+    try:
+        ground(mln, db, query=QUERY["class"])
+        print("  full grounding succeeded (unexpected)")
+    except MLNGroundingError as err:
+        print(f"  full grounding refused: {str(err)[:110]}...")
+    t0 = time.perf_counter()
+    src = LazyClauseSource(mln, db, QUERY["class"])
+    res = map_state(None, solver="cpi", source=src, time_limit=30 if quick else 120)
+    dt = time.perf_counter() - t0
+    zero = np.zeros(src.n_atoms, bool)
+    pf = plain_cost(src, src.template(), None, zero)
+    print(f"  lazy CPI: {src.n_atoms} atoms; plain cost {res.cost:.1f} (all-false {pf:.1f}), "
+          f"lower bound {res.lower_bound:.1f}, optimal {res.optimal}, hard broken "
+          f"{res.stats['hard_violations']}, {res.stats['rounds']} rounds, "
+          f"{res.stats['active_clauses']} clauses, {dt:.1f} s")
+    print(f"    vs Tuffy 5,141.2 in 12.9 s ({res.cost - 5141.2:+.1f}; {ratio(dt, 12.9)}); "
+          f"Alchemy -lazy 16,088 in 53 s ({ratio(dt, 53)})")
+
+
+def bench_rc1000(quick: bool) -> None:
+    from mlnlite.errors import UnsatisfiableError
+    from mlnlite.grounding import ground
+    from mlnlite.inference.map.lazy import LazyClauseSource
+    from mlnlite.io import read_db, read_mln
+
+    d = SAMPLES / "rc1000"
+    print("== rc1000 (query category)")
+    mln = read_mln(d / "prog.mln")
+    db = read_db(d / "evidence.db", mln)
+    t0 = time.perf_counter()
+    try:
+        ground(mln, db, query=QUERY["rc1000"])
+        print("  grounded: satisfiable?")
+    except UnsatisfiableError as err:
+        print(f"  unsatisfiable, reported in {time.perf_counter() - t0:.2f} s: {err}")
+    t0 = time.perf_counter()
+    src = LazyClauseSource(mln, db, QUERY["rc1000"], break_hard=True)
+    res = map_state(None, solver="cpi", source=src, break_hard=True,
+                    time_limit=30 if quick else 60)
+    dt = time.perf_counter() - t0
+    print(f"  --break-hard, lazy CPI: hard ground clauses violated {res.stats['hard_violations']} "
+          f"(+{src.evidence_hard_violations} by evidence alone), soft cost {res.cost:.1f}, "
+          f"{'proved minimal' if res.optimal else 'not proved minimal (time limit)'}, {dt:.1f} s; "
+          f"Alchemy 81,624, Tuffy 10,800")
+
+
+def bench_pracmln() -> None:
+    print("== pracmln 1.2.4")
+    if not Path(PRACMLN).exists():
+        print(f"  skipped: no pracmln venv at {PRACMLN} (see BENCHMARKS.md)")
+        return
+    code = (
+        "import sys\nfrom pracmln import MLN, Database\n"
+        "mln = MLN.load(sys.argv[1], grammar='StandardGrammar')\n"
+        "db = Database.load(mln, sys.argv[2])\nprint('read')\n"
+    )
+    for name in ("cse", "class", "rc1000"):
         d = SAMPLES / name
-        print(f"== {name} ({REFERENCE[name]})")
-        t0 = time.perf_counter()
-        mln = read_mln(d / "prog.mln")
-        db = read_db(d / "evidence.db", mln)
-        net = ground(mln, db, query=QUERY[name] or [])
-        all_false = net.cost(np.zeros(net.n_atoms, bool))
-        print(
-            f"  ground {time.perf_counter() - t0:.2f} s: {net.n_atoms} atoms, {net.n_clauses} "
-            f"clauses ({net.n_hard} hard); all-false cost {all_false:.1f}"
-        )
-        for solver in ("walksat", "rc2", "cpi"):
-            try:
-                run_map(net, solver, time_limit=60.0, max_flips=1_000_000)
-            except Exception as err:  # report and go on: a benchmark, not a test
-                print(f"  MAP {solver}: {type(err).__name__}: {err}")
-        if name == "cse":
-            run_mcsat(net, 200 if quick else 1000)
-    return True
+        try:
+            out = subprocess.run(
+                [PRACMLN, "-c", code, str(d / "prog.mln"), str(d / "evidence.db")],
+                capture_output=True, text=True, timeout=120,
+            )
+            msg = out.stdout.strip() or (out.stderr.strip().splitlines() or ["?"])[-1]
+        except subprocess.TimeoutExpired:
+            msg = "no answer in 120 s"
+        verdict = "reads it" if msg == "read" else f"cannot read it: {msg[:100]}"
+        print(f"  {name}: {verdict}")
 
 
 def main() -> int:
+    """Run the benchmark; return the exit status."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true", help="fewer samples")
+    ap.add_argument("--quick", action="store_true", help="fewer samples, shorter limits")
     ap.add_argument("--samples", default="cse,class,rc1000")
+    ap.add_argument("--no-pracmln", action="store_true")
     args = ap.parse_args()
-    done = bench_samples(args.samples.split(","), args.quick)
-    if not done:
-        n, m = 4624, 161_932
-        print(f"== random network of cse's size ({n} atoms, {m} clauses of 1-3 literals)")
-        net = random_network(n, m)
-        run_map(net, "walksat", max_flips=1_000_000, lower_bound=False)
-        run_map(net, "walksat", max_flips=1_000_000)
-        run_mcsat(net, 200 if args.quick else 1000)
+    if not SAMPLES.is_dir():
+        print(f"skipping: {SAMPLES} is absent (the benchmark data lives in ../shared)")
+        return 0
+    names = args.samples.split(",")
+    for name, fn in (("cse", bench_cse), ("class", bench_class), ("rc1000", bench_rc1000)):
+        if name in names:
+            fn(args.quick)
+    if not args.no_pracmln:
+        bench_pracmln()
     return 0
 
 
