@@ -69,9 +69,7 @@ def parse_query(text: str, mln: MLN) -> list[QuerySpec]:
                 raise MLNEvidenceError(
                     f"query atom {item} has {len(args)} arguments; {decl.name} takes {decl.arity}"
                 )
-            specs.append(
-                QuerySpec(decl.name, tuple(None if a[:1].islower() else a for a in args))
-            )
+            specs.append(QuerySpec(decl.name, tuple(None if a[:1].islower() else a for a in args)))
         else:
             specs.append(QuerySpec(mln.predicate(item).name))
     return specs
@@ -233,9 +231,7 @@ def build_evidence(
             unknown_keys=np.zeros(0, np.int64),
             is_query=name in query_preds,
         )
-    ev = EvidenceTables(
-        mln, domains, tables, type_position, const_int, const_is_int, {}, warnings
-    )
+    ev = EvidenceTables(mln, domains, tables, type_position, const_int, const_is_int, {}, warnings)
     for name, atoms in db.atoms.items():
         _load_atoms(ev, tables[name], atoms, training and name in query_preds)
     for t in tables.values():
@@ -294,7 +290,7 @@ def _load_atoms(
 
 
 def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
-    """An evidence-true atom of a block makes the rest of its block false."""
+    """Make the rest of a block false where evidence makes one of its atoms true."""
     if len(t.true_keys) == 0:
         return
     block_stride = np.zeros(len(t.strides), dtype=bool)

@@ -52,11 +52,7 @@ def write_wcnf(net: GroundNetwork, out: TextIO, scale: float = 1000.0) -> None:
 
 def write_cnf(net: GroundNetwork, out: TextIO, hard_only: bool = False) -> None:
     """Write DIMACS CNF: every clause (or only the hard ones) and the blocks, weights dropped."""
-    rows = [
-        [int(x) for x in lits]
-        for lits, _, hard in net.clauses()
-        if hard or not hard_only
-    ]
+    rows = [[int(x) for x in lits] for lits, _, hard in net.clauses() if hard or not hard_only]
     rows += _block_clauses(net)
     out.write(f"p cnf {net.n_atoms} {len(rows)}\n")
     for r in rows:

@@ -99,7 +99,10 @@ def estimate(
     is computed from evidence sizes only, without grounding.
     """
     prep = _prepare(mln, db, query, closed_world, open_world, training)
-    return [ClauseEstimate(c, i, p.estimate) for i, (c, p) in enumerate(zip(prep.clauses, prep.plans, strict=True))]
+    return [
+        ClauseEstimate(c, i, p.estimate)
+        for i, (c, p) in enumerate(zip(prep.clauses, prep.plans, strict=True))
+    ]
 
 
 def ground(
@@ -163,7 +166,9 @@ def ground(
     return net
 
 
-def _progress(progress: bool | Callable[[int, int, str], None], total: int) -> Callable[[int, int, str], None]:
+def _progress(
+    progress: bool | Callable[[int, int, str], None], total: int
+) -> Callable[[int, int, str], None]:
     if callable(progress):
         return progress
     if not progress or total < 2:
@@ -343,9 +348,11 @@ class _NetworkBuilder:
             mult = np.zeros(0)
         ptr = np.concatenate([[0], np.cumsum(lengths)])
         # 4. Atom table, blocks, query flags, labels.
-        atom_pred = np.concatenate(
-            [np.full(len(pred_keys[t.index]), t.index, np.int32) for t in tables]
-        ) if tables else np.zeros(0, np.int32)
+        atom_pred = (
+            np.concatenate([np.full(len(pred_keys[t.index]), t.index, np.int32) for t in tables])
+            if tables
+            else np.zeros(0, np.int32)
+        )
         width = max((t.decl.arity for t in tables), default=0)
         atom_args = np.full((total, width), -1, dtype=np.int32)
         is_query = np.zeros(total, dtype=bool)
@@ -358,7 +365,11 @@ class _NetworkBuilder:
                 continue
             atom_args[lo : lo + len(keys), : t.decl.arity] = t.decode(keys)
             if t.is_query:
-                q = np.ones(len(keys), bool) if t.query_keys is None else _member(keys, t.query_keys)
+                q = (
+                    np.ones(len(keys), bool)
+                    if t.query_keys is None
+                    else _member(keys, t.query_keys)
+                )
                 is_query[lo : lo + len(keys)] = q
                 if truth is not None:
                     lab = np.zeros(len(keys), dtype=np.int8)
@@ -423,8 +434,11 @@ class _NetworkBuilder:
 
 
 def _canonical_rows(lits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sort each row by atom, zeros (removed literals) first; merge duplicate literals,
-    drop tautologies, then merge identical rows. Returns ``(rows, multiplicity)``."""
+    """Canonicalise ground clauses and merge identical ones; return ``(rows, multiplicity)``.
+
+    Each row is sorted by atom with zeros (removed literals) first; duplicate
+    literals are merged and tautologies dropped.
+    """
     if lits.shape[1] == 0:
         return lits, np.zeros(0)
     order = np.argsort(np.abs(lits), axis=1, kind="stable")
@@ -466,7 +480,7 @@ def _blocks_of(
 
 
 def _check_blocks_alive(t: PredicateTable, unknown_groups: np.ndarray, ev: EvidenceTables) -> None:
-    """A block whose atoms evidence all made false cannot have its one true atom."""
+    """Raise if evidence made every atom of a block false (it needs one true atom)."""
     per_group = math.prod(len(t.domains[i]) for i in t.decl.block_args)
     n_groups = t.n_atoms // max(per_group, 1)
     true_groups = t.true_keys.copy()

@@ -362,9 +362,7 @@ class ClausePlan:
         elif f.name == "concat":
             names = ev.domains.constant_names
             texts = [names[a] + names[b] for a, b in zip(args[0], args[1], strict=True)]
-            result = np.array(
-                [ev.domains.constant_ids.get(t, -1) for t in texts], dtype=np.int64
-            )
+            result = np.array([ev.domains.constant_ids.get(t, -1) for t in texts], dtype=np.int64)
         else:
             raise MLNGroundingError(f"unknown function '{f.name}'")
         # The value must be a constant of the output type, or the grounding does not exist.

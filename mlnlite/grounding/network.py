@@ -99,7 +99,9 @@ class GroundNetwork:
         n_c = len(self.clause_ptr) - 1
         if self.atom_args.ndim != 2:
             object.__setattr__(
-                self, "atom_args", _frozen(self.atom_args.reshape(len(self.atom_predicate), -1), np.int32)
+                self,
+                "atom_args",
+                _frozen(self.atom_args.reshape(len(self.atom_predicate), -1), np.int32),
             )
         mult = np.ones(n_c) if self.multiplicity is None else self.multiplicity
         object.__setattr__(self, "multiplicity", _frozen(mult, np.float64))
@@ -155,7 +157,10 @@ class GroundNetwork:
     def atom_name(self, i: int) -> str:
         """Return the atom's text, e.g. ``Smokes(Anna)``."""
         return format_atom(
-            self.predicate_names, self.constant_names, int(self.atom_predicate[i]), self.atom_args[i]
+            self.predicate_names,
+            self.constant_names,
+            int(self.atom_predicate[i]),
+            self.atom_args[i],
         )
 
     def literal_text(self, lit: int) -> str:

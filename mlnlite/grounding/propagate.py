@@ -19,7 +19,7 @@ from mlnlite.grounding.network import FixedAtoms, GroundNetwork
 
 
 def propagate_units(net: GroundNetwork) -> GroundNetwork:
-    """Return ``net`` with hard units and blocks propagated (``net`` itself if nothing is forced)."""
+    """Return ``net`` with hard units and blocks propagated (itself if nothing is forced)."""
     n = net.n_atoms
     value = np.full(n, -1, dtype=np.int8)
     lits = net.clause_lits.astype(np.int64)
@@ -63,7 +63,10 @@ def propagate_units(net: GroundNetwork) -> GroundNetwork:
             owner = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr))
             off = (n_true[owner] == 1) & (bv < 0)
             on = (n_true[owner] == 0) & (n_unk[owner] == 1) & (bv < 0)
-            forced_atoms += [net.block_atoms[off].astype(np.int64), net.block_atoms[on].astype(np.int64)]
+            forced_atoms += [
+                net.block_atoms[off].astype(np.int64),
+                net.block_atoms[on].astype(np.int64),
+            ]
             forced_vals += [np.zeros(int(off.sum()), np.int8), np.ones(int(on.sum()), np.int8)]
         if not forced_atoms or sum(len(a) for a in forced_atoms) == 0:
             break
@@ -117,7 +120,9 @@ def _simplify(net: GroundNetwork, value: np.ndarray) -> GroundNetwork:
     starts = net.clause_ptr[:-1]
     sat = np.logical_or.reduceat(lit_true, starts) if len(lits) else np.zeros(0, bool)
     keep_clause = ~sat
-    n_open = np.add.reduceat(lit_open.astype(np.int64), starts) if len(lits) else np.zeros(0, np.int64)
+    n_open = (
+        np.add.reduceat(lit_open.astype(np.int64), starts) if len(lits) else np.zeros(0, np.int64)
+    )
     # A soft clause whose literals are all false is a constant: it leaves the network.
     violated_soft = keep_clause & (n_open == 0) & ~net.hard
     lost = float(np.where(net.weights[violated_soft] > 0, net.weights[violated_soft], 0).sum())

@@ -85,7 +85,9 @@ def parse_db(text: str, mln: MLN, filename: str = "<string>") -> Database:
     return parse_dbs(text, mln, filename, split=False)[0]
 
 
-def parse_dbs(text: str, mln: MLN, filename: str = "<string>", *, split: bool = True) -> list[Database]:
+def parse_dbs(
+    text: str, mln: MLN, filename: str = "<string>", *, split: bool = True
+) -> list[Database]:
     """Parse ``.db`` text into databases, split at ``---`` lines when ``split``."""
     lines = text.split("\n")
     separators = [i for i, raw in enumerate(lines, start=1) if _is_separator(raw)]
@@ -132,7 +134,12 @@ class _DBLineReader:
         return SourceLocation(self.filename, tok.line, tok.column, src)
 
     def read_line(self, toks: list[Token], db: Database) -> None:
-        if len(toks) >= 3 and toks[0].kind == "IDENT" and toks[1].text == "=" and toks[2].text == "{":
+        if (
+            len(toks) >= 3
+            and toks[0].kind == "IDENT"
+            and toks[1].text == "="
+            and toks[2].text == "{"
+        ):
             self.read_type(toks, db)
             return
         i = 0
@@ -153,7 +160,11 @@ class _DBLineReader:
                 )
             i += 1
         # Function value: Const = f(args)
-        if i + 2 < len(toks) and toks[i + 1].text == "=" and toks[i].kind in ("IDENT", "NUMBER", "STRING"):
+        if (
+            i + 2 < len(toks)
+            and toks[i + 1].text == "="
+            and toks[i].kind in ("IDENT", "NUMBER", "STRING")
+        ):
             return self.read_function(toks, i, db)
         value: float | None = prob
         tok = toks[i]
@@ -185,7 +196,9 @@ class _DBLineReader:
             i += 1
             while True:
                 if i >= len(toks):
-                    raise MLNSyntaxError("unbalanced '(': the atom is not closed", self.loc(toks[-1]))
+                    raise MLNSyntaxError(
+                        "unbalanced '(': the atom is not closed", self.loc(toks[-1])
+                    )
                 t = toks[i]
                 if t.text == "-" and i + 1 < len(toks) and toks[i + 1].kind == "NUMBER":
                     args.append("-" + toks[i + 1].text)
@@ -194,11 +207,11 @@ class _DBLineReader:
                     args.append(t.text)
                     i += 1
                 else:
-                    raise MLNSyntaxError(
-                        f"expected a constant, found '{t.text}'", self.loc(t)
-                    )
+                    raise MLNSyntaxError(f"expected a constant, found '{t.text}'", self.loc(t))
                 if i >= len(toks):
-                    raise MLNSyntaxError("unbalanced '(': the atom is not closed", self.loc(toks[-1]))
+                    raise MLNSyntaxError(
+                        "unbalanced '(': the atom is not closed", self.loc(toks[-1])
+                    )
                 if toks[i].text == ",":
                     i += 1
                     continue
@@ -227,7 +240,7 @@ class _DBLineReader:
         return i
 
     def read_type(self, toks: list[Token], db: Database) -> None:
-        """pracmln extension: ``type = {A, B}`` in a database adds constants to a type."""
+        """Pracmln extension: ``type = {A, B}`` in a database adds constants to a type."""
         if toks[-1].text != "}":
             raise MLNSyntaxError("expected '}' at the end of the domain", self.loc(toks[-1]))
         consts = [t.text for t in toks[3:-1] if t.text != ","]

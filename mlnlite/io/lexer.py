@@ -44,94 +44,74 @@ class Token:
         return f"{self.kind}({self.text!r}@{self.line}:{self.column})"
 
 
+_MASTER = re.compile(
+    "|".join(
+        [
+            r"(?P<nl>\n)",
+            r"(?P<ws>[ \t\r\f\v\ufeff]+)",
+            r"(?P<lc>//[^\n]*)",
+            r"(?P<bc>/\*.*?\*/)",
+            r"(?P<dir>#[^\n]*)",
+            r"(?P<str>" + _STRING.pattern + ")",
+            r"(?P<sq>" + _SQ_STRING.pattern + ")",
+            # A number not glued to a word; otherwise a constant that starts with digits.
+            r"(?P<num>" + _NUMBER.pattern + r"(?![\w']))",
+            r"(?P<dw>" + _DIGIT_WORD.pattern + ")",
+            r"(?P<id>" + _IDENT.pattern + ")",
+            r"(?P<op>" + "|".join(re.escape(o) for o in _OPERATORS) + ")",
+        ]
+    ),
+    re.DOTALL,
+)
+_KIND = {"str": "STRING", "sq": "STRING", "dw": "IDENT", "num": "NUMBER", "id": "IDENT", "op": "OP"}
+
+
 def tokenize(text: str, filename: str) -> list[Token]:
-    """Split ``text`` into tokens; raise :class:`MLNSyntaxError` on a character that fits no token."""
+    """Split ``text`` into tokens; raise :class:`MLNSyntaxError` where no token fits."""
     lines = text.split("\n")
     tokens: list[Token] = []
-    i, line, line_start = 0, 1, 0
-    n = len(text)
-
-    def loc(pos: int) -> SourceLocation:
-        ln = text.count("\n", 0, pos) + 1
-        start = text.rfind("\n", 0, pos) + 1
-        return SourceLocation(filename, ln, pos - start + 1, lines[ln - 1])
-
+    line, line_start, pos, n = 1, 0, 0, len(text)
     at_line_start = True
-    while i < n:
-        c = text[i]
-        if c == "\n":
-            tokens.append(Token("NEWLINE", "\n", line, i - line_start + 1))
-            i += 1
+    append = tokens.append
+
+    def loc(at: int) -> SourceLocation:
+        ln = text.count("\n", 0, at) + 1
+        start = text.rfind("\n", 0, at) + 1
+        return SourceLocation(filename, ln, at - start + 1, lines[ln - 1])
+
+    match = _MASTER.match
+    while pos < n:
+        m = match(text, pos)
+        if m is None:
+            c = text[pos]
+            if text.startswith("/*", pos):
+                raise MLNSyntaxError("unterminated comment: '/*' is never closed by '*/'", loc(pos))
+            if c == '"':
+                raise MLNSyntaxError(
+                    "unterminated string: a quoted constant must close on the same line", loc(pos)
+                )
+            raise MLNSyntaxError(f"unexpected character {c!r}", loc(pos))
+        kind = m.lastgroup
+        end = m.end()
+        if kind == "nl":
+            append(Token("NEWLINE", "\n", line, pos - line_start + 1))
             line += 1
-            line_start = i
+            line_start = end
             at_line_start = True
-            continue
-        if c in " \t\r\f\v\ufeff":
-            i += 1
-            continue
-        if text.startswith("//", i):
-            j = text.find("\n", i)
-            i = n if j < 0 else j
-            continue
-        if text.startswith("/*", i):
-            j = text.find("*/", i + 2)
-            if j < 0:
-                raise MLNSyntaxError(
-                    "unterminated comment: '/*' is never closed by '*/'", loc(i)
-                )
-            line += text.count("\n", i, j)
-            last_nl = text.rfind("\n", i, j)
-            if last_nl >= 0:
-                line_start = last_nl + 1
-            i = j + 2
-            continue
-        col = i - line_start + 1
-        if c == "#" and at_line_start:
-            j = text.find("\n", i)
-            j = n if j < 0 else j
-            tokens.append(Token("DIRECTIVE", text[i:j].rstrip(), line, col))
-            i = j
-            continue
-        at_line_start = False
-        if c == '"':
-            m = _STRING.match(text, i)
-            if not m:
-                raise MLNSyntaxError(
-                    "unterminated string: a quoted constant must close on the same line", loc(i)
-                )
-            tokens.append(Token("STRING", m.group(), line, col))
-            i = m.end()
-            continue
-        if c == "'":
-            m = _SQ_STRING.match(text, i)
-            if m:
-                tokens.append(Token("STRING", m.group(), line, col))
-                i = m.end()
-                continue
-        if c.isdigit():
-            m = _NUMBER.match(text, i)
-            assert m is not None
-            # "1...20" and "x = 1." must not swallow the dot; but a constant may
-            # start with digits ("000_abc_" in pracmln's data).
-            word = _DIGIT_WORD.match(text, i)
-            if word and word.end() > m.end():
-                tokens.append(Token("IDENT", word.group(), line, col))
-                i = word.end()
-                continue
-            tokens.append(Token("NUMBER", m.group(), line, col))
-            i = m.end()
-            continue
-        m = _IDENT.match(text, i)
-        if m:
-            tokens.append(Token("IDENT", m.group(), line, col))
-            i = m.end()
-            continue
-        for op in _OPERATORS:
-            if text.startswith(op, i):
-                tokens.append(Token("OP", op, line, col))
-                i += len(op)
-                break
+        elif kind == "ws" or kind == "lc":
+            pass
+        elif kind == "bc":
+            newlines = text.count("\n", pos, end)
+            if newlines:
+                line += newlines
+                line_start = text.rfind("\n", pos, end) + 1
+        elif kind == "dir":
+            if not at_line_start:
+                raise MLNSyntaxError("unexpected character '#'", loc(pos))
+            append(Token("DIRECTIVE", m.group().rstrip(), line, pos - line_start + 1))
         else:
-            raise MLNSyntaxError(f"unexpected character {c!r}", loc(i))
-    tokens.append(Token("EOF", "", line, i - line_start + 1))
+            at_line_start = False
+            append(Token(_KIND[kind], m.group(), line, pos - line_start + 1))  # type: ignore[index]
+        pos = end
+    append(Token("EOF", "", line, pos - line_start + 1))
     return tokens

@@ -60,6 +60,8 @@ from mlnlite.logic.syntax import (
 _BINARY_CONNECTIVES = {"^", "v", "=>", "<=>", ",", ":-", "&", "|"}
 _QUANTIFIERS = {"exist": "exist", "exists": "exist", "forall": "forall"}
 _COMPARISONS = {"=", "!=", "=/=", "<", ">", "<=", ">=", "=="}
+
+
 def _log(x: float) -> float:
     # pracmln: log(0) is a weight of -inf, i.e. the formula is hard-false.
     return -math.inf if x == 0 else math.log(x)
@@ -70,7 +72,7 @@ _FUZZY_AND_UNIQUE = ("#fuzzy", "#unique")
 
 
 def read_file_text(path: Path) -> str:
-    """Return a file's text, raising :class:`MLNFileError` for missing, unreadable or non-UTF-8 files."""
+    """Return a file's text; :class:`MLNFileError` if missing, unreadable or not UTF-8."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -152,7 +154,10 @@ class _MLNReader:
                 last = cur[-1]
                 if last.kind in ("OP", "IDENT") and last.text in _BINARY_CONNECTIVES:
                     continue
-                nxt = next((t for t in tokens[i + 1 :] if t.kind != "NEWLINE"), None)
+                j = i + 1
+                while j < len(tokens) and tokens[j].kind == "NEWLINE":
+                    j += 1
+                nxt = tokens[j] if j < len(tokens) else None
                 if nxt is not None and nxt.kind == "OP" and nxt.text in ("=>", "<=>", "^", ":-"):
                     continue
                 out.append(_Statement(cur))
@@ -185,12 +190,7 @@ class _MLNReader:
             self.directive(first)
             return
         _check_balanced(toks, self)
-        if (
-            len(toks) >= 3
-            and first.kind == "IDENT"
-            and toks[1].text == "="
-            and toks[2].text == "{"
-        ):
+        if len(toks) >= 3 and first.kind == "IDENT" and toks[1].text == "=" and toks[2].text == "{":
             self.type_declaration(toks)
             return
         if self.is_probability_constraint(toks):
@@ -212,7 +212,7 @@ class _MLNReader:
         word = text.split()[0] if text.split() else "#"
         if word == "#include":
             rest = text[len("#include") :].strip()
-            if len(rest) >= 2 and rest[0] in "\"<" and rest[-1] in "\">":
+            if len(rest) >= 2 and rest[0] in '"<' and rest[-1] in '">':
                 rest = rest[1:-1]
             if not rest:
                 raise MLNSyntaxError("#include needs a file name in quotes", self.loc(tok))
@@ -228,7 +228,7 @@ class _MLNReader:
             raise MLNSyntaxError(
                 f"unknown directive '{word}'",
                 self.loc(tok),
-                suggestion="expected #include \"file.mln\"",
+                suggestion='expected #include "file.mln"',
             )
 
     def include(self, name: str, tok: Token) -> None:
@@ -257,9 +257,7 @@ class _MLNReader:
             t = items[i]
             if t.text == "...":
                 if len(consts) < 1 or i + 2 > len(items) or items[i + 1].text != ",":
-                    raise MLNSyntaxError(
-                        "an integer range is written {1,...,20}", self.loc(t)
-                    )
+                    raise MLNSyntaxError("an integer range is written {1,...,20}", self.loc(t))
                 hi_tok = items[i + 2]
                 lo = consts[-1]
                 if not (_is_int(lo) and _is_int(hi_tok.text)):
@@ -292,7 +290,7 @@ class _MLNReader:
         self.mln.types[name] = tuple(dict.fromkeys(merged))
 
     def is_probability_constraint(self, toks: list[Token]) -> bool:
-        """pracmln's ``P(formula) = 0.1``."""
+        """Pracmln's ``P(formula) = 0.1``."""
         return (
             len(toks) >= 6
             and toks[0].text == "P"
@@ -411,18 +409,20 @@ class _FormulaParser:
     def __init__(self, toks: list[Token], reader: _MLNReader) -> None:
         eof_line = toks[-1].line
         eof_col = toks[-1].column + len(toks[-1].text)
-        self.toks = [*toks, Token("EOF", "", eof_line, eof_col)]
+        # Padding with EOF tokens lets peek() look ahead without bounds checks.
+        self.toks = [*toks] + [Token("EOF", "", eof_line, eof_col)] * 4
         self.pos = 0
         self.reader = reader
         self.atom_locations: list[tuple[Atom, Token]] = []
 
     # ------------------------------------------------------------ helpers
     def peek(self, k: int = 0) -> Token:
-        return self.toks[min(self.pos + k, len(self.toks) - 1)]
+        return self.toks[self.pos + k]
 
     def next(self) -> Token:
-        tok = self.peek()
-        self.pos += 1
+        tok = self.toks[self.pos]
+        if tok.kind != "EOF":
+            self.pos += 1
         return tok
 
     def expect(self, text: str, what: str) -> Token:
@@ -448,7 +448,9 @@ class _FormulaParser:
         tok = self.peek()
         looks_numeric = tok.kind == "NUMBER" or (
             tok.text in ("-", "+")
-            and (self.peek(1).kind == "NUMBER" or self.peek(1).text in (*_WEIGHT_FUNCTIONS, "float"))
+            and (
+                self.peek(1).kind == "NUMBER" or self.peek(1).text in (*_WEIGHT_FUNCTIONS, "float")
+            )
         )
         is_weight_fn = (
             tok.kind == "IDENT"
@@ -463,7 +465,8 @@ class _FormulaParser:
         except (MLNSyntaxError, ValueError, ZeroDivisionError, OverflowError):
             if looks_numeric or is_weight_fn:
                 raise MLNSyntaxError(
-                    "cannot read this weight", self.reader.loc(tok),
+                    "cannot read this weight",
+                    self.reader.loc(tok),
                     suggestion="a weight is a number, or log(p) for 0 < p",
                 ) from None
             self.pos = start
@@ -477,8 +480,10 @@ class _FormulaParser:
     def _operand_follows(self) -> bool:
         # "2 *Student(x)" is a weight then a starred atom, not a product.
         nxt = self.peek(1)
-        return nxt.kind == "NUMBER" or nxt.text == "(" or (
-            nxt.text in _WEIGHT_FUNCTIONS and self.peek(2).text == "("
+        return (
+            nxt.kind == "NUMBER"
+            or nxt.text == "("
+            or (nxt.text in _WEIGHT_FUNCTIONS and self.peek(2).text == "(")
         )
 
     def weight_sum(self) -> float:
@@ -612,7 +617,11 @@ class _FormulaParser:
             if tok.kind != "IDENT" or not _is_variable_name(tok.text):
                 raise self.error("a variable after the quantifier")
             names.append(self.next().text)
-            if self.peek().text == "," and self.peek(1).kind == "IDENT" and self.peek(2).text != "(":
+            if (
+                self.peek().text == ","
+                and self.peek(1).kind == "IDENT"
+                and self.peek(2).text != "("
+            ):
                 self.next()
                 continue
             break
@@ -899,6 +908,10 @@ class _TypeChecker:
     def term_type(self, t: Term) -> str | None:
         if isinstance(t, Var):
             return self.types.get(t.name)
+        if isinstance(t, Const):
+            # A constant of exactly one enumerated type gives its type to the other side.
+            owners = [ty for ty, enum in self.mln.types.items() if enum and t.name in enum]
+            return owners[0] if len(owners) == 1 else None
         if isinstance(t, Func):
             if t.name in self.mln.functions:
                 return self.mln.functions[t.name].return_type

@@ -41,6 +41,7 @@ from mlnlite.logic.syntax import (
     Var,
     WeightedFormula,
     atoms_of,
+    free_variables,
     term_variables,
 )
 
@@ -130,7 +131,13 @@ def formula_clauses(
             continue  # a tautology: no clause, no effect
         if wf.hard:
             weights = [0.0] * len(clauses)
-        elif len(clauses) > 1 and all(len(c) == 1 for c in clauses):
+        elif (
+            len(clauses) > 1
+            and all(len(c) == 1 for c in clauses)
+            # Only a conjunction over the formula's own (free) variables: a FORALL's
+            # renamed variable would turn the negation's EXIST into a FORALL.
+            and {v for c in clauses for v in _clause_vars(c)} <= set(free_variables(expanded))
+        ):
             clauses = [tuple(c[0].negated() for c in clauses)]
             weights = [-base_weight]
         else:
@@ -154,11 +161,7 @@ def formula_clauses(
 def _expand_plus(f: Formula, var_types: dict[str, str], domains: Domains) -> Iterator[Formula]:
     plus_vars = list(
         dict.fromkeys(
-            v.name
-            for a in atoms_of(f)
-            for t in a.args
-            for v in term_variables(t)
-            if v.per_constant
+            v.name for a in atoms_of(f) for t in a.args for v in term_variables(t) if v.per_constant
         )
     )
     if not plus_vars:
@@ -298,6 +301,12 @@ def _nnf(
         conj = isinstance(f, And) == positive
         return And(parts) if conj else Or(parts)
     assert isinstance(f, Exists | Forall)
+    # A quantifier over a variable its body does not use changes nothing.
+    used = set(free_variables(f.body))
+    live = tuple(v for v in f.variables if v in used)
+    if not live:
+        return _nnf(f.body, positive, var_types, domains, fresh)
+    f = type(f)(live, f.body)
     existential = isinstance(f, Exists) == positive
     if existential:
         choices = []

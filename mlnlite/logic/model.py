@@ -40,7 +40,7 @@ class MLN:
 
     # ----------------------------------------------------------- look-ups
     def predicate(self, name: str, location: SourceLocation | None = None) -> PredicateDecl:
-        """Return the declaration of ``name`` (also accepts ``Name/arity``) or raise with a suggestion."""
+        """Return the declaration of ``name`` (or ``Name/arity``); raise with a suggestion."""
         base, _, arity = name.partition("/")
         decl = self.predicates.get(base)
         if decl is None:
@@ -133,9 +133,7 @@ class Domains:
         return [self.constant_names[c] for c in self.of_type.get(type_name, [])]
 
     def __post_init__(self) -> None:
-        self._member_sets: dict[str, set[int]] = {
-            t: set(ids) for t, ids in self.of_type.items()
-        }
+        self._member_sets: dict[str, set[int]] = {t: set(ids) for t, ids in self.of_type.items()}
 
     @classmethod
     def build(cls, mln: MLN, databases: Sequence[object] | Iterable[object] = ()) -> Domains:
