@@ -103,6 +103,7 @@ class ClausePlan:
         self.compares: list[_Compare] = []
         self.funcs: list[_FuncStep] = []
         self._fresh = 0
+        self._atoms_cache: dict[int, tuple[np.ndarray, dict[str, int]]] = {}
         for i, lit in enumerate(clause.literals):
             self._add_literal(i, lit)
         self.variables = list(dict.fromkeys(self.types))
@@ -213,7 +214,7 @@ class ClausePlan:
                 g = gens.pop(0)
                 new = g.variables - bound
                 n_new = math.prod(len(self._domain(v)) for v in new) if new else 1
-                self.estimate *= min(len(self._candidates(g)), n_new)
+                self.estimate *= min(self._fan_out(g, bound), n_new)
                 steps.append(("join", g))
                 bound |= g.variables
             else:
@@ -230,6 +231,34 @@ class ClausePlan:
                 bound.add(v)
             place_ready()
         return steps
+
+    def _candidate_atoms(self, p: _PredLit) -> tuple[np.ndarray, dict[str, int]]:
+        """The literal's candidate atoms (constant ids) matching its constants and repeats."""
+        cached = self._atoms_cache.get(p.index)
+        if cached is not None:
+            return cached
+        atoms = p.table.decode(self._candidates(p))
+        keep = np.ones(len(atoms), dtype=bool)
+        first_pos: dict[str, int] = {}
+        for j, a in enumerate(p.args):
+            if isinstance(a, int):
+                keep &= atoms[:, j] == a
+            elif a in first_pos:
+                keep &= atoms[:, j] == atoms[:, first_pos[a]]
+            else:
+                first_pos[a] = j
+        out = (atoms[keep], first_pos)
+        self._atoms_cache[p.index] = out
+        return out
+
+    def _fan_out(self, p: _PredLit, bound: set[str]) -> int:
+        """Most candidate atoms any one binding of the already-bound variables can join with."""
+        atoms, first_pos = self._candidate_atoms(p)
+        shared = [first_pos[v] for v in first_pos if v in bound]
+        if not shared or len(atoms) == 0:
+            return len(atoms)
+        _, counts = np.unique(atoms[:, shared], axis=0, return_counts=True)
+        return int(counts.max())
 
     def _domain(self, var: str) -> list[int]:
         return self.ev.domains.of_type.get(self.types.get(var, ""), [])
@@ -286,18 +315,7 @@ class ClausePlan:
     def _join(
         self, p: _PredLit, cols: dict[str, np.ndarray], n: int
     ) -> tuple[dict[str, np.ndarray], int]:
-        cand = self._candidates(p)
-        atoms = p.table.decode(cand)  # [m, arity] constant ids
-        keep = np.ones(len(cand), dtype=bool)
-        first_pos: dict[str, int] = {}
-        for j, a in enumerate(p.args):
-            if isinstance(a, int):
-                keep &= atoms[:, j] == a
-            elif a in first_pos:
-                keep &= atoms[:, j] == atoms[:, first_pos[a]]
-            else:
-                first_pos[a] = j
-        atoms = atoms[keep]
+        atoms, first_pos = self._candidate_atoms(p)
         shared = [v for v in first_pos if v in cols]
         new = [v for v in first_pos if v not in cols]
         if not shared:

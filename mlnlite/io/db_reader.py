@@ -9,8 +9,9 @@ and a line ``---`` separates databases in one file (:func:`read_dbs`).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mlnlite.errors import MLNEvidenceError, MLNSyntaxError, SourceLocation
@@ -90,10 +91,12 @@ def parse_dbs(
 ) -> list[Database]:
     """Parse ``.db`` text into databases, split at ``---`` lines when ``split``."""
     lines = text.split("\n")
+    reader = _DBLineReader(mln, filename, lines)
+    if "/*" not in text:
+        return _parse_by_line(lines, reader, filename, split)
     separators = [i for i, raw in enumerate(lines, start=1) if _is_separator(raw)]
     # Tokenise the whole text once (comments may span lines), then walk line by line.
     tokens = tokenize(_blank_separators(lines), filename)
-    reader = _DBLineReader(mln, filename, lines)
     dbs = [Database(source=filename)]
     next_sep = 0
     line_tokens: list[Token] = []
@@ -110,6 +113,44 @@ def parse_dbs(
         if tok.kind == "DIRECTIVE":
             raise MLNSyntaxError("directives are not allowed in a .db file", reader.loc(tok))
         line_tokens.append(tok)
+    return dbs
+
+
+# One plain atom per line, the common case: read without the tokenizer.
+_FAST_ATOM = re.compile(r"\s*([!?]?)\s*([^\W\d][\w'\-]*)\s*\(([\w'\-. ,]*)\)\s*(?://.*)?$")
+_FAST_CONSTANT = re.compile(r"-?[\w'\-.]+$")
+
+
+def _parse_by_line(
+    lines: list[str], reader: _DBLineReader, filename: str, split: bool
+) -> list[Database]:
+    dbs = [Database(source=filename)]
+    values = {"": 1.0, "!": 0.0, "?": None}
+    for lineno, raw in enumerate(lines, start=1):
+        if _is_separator(raw):
+            if split and (dbs[-1].n_atoms or dbs[-1].functions):
+                dbs.append(Database(source=filename))
+            continue
+        m = _FAST_ATOM.match(raw)
+        if m:
+            args = [a.strip() for a in m.group(3).split(",")] if m.group(3).strip() else []
+            if all(_FAST_CONSTANT.match(a) for a in args):
+                at = Token("IDENT", m.group(2), lineno, m.start(2) + 1)
+                reader.store(dbs[-1], m.group(2), args, values[m.group(1)], at)
+                continue
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("//"):
+            continue
+        toks = [
+            replace(t, line=lineno)
+            for t in tokenize(raw, filename)
+            if t.kind not in ("NEWLINE", "EOF")
+        ]
+        if not toks:
+            continue
+        if toks[0].kind == "DIRECTIVE":
+            raise MLNSyntaxError("directives are not allowed in a .db file", reader.loc(toks[0]))
+        reader.read_line(toks, dbs[-1])
     return dbs
 
 
@@ -183,13 +224,6 @@ class _DBLineReader:
             raise MLNSyntaxError(
                 f"expected a predicate name, found '{name_tok.text}'", self.loc(name_tok)
             )
-        decl = self.mln.predicates.get(name)
-        if decl is None:
-            raise MLNEvidenceError(
-                f"evidence atom of unknown predicate '{name}'",
-                self.loc(name_tok),
-                suggestion=self.mln.suggest(name) or "declare it in the .mln file",
-            )
         i += 1
         args: list[str] = []
         if i < len(toks) and toks[i].text == "(":
@@ -221,23 +255,36 @@ class _DBLineReader:
                 raise MLNSyntaxError(
                     f"expected ',' or ')', found '{toks[i].text}'", self.loc(toks[i])
                 )
+        self.store(db, name, args, value, name_tok)
+        return i
+
+    def store(
+        self, db: Database, name: str, args: list[str], value: float | None, at: Token
+    ) -> None:
+        """Check an atom against its declaration and record it."""
+        decl = self.mln.predicates.get(name)
+        if decl is None:
+            raise MLNEvidenceError(
+                f"evidence atom of unknown predicate '{name}'",
+                self.loc(at),
+                suggestion=self.mln.suggest(name) or "declare it in the .mln file",
+            )
         if len(args) != decl.arity:
             raise MLNEvidenceError(
                 f"predicate '{name}' takes {decl.arity} argument{'s' if decl.arity != 1 else ''},"
                 f" the evidence atom has {len(args)}",
-                self.loc(name_tok),
+                self.loc(at),
                 suggestion=f"it is declared as {decl}",
             )
         for ty, c in zip(decl.arg_types, args, strict=True):
             if not _in_type(self.mln, db, ty, c):
                 # The world has no such atom: keep the file readable, say what was dropped.
                 db.warnings.append(
-                    f"{self.loc(name_tok)}: constant '{c}' is not of the enumerated type "
+                    f"{self.loc(at)}: constant '{c}' is not of the enumerated type "
                     f"'{ty}'; evidence atom {name}({','.join(args)}) ignored"
                 )
-                return i
+                return
         db.set(name, tuple(args), value)
-        return i
 
     def read_type(self, toks: list[Token], db: Database) -> None:
         """Pracmln extension: ``type = {A, B}`` in a database adds constants to a type."""
