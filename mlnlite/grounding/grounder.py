@@ -310,6 +310,14 @@ class _NetworkBuilder:
             mats = np.concatenate([r[0] for r in rows_by_len[length]])
             origins = np.concatenate([r[1] for r in rows_by_len[length]])
             counts = np.concatenate([r[2] for r in rows_by_len[length]]).astype(np.float64)
+            sign = np.ones(len(mats))
+            if length == 1 and not self.training:
+                # A soft unit !a of weight w is the unit a of weight -w: the same cost in
+                # every state. Alchemy merges them so; it leaves one factor per atom.
+                flip = (mats[:, 0] < 0) & ~oh[origins]
+                mats = mats.copy()
+                mats[flip, 0] = -mats[flip, 0]
+                sign[flip] = -1.0
             if self.training:
                 key = np.concatenate([origins[:, None].astype(np.int64), mats], axis=1)
             else:
@@ -319,7 +327,7 @@ class _NetworkBuilder:
             n_u = len(uniq)
             weights = np.zeros(n_u)
             soft = ~oh[origins]
-            np.add.at(weights, inverse[soft], ow[origins[soft]] * counts[soft])
+            np.add.at(weights, inverse[soft], ow[origins[soft]] * counts[soft] * sign[soft])
             hard = np.zeros(n_u, dtype=bool)
             hard[inverse[~soft]] = True
             first_origin = np.full(n_u, np.iinfo(np.int32).max, dtype=np.int64)

@@ -110,12 +110,15 @@ def reference_ground(mln, db, query, cw, ow):
                 if c.hard:
                     raise UnsatisfiableError("reference: evidence violates a hard clause")
                 continue
-            key = frozenset(lits)
+            key, w = frozenset(lits), c.weight
+            if len(lits) == 1 and not c.hard and not next(iter(lits))[1]:
+                # A soft unit !a of weight w is the unit a of weight -w (Alchemy merges so).
+                key, w = frozenset({(next(iter(lits))[0], True)}), -w
             entry = out.setdefault(key, [0.0, False])
             if c.hard:
                 entry[1] = True
             else:
-                entry[0] += c.weight
+                entry[0] += w
     return out
 
 
