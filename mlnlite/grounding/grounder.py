@@ -322,8 +322,7 @@ class _NetworkBuilder:
                 key = np.concatenate([origins[:, None].astype(np.int64), mats], axis=1)
             else:
                 key = mats
-            uniq, inverse = np.unique(key, axis=0, return_inverse=True)
-            inverse = inverse.ravel()
+            uniq, inverse = unique_rows(key)
             n_u = len(uniq)
             weights = np.zeros(n_u)
             soft = ~oh[origins]
@@ -465,8 +464,29 @@ def _canonical_rows(lits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mat = mat[(mat != 0).any(axis=1)]
     if len(mat) == 0:
         return mat, np.zeros(0)
-    uniq, counts = np.unique(mat, axis=0, return_counts=True)
-    return uniq, counts
+    uniq, inverse = unique_rows(mat)
+    return uniq, np.bincount(inverse, minlength=len(uniq))
+
+
+def unique_rows(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(unique rows, inverse)`` of an int matrix, sorted lexicographically.
+
+    Rows are packed into one int64 key each where they fit (a 1-D sort is far
+    faster than ``np.unique(axis=0)``), else the general path is taken.
+    """
+    mat = np.asarray(mat, dtype=np.int64)
+    if len(mat) == 0:
+        return mat, np.zeros(0, dtype=np.int64)
+    lo = mat.min(axis=0)
+    span = mat.max(axis=0) - lo + 1
+    if float(np.prod(span.astype(np.float64))) < 2.0**62:
+        key = np.zeros(len(mat), dtype=np.int64)
+        for j in range(mat.shape[1]):
+            key = key * span[j] + (mat[:, j] - lo[j])
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return mat[first], inverse.ravel()
+    uniq, inverse = np.unique(mat, axis=0, return_inverse=True)
+    return uniq, inverse.ravel()
 
 
 def _blocks_of(
