@@ -17,6 +17,7 @@ from mlnlite.cli.common import (
 )
 from mlnlite.errors import MLNFileError
 from mlnlite.grounding import ground
+from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.export import write_cnf, write_wcnf
 from mlnlite.grounding.grounder import DEFAULT_MAX_CLAUSES
 
@@ -59,8 +60,6 @@ def run(args: Any) -> int:
         max_clauses=args.max_clauses,
         progress=sys.stderr.isatty(),
     )
-    from mlnlite.inference.components import component_labels
-
     n_comp, _ = component_labels(net)
     n_soft = net.n_clauses - net.n_hard
     print(f"ground atoms:      {net.n_atoms:,} ({int(net.is_query.sum()):,} query)")

@@ -6,7 +6,7 @@ This package imports only :mod:`mlnlite.grounding.network` from the rest of
 mlnlite (never the parser).
 """
 
-from mlnlite.inference.components import Component, components
+from mlnlite.grounding.components import Component, components
 from mlnlite.inference.map import SOLVERS, map_state
 from mlnlite.inference.map.cpi import ClauseRows, ClauseSource, NetworkClauseSource
 from mlnlite.inference.marginal import SAMPLERS, marginals
