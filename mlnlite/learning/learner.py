@@ -172,6 +172,48 @@ class _Learner:
     ) -> None:
         raise NotImplementedError  # each learner's objective
 
+    # ------------------------------------------------------------- predict
+    def predict(
+        self,
+        database: Any,
+        query: Sequence[str] | None = None,
+        *,
+        sampler: str = "mcsat",
+        **options: Any,
+    ) -> Any:
+        """Return the marginals of the query atoms under the learned weights.
+
+        The learned model is rendered as ``.mln`` text and read back (what
+        ``mlnlite infer`` would read), grounded with ``database`` as evidence and
+        passed to :func:`mlnlite.inference.marginals`.
+
+        Parameters
+        ----------
+        database : mlnlite.io.Database
+            Evidence (its constants extend the domains).
+        query : sequence of str, optional
+            Query predicates; the learner's ``query_predicates`` by default.
+        sampler : str, default 'mcsat'
+            Sampler of :func:`mlnlite.inference.marginals`.
+        **options
+            Passed on to :func:`mlnlite.inference.marginals`.
+
+        Returns
+        -------
+        tuple of (GroundNetwork, Marginals)
+            The network (for atom names) and the marginals of its atoms.
+        """
+        from mlnlite.grounding import ground
+        from mlnlite.inference import marginals
+        from mlnlite.io import parse_db, parse_mln
+
+        learned = parse_mln(self.to_mln(), filename="<learned model>")
+        # Re-bind the evidence to the learned model's declarations.
+        db = parse_db(_db_text(database), learned, filename=database.source)
+        preds = list(query or self.query_predicates or self.training_.model.predicates)
+        net = ground(learned, db, query=preds)
+        return net, marginals(net, sampler=sampler, **options)
+
     # ------------------------------------------------------------- output
     def to_mln(self) -> str:
         """Return the learned model as ``.mln`` text (see :mod:`mlnlite.learning.output`)."""
@@ -191,6 +233,24 @@ class _Learner:
     def _check_fitted(self) -> None:
         if not hasattr(self, "training_"):
             raise MLNValueError(f"this {self._owner} is not fitted from a model yet: call fit()")
+
+
+def _db_text(db: Any) -> str:
+    """Return a database as ``.db`` lines (true, false and unknown atoms; function values)."""
+    lines = []
+    for pred, table in db.atoms.items():
+        for args, v in table.items():
+            atom = f"{pred}({', '.join(args)})" if args else pred
+            if v is None:
+                lines.append(f"?{atom}")
+            elif v in (0.0, 1.0):
+                lines.append(atom if v == 1.0 else f"!{atom}")
+            else:
+                lines.append(f"{v} {atom}")
+    for f, table in db.functions.items():
+        for args, val in table.items():
+            lines.append(f"{val} = {f}({', '.join(args)})")
+    return "\n".join(lines)
 
 
 class GenerativeLearner(_Learner):

@@ -91,3 +91,16 @@ def test_bad_training_input_is_reported_clearly():
         GenerativeLearner().fit(mln, [parse_db("", mln)])
     with pytest.raises(MLNError, match="max_iter"):
         GenerativeLearner(max_iter=0).fit(mln, [parse_db(die_db(), mln)])
+
+
+def test_predict_gives_the_learned_marginals():
+    from mlnlite.io import parse_db, parse_mln
+    from mlnlite.learning.learner import GenerativeLearner
+
+    mln = parse_mln(DIE)
+    learner = GenerativeLearner().fit(mln, [parse_db(die_db(), mln)])
+    net, marg = learner.predict(parse_db("Outcome(1, 2)", mln), ["Outcome"], sampler="exact")
+    probs = {net.atom_name(i).replace(" ", ""): p for i, p in enumerate(marg.probabilities)}
+    assert "Outcome(1,3)" not in probs  # throw 1 is evidence (face 2), its block is decided
+    assert probs["Outcome(2,1)"] == pytest.approx(0.5, abs=0.02)
+    assert probs["Outcome(2,3)"] < 0.02
