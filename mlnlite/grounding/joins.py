@@ -233,7 +233,7 @@ class ClausePlan:
         return steps
 
     def _candidate_atoms(self, p: _PredLit) -> tuple[np.ndarray, dict[str, int]]:
-        """The literal's candidate atoms (constant ids) matching its constants and repeats."""
+        """Return the candidate atoms (constant ids) that match the literal's constants and repeats."""
         cached = self._atoms_cache.get(p.index)
         if cached is not None:
             return cached
@@ -419,10 +419,7 @@ class ClausePlan:
         keys = self.ev.keys_for(flt.table, [self._arg_column(a, cols, n) for a in flt.args])
         vals = flt.table.values(keys)
         vals[keys < 0] = 0  # an atom outside its type's domain does not exist
-        if flt.positive:
-            lit_true = vals == TRUE
-        else:
-            lit_true = vals == 0
+        lit_true = vals == TRUE if flt.positive else vals == 0
         if self.mode == "violated":
             return ~lit_true & (vals != UNKNOWN)
         return ~lit_true

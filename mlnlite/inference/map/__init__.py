@@ -23,9 +23,9 @@ from collections.abc import Callable
 import numpy as np
 
 from mlnlite.errors import MLNValueError, check_param
+from mlnlite.grounding.components import components
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state
-from mlnlite.grounding.components import components
 from mlnlite.inference.map.cpi import ClauseSource, NetworkClauseSource, solve_cpi
 from mlnlite.inference.map.lp_bound import lp_lower_bound
 from mlnlite.inference.map.rc2 import solve_rc2

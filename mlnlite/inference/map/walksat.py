@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
-from mlnlite.grounding.components import component_labels
 from mlnlite.inference.kernels.engine import init_block_true, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk, ws_make

@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from mlnlite.errors import MLNError
-from mlnlite.grounding.network import GroundNetwork
 from mlnlite.grounding.components import Component, components
+from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.kernels.enumerate import enumerate_worlds
 from mlnlite.inference.results import Marginals
 from mlnlite.inference.sat import hard_model
