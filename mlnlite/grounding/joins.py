@@ -233,7 +233,7 @@ class ClausePlan:
         return steps
 
     def _candidate_atoms(self, p: _PredLit) -> tuple[np.ndarray, dict[str, int]]:
-        """Return the candidate atoms (constant ids) that match the literal's constants and repeats."""
+        """Return the candidate atoms (constant ids) fitting the literal's constants and repeats."""
         cached = self._atoms_cache.get(p.index)
         if cached is not None:
             return cached

@@ -812,9 +812,8 @@ class _TypeChecker:
         if a.predicate not in self.mln.predicates and not self.mln.suggest(a.predicate):
             # Alchemy: the first appearance of a predicate declares it. A name close
             # to a declared one is far likelier a typo, and stays an error.
-            if a not in self.undeclared:
-                self.undeclared.append(a)
-                return
+            self.undeclared.append(a)
+            return
         decl = self.mln.predicate(a.predicate, self.loc(a))
         if len(a.args) != decl.arity:
             raise MLNDeclarationError(

@@ -288,3 +288,9 @@ def test_cli_prints_one_located_line_with_caret_and_no_traceback(tmp_path: Path)
     assert "did you mean `Smokes/1`?" in lines[0]
     assert lines[1].strip() == "1 Smoke(x) => Cancer(x)"
     assert lines[2].index("^") == lines[1].index("Smoke")
+
+
+def test_first_use_declares_an_unknown_predicate_with_a_warning():
+    m = parse_mln(DECLS + "1 Wrote(t, x) ^ Wrote(t, y) ^ Smokes(x) => Friends(x, y)\n")
+    assert m.predicates["Wrote"].arg_types == ("Wrote_arg1", "person")
+    assert "not declared" in m.warnings[0]
