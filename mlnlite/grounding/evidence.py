@@ -8,7 +8,8 @@ of a million candidate atoms is one ``searchsorted``.
 World assumptions, as in Alchemy: a predicate with atoms in the database is
 closed-world (an absent atom is false) unless named by ``-ow``; a query
 predicate, or one without atoms in the database, is open-world unless named by
-``-cw``; Tuffy's ``*`` declares a predicate closed-world. Query atoms are always
+``-cw``; Tuffy's ``*`` declares a predicate closed-world. In training every
+predicate but the non-evidence (query) ones is closed-world. Query atoms are always
 open, but a database atom of a query predicate is evidence for that atom.
 """
 
@@ -218,7 +219,9 @@ def build_evidence(
         elif decl.closed_world is not None:
             closed = decl.closed_world
         else:
-            closed = in_db
+            # A training database is complete for its evidence predicates (Alchemy's
+            # learnwts), even for one it never mentions; in inference only evidence is.
+            closed = in_db or training
         tables[name] = PredicateTable(
             index=index,
             decl=decl,
