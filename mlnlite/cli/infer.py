@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mlnlite.cli.common import split_list
 from mlnlite.errors import MLNFileError, MLNGroundingError, MLNValueError
 
 
@@ -69,27 +70,8 @@ def register(subparsers: Any) -> None:
     p.set_defaults(run=run)
 
 
-def split_atoms(text: str) -> list[str]:
-    """Split ``P,Q(x,A)`` at commas outside parentheses."""
-    out: list[str] = []
-    depth = 0
-    cur = ""
-    for ch in text:
-        depth += ch == "("
-        depth -= ch == ")"
-        if ch == "," and depth == 0:
-            if cur.strip():
-                out.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    if cur.strip():
-        out.append(cur.strip())
-    return out
-
-
 def _queries(args: argparse.Namespace) -> list[str]:
-    queries = split_atoms(args.q)
+    queries = split_list(args.q)
     if args.f:
         path = Path(args.f)
         try:
@@ -98,7 +80,7 @@ def _queries(args: argparse.Namespace) -> list[str]:
             raise MLNFileError(f"cannot read query file {path}: {err.strerror}") from err
         for line in text.splitlines():
             line = line.split("//")[0].strip()
-            queries.extend(split_atoms(line))
+            queries.extend(split_list(line))
     return queries
 
 
@@ -141,14 +123,14 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     mln = read_mln(args.i)
-    dbs = [read_db(path, mln) for path in split_atoms(args.e)]
+    dbs = [read_db(path, mln) for path in split_list(args.e)]
     db = dbs[0] if dbs else parse_db("", mln, filename="<no evidence>")
     for extra in dbs[1:]:  # several -e files are one world's evidence
         for pred, atoms in extra.atoms.items():
             for atom_args, value in atoms.items():
                 db.set(pred, atom_args, value)
     queries = _queries(args)
-    cw, ow = split_atoms(args.cw), split_atoms(args.ow)
+    cw, ow = split_list(args.cw), split_list(args.ow)
     lazy = args.lazy
     if lazy and not (args.m or args.a):
         raise MLNValueError("--lazy is for MAP inference: add -m or -a")

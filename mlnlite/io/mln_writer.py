@@ -14,7 +14,8 @@ from mlnlite.logic.cnf import FOClause
 from mlnlite.logic.model import MLN, Domains
 
 
-def _header(mln: MLN) -> list[str]:
+def declaration_lines(mln: MLN) -> list[str]:
+    """Return the model's type, function and predicate declarations as ``.mln`` lines."""
     lines = []
     for name, consts in mln.types.items():
         if consts:
@@ -32,7 +33,7 @@ def _weight_text(w: float) -> str:
 
 def write_mln(mln: MLN) -> str:
     """Return ``.mln`` text of the model: declarations, then formulas as written."""
-    lines = _header(mln)
+    lines = declaration_lines(mln)
     lines.append("")
     for wf in mln.formulas:
         if wf.hard:
@@ -57,7 +58,7 @@ def write_clauses(
     learning. Each formula appears first as a ``//`` comment.
     """
     clauses = list(clauses) if clauses is not None else mln.clauses(domains)
-    lines = _header(mln)
+    lines = declaration_lines(mln)
     lines.append("")
     last_formula = -1
     for k, c in enumerate(clauses):

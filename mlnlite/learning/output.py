@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mlnlite.io.mln_writer import declaration_lines
 from mlnlite.learning.training import TrainingSet
 
 __all__ = ["learned_mln_text"]
@@ -37,13 +38,7 @@ def learned_mln_text(ts: TrainingSet, weights: np.ndarray, header: str = "") -> 
     lines: list[str] = []
     if header:
         lines.append(f"// {header}")
-    for name, consts in mln.types.items():
-        if consts:
-            lines.append(f"{name} = {{{', '.join(consts)}}}")
-    for fd in mln.functions.values():
-        lines.append(str(fd))
-    for decl in mln.predicates.values():
-        lines.append(str(decl))
+    lines.extend(declaration_lines(mln))
     lines.append("")
     n_user = ts.n_user_formulas
     by_formula: dict[int, list[int]] = {}
