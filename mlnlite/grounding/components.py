@@ -89,6 +89,7 @@ def subnetwork(network: GroundNetwork, atoms: np.ndarray, clauses: np.ndarray) -
         constant_names=network.constant_names,
         origin_text=network.origin_text,
         multiplicity=network.multiplicity[clauses],
+        truth=None if network.truth is None else network.truth[atoms],
     )
 
 

@@ -13,14 +13,14 @@ clause (learnable or fixed) and ``w`` their weights.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 from scipy.special import logsumexp
 
 from mlnlite.errors import MLNGroundingError, UnsatisfiableError
+from mlnlite.grounding.components import component_labels
+from mlnlite.grounding.components import components as split_components
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.counts import satisfied_many, true_counts
 
@@ -43,7 +43,7 @@ def n_worlds(net: GroundNetwork) -> float:
 
 def log2_worlds(net: GroundNetwork) -> np.ndarray:
     """Return ``log2`` of the number of candidate worlds of each connected component."""
-    n_comp, label = _labels(net)
+    n_comp, label = component_labels(net)
     per_atom = np.ones(net.n_atoms)  # a free atom doubles the worlds
     if net.n_blocks:
         sizes = np.diff(net.block_ptr).astype(np.float64)
@@ -53,21 +53,6 @@ def log2_worlds(net: GroundNetwork) -> np.ndarray:
     return np.bincount(label, weights=per_atom, minlength=n_comp)
 
 
-def _labels(net: GroundNetwork) -> tuple[int, np.ndarray]:
-    """Return the connected components of the atoms (linked by clauses and blocks)."""
-    n = net.n_atoms
-    rows = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
-    atoms = np.abs(net.clause_lits).astype(np.int64) - 1
-    brow = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr)) + net.n_clauses
-    # Bipartite graph atoms -- (clauses and blocks); components of it split the atoms.
-    inc = sp.csr_matrix(
-        (np.ones(len(atoms) + len(brow)), (np.r_[atoms, net.block_atoms], np.r_[rows, brow])),
-        shape=(n, net.n_clauses + net.n_blocks),
-    )
-    n_comp, label = connected_components(inc @ inc.T, directed=False)
-    return int(n_comp), label
-
-
 def components(net: GroundNetwork) -> list[GroundNetwork]:
     """Split ``net`` into independent sub-networks (atoms linked by a clause or a block).
 
@@ -75,55 +60,11 @@ def components(net: GroundNetwork) -> list[GroundNetwork]:
     so moments and ``log Z`` are sums over components. Sub-networks keep clause
     origins, multiplicities, hard flags and labels; atoms are renumbered in order.
     """
-    n = net.n_atoms
-    if n == 0:
+    if net.n_atoms == 0:
         return []
-    n_comp, label = _labels(net)
-    atoms = np.abs(net.clause_lits).astype(np.int64) - 1
-    if n_comp == 1:
+    if component_labels(net)[0] == 1:
         return [net]
-    clause_label = label[atoms[net.clause_ptr[:-1]]] if net.n_clauses else np.zeros(0, int)
-    block_label = label[net.block_atoms[net.block_ptr[:-1]]] if net.n_blocks else np.zeros(0, int)
-    out = []
-    for c in range(n_comp):
-        keep = np.flatnonzero(label == c)
-        new_id = np.full(n, -1, dtype=np.int64)
-        new_id[keep] = np.arange(len(keep))
-        cl = np.flatnonzero(clause_label == c)
-        sizes = np.diff(net.clause_ptr)[cl]
-        idx = (
-            np.concatenate([np.arange(net.clause_ptr[k], net.clause_ptr[k + 1]) for k in cl])
-            if len(cl)
-            else np.zeros(0, int)
-        )
-        lits = net.clause_lits[idx]
-        new_lits = np.sign(lits) * (new_id[np.abs(lits) - 1] + 1)
-        bl = np.flatnonzero(block_label == c)
-        bsizes = np.diff(net.block_ptr)[bl]
-        bidx = (
-            np.concatenate([np.arange(net.block_ptr[b], net.block_ptr[b + 1]) for b in bl])
-            if len(bl)
-            else np.zeros(0, int)
-        )
-        out.append(
-            replace(
-                net,
-                atom_predicate=net.atom_predicate[keep],
-                atom_args=net.atom_args[keep],
-                is_query=net.is_query[keep],
-                clause_ptr=np.r_[0, np.cumsum(sizes)],
-                clause_lits=new_lits,
-                weights=net.weights[cl],
-                hard=net.hard[cl],
-                clause_origin=net.clause_origin[cl],
-                multiplicity=net.multiplicity[cl],
-                block_ptr=np.r_[0, np.cumsum(bsizes)],
-                block_atoms=new_id[net.block_atoms[bidx]],
-                truth=None if net.truth is None else net.truth[keep],
-                fixed_query=None,
-            )
-        )
-    return out
+    return [c.network for c in split_components(net)]
 
 
 def enumerate_worlds(net: GroundNetwork, max_worlds: int = DEFAULT_MAX_WORLDS) -> np.ndarray:
