@@ -59,6 +59,9 @@ def run(args: Any) -> int:
         split_list(args.ow),
         max_clauses=args.max_clauses,
         progress=sys.stderr.isatty(),
+        on_estimate=lambda bound: print(
+            f"grounding: at most {bound:,.0f} ground clauses (estimate)", file=sys.stderr
+        ),
     )
     n_comp, _ = component_labels(net)
     n_soft = net.n_clauses - net.n_hard

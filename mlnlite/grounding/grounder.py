@@ -117,6 +117,7 @@ def ground(
     propagate: bool | None = None,
     progress: bool | Callable[[int, int, str], None] = False,
     domains: Domains | None = None,
+    on_estimate: Callable[[float], None] | None = None,
 ) -> GroundNetwork:
     """Ground ``mln`` given evidence ``db``.
 
@@ -137,10 +138,14 @@ def ground(
         Propagate hard unit clauses and blocks (default: on, off when training).
     progress
         ``True`` for a progress bar on stderr, or a callback ``(done, total, clause)``.
+    on_estimate
+        Called with the upper bound on the number of ground clauses before grounding.
     """
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, training, domains)
     total_bound = sum(p.estimate for p in prep.plans)
+    if on_estimate is not None:
+        on_estimate(float(total_bound))
     if total_bound > max_clauses:
         worst = sorted(zip(prep.plans, prep.clauses, strict=True), key=lambda x: -x[0].estimate)[:3]
         lines = "; ".join(f"{p.estimate:.3g} for {c.text}" for p, c in worst)
