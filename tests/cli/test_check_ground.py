@@ -115,3 +115,34 @@ def test_bad_evidence_exits_1_with_location(files, tmp_path, capsys):
 def test_missing_model_file(tmp_path, capsys):
     assert main(["check", "-i", str(tmp_path / "none.mln")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def test_closed_pipe_ends_quietly(files):
+    import subprocess
+    import sys
+
+    mln, db = files
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mlnlite",
+            "ground",
+            "-i",
+            str(mln),
+            "-e",
+            str(db),
+            "-q",
+            "Cancer,Smokes",
+            "--show",
+            "100000",
+            "--stats",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait()
+    assert "Traceback" not in err
