@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mlnlite.cli.common import split_list
+from mlnlite.cli.common import load_evidence, load_model, split_list, warn
 from mlnlite.errors import MLNFileError, MLNGroundingError, MLNValueError
 
 
@@ -118,17 +118,12 @@ def run(args: argparse.Namespace) -> int:
     _check_flags(args)
     from mlnlite.grounding import ground
     from mlnlite.inference import map_state, marginals
-    from mlnlite.io import parse_db, read_db, read_mln
     from mlnlite.io.result_writer import query_values, write_result
 
     t0 = time.perf_counter()
-    mln = read_mln(args.i)
-    dbs = [read_db(path, mln) for path in split_list(args.e)]
-    db = dbs[0] if dbs else parse_db("", mln, filename="<no evidence>")
-    for extra in dbs[1:]:  # several -e files are one world's evidence
-        for pred, atoms in extra.atoms.items():
-            for atom_args, value in atoms.items():
-                db.set(pred, atom_args, value)
+    mln = load_model(args)
+    db = load_evidence(args, mln)  # several -e files are one world's evidence
+    warn(mln.warnings + db.warnings)
     queries = _queries(args)
     cw, ow = split_list(args.cw), split_list(args.ow)
     lazy = args.lazy
