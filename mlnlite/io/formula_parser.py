@@ -1,0 +1,400 @@
+"""Formulas and weights of one ``.mln`` statement, by recursive descent.
+
+Alchemy's precedence, tightest first: ``!``, ``^`` (and Tuffy's ``,``), ``v``,
+``=>``, ``<=>``, then the quantifiers, which extend as far right as possible;
+equal precedence groups left to right. LoMRF's ``head :- body`` is
+``body => head``. Terms are variables, constants, functions and the internal
+arithmetic. Weights may be pracmln expressions (``log(0.2)``, ``float('inf')``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from mlnlite.errors import MLNSyntaxError
+from mlnlite.io.lexer import Token
+from mlnlite.logic.syntax import (
+    INTERNAL_FUNCTION_ALIASES,
+    INTERNAL_FUNCTIONS,
+    INTERNAL_PREDICATE_ALIASES,
+    INTERNAL_PREDICATES,
+    And,
+    Atom,
+    Const,
+    Equiv,
+    Exists,
+    Forall,
+    Formula,
+    Func,
+    Implies,
+    Not,
+    Or,
+    Term,
+    Var,
+)
+
+QUANTIFIERS = {"exist": "exist", "exists": "exist", "forall": "forall"}
+
+_COMPARISONS = {"=", "!=", "=/=", "<", ">", "<=", ">=", "=="}
+
+
+def _log(x: float) -> float:
+    # pracmln: log(0) is a weight of -inf, i.e. the formula is hard-false.
+    return -math.inf if x == 0 else math.log(x)
+
+
+_WEIGHT_FUNCTIONS = {"log": _log, "logx": _log, "exp": math.exp}
+
+
+class FormulaParser:
+    """Recursive descent over one statement's tokens, with Alchemy's precedence."""
+
+    def __init__(self, toks: list[Token], reader: Any) -> None:
+        eof_line = toks[-1].line
+        eof_col = toks[-1].column + len(toks[-1].text)
+        # Padding with EOF tokens lets peek() look ahead without bounds checks.
+        self.toks = [*toks] + [Token("EOF", "", eof_line, eof_col)] * 4
+        self.pos = 0
+        self.reader = reader
+        self.atom_locations: list[tuple[Atom, Token]] = []
+
+    # ------------------------------------------------------------ helpers
+    def peek(self, k: int = 0) -> Token:
+        """Return the token ``k`` ahead without consuming it."""
+        return self.toks[self.pos + k]
+
+    def next(self) -> Token:
+        """Consume and return the next token (EOF stays put)."""
+        tok = self.toks[self.pos]
+        if tok.kind != "EOF":
+            self.pos += 1
+        return tok
+
+    def expect(self, text: str, what: str) -> Token:
+        """Consume a token that must be ``text``, or raise saying what was expected."""
+        tok = self.peek()
+        if tok.text != text:
+            found = "the end of the formula" if tok.kind == "EOF" else f"'{tok.text}'"
+            raise MLNSyntaxError(f"expected {what}, found {found}", self.reader.loc(tok))
+        return self.next()
+
+    def error(self, what: str) -> MLNSyntaxError:
+        """Return a syntax error saying what was expected where the parser stands."""
+        tok = self.peek()
+        found = "the end of the formula" if tok.kind == "EOF" else f"'{tok.text}'"
+        return MLNSyntaxError(f"expected {what}, found {found}", self.reader.loc(tok))
+
+    def is_op(self, *texts: str) -> bool:
+        """Whether the next token is one of these operators."""
+        tok = self.peek()
+        return tok.kind in ("OP", "IDENT") and tok.text in texts
+
+    # ------------------------------------------------------------ weights
+    def try_weight(self) -> float | None:
+        """Read a leading weight (number or pracmln expression) if there is one."""
+        start = self.pos
+        tok = self.peek()
+        looks_numeric = tok.kind == "NUMBER" or (
+            tok.text in ("-", "+")
+            and (
+                self.peek(1).kind == "NUMBER" or self.peek(1).text in (*_WEIGHT_FUNCTIONS, "float")
+            )
+        )
+        is_weight_fn = (
+            tok.kind == "IDENT"
+            and tok.text in (*_WEIGHT_FUNCTIONS, "float")
+            and tok.text not in self.reader.mln.predicates
+            and self.peek(1).text == "("
+        )
+        if not (looks_numeric or is_weight_fn or tok.text == "("):
+            return None
+        try:
+            value = self.weight_sum()
+        except (MLNSyntaxError, ValueError, ZeroDivisionError, OverflowError):
+            if looks_numeric or is_weight_fn:
+                raise MLNSyntaxError(
+                    "cannot read this weight",
+                    self.reader.loc(tok),
+                    suggestion="a weight is a number, or log(p) for 0 < p",
+                ) from None
+            self.pos = start
+            return None
+        # A weight is followed by the formula, never by a connective or the end.
+        if self.peek().kind == "EOF" or (tok.text == "(" and self.peek().kind == "OP"):
+            self.pos = start
+            return None
+        return value
+
+    def _operand_follows(self) -> bool:
+        # "2 *Student(x)" is a weight then a starred atom, not a product.
+        nxt = self.peek(1)
+        return (
+            nxt.kind == "NUMBER"
+            or nxt.text == "("
+            or (nxt.text in _WEIGHT_FUNCTIONS and self.peek(2).text == "(")
+        )
+
+    def weight_sum(self) -> float:
+        """Parse ``product (("+"|"-") product)*`` of a weight expression."""
+        v = self.weight_product()
+        while self.peek().text in ("+", "-") and self._operand_follows():
+            op = self.next().text
+            r = self.weight_product()
+            v = v + r if op == "+" else v - r
+        return v
+
+    def weight_product(self) -> float:
+        """Parse ``atom (("*"|"/") atom)*`` of a weight expression."""
+        v = self.weight_atom()
+        while self.peek().text in ("*", "/") and self._operand_follows():
+            op = self.next().text
+            r = self.weight_atom()
+            v = v * r if op == "*" else v / r
+        return v
+
+    def weight_atom(self) -> float:
+        """Parse a number, a signed weight, ``log(...)``, ``float(...)`` or ``( ... )``."""
+        tok = self.peek()
+        if tok.text in ("-", "+"):
+            self.next()
+            v = self.weight_atom()
+            return -v if tok.text == "-" else v
+        if tok.kind == "NUMBER":
+            self.next()
+            return float(tok.text)
+        if tok.text == "float" and self.peek(1).text == "(" and self.peek(2).kind == "STRING":
+            self.next()
+            self.next()
+            value = float(self.next().text.strip("'\""))
+            self.expect(")", "')'")
+            return value
+        if tok.kind == "IDENT" and tok.text in _WEIGHT_FUNCTIONS and self.peek(1).text == "(":
+            self.next()
+            self.next()
+            v = self.weight_sum()
+            self.expect(")", "')'")
+            return _WEIGHT_FUNCTIONS[tok.text](v)
+        if tok.text == "(":
+            self.next()
+            v = self.weight_sum()
+            self.expect(")", "')'")
+            return v
+        raise self.error("a number")
+
+    # ----------------------------------------------------------- formulas
+    def formula(self) -> Formula:
+        """Parse a formula, with LoMRF's ``head :- body``."""
+        f = self.equivalence()
+        if self.is_op(":-"):
+            self.next()
+            body = self.equivalence()
+            f = Implies(body, f)
+        return f
+
+    def equivalence(self) -> Formula:
+        """Parse ``implication (<=> implication)*``, grouping left to right."""
+        f = self.implication()
+        while self.is_op("<=>"):
+            self.next()
+            f = Equiv(f, self.implication())
+        return f
+
+    def implication(self) -> Formula:
+        """Parse ``disjunction (=> disjunction)*``, grouping left to right."""
+        f = self.disjunction()
+        while self.is_op("=>"):
+            self.next()
+            f = Implies(f, self.disjunction())
+        return f
+
+    def disjunction(self) -> Formula:
+        """Parse ``conjunction (v conjunction)*``."""
+        parts = [self.conjunction()]
+        while self.is_op("v", "|"):
+            self.next()
+            parts.append(self.conjunction())
+        return parts[0] if len(parts) == 1 else Or(tuple(parts))
+
+    def conjunction(self) -> Formula:
+        """Parse ``unary (^ unary)*`` (Tuffy's ``,`` too)."""
+        parts = [self.unary()]
+        while self.is_op("^", ",", "&"):
+            self.next()
+            parts.append(self.unary())
+        return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+    def unary(self) -> Formula:
+        """Parse ``!unary``, a quantifier, ``*atom``, ``( formula )`` or an atom."""
+        tok = self.peek()
+        if tok.kind == "OP" and tok.text == "!":
+            self.next()
+            return Not(self.unary())
+        if tok.kind == "IDENT" and tok.text.lower() in QUANTIFIERS and self._quantifier_ahead():
+            return self.quantified()
+        if tok.kind == "OP" and tok.text == "*":
+            self.next()
+            inner = self.unary()
+            if not isinstance(inner, Atom) or inner.is_internal:
+                raise MLNSyntaxError(
+                    "'*' (sign enumeration) must stand before a predicate atom",
+                    self.reader.loc(tok),
+                )
+            return Atom(inner.predicate, inner.args, star=True)
+        if tok.kind == "OP" and tok.text == "(":
+            start = self.pos
+            self.next()
+            first_error: MLNSyntaxError | None = None
+            try:
+                f = self.formula()
+                self.expect(")", "')'")
+                if not self.is_op(*_COMPARISONS, "+", "-", "*", "/", "%"):
+                    return f
+            except MLNSyntaxError as e:
+                first_error = e
+            # Perhaps a parenthesised term, as in "(x + 1) > y".
+            self.pos = start
+            try:
+                return self.atomic()
+            except MLNSyntaxError:
+                if first_error is not None:
+                    raise first_error from None
+                raise
+        return self.atomic()
+
+    def _quantifier_ahead(self) -> bool:
+        # "EXIST y P(y)" and "EXIST y (P(y))", but not a predicate named exist(...).
+        nxt = self.peek(1)
+        return nxt.kind == "IDENT" and nxt.text != "v" and is_variable_name(nxt.text)
+
+    def quantified(self) -> Formula:
+        """Parse ``EXIST|FORALL v1, ..., vn body``."""
+        kind = QUANTIFIERS[self.next().text.lower()]
+        names: list[str] = []
+        while True:
+            tok = self.peek()
+            if tok.kind != "IDENT" or not is_variable_name(tok.text):
+                raise self.error("a variable after the quantifier")
+            names.append(self.next().text)
+            if (
+                self.peek().text == ","
+                and self.peek(1).kind == "IDENT"
+                and self.peek(2).text != "("
+            ):
+                self.next()
+                continue
+            break
+        body = self.formula_no_head()
+        return Exists(tuple(names), body) if kind == "exist" else Forall(tuple(names), body)
+
+    def formula_no_head(self) -> Formula:
+        """Parse a quantifier's body (everything to its right)."""
+        return self.equivalence()
+
+    def atomic(self) -> Formula:
+        """Parse a predicate atom or a comparison of terms."""
+        start_tok = self.peek()
+        left = self.term()
+        if self.is_op(*_COMPARISONS):
+            op = self.next().text
+            right = self.term()
+            if op in ("=", "=="):
+                atom = Atom("=", (left, right))
+                self.atom_locations.append((atom, start_tok))
+                return atom
+            if op in ("!=", "=/="):
+                atom = Atom("=", (left, right))
+                self.atom_locations.append((atom, start_tok))
+                return Not(atom)
+            atom = Atom(op, (left, right))
+            self.atom_locations.append((atom, start_tok))
+            return atom
+        if isinstance(left, Func) and left.name not in INTERNAL_FUNCTIONS:
+            name = INTERNAL_PREDICATE_ALIASES.get(left.name, left.name)
+            if name in INTERNAL_PREDICATES and left.name not in self.reader.mln.predicates:
+                atom = Atom(name, left.args)
+            else:
+                atom = Atom(left.name, left.args)
+        elif isinstance(left, Var | Const) and start_tok.kind == "IDENT":
+            atom = Atom(start_tok.text, ())
+        else:
+            raise MLNSyntaxError(
+                "expected a predicate atom or a comparison",
+                self.reader.loc(start_tok),
+            )
+        self.atom_locations.append((atom, start_tok))
+        return atom
+
+    # -------------------------------------------------------------- terms
+    def term(self) -> Term:
+        """Parse ``product (("+"|"-") product)*`` of terms."""
+        t = self.product()
+        while self.is_op("+", "-") and self.peek().kind == "OP":
+            op = self.next().text
+            t = Func(op, (t, self.product()))
+        return t
+
+    def product(self) -> Term:
+        """Parse ``postfix (("*"|"/"|"%") postfix)*`` of terms."""
+        t = self.postfix()
+        while self.peek().kind == "OP" and self.peek().text in ("*", "/", "%"):
+            op = self.next().text
+            t = Func(op, (t, self.postfix()))
+        return t
+
+    def postfix(self) -> Term:
+        """Parse a term with LoMRF's ``++`` successors."""
+        t = self.primary_term()
+        while self.peek().kind == "OP" and self.peek().text == "++":
+            self.next()
+            t = Func("succ", (t,))
+        return t
+
+    def primary_term(self) -> Term:
+        """Parse ``+var``, a constant, a variable, ``f(args)`` or ``( term )``."""
+        tok = self.peek()
+        if tok.kind == "OP" and tok.text == "+" and self.peek(1).kind == "IDENT":
+            self.next()
+            name_tok = self.next()
+            if not is_variable_name(name_tok.text):
+                raise MLNSyntaxError(
+                    "'+' (one weight per constant) must stand before a variable",
+                    self.reader.loc(tok),
+                )
+            return Var(name_tok.text, per_constant=True)
+        if tok.kind == "OP" and tok.text == "-" and self.peek(1).kind == "NUMBER":
+            self.next()
+            return Const("-" + self.next().text)
+        if tok.kind == "NUMBER":
+            self.next()
+            return Const(tok.text)
+        if tok.kind == "STRING":
+            self.next()
+            return Const(tok.text)
+        if tok.kind == "IDENT":
+            self.next()
+            if self.peek().text == "(":
+                self.next()
+                args: list[Term] = []
+                if self.peek().text != ")":
+                    args.append(self.term())
+                    while self.peek().text == ",":
+                        self.next()
+                        args.append(self.term())
+                self.expect(")", "',' or ')' in the argument list")
+                name = INTERNAL_FUNCTION_ALIASES.get(tok.text, tok.text)
+                if tok.text in self.reader.mln.functions:
+                    name = tok.text
+                return Func(name, tuple(args))
+            return Var(tok.text) if is_variable_name(tok.text) else Const(tok.text)
+        if tok.kind == "OP" and tok.text == "(":
+            self.next()
+            t = self.term()
+            self.expect(")", "')'")
+            return t
+        raise self.error("a predicate, a variable or a constant")
+
+
+def is_variable_name(text: str) -> bool:
+    """Whether an identifier is a variable (lower case first, or pracmln's ``?x``)."""
+    return text.startswith("?") or text[:1].islower()
