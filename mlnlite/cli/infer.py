@@ -132,7 +132,15 @@ def run(args: argparse.Namespace) -> int:
     network = None
     if not lazy:
         try:
-            network = ground(mln, db, query=queries, closed_world=cw, open_world=ow)
+            network = ground(
+                mln, db, query=queries, closed_world=cw, open_world=ow, break_hard=args.break_hard
+            )
+            broken = network.stats.get("evidence_violated_hard_groundings", 0.0)
+            if broken:
+                print(
+                    f"the evidence alone breaks {broken:,.0f} hard ground clauses (--break-hard)",
+                    file=sys.stderr,
+                )
         except MLNGroundingError as err:
             if not ((args.m or args.a) and args.solver == "cpi" and "above the limit" in str(err)):
                 raise

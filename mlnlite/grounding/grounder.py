@@ -118,6 +118,7 @@ def ground(
     progress: bool | Callable[[int, int, str], None] = False,
     domains: Domains | None = None,
     on_estimate: Callable[[float], None] | None = None,
+    break_hard: bool = False,
 ) -> GroundNetwork:
     """Ground ``mln`` given evidence ``db``.
 
@@ -140,6 +141,10 @@ def ground(
         ``True`` for a progress bar on stderr, or a callback ``(done, total, clause)``.
     on_estimate
         Called with the upper bound on the number of ground clauses before grounding.
+    break_hard
+        Do not raise where evidence alone violates a hard clause: count those
+        groundings (``stats["evidence_violated_hard_groundings"]``) and keep the
+        rest, for solvers that minimise broken hard clauses. Implies no propagation.
     """
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, training, domains)
@@ -154,13 +159,18 @@ def ground(
             f"{max_clauses:.3g} ({lines})",
             suggestion="raise the limit (--max-clauses), add evidence, or use lazy inference",
         )
-    builder = _NetworkBuilder(prep, training)
+    builder = _NetworkBuilder(prep, training, break_hard)
     bar = _progress(progress, len(prep.plans))
     for origin, plan in enumerate(prep.plans):
         builder.add(origin, plan)
         bar(origin + 1, len(prep.plans), plan.clause.text)
     builder.add_soft_evidence()
-    net = builder.build(propagate=(not training) if propagate is None else propagate)
+    if propagate is None:
+        # Propagating hard units is only sound where every hard clause must hold.
+        propagate = not (training or break_hard)
+    net = builder.build(propagate=propagate)
+    if break_hard:
+        net.stats["evidence_violated_hard_groundings"] = float(builder.hard_violated)
     net.stats.update(
         {
             "seconds": time.perf_counter() - t0,
@@ -193,8 +203,10 @@ def _progress(
 class _NetworkBuilder:
     """Collects groundings clause by clause, then numbers atoms and builds arrays."""
 
-    def __init__(self, prep: _Prepared, training: bool) -> None:
+    def __init__(self, prep: _Prepared, training: bool, break_hard: bool = False) -> None:
         self.prep = prep
+        self.break_hard = break_hard
+        self.hard_violated = 0
         self.ev = prep.ev
         self.training = training
         self.pred_names = list(self.ev.predicates)
@@ -210,7 +222,10 @@ class _NetworkBuilder:
         g = plan.run()
         clause = plan.clause
         if g.violated:
-            if clause.hard:
+            if clause.hard and self.break_hard:
+                # Counted, not fatal: the caller minimises broken hard clauses.
+                self.hard_violated += g.violated
+            elif clause.hard:
                 raise UnsatisfiableError(
                     f"the evidence violates hard clause '{clause.text}' "
                     f"({g.violated} grounding{'s' if g.violated > 1 else ''} false)",

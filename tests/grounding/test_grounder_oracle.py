@@ -261,3 +261,12 @@ def test_estimate_bounds_the_grounding():
     # The join is pruned by R's two true atoms, not the 27 combinations.
     assert ests[0].bound <= 4
     _ = Const, Func
+
+
+def test_break_hard_counts_evidence_violations_and_keeps_going():
+    mln = parse_mln(DECLS + "P(x) => Q(x).\n1 Q(x)\n")
+    db = parse_db("P(A)\n!Q(A)\nP(B)\n", mln)
+    net = ground(mln, db, "Q", break_hard=True)
+    assert net.stats["evidence_violated_hard_groundings"] == 1
+    texts = {net.clause_text(k) for k in range(net.n_clauses)}
+    assert "Q(B)" in texts  # the hard clause for B, not propagated away
