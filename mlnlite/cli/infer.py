@@ -190,7 +190,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"MAP ({res.stats.get('solver')}): cost {res.cost:.4f} (sum of violated soft "
             f"weights), lower bound {res.lower_bound:.4f}, {status}; "
-            f"hard clauses broken: {res.stats.get('hard_violations', 0)}",
+            f"hard clauses broken: {res.stats.get('hard_violations', 0)} "
+            f"({res.stats.get('hard_groundings_broken', 0)} groundings)",
             file=sys.stderr,
         )
     else:

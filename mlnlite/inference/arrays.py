@@ -38,10 +38,11 @@ def search_weights(network: GroundNetwork, hard_weight: float | None = None) -> 
     """Return finite signed weights for local search: hard clauses get ``hard_weight``.
 
     The default, the sum of soft ``|w|`` plus 10 (Alchemy's choice), makes one
-    broken hard clause cost more than every soft clause together.
+    broken hard grounding cost more than every soft clause together; a merged
+    row of ``k`` identical hard groundings weighs ``k`` times that.
     """
     hw = soft_total(network) + 10.0 if hard_weight is None else float(hard_weight)
-    return np.where(network.hard, hw, network.weights).astype(np.float64)
+    return np.where(network.hard, hw * network.multiplicity, network.weights).astype(np.float64)
 
 
 def default_state(network: GroundNetwork) -> np.ndarray:

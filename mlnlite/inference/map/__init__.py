@@ -49,8 +49,11 @@ def _finish(
 ) -> MapResult:
     state = np.asarray(state, dtype=bool)
     cost = network.cost(state)
-    hv = len(network.hard_violations(state))
+    broken = network.hard_violations(state)
+    hv = len(broken)
     stats["hard_violations"] = hv
+    # Groundings, not merged rows: the count Alchemy and Tuffy report.
+    stats["hard_groundings_broken"] = int(network.multiplicity[broken].sum())
     stats["blocks_respected"] = network.blocks_respected(state)
     lower = min(lower, cost) if optimal else lower
     if hv or not stats["blocks_respected"]:

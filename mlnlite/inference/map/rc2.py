@@ -3,8 +3,9 @@
 Encoding (variables ``1..n`` are the atoms, as in the network's literals):
 
 * a hard clause is a hard MaxSAT clause (or, with ``break_hard``, a soft one of
-  weight ``sum |soft w| + 1``, which makes the optimum lexicographic: fewest
-  broken hard clauses first, then the least soft cost);
+  weight ``(sum |soft w| + 1)`` times its number of groundings, which makes the
+  optimum lexicographic: fewest broken hard groundings first, then the least
+  soft cost);
 * a soft clause of weight ``w > 0`` is a soft clause of weight ``w``;
 * a soft clause ``l1 v ... v lk`` of weight ``w < 0`` costs ``|w|`` when
   satisfied: for ``k = 1`` the soft unit ``!l1`` of weight ``|w|``; otherwise a
@@ -60,7 +61,8 @@ def encode(network: GroundNetwork, break_hard: bool = False) -> WCNF:
         w = float(weights[c])
         if hard[c]:
             if break_hard:
-                wcnf.append(cl, weight=hard_w)
+                # Per grounding: a merged row of k identical groundings breaks k.
+                wcnf.append(cl, weight=hard_w * float(network.multiplicity[c]))
             else:
                 wcnf.append(cl)
         elif w > 0:
