@@ -11,10 +11,11 @@ from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference import marginals
 from mlnlite.inference.arrays import kernel_blocks, kernel_net
 from mlnlite.inference.kernels.engine import make_state
-from mlnlite.inference.kernels.samplesat import mcsat_chunk
+from mlnlite.inference.kernels.engine import seed as seed_kernels
+from mlnlite.inference.kernels.samplesat import mcsat_chunk, samplesat
 from mlnlite.inference.marginal.common import hard_start
 from mlnlite.inference.marginal.diagnostics import r_hat
-from tests.inference.strategies import networks
+from tests.inference.strategies import block_networks, networks, weighted_dice
 
 SETTINGS = settings(
     max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
@@ -50,6 +51,81 @@ def test_gibbs_matches_exact(net: GroundNetwork) -> None:
     assert exact is not None
     res = marginals(net, sampler="gibbs", n_samples=4000, burn_in=50, seed=2)
     assert np.max(np.abs(res.probabilities - exact)) < TOL, (res.probabilities, exact)
+
+
+@SETTINGS
+@given(net=block_networks())
+def test_mcsat_matches_exact_with_blocks(net: GroundNetwork) -> None:
+    # Blocks anywhere, non-uniform and negative unit weights on their members: the
+    # case where SampleSAT's block moves must stay uniform over the solutions of
+    # the selected clauses *and* the exactly-one constraints.
+    exact = _exact(net)
+    if exact is None:
+        with pytest.raises(UnsatisfiableError):
+            marginals(net, sampler="mcsat", n_samples=10)
+        return
+    got = marginals(net, sampler="mcsat", n_samples=3000, burn_in=50, seed=2).probabilities
+    assert np.max(np.abs(got - exact)) < TOL, (got, exact)
+
+
+@SETTINGS
+@given(net=block_networks(hard=False))
+def test_gibbs_matches_exact_with_blocks(net: GroundNetwork) -> None:
+    exact = _exact(net)
+    assert exact is not None
+    res = marginals(net, sampler="gibbs", n_samples=4000, burn_in=50, seed=2)
+    assert np.max(np.abs(res.probabilities - exact)) < TOL, (res.probabilities, exact)
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(net=weighted_dice())
+def test_mcsat_matches_exact_on_weighted_dice(net: GroundNetwork) -> None:
+    # Sharper than the test above: these mix fast, so 8000 samples pin each
+    # marginal to about 0.01, and a sampler that favours a block's first atoms
+    # (as the first-best tie-break did, by 0.04-0.08) fails.
+    exact = marginals(net, sampler="exact").probabilities
+    got = marginals(net, sampler="mcsat", n_samples=8000, burn_in=50, seed=3).probabilities
+    assert np.max(np.abs(got - exact)) < 0.03, (got, exact)
+
+
+def _die() -> GroundNetwork:
+    # throw = {1}, face = {1,...,6}, Outcome(throw, face!) with one weight per face.
+    w = [1.72, -1.35, -1.3, -1.32, -1.29, 2.02]
+    return GroundNetwork.from_clauses(
+        6, [([i + 1], wi) for i, wi in enumerate(w)], blocks=[[0, 1, 2, 3, 4, 5]]
+    )
+
+
+@pytest.mark.parametrize("sampler", ["mcsat", "gibbs"])
+def test_weighted_die_matches_exact(sampler: str) -> None:
+    # Reported: MC-SAT gave faces 1 and 6 about 0.44-0.48 / 0.45-0.49; exact is 0.393 / 0.531.
+    exact = marginals(_die(), sampler="exact").probabilities
+    assert np.allclose(exact[[0, 5]], [0.393, 0.531], atol=1e-3)
+    got = marginals(_die(), sampler=sampler, n_samples=10000, seed=1).probabilities
+    assert np.max(np.abs(got - exact)) < 0.02, (sampler, got, exact)
+
+
+def test_samplesat_block_moves_are_uniform_over_solutions() -> None:
+    # Selected: faces 2..5 must be false, so the solutions are faces 1 and 6 (with
+    # the exactly-one block). Greedy WalkSAT moves out of a violated face must pick
+    # the new face uniformly among the equally good ones, not the first of them.
+    net = _die()
+    kn = kernel_net(net)
+    sel = np.array([0.0, -1.0, -1.0, -1.0, -1.0, 0.0])
+    log = np.zeros(202, dtype=np.int32)
+    seed_kernels(7)
+    ends = np.zeros(6)
+    reps = 4000
+    for r in range(reps):
+        truth = np.zeros(6, dtype=bool)
+        truth[0 if r % 2 else 5] = True
+        blk = kernel_blocks(net, truth)
+        st = make_state(truth, sel, kn)
+        samplesat(kn, st, blk, 100, 0.5, 0.5, 0.5, log)
+        assert net.blocks_respected(st[0]) and not st[0][1:5].any()
+        ends += st[0]
+    # Standard error 0.008: the first-best tie-break gave 0.57-0.58 for face 1.
+    assert abs(ends[0] / reps - 0.5) < 0.03, ends / reps
 
 
 def _coins(weight: float | None) -> GroundNetwork:

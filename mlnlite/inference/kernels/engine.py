@@ -187,8 +187,9 @@ def block_partner(a: int, net: tuple, st: tuple, blk: tuple, greedy: bool) -> tu
 
     For an atom in no block the partner is -1 and the change is ``delta[a]``. In
     a block, making ``a`` true turns the block's true atom off (the partner);
-    making ``a`` false turns another atom on: the best one when ``greedy``, else
-    a uniformly random one. A block of one atom cannot move: ``(inf, -1)``.
+    making ``a`` false turns another atom on: the best one when ``greedy`` (ties
+    broken uniformly at random), else a uniformly random one. A block of one
+    atom cannot move: ``(inf, -1)``.
     """
     truth, _, _, delta, _, _, _, _ = st
     block_of, block_ptr, block_atoms, block_true = blk
@@ -209,13 +210,25 @@ def block_partner(a: int, net: tuple, st: tuple, blk: tuple, greedy: bool) -> tu
     d0 = delta[a]
     flip(a, net, st)
     if greedy:
+        # Ties are broken uniformly at random: taking the first best member would
+        # send every greedy move to the block's lowest-numbered atom and bias
+        # SampleSAT (and so MC-SAT) towards it.
         best = np.inf
         partner = -1
+        ties = 0
         for k in range(lo, hi):
             j = block_atoms[k]
-            if j != a and delta[j] < best:
-                best = delta[j]
+            if j == a:
+                continue
+            dj = delta[j]
+            if dj < best:
+                best = dj
                 partner = j
+                ties = 1
+            elif dj == best:
+                ties += 1
+                if np.random.randint(0, ties) == 0:
+                    partner = j
     else:
         r = np.random.randint(0, hi - lo - 1)
         partner = block_atoms[lo + r]

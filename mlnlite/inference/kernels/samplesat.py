@@ -60,6 +60,8 @@ def samplesat(
     clause_ptr, clause_lits = net[0], net[1]
     truth, w, _, _, costly, _, counters, _ = st
     n_atoms = len(truth)
+    if n_atoms == 0:
+        return  # nothing to sample (every atom fixed by evidence)
     n_log = 0
     for _ in range(moves):
         if counters[0] > 0 and np.random.random() < p_walk:

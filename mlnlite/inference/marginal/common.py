@@ -40,7 +40,8 @@ def hard_start(network: GroundNetwork, net: tuple, flips: int = 100_000) -> np.n
 def split_r_hat(halves: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Return split R-hat from ``[chains, 2, n_atoms]`` true-counts and ``[chains, 2]`` sizes."""
     c = counts.reshape(-1).astype(float)
-    sums = halves.reshape(-1, halves.shape[-1])
+    # Explicit shape: ``-1`` is ambiguous when there are no atoms.
+    sums = halves.reshape(len(c), halves.shape[-1])
     means = sums / np.maximum(c, 1.0)[:, None]
     return r_hat(means, c)
 
