@@ -175,3 +175,24 @@ def test_missing_model_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     out = str(tmp_path / "out.result")
     assert main(["infer", "-i", str(tmp_path / "none.mln"), "-r", out, "-q", "P"]) == 1
     assert "none.mln" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [["-ms"], ["-p"], ["--exact"], ["-a"], ["-a", "--solver", "walksat"],
+     ["-a", "--solver", "cpi"], ["-a", "--exact"], ["-m"]],
+)
+def test_every_query_atom_fixed_by_evidence(tmp_path: Path, flags: list[str]) -> None:
+    # Evidence decides every query atom and leaves no unknown atom: the ground
+    # network is empty, and the result file still lists the fixed query atoms.
+    mln = _write(
+        tmp_path, "m.mln",
+        "person = {Anna, Bob}\nSmokes(person)\nCancer(person)\n1.5 Smokes(x) => Cancer(x)\n",
+    )
+    db = _write(tmp_path, "e.db", "Smokes(Anna)\n!Smokes(Bob)\nCancer(Anna)\n")
+    out = tmp_path / "out.result"
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes", *flags]) == 0
+    if flags == ["-m"]:
+        assert out.read_text().split() == ["Smokes(Anna)"]
+    else:
+        assert _values(out) == {"Smokes(Anna)": 1.0, "Smokes(Bob)": 0.0}

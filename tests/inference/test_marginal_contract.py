@@ -64,7 +64,9 @@ def test_mcsat_matches_exact_with_blocks(net: GroundNetwork) -> None:
         with pytest.raises(UnsatisfiableError):
             marginals(net, sampler="mcsat", n_samples=10)
         return
-    got = marginals(net, sampler="mcsat", n_samples=3000, burn_in=50, seed=2).probabilities
+    # Two heavy members of one block trade places only when neither unit is
+    # selected (~20% of steps): more samples than above for the same error.
+    got = marginals(net, sampler="mcsat", n_samples=8000, burn_in=50, seed=2).probabilities
     assert np.max(np.abs(got - exact)) < TOL, (got, exact)
 
 
