@@ -98,9 +98,8 @@ def test_smokers_map_solvers_agree_and_write_true_atoms(
         results[solver] = set(out.read_text().split())
         err = capsys.readouterr().err
         assert "cost" in err and "lower bound" in err
-    assert results["rc2"] == results["walksat"] == results["cpi"]
-    # The lazy template reports only unknown atoms (no evidence-fixed query atoms).
-    assert results["lazy"] == results["rc2"] - {"Smokes(Anna)"}
+    # The lazy template reports evidence-fixed query atoms too, like the grounder.
+    assert results["rc2"] == results["walksat"] == results["cpi"] == results["lazy"]
     # Evidence atoms of a query predicate are reported with their value.
     assert "Smokes(Anna)" in results["rc2"] and "Smokes(Daniel)" not in results["rc2"]
     assert {"Smokes(Bob)", "Cancer(Anna)", "Cancer(Bob)"} <= results["rc2"]
@@ -180,7 +179,7 @@ def test_missing_model_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 @pytest.mark.parametrize(
     "flags",
     [["-ms"], ["-p"], ["--exact"], ["-a"], ["-a", "--solver", "walksat"],
-     ["-a", "--solver", "cpi"], ["-a", "--exact"], ["-m"]],
+     ["-a", "--solver", "cpi"], ["-a", "--exact"], ["-a", "--lazy"], ["-m"]],
 )
 def test_every_query_atom_fixed_by_evidence(tmp_path: Path, flags: list[str]) -> None:
     # Evidence decides every query atom and leaves no unknown atom: the ground
