@@ -7,7 +7,7 @@ from typing import Any
 from mlnlite.cli.common import add_model_arguments, load_evidence, load_model, split_list, warn
 from mlnlite.grounding import estimate
 from mlnlite.grounding.evidence import build_evidence
-from mlnlite.grounding.grounder import _query_specs
+from mlnlite.grounding.grounder import query_specs
 from mlnlite.logic.model import Domains
 
 
@@ -28,7 +28,7 @@ def run(args: Any) -> int:
     mln = load_model(args)
     db = load_evidence(args, mln)
     warn(mln.warnings + db.warnings)
-    specs = _query_specs(mln, split_list(args.q))
+    specs = query_specs(mln, split_list(args.q))
     domains = Domains.build(mln, [db])
     clauses = mln.clauses(domains)
     ev = build_evidence(mln, db, specs, split_list(args.cw), split_list(args.ow), domains=domains)

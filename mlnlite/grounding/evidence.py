@@ -100,10 +100,10 @@ class PredicateTable:
         """Return TRUE/FALSE/UNKNOWN (int8) for each key."""
         out = np.full(len(keys), FALSE if self.closed_world else UNKNOWN, dtype=np.int8)
         if self.closed_world:
-            out[_member(keys, self.unknown_keys)] = UNKNOWN
+            out[is_member(keys, self.unknown_keys)] = UNKNOWN
         else:
-            out[_member(keys, self.false_keys)] = FALSE
-        out[_member(keys, self.true_keys)] = TRUE
+            out[is_member(keys, self.false_keys)] = FALSE
+        out[is_member(keys, self.true_keys)] = TRUE
         return out
 
     def decode(self, keys: np.ndarray) -> np.ndarray:
@@ -117,7 +117,8 @@ class PredicateTable:
         return np.stack(cols, axis=1).astype(np.int32)
 
 
-def _member(keys: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
+def is_member(keys: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
+    """Return, per key, whether it is in ``sorted_set`` (sorted, unique): one searchsorted."""
     if len(sorted_set) == 0:
         return np.zeros(len(keys), dtype=bool)
     pos = np.searchsorted(sorted_set, keys)
@@ -312,7 +313,7 @@ def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
         extra.append(grid[grid != key])
     more = np.concatenate(extra) if extra else np.zeros(0, np.int64)
     # A block with two true atoms contradicts itself; report the first.
-    clash = _member(more, t.true_keys)
+    clash = is_member(more, t.true_keys)
     if clash.any():
         from mlnlite.errors import UnsatisfiableError
 

@@ -23,8 +23,8 @@ from mlnlite.grounding.evidence import (
     EvidenceTables,
     PredicateTable,
     QuerySpec,
-    _member,
     build_evidence,
+    is_member,
     parse_query,
 )
 from mlnlite.grounding.joins import ClausePlan
@@ -64,7 +64,7 @@ def _prepare(
     domains: Domains | None = None,
 ) -> _Prepared:
     db = db if db is not None else Database()
-    specs = _query_specs(mln, query)
+    specs = query_specs(mln, query)
     domains = domains or Domains.build(mln, [db])
     clauses = mln.clauses(domains)
     ev = build_evidence(
@@ -74,7 +74,8 @@ def _prepare(
     return _Prepared(mln, ev, clauses, plans)
 
 
-def _query_specs(mln: MLN, query: Iterable[str | QuerySpec] | str) -> list[QuerySpec]:
+def query_specs(mln: MLN, query: Iterable[str | QuerySpec] | str) -> list[QuerySpec]:
+    """Return the query as specs, from ``"P,Q(x,A)"`` text, strings or specs."""
     if isinstance(query, str):
         return parse_query(query, mln)
     specs: list[QuerySpec] = []
@@ -272,13 +273,13 @@ class _NetworkBuilder:
             if t.is_query:
                 keys = t.query_keys if t.query_keys is not None else np.arange(t.n_atoms)
                 if not self.training:
-                    keys = keys[~(_member(keys, t.true_keys) | _member(keys, t.false_keys))]
+                    keys = keys[~(is_member(keys, t.true_keys) | is_member(keys, t.false_keys))]
                 req.setdefault(t.index, []).append(keys)
             if t.decl.block_args and not t.closed_world:
                 all_keys = np.arange(t.n_atoms, dtype=np.int64)
                 if not self.training:
                     all_keys = all_keys[
-                        ~(_member(all_keys, t.true_keys) | _member(all_keys, t.false_keys))
+                        ~(is_member(all_keys, t.true_keys) | is_member(all_keys, t.false_keys))
                     ]
                 req.setdefault(t.index, []).append(all_keys)
         return req
@@ -395,18 +396,18 @@ class _NetworkBuilder:
                 q = (
                     np.ones(len(keys), bool)
                     if t.query_keys is None
-                    else _member(keys, t.query_keys)
+                    else is_member(keys, t.query_keys)
                 )
                 is_query[lo : lo + len(keys)] = q
                 if truth is not None:
                     lab = np.zeros(len(keys), dtype=np.int8)
                     if t.label_true is not None:
-                        lab[_member(keys, t.label_true)] = 1
+                        lab[is_member(keys, t.label_true)] = 1
                     if t.label_unknown is not None:
-                        lab[_member(keys, t.label_unknown)] = -1
+                        lab[is_member(keys, t.label_unknown)] = -1
                     truth[lo : lo + len(keys)] = lab
             if t.decl.block_args and not t.closed_world:
-                block_lists.extend(_blocks_of(t, keys, lo, self.ev, self.training))
+                block_lists.extend(block_groups(t, keys, lo, self.ev, self.training))
         block_ptr = np.concatenate([[0], np.cumsum([len(b) for b in block_lists])]).astype(np.int64)
         block_atoms = np.concatenate(block_lists) if block_lists else np.zeros(0, np.int64)
         net = GroundNetwork(
@@ -445,7 +446,7 @@ class _NetworkBuilder:
                 continue
             for keys, value in ((t.true_keys, True), (t.false_keys, False)):
                 if t.query_keys is not None:
-                    keys = keys[_member(keys, t.query_keys)]
+                    keys = keys[is_member(keys, t.query_keys)]
                 if len(keys) == 0:
                     continue
                 preds.append(np.full(len(keys), t.index, np.int32))
@@ -509,7 +510,7 @@ def unique_rows(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uniq, inverse.ravel()
 
 
-def _blocks_of(
+def block_groups(
     t: PredicateTable, keys: np.ndarray, offset: int, ev: EvidenceTables, training: bool
 ) -> list[np.ndarray]:
     """Group a block predicate's unknown atoms by their non-block arguments."""
@@ -541,7 +542,7 @@ def _check_blocks_alive(t: PredicateTable, unknown_groups: np.ndarray, ev: Evide
     all_groups = np.arange(t.n_atoms, dtype=np.int64)
     for i in t.decl.block_args:
         all_groups = all_groups[((all_groups // t.strides[i]) % len(t.domains[i])) == 0]
-    dead = all_groups[~_member(all_groups, alive)][0]
+    dead = all_groups[~is_member(all_groups, alive)][0]
     cols = t.decode(np.array([dead]))[0]
     names = [
         "_" if i in t.decl.block_args else ev.domains.constant_names[c] for i, c in enumerate(cols)

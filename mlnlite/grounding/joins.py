@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mlnlite.errors import MLNGroundingError
-from mlnlite.grounding.evidence import TRUE, UNKNOWN, EvidenceTables, PredicateTable, _member
+from mlnlite.grounding.evidence import TRUE, UNKNOWN, EvidenceTables, PredicateTable, is_member
 from mlnlite.logic.cnf import FOClause, Literal
 from mlnlite.logic.syntax import Atom, Const, Func, Term, Var
 
@@ -361,7 +361,7 @@ class ClausePlan:
                 pos = ev.type_position[ty][col]
                 ok &= pos >= 0
                 key = key * max(len(ev.domains.of_type.get(ty, [])), 1) + pos
-            found = _member(key, keys_sorted) & ok
+            found = is_member(key, keys_sorted) & ok
             idx = np.searchsorted(keys_sorted, key[found])
             result = np.full(n, -1, dtype=np.int64)
             result[found] = values[idx]

@@ -36,8 +36,8 @@ from dataclasses import replace
 import numpy as np
 
 from mlnlite.errors import MLNGroundingError, UnsatisfiableError
-from mlnlite.grounding.evidence import EvidenceTables, _member, build_evidence, parse_query
-from mlnlite.grounding.grounder import _blocks_of
+from mlnlite.grounding.evidence import EvidenceTables, build_evidence, is_member, parse_query
+from mlnlite.grounding.grounder import block_groups
 from mlnlite.grounding.joins import ClausePlan
 from mlnlite.grounding.network import FixedAtoms, GroundNetwork
 from mlnlite.inference.map.cpi import ClauseRows
@@ -114,7 +114,7 @@ class LazyClauseSource:
                         f"above the lazy limit of {max_atoms:.3g}"
                     )
                 keys = np.arange(t.n_atoms, dtype=np.int64)
-                keys = keys[~(_member(keys, t.true_keys) | _member(keys, t.false_keys))]
+                keys = keys[~(is_member(keys, t.true_keys) | is_member(keys, t.false_keys))]
             self.unknown[name] = keys
             self.offset[name] = total
             total += len(keys)
@@ -139,9 +139,9 @@ class LazyClauseSource:
             atom_args[lo : lo + len(keys), : t.decl.arity] = t.decode(keys)
             if t.is_query:
                 qk = t.query_keys
-                is_query[lo : lo + len(keys)] = True if qk is None else _member(keys, qk)
+                is_query[lo : lo + len(keys)] = True if qk is None else is_member(keys, qk)
             if t.decl.block_args and not t.closed_world:
-                blocks.extend(_blocks_of(t, keys, lo, self.ev, False))
+                blocks.extend(block_groups(t, keys, lo, self.ev, False))
         bptr = np.concatenate([[0], np.cumsum([len(b) for b in blocks])]).astype(np.int64)
         return GroundNetwork(
             atom_predicate=atom_pred,
@@ -168,7 +168,7 @@ class LazyClauseSource:
                 continue
             for keys, value in ((t.true_keys, True), (t.false_keys, False)):
                 if t.query_keys is not None:
-                    keys = keys[_member(keys, t.query_keys)]
+                    keys = keys[is_member(keys, t.query_keys)]
                 if len(keys) == 0:
                     continue
                 preds.append(np.full(len(keys), t.index, np.int32))
