@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mlnlite.errors import MLNEvidenceError, MLNGroundingError
+from mlnlite.grounding.network import FixedAtoms
 from mlnlite.io.db_reader import Database
 from mlnlite.logic.model import MLN, Domains
 from mlnlite.logic.syntax import PredicateDecl
@@ -352,3 +353,25 @@ def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
 
 def _is_int(text: str) -> bool:
     return text.lstrip("-").isdigit() and text not in ("-", "")
+
+
+def fixed_query_atoms(ev: EvidenceTables) -> FixedAtoms | None:
+    """Return the query atoms the evidence fixes, with their values (Alchemy reports them)."""
+    preds, args, vals = [], [], []
+    width = max((t.decl.arity for t in ev.predicates.values() if t.is_query), default=0)
+    for t in ev.predicates.values():
+        if not t.is_query:
+            continue
+        for keys, value in ((t.true_keys, True), (t.false_keys, False)):
+            if t.query_keys is not None:
+                keys = keys[is_member(keys, t.query_keys)]
+            if len(keys) == 0:
+                continue
+            preds.append(np.full(len(keys), t.index, np.int32))
+            a = np.full((len(keys), width), -1, np.int32)
+            a[:, : t.decl.arity] = t.decode(keys)
+            args.append(a)
+            vals.append(np.full(len(keys), value))
+    if not preds:
+        return None
+    return FixedAtoms(np.concatenate(preds), np.concatenate(args), np.concatenate(vals))

@@ -24,11 +24,12 @@ from mlnlite.grounding.evidence import (
     PredicateTable,
     QuerySpec,
     build_evidence,
+    fixed_query_atoms,
     is_member,
     parse_query,
 )
 from mlnlite.grounding.joins import ClausePlan
-from mlnlite.grounding.network import FixedAtoms, GroundNetwork
+from mlnlite.grounding.network import GroundNetwork
 from mlnlite.grounding.propagate import propagate_units
 from mlnlite.io.db_reader import Database
 from mlnlite.logic.cnf import FOClause
@@ -426,7 +427,7 @@ class _NetworkBuilder:
             origin_text=tuple(self.origin_text),
             multiplicity=mult,
             truth=truth,
-            fixed_query=self._evidence_query_atoms(),
+            fixed_query=None if self.training else fixed_query_atoms(self.ev),
             stats={
                 "evidence_violated_soft_weight": self.soft_violated,
                 "soft_evidence_atoms": float(self.n_soft_evidence),
@@ -435,31 +436,6 @@ class _NetworkBuilder:
         if propagate:
             net = propagate_units(net)
         return net
-
-    def _evidence_query_atoms(self) -> FixedAtoms | None:
-        """Query atoms the database fixes (reported with their value, as Alchemy does)."""
-        if self.training:
-            return None
-        preds, args, vals = [], [], []
-        for t in self.ev.predicates.values():
-            if not t.is_query:
-                continue
-            for keys, value in ((t.true_keys, True), (t.false_keys, False)):
-                if t.query_keys is not None:
-                    keys = keys[is_member(keys, t.query_keys)]
-                if len(keys) == 0:
-                    continue
-                preds.append(np.full(len(keys), t.index, np.int32))
-                a = np.full((len(keys), max(t.decl.arity, 0)), -1, np.int32)
-                a[:, : t.decl.arity] = t.decode(keys)
-                args.append(a)
-                vals.append(np.full(len(keys), value))
-        if not preds:
-            return None
-        width = max(a.shape[1] for a in args)
-        args = [np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=-1) for a in args]
-        return FixedAtoms(np.concatenate(preds), np.concatenate(args), np.concatenate(vals))
-
 
 def _canonical_rows(lits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Canonicalise ground clauses and merge identical ones; return ``(rows, multiplicity)``.

@@ -36,10 +36,16 @@ from dataclasses import replace
 import numpy as np
 
 from mlnlite.errors import MLNGroundingError, UnsatisfiableError
-from mlnlite.grounding.evidence import EvidenceTables, build_evidence, is_member, parse_query
+from mlnlite.grounding.evidence import (
+    EvidenceTables,
+    build_evidence,
+    fixed_query_atoms,
+    is_member,
+    parse_query,
+)
 from mlnlite.grounding.grounder import block_groups
 from mlnlite.grounding.joins import ClausePlan
-from mlnlite.grounding.network import FixedAtoms, GroundNetwork
+from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.map.cpi import ClauseRows
 
 _HASH_MUL = np.uint64(0x9E3779B97F4A7C15)
@@ -157,30 +163,8 @@ class LazyClauseSource:
             predicate_names=tuple(self.ev.predicates),
             constant_names=tuple(self.ev.domains.constant_names),
             origin_text=tuple(c.text for c in self.clauses),
-            fixed_query=self._evidence_query_atoms(),
+            fixed_query=fixed_query_atoms(self.ev),
         )
-
-    def _evidence_query_atoms(self) -> FixedAtoms | None:
-        """Query atoms the evidence fixes, reported with their value (as the grounder does)."""
-        preds, args, vals = [], [], []
-        for t in self.ev.predicates.values():
-            if not t.is_query:
-                continue
-            for keys, value in ((t.true_keys, True), (t.false_keys, False)):
-                if t.query_keys is not None:
-                    keys = keys[is_member(keys, t.query_keys)]
-                if len(keys) == 0:
-                    continue
-                preds.append(np.full(len(keys), t.index, np.int32))
-                a = np.full((len(keys), t.decl.arity), -1, np.int32)
-                a[:, : t.decl.arity] = t.decode(keys)
-                args.append(a)
-                vals.append(np.full(len(keys), value))
-        if not preds:
-            return None
-        width = max(a.shape[1] for a in args)
-        args = [np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=-1) for a in args]
-        return FixedAtoms(np.concatenate(preds), np.concatenate(args), np.concatenate(vals))
 
     def template(self) -> GroundNetwork:
         """Return the network's atoms and blocks, without clauses."""
