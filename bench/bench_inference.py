@@ -133,8 +133,16 @@ def bench_class(quick: bool) -> None:
     mln = read_mln(d / "prog.mln")
     db = read_db(d / "evidence.db", mln)
     try:
-        ground(mln, db, query=QUERY["class"])
-        print("  full grounding succeeded (unexpected)")
+        t0 = time.perf_counter()
+        net = ground(mln, db, query=QUERY["class"])
+        t_ground = time.perf_counter() - t0
+        res = map_state(net, solver="rc2", time_limit=30 if quick else 120)
+        dt = time.perf_counter() - t0
+        print(
+            f"  full network: {net.n_atoms} atoms, {net.n_clauses} clauses in {t_ground:.2f} s;"
+            f" RC2 network cost {res.cost:.2f}, optimal {res.optimal}, {dt:.1f} s end to end"
+            f" (Tuffy prints 361.6 after 12.9 s: {ratio(dt, 12.9)})"
+        )
     except MLNGroundingError as err:
         print(f"  full grounding refused: {str(err)[:110]}...")
     t0 = time.perf_counter()
