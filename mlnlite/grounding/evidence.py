@@ -298,8 +298,6 @@ def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
     """Make the rest of a block false where evidence makes one of its atoms true."""
     if len(t.true_keys) == 0:
         return
-    block_stride = np.zeros(len(t.strides), dtype=bool)
-    block_stride[list(t.decl.block_args)] = True
     cols = t.decode(t.true_keys)
     # Every atom sharing the non-block arguments of a true atom, but for itself.
     extra: list[np.ndarray] = []

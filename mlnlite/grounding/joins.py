@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -86,7 +86,6 @@ class GroundedClause:
     keys: np.ndarray  # int64 [rows, n_literals]
     violated: int = 0
     estimate: float = 0.0
-    examples: list[dict[str, int]] = field(default_factory=list)
 
 
 class ClausePlan:
