@@ -40,7 +40,7 @@ def test_check_reports_world_assumptions_and_estimate(files, capsys):
     assert "Cancer/1" in out and "query" in out
     # Smokes is evidence (closed) unless -ow says otherwise.
     smokes = next(line for line in out.splitlines() if "Smokes/1" in line)
-    assert "closed-world" in smokes and "9 of 3 atoms" not in smokes
+    assert "closed-world" in smokes and "3 of 3 atoms fixed by evidence (1 true)" in smokes
     assert "grounding estimate: at most" in out
 
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from mlnlite.errors import UnsatisfiableError
 from mlnlite.grounding import ground
 from mlnlite.io import parse_db, parse_mln
-from mlnlite.logic.syntax import Const, Func, Var
+from mlnlite.logic.syntax import Var
 
 CONSTS = ("A", "B", "C")
 PREDS = {"P": 1, "Q": 1, "R": 2, "S": 2}
@@ -260,7 +260,6 @@ def test_estimate_bounds_the_grounding():
         assert n <= e.bound
     # The join is pruned by R's two true atoms, not the 27 combinations.
     assert ests[0].bound <= 4
-    _ = Const, Func
 
 
 def test_break_hard_counts_evidence_violations_and_keeps_going():
