@@ -15,20 +15,32 @@ the trivial model (every pair gets the training frequency). The learned clauses
 of every fold are written to ``--out`` (a text file).
 
 Sorter (``--sorter``): the optimal instructor's actions (the exact solver of
-``domains/solvers/sorter.py``) over 6 episodes from random starts, one database
-per state (the state as evidence, the instructed ``Goto`` as the true atom; as
-the thesis, one MLN per option, here the ``Goto`` one; ``--joint`` learns one
-MLN for ``Pickup``, ``Drop`` and ``Goto``), background knowledge as hard
-clauses; the learned clauses are printed, and whether the colour-match clause of
-thesis table 4.2, ``!Carrying(a1) v !colorequal(a1,a2) v !Goto(a2)`` with a
-negative weight, or an equivalent clause, was found.
+``domains/solvers/sorter.py``) over 6 episodes, one database per state (the
+state as evidence, the instructed ``Goto`` as the true atom; as the thesis, one
+MLN per option, here the ``Goto`` one; ``--joint`` learns one MLN for
+``Pickup``, ``Drop`` and ``Goto``), background knowledge as hard clauses. Two
+choices the thesis leaves open decide which rule the data reward, so by default
+all four protocols run and each prints its learned clauses and whether the
+colour-match clause of thesis table 4.2, ``!Carrying(a1) v !colorequal(a1,a2)
+v !Goto(a2)`` with a negative weight, or an equivalent clause, was found:
+
+* ``--start fixed``: every episode from experiment 1's first start (thesis 4.3's
+  training period; colours (0,1,2,1,2,0), robot at O1, so the 6 episodes are
+  the same 11 states); ``random``: colours and robot drawn per episode (objects
+  may share a colour, so a colour match may name another object);
+* ``--examples option``: the Goto MLN learns from the states where a Goto was
+  instructed (thesis 4.2.2, "each MLN represents one among the options");
+  ``all``: from every state, its Goto atoms all false where the instruction
+  was ``Pickup`` or ``Drop`` (how ``mlnlite.instruct.sorter.SorterMLN``
+  trains its models).
 
 Usage::
 
     .venv/bin/python bench/bench_learnstruct.py [--areas ai,...] [--modes units,refine,hand]
         [--time-limit 540] [--penalty 0.001] [--samples 1000] [--out FILE]
     .venv/bin/python bench/bench_learnstruct.py --sorter [--episodes 6] [--seed 0]
-        [--beam-size 5] [--max-literals 4] [--joint]
+        [--start fixed|random] [--examples option|all] [--beam-size 5] [--max-literals 4]
+        [--joint]
 """
 
 from __future__ import annotations
@@ -190,21 +202,28 @@ TARGET = "!Carrying(a1) v !colorequal(a1, a2) v !Goto(a2)"
 ACTIONS = ("Pickup", "Drop")
 
 
-def sorter_databases(episodes: int, seed: int, joint: bool = False) -> tuple[str, list[str], list]:
-    """Return the model text, one ``.db`` text per visited state, and the plan lengths.
+def sorter_databases(
+    episodes: int, seed: int, joint: bool = False, start: str = "random", examples: str = "all"
+) -> tuple[str, list[str], list]:
+    """Return the model text, one ``.db`` text per example state, and the plan lengths.
 
-    Each episode starts from a random Sorter start (colours and robot drawn) and
-    follows the exact solver's optimal plan; at every state the database holds
-    the state (``SorterEnv.evidence``) and the instructed action as a true atom.
-    Without ``joint`` the databases are those of the thesis's ``Goto`` MLN (one
-    MLN per option, 4.2.2): the state and the ``Goto`` atoms only (all false where
-    the instruction was ``Pickup`` or ``Drop``); with ``joint``, one MLN for the
-    three actions ``Pickup``, ``Drop``, ``Goto``.
+    Each episode starts from experiment 1's first start (``start="fixed"``) or a
+    random one (colours and robot drawn) and follows the exact solver's optimal
+    plan; at every state the database holds the state (``SorterEnv.evidence``)
+    and the instructed action as a true atom. Without ``joint`` the databases
+    are those of the thesis's ``Goto`` MLN (one MLN per option, 4.2.2): the
+    state and the ``Goto`` atoms only, from the states where a Goto was
+    instructed (``examples="option"``) or from every state, all ``Goto`` atoms
+    false where the instruction was ``Pickup`` or ``Drop`` (``"all"``); with
+    ``joint``, one MLN for the three actions ``Pickup``, ``Drop``, ``Goto``,
+    from every state.
     """
     from domains.solvers.sorter import sorter_optimum
     from domains.sorter import ENTITIES, SorterEnv
 
-    env = SorterEnv(random_start=True)
+    if start not in ("fixed", "random") or examples not in ("option", "all"):
+        raise ValueError(f"start must be fixed or random, examples option or all: {start}, {examples}")
+    env = SorterEnv(random_start=start == "random")
     dbs: list[str] = []
     lengths = []
     for ep in range(episodes):
@@ -214,9 +233,11 @@ def sorter_databases(episodes: int, seed: int, joint: bool = False) -> tuple[str
         for a in plan:
             action = "Pickup" if a == 0 else "Drop" if a == 1 else f"Goto({ENTITIES[a - 2]})"
             lines = env.evidence(obs)
-            if joint or action.startswith("Goto"):
+            is_goto = action.startswith("Goto")
+            if joint or is_goto:
                 lines.append(action)
-            dbs.append("\n".join(lines))
+            if joint or is_goto or examples == "all":
+                dbs.append("\n".join(lines))
             obs, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 break
@@ -287,12 +308,97 @@ def _subsumes(general, specific) -> bool:
     return False
 
 
+HELD_OUT_SEED = 10_000  # held-out episodes start from random starts with these seeds on
+
+
+def held_out_gotos(episodes: int) -> list[tuple[list[str], str, bool]]:
+    """Return the optimal instructor's Goto decisions of random-start episodes never trained on.
+
+    Each item is (the state's evidence lines, the instructed entity, whether the
+    robot carries an object there).
+    """
+    from domains.solvers.sorter import sorter_optimum
+    from domains.sorter import ENTITIES, SorterEnv
+
+    env = SorterEnv(random_start=True)
+    out = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=HELD_OUT_SEED + ep)
+        for a in sorter_optimum(env, obs).plan:
+            if a >= 2:
+                out.append((env.evidence(obs), ENTITIES[a - 2], bool(obs[1] > 0)))
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+    return out
+
+
+def goto_agreement(model_text: str, decisions: list) -> tuple[int, int, int, int]:
+    """Score held-out Goto decisions by whether their entity has the model's top ``Goto`` marginal.
+
+    Exact inference per state (the ``Goto`` atoms of one state are six). A
+    decision scores 1/k when its entity is one of k entities tied for the top
+    (a uniform tie break picks it that often), else 0. Returns (score over the
+    carrying decisions, their number, score over the others, their number).
+    """
+    from mlnlite.grounding import ground
+    from mlnlite.inference import marginals
+    from mlnlite.io import parse_db, parse_mln
+
+    mln = parse_mln(model_text, filename="<learned Goto MLN>")
+    counts = [0.0, 0, 0.0, 0]
+    for lines, entity, carrying in decisions:
+        db = parse_db("\n".join(lines), mln, filename="<held-out state>")
+        net = ground(mln, db, query=["Goto"])
+        p = marginals(net, sampler="exact").probabilities
+        prob = {net.atom_name(i).replace(" ", ""): float(v) for i, v in enumerate(p)}
+        top = max(prob.values())
+        best = [n for n, v in prob.items() if v >= top - 1e-9]
+        k = 0 if carrying else 2
+        counts[k + 1] += 1
+        counts[k] += (f"Goto({entity})" in best) / len(best)
+    return tuple(counts)  # type: ignore[return-value]
+
+
+PROTOCOLS = (("fixed", "option"), ("fixed", "all"), ("random", "option"), ("random", "all"))
+
+
 def run_sorter(args: argparse.Namespace) -> int:
-    """Learn structure from the optimal instructor's actions; print the clauses."""
+    """Learn structure from the optimal instructor's actions under each protocol; print them."""
+    protocols = [
+        (st, ex)
+        for st, ex in PROTOCOLS
+        if (args.start in ("", st)) and (args.examples in ("", ex))
+        and not (args.joint and ex == "option")  # the joint MLN learns from every state
+    ]
+    decisions = [] if args.joint else held_out_gotos(args.held_out)
+    summary = []
+    for start, examples in protocols:
+        summary.append((start, examples, *sorter_protocol(args, start, examples, decisions)))
+    print(f"\nSummary (beam {args.beam_size}, <= {args.max_literals} literals, "
+          f"{args.episodes} episodes, seed {args.seed}):")  # fmt: skip
+    if decisions:
+        print(f"held-out: the optimal instructor's Goto decisions in {args.held_out} random-start "
+              f"episodes (seeds {HELD_OUT_SEED}-{HELD_OUT_SEED + args.held_out - 1}); 'agree' = "
+              "the instructed entity has the model's top Goto marginal (exact inference; 1/k when k tie)")
+    print(f"{'start':<8}{'examples':<10}{'states':>7}{'seconds':>9}{'agree carrying':>16}"
+          f"{'agree other':>13}  colour-match clause")  # fmt: skip
+    for start, examples, n_db, secs, agree, found, clause in summary:
+        c = f"{agree[0]:.1f}/{agree[1]}" if agree else "-"
+        o = f"{agree[2]:.1f}/{agree[3]}" if agree else "-"
+        print(f"{start:<8}{examples:<10}{n_db:>7}{secs:>9.1f}{c:>16}{o:>13}  "
+              f"{found}{': ' + clause if clause else ''}")  # fmt: skip
+    return 0
+
+
+def sorter_protocol(args: argparse.Namespace, start: str, examples: str, decisions: list) -> tuple:
+    """Learn under one protocol; print the model; return (states, seconds, agreement, verdict, clause)."""
     from mlnlite.io import parse_db, parse_mln
     from mlnlite.learning.structure import StructureLearner
 
-    model_text, db_texts, lengths = sorter_databases(args.episodes, args.seed, args.joint)
+    model_text, db_texts, lengths = sorter_databases(
+        args.episodes, args.seed, args.joint, start, examples
+    )
     mln = parse_mln(model_text, filename="<sorter>")
     dbs = [parse_db(t, mln, filename=f"<state {i}>") for i, t in enumerate(db_texts)]
     t0 = time.perf_counter()
@@ -306,29 +412,29 @@ def run_sorter(args: argparse.Namespace) -> int:
         verbose=args.verbose,
     ).fit(mln, dbs)
     secs = time.perf_counter() - t0
-    print(f"Sorter ({'joint action MLN' if args.joint else 'Goto MLN'}, beam {args.beam_size}, "
-          f"<= {args.max_literals} literals): {args.episodes} optimal episodes (plan lengths "
+    print(f"\n== start {start}, examples {examples}: "
+          f"{'joint action MLN' if args.joint else 'Goto MLN'}, beam {args.beam_size}, "
+          f"<= {args.max_literals} literals: {args.episodes} optimal episodes (plan lengths "
           f"{lengths}), {len(dbs)} state databases; learned in {secs:.1f} s, "
           f"{learner.n_candidates_} candidates, {learner.stopped_}")  # fmt: skip
-    found = "not found"
+    found, found_clause = "not found", ""
     rank = {"not found": 0, "specialised": 1, "equivalent": 2, "exact": 3}
     words = {
         "exact": "found exactly",
         "equivalent": "found (equivalent given the state)",
         "specialised": "specialised (its literals and more, same sign of weight)",
     }
+    marks = {
+        "exact": "   <== table 4.2's colour-match clause",
+        "equivalent": "   <== equivalent to table 4.2's colour-match clause",
+        "specialised": "   <== table 4.2's colour-match clause, specialised",
+    }
     for text, w, hard in zip(learner.clauses_, learner.weights_, learner.hard_, strict=True):
         how = "" if hard else colour_match(text, float(w), model_text, mln)
-        marks = {
-            "exact": "   <== table 4.2's colour-match clause",
-            "equivalent": "   <== equivalent to table 4.2's colour-match clause",
-            "specialised": "   <== table 4.2's colour-match clause, specialised",
-        }
-        mark = marks.get(how, "")
-        if how and rank[how] > rank.get(found, 0):
-            found = how
+        if how and rank[how] > rank[found]:
+            found, found_clause = how, f"{w:.2f} {text}"
         wt = "hard" if hard else f"{w:9.4f}"
-        print(f"{wt:>9}  {text}{mark}")
+        print(f"{wt:>9}  {text}{marks.get(how, '')}")
     print(f"colour-match clause {TARGET} (negative weight) in the final model: "
           f"{words.get(found, found)}")  # fmt: skip
     # Was it the best clause of some beam step (before a refinement replaced it)?
@@ -343,7 +449,11 @@ def run_sorter(args: argparse.Namespace) -> int:
             break
     else:
         print("never the best clause of a beam step")
-    return 0
+    agree = goto_agreement(learner.to_mln(), decisions) if decisions else None
+    if agree:
+        print(f"held-out Goto decisions with the instructed entity on top: carrying "
+              f"{agree[0]:.1f}/{agree[1]}, not carrying {agree[2]:.1f}/{agree[3]}")  # fmt: skip
+    return len(dbs), secs, agree, words.get(found, found), found_clause
 
 
 def main() -> int:
@@ -363,6 +473,12 @@ def main() -> int:
     ap.add_argument("--beam-size", type=int, default=5, help="Sorter: beam size")
     ap.add_argument("--max-literals", type=int, default=4, help="Sorter: literals per clause")
     ap.add_argument("--joint", action="store_true", help="Sorter: one MLN for all actions")
+    ap.add_argument("--held-out", type=int, default=20,
+                    help="Sorter: random-start episodes to check the learned models on")  # fmt: skip
+    ap.add_argument("--start", choices=("fixed", "random"), default="",
+                    help="Sorter: only this start protocol (default: both)")  # fmt: skip
+    ap.add_argument("--examples", choices=("option", "all"), default="",
+                    help="Sorter: only this example protocol (default: both)")  # fmt: skip
     args = ap.parse_args()
     if args.sorter:
         return run_sorter(args)
