@@ -79,6 +79,8 @@ class Algorithm2(Controller):
         Of the softmax and calibrated confidences.
     prior_stddev : float
         Prior of the MLN weights.
+    structure : {"templates", "learned"}
+        Where the MLNs' clauses come from (see :class:`SorterMLN`).
     ties : {"q", "models"}
         Who wins when confidences are equal: the Q-learner (then pi; the
         compiled learner's rule), or the instruction models (pi, then Phi; the
@@ -101,6 +103,7 @@ class Algorithm2(Controller):
         temperature: float = 5.0,
         scale: float = 10.0,
         prior_stddev: float = 100.0,
+        structure: str = "templates",
         ties: str = "q",
     ) -> None:
         if ties not in kn.TIES:
@@ -112,6 +115,7 @@ class Algorithm2(Controller):
         self.temperature = temperature
         self.scale = scale
         self.prior_stddev = prior_stddev
+        self.structure = structure
 
     def start(self, learner: Any, env: Any) -> None:
         """Forget the models and the reduced-space Q-learner."""
@@ -141,7 +145,9 @@ class Algorithm2(Controller):
         states = [np.asarray(i.state, dtype=np.int64) for i in ds if i.option is not None]
         opts = [int(i.option) for i in ds if i.option is not None]
         ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
-        self.mln_ = SorterMLN(prior_stddev=self.prior_stddev).fit(states, opts, ents)
+        self.mln_ = SorterMLN(prior_stddev=self.prior_stddev, structure=self.structure).fit(
+            states, opts, ents
+        )
 
     def _tables(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         assert self.mln_ is not None

@@ -60,6 +60,7 @@ class IFLearnerSpec:
     noise: float = 0.0
     ask_threshold: float | None = None
     ask_budget: int = 0
+    structure: str = "templates"
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,11 @@ class IFExperiment:
         """Return the experiment as JSON-ready data."""
         d = asdict(self)
         d["learners"] = [asdict(s) for s in self.learners]
+        for s in d["learners"]:
+            # Written only when not the default, so the experiments that came before
+            # the option keep their fingerprints (and their saved runs resume).
+            if s["structure"] == "templates":
+                del s["structure"]
         return d
 
     @classmethod
@@ -213,6 +219,13 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             description="Figs 4.4/4.5: Pi+Q, Phi+Q, Pi+Phi+Q, SMDP-Q with random starts.",
         ),
         IFExperiment(
+            name="sorter-if-learnstruct",
+            setting="exp1",
+            learners=(_IF, IFLearnerSpec("IF, learned structure", structure="learned"), _SMDPQ),
+            title="Sorter experiment 1: MLN structure learned from the instructions (thesis 4.2.2)",
+            description="Fig 4.3 with every MLN's clauses found by learnstruct, not templates.",
+        ),
+        IFExperiment(
             name="sorter-if-robust",
             setting="exp1",
             learners=(
@@ -276,6 +289,7 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             n_train=spec.n_train,
             ask_threshold=spec.ask_threshold,
             ask_budget=spec.ask_budget,
+            structure=spec.structure,
             seed=seed,
         )
         instructor = INSTRUCTORS[spec.instructor](env)
@@ -294,7 +308,13 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
         out[f"L{j}/n_instructions"] = np.int64(len(learner.instructions_))
         out[f"L{j}/n_asked"] = np.int64(learner.n_asked_)
         out[f"L{j}/n_states"] = np.int64(learner._meta[0])
-        if learner.mln_ is not None and not clauses_done:
+        if learner.mln_ is not None and spec.structure == "learned":
+            # Each run may find other clauses: kept per learner, counted in aggregate().
+            cl = learner.mln_.learned_clauses()
+            out[f"L{j}/clauses/text"] = np.array([f"{c.model}\t{c.clause}" for c in cl])
+            out[f"L{j}/clauses/weight"] = np.array([c.weight for c in cl])
+            out[f"L{j}/clauses/hard"] = np.array([c.hard for c in cl])
+        elif learner.mln_ is not None and not clauses_done:
             cl = learner.mln_.learned_clauses()
             out["clauses/text"] = np.array([f"{c.model}\t{c.clause}" for c in cl])
             out["clauses/weight"] = np.array([c.weight for c in cl])
@@ -431,7 +451,31 @@ def aggregate(out: str | Path) -> dict[str, np.ndarray]:
         for k, t in enumerate(texts[0]):
             lines.append(f"{t}\t{w[:, k].mean():.4f}\t{w[:, k].std():.4f}\t{bool(hard[k])}")
         (out / "clauses.tsv").write_text("\n".join(lines) + "\n")
+    for j, spec in enumerate(exp.learners):
+        if spec.structure == "learned":
+            _write_learned_clauses(out / f"clauses-L{j}.tsv", runs, j)
     return curves
+
+
+def _write_learned_clauses(path: Path, runs: list[dict[str, Any]], j: int) -> None:
+    """Write one learned-structure learner's clauses: how many runs found each, its weights."""
+    found: dict[tuple[str, str], list[float]] = {}
+    hard: dict[tuple[str, str], bool] = {}
+    n = 0
+    for r in runs:
+        if f"L{j}/clauses/text" not in r:
+            continue
+        n += 1
+        for t, w, h in zip(r[f"L{j}/clauses/text"], r[f"L{j}/clauses/weight"],
+                           r[f"L{j}/clauses/hard"], strict=True):  # fmt: skip
+            key = tuple(str(t).split("\t", 1))
+            found.setdefault(key, []).append(float(w))  # type: ignore[arg-type]
+            hard[key] = bool(h)  # type: ignore[index]
+    lines = ["model\tclause\truns_found\tmean_weight\tstd_weight\thard"]
+    for (model, clause), ws in found.items():
+        lines.append(f"{model}\t{clause}\t{len(ws)}/{n}\t{np.mean(ws):.4f}\t{np.std(ws):.4f}"
+                     f"\t{hard[model, clause]}")  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
 
 
 # --------------------------------------------------------------------- reports
@@ -493,8 +537,8 @@ def clause_table(out: str | Path) -> str:
     rows = [ln.split("\t") for ln in path.read_text().splitlines()[1:]]
     ours = {c: (float(m), float(s), h == "True") for k, c, m, s, h in rows if k == "Goto(basket)"}
     lines = [
-        "Goto(basket) model (hand-written templates, weights learned by mlnlite; no "
-        "structure learning yet) beside thesis table 4.2:",
+        "Goto(basket) model (hand-written templates, weights learned by mlnlite) beside "
+        "thesis table 4.2:",
         f"{'thesis weight':>14s}  {'thesis clause':48s} {'ours (mean +- std over runs)':>28s}",
     ]
     for text, w, ourname in THESIS_TABLE_4_2:
@@ -509,6 +553,18 @@ def clause_table(out: str | Path) -> str:
     for c, (m, s, h) in ours.items():
         if c not in shown:
             lines.append(f"{'':14s}  {c:48s} {('hard' if h else f'{m:9.3f} +- {s:6.3f}')}")
+    exp, _cfg = _load(Path(out))
+    for j, spec in enumerate(exp.learners):
+        learned = Path(out) / f"clauses-L{j}.tsv"
+        if spec.structure != "learned" or not learned.exists():
+            continue
+        lines.append(f"Goto(basket) model of {spec.label!r}: clauses found by structure "
+                     "learning on the instructions (runs that found each, weight mean +- std):")
+        for row in learned.read_text().splitlines()[1:]:
+            k, c, runs, m, s, h = row.split("\t")
+            if k == "Goto(basket)":
+                wt = "hard" if h == "True" else f"{float(m):9.3f} +- {float(s):6.3f}"
+                lines.append(f"{runs:>14s}  {c:48s} {wt}")
     return "\n".join(lines)
 
 

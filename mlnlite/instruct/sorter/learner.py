@@ -38,7 +38,7 @@ from mlnlite.instruct.sorter import _kernels as kn
 from mlnlite.instruct.sorter.confidence import CONF_CODE, CONFIDENCES
 from mlnlite.instruct.sorter.gestures import phi_reading, pi_reading
 from mlnlite.instruct.sorter.instructors import OptimalInstructor, SorterInstructor
-from mlnlite.instruct.sorter.mln_models import SorterMLN
+from mlnlite.instruct.sorter.mln_models import STRUCTURES, SorterMLN
 
 MODEL_NAMES = ("pi", "phi")
 SOURCES = kn.SOURCES
@@ -96,6 +96,9 @@ class SorterIFLearner:
         budget is spent); refitting after every one costs a second each.
     prior_stddev : float
         Prior of the MLN weights (see :class:`SorterMLN`).
+    structure : {"templates", "learned"}
+        Where the MLNs' clauses come from: the hand-written templates, or
+        structure learning on the instructions (see :class:`SorterMLN`).
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -127,6 +130,7 @@ class SorterIFLearner:
         ask_threshold: float | None = None,
         ask_budget: int = 0,
         prior_stddev: float = 100.0,
+        structure: str = "templates",
         refit_every: int = 10,
         seed: int | None = None,
     ) -> None:
@@ -142,6 +146,7 @@ class SorterIFLearner:
         self.ask_threshold = ask_threshold
         self.ask_budget = ask_budget
         self.prior_stddev = prior_stddev
+        self.structure = structure
         self.refit_every = refit_every
         self.seed = seed
 
@@ -151,6 +156,8 @@ class SorterIFLearner:
         check_param("models", o, self.models, ok, f"a subset of {MODEL_NAMES}")
         ok = self.confidence in CONFIDENCES
         check_param("confidence", o, self.confidence, ok, f"one of {CONFIDENCES}")
+        ok = self.structure in STRUCTURES
+        check_param("structure", o, self.structure, ok, f"one of {STRUCTURES}")
         ok = isinstance(self.n_train, int) and self.n_train >= 0
         check_param("n_train", o, self.n_train, ok, "an int in the range [0, inf)")
         ok = (not self.models) or self.n_train >= 1 or self.ask_threshold is not None
@@ -371,7 +378,7 @@ class SorterIFLearner:
             (PICKUP if e < 3 else DROP) if int(s[BOTAT]) == e else 2 + e
             for s, e in zip(states, ents, strict=True)
         ]
-        mln = _cached_fit(states, opts, ents, self.prior_stddev)
+        mln = _cached_fit(states, opts, ents, self.prior_stddev, self.structure)
         mln.compile(patterns)
         self.mln_ = mln
         index, pi_tab, att_tab = mln.tables()
@@ -455,7 +462,7 @@ class SorterIFLearner:
 _FIT_CACHE: dict[tuple[Any, ...], SorterMLN] = {}
 
 
-def _cached_fit(states, opts, ents, prior_stddev) -> SorterMLN:
+def _cached_fit(states, opts, ents, prior_stddev, structure="templates") -> SorterMLN:
     """Fit (or reuse, within a process) the MLNs for one set of instructions.
 
     Experiment 1's runs all see the same six instructed episodes (one start, a
@@ -464,6 +471,7 @@ def _cached_fit(states, opts, ents, prior_stddev) -> SorterMLN:
     """
     key = (
         prior_stddev,
+        structure,
         np.asarray(states, dtype=np.int64)[:, :COL].tobytes(),
         tuple(_canonical_colors(tuple(int(c) for c in s[COL:])) for s in states),
         tuple(opts),
@@ -473,6 +481,6 @@ def _cached_fit(states, opts, ents, prior_stddev) -> SorterMLN:
     if mln is None:
         if len(_FIT_CACHE) > 64:
             _FIT_CACHE.clear()
-        mln = SorterMLN(prior_stddev=prior_stddev).fit(states, opts, ents)
+        mln = SorterMLN(prior_stddev=prior_stddev, structure=structure).fit(states, opts, ents)
         _FIT_CACHE[key] = mln
     return mln

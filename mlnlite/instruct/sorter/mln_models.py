@@ -33,11 +33,18 @@ Compiled lookup
     compiled learners index by that key; a test checks table against the direct
     query.
 
-Formula templates
-    Until structure learning (thesis: "the techniques of Domingos et al. 2006")
-    lands, the clauses are hand-written templates (below; ours) whose weights are
-    learned. They include the colour-match clause of thesis table 4.2 in its
-    printed form.
+Formula templates or learned structure
+    By default (``structure="templates"``) the clauses are hand-written
+    templates (below; ours) whose weights are learned; they include the
+    colour-match clause of thesis table 4.2 in its printed form. With
+    ``structure="learned"`` each model's clauses are found from the
+    instructions as the thesis did ("the techniques of Domingos et al. 2006"):
+    :class:`mlnlite.learning.structure.StructureLearner` (beam search from the
+    unit clauses, one database per instructed state without the state
+    argument, the background knowledge hard) and then weighted as the
+    templates are. The ``Attend`` model is searched with ``Attend`` read as an
+    ordinary predicate (the structure learner has no ``!`` blocks) and weighted
+    with its block.
 """
 
 from __future__ import annotations
@@ -130,6 +137,7 @@ _QUERY = {
     "Attend": ("Attend", "Attend(st, ent!)"),
 }
 PI_MODELS = ("Pickup", "Drop", "Goto(basket)", "Goto(object)")
+STRUCTURES = ("templates", "learned")
 
 _ATOM_RE = re.compile(r"\b([A-Za-z]\w*)\(")
 _ZERO_RE = re.compile(r"\b(" + "|".join(_ZERO_ARY) + r")\b(?!\()")
@@ -184,6 +192,69 @@ def _labels(
     ]
 
 
+def structure_model_text(kind: str) -> str:
+    """Return one model's declarations and background without the state argument.
+
+    This is the form structure learning searches in: one database per state, so
+    no clause can mix two states. The query predicate has no ``!`` block.
+    """
+    if kind not in _QUERY:
+        raise MLNValueError(f"Unknown Sorter MLN {kind!r}; the models are {', '.join(_QUERY)}.")
+    decl = without_state_argument(_STATE_DECLARATIONS.replace("(st)", "()"))
+    query = without_state_argument(_QUERY[kind][1].replace("(st)", "()")).replace("!", "")
+    background = [b for b in (*BACKGROUND, *TEMPLATES[kind]) if b.endswith(".")]
+    return "\n".join([decl.rstrip(), query, *dict.fromkeys(background)]) + "\n"
+
+
+def structure_databases(
+    kind: str,
+    states: Sequence[np.ndarray],
+    options: Sequence[int],
+    entities: Sequence[int],
+) -> list[list[tuple[str, tuple[str, ...], bool]]]:
+    """Return one list of ground atoms per instructed state: its evidence and its labels."""
+    out = []
+    for s, o, e in zip(states, options, entities, strict=True):
+        obs = np.asarray(s)
+        atoms = list(sorter_atoms(obs))
+        atoms.extend(_labels(kind, int(o), int(e), bool(obs[1] > 0)))
+        out.append(atoms)
+    return out
+
+
+def learn_templates(
+    kind: str,
+    states: Sequence[np.ndarray],
+    options: Sequence[int],
+    entities: Sequence[int],
+    **structure_options,
+) -> list[str]:
+    """Return the soft clauses structure learning finds for one model.
+
+    :class:`~mlnlite.learning.structure.StructureLearner` searches from the unit
+    clauses over one database per instructed state (``structure_model_text``,
+    the background hard); the returned clauses, without the state argument,
+    are weighted afterwards as templates are.
+    """
+    from mlnlite.io import Database, parse_mln
+    from mlnlite.learning.learner import ConvergenceWarning
+    from mlnlite.learning.structure import StructureLearner
+
+    mln = parse_mln(structure_model_text(kind), filename=f"<Sorter {kind} structure>")
+    dbs = []
+    for k, atoms in enumerate(structure_databases(kind, states, options, entities)):
+        db = Database(source=f"<instructed state {k}>")
+        for p, a, v in atoms:
+            db.set(p, a, 1.0 if v else 0.0)
+        dbs.append(db)
+    opts = {"seed": 0, **structure_options}
+    learner = StructureLearner(query_predicates=[_QUERY[kind][0]], multiple_databases=True, **opts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        learner.fit(mln, dbs)
+    return [c for c, h in zip(learner.clauses_, learner.hard_, strict=True) if not h]
+
+
 @dataclass(frozen=True)
 class LearnedClause:
     """One learned first-order clause of a model (the state argument removed)."""
@@ -214,6 +285,12 @@ class SorterMLN:
         separate the data, so only the prior keeps the weights finite.
     templates : dict, optional
         Clause templates per model (``TEMPLATES`` by default).
+    structure : {"templates", "learned"}, default "templates"
+        Where each model's clauses come from: the templates, or structure
+        learning on the instructions (see the module docstring).
+    structure_options : dict, optional
+        Keyword arguments for :class:`~mlnlite.learning.structure.StructureLearner`
+        with ``structure="learned"`` (its defaults otherwise, with a seed of 0).
 
     Attributes
     ----------
@@ -224,9 +301,21 @@ class SorterMLN:
     """
 
     def __init__(
-        self, *, prior_stddev: float = 100.0, templates: dict[str, Sequence[str]] | None = None
+        self,
+        *,
+        prior_stddev: float = 100.0,
+        templates: dict[str, Sequence[str]] | None = None,
+        structure: str = "templates",
+        structure_options: dict | None = None,
     ) -> None:
+        if structure not in STRUCTURES:
+            raise MLNValueError(
+                f"The 'structure' parameter of SorterMLN must be one of {STRUCTURES}. "
+                f"Got {structure!r} instead."
+            )
         self.prior_stddev = prior_stddev
+        self.structure = structure
+        self.structure_options = dict(structure_options or {})
         self.templates = dict(TEMPLATES if templates is None else templates)
         self._models = {k: _Model(k, model_text(k, self.templates[k])) for k in _QUERY}
         self._table_index: dict[int, int] = {}
@@ -254,6 +343,12 @@ class SorterMLN:
             raise MLNValueError(
                 "SorterMLN.fit needs as many options and entities as states, at least one."
             )
+        if self.structure == "learned":
+            for kind, m in self._models.items():
+                # The model's own hard templates stay (Pickup's background); the rest is learned.
+                hard = [t for t in self.templates[kind] if t.endswith(".")]
+                found = learn_templates(kind, states, options, entities, **self.structure_options)
+                m.text = model_text(kind, hard + found)
         for kind, m in self._models.items():
             db = Database(source="<instructions>")
             for k, (s, o, e) in enumerate(zip(states, options, entities, strict=True)):

@@ -121,7 +121,12 @@ def is_tautology(clause: Clause) -> bool:
 
 
 def is_connected(clause: Clause) -> bool:
-    """Return whether the literals are linked by shared variables (one literal: yes)."""
+    """Return whether the literals with variables are linked by shared variables.
+
+    Zero-arity literals (``Pickup``, ``isCarrying``) have no variables to share
+    and add no groundings, so they link to any clause; one literal is connected.
+    """
+    clause = tuple(lit for lit in clause if lit.args)
     if len(clause) <= 1:
         return True
     seen = {0}

@@ -9,8 +9,10 @@ the candidate's groundings are its parent's plus one step
 construction (a variable is only reused at its own type), never contain a
 literal twice or a literal and its negation, and respect the limits on
 variables and literals. An added literal shares at least one variable with the
-clause (a zero-arity literal, which has none, may always be added); removing a
-literal must leave a clause whose literals stay linked by shared variables.
+clause when the clause has any (a zero-arity literal, which has none, may always
+be added, and a clause of zero-arity literals only, such as ``Pickup``, takes any
+literal); removing a literal must leave a clause whose literals stay linked by
+shared variables (:func:`~mlnlite.learning.structure.clauses.is_connected`).
 """
 
 from __future__ import annotations
@@ -46,8 +48,8 @@ def add_literal(
             n_new = sum(c is None for c in combo)
             if n_now + n_new > max_vars:
                 continue
-            if clause and arg_types and n_new == len(arg_types):
-                continue  # must share a variable with the clause
+            if types and arg_types and n_new == len(arg_types):
+                continue  # must share a variable with the clause (when it has any)
             fresh = iter(range(fresh0, fresh0 + n_new))
             args = tuple(next(fresh) if c is None else c for c in combo)
             for positive in (True, False):

@@ -16,7 +16,7 @@ from mlnlite.learning.structure.clauses import (
     n_vars,
     variable_types,
 )
-from mlnlite.learning.structure.operators import refinements
+from mlnlite.learning.structure.operators import refinements, remove_literal
 
 DECL = "P(t1)\nQ(t1, t2)\nR(t2, t2)\nS(t1, t1, t2)\nZ()\n"
 MLN = parse_mln(DECL)
@@ -28,7 +28,7 @@ def check(clause, max_vars: int, max_lits: int) -> None:
     assert len(set(clause)) == len(clause), clause  # no literal twice
     assert not is_tautology(clause), clause
     assert n_vars(clause) <= max_vars and len(clause) <= max_lits
-    assert is_connected(clause) or any(not lit.args for lit in clause), clause
+    assert is_connected(clause), clause
 
 
 @settings(max_examples=60, deadline=None)
@@ -85,6 +85,24 @@ def test_added_literal_shares_a_variable():
     for op, child in refinements(clause, MLN, PREDS, max_vars=6, max_literals=3):
         if op == "add" and child[-1].args:
             assert set(child[-1].variables()) & {0}
+
+
+def test_a_clause_of_zero_arity_literals_takes_any_literal():
+    # ``Pickup`` has no variable to share: without this, no rule with a condition
+    # on an entity (``Pickup v !Botat(a1) v !isObject(a1)``) could ever be reached.
+    clause = (Lit("Z", True, ()),)
+    added = [child[-1] for op, child in refinements(clause, MLN, PREDS, max_vars=6,
+                                                    max_literals=3) if op == "add"]  # fmt: skip
+    assert {lit.pred for lit in added} == set(PREDS) - {"Z"}
+    for lit in added:
+        assert sorted(set(lit.variables())) == list(range(len(set(lit.variables()))))  # all new
+    # Once it has a variable, the next literal must share one again.
+    grown = clause + (Lit("P", True, (0,)),)
+    for op, child in refinements(grown, MLN, PREDS, max_vars=6, max_literals=3):
+        if op == "add" and child[-1].args:
+            assert 0 in child[-1].variables()
+    # Removing the only literal with variables, or a zero-arity one, keeps it connected.
+    assert set(remove_literal(grown)) == {(Lit("P", True, (0,)),), clause}
 
 
 @settings(max_examples=60, deadline=None)

@@ -1,0 +1,116 @@
+"""The Sorter's instruction MLNs with their clauses found by structure learning (thesis 4.2.2)."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from domains.solvers.sorter import sorter_optimum
+from domains.sorter import SorterEnv
+from mlnlite.errors import MLNValueError
+from mlnlite.instruct.sorter.experiments import (
+    IFExperiment,
+    clause_table,
+    get_experiment,
+    run_experiment,
+)
+from mlnlite.instruct.sorter.mln_models import (
+    PI_MODELS,
+    SorterMLN,
+    learn_templates,
+    structure_model_text,
+)
+
+
+def optimal_instructions(episodes: int, random_start: bool = False):
+    """States, options and pointed entities of the exact solver's plans (thesis 4.3's training)."""
+    env = SorterEnv(random_start=random_start)
+    states, options, entities = [], [], []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=ep)
+        for a in sorter_optimum(env, obs).plan:
+            states.append(obs.copy())
+            options.append(int(a))
+            entities.append(int(a) - 2 if a >= 2 else int(obs[0]))
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+    return states, options, entities
+
+
+@pytest.fixture(scope="module")
+def learned():
+    return SorterMLN(structure="learned").fit(*optimal_instructions(6))
+
+
+def _literals(clause: str) -> set[str]:
+    return {lit.strip() for lit in clause.split(" v ")}
+
+
+def test_structure_model_text_has_no_state_argument_and_no_block():
+    text = structure_model_text("Attend")
+    assert "st" not in re.findall(r"\w+", text)
+    assert "Attend(ent)" in text and "Attend(ent!)" not in text
+    assert "isCarrying => !Pickup." in structure_model_text("Pickup")
+    with pytest.raises(MLNValueError, match="Unknown Sorter MLN"):
+        structure_model_text("Goto")
+
+
+def test_learned_models_reproduce_the_optimal_instructions(learned):
+    # Oracle: the exact solver. At every instructed state the instructed option has
+    # the pi-policy's largest probability (ties allowed: O2 and O3 are equally far
+    # for a model that sees no distances).
+    states, options, _ = optimal_instructions(6)
+    pi, attend = learned.query(states)
+    for s, o, p in zip(states, options, pi, strict=True):
+        assert p[o] >= p.max() - 1e-9, (s, o, np.round(p, 3))
+    assert np.allclose(pi.sum(axis=1), 1.0) and np.allclose(attend.sum(axis=1), 1.0)
+
+
+def test_learned_goto_basket_model_holds_the_colour_match_condition(learned):
+    # Thesis table 4.2: go to the basket whose colour matches the carried object.
+    soft = [c for c in learned.learned_clauses() if c.model == "Goto(basket)" and not c.hard]
+    assert any(
+        {"Goto(a1)", "!colorequal(a1, a2)", "!Carrying(a2)"} <= _literals(c.clause) and c.weight > 0
+        for c in soft
+    ), [(c.clause, c.weight) for c in soft]
+
+
+def test_a_zero_arity_model_learns_a_rule_about_an_entity():
+    # Pickup has no variables; the search must still reach "at an object: pick it up".
+    found = learn_templates("Pickup", *optimal_instructions(6))
+    assert any(re.search(r"\(a\d\)", c) for c in found), found
+
+
+def test_templates_stay_the_default_and_bad_structure_is_refused():
+    data = optimal_instructions(1)
+    a = SorterMLN().fit(*data)
+    b = SorterMLN(structure="templates").fit(*data)
+    assert a.fingerprint_ == b.fingerprint_
+    with pytest.raises(MLNValueError, match="structure"):
+        SorterMLN(structure="alchemy")
+    from mlnlite.instruct.sorter.learner import SorterIFLearner
+
+    with pytest.raises(MLNValueError, match="structure"):
+        SorterIFLearner(structure="alchemy").fit(SorterEnv(), 2)
+
+
+def test_learnstruct_experiment_short_and_its_clause_report(tmp_path):
+    exp = get_experiment("sorter-if-learnstruct").with_overrides(n_runs=2, n_episodes=40)
+    # The existing experiments' saved form (and so their fingerprints) has no structure field.
+    assert all("structure" not in s for s in get_experiment("sorter-main").to_dict()["learners"])
+    again = IFExperiment.from_dict(json.loads(json.dumps(exp.to_dict())))
+    assert again == exp and again.fingerprint() == exp.fingerprint()
+    out = run_experiment(exp, tmp_path / "ls", workers=1, progress=False)
+    c = np.load(out / "curves.npz")
+    last = c["IF, learned structure/steps/mean"][-10:].mean()
+    assert last < 13.0, last  # optimum 11; SMDP-Q needs hundreds of episodes here
+    rows = (out / "clauses-L1.tsv").read_text().splitlines()
+    assert rows[0].split("\t") == ["model", "clause", "runs_found", "mean_weight", "std_weight",
+                                   "hard"]  # fmt: skip
+    assert {r.split("\t")[0] for r in rows[1:]} >= set(PI_MODELS)
+    text = clause_table(out)
+    assert "'IF, learned structure'" in text and "2/2" in text
