@@ -203,7 +203,12 @@ ACTIONS = ("Pickup", "Drop")
 
 
 def sorter_databases(
-    episodes: int, seed: int, joint: bool = False, start: str = "random", examples: str = "all"
+    episodes: int,
+    seed: int,
+    joint: bool = False,
+    start: str = "random",
+    examples: str = "all",
+    goto: str = "any",
 ) -> tuple[str, list[str], list]:
     """Return the model text, one ``.db`` text per example state, and the plan lengths.
 
@@ -216,7 +221,8 @@ def sorter_databases(
     instructed (``examples="option"``) or from every state, all ``Goto`` atoms
     false where the instruction was ``Pickup`` or ``Drop`` (``"all"``); with
     ``joint``, one MLN for the three actions ``Pickup``, ``Drop``, ``Goto``,
-    from every state.
+    from every state. ``goto="basket"`` makes it the thesis's ``Goto(basket)``
+    MLN: only a ``Goto`` to a basket is a true atom (or an example).
     """
     from domains.solvers.sorter import sorter_optimum
     from domains.sorter import ENTITIES, SorterEnv
@@ -233,7 +239,7 @@ def sorter_databases(
         for a in plan:
             action = "Pickup" if a == 0 else "Drop" if a == 1 else f"Goto({ENTITIES[a - 2]})"
             lines = env.evidence(obs)
-            is_goto = action.startswith("Goto")
+            is_goto = action.startswith("Goto") and (goto == "any" or a >= 5)
             if joint or is_goto:
                 lines.append(action)
             if joint or is_goto or examples == "all":
@@ -397,7 +403,7 @@ def sorter_protocol(args: argparse.Namespace, start: str, examples: str, decisio
     from mlnlite.learning.structure import StructureLearner
 
     model_text, db_texts, lengths = sorter_databases(
-        args.episodes, args.seed, args.joint, start, examples
+        args.episodes, args.seed, args.joint, start, examples, args.goto
     )
     mln = parse_mln(model_text, filename="<sorter>")
     dbs = [parse_db(t, mln, filename=f"<state {i}>") for i, t in enumerate(db_texts)]
@@ -473,6 +479,8 @@ def main() -> int:
     ap.add_argument("--beam-size", type=int, default=5, help="Sorter: beam size")
     ap.add_argument("--max-literals", type=int, default=4, help="Sorter: literals per clause")
     ap.add_argument("--joint", action="store_true", help="Sorter: one MLN for all actions")
+    ap.add_argument("--goto", choices=("any", "basket"), default="any",
+                    help="Sorter: the Goto MLN of every Goto, or the thesis's Goto(basket) MLN")  # fmt: skip
     ap.add_argument("--held-out", type=int, default=20,
                     help="Sorter: random-start episodes to check the learned models on")  # fmt: skip
     ap.add_argument("--start", choices=("fixed", "random"), default="",
