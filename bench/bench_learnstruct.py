@@ -34,13 +34,19 @@ v !Goto(a2)`` with a negative weight, or an equivalent clause, was found:
   was ``Pickup`` or ``Drop`` (how ``mlnlite.instruct.sorter.SorterMLN``
   trains its models).
 
+``--goto basket`` learns the thesis's ``Goto(basket)`` MLN alone (only Gotos to a
+basket are true atoms, or examples). Every learned model is then checked on
+``--held-out`` random-start episodes never trained on: at each of the optimal
+instructor's Goto decisions, whether the instructed entity has the model's top
+``Goto`` marginal (exact inference).
+
 Usage::
 
     .venv/bin/python bench/bench_learnstruct.py [--areas ai,...] [--modes units,refine,hand]
         [--time-limit 540] [--penalty 0.001] [--samples 1000] [--out FILE]
     .venv/bin/python bench/bench_learnstruct.py --sorter [--episodes 6] [--seed 0]
-        [--start fixed|random] [--examples option|all] [--beam-size 5] [--max-literals 4]
-        [--joint]
+        [--start fixed|random] [--examples option|all] [--goto any|basket] [--held-out 20]
+        [--beam-size 5] [--max-literals 4] [--joint]
 """
 
 from __future__ import annotations
@@ -228,7 +234,7 @@ def sorter_databases(
     from domains.sorter import ENTITIES, SorterEnv
 
     if start not in ("fixed", "random") or examples not in ("option", "all"):
-        raise ValueError(f"start must be fixed or random, examples option or all: {start}, {examples}")
+        raise ValueError(f"start: fixed or random; examples: option or all ({start}, {examples})")
     env = SorterEnv(random_start=start == "random")
     dbs: list[str] = []
     lengths = []
@@ -386,7 +392,8 @@ def run_sorter(args: argparse.Namespace) -> int:
     if decisions:
         print(f"held-out: the optimal instructor's Goto decisions in {args.held_out} random-start "
               f"episodes (seeds {HELD_OUT_SEED}-{HELD_OUT_SEED + args.held_out - 1}); 'agree' = "
-              "the instructed entity has the model's top Goto marginal (exact inference; 1/k when k tie)")
+              "the instructed entity has the model's top Goto marginal (exact inference; "
+              "1/k when k tie)")
     print(f"{'start':<8}{'examples':<10}{'states':>7}{'seconds':>9}{'agree carrying':>16}"
           f"{'agree other':>13}  colour-match clause")  # fmt: skip
     for start, examples, n_db, secs, agree, found, clause in summary:
@@ -398,7 +405,7 @@ def run_sorter(args: argparse.Namespace) -> int:
 
 
 def sorter_protocol(args: argparse.Namespace, start: str, examples: str, decisions: list) -> tuple:
-    """Learn under one protocol; print the model; return (states, seconds, agreement, verdict, clause)."""
+    """Learn under one protocol; print it; return (states, seconds, agreement, verdict, clause)."""
     from mlnlite.io import parse_db, parse_mln
     from mlnlite.learning.structure import StructureLearner
 
@@ -480,9 +487,9 @@ def main() -> int:
     ap.add_argument("--max-literals", type=int, default=4, help="Sorter: literals per clause")
     ap.add_argument("--joint", action="store_true", help="Sorter: one MLN for all actions")
     ap.add_argument("--goto", choices=("any", "basket"), default="any",
-                    help="Sorter: the Goto MLN of every Goto, or the thesis's Goto(basket) MLN")  # fmt: skip
+                    help="Sorter: one MLN of all Gotos, or the Goto(basket) MLN")  # fmt: skip
     ap.add_argument("--held-out", type=int, default=20,
-                    help="Sorter: random-start episodes to check the learned models on")  # fmt: skip
+                    help="Sorter: random-start episodes to check the models on")  # fmt: skip
     ap.add_argument("--start", choices=("fixed", "random"), default="",
                     help="Sorter: only this start protocol (default: both)")  # fmt: skip
     ap.add_argument("--examples", choices=("option", "all"), default="",
