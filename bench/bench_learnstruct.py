@@ -30,6 +30,8 @@ v !Goto(a2)`` with a negative weight, or an equivalent clause, was found:
   may share a colour, so a colour match may name another object);
 * ``--examples option``: the Goto MLN learns from the states where a Goto was
   instructed (thesis 4.2.2, "each MLN represents one among the options");
+  ``option-block``: the same with ``Goto(ent!)`` declared, a ``!`` block (each
+  of those states has exactly one Goto, so the model says which);
   ``all``: from every state, its Goto atoms all false where the instruction
   was ``Pickup`` or ``Drop`` (how ``mlnlite.instruct.sorter.SorterMLN``
   trains its models).
@@ -45,8 +47,8 @@ Usage::
     .venv/bin/python bench/bench_learnstruct.py [--areas ai,...] [--modes units,refine,hand]
         [--time-limit 540] [--penalty 0.001] [--samples 1000] [--out FILE]
     .venv/bin/python bench/bench_learnstruct.py --sorter [--episodes 6] [--seed 0]
-        [--start fixed|random] [--examples option|all] [--goto any|basket] [--held-out 20]
-        [--beam-size 5] [--max-literals 4] [--joint]
+        [--start fixed|random] [--examples option|option-block|all] [--goto any|basket]
+        [--held-out 20] [--beam-size 5] [--max-literals 4] [--joint]
 """
 
 from __future__ import annotations
@@ -225,7 +227,9 @@ def sorter_databases(
     are those of the thesis's ``Goto`` MLN (one MLN per option, 4.2.2): the
     state and the ``Goto`` atoms only, from the states where a Goto was
     instructed (``examples="option"``) or from every state, all ``Goto`` atoms
-    false where the instruction was ``Pickup`` or ``Drop`` (``"all"``); with
+    false where the instruction was ``Pickup`` or ``Drop`` (``"all"``);
+    ``"option-block"`` is ``"option"`` with ``Goto`` declared ``Goto(ent!)``
+    (every example state has exactly one Goto: the model says which); with
     ``joint``, one MLN for the three actions ``Pickup``, ``Drop``, ``Goto``,
     from every state. ``goto="basket"`` makes it the thesis's ``Goto(basket)``
     MLN: only a ``Goto`` to a basket is a true atom (or an example).
@@ -233,8 +237,8 @@ def sorter_databases(
     from domains.solvers.sorter import sorter_optimum
     from domains.sorter import ENTITIES, SorterEnv
 
-    if start not in ("fixed", "random") or examples not in ("option", "all"):
-        raise ValueError(f"start: fixed or random; examples: option or all ({start}, {examples})")
+    if start not in ("fixed", "random") or examples not in EXAMPLES:
+        raise ValueError(f"start: fixed or random; examples: one of {EXAMPLES} ({examples})")
     env = SorterEnv(random_start=start == "random")
     dbs: list[str] = []
     lengths = []
@@ -258,6 +262,8 @@ def sorter_databases(
     if not joint:
         decl = "\n".join(ln for ln in decl.splitlines() if not ln.startswith(ACTIONS))
         background = background.splitlines()[0] + "\n"
+        if examples == "option-block":
+            decl = decl.replace("Goto(ent)", "Goto(ent!)")
     return decl + "\n" + background, dbs, lengths
 
 
@@ -372,7 +378,8 @@ def goto_agreement(model_text: str, decisions: list) -> tuple[int, int, int, int
     return tuple(counts)  # type: ignore[return-value]
 
 
-PROTOCOLS = (("fixed", "option"), ("fixed", "all"), ("random", "option"), ("random", "all"))
+EXAMPLES = ("option", "option-block", "all")
+PROTOCOLS = tuple((st, ex) for st in ("fixed", "random") for ex in EXAMPLES)
 
 
 def run_sorter(args: argparse.Namespace) -> int:
@@ -381,7 +388,7 @@ def run_sorter(args: argparse.Namespace) -> int:
         (st, ex)
         for st, ex in PROTOCOLS
         if (args.start in ("", st)) and (args.examples in ("", ex))
-        and not (args.joint and ex == "option")  # the joint MLN learns from every state
+        and not (args.joint and ex != "all")  # the joint MLN learns from every state
     ]
     decisions = [] if args.joint else held_out_gotos(args.held_out)
     summary = []
@@ -394,12 +401,12 @@ def run_sorter(args: argparse.Namespace) -> int:
               f"episodes (seeds {HELD_OUT_SEED}-{HELD_OUT_SEED + args.held_out - 1}); 'agree' = "
               "the instructed entity has the model's top Goto marginal (exact inference; "
               "1/k when k tie)")
-    print(f"{'start':<8}{'examples':<10}{'states':>7}{'seconds':>9}{'agree carrying':>16}"
+    print(f"{'start':<8}{'examples':<14}{'states':>7}{'seconds':>9}{'agree carrying':>16}"
           f"{'agree other':>13}  colour-match clause")  # fmt: skip
     for start, examples, n_db, secs, agree, found, clause in summary:
         c = f"{agree[0]:.1f}/{agree[1]}" if agree else "-"
         o = f"{agree[2]:.1f}/{agree[3]}" if agree else "-"
-        print(f"{start:<8}{examples:<10}{n_db:>7}{secs:>9.1f}{c:>16}{o:>13}  "
+        print(f"{start:<8}{examples:<14}{n_db:>7}{secs:>9.1f}{c:>16}{o:>13}  "
               f"{found}{': ' + clause if clause else ''}")  # fmt: skip
     return 0
 
@@ -492,7 +499,7 @@ def main() -> int:
                     help="Sorter: random-start episodes to check the models on")  # fmt: skip
     ap.add_argument("--start", choices=("fixed", "random"), default="",
                     help="Sorter: only this start protocol (default: both)")  # fmt: skip
-    ap.add_argument("--examples", choices=("option", "all"), default="",
+    ap.add_argument("--examples", choices=EXAMPLES, default="",
                     help="Sorter: only this example protocol (default: both)")  # fmt: skip
     args = ap.parse_args()
     if args.sorter:

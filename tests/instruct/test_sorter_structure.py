@@ -50,10 +50,10 @@ def _literals(clause: str) -> set[str]:
     return {lit.strip() for lit in clause.split(" v ")}
 
 
-def test_structure_model_text_has_no_state_argument_and_no_block():
+def test_structure_model_text_has_no_state_argument_and_keeps_the_block():
     text = structure_model_text("Attend")
     assert "st" not in re.findall(r"\w+", text)
-    assert "Attend(ent)" in text and "Attend(ent!)" not in text
+    assert "Attend(ent!)" in text
     assert "isCarrying => !Pickup." in structure_model_text("Pickup")
     with pytest.raises(MLNValueError, match="Unknown Sorter MLN"):
         structure_model_text("Goto")

@@ -41,10 +41,8 @@ Formula templates or learned structure
     instructions as the thesis did ("the techniques of Domingos et al. 2006"):
     :class:`mlnlite.learning.structure.StructureLearner` (beam search from the
     unit clauses, one database per instructed state without the state
-    argument, the background knowledge hard) and then weighted as the
-    templates are. The ``Attend`` model is searched with ``Attend`` read as an
-    ordinary predicate (the structure learner has no ``!`` blocks) and weighted
-    with its block.
+    argument, the background knowledge hard, ``Attend``'s ``!`` block kept) and
+    then weighted as the templates are.
 """
 
 from __future__ import annotations
@@ -196,12 +194,13 @@ def structure_model_text(kind: str) -> str:
     """Return one model's declarations and background without the state argument.
 
     This is the form structure learning searches in: one database per state, so
-    no clause can mix two states. The query predicate has no ``!`` block.
+    no clause can mix two states. ``Attend`` keeps its ``!`` block (one entity
+    attended per state).
     """
     if kind not in _QUERY:
         raise MLNValueError(f"Unknown Sorter MLN {kind!r}; the models are {', '.join(_QUERY)}.")
     decl = without_state_argument(_STATE_DECLARATIONS.replace("(st)", "()"))
-    query = without_state_argument(_QUERY[kind][1].replace("(st)", "()")).replace("!", "")
+    query = without_state_argument(_QUERY[kind][1].replace("(st)", "()"))
     background = [b for b in (*BACKGROUND, *TEMPLATES[kind]) if b.endswith(".")]
     return "\n".join([decl.rstrip(), query, *dict.fromkeys(background)]) + "\n"
 

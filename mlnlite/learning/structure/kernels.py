@@ -102,3 +102,85 @@ def one_weight_gain(
             break
         f = f_new
     return u, f
+
+
+@numba.njit(cache=True)
+def _log1p_sum_exp(y: np.ndarray, lo: int, hi: int) -> float:
+    """Return ``log(1 + sum(exp(y[lo:hi])))`` without overflow."""
+    m = 0.0
+    for k in range(lo, hi):
+        if y[k] > m:
+            m = y[k]
+    s = np.exp(-m)
+    for k in range(lo, hi):
+        s += np.exp(y[k] - m)
+    return m + np.log(s)
+
+
+@numba.njit(cache=True)
+def _grouped_gain(
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
+) -> float:
+    y = z - c * u
+    s = 0.0
+    for g in range(len(a)):
+        s += a[g] * (_log1p_sum_exp(z, ptr[g], ptr[g + 1]) - _log1p_sum_exp(y, ptr[g], ptr[g + 1]))
+    return s - 0.5 * precision * u * u
+
+
+@numba.njit(cache=True)
+def one_weight_gain_grouped(
+    z: np.ndarray,
+    c: np.ndarray,
+    ptr: np.ndarray,
+    a: np.ndarray,
+    precision: float,
+    max_iter: int,
+) -> tuple[float, float]:
+    """:func:`one_weight_gain` for terms of several moves (``!`` blocks).
+
+    Term ``g`` has the moves ``ptr[g]:ptr[g + 1]`` and is
+    ``-log(1 + sum_m exp(z[m] - c[m] u))``; a term of one move is the binary
+    case. Its derivative in ``u`` is ``sum_m p_m c_m`` and its second derivative
+    ``-(sum_m p_m c_m^2 - (sum_m p_m c_m)^2)`` with ``p_m`` the probability of
+    move ``m``'s world, so the gain stays concave and the same damped Newton
+    search applies.
+    """
+    u = 0.0
+    f = _grouped_gain(z, c, ptr, a, precision, 0.0)
+    for _ in range(max_iter):
+        g = -precision * u
+        h = -precision
+        y = z - c * u
+        for t in range(len(a)):
+            lo, hi = ptr[t], ptr[t + 1]
+            norm = _log1p_sum_exp(y, lo, hi)
+            m1 = 0.0
+            m2 = 0.0
+            for k in range(lo, hi):
+                p = np.exp(y[k] - norm)
+                m1 += p * c[k]
+                m2 += p * c[k] * c[k]
+            g += a[t] * m1
+            h -= a[t] * (m2 - m1 * m1)
+        if h > -1e-12:
+            h = -1e-12
+        step = -g / h
+        if abs(step) > 20.0:
+            step = 20.0 if step > 0 else -20.0
+        accepted = False
+        f_new = f
+        for _ in range(30):
+            f_new = _grouped_gain(z, c, ptr, a, precision, u + step)
+            if f_new >= f:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            break
+        u += step
+        if abs(step) < 1e-6 or f_new - f < 1e-12:
+            f = f_new
+            break
+        f = f_new
+    return u, f

@@ -40,9 +40,10 @@ Sorter's ``Goto(a1) v !colorequal(a1, a2) v !Carrying(a2)``, is only reached
 through ``Goto(a1) v !colorequal(a1, a2)``, which gains nothing and does not
 make the beam.
 
-The score is the weighted pseudo-log-likelihood of the non-evidence atoms, each
-predicate's atoms weighted by one over their number in all training databases
-together (Kok and Domingos' ``c_r = 1/g_r``), plus the Gaussian log-prior, minus
+The score is the weighted pseudo-log-likelihood of the non-evidence atoms (a
+``!`` block is one term, over which of its atoms is true, as in ``learnwts``),
+each predicate's terms weighted by one over their number in all training
+databases together (Kok and Domingos' ``c_r = 1/g_r``), plus the Gaussian log-prior, minus
 ``penalty`` per literal edit. With one database this is exactly the objective of
 :class:`~mlnlite.learning.learner.GenerativeLearner` (``learnwts -g``), which
 weights per database when there are several. Clauses (input ones included, unit
@@ -77,6 +78,7 @@ from mlnlite.learning.structure.clauses import (
     from_foclause,
 )
 from mlnlite.learning.structure.groundings import samples_for
+from mlnlite.learning.structure.operators import block_conflict
 from mlnlite.learning.structure.scoring import Scorer
 from mlnlite.learning.structure.search import ModelClause, SearchSettings, beam_search
 from mlnlite.learning.structure.world import build_world
@@ -84,6 +86,19 @@ from mlnlite.logic.cnf import model_clauses
 from mlnlite.logic.model import MLN, Domains
 
 __all__ = ["StructureLearner"]
+
+
+def _check_blocks(clause: Clause, blocks: dict[str, tuple[int, ...]]) -> None:
+    """Refuse an input clause with two literals that can bind two atoms of one block."""
+    if blocks and block_conflict(clause, blocks):
+        text = clause_text(clause)
+        raise MLNValueError(
+            f"the clause {text} has two literals of a '!' block predicate that can bind two "
+            "atoms of one block; structure learning cannot score a block move that changes "
+            "one grounding twice",
+            suggestion="drop the clause (the block already says that exactly one atom is "
+            "true), or learn this model's weights with learnwts",
+        )
 
 
 class StructureLearner:
@@ -334,13 +349,7 @@ class StructureLearner:
         if not databases:
             raise MLNValueError("structure learning needs at least one training database")
         query = query_predicates(model, self.query_predicates)
-        for p in query:
-            if model.predicates[p].block_args:
-                raise MLNValueError(
-                    f"non-evidence predicate {model.predicates[p]} has a '!' block; structure "
-                    "learning scores single-atom flips and does not support blocks yet",
-                    suggestion="declare it without '!' or learn its weights with learnwts",
-                )
+        blocks = {p: d.block_args for p in query if (d := model.predicates[p]).block_args}
         for i, db in enumerate(databases):
             if db.n_atoms == 0:
                 raise MLNEvidenceError(
@@ -361,6 +370,10 @@ class StructureLearner:
             candidate_row_cap=float(self.max_candidate_rows),
         )
         soft, hard, seeds = self._start(model, query, dbs)
+        for mc in [*soft, *seeds]:
+            _check_blocks(mc.clause, blocks)
+        for h in hard:
+            _check_blocks(h, blocks)
         for h in hard:
             scorer.add_hard(h)
         settings = SearchSettings(
@@ -377,6 +390,7 @@ class StructureLearner:
             tight_conv_thresh=float(self.tight_conv_thresh),
             max_rounds=self.max_rounds,
             lookahead=bool(self.lookahead),
+            blocks=blocks,
         )
         deadline = np.inf if self.time_limit is None else t0 + float(self.time_limit)
         self.search_log_: list[dict] = []

@@ -13,17 +13,50 @@ clause when the clause has any (a zero-arity literal, which has none, may always
 be added, and a clause of zero-arity literals only, such as ``Pickup``, takes any
 literal); removing a literal must leave a clause whose literals stay linked by
 shared variables (:func:`~mlnlite.learning.structure.clauses.is_connected`).
+
+``blocks`` names the non-evidence predicates with a ``!`` block and their block
+argument positions. A literal of such a predicate is not added when another
+literal of it has different terms at those positions
+(:func:`block_conflict`): such a clause only restates the block or compares two
+of its atoms, and a block move (which flips two atoms) could change one of its
+groundings twice, which the scorer's per-atom counts do not price.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 from mlnlite.learning.structure.clauses import Clause, Lit, is_connected, variable_types
 from mlnlite.logic.model import MLN
 
-__all__ = ["add_literal", "add_linked_pair", "remove_literal", "flip_sign", "refinements"]
+__all__ = [
+    "add_literal",
+    "add_linked_pair",
+    "block_conflict",
+    "remove_literal",
+    "flip_sign",
+    "refinements",
+]
+
+Blocks = Mapping[str, tuple[int, ...]]
+
+
+def block_conflict(clause: Clause, blocks: Blocks) -> bool:
+    """Whether two literals of a block predicate can bind two atoms of one block.
+
+    They can unless their terms at the block positions are the same (then two
+    atoms of one block, which agree off the block positions, are one atom).
+    """
+    seen: dict[str, tuple] = {}
+    for lit in clause:
+        pos = blocks.get(lit.pred)
+        if pos is None:
+            continue
+        key = tuple(lit.args[i] for i in pos)
+        if seen.setdefault(lit.pred, key) != key:
+            return True
+    return False
 
 
 def _next_var(clause: Clause) -> int:
@@ -32,7 +65,12 @@ def _next_var(clause: Clause) -> int:
 
 
 def add_literal(
-    clause: Clause, mln: MLN, predicates: Sequence[str], max_vars: int, max_literals: int
+    clause: Clause,
+    mln: MLN,
+    predicates: Sequence[str],
+    max_vars: int,
+    max_literals: int,
+    blocks: Blocks | None = None,
 ) -> Iterator[Clause]:
     """Yield ``clause`` plus one literal of each predicate, sign and argument choice."""
     if len(clause) >= max_literals:
@@ -52,6 +90,10 @@ def add_literal(
                 continue  # must share a variable with the clause (when it has any)
             fresh = iter(range(fresh0, fresh0 + n_new))
             args = tuple(next(fresh) if c is None else c for c in combo)
+            if blocks and pred in blocks and block_conflict(
+                clause + (Lit(pred, True, args),), blocks
+            ):
+                continue
             for positive in (True, False):
                 lit = Lit(pred, positive, args)
                 if lit in used or lit.negated() in used:
@@ -66,6 +108,7 @@ def add_linked_pair(
     first_predicates: Sequence[str],
     max_vars: int,
     max_literals: int,
+    blocks: Blocks | None = None,
 ) -> Iterator[Clause]:
     """Yield ``clause`` plus two literals: one with new variables, one that links them back.
 
@@ -88,12 +131,12 @@ def add_linked_pair(
     first = set(first_predicates)
     before = {v for lit in clause for v in lit.variables()}
     for c1 in add_literal(clause, mln, [p for p in predicates if p in first], max_vars,
-                          max_literals):  # fmt: skip
+                          max_literals, blocks):  # fmt: skip
         new = set(c1[-1].variables()) - before
         if not new or c1[-1].positive:
             continue
         n1 = len(before | new)
-        for c2 in add_literal(c1, mln, predicates, max_vars, max_literals):
+        for c2 in add_literal(c1, mln, predicates, max_vars, max_literals, blocks):
             vs = set(c2[-1].variables())
             if vs & new and len(vs | before | new) == n1:
                 yield c2
@@ -125,17 +168,19 @@ def refinements(
     flips: bool = True,
     removals: bool = True,
     pair_predicates: Sequence[str] = (),
+    blocks: Blocks | None = None,
 ) -> Iterator[tuple[str, Clause]]:
     """Yield ``(operator, candidate)`` for every operator applied to ``clause``.
 
     With ``pair_predicates`` (the evidence predicates) the linked pairs of
-    :func:`add_linked_pair` are yielded too, as operator ``"add2"``.
+    :func:`add_linked_pair` are yielded too, as operator ``"add2"``. ``blocks``:
+    see the module docstring.
     """
-    for c in add_literal(clause, mln, predicates, max_vars, max_literals):
+    for c in add_literal(clause, mln, predicates, max_vars, max_literals, blocks):
         yield "add", c
     if pair_predicates:
         for c in add_linked_pair(clause, mln, predicates, pair_predicates, max_vars,
-                                 max_literals):  # fmt: skip
+                                 max_literals, blocks):  # fmt: skip
             yield "add2", c
     if removals:
         for c in remove_literal(clause):

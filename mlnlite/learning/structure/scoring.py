@@ -30,7 +30,7 @@ from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure.clauses import Clause, clause_text
 from mlnlite.learning.structure.groundings import Grounded, Grounder
-from mlnlite.learning.structure.kernels import one_weight_gain
+from mlnlite.learning.structure.kernels import one_weight_gain, one_weight_gain_grouped
 from mlnlite.learning.structure.world import World
 from mlnlite.logic.model import MLN
 
@@ -85,15 +85,17 @@ class Scorer:
         self.world = world
         self.grounder = Grounder(world, arg_types, budget=budget, n_samples=n_samples, rng=self.rng)
         self.prior_precision = 0.0 if prior_stddev is None else 1.0 / float(prior_stddev) ** 2
-        # Term weights: one over the predicate's number of atoms in all the databases
+        # Term weights: one over the predicate's number of terms in all the databases
         # (Kok and Domingos 2005's c_r = 1/g_r), so the score is a sum of per-predicate
         # averages whatever the number of databases, and the penalty per literal keeps
-        # its meaning. With one database this is learnwts' weighting (pll.py).
-        group = world.row_predicate
+        # its meaning. With one database this is learnwts' weighting (pll.py). A term
+        # is an atom, or a '!' block (world.py).
+        group = world.term_predicate
+        n_terms = len(group)
         _, inverse, counts = np.unique(group, return_inverse=True, return_counts=True)
-        a = 1.0 / counts[inverse] if equal_predicate_weight else np.ones(world.n_rows)
+        a = 1.0 / counts[inverse] if equal_predicate_weight else np.ones(n_terms)
         if fract_atoms < 1.0:
-            keep = np.zeros(world.n_rows, dtype=bool)
+            keep = np.zeros(n_terms, dtype=bool)
             for gi in range(len(counts)):
                 idx = np.flatnonzero(inverse == gi)
                 k = max(1, round(fract_atoms * len(idx)))
@@ -101,8 +103,14 @@ class Scorer:
                 a[idx] *= len(idx) / k
             a[~keep] = 0.0
         self.term_weight = np.asarray(a, dtype=np.float64)
-        self.n_rows = world.n_rows
-        self.move_term = np.arange(self.n_rows, dtype=np.int64)
+        # Moves: rows of the move matrix D. Without blocks, one per atom (its flip, term
+        # = row) and world.moves is None; with blocks, world.moves maps atom flips to
+        # moves, and a move a hard clause forbids is dropped (alive False).
+        self.moves = world.moves
+        self.n_moves = world.n_rows if self.moves is None else self.moves.shape[0]
+        self.move_term = np.asarray(world.move_term, dtype=np.int64)
+        self.alive = np.ones(self.n_moves, dtype=bool)
+        self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
         self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
@@ -141,11 +149,19 @@ class Scorer:
             self._cache_rows -= old.rows
 
     def parts(self, g: Grounded) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(gain, loss)`` count changes over all move rows."""
-        return self.grounder.column(g)
+        """Return ``(gain, loss)`` count changes over all moves.
+
+        A block move flips two atoms; their count changes add, because no clause
+        has two literals that can bind two atoms of one block (the operators and
+        the learner see to it), so no grounding holds both.
+        """
+        plus, minus = self.grounder.column(g)
+        if self.moves is not None:
+            plus, minus = self.moves @ plus, self.moves @ minus
+        return plus, minus
 
     def column(self, clause: Clause, *, keep: bool = False) -> sp.csc_matrix:
-        """Return the clause's column of the move matrix (``n_rows x 1``, sparse)."""
+        """Return the clause's column of the move matrix (``n_moves x 1``, sparse)."""
         gs, col = self.grounded_column(clause)
         if keep:
             self.keep(clause, gs)
@@ -192,12 +208,18 @@ class Scorer:
             raise UnsatisfiableError(
                 f"the training databases violate the hard clause {text}.", clause=text
             )
-        self.term_weight = np.where(plus > 0, 0.0, self.term_weight)
+        if self.moves is None:  # one move per term: forbidding it drops the term
+            self.term_weight = np.where(plus > 0, 0.0, self.term_weight)
+        else:
+            self.alive &= ~(plus > 0)
 
     # ------------------------------------------------------------- scoring
     def pll(self, D: sp.csr_matrix) -> PseudoLikelihood:
-        """Return the pseudo-likelihood over move matrix ``D`` (``n_rows x K``)."""
-        return PseudoLikelihood(D.tocsr(), self.move_term, self.term_weight, D.shape[1])
+        """Return the pseudo-likelihood over move matrix ``D`` (``n_moves x K``)."""
+        if self.moves is None:
+            return PseudoLikelihood(D.tocsr(), self.move_term, self.term_weight, D.shape[1])
+        D = D.tocsr()[self.alive]
+        return PseudoLikelihood(D, self.move_term[self.alive], self.term_weight, D.shape[1])
 
     def fit(
         self,
@@ -251,6 +273,30 @@ class Scorer:
         c = col.data.astype(np.float64)
         nz = c != 0
         rows, c = rows[nz], c[nz]
+        if self.moves is None:
+            if len(rows) == 0:
+                return 0.0, 0.0
+            return one_weight_gain(
+                z[rows], c, self.term_weight[rows], self.prior_precision, max_iter
+            )
+        keep = self.alive[rows]
+        rows, c = rows[keep], c[keep]
         if len(rows) == 0:
             return 0.0, 0.0
-        return one_weight_gain(z[rows], c, self.term_weight[rows], self.prior_precision, max_iter)
+        # Every live move of each term the candidate touches: a block term's
+        # normaliser sums over all its moves, changed or not.
+        terms = np.unique(self.move_term[rows])
+        lo, hi = self._term_start[terms], self._term_start[terms + 1]
+        sizes = hi - lo
+        offsets = np.cumsum(sizes) - sizes
+        moves = np.repeat(lo, sizes) + np.arange(sizes.sum()) - np.repeat(offsets, sizes)
+        group = np.repeat(np.arange(len(terms)), sizes)
+        live = self.alive[moves]
+        moves, group = moves[live], group[live]
+        ptr = np.searchsorted(group, np.arange(len(terms) + 1)).astype(np.int64)
+        cc = np.zeros(self.n_moves)
+        cc[rows] = c
+        return one_weight_gain_grouped(
+            z[moves], cc[moves], ptr, self.term_weight[terms],
+            self.prior_precision, max_iter,
+        )  # fmt: skip

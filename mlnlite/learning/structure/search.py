@@ -70,6 +70,7 @@ class SearchSettings:
     flips: bool = True
     removals: bool = True
     lookahead: bool = True
+    blocks: dict[str, tuple[int, ...]] = field(default_factory=dict)  # see operators.py
 
 
 @dataclass
@@ -157,7 +158,7 @@ def beam_search(
     query_set = set(query)
     pair_predicates = [p for p in predicates if p not in query_set] if s.lookahead else []
     cols = [scorer.column(mc.clause, keep=True) for mc in model]
-    D = sp.hstack(cols, format="csc") if cols else sp.csc_matrix((scorer.n_rows, 0))
+    D = sp.hstack(cols, format="csc") if cols else sp.csc_matrix((scorer.n_moves, 0))
     w, value = scorer.fit(
         D,
         np.zeros(D.shape[1]),
@@ -184,7 +185,7 @@ def beam_search(
     try:
         while s.max_rounds is None or rounds < s.max_rounds:
             in_model = {canonical(mc.clause) for mc in model}
-            z = -(D @ w) if D.shape[1] else np.zeros(scorer.n_rows)
+            z = -(D @ w) if D.shape[1] else np.zeros(scorer.n_moves)
             # The beam starts from the model's clauses, the seeds (first round) and the
             # negated unit clauses: a unit's sign does not matter to the model (the
             # weight absorbs it), but refinements of !P(x) are other clauses.
@@ -217,6 +218,7 @@ def beam_search(
                         flips=s.flips,
                         removals=s.removals,
                         pair_predicates=pair_predicates,
+                        blocks=s.blocks,
                     ):
                         if not any(lit.pred in query_set for lit in child):
                             continue  # no move changes its count: weight 0

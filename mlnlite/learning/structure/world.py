@@ -12,8 +12,13 @@ index, so every database is grounded by the same array operations at once
 (with ``-multipleDatabases`` each is its own domain; otherwise they were merged
 into one before).
 
-Move rows: database by database, the atoms of each non-evidence predicate in
-key order; one pseudo-likelihood term per row.
+Rows: database by database, the atoms of each non-evidence predicate in key
+order; the groundings' count changes are computed per row (per atom flip).
+Pseudo-likelihood terms and their moves: an atom of a predicate without a ``!``
+block is one term whose one move is its flip; the atoms of a ``!`` block
+(Alchemy: exactly one of them true) are one term whose moves swap the truth
+from the observed atom to each other atom (``moves``, a sparse moves x rows
+matrix with a 1 at both atoms; ``None`` when no predicate has a block).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from mlnlite.errors import MLNEvidenceError, MLNValueError
 from mlnlite.grounding.evidence import EvidenceTables, build_evidence
@@ -61,9 +67,16 @@ class World:
     row_db : ndarray of int64
         Per move row, its database.
     n_rows : int
-        Number of move rows (non-evidence atoms).
+        Number of rows (non-evidence atoms).
     query : list of str
         The non-evidence predicates.
+    moves : scipy.sparse.csr_matrix or None
+        ``n_moves x n_rows``: the atoms each move flips (None: every move is one
+        row's flip, in row order).
+    move_term : ndarray of int64, shape (n_moves,)
+        The term of each move, ascending.
+    term_predicate : ndarray of int64, shape (n_terms,)
+        Per term, the index of its predicate in ``query``.
     """
 
     evs: list[EvidenceTables]
@@ -79,6 +92,9 @@ class World:
     row_db: np.ndarray
     n_rows: int
     query: list[str]
+    moves: sp.csr_matrix | None = None
+    move_term: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    term_predicate: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     _positions: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
 
     def position(self, type_name: str, constant: str) -> np.ndarray:
@@ -166,7 +182,87 @@ def build_world(mln: MLN, databases: Sequence[Database], query: Sequence[str]) -
     def cat(parts: list[np.ndarray]) -> np.ndarray:
         return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
-    return World(
+    world = World(
         evs, n_db, type_size, strides, base, truth, true_pos, true_db, row_base,
         cat(pred_parts), cat(db_parts), n, list(query),
     )  # fmt: skip
+    world.moves, world.move_term, world.term_predicate = _terms_and_moves(world, mln, databases)
+    return world
+
+
+def _terms_and_moves(
+    world: World, mln: MLN, databases: Sequence[Database]
+) -> tuple[sp.csr_matrix | None, np.ndarray, np.ndarray]:
+    """Return the moves matrix (None without blocks), each move's term, each term's predicate.
+
+    Raises
+    ------
+    MLNEvidenceError
+        When a block of a training database has no true atom or more than one.
+    """
+    blocked = {p for p in world.query if mln.predicates[p].block_args}
+    if not blocked:
+        return None, np.arange(world.n_rows, dtype=np.int64), world.row_predicate.copy()
+    move_rows: list[np.ndarray] = []  # per move, its atoms' rows (one or two)
+    move_term: list[np.ndarray] = []
+    term_pred: list[np.ndarray] = []
+    n_terms = 0
+    for d in range(world.n_db):
+        for i, p in enumerate(world.query):
+            t = world.evs[d].predicates[p]
+            first = int(world.row_base[p][d])
+            if p not in blocked:
+                k = t.n_atoms
+                move_rows.append(np.stack([first + np.arange(k), np.full(k, -1)], axis=1))
+                move_term.append(n_terms + np.arange(k, dtype=np.int64))
+                term_pred.append(np.full(k, i, dtype=np.int64))
+                n_terms += k
+                continue
+            if t.n_atoms == 0:
+                continue
+            keys = np.arange(t.n_atoms, dtype=np.int64)
+            free = [a for a in range(len(t.domains)) if a not in t.decl.block_args]
+            block = np.zeros(t.n_atoms, dtype=np.int64)
+            for a in free:  # the block: the mixed-radix number of the non-'!' arguments
+                block = block * max(len(t.domains[a]), 1) + (keys // t.strides[a]) % len(
+                    t.domains[a]
+                )
+            value = world.truth[p][world.base[p][d] + keys]
+            _, block = np.unique(block, return_inverse=True)
+            n_blocks = int(block.max()) + 1 if len(block) else 0
+            n_true = np.bincount(block[value], minlength=n_blocks)
+            bad = np.flatnonzero(n_true != 1)
+            if len(bad):
+                atom = int(keys[block == bad[0]][0])
+                names = world.evs[d].domains.constant_names
+                ids = t.decode(np.array([atom]))[0]
+                args = ", ".join(
+                    "*" if a in t.decl.block_args else names[c] for a, c in enumerate(ids)
+                )
+                raise MLNEvidenceError(
+                    f"training database {databases[d].source}: the block {p}({args}) has "
+                    f"{int(n_true[bad[0]])} true atoms; a '!' block needs exactly one",
+                    suggestion="give the block exactly one true atom, or declare the "
+                    "predicate without '!'",
+                )
+            true_row = np.zeros(n_blocks, dtype=np.int64)
+            true_row[block[value]] = first + keys[value]
+            others = np.flatnonzero(~value)
+            order = np.argsort(block[others], kind="stable")
+            others = others[order]
+            move_rows.append(np.stack([true_row[block[others]], first + others], axis=1))
+            move_term.append(n_terms + block[others])
+            term_pred.append(np.full(n_blocks, i, dtype=np.int64))
+            n_terms += n_blocks
+    rows = np.concatenate(move_rows) if move_rows else np.zeros((0, 2), dtype=np.int64)
+    n_moves = len(rows)
+    take = rows >= 0
+    mi = np.repeat(np.arange(n_moves, dtype=np.int64), take.sum(axis=1))
+    moves = sp.csr_matrix(
+        (np.ones(len(mi)), (mi, rows[take])), shape=(n_moves, world.n_rows)
+    )  # fmt: skip
+    return (
+        moves,
+        np.concatenate(move_term) if move_term else np.zeros(0, dtype=np.int64),
+        np.concatenate(term_pred) if term_pred else np.zeros(0, dtype=np.int64),
+    )

@@ -194,13 +194,13 @@ def test_sklearn_clone():
     assert cloned.get_params() == lr.get_params() and cloned is not lr
 
 
-def test_unknown_atoms_and_blocks_are_refused():
+def test_unknown_atoms_are_refused_and_a_block_is_kept_in_the_output():
     mln = parse_mln("Smokes(person)\nCancer(person)\n")
     with pytest.raises(MLNError, match="unknown"):
         StructureLearner().fit(mln, [parse_db("Smokes(A)\n?Cancer(A)\n", mln)])
     mb = parse_mln("Color(thing, col!)\n")
-    with pytest.raises(MLNValueError, match="block"):
-        StructureLearner().fit(mb, [parse_db("Color(A, Red)\n", mb)])
+    learned = StructureLearner().fit(mb, [parse_db("Color(A, Red)\nColor(B, Blue)\n", mb)])
+    assert "Color(thing, col!)" in learned.to_mln()  # tests/learning/structure/test_blocks.py
 
 
 def test_same_seed_same_model_even_when_sampling():

@@ -1,0 +1,128 @@
+"""Structure learning with a ``!`` block among the non-evidence predicates.
+
+A block is one pseudo-likelihood term over which of its atoms is true (Alchemy's
+semantics); its moves swap the truth to each other atom. The oracle is the weight
+learner, whose moves come from ground networks by another path
+(:func:`mlnlite.learning.pll.build_moves`): on the same clauses and data both must
+reach the same objective and the same weights.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mlnlite.errors import MLNError, MLNValueError
+from mlnlite.io import parse_db, parse_mln
+from mlnlite.learning.learner import GenerativeLearner
+from mlnlite.learning.structure import StructureLearner
+from mlnlite.learning.structure.clauses import Lit
+from mlnlite.learning.structure.operators import block_conflict, refinements
+
+DECL = "Has(item, feat)\nLinked(item, item)\nClass(item, cls!)\n"
+ITEMS = [f"I{i}" for i in range(8)]
+CLASSES = ["Red", "Blue", "Green"]
+FEATS = ["F0", "F1"]
+
+
+def block_data(seed: int, n_db: int = 1, noise: float = 0.1) -> tuple[object, list]:
+    """Items whose class follows their feature (F0: Red, F1: Blue), some linked ones alike."""
+    rng = random.Random(seed)
+    mln = parse_mln(DECL)
+    dbs = []
+    for d in range(n_db):
+        lines = []
+        for it in ITEMS:
+            f = rng.randrange(2)
+            lines.append(f"Has({it}{d}, {FEATS[f]})")
+            c = CLASSES[f] if rng.random() > noise else rng.choice(CLASSES)
+            lines.append(f"Class({it}{d}, {c})")
+        for _ in range(6):
+            a, b = rng.sample(ITEMS, 2)
+            lines.append(f"Linked({a}{d}, {b}{d})")
+        dbs.append(parse_db("\n".join(lines), mln, filename=f"<block db {d}>"))
+    return mln, dbs
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_block_weights_and_objective_equal_the_weight_learners(seed):
+    mln, dbs = block_data(seed)
+    sl = StructureLearner(
+        query_predicates=["Class"], max_rounds=2, tight_conv_thresh=1e-12, penalty=0.001
+    ).fit(mln, dbs)
+    assert len(sl.added_) >= 1, sl.clauses_
+    gen = GenerativeLearner(
+        query_predicates=["Class"], add_unit_clauses=False, conv_thresh=1e-12
+    ).fit(sl.mln_, dbs)
+    ours = dict(zip(sl.clauses_, sl.weights_, strict=True))
+    for text, w, hard in zip(gen.clauses_, gen.weights_, gen.hard_, strict=True):
+        if not hard:
+            assert abs(ours[text] - w) < 1e-3 * max(1.0, abs(w)), (text, ours[text], w)
+    # the objective (pseudo-log-likelihood plus log-prior) at the optimum, both ways
+    assert abs(sl.pll_ - gen.pll_) < 1e-6 * max(1.0, abs(gen.pll_)), (sl.pll_, gen.pll_)
+
+
+def test_the_feature_rule_is_found():
+    mln, dbs = block_data(1, n_db=2, noise=0.0)
+    sl = StructureLearner(query_predicates=["Class"], multiple_databases=True).fit(mln, dbs)
+    found = [c for c in sl.added_ if "Has(" in c and "Class(" in c]
+    assert found, sl.clauses_
+
+
+def test_a_block_without_or_with_two_true_atoms_is_a_located_error():
+    mln = parse_mln(DECL)
+    none = parse_db("Has(A, F0)\nClass(B, Red)\n", mln, filename="none.db")
+    with pytest.raises(MLNError, match=r"none\.db.*Class\(A, \*\) has 0 true atoms"):
+        StructureLearner(query_predicates=["Class"]).fit(mln, [none])
+    two = parse_db("Class(A, Red)\nClass(A, Blue)\n", mln, filename="two.db")
+    with pytest.raises(MLNError, match=r"two\.db.*Class\(A, \*\) has 2 true atoms"):
+        StructureLearner(query_predicates=["Class"]).fit(mln, [two])
+
+
+def test_an_input_clause_comparing_two_atoms_of_a_block_is_refused():
+    mln = parse_mln(DECL + "1 Class(x, c) ^ Linked(x, y) => Class(y, c)\n"
+                    "1 Class(x, Red) => !Class(x, Blue)\n")  # fmt: skip
+    _, dbs = block_data(0)
+    with pytest.raises(MLNValueError, match="two literals of a '!' block"):
+        StructureLearner(query_predicates=["Class"]).fit(mln, dbs)
+
+
+def test_the_same_block_argument_twice_is_allowed():
+    # Class(x, c) and Class(y, c): two atoms of one block would need x = y, the same atom.
+    mln = parse_mln(DECL + "1 Class(x, c) ^ Linked(x, y) => Class(y, c)\n")
+    _, dbs = block_data(2)
+    sl = StructureLearner(query_predicates=["Class"], max_rounds=1).fit(mln, dbs)
+    assert any("Linked" in c for c in sl.clauses_)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31))
+def test_operators_never_make_a_block_conflict(seed):
+    rng = random.Random(seed)
+    mln = parse_mln(DECL)
+    blocks = {"Class": (1,)}
+    clause = (Lit("Class", rng.random() < 0.5, (0, 1)),)
+    for _ in range(4):
+        out = list(refinements(clause, mln, list(mln.predicates), max_vars=5, max_literals=4,
+                               pair_predicates=["Has", "Linked"], blocks=blocks))  # fmt: skip
+        for _op, child in out:
+            assert not block_conflict(child, blocks), child
+        unrestricted = list(refinements(clause, mln, list(mln.predicates), max_vars=5,
+                                        max_literals=4,
+                                        pair_predicates=["Has", "Linked"]))  # fmt: skip
+        # exactly the unrestricted results without a conflict
+        assert {c for _, c in out} == {c for _, c in unrestricted if not block_conflict(c, blocks)}
+        if not out:
+            break
+        clause = rng.choice(out)[1]
+
+
+def test_block_conflict_reads_the_block_positions():
+    blocks = {"Class": (1,)}
+    same = (Lit("Class", True, (0, 1)), Lit("Class", False, (2, 1)))
+    other = (Lit("Class", True, (0, 1)), Lit("Class", False, (0, 2)))
+    assert not block_conflict(same, blocks) and block_conflict(other, blocks)
+    assert not block_conflict(other, {})
