@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import random
 
+import numpy as np
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -126,3 +128,32 @@ def test_block_conflict_reads_the_block_positions():
     other = (Lit("Class", True, (0, 1)), Lit("Class", False, (0, 2)))
     assert not block_conflict(same, blocks) and block_conflict(other, blocks)
     assert not block_conflict(other, {})
+
+
+def test_world_has_one_term_per_block_and_a_swap_move_per_other_atom():
+    from mlnlite.learning.structure.scoring import Scorer
+    from mlnlite.learning.structure.world import build_world
+
+    mln, dbs = block_data(5, n_db=2)
+    world = build_world(mln, dbs, ["Class"])
+    n_items = 2 * len(ITEMS)  # items of both databases, one block each
+    assert len(world.term_predicate) == n_items
+    assert world.moves.shape == (world.n_rows - n_items, world.n_rows)
+    assert np.all(np.diff(world.move_term) >= 0)
+    truth = world.truth["Class"]  # one query predicate: its atoms are the rows
+    terms_of_item: dict[tuple[int, int], int] = {}
+    for m, (a, b) in enumerate(world.moves.tolil().rows):
+        assert truth[a] != truth[b]  # the observed true atom and another one
+        d = int(world.row_db[a])
+        assert world.row_db[b] == d
+        t = world.evs[d].predicates["Class"]
+        base = world.row_base["Class"][d]
+        (item_a, cls_a), (item_b, cls_b) = t.decode(np.array([a - base, b - base]))
+        assert item_a == item_b and cls_a != cls_b  # one block: the same item
+        assert terms_of_item.setdefault((d, int(item_a)), int(world.move_term[m])) == int(
+            world.move_term[m]
+        )
+    assert len(set(terms_of_item.values())) == len(terms_of_item)
+    # -fractAtoms keeps a fraction of the terms and scales them: weights still sum to one
+    sc = Scorer(world, mln, fract_atoms=0.5, seed=1)
+    assert np.isclose(sc.term_weight.sum(), 1.0) and (sc.term_weight == 0).sum() == n_items // 2
