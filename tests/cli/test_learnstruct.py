@@ -101,3 +101,27 @@ def test_lookahead_and_row_cap_flags_reach_the_search(files, capsys):
     tried = [int(e.split("candidates scored")[0].split(";")[-1]) for e in (with_pairs, without)]
     assert tried[0] > tried[1]  # the linked pairs are extra candidates
     assert "too large" in run("-maxCandidateRows", "1")
+
+
+def test_a_block_predicate_round_trips_and_a_broken_block_is_one_located_line(tmp_path, capsys):
+    (tmp_path / "c.mln").write_text("Has(item, feat)\nClass(item, cls!)\n")
+    lines = [f"Has(I{i}, F{i % 2})\nClass(I{i}, {'Red' if i % 2 else 'Blue'})" for i in range(8)]
+    (tmp_path / "c.db").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "c.out.mln"
+    rc = main(["learnstruct", "-i", str(tmp_path / "c.mln"), "-o", str(out),
+               "-t", str(tmp_path / "c.db"), "-ne", "Class", "-penalty", "0.001"])  # fmt: skip
+    assert rc == 0
+    text = out.read_text()
+    assert "Class(item, cls!)" in text and "// learned, from" in text  # block kept, clause added
+    (tmp_path / "e.db").write_text("Has(J1, F0)\nHas(J2, F1)\nClass(J1, Red)\n")
+    result = tmp_path / "c.result"
+    rc = main(["infer", "-i", str(out), "-e", str(tmp_path / "e.db"), "-q", "Class",
+               "-r", str(result)])  # fmt: skip
+    assert rc == 0 and "Class(J2" in result.read_text()
+    capsys.readouterr()
+    (tmp_path / "bad.db").write_text("Has(I0, F0)\nClass(I0, Red)\nClass(I0, Blue)\n")
+    rc = main(["learnstruct", "-i", str(tmp_path / "c.mln"), "-o", str(out),
+               "-t", str(tmp_path / "bad.db"), "-ne", "Class"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1 and "bad.db" in err
+    assert "Class(I0, *) has 2 true atoms" in err and "Traceback" not in err
