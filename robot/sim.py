@@ -394,6 +394,18 @@ class RobotSim:
         Friction grasps of small cylinders slip in pybullet while the base drives,
         so once both fingers touch the object it is fixed to the palm (a common
         grasp-assist); whether the fingers touch is decided by the physics.
+
+        While it is held, the object does not collide with the hand, and the
+        fingers hold where they closed. Bullet keeps a cached contact point's
+        normal in world axes and only refreshes its position; a held object never
+        moves against the fingers, so its contacts with them are never renewed,
+        and when the hand turns (the base turns about 180 degrees from a box to a
+        basket) their normals end up the wrong way round. At release such a
+        contact pulls the object against a finger: the finger cannot open (the
+        contact takes its motor's 20 N) and carries the object off with it.
+        Switching the hand's collisions off drops the cached contacts; the grasp
+        constraint holds the object meanwhile, and :meth:`release` switches them
+        back on, so the object meets the open fingers with fresh contacts.
         """
         c = self.cid
         ee_pos, ee_orn = self.link_pose(self.ee_link)
@@ -407,12 +419,26 @@ class RobotSim:
         pb.changeConstraint(self._grasp, maxForce=200, physicsClientId=c)
         self._held = body
         self._held_rel = (rel_pos, rel_orn)
+        self._hand_collides_with(body, False)
+        closed = [s[0] for s in pb.getJointStates(self.robot, self.finger_idx, physicsClientId=c)]
+        pb.setJointMotorControlArray(
+            self.robot, self.finger_idx, pb.POSITION_CONTROL, targetPositions=closed,
+            forces=[20.0] * 2, physicsClientId=c,
+        )
 
     def release(self) -> None:
-        """Let go of a held body (if any)."""
+        """Let go of a held body (if any); it collides with the hand again."""
         if self._grasp is not None:
             pb.removeConstraint(self._grasp, physicsClientId=self.cid)
+        if self._held is not None:
+            self._hand_collides_with(self._held, True)
         self._grasp, self._held = None, None
+
+    def _hand_collides_with(self, body: int, enable: bool) -> None:
+        # Disabling a pair also removes its cached contact points (see attach).
+        for link in (self.ee_link, *self.finger_idx):
+            pb.setCollisionFilterPair(self.robot, body, link, -1, int(enable),
+                                      physicsClientId=self.cid)
 
     @property
     def held(self) -> int | None:
