@@ -10,6 +10,7 @@ reach the same objective and the same weights.
 from __future__ import annotations
 
 import random
+import warnings
 
 import numpy as np
 import pytest
@@ -156,3 +157,61 @@ def test_world_has_one_term_per_block_and_a_swap_move_per_other_atom():
     # -fractAtoms keeps a fraction of the terms and scales them: weights still sum to one
     sc = Scorer(world, mln, fract_atoms=0.5, seed=1)
     assert np.isclose(sc.term_weight.sum(), 1.0) and (sc.term_weight == 0).sum() == n_items // 2
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31))
+def test_scorer_pll_equals_the_weight_learners_on_random_clauses(seed):
+    """Random block data and random clauses: the same objective and gradient at random weights."""
+    import scipy.sparse as sp
+
+    from mlnlite.learning.pll import PseudoLikelihood
+    from mlnlite.learning.structure.clauses import canonical, clause_text, from_foclause
+    from mlnlite.learning.structure.scoring import Scorer
+    from mlnlite.learning.structure.world import build_world
+
+    rng = random.Random(seed)
+    mln = parse_mln(DECL)
+    lines = []
+    n_items = rng.randint(3, 5)
+    for i in range(n_items):
+        lines.append(f"Class(I{i}, {rng.choice(CLASSES)})")
+        lines += [f"Has(I{i}, {f})" for f in FEATS if rng.random() < 0.5]
+    lines += [f"Linked(I{a}, I{b})" for a in range(n_items) for b in range(n_items)
+              if rng.random() < 0.4]  # fmt: skip
+    lines.append("Class(Z1, Red)\nClass(Z2, Blue)\nClass(Z3, Green)")  # every class constant
+    db = parse_db("\n".join(lines), mln, filename="<random block db>")
+    blocks = {"Class": (1,)}
+    world = build_world(mln, [db], ["Class"])
+    scorer = Scorer(world, mln, prior_stddev=None)
+    # Random clauses of two or three literals grown by the operators from the unit clause
+    # (so none has a conflict), kept when some move changes their count.
+    clauses: list = []
+    for _ in range(4):
+        clause = (Lit("Class", rng.random() < 0.5, (0, 1)),)
+        for _ in range(rng.randint(1, 2)):
+            out = [c for op, c in refinements(clause, mln, list(mln.predicates), max_vars=4,
+                                              max_literals=3, blocks=blocks) if op == "add"]
+            clause = rng.choice(out)
+        if scorer.column(clause).nnz and canonical(clause) not in {canonical(c) for c in clauses}:
+            clauses.append(clause)
+    if not clauses:
+        return
+    texts = [clause_text(c) for c in clauses]
+    model = parse_mln(DECL + "".join(f"0 {t}\n" for t in texts), filename="<random clauses>")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gen = GenerativeLearner(query_predicates=["Class"], add_unit_clauses=False, max_iter=1)
+        gen.fit(model, [db])
+    ts = gen.training_
+    oracle = PseudoLikelihood.from_networks(ts.networks, len(ts.clause_texts))
+    order = {canonical(from_foclause(fc, model)): k for k, fc in enumerate(ts.clauses)}
+    cols = [None] * len(ts.clause_texts)
+    for c in clauses:  # the scorer's columns, in the weight learner's clause order
+        cols[order[canonical(c)]] = scorer.column(c)
+    ours = scorer.pll(sp.hstack(cols, format="csc"))
+    w = np.random.default_rng(seed % 1000).normal(0, 2, len(cols))
+    v1, g1 = ours.value_and_grad(w)
+    v2, g2 = oracle.value_and_grad(w)
+    assert np.allclose(g1, g2, atol=1e-9) and np.any(g2 != 0), (texts, g1, g2)
+    assert abs(v1 - v2) < 1e-9, (texts, v1, v2)
