@@ -298,6 +298,7 @@ def run(
     train_episodes: int = 1,
     confidence: str = "egreedy",
     ties: str = "models",
+    structure: str = "templates",
     person: Callable[[np.ndarray], int | None] | None = None,
     frame_every: float | None = None,
 ) -> dict[str, Any]:
@@ -313,8 +314,9 @@ def run(
     executes every instruction) or ``if`` (thesis Algorithm 2: the first
     ``train_episodes`` episodes are instructed, the MLN models are learned
     from what the robot read, and from then on the person points only when
-    ``cutoff`` allows it -- by default never again; ``confidence`` and
-    ``ties`` as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s).
+    ``cutoff`` allows it -- by default never again; ``confidence``, ``ties``
+    and ``structure`` (the MLNs' clauses: templates, or structure learning on
+    what the robot read) as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s).
     """
     import gymnasium as gym
 
@@ -331,7 +333,9 @@ def run(
     if learner == "if":
         from mlnlite.instruct.sorter.controller import Algorithm2
 
-        controller: Any = Algorithm2(n_train=train_episodes, confidence=confidence, ties=ties)
+        controller: Any = Algorithm2(
+            n_train=train_episodes, confidence=confidence, ties=ties, structure=structure
+        )
         if cutoff is None:
             cutoff = train_episodes  # Algorithm 2: instructions in the training episodes
     else:

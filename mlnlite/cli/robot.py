@@ -4,6 +4,7 @@
         [--instructor optimal|noisy|oblivious|person] [--zeta Z] [--cutoff C]
         [--pointing-noise M] [--max-steps N] [--learner follow|if] [--train-episodes N]
         [--confidence egreedy|softmax|calibrated] [--ties q|models] [--fixed-start]
+        [--structure templates|learned]
 
 Each episode the robot scans a seeded arena, a person points (scripted by the
 framework's instructor, or you with a key or a click in the window with
@@ -80,6 +81,11 @@ def register(subparsers: Any) -> None:
         help="Algorithm 2: who wins equal confidences, the instruction models (pi, then "
         "Phi) or the Q-learner (then pi; the compiled Sorter learner's rule) [models]",
     )
+    r.add_argument(
+        "--structure", choices=("templates", "learned"), default="templates",
+        help="Algorithm 2's MLN clauses: the hand-written templates, or found by structure "
+        "learning from the gestures read (thesis 4.2.2) [templates]",
+    )
     r.add_argument("--fixed-start", action="store_true",
                    help="every episode starts with O1..B3 coloured red, yellow, green, yellow, "
                    "green, red and the robot at O1 (only the small offsets of the things "
@@ -136,6 +142,7 @@ def _run(args: argparse.Namespace) -> int:
         cutoff=args.cutoff, pointing_noise=args.pointing_noise, max_steps=args.max_steps,
         log=log, learner=args.learner, train_episodes=args.train_episodes,
         confidence=args.confidence, ties=args.ties, random_start=not args.fixed_start,
+        structure=args.structure,
     )
     stats = res["episodes"]
     solved = sum(s.solved for s in stats)
