@@ -225,26 +225,26 @@ def test_the_robot_cli_passes_the_clause_source_to_algorithm_2(monkeypatch, tmp_
     import robot.loop
     from mlnlite.instruct.sorter import controller
 
-    class Built(Exception):
+    class BuiltError(Exception):
         pass
 
     seen = {}
 
     def spy(**kw):  # stands in for Algorithm2: record its keywords, stop the run
         seen.update(kw)
-        raise Built
+        raise BuiltError
 
     monkeypatch.setattr(controller, "Algorithm2", spy)
-    with pytest.raises(Built):
+    with pytest.raises(BuiltError):
         robot.loop.run(episodes=1, seed=0, out_dir=None, learner="if", structure="learned")
     assert seen["structure"] == "learned"
 
     def no_episodes(**kw):
         seen["cli"] = kw["structure"]
-        raise Built
+        raise BuiltError
 
     monkeypatch.setattr(robot.loop, "run", no_episodes)
-    with pytest.raises(Built):
+    with pytest.raises(BuiltError):
         main(["robot", "run", "--learner", "if", "--structure", "learned",
               "--out", str(tmp_path)])  # fmt: skip
     assert seen["cli"] == "learned"
