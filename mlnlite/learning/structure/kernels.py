@@ -58,50 +58,16 @@ def _gain(z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: floa
 
 
 @numba.njit(cache=True)
-def one_weight_gain(
-    z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, max_iter: int
+def _binary_slope(
+    z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: float
 ) -> tuple[float, float]:
-    """Maximise the pseudo-likelihood gain of one new clause with the other weights fixed.
-
-    Term ``r`` of the pseudo-log-likelihood is ``-softplus(z[r])`` with ``z = -D w``;
-    a new clause with count changes ``c`` (only its nonzero rows are passed) and
-    weight ``u`` makes it ``-softplus(z[r] - c[r] u)``. The gain is concave in ``u``;
-    Newton's method with step halving maximises it (prior ``-precision u^2 / 2``).
-
-    Returns
-    -------
-    u, gain : float
-        The best weight and the gain of the objective there.
-    """
-    u = 0.0
-    f = _gain(z, c, a, precision, 0.0)
-    for _ in range(max_iter):
-        g = -precision * u
-        h = -precision
-        for r in range(len(z)):
-            p = 1.0 / (1.0 + np.exp(-(z[r] - c[r] * u)))  # probability of the flipped world
-            g += a[r] * c[r] * p
-            h -= a[r] * c[r] * c[r] * p * (1.0 - p)
-        if h > -1e-12:
-            h = -1e-12
-        step = -g / h
-        if abs(step) > 20.0:  # a weight moves at most this far per iteration
-            step = 20.0 if step > 0 else -20.0
-        accepted = False
-        for _ in range(30):
-            f_new = _gain(z, c, a, precision, u + step)
-            if f_new >= f:
-                accepted = True
-                break
-            step *= 0.5
-        if not accepted:
-            break
-        u += step
-        if abs(step) < 1e-6 or f_new - f < 1e-12:
-            f = f_new
-            break
-        f = f_new
-    return u, f
+    g = -precision * u
+    h = -precision
+    for r in range(len(z)):
+        p = 1.0 / (1.0 + np.exp(-(z[r] - c[r] * u)))  # probability of the flipped world
+        g += a[r] * c[r] * p
+        h -= a[r] * c[r] * c[r] * p * (1.0 - p)
+    return g, h
 
 
 @numba.njit(cache=True)
@@ -129,6 +95,96 @@ def _grouped_gain(
 
 
 @numba.njit(cache=True)
+def _grouped_slope(
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
+) -> tuple[float, float]:
+    g = -precision * u
+    h = -precision
+    y = z - c * u
+    for t in range(len(a)):
+        lo, hi = ptr[t], ptr[t + 1]
+        norm = _log1p_sum_exp(y, lo, hi)
+        m1 = 0.0
+        m2 = 0.0
+        for k in range(lo, hi):
+            p = np.exp(y[k] - norm)
+            m1 += p * c[k]
+            m2 += p * c[k] * c[k]
+        g += a[t] * m1
+        h -= a[t] * (m2 - m1 * m1)
+    return g, h
+
+
+@numba.njit(cache=True)
+def _maximise(
+    z: np.ndarray,
+    c: np.ndarray,
+    ptr: np.ndarray,
+    a: np.ndarray,
+    precision: float,
+    max_iter: int,
+    grouped: bool,
+) -> tuple[float, float]:
+    """Damped Newton search for the best weight ``u``: binary terms, or groups of moves."""
+
+    def gain(u: float) -> float:
+        if grouped:
+            return _grouped_gain(z, c, ptr, a, precision, u)
+        return _gain(z, c, a, precision, u)
+
+    u = 0.0
+    f = gain(0.0)
+    for _ in range(max_iter):
+        if grouped:
+            g, h = _grouped_slope(z, c, ptr, a, precision, u)
+        else:
+            g, h = _binary_slope(z, c, a, precision, u)
+        if h > -1e-12:
+            h = -1e-12
+        step = -g / h
+        if abs(step) > 20.0:  # a weight moves at most this far per iteration
+            step = 20.0 if step > 0 else -20.0
+        accepted = False
+        f_new = f
+        for _ in range(30):
+            f_new = gain(u + step)
+            if f_new >= f:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            break
+        u += step
+        if abs(step) < 1e-6 or f_new - f < 1e-12:
+            f = f_new
+            break
+        f = f_new
+    return u, f
+
+
+_NO_GROUPS = np.zeros(1, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def one_weight_gain(
+    z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, max_iter: int
+) -> tuple[float, float]:
+    """Maximise the pseudo-likelihood gain of one new clause with the other weights fixed.
+
+    Term ``r`` of the pseudo-log-likelihood is ``-softplus(z[r])`` with ``z = -D w``;
+    a new clause with count changes ``c`` (only its nonzero rows are passed) and
+    weight ``u`` makes it ``-softplus(z[r] - c[r] u)``. The gain is concave in ``u``;
+    Newton's method with step halving maximises it (prior ``-precision u^2 / 2``).
+
+    Returns
+    -------
+    u, gain : float
+        The best weight and the gain of the objective there.
+    """
+    return _maximise(z, c, _NO_GROUPS, a, precision, max_iter, False)
+
+
+@numba.njit(cache=True)
 def one_weight_gain_grouped(
     z: np.ndarray,
     c: np.ndarray,
@@ -146,41 +202,4 @@ def one_weight_gain_grouped(
     move ``m``'s world, so the gain stays concave and the same damped Newton
     search applies.
     """
-    u = 0.0
-    f = _grouped_gain(z, c, ptr, a, precision, 0.0)
-    for _ in range(max_iter):
-        g = -precision * u
-        h = -precision
-        y = z - c * u
-        for t in range(len(a)):
-            lo, hi = ptr[t], ptr[t + 1]
-            norm = _log1p_sum_exp(y, lo, hi)
-            m1 = 0.0
-            m2 = 0.0
-            for k in range(lo, hi):
-                p = np.exp(y[k] - norm)
-                m1 += p * c[k]
-                m2 += p * c[k] * c[k]
-            g += a[t] * m1
-            h -= a[t] * (m2 - m1 * m1)
-        if h > -1e-12:
-            h = -1e-12
-        step = -g / h
-        if abs(step) > 20.0:
-            step = 20.0 if step > 0 else -20.0
-        accepted = False
-        f_new = f
-        for _ in range(30):
-            f_new = _grouped_gain(z, c, ptr, a, precision, u + step)
-            if f_new >= f:
-                accepted = True
-                break
-            step *= 0.5
-        if not accepted:
-            break
-        u += step
-        if abs(step) < 1e-6 or f_new - f < 1e-12:
-            f = f_new
-            break
-        f = f_new
-    return u, f
+    return _maximise(z, c, ptr, a, precision, max_iter, True)

@@ -294,9 +294,11 @@ class Scorer:
         live = self.alive[moves]
         moves, group = moves[live], group[live]
         ptr = np.searchsorted(group, np.arange(len(terms) + 1)).astype(np.int64)
-        cc = np.zeros(self.n_moves)
-        cc[rows] = c
+        # The candidate's count changes on those moves (the changed ones are among them;
+        # both lists ascend), without a dense vector over every move.
+        cc = np.zeros(len(moves))
+        cc[np.searchsorted(moves, rows)] = c
         return one_weight_gain_grouped(
-            z[moves], cc[moves], ptr, self.term_weight[terms],
+            z[moves], cc, ptr, self.term_weight[terms],
             self.prior_precision, max_iter,
         )  # fmt: skip
