@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import resource
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -78,17 +79,45 @@ def load_evidence(args: Any, mln: MLN) -> Database:
     return db
 
 
-def check_output_path(path: str, flag: str) -> Path:
+def input_files(args: Any, flags: Sequence[str]) -> list[tuple[str, str]]:
+    """Return ``(flag, path)`` for every file the given flags (``-i``, ``-e``, ...) name."""
+    out = []
+    for flag in flags:
+        value = getattr(args, flag.lstrip("-"), None)
+        for path in split_list(value or ""):
+            out.append((flag, path))
+    return out
+
+
+def check_output_path(path: str, flag: str, inputs: Sequence[tuple[str, str]] = ()) -> Path:
     """Refuse an output path that cannot be written, before any work is done.
 
     The directory must exist and the path must not be a directory; an existing
-    file must be writable. Raises :class:`~mlnlite.errors.MLNFileError`.
+    file must be writable; it must not be one of ``inputs`` (``(flag, path)``
+    pairs: writing results over the model or the evidence would destroy it), by
+    resolved path or by ``os.path.samefile`` (hard links). Raises
+    :class:`~mlnlite.errors.MLNFileError`.
     """
     import os
 
     from mlnlite.errors import MLNFileError
 
     p = Path(path)
+    for in_flag, in_path in inputs:
+        if not in_path:
+            continue
+        same = os.path.realpath(in_path) == os.path.realpath(path)
+        if not same and p.exists() and Path(in_path).exists():
+            try:
+                same = os.path.samefile(in_path, path)
+            except OSError:
+                same = False
+        if same:
+            raise MLNFileError(
+                f"{flag} {path} is the input file given to {in_flag}: writing it would "
+                "overwrite the input",
+                suggestion=f"give {flag} another file name",
+            )
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise MLNFileError(

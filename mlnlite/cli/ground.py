@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from mlnlite.cli.common import (
     add_memory_argument,
     add_model_arguments,
     check_output_path,
+    input_files,
     load_evidence,
     load_model,
     peak_rss_mb,
@@ -18,7 +18,6 @@ from mlnlite.cli.common import (
     split_list,
     warn,
 )
-from mlnlite.errors import MLNFileError
 
 # The grounder's default, repeated here so the parser is built without importing numpy.
 DEFAULT_MAX_CLAUSES = 50_000_000
@@ -53,10 +52,14 @@ def run(args: Any) -> int:
     from mlnlite.grounding import ground
     from mlnlite.grounding.components import component_labels
     from mlnlite.grounding.export import write_cnf, write_wcnf
+    from mlnlite.io.atomic import atomic_output
 
+    inputs = input_files(args, ("-i", "-e"))
     for flag, path in (("--wcnf", args.wcnf), ("--cnf", args.cnf)):
         if path:
-            check_output_path(path, flag)
+            check_output_path(path, flag, inputs)
+    if args.wcnf and args.cnf:
+        check_output_path(args.cnf, "--cnf", [("--wcnf", args.wcnf)])
     t0 = time.perf_counter()
     mln = load_model(args)
     db = load_evidence(args, mln)
@@ -95,12 +98,9 @@ def run(args: Any) -> int:
     for c in range(min(args.show, net.n_clauses)):
         w = "hard" if net.hard[c] else f"{net.weights[c]:.4g}"
         print(f"  {w:>8}  {net.clause_text(c)}")
-    for flag, writer in ((args.wcnf, write_wcnf), (args.cnf, write_cnf)):
+    for name, flag, writer in (("--wcnf", args.wcnf, write_wcnf), ("--cnf", args.cnf, write_cnf)):
         if flag:
-            try:
-                with Path(flag).open("w", encoding="utf-8") as fh:
-                    writer(net, fh)
-            except OSError as e:
-                raise MLNFileError(f"cannot write {flag}: {e.strerror}") from None
+            with atomic_output(flag, name) as fh:
+                writer(net, fh)
             print(f"wrote {flag}")
     return 0

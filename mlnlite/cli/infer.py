@@ -22,7 +22,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mlnlite.cli.common import check_output_path, load_evidence, load_model, split_list, warn
+from mlnlite.cli.common import (
+    check_output_path,
+    input_files,
+    load_evidence,
+    load_model,
+    split_list,
+    warn,
+)
 from mlnlite.errors import MLNFileError, MLNValueError
 
 
@@ -162,7 +169,7 @@ def _on_grounded(net: Any, lazy: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     """Read, ground, infer and write; return the exit status (130 when interrupted)."""
     _check_flags(args)
-    check_output_path(args.r, "-r")
+    check_output_path(args.r, "-r", input_files(args, ("-i", "-e", "-f")))
     from mlnlite.grounding.network import query_values
     from mlnlite.inference import Budget, ChainOptions, WalksatOptions, infer_map, infer_marginals
     from mlnlite.io.result_writer import write_result
@@ -199,8 +206,11 @@ def run(args: argparse.Namespace) -> int:
             _say(f"the evidence alone breaks {ans.evidence_hard_groundings_broken:,.0f} hard "
                  "groundings (--break-hard)")
         rows = query_values(ans.atoms, res.state.astype(float))
-        n = write_result(args.r, rows, "true" if args.m else "all")
         interrupted = bool(res.stats.get("interrupted"))
+        n = write_result(
+            args.r, rows, "true" if args.m else "all", flag="-r",
+            header=_PARTIAL_MAP if interrupted else None,
+        )
         status = f"lower bound {res.lower_bound:,.4f}, " + (
             "proved optimal" if res.optimal else f"gap {res.gap:,.4f}: not proved optimal"
         )
@@ -234,8 +244,11 @@ def run(args: argparse.Namespace) -> int:
             )
         marg = ans.marginals
         rows = query_values(ans.network, marg.probabilities)
-        n = write_result(args.r, rows, "marginal")
         interrupted = bool(marg.stats.get("interrupted"))
+        n = write_result(
+            args.r, rows, "marginal", flag="-r",
+            header=_PARTIAL_MARGINALS if interrupted else None,
+        )
         _say(_sampling_summary(sampler, marg.stats))
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
     _say(
@@ -244,6 +257,11 @@ def run(args: argparse.Namespace) -> int:
         f"{time.perf_counter() - t0:.2f} s"
     )
     return 130 if interrupted else 0
+
+
+# The first line of a result file written after Ctrl-C (a `//` comment; read_result skips it).
+_PARTIAL_MAP = "partial: interrupted (Ctrl-C); the best state found so far"
+_PARTIAL_MARGINALS = "partial: interrupted (Ctrl-C); marginals from the samples drawn so far"
 
 
 def _sampling_summary(sampler: str, stats: dict[str, Any]) -> str:

@@ -76,12 +76,12 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``learnstruct``; return the exit status."""
-    from mlnlite.cli.common import check_output_path
+    from mlnlite.cli.common import check_output_path, input_files
     from mlnlite.errors import MLNValueError
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.structure import StructureLearner
 
-    check_output_path(args.o, "-o")
+    check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     ne = split_list(args.ne)
     if args.q:
         if ne and set(ne) != set(split_list(args.q)):
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     learner.fit(mln, dbs)
-    learner.write(args.o)
+    learner.write(args.o, "-o")
     print(
         f"learnstruct: {len(learner.added_)} clauses added, {len(learner.clauses_)} in the "
         f"model; {learner.n_candidates_} candidates scored in {time.perf_counter() - t0:.2f} s; "
@@ -122,4 +122,5 @@ def run(args: argparse.Namespace) -> int:
     )
     for w in learner.sampled_clauses_[:3]:
         print(f"note: counts of '{w}' were estimated by sampling", file=sys.stderr)
-    return 0
+    # 130 after Ctrl-C, as the other commands: the file written is the partial model.
+    return 130 if learner.interrupted_ else 0

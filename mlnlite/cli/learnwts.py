@@ -81,11 +81,11 @@ def _split(text: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``learnwts``; return the exit status."""
-    from mlnlite.cli.common import check_output_path
+    from mlnlite.cli.common import check_output_path, input_files
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
-    check_output_path(args.o, "-o")
+    check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     mln = read_mln(args.i)
     dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
     ne = _split(args.ne)
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         learner.fit(mln, dbs)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
-    learner.write(args.o)
+    learner.write(args.o, "-o")
     kind = "generative (pseudo-likelihood)" if args.g else f"discriminative ({learner.method})"
     n_learned = int(learner.training_.learnable.sum())
     wrote = f"wrote {args.o}"

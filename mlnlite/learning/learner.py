@@ -281,13 +281,20 @@ class _Learner:
         self._check_fitted()
         return learned_mln_text(self.training_, self.weights_, header=self._header())
 
-    def write(self, path: str) -> None:
-        """Write the learned model to ``path`` as a ``.mln`` file."""
-        with open(path, "w", encoding="utf-8") as fh:
-            fh.write(self.to_mln())
+    def write(self, path: str, flag: str = "") -> None:
+        """Write the learned model to ``path`` as a ``.mln`` file (replaced whole, atomically)."""
+        from mlnlite.io.atomic import write_text_atomic
+
+        write_text_atomic(path, self.to_mln(), flag)
 
     def _header(self) -> str:
-        return f"learned by mlnlite ({self._owner})"
+        head = f"learned by mlnlite ({self._owner})"
+        if getattr(self, "interrupted_", False):
+            # Said inside the file, not only on stderr: the file outlives the terminal.
+            return f"partial: interrupted (Ctrl-C), the best weights so far; {head}"
+        if not getattr(self, "converged_", True):
+            return f"{head}; stopped before converging: {self.message_}"
+        return head
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "training_"):

@@ -136,7 +136,8 @@ def test_ctrl_c_writes_the_best_state_and_exits_130(tmp_path: Path, mode: list[s
     assert "Traceback" not in err
     assert "interrupted" in err and "partial" in err
     lines = out.read_text().splitlines()
-    assert len(lines) == 12 * 11
+    assert lines[0].startswith("// partial: interrupted")  # said inside the file too
+    assert len(lines) == 1 + 12 * 11
 
 
 def test_printed_map_cost_is_the_cost_of_the_written_state(

@@ -188,6 +188,8 @@ class StructureLearner:
         far in this round's beam search, ``.mln`` text), ``best_gain``, ``seconds``.
     stopped_ : str
         Why the search ended.
+    interrupted_ : bool
+        Ctrl-C ended the search; the written model says ``// partial: ...`` first.
     fit_seconds_ : float
     sampled_clauses_ : list of str
         Clauses whose counts were estimated by sampling.
@@ -420,6 +422,7 @@ class StructureLearner:
         self.n_candidates_ = res.n_candidates
         self.n_too_large_ = res.n_too_large
         self.stopped_ = res.stopped
+        self.interrupted_ = res.stopped.startswith("interrupted")
         self.sampled_clauses_ = sorted(clause_text(c) for c in scorer.sampled)
         self._declarations = model
         from mlnlite.io import parse_mln
@@ -495,6 +498,9 @@ class StructureLearner:
         if not hasattr(self, "clauses_"):
             raise MLNValueError(f"this {self._owner} is not fitted yet: call fit()")
         lines = [f"// learned by mlnlite ({self._owner}): {len(self.clauses_)} clauses"]
+        if self.interrupted_:
+            # Said inside the file, not only on stderr: the file outlives the terminal.
+            lines.insert(0, f"// partial: {self.stopped_}")
         lines += declaration_lines(self._declarations)
         lines.append("")
         added = set(self.added_)
@@ -510,10 +516,11 @@ class StructureLearner:
             lines.append(f"{float(w):.8g} {text}")
         return "\n".join(lines) + "\n"
 
-    def write(self, path: str) -> None:
-        """Write the learned model to ``path``."""
-        with open(path, "w", encoding="utf-8") as fh:
-            fh.write(self.to_mln())
+    def write(self, path: str, flag: str = "") -> None:
+        """Write the learned model to ``path`` (replaced whole, atomically)."""
+        from mlnlite.io.atomic import write_text_atomic
+
+        write_text_atomic(path, self.to_mln(), flag)
 
 
 class _InterruptsAsKeyboard:
