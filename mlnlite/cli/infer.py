@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from mlnlite.cli.common import (
+    add_memory_argument,
     check_output_path,
     input_files,
     load_evidence,
@@ -75,10 +76,7 @@ def register(subparsers: Any) -> None:
         "--max-clauses", type=float, default=None,
         help="refuse a full grounding above this many clauses (MAP then grounds lazily)",
     )
-    p.add_argument(
-        "--max-memory", type=float, default=None, metavar="BYTES",
-        help="the grounder's memory bound, where it has one",
-    )
+    add_memory_argument(p)  # SIZE: 1G, 500M or bytes, as in every command
     p.add_argument("-cw", default="", metavar="P,Q", help="closed-world predicates")
     p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
     p.add_argument(

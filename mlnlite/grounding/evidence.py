@@ -356,7 +356,10 @@ def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
 
 
 def _is_int(text: str) -> bool:
-    return text.lstrip("-").isdigit() and text not in ("-", "")
+    # At most 18 digits: the value must fit the int64 arrays arithmetic runs on; a
+    # longer digit string is a constant's name, never a number.
+    digits = text[1:] if text.startswith("-") else text
+    return digits.isdigit() and len(digits) <= 18
 
 
 def fixed_query_atoms(ev: EvidenceTables) -> FixedAtoms | None:

@@ -328,6 +328,7 @@ class _NetworkBuilder:
                     f"the evidence violates hard clause '{clause.text}' "
                     f"({g.violated} grounding{'s' if g.violated > 1 else ''} false{named})",
                     clause=clause.text,
+                    location=self.prep.mln.formula_location(clause.formula_index),
                     suggestion="check the evidence against this clause",
                 )
             if clause.weight > 0:

@@ -12,11 +12,11 @@ model (:mod:`mlnlite.logic`); it is re-exported here for old import paths.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from mlnlite.errors import MLNEvidenceError, MLNSyntaxError, SourceLocation
-from mlnlite.io.lexer import Token, tokenize
+from mlnlite.io.lexer import MAX_DIGITS, Token, tokenize
 from mlnlite.io.mln_reader import read_file_text
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN
@@ -93,20 +93,54 @@ def _parse_by_line(
                 at = Token("IDENT", m.group(2), lineno, m.start(2) + 1)
                 reader.store(dbs[-1], m.group(2), args, values[m.group(1)], at)
                 continue
+        elif len(raw) > _LONG_LINE:
+            atoms = _plain_atoms(raw)
+            if atoms is not None:
+                for value, name, args, col in atoms:
+                    at = Token("IDENT", name, lineno, col)
+                    reader.store(dbs[-1], name, args, values[value], at)
+                continue
         stripped = raw.strip()
         if not stripped or stripped.startswith("//"):
             continue
-        toks = [
-            replace(t, line=lineno)
-            for t in tokenize(raw, filename)
-            if t.kind not in ("NEWLINE", "EOF")
-        ]
+        toks = tokenize(raw, filename, first_line=lineno)
+        toks.pop()  # EOF (a line has no NEWLINE token)
         if not toks:
             continue
         if toks[0].kind == "DIRECTIVE":
             raise MLNSyntaxError("directives are not allowed in a .db file", reader.loc(toks[0]))
         reader.read_line(toks, dbs[-1])
     return dbs
+
+
+# A line this long with several atoms is read by _plain_atoms, not the tokenizer.
+_LONG_LINE = 1000
+_PLAIN_ATOM = re.compile(r"[\s,]*([!?]?)\s*([^\W\d][\w'\-]*)\s*\(([\w'\-. ,]*)\)")
+_REST = re.compile(r"[\s,]*(?://.*)?$")
+
+
+def _plain_atoms(raw: str) -> list[tuple[str, str, list[str], int]] | None:
+    """Read a line of plain atoms (``P(A,B) !Q(C), R(D)``) in one pass over the line.
+
+    Returns ``(sign, predicate, args, column)`` per atom, or None when the line
+    holds anything else (then the tokenizer reads it and names what is wrong).
+    """
+    out = []
+    pos, n = 0, len(raw)
+    match, constant = _PLAIN_ATOM.match, _FAST_CONSTANT.match
+    while True:
+        m = match(raw, pos)
+        if m is None:
+            break
+        inner = m.group(3)
+        args = [a.strip() for a in inner.split(",")] if inner.strip() else []
+        if not all(constant(a) for a in args):
+            return None
+        out.append((m.group(1), m.group(2), args, m.start(2) + 1))
+        pos = m.end()
+    if pos < n and not _REST.match(raw, pos):
+        return None
+    return out
 
 
 def _is_separator(line: str) -> bool:
@@ -124,10 +158,22 @@ class _DBLineReader:
     mln: MLN
     filename: str
     lines: list[str]
+    _enum_sets: dict[str, frozenset[str]] = field(default_factory=dict)
 
     def loc(self, tok: Token) -> SourceLocation:
         src = self.lines[tok.line - 1] if 0 < tok.line <= len(self.lines) else ""
         return SourceLocation(self.filename, tok.line, tok.column, src)
+
+    def _in_type(self, db: Database, type_name: str, const: str) -> bool:
+        # A set per enumerated type: `const in tuple` per atom would be quadratic in
+        # the type's size (a {1,...,100000} type and as many evidence atoms).
+        enum = self._enum_sets.get(type_name)
+        if enum is None:
+            consts = self.mln.types.get(type_name)
+            if consts is None:
+                return True
+            enum = self._enum_sets[type_name] = frozenset(consts)
+        return const in enum or const in db.type_constants.get(type_name, ())
 
     def read_line(self, toks: list[Token], db: Database) -> None:
         if (
@@ -232,14 +278,55 @@ class _DBLineReader:
                 suggestion=f"it is declared as {decl}",
             )
         for ty, c in zip(decl.arg_types, args, strict=True):
-            if not _in_type(self.mln, db, ty, c):
+            if len(c) > MAX_DIGITS and c.lstrip("-").isdigit():
+                raise MLNSyntaxError(
+                    f"a number of {len(c):,} digits; mlnlite reads at most {MAX_DIGITS:,} "
+                    "(Python's limit for integers read from text)",
+                    self.loc(at),
+                    suggestion="write a shorter constant, or a name that starts with a letter",
+                )
+            if not self._in_type(db, ty, c):
                 # The world has no such atom: keep the file readable, say what was dropped.
                 db.warnings.append(
                     f"{self.loc(at)}: constant '{c}' is not of the enumerated type "
                     f"'{ty}'; evidence atom {name}({','.join(args)}) ignored"
                 )
                 return
-        db.set(name, tuple(args), value)
+        key = tuple(args)
+        before = db.value(name, key)
+        if before != "absent" and before != value:
+            self._contradiction(name, key, before, value, at)
+        db.set(name, key, value)
+
+    def _contradiction(
+        self, name: str, args: tuple[str, ...], before: object, value: float | None, at: Token
+    ) -> None:
+        """Refuse an atom given two different values in one file; name both lines."""
+
+        def shown(v: object) -> str:
+            return {1.0: "true", 0.0: "false", None: "unknown"}.get(v, f"probability {v}")  # type: ignore[call-overload]
+
+        atom = f"{name}({', '.join(args)})"
+        earlier = self._first_mention(name, args, at.line)
+        where = f" (line {earlier})" if earlier else ""
+        raise MLNEvidenceError(
+            f"{atom} is {shown(value)} here but {shown(before)} earlier in the file{where}",
+            self.loc(at),
+            suggestion="keep one of the two lines (give contradicting evidence in separate "
+            "-e files, where a later file overrides an earlier one)",
+        )
+
+    def _first_mention(self, name: str, args: tuple[str, ...], before: int) -> int | None:
+        """Return the first line before ``before`` naming the atom (a scan: errors are rare)."""
+        for n, raw in enumerate(self.lines[: before - 1], start=1):
+            if name not in raw:
+                continue
+            for m in _PLAIN_ATOM.finditer(raw):
+                inner = m.group(3)
+                got = tuple(a.strip() for a in inner.split(",")) if inner.strip() else ()
+                if m.group(2).lstrip("?") == name and got == args:
+                    return n
+        return None
 
     def read_type(self, toks: list[Token], db: Database) -> None:
         """Pracmln extension: ``type = {A, B}`` in a database adds constants to a type."""
@@ -281,9 +368,6 @@ class _DBLineReader:
         return i
 
 
-def _in_type(mln: MLN, db: Database, type_name: str, const: str) -> bool:
-    enum = mln.types.get(type_name)
-    return enum is None or const in enum or const in db.type_constants.get(type_name, ())
 
 
 def _check_constant(mln: MLN, type_name: str, const: str, loc: SourceLocation) -> None:

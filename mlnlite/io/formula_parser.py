@@ -1,5 +1,8 @@
 """Formulas and weights of one ``.mln`` statement, by recursive descent.
 
+Nesting is bounded (:data:`MAX_NESTING`): deeper formulas are refused with a
+located error instead of exhausting Python's stack.
+
 Alchemy's precedence, tightest first: ``!``, ``^`` (and Tuffy's ``,``), ``v``,
 ``=>``, ``<=>``, then the quantifiers, which extend as far right as possible;
 equal precedence groups left to right. LoMRF's ``head :- body`` is
@@ -36,6 +39,38 @@ from mlnlite.logic.syntax import (
 
 QUANTIFIERS = {"exist": "exist", "exists": "exist", "forall": "forall"}
 
+# The deepest formula mlnlite reads: nesting of brackets, quantifiers, '*', function
+# terms and weight expressions while parsing, and the depth of the formula's tree
+# once built (a chain `a => b => c ...` nests to the left). Every later stage
+# (type checking, CNF, grounding) walks the tree recursively; 100 levels is far
+# beyond any model in the wild and far within Python's stack. A run of negations
+# is read in a loop and collapses in pairs (!!F is F), so it does not count.
+MAX_NESTING = 100
+# The tree's depth counts every node down to the variables: twice the nesting.
+MAX_TREE_DEPTH = 2 * MAX_NESTING
+
+
+class FormulaTooDeepError(MLNSyntaxError):
+    """A formula nested deeper than :data:`MAX_NESTING` (never retried as a term)."""
+
+
+def formula_depth(f: Formula | Term) -> int:
+    """Return the depth of a formula's (or term's) tree, without recursion."""
+    deepest = 0
+    stack: list[tuple[object, int]] = [(f, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if isinstance(node, Not):
+            stack.append((node.arg, d + 1))
+        elif isinstance(node, (And, Or, Atom, Func)):
+            stack.extend((a, d + 1) for a in node.args)
+        elif isinstance(node, (Implies, Equiv)):
+            stack.extend(((node.left, d + 1), (node.right, d + 1)))
+        elif isinstance(node, (Exists, Forall)):
+            stack.append((node.body, d + 1))
+    return deepest
+
 _COMPARISONS = {"=", "!=", "=/=", "<", ">", "<=", ">=", "=="}
 
 
@@ -58,6 +93,21 @@ class FormulaParser:
         self.pos = 0
         self.reader = reader
         self.atom_locations: list[tuple[Atom, Token]] = []
+        self.depth = 0
+
+    def enter(self, tok: Token) -> None:
+        """Count one more level of nesting at ``tok``; refuse beyond :data:`MAX_NESTING`."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise FormulaTooDeepError(
+                f"formula nested more than {MAX_NESTING} levels deep here",
+                self.reader.loc(tok),
+                suggestion="remove redundant brackets, or split the formula into several",
+            )
+
+    def leave(self) -> None:
+        """Close the level :meth:`enter` opened."""
+        self.depth -= 1
 
     # ------------------------------------------------------------ helpers
     def peek(self, k: int = 0) -> Token:
@@ -124,6 +174,19 @@ class FormulaParser:
         if self.peek().kind == "EOF" or (tok.text == "(" and self.peek().kind == "OP"):
             self.pos = start
             return None
+        spelled_infinite = any(
+            t.text in ("log", "logx", "float") for t in self.toks[start : self.pos]
+        )
+        if math.isnan(value) or (math.isinf(value) and not spelled_infinite):
+            # 1e400 is no weight: a float overflows to inf, which would silently make
+            # the formula hard. Only pracmln's log(0) and float('inf') mean "hard".
+            written = " ".join(t.text for t in self.toks[start : self.pos])
+            raise MLNSyntaxError(
+                f"weight {written} is not a finite number"
+                + ("" if math.isnan(value) else " (beyond the largest float, about 1.8e308)"),
+                self.reader.loc(tok),
+                suggestion="give a finite weight, or make the formula hard with a final '.'",
+            )
         return value
 
     def _operand_follows(self) -> bool:
@@ -155,11 +218,19 @@ class FormulaParser:
 
     def weight_atom(self) -> float:
         """Parse a number, a signed weight, ``log(...)``, ``float(...)`` or ``( ... )``."""
+        sign = 1.0
+        while self.peek().text in ("-", "+"):  # a loop: "- - - 1" must not recurse per sign
+            sign = -sign if self.next().text == "-" else sign
         tok = self.peek()
-        if tok.text in ("-", "+"):
-            self.next()
-            v = self.weight_atom()
-            return -v if tok.text == "-" else v
+        if tok.text == "(" or (tok.kind == "IDENT" and self.peek(1).text == "("):
+            self.enter(tok)
+            try:
+                return sign * self._weight_primary(tok)
+            finally:
+                self.leave()
+        return sign * self._weight_primary(tok)
+
+    def _weight_primary(self, tok: Token) -> float:
         if tok.kind == "NUMBER":
             self.next()
             return float(tok.text)
@@ -228,9 +299,26 @@ class FormulaParser:
         """Parse ``!unary``, a quantifier, ``*atom``, ``( formula )`` or an atom."""
         tok = self.peek()
         if tok.kind == "OP" and tok.text == "!":
-            self.next()
-            return Not(self.unary())
-        if tok.kind == "IDENT" and tok.text.lower() in QUANTIFIERS and self._quantifier_ahead():
+            negations = 0
+            while self.peek().kind == "OP" and self.peek().text == "!":
+                self.next()
+                negations += 1
+            inner = self.unary()
+            return Not(inner) if negations % 2 else inner
+        quantifier = (
+            tok.kind == "IDENT" and tok.text.lower() in QUANTIFIERS and self._quantifier_ahead()
+        )
+        if not (quantifier or (tok.kind == "OP" and tok.text in ("*", "("))):
+            return self.atomic()
+        self.enter(tok)
+        try:
+            return self._nested(tok, quantifier)
+        finally:
+            self.leave()
+
+    def _nested(self, tok: Token, quantifier: bool) -> Formula:
+        """Parse a quantifier, ``*atom`` or ``( formula )`` (one level of nesting)."""
+        if quantifier:
             return self.quantified()
         if tok.kind == "OP" and tok.text == "*":
             self.next()
@@ -240,7 +328,13 @@ class FormulaParser:
                     "'*' (sign enumeration) must stand before a predicate atom",
                     self.reader.loc(tok),
                 )
-            return Atom(inner.predicate, inner.args, star=True)
+            starred = Atom(inner.predicate, inner.args, star=True)
+            # The starred atom is a new object: give it the inner atom's location.
+            for atom, where in reversed(self.atom_locations):
+                if atom is inner:
+                    self.atom_locations.append((starred, where))
+                    break
+            return starred
         if tok.kind == "OP" and tok.text == "(":
             start = self.pos
             self.next()
@@ -250,16 +344,23 @@ class FormulaParser:
                 self.expect(")", "')'")
                 if not self.is_op(*_COMPARISONS, "+", "-", "*", "/", "%"):
                     return f
+            except FormulaTooDeepError:
+                raise
             except MLNSyntaxError as e:
                 first_error = e
             # Perhaps a parenthesised term, as in "(x + 1) > y".
             self.pos = start
+            self.leave()  # the term's own bracket counts this level again
             try:
                 return self.atomic()
+            except FormulaTooDeepError:
+                raise
             except MLNSyntaxError:
                 if first_error is not None:
                     raise first_error from None
                 raise
+            finally:
+                self.depth += 1
         return self.atomic()
 
     def _quantifier_ahead(self) -> bool:
@@ -353,6 +454,15 @@ class FormulaParser:
     def primary_term(self) -> Term:
         """Parse ``+var``, a constant, a variable, ``f(args)`` or ``( term )``."""
         tok = self.peek()
+        if tok.text == "(" or (tok.kind == "IDENT" and self.peek(1).text == "("):
+            self.enter(tok)
+            try:
+                return self._primary_term(tok)
+            finally:
+                self.leave()
+        return self._primary_term(tok)
+
+    def _primary_term(self, tok: Token) -> Term:
         if tok.kind == "OP" and tok.text == "+" and self.peek(1).kind == "IDENT":
             self.next()
             name_tok = self.next()

@@ -10,7 +10,7 @@ parser decides). Lines starting with ``#`` are ``DIRECTIVE`` tokens
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from mlnlite.errors import MLNSyntaxError, SourceLocation
 
@@ -31,9 +31,12 @@ _DIGIT_WORD = re.compile(r"\d+(?:\.\d+)?[A-Za-z_][\w'\-]*(?:\.[\w'\-]+)*")
 _SQ_STRING = re.compile(r"'[^'\n]*'")
 
 
-@dataclass(frozen=True)
-class Token:
-    """One token: its kind, its text, and where it starts (1-based line and column)."""
+class Token(NamedTuple):
+    """One token: its kind, its text, and where it starts (1-based line and column).
+
+    A named tuple, not a dataclass: a 4 MB evidence line has a million tokens,
+    and a tuple is built several times faster.
+    """
 
     kind: str  # NUMBER IDENT STRING OP NEWLINE DIRECTIVE EOF
     text: str
@@ -44,11 +47,17 @@ class Token:
         return f"{self.kind}({self.text!r}@{self.line}:{self.column})"
 
 
+# The longest number token read: Python refuses int() of longer digit strings.
+MAX_DIGITS = 4300
+
+_SPACE = r"[ \t\r\f\v\ufeff]*"
+# Whitespace before a token is part of its match, so a line costs one step a token.
 _MASTER = re.compile(
-    "|".join(
+    _SPACE
+    + "(?:"
+    + "|".join(
         [
             r"(?P<nl>\n)",
-            r"(?P<ws>[ \t\r\f\v\ufeff]+)",
             r"(?P<lc>//[^\n]*)",
             r"(?P<bc>/\*.*?\*/)",
             r"(?P<dir>#[^\n]*)",
@@ -59,30 +68,40 @@ _MASTER = re.compile(
             r"(?P<dw>" + _DIGIT_WORD.pattern + ")",
             r"(?P<id>" + _IDENT.pattern + ")",
             r"(?P<op>" + "|".join(re.escape(o) for o in _OPERATORS) + ")",
+            r"(?P<end>\Z)",
         ]
-    ),
+    )
+    + ")",
     re.DOTALL,
 )
+_SPACES = re.compile(_SPACE)
 _KIND = {"str": "STRING", "sq": "STRING", "dw": "IDENT", "num": "NUMBER", "id": "IDENT", "op": "OP"}
 
 
-def tokenize(text: str, filename: str) -> list[Token]:
-    """Split ``text`` into tokens; raise :class:`MLNSyntaxError` where no token fits."""
-    lines = text.split("\n")
+def tokenize(text: str, filename: str, first_line: int = 1) -> list[Token]:
+    """Split ``text`` into tokens; raise :class:`MLNSyntaxError` where no token fits.
+
+    ``first_line`` is the line number of the text's first line (a ``.db`` reader
+    tokenises one line of a file at a time).
+    """
     tokens: list[Token] = []
-    line, line_start, pos, n = 1, 0, 0, len(text)
+    line, line_start, pos, n = first_line, 0, 0, len(text)
     at_line_start = True
     append = tokens.append
 
     def loc(at: int) -> SourceLocation:
-        ln = text.count("\n", 0, at) + 1
+        ln = text.count("\n", 0, at)
         start = text.rfind("\n", 0, at) + 1
-        return SourceLocation(filename, ln, at - start + 1, lines[ln - 1])
+        end = text.find("\n", at)
+        source = text[start : n if end < 0 else end]
+        return SourceLocation(filename, first_line + ln, at - start + 1, source)
 
     match = _MASTER.match
+    kinds = _KIND
     while pos < n:
         m = match(text, pos)
         if m is None:
+            pos = _SPACES.match(text, pos).end()  # type: ignore[union-attr]
             c = text[pos]
             if text.startswith("/*", pos):
                 raise MLNSyntaxError("unterminated comment: '/*' is never closed by '*/'", loc(pos))
@@ -93,25 +112,36 @@ def tokenize(text: str, filename: str) -> list[Token]:
             raise MLNSyntaxError(f"unexpected character {c!r}", loc(pos))
         kind = m.lastgroup
         end = m.end()
+        if kind == "end":
+            pos = end
+            break
+        start = m.start(kind)  # type: ignore[arg-type]
         if kind == "nl":
-            append(Token("NEWLINE", "\n", line, pos - line_start + 1))
+            append(Token("NEWLINE", "\n", line, start - line_start + 1))
             line += 1
             line_start = end
             at_line_start = True
-        elif kind == "ws" or kind == "lc":
+        elif kind == "lc":
             pass
         elif kind == "bc":
-            newlines = text.count("\n", pos, end)
+            newlines = text.count("\n", start, end)
             if newlines:
                 line += newlines
-                line_start = text.rfind("\n", pos, end) + 1
+                line_start = text.rfind("\n", start, end) + 1
         elif kind == "dir":
             if not at_line_start:
-                raise MLNSyntaxError("unexpected character '#'", loc(pos))
-            append(Token("DIRECTIVE", m.group().rstrip(), line, pos - line_start + 1))
+                raise MLNSyntaxError("unexpected character '#'", loc(start))
+            append(Token("DIRECTIVE", text[start:end].rstrip(), line, start - line_start + 1))
         else:
             at_line_start = False
-            append(Token(_KIND[kind], m.group(), line, pos - line_start + 1))  # type: ignore[index]
+            if kind == "num" and end - start > MAX_DIGITS:
+                raise MLNSyntaxError(
+                    f"a number of {end - start:,} characters; mlnlite reads at most "
+                    f"{MAX_DIGITS:,} (Python's limit for integers read from text)",
+                    loc(start),
+                    suggestion="write a shorter constant, or a name that starts with a letter",
+                )
+            append(Token(kinds[kind], text[start:end], line, start - line_start + 1))  # type: ignore[index]
         pos = end
     append(Token("EOF", "", line, pos - line_start + 1))
     return tokens

@@ -21,6 +21,9 @@ from __future__ import annotations
 
 import math
 import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +34,14 @@ from mlnlite.errors import (
     MLNSyntaxError,
     SourceLocation,
 )
-from mlnlite.io.formula_parser import QUANTIFIERS, FormulaParser
+from mlnlite.io.formula_parser import (
+    MAX_NESTING,
+    MAX_TREE_DEPTH,
+    QUANTIFIERS,
+    FormulaParser,
+    FormulaTooDeepError,
+    formula_depth,
+)
 from mlnlite.io.lexer import Token, tokenize
 from mlnlite.io.type_check import TypeChecker
 from mlnlite.logic.model import MLN
@@ -117,8 +127,10 @@ def _check_weight_word(toks: list[Token], reader: _MLNReader) -> None:
         )
 
 
-# An integer type with more constants cannot be grounded, and would fill memory as text.
-MAX_RANGE = 10_000_000
+# The most constants an integer range `{1,...,n}` expands to. Each is kept as text
+# (a million take ~0.1 GB and a second); a type larger than that cannot be grounded
+# with any predicate of two of its arguments anyway.
+MAX_RANGE = 1_000_000
 
 
 @dataclass
@@ -277,12 +289,19 @@ class _MLNReader:
                     raise MLNSyntaxError(
                         "an integer range needs integer bounds, as in {1,...,20}", self.loc(t)
                     )
+                if max(len(lo), len(hi_tok.text)) > 18:
+                    raise MLNSyntaxError(
+                        "an integer range's bounds must have at most 18 digits",
+                        self.loc(t),
+                        suggestion="integers are grounded as 64-bit numbers",
+                    )
                 if int(hi_tok.text) - int(lo) > MAX_RANGE:
                     raise MLNSyntaxError(
                         f"the integer range {lo},...,{hi_tok.text} has more than "
                         f"{MAX_RANGE:,} constants",
                         self.loc(t),
-                        suggestion="a type that large cannot be grounded; narrow the range",
+                        suggestion="narrow the range (mlnlite expands at most "
+                        f"{MAX_RANGE:,} integers)",
                     )
                 consts.extend(str(v) for v in range(int(lo) + 1, int(hi_tok.text) + 1))
                 i += 3
@@ -301,13 +320,13 @@ class _MLNReader:
                         self.loc(items[i]),
                     )
                 i += 1
-        prev = self.mln.types.get(name)
-        merged = list(prev or ()) + [c for c in consts if c not in (prev or ())]
+        # An ordered set: earlier constants first, each once (a dict, not `in list`,
+        # which would be quadratic for a large range).
+        merged = dict.fromkeys(self.mln.types.get(name) or ())
+        merged.update(dict.fromkeys(consts))
         # Constants already collected for a then-unenumerated type must belong to it.
-        for c in self.mln.type_constants.pop(name, []):
-            if c not in merged:
-                merged.append(c)
-        self.mln.types[name] = tuple(dict.fromkeys(merged))
+        merged.update(dict.fromkeys(self.mln.type_constants.pop(name, [])))
+        self.mln.types[name] = tuple(merged)
 
     def is_probability_constraint(self, toks: list[Token]) -> bool:
         """Pracmln's ``P(formula) = 0.1``."""
@@ -382,6 +401,11 @@ class _MLNReader:
 
     # ------------------------------------------------------------ formulas
     def formula_statement(self, toks: list[Token]) -> None:
+        # Up to MAX_NESTING levels take ~7 parser frames each: make room for them.
+        with _recursion_room(8 * MAX_NESTING + 200):
+            self._formula_statement(toks)
+
+    def _formula_statement(self, toks: list[Token]) -> None:
         p = FormulaParser(toks, self)
         fixed = self.fix_next_weight
         self.fix_next_weight = False
@@ -412,7 +436,16 @@ class _MLNReader:
                 self.loc(tok),
                 suggestion="expected a connective (^, v, =>, <=>) or the end of the line",
             )
-        var_types = TypeChecker(self, p.atom_locations).check(formula)
+        depth = formula_depth(formula)
+        if depth > MAX_TREE_DEPTH:
+            # A long chain `a => b => ...` (left-nested) is deep although flat to read.
+            raise FormulaTooDeepError(
+                f"formula {depth:,} levels deep; mlnlite reads at most {MAX_TREE_DEPTH} "
+                "(each => or <=> of a chain, and each arithmetic operator, nests one level)",
+                self.loc(toks[0]),
+                suggestion="add brackets to balance the chain, or split the formula",
+            )
+        var_types = TypeChecker(self, p.atom_locations, toks[0]).check(formula)
         if weight is not None and math.isinf(weight):
             # pracmln's log(0) / float('inf'): a hard formula (negated for -inf).
             formula = formula if weight > 0 else Not(formula)
@@ -421,6 +454,19 @@ class _MLNReader:
             WeightedFormula(formula, weight, hard, fixed and not hard, self.loc(toks[0]))
         )
         self.mln.formula_types.append(var_types)
+
+
+@contextmanager
+def _recursion_room(frames: int) -> Iterator[None]:
+    """Let the next ``frames`` Python calls nest without RecursionError (restored after)."""
+    old = sys.getrecursionlimit()
+    # A few thousand frames are far within the C stack (and Python 3.11+ frames of
+    # pure Python calls do not use it at all).
+    sys.setrecursionlimit(old + frames)
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(old)
 
 
 def _is_int(text: str) -> bool:

@@ -35,8 +35,12 @@ from mlnlite.logic.syntax import (
 class TypeChecker:
     """Resolve predicates, check arities and infer one type per variable."""
 
-    def __init__(self, reader: Any, atom_locations: list[tuple[Atom, Token]]) -> None:
+    def __init__(
+        self, reader: Any, atom_locations: list[tuple[Atom, Token]], statement: Token | None = None
+    ) -> None:
         self.reader = reader
+        # Where the formula starts: the location of an error no atom's token pins down.
+        self.statement = statement
         self.mln = reader.mln
         self.locs = {id(a): t for a, t in atom_locations}
         self.types: dict[str, str] = {}
@@ -45,7 +49,11 @@ class TypeChecker:
 
     def loc(self, atom: Atom) -> SourceLocation | None:
         """Return where an atom of the formula was written."""
-        tok = self.locs.get(id(atom))
+        return self.at(self.locs.get(id(atom)))
+
+    def at(self, tok: Token | None) -> SourceLocation | None:
+        """Return the location of ``tok``, or of the formula's start when it is None."""
+        tok = tok or self.statement
         return self.reader.loc(tok) if tok else None
 
     def check(self, f: Formula) -> dict[str, str]:
@@ -68,7 +76,7 @@ class TypeChecker:
                 elif ta and tb and ta != tb and not (_numeric(ta) and _numeric(tb)):
                     raise MLNTypeError(
                         f"comparing '{a}' of type '{ta}' with '{b}' of type '{tb}'",
-                        self.reader.loc(tok) if tok else None,
+                        self.at(tok),
                     )
         for a, b, tok in self.equal:
             for t in (a, b):
@@ -77,7 +85,7 @@ class TypeChecker:
                         raise MLNTypeError(
                             f"cannot tell the type of variable '{v.name}': it appears only "
                             "in comparisons",
-                            self.reader.loc(tok) if tok else None,
+                            self.at(tok),
                             suggestion="use it in a predicate too",
                         )
         # Constants in comparisons belong to the other side's type.
@@ -85,7 +93,7 @@ class TypeChecker:
             for x, y in ((a, b), (b, a)):
                 ty = self.term_type(y)
                 if isinstance(x, Const) and ty:
-                    self.mln.add_constant(ty, x.name, self.reader.loc(tok) if tok else None)
+                    self.mln.add_constant(ty, x.name, self.at(tok))
         return dict(self.types)
 
     def walk(self, f: Formula) -> None:
@@ -150,7 +158,7 @@ class TypeChecker:
 
     def term(self, t: Term, ty: str | None, tok: Token | None) -> None:
         """Give a term the type ``ty`` of its position (or check it has it)."""
-        loc = self.reader.loc(tok) if tok else None
+        loc = self.at(tok)
         if isinstance(t, Var):
             if ty is not None:
                 self.assign(t.name, ty, tok)
@@ -202,7 +210,7 @@ class TypeChecker:
             where = f" (first used as '{old}' at line {first.line})" if first else ""
             raise MLNTypeError(
                 f"variable '{var}' is used at two types, '{old}' and '{ty}'{where}",
-                self.reader.loc(tok) if tok else None,
+                self.at(tok),
             )
         return False
 

@@ -57,6 +57,12 @@ class MLN:
             )
         return decl
 
+    def formula_location(self, index: int) -> SourceLocation | None:
+        """Where formula ``index`` was written (None for added clauses)."""
+        if 0 <= index < len(self.formulas):
+            return self.formulas[index].location
+        return None
+
     def suggest(self, name: str) -> str | None:
         """Return "did you mean ..." text for a misspelt predicate name, if one is close."""
         names = list(self.predicates)

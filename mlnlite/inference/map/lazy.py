@@ -201,6 +201,7 @@ class LazyClauseSource:
                         f"the evidence violates hard clause '{clause.text}' ({n_bad} "
                         f"grounding{'s' if n_bad > 1 else ''} false)",
                         clause=clause.text,
+                        location=self.mln.formula_location(clause.formula_index),
                         suggestion="check the evidence against this clause",
                     )
                 if self.calls == 0:  # the same groundings come back every call
