@@ -133,6 +133,25 @@ def check_output_path(path: str, flag: str, inputs: Sequence[tuple[str, str]] = 
     return p
 
 
+def refuse_bad_flags(checks: Sequence[tuple[str, object, bool, str]]) -> None:
+    """Raise one message for the first ``(flag, value, ok, allowed)`` whose ``ok`` is false.
+
+    Called before any file is read, so a bad number costs no work.
+    """
+    from mlnlite.errors import MLNValueError
+
+    for flag, value, ok, allowed in checks:
+        if not ok:
+            raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
+
+
+def finite(x: float | None) -> bool:
+    """Say whether ``x`` is a finite number (argparse's float() accepts nan and inf)."""
+    import math
+
+    return x is not None and math.isfinite(x)
+
+
 def positive_int(text: str) -> int:
     """Parse an int >= 1; argparse type."""
     try:

@@ -14,6 +14,7 @@ from mlnlite.cli.common import (
     load_evidence,
     load_model,
     peak_rss_mb,
+    refuse_bad_flags,
     shorten,
     split_list,
     warn,
@@ -54,6 +55,11 @@ def run(args: Any) -> int:
     from mlnlite.grounding.export import write_cnf, write_wcnf
     from mlnlite.io.atomic import atomic_output
 
+    refuse_bad_flags([
+        ("--max-clauses", args.max_clauses, args.max_clauses >= 1,  # false for nan
+         "a number in the range [1, inf)"),
+        ("--show", args.show, args.show >= 0, "an int in the range [0, inf)"),
+    ])  # fmt: skip
     inputs = input_files(args, ("-i", "-e"))
     for flag, path in (("--wcnf", args.wcnf), ("--cnf", args.cnf)):
         if path:

@@ -142,6 +142,11 @@ def _check_flags(args: argparse.Namespace) -> None:
             raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
     if not args.q and not args.f:
         raise MLNValueError("no query: give query predicates or atoms with -q, or a file with -f")
+    if args.q and not split_list(args.q) and not args.f:
+        raise MLNValueError(
+            f"-q {args.q!r} names no query predicate or atom",
+            suggestion="give predicates as -q Pred,Other or atoms as -q 'Pred(A,B)'",
+        )
 
 
 def _say(text: str) -> None:
@@ -177,6 +182,11 @@ def run(args: argparse.Namespace) -> int:
     db = load_evidence(args, mln)  # several -e files are one world's evidence
     warn(mln.warnings + db.warnings)
     queries = _queries(args)
+    if not queries:
+        raise MLNValueError(
+            f"no query: -f {args.f} holds no query atom" if args.f else "no query",
+            suggestion="give query predicates with -q Pred,... or atoms in the -f file",
+        )
     cw, ow = split_list(args.cw), split_list(args.ow)
     if args.lazy and not (args.m or args.a):
         raise MLNValueError("--lazy is for MAP inference: add -m or -a")

@@ -74,6 +74,36 @@ def register(subparsers: Any) -> None:
     p.set_defaults(run=run)
 
 
+def _check_flags(args: argparse.Namespace) -> None:
+    """Refuse numbers the search cannot use, before any file is read."""
+    from mlnlite.cli.common import finite, refuse_bad_flags
+
+    def at_least(v: int | None, lo: int) -> bool:
+        return v is None or v >= lo
+
+    tl = args.time_limit
+    refuse_bad_flags([
+        ("-penalty", args.penalty, finite(args.penalty) and args.penalty >= 0,
+         "a finite number in the range [0, inf)"),
+        ("-minWt", args.minWt, finite(args.minWt) and args.minWt >= 0,
+         "a finite number in the range [0, inf)"),
+        ("-priorStdDev", args.priorStdDev, finite(args.priorStdDev) and args.priorStdDev > 0,
+         "a finite number in the range (0, inf)"),
+        ("-fractAtoms", args.fractAtoms, finite(args.fractAtoms) and 0 < args.fractAtoms <= 1,
+         "a number in the range (0, 1]"),
+        ("-beamSize", args.beamSize, at_least(args.beamSize, 1), "an int in the range [1, inf)"),
+        ("-maxVars", args.maxVars, at_least(args.maxVars, 1), "an int in the range [1, inf)"),
+        ("-maxNumPredicates", args.maxNumPredicates, at_least(args.maxNumPredicates, 1),
+         "an int in the range [1, inf)"),
+        ("-maxCandidateRows", args.maxCandidateRows, at_least(args.maxCandidateRows, 1),
+         "an int in the range [1, inf)"),
+        ("--max-rounds", args.max_rounds, at_least(args.max_rounds, 0),
+         "an int in the range [0, inf)"),
+        ("--time-limit", tl, tl is None or (tl > 0 and tl == tl),
+         "a number of seconds in the range (0, inf)"),
+    ])  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``learnstruct``; return the exit status."""
     from mlnlite.cli.common import check_output_path, input_files
@@ -81,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.structure import StructureLearner
 
+    _check_flags(args)
     check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     ne = split_list(args.ne)
     if args.q:

@@ -7,6 +7,9 @@
 
 Progress goes to stderr; the learned model (each original formula as a comment,
 its clauses with their learned weights) to ``-o``; a summary line to stderr.
+Exit status: 0 learned (converged, or stopped by a limit, as the summary says);
+1 bad input, or the optimiser failed (L-BFGS-B's "ABNORMAL"/"ERROR": the last
+weights are written, their file says they did not converge); 130 after Ctrl-C.
 """
 
 from __future__ import annotations
@@ -79,12 +82,42 @@ def _split(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
+def _check_flags(args: argparse.Namespace) -> None:
+    """Refuse numbers the optimisers cannot use, before any file is read."""
+    from mlnlite.cli.common import finite, refuse_bad_flags
+
+    std = args.priorStdDev
+    refuse_bad_flags([
+        ("-priorMean", args.priorMean, finite(args.priorMean), "a finite number"),
+        ("-priorStdDev", std, std is None or (finite(std) and std > 0),
+         "a finite number in the range (0, inf)"),
+        ("-gConvThresh", args.gConvThresh, finite(args.gConvThresh) and args.gConvThresh >= 0,
+         "a finite number in the range [0, inf)"),
+        ("-gMaxIter", args.gMaxIter, args.gMaxIter >= 1, "an int in the range [1, inf)"),
+        ("-dNumIter", args.dNumIter, args.dNumIter >= 1, "an int in the range [1, inf)"),
+        ("--samples", args.samples, args.samples >= 1, "an int in the range [1, inf)"),
+        ("--time-limit", args.time_limit,
+         args.time_limit is None or (args.time_limit > 0 and args.time_limit == args.time_limit),
+         "a number of seconds in the range (0, inf)"),
+    ])  # fmt: skip
+    if args.ne and not _split(args.ne):
+        raise MLNValueError(f"-ne {args.ne!r} names no predicate")
+    if args.q and not _split(args.q):
+        raise MLNValueError(f"-q {args.q!r} names no predicate")
+
+
+def _optimiser_failed(message: str) -> bool:
+    """Say whether L-BFGS-B's message is a failure, not a stop (scipy: "ABNORMAL", "ERROR")."""
+    return message.startswith(("ABNORMAL", "ERROR"))
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``learnwts``; return the exit status."""
     from mlnlite.cli.common import check_output_path, input_files
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
+    _check_flags(args)
     check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     mln = read_mln(args.i)
     dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
@@ -144,4 +177,15 @@ def run(args: argparse.Namespace) -> int:
         f"{learner.message_}; {wrote}",
         file=sys.stderr,
     )
-    return 130 if learner.interrupted_ else 0
+    if learner.interrupted_:
+        return 130
+    if _optimiser_failed(str(learner.message_)):
+        # Not a success: the line search or the optimiser's own checks failed. The
+        # weights are kept (their file says "stopped before converging"), the status is 1.
+        print(
+            f"error: the optimiser failed ({learner.message_}); {args.o} holds its last "
+            "weights, not converged (check the training data for contradictions, or try -d)",
+            file=sys.stderr,
+        )
+        return 1
+    return 0

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from mlnlite.errors import MLNEvidenceError, MLNSyntaxError, SourceLocation
 from mlnlite.io.lexer import MAX_DIGITS, Token, tokenize
-from mlnlite.io.mln_reader import read_file_text
+from mlnlite.io.mln_reader import read_file_text, refuse_wrong_kind
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN
 
@@ -33,7 +33,9 @@ def read_db(path: str | Path, mln: MLN) -> Database:
 def read_dbs(path: str | Path, mln: MLN, *, split: bool = True) -> list[Database]:
     """Read a ``.db`` file into one database per ``---``-separated section."""
     p = Path(path)
-    return parse_dbs(read_file_text(p), mln, str(p), split=split)
+    text = read_file_text(p)
+    refuse_wrong_kind(p, text, ".mln", "a model file", "evidence", "-i")
+    return parse_dbs(text, mln, str(p), split=split)
 
 
 def parse_db(text: str, mln: MLN, filename: str = "<string>") -> Database:

@@ -84,8 +84,27 @@ def read_mln(path: str | Path, *more: str | Path) -> MLN:
     mln = MLN()
     for p in (path, *more):
         p = Path(p)
-        _MLNReader(mln, str(p), p.parent, include_stack=(p.resolve(),)).read(read_file_text(p))
+        text = read_file_text(p)
+        refuse_wrong_kind(p, text, ".db", "an evidence file", "the model (-i)", "-e")
+        _MLNReader(mln, str(p), p.parent, include_stack=(p.resolve(),)).read(text)
     return mln
+
+
+def refuse_wrong_kind(path: Path, text: str, suffix: str, what: str, role: str, flag: str) -> None:
+    """Refuse a file named ``*.db`` read as a model (or ``*.mln`` read as evidence).
+
+    Atoms of a ``.db`` file also parse as ``.mln`` declarations and formulas, so
+    without this a swapped ``-i`` and ``-e`` runs on a meaningless model.
+    """
+    if path.suffix.lower() != suffix:
+        return
+    first = text.split("\n", 1)[0]
+    raise MLNFileError(
+        f"{path.name} is {what} ({suffix}), given as {role}",
+        SourceLocation(str(path), 1, 1, first),
+        suggestion=f"give it with {flag}"
+        + (", and the .mln model with -i" if flag == "-e" else ""),
+    )
 
 
 def parse_mln(text: str, filename: str = "<string>", base_dir: str | Path = ".") -> MLN:
