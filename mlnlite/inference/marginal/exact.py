@@ -20,19 +20,22 @@ from mlnlite.inference.sat import hard_model
 DEFAULT_MAX_WORLDS = 2**20
 
 
-def _worlds(net: GroundNetwork) -> float:
+def _log2_worlds(net: GroundNetwork) -> float:
+    # In log2: 2.0 ** n overflows (OverflowError) beyond 1,023 free atoms.
     n_free = net.n_atoms - len(net.block_atoms)
-    return float(2.0**n_free * np.prod(np.diff(net.block_ptr).astype(float)))
+    return float(n_free + np.log2(np.diff(net.block_ptr).astype(float)).sum())
 
 
 def _run(comp: Component, max_worlds: int) -> tuple[float, np.ndarray, np.ndarray]:
     net = comp.network
-    worlds = _worlds(net)
-    if worlds > max_worlds:
+    log2_worlds = _log2_worlds(net)
+    if log2_worlds > np.log2(max_worlds):
+        shown = f"{2.0**log2_worlds:.3g}" if log2_worlds < 1000 else f"2^{log2_worlds:,.0f}"
         raise MLNError(
-            f"exact inference refuses a connected component of {net.n_atoms} atoms and "
-            f"{worlds:.3g} worlds (limit {max_worlds:,})",
-            suggestion="use sampler='mcsat' or solver='rc2'",
+            f"exact inference refuses a connected component of {net.n_atoms:,} atoms and "
+            f"{shown} worlds (limit {max_worlds:,})",
+            suggestion="drop --exact to sample marginals with MC-SAT, or for MAP use "
+            "--solver rc2 (sampler='mcsat' or solver='rc2' from Python)",
         )
     free = np.flatnonzero(net.atom_block() < 0).astype(np.int64)
     log_z, probs, _, best, n_valid = enumerate_worlds(

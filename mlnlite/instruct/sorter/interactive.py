@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from domains.sorter import ENTITIES, OPTIONS, SorterEnv, relational_key
-from mlnlite.errors import MLNValueError
+from mlnlite.errors import MLNError, MLNValueError
 from mlnlite.instruct.sorter.gestures import pi_reading
 from mlnlite.instruct.sorter.instructors import OptimalInstructor, SorterInstructor
 
@@ -58,6 +58,24 @@ def _parse(text: str) -> str | int:
     return "?"
 
 
+def _ask(input_fn: Callable[[str], str], ep: int, n_train: int) -> str:
+    """Read one answer; the end of standard input is a clean error, not EOFError.
+
+    Exit status 1, not 130: 130 (128 + SIGINT) says Ctrl-C, which still gives
+    it; an input that runs out (``< /dev/null``, a script with too few answers,
+    Ctrl-D) is bad input, like every other the command line refuses.
+    """
+    try:
+        return input_fn("point at> ")
+    except EOFError:
+        raise MLNError(
+            f"standard input ended during instructed episode {ep + 1} of {n_train}: "
+            "sorter-interactive reads each answer from the terminal; nothing was learned",
+            suggestion="run it in a terminal, type 'auto' to let the optimal instructor "
+            "finish an episode, or 'quit' to end the instructions",
+        ) from None
+
+
 def interactive_session(
     input_fn: Callable[[str], str],
     write: Callable[[str], None],
@@ -89,7 +107,7 @@ def interactive_session(
                 entity = -1
                 while entity < 0 and not (auto or stop):
                     write(env.render())
-                    reply = _parse(input_fn("point at> "))
+                    reply = _parse(_ask(input_fn, ep, n_train))
                     if reply == "quit":
                         stop = True
                     elif reply == "auto":
