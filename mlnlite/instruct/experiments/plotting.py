@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mlnlite.errors import MLNFileError
+from mlnlite.instruct.experiments.npz import load_npz
 from mlnlite.instruct.experiments.spec import Experiment
 
 YLABEL = {
@@ -34,7 +35,7 @@ def plot(out: str | Path, path: str | Path | None = None) -> Path:
     out = Path(out)
     try:
         cfg = json.loads((out / "config.json").read_text())
-        curves = np.load(out / "curves.npz")
+        curves = load_npz(out / "curves.npz")
     except FileNotFoundError as err:
         raise MLNFileError(
             f"{out} holds no finished experiment ({err.filename} is missing)."

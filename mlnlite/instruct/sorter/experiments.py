@@ -586,7 +586,12 @@ def plot(out: str | Path) -> tuple[Path, Path]:
 
     out = Path(out)
     exp, cfg = _load(out)
-    curves = np.load(out / "curves.npz")
+    from mlnlite.instruct.experiments.npz import load_npz
+
+    try:
+        curves = load_npz(out / "curves.npz")
+    except FileNotFoundError:
+        raise MLNFileError(f"{out} holds no finished Sorter experiment (no curves.npz).") from None
     n = int(curves["n_runs"])
     ep = np.arange(1, exp.n_episodes + 1)
     fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
