@@ -314,8 +314,8 @@ class _DBLineReader:
         raise MLNEvidenceError(
             f"{atom} is {shown(value)} here but {shown(before)} earlier in the file{where}",
             self.loc(at),
-            suggestion="keep one of the two lines (give contradicting evidence in separate "
-            "-e files, where a later file overrides an earlier one)",
+            suggestion="keep one of the two lines; contradicting evidence belongs in separate "
+            "-e files, where a later file overrides an earlier one",
         )
 
     def _first_mention(self, name: str, args: tuple[str, ...], before: int) -> int | None:

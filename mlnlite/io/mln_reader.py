@@ -319,8 +319,8 @@ class _MLNReader:
                         f"the integer range {lo},...,{hi_tok.text} has more than "
                         f"{MAX_RANGE:,} constants",
                         self.loc(t),
-                        suggestion="narrow the range (mlnlite expands at most "
-                        f"{MAX_RANGE:,} integers)",
+                        suggestion="narrow the range: mlnlite expands at most "
+                        f"{MAX_RANGE:,} integers",
                     )
                 consts.extend(str(v) for v in range(int(lo) + 1, int(hi_tok.text) + 1))
                 i += 3

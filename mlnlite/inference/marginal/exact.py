@@ -35,7 +35,7 @@ def _run(comp: Component, max_worlds: int) -> tuple[float, np.ndarray, np.ndarra
             f"exact inference refuses a connected component of {net.n_atoms:,} atoms and "
             f"{shown} worlds (limit {max_worlds:,})",
             suggestion="drop --exact to sample marginals with MC-SAT, or for MAP use "
-            "--solver rc2 (sampler='mcsat' or solver='rc2' from Python)",
+            "--solver rc2; from Python, sampler='mcsat' or solver='rc2'",
         )
     free = np.flatnonzero(net.atom_block() < 0).astype(np.int64)
     log_z, probs, _, best, n_valid = enumerate_worlds(
