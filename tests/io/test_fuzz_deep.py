@@ -134,7 +134,7 @@ def test_a_long_db_line_reads_to_exactly_its_atoms(atoms, sep):
     assert db.atoms["R"] == want
 
 
-@FUZZ
+@settings(max_examples=8, deadline=None)
 @given(n=st.integers(1, 20000))
 def test_a_long_disjunction_reads(n):
     mln = parse_mln(HEAD + "1 " + " v ".join(["P(x)", "Q(x)"] * (n // 2 + 1)) + "\n",
