@@ -100,6 +100,18 @@ class MLNTimeLimitError(MLNError):
     """A time limit reached before there was any result to keep."""
 
 
+class MemoryBudgetError(MLNError):
+    """Work whose estimated memory is above the ``--max-memory`` budget, refused before allocating.
+
+    Carries the estimate and the budget in bytes.
+    """
+
+    def __init__(self, message: str, estimate: float, limit: float, **kwargs: object) -> None:
+        super().__init__(message, **kwargs)  # type: ignore[arg-type]
+        self.estimate = float(estimate)
+        self.limit = float(limit)
+
+
 class GroundingTooLargeError(MLNGroundingError):
     """The grounding estimate is above the allowed size; carries the estimate and the limit.
 

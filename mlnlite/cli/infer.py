@@ -51,7 +51,8 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "-maxSteps", type=int, default=None,
-        help="samples to record [default: until every R-hat < 1.05 or the time limit]",
+        help="samples to record, whatever the time it takes unless --time-limit is given "
+        "[default: until every R-hat < 1.01, ESS >= 400 and MCSE <= 0.005, or the time limit]",
     )
     p.add_argument("-burnIn", type=int, default=100, help="burn-in steps per chain [100]")
     p.add_argument("-numChains", type=int, default=None, help="chains [4]")
@@ -62,7 +63,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("-seed", type=int, default=0, help="random seed [0]")
     p.add_argument(
         "--time-limit", type=float, default=None,
-        help="seconds for all of inference [MAP: 10 + 1 per 4,000 clauses; marginals: 60]",
+        help="seconds for all of inference [MAP: 10 + 1 per 4,000 clauses; marginals: 60, "
+        "none with -maxSteps]",
     )
     p.add_argument(
         "--max-clauses", type=float, default=None,
@@ -201,13 +203,7 @@ def run(args: argparse.Namespace) -> int:
         rows = query_values(ans.atoms, res.state.astype(float))
         n = write_result(args.r, rows, "true" if args.m else "all")
         interrupted = bool(res.stats.get("interrupted"))
-        status = f"lower bound {res.lower_bound:,.4f}, " + (
-            "proved optimal" if res.optimal else f"gap {res.gap:,.4f}: not proved optimal"
-        )
-        if interrupted:
-            status += "; interrupted (Ctrl-C): the best state so far was written"
-        elif res.stats.get("timed_out"):
-            status += "; the time limit ended the search"
+        status = _map_status(res)
         where = ""
         if ans.lazy:
             where = " over the lazily ground rows (groundings of each formula apart)"
@@ -236,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
         rows = query_values(ans.network, marg.probabilities)
         n = write_result(args.r, rows, "marginal")
         interrupted = bool(marg.stats.get("interrupted"))
-        _say(_sampling_summary(sampler, marg.stats))
+        _say(_sampling_summary(sampler, marg.stats, args.maxSteps))
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
     _say(
         f"wrote {n} atoms to {args.r}{' (partial: interrupted)' if interrupted else ''}; "
@@ -246,29 +242,61 @@ def run(args: argparse.Namespace) -> int:
     return 130 if interrupted else 0
 
 
-def _sampling_summary(sampler: str, stats: dict[str, Any]) -> str:
+def _map_status(res: Any) -> str:
+    """Return the MAP summary's bound and how the search ended ("proved optimal" first)."""
+    status = f"lower bound {res.lower_bound:,.4f}, " + (
+        "proved optimal" if res.optimal else f"gap {res.gap:,.4f}: not proved optimal"
+    )
+    if res.stats.get("interrupted"):
+        status += "; interrupted (Ctrl-C): the best state so far was written"
+    elif res.stats.get("timed_out") and not res.optimal:
+        status += "; the time limit ended the search"
+    skipped = res.stats.get("exact_skipped")
+    if skipped and not res.optimal:
+        status += f"; no exact phase: {skipped}"
+    return status
+
+
+def _sampling_summary(sampler: str, stats: dict[str, Any], asked: int | None = None) -> str:
     if sampler == "exact":
         return "exact: enumerated every world"
     rh = stats.get("r_hat_max")
+    frozen = stats.get("frozen_atoms", 0)
     if not stats.get("samples"):
         figure = "no sample recorded: the burn-in did not finish, every probability written is 0"
     elif rh is not None:
-        figure = f"max R-hat {rh:.3f}"
+        figure = f"max R-hat {rh:.4f}"
+        if stats.get("ess_min") is not None:
+            figure += (f", min ESS {stats['ess_min']:,.0f}, max MCSE "
+                       f"{stats['mcse_max']:.4f}")
+    elif frozen:
+        figure = f"no finite R-hat: the {frozen} atoms that vary are frozen within each chain"
+    elif sampler == "gibbs":
+        figure = ("no atom's sampled value changed in any chain; the probabilities written "
+                  "are Gibbs's conditional averages")
     else:
-        figure = "no atom varied in any chain"
+        figure = "no atom's value changed in any chain: every probability written is 0 or 1"
+    targets = (f"R-hat below {stats.get('r_hat_target')}, ESS at least "
+               f"{stats.get('ess_target', 0):.0f} and MCSE at most {stats.get('mcse_target')}")
     reason = stats.get("stop_reason")
     head = f"{sampler}: {stats.get('samples')} samples over {stats.get('chains')} chains"
+    warning = ""
     if reason == "converged":
-        text = f"{head}, converged: every R-hat below {stats.get('r_hat_target')} ({figure})"
+        text = f"{head}, converged: every atom has {targets} ({figure})"
     elif reason == "samples":
-        ok = "converged" if stats.get("converged") else "not converged"
-        text = f"{head} (-maxSteps), {ok} ({figure})"
+        ok = "precise" if stats.get("precise") else "not at the precision targets"
+        text = f"{head} (-maxSteps), {ok} ({targets}; {figure})"
     else:
         what = {"time limit": "stopped by the time limit", "interrupted":
                 "interrupted (Ctrl-C)", "max samples": "stopped at the sample cap"}.get(
                     str(reason), str(reason))
-        text = f"{head}, {what} before every R-hat was below {stats.get('r_hat_target')} ({figure})"
-    frozen = stats.get("frozen_atoms", 0)
+        if asked is not None:
+            text = f"{head}, {what} before the {asked} samples asked (-maxSteps) ({figure})"
+            warning = (f"\nwarning: only {stats.get('samples')} of the {asked} samples asked "
+                       f"were drawn: {what}")
+        else:
+            text = f"{head}, {what} before every atom had {targets} ({figure})"
+    text += warning
     if frozen:
         text += (f"\nwarning: {frozen} atoms never changed within a chain but differ between "
                  "chains (frozen chains): their probabilities are not trustworthy")

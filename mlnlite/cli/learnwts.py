@@ -17,6 +17,7 @@ import time
 import warnings
 from typing import Any
 
+from mlnlite.cli.common import add_memory_argument
 from mlnlite.errors import MLNValueError
 
 
@@ -71,6 +72,7 @@ def register(subparsers: Any) -> None:
         help="seconds for the whole of learning (grounding included); on reaching it the "
         "best weights so far are written",
     )
+    add_memory_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -86,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
     check_output_path(args.o, "-o")
+    started = time.perf_counter()
     mln = read_mln(args.i)
     dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
     ne = _split(args.ne)
@@ -98,11 +101,14 @@ def run(args: argparse.Namespace) -> int:
         prior_mean=args.priorMean,
         prior_stddev=args.priorStdDev,
         no_prior=args.noPrior,
-        time_limit=args.time_limit,
+        # The limit bounds the whole command: reading the data counts too.
+        time_limit=None if args.time_limit is None else max(
+            args.time_limit - (time.perf_counter() - started), 1e-3),
         add_unit_clauses=not args.noAddUnitClauses,
         multiple_databases=args.multipleDatabases,
         learn_hard=args.learn_hard,
         verbose=not args.quiet,
+        max_memory=args.max_memory,
     )
     learner: GenerativeLearner | DiscriminativeLearner
     if args.g:
@@ -132,6 +138,13 @@ def run(args: argparse.Namespace) -> int:
         learner.fit(mln, dbs)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
+    if learner.n_iter_ == 0 and not learner.converged_:
+        # Stopped before any progress: the starting weights are not learned weights.
+        what = "interrupted (Ctrl-C)" if learner.interrupted_ else learner.message_
+        print(f"error: learning stopped before its first iteration ({what}): no weights "
+              f"were learned, so {args.o} was not written (raise --time-limit)",
+              file=sys.stderr)
+        return 130 if learner.interrupted_ else 1
     learner.write(args.o)
     kind = "generative (pseudo-likelihood)" if args.g else f"discriminative ({learner.method})"
     n_learned = int(learner.training_.learnable.sum())

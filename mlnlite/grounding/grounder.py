@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mlnlite.errors import GroundingTooLargeError, UnsatisfiableError
+from mlnlite.errors import GroundingTooLargeError, MLNTimeLimitError, UnsatisfiableError
 from mlnlite.grounding.evidence import (
     EvidenceTables,
     PredicateTable,
@@ -29,6 +29,12 @@ from mlnlite.grounding.evidence import (
     parse_query,
 )
 from mlnlite.grounding.joins import ClausePlan
+from mlnlite.grounding.memory import (
+    DEFAULT_MEMORY_SHARE,
+    available_memory,
+    format_bytes,
+    process_rss,
+)
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.grounding.propagate import propagate_units
 from mlnlite.logic.cnf import FOClause, model_clauses
@@ -36,27 +42,16 @@ from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN, Domains
 
 DEFAULT_MAX_CLAUSES = 50_000_000
-# Peak bytes of grounding per ground clause: per literal and per clause, as measured
-# by bench/bench_grounding.py (about 160 bytes for a 4-literal clause), rounded up.
-PEAK_BYTES_PER_LITERAL = 32
-PEAK_BYTES_PER_CLAUSE = 48
-# The default memory budget: this share of the memory available when grounding starts.
-DEFAULT_MEMORY_SHARE = 0.8
-
-
-def available_memory() -> float:
-    """Return the bytes of memory available now (psutil), or infinity if unknown."""
-    try:
-        import psutil
-
-        return float(psutil.virtual_memory().available)
-    except Exception:  # psutil missing or unsupported platform: no memory bound
-        return math.inf
+# Peak bytes of grounding per ground clause of the estimate, per literal and per clause,
+# on top of what the process held before: measured 191, 212 and 264 bytes for 2-, 3-
+# and 4-literal clauses (bench/RESULTS.md, session 5), rounded up to 208, 248, 288.
+PEAK_BYTES_PER_LITERAL = 40
+PEAK_BYTES_PER_CLAUSE = 128
 
 
 def default_memory_budget() -> float:
-    """Return the default budget: 80% of the memory available now."""
-    return DEFAULT_MEMORY_SHARE * available_memory()
+    """Return the default budget of peak memory: what the process holds plus 80% of what is free."""
+    return process_rss() + DEFAULT_MEMORY_SHARE * available_memory()
 
 
 def estimate_bytes(plans: Sequence[ClausePlan]) -> float:
@@ -67,14 +62,6 @@ def estimate_bytes(plans: Sequence[ClausePlan]) -> float:
             for p in plans
         )
     )
-
-
-def format_bytes(n: float) -> str:
-    """Return ``n`` bytes as ``1.5 GB``-style text."""
-    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= size:
-            return f"{n / size:.3g} {unit}"
-    return f"{n:.0f} B"
 
 
 @dataclass(frozen=True)
@@ -179,6 +166,7 @@ def ground(
     break_hard: bool = False,
     open_unmentioned: bool = False,
     max_memory: float | None = None,
+    deadline: float = math.inf,
 ) -> GroundNetwork:
     """Ground ``mln`` given evidence ``db``.
 
@@ -214,6 +202,9 @@ def ground(
         Do not raise where evidence alone violates a hard clause: count those
         groundings (``stats["evidence_violated_hard_groundings"]``) and keep the
         rest, for solvers that minimise broken hard clauses. Implies no propagation.
+    deadline
+        A ``time.perf_counter()`` value: past it grounding stops between chunks of
+        a join with :class:`~mlnlite.errors.MLNTimeLimitError`.
     """
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
@@ -231,9 +222,11 @@ def ground(
             location=_formula_location(prep.mln, worst[0][1]),
             suggestion="raise the limit (--max-clauses), add evidence, or use lazy inference",
         )
+    # The budget bounds the process's peak: what it holds now counts too.
     budget = default_memory_budget() if max_memory is None else float(max_memory)
+    held = process_rss()
     need = estimate_bytes(prep.plans)
-    if need > budget:
+    if held + need > budget:
         worst = sorted(zip(prep.plans, prep.clauses, strict=True), key=lambda x: -x[0].estimate)[:3]
         lines = "; ".join(f"{p.estimate:.3g} for {c.text}" for p, c in worst)
         source = (
@@ -243,8 +236,8 @@ def ground(
         )
         raise GroundingTooLargeError(
             f"grounding could need up to {format_bytes(need)} of memory (up to "
-            f"{total_bound:.3g} ground clauses: {lines}), above {source} "
-            f"({format_bytes(budget)})",
+            f"{total_bound:.3g} ground clauses: {lines}) on top of the {format_bytes(held)} "
+            f"held, above {source} ({format_bytes(budget)})",
             suggestion="add evidence or make predicates closed-world (-cw) so fewer "
             "groundings remain, raise --max-memory if the machine has the memory, or use "
             "lazy inference (infer --lazy)",
@@ -254,7 +247,10 @@ def ground(
         )
     builder = _NetworkBuilder(prep, training, break_hard)
     bar = _progress(progress, len(prep.plans))
+    if math.isfinite(deadline):
+        builder.check = _deadline_check(deadline, len(prep.plans))
     for origin, plan in enumerate(prep.plans):
+        builder.origin_now = origin
         builder.add(origin, plan)
         bar(origin + 1, len(prep.plans), plan.clause.text)
     builder.add_soft_evidence()
@@ -272,6 +268,20 @@ def ground(
         }
     )
     return net
+
+
+def _deadline_check(deadline: float, total: int) -> Callable[[int], None]:
+    """Return a check that raises once ``deadline`` (a perf_counter value) is past."""
+
+    def check(origin: int) -> None:
+        if time.perf_counter() > deadline:
+            raise MLNTimeLimitError(
+                f"the time limit was reached while grounding (first-order clause "
+                f"{origin + 1} of {total})",
+                suggestion="raise --time-limit, or add evidence so fewer groundings remain",
+            )
+
+    return check
 
 
 def _progress(
@@ -313,10 +323,13 @@ class _NetworkBuilder:
         self.seen: dict[int, list[np.ndarray]] = {t.index: [] for t in self.ev.predicates.values()}
         self._seen_size: dict[int, int] = {}
         self.origin_weight = [c.weight for c in prep.clauses]
+        self.check: Callable[[int], None] | None = None  # the deadline, per join chunk
+        self.origin_now = 0
         self.origin_hard = [c.hard for c in prep.clauses]
 
     def add(self, origin: int, plan: ClausePlan) -> None:
-        g = plan.run(self.key_dtype)
+        check = None if self.check is None else (lambda: self.check(origin))  # type: ignore[misc]
+        g = plan.run(self.key_dtype, check)
         clause = plan.clause
         if g.violated:
             if clause.hard and self.break_hard:

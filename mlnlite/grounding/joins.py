@@ -15,7 +15,7 @@ run chunk by chunk, so memory stays bounded.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -270,15 +270,20 @@ class ClausePlan:
         return self.ev.domains.of_type.get(self.types.get(var, ""), [])
 
     # ------------------------------------------------------------ execute
-    def run(self, key_dtype: type = np.int64) -> GroundedClause:
+    def run(self, key_dtype: type = np.int64,
+            check: Callable[[], None] | None = None) -> GroundedClause:
         """Execute the plan; return the surviving groundings' literal keys.
 
-        ``key_dtype`` int32 halves the memory of the result where every key fits.
+        ``key_dtype`` int32 halves the memory of the result where every key fits;
+        ``check`` is called before each chunk (a deadline that raises), so one
+        clause of millions of groundings cannot overrun a time limit.
         """
         outs: list[np.ndarray] = []
         violated = 0
         examples: list[np.ndarray] = []
         for cols in self._execute(0, {}, 1):
+            if check is not None:
+                check()
             keys, n_viol = self._finish(cols, examples, key_dtype)
             # Groundings every literal of which evidence falsified are counted, not kept.
             if self.mode != "violated" and n_viol and keys.shape[1]:

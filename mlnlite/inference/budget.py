@@ -40,6 +40,10 @@ class Budget:
         self.default_later = bool(default_later and time_limit is None)
         self._stop = threading.Event()
         self._flags = {"interrupted": False}  # shared with child budgets
+        # The memory budget of the call in bytes (``--max-memory``; None: 80% of the
+        # memory available), read by the solvers that estimate their memory first
+        # (:func:`mlnlite.grounding.memory.check_memory`).
+        self.max_memory: float | None = None
 
     @property
     def interrupted(self) -> bool:
@@ -54,6 +58,7 @@ class Budget:
             out.deadline = dl if out.deadline is None else min(out.deadline, dl)
         out._stop = self._stop
         out._flags = self._flags
+        out.max_memory = self.max_memory
         return out
 
     def use_default(self, seconds: float | None) -> None:

@@ -164,6 +164,8 @@ def infer_map(
         budget = Budget(default)
     else:
         budget.use_default(default)
+    if max_memory is not None:
+        budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
     if network is None:
         from mlnlite.inference.options import CpiOptions
@@ -224,8 +226,9 @@ def infer_marginals(
     :class:`~mlnlite.errors.GroundingTooLargeError` located at the largest
     formula, with what to do instead.
     ``chains`` is a :class:`~mlnlite.inference.options.ChainOptions` (default:
-    4 chains until every R-hat is below 1.05 or the time budget, 60 s by
-    default, ends); ``options`` the sampler's options object. See
+    4 chains until every R-hat is below 1.01, every ESS at least 400 and every
+    MCSE at most 0.005, or the time budget, 60 s by default, ends; with a fixed
+    number of samples no default time budget applies); ``options`` the sampler's options object. See
     :func:`mlnlite.inference.marginals`.
     """
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
@@ -244,13 +247,26 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
+    # A fixed number of samples (-maxSteps) is what the user asked for: no default
+    # deadline cuts it short; only their own time limit may.
+    fixed = getattr(chains, "samples", None) is not None
     default = time_limit if time_limit is not None else (
-        None if sampler == "exact" else DEFAULT_SAMPLING_SECONDS)
+        None if sampler == "exact" or fixed else DEFAULT_SAMPLING_SECONDS)
+    if sampler in ("mcsat", "gibbs"):
+        from mlnlite.inference.marginal.chains import check_chain_memory
+        from mlnlite.inference.options import ChainOptions
+
+        plan = chains if isinstance(chains, ChainOptions) else ChainOptions()
+        # Refused before compiling or allocating anything (the samplers check again).
+        check_chain_memory(network, plan, max_memory, "MC-SAT" if sampler == "mcsat" else
+                           "Gibbs sampling", 2 if sampler == "mcsat" else 1)
     warm_up(sampler)  # compiling is not sampling: before a default deadline starts
     if budget is None:
         budget = Budget(default)
     else:
         budget.use_default(default)
+    if max_memory is not None:
+        budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
     marg = marginals(
         network, sampler, chains=chains, options=options, budget=budget, seed=seed,

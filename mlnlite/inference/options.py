@@ -160,19 +160,28 @@ class GibbsOptions:
 class ChainOptions:
     """How long the chains of a sampler run (shared by MC-SAT and Gibbs).
 
-    ``samples``: recorded samples in total over the chains, or ``None`` to sample
-    until every atom's R-hat across chains is below ``r_hat_target`` (checked
-    every ``check_every`` samples per chain, after at least ``min_samples`` per
-    chain) or the time budget ends. ``max_samples`` caps the adaptive run.
+    ``samples``: recorded samples in total over the chains, or ``None`` (the
+    default) to sample until every atom that varies has split R-hat across the
+    chains below ``r_hat_target``, an effective sample size of at least
+    ``ess_target`` and a Monte Carlo standard error of at most ``mcse_target``
+    (checked every ``check_every`` samples per chain, after at least
+    ``min_samples`` per chain; see :mod:`mlnlite.inference.marginal.chains`)
+    or the time budget ends. ``max_samples`` caps the adaptive run. The
+    defaults (R-hat 1.01, ESS 400, Vehtari et al. 2021; MCSE 0.005, so an
+    error above 0.02 is a 4-sigma event) give marginals within 0.02 of the
+    exact ones on small models for every seed tested
+    (``tests/inference/test_marginal_precision.py``).
     """
 
     chains: int = 4
     samples: int | None = None
     burn_in: int = 100
-    r_hat_target: float = 1.05
+    r_hat_target: float = 1.01
     min_samples: int = 100
     check_every: int = 100
     max_samples: int = 1_000_000
+    ess_target: float = 400.0
+    mcse_target: float = 0.005
 
     def __post_init__(self) -> None:
         _int_at_least("ChainOptions", "chains", self.chains, 1)
@@ -185,6 +194,14 @@ class ChainOptions:
         check_param(
             "r_hat_target", "ChainOptions", self.r_hat_target, self.r_hat_target > 1.0,
             "a float in the range (1, inf)",
+        )
+        check_param(
+            "ess_target", "ChainOptions", self.ess_target, self.ess_target >= 0,
+            "a float in the range [0, inf)",
+        )
+        check_param(
+            "mcse_target", "ChainOptions", self.mcse_target, self.mcse_target > 0,
+            "a float in the range (0, inf)",
         )
 
 

@@ -134,6 +134,7 @@ class _Learner:
             learn_hard=self.learn_hard,
             pll_moves=self._pll_moves,
             deadline=self._deadline_at,
+            max_memory=self.max_memory,
         )
         self.training_ = ts
         self.ground_seconds_ = time.perf_counter() - t0
@@ -324,6 +325,9 @@ class GenerativeLearner(_Learner):
         Seconds.
     add_unit_clauses, multiple_databases, learn_hard : bool
         See :func:`mlnlite.learning.training.prepare`.
+    max_memory : float, optional
+        Bytes the training grounding may use (``--max-memory``; default 80% of
+        the memory available).
     verbose : bool, default False
         Show a progress bar on stderr.
 
@@ -352,6 +356,7 @@ class GenerativeLearner(_Learner):
         multiple_databases: bool = False,
         learn_hard: bool = False,
         verbose: bool = False,
+        max_memory: float | None = None,
     ) -> None:
         self.query_predicates = query_predicates
         self.prior_mean = prior_mean
@@ -365,6 +370,7 @@ class GenerativeLearner(_Learner):
         self.multiple_databases = multiple_databases
         self.learn_hard = learn_hard
         self.verbose = verbose
+        self.max_memory = max_memory
 
     def _fit(
         self,
@@ -481,6 +487,9 @@ class DiscriminativeLearner(_Learner):
         Size limit of exact enumeration.
     add_unit_clauses, multiple_databases, learn_hard : bool
         See :func:`mlnlite.learning.training.prepare`.
+    max_memory : float, optional
+        Bytes the training grounding may use (``--max-memory``; default 80% of
+        the memory available).
     verbose : bool, default False
         Show a progress bar on stderr.
 
@@ -516,6 +525,7 @@ class DiscriminativeLearner(_Learner):
         multiple_databases: bool = False,
         learn_hard: bool = False,
         verbose: bool = False,
+        max_memory: float | None = None,
     ) -> None:
         self.query_predicates = query_predicates
         self.method = method
@@ -536,6 +546,7 @@ class DiscriminativeLearner(_Learner):
         self.multiple_databases = multiple_databases
         self.learn_hard = learn_hard
         self.verbose = verbose
+        self.max_memory = max_memory
 
     def _validate(self) -> None:
         super()._validate()

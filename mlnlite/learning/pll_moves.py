@@ -28,7 +28,6 @@ are not handled here (:func:`supported` says so); the learner then grounds.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -232,19 +231,56 @@ def _distinct(atoms: np.ndarray) -> np.ndarray:
     return out
 
 
+# Position sets one clause may give before learning refuses it: each set is one join.
+MAX_POSITION_SETS = 100_000
+
+
 def _position_sets(clause: FOClause, query: set[str]) -> list[tuple[int, ...]]:
-    """Return the sets of predicate-literal positions that may share one query atom."""
+    """Return the sets of predicate-literal positions that may share one query atom.
+
+    Only sets whose literals never put two different constants in one argument
+    can be one atom: an expanded ``EXIST`` (``advisedBy(x, P1) v advisedBy(x, P2)
+    v ...``, 68 literals on Tuffy's cse) has no such pair, so it gives 68
+    singletons instead of all ``2^68`` subsets (which the enumeration once built,
+    growing to 22 GB). Raises :class:`~mlnlite.errors.GroundingTooLargeError`
+    when one clause would still give more than :data:`MAX_POSITION_SETS`.
+    """
     positions = [
         (j, lit) for j, lit in enumerate(lit for lit in clause.literals if not lit.atom.is_internal)
     ]
-    groups: dict[tuple[str, bool], list[int]] = {}
+    groups: dict[tuple[str, bool], list[tuple[int, tuple[object, ...]]]] = {}
     for j, lit in positions:
         if lit.atom.predicate in query:
-            groups.setdefault((lit.atom.predicate, lit.positive), []).append(j)
+            consts = tuple(a if _is_const(a) else None for a in lit.atom.args)
+            groups.setdefault((lit.atom.predicate, lit.positive), []).append((j, consts))
     out: list[tuple[int, ...]] = []
+
+    def extend(chosen: tuple[int, ...], fixed: tuple[object, ...], members: list, start: int
+               ) -> None:
+        for k in range(start, len(members)):
+            j, consts = members[k]
+            merged = []
+            for a, b in zip(fixed, consts, strict=True):
+                if a is not None and b is not None and a != b:
+                    break
+                merged.append(a if a is not None else b)
+            else:
+                out.append((*chosen, j))
+                if len(out) > MAX_POSITION_SETS:
+                    from mlnlite.errors import GroundingTooLargeError
+
+                    raise GroundingTooLargeError(
+                        f"pseudo-likelihood moves of clause '{clause.text}' need more than "
+                        f"{MAX_POSITION_SETS:,} joins (sets of its literals that can be one atom)",
+                        estimate=float(len(out)), limit=float(MAX_POSITION_SETS),
+                        suggestion="split the clause into shorter ones, or learn "
+                        "discriminatively (-d)",
+                    )
+                extend((*chosen, j), tuple(merged), members, k + 1)
+
     for members in groups.values():
-        for r in range(1, len(members) + 1):
-            out.extend(itertools.combinations(members, r))
+        arity = len(members[0][1])
+        extend((), (None,) * arity, members, 0)
     return out
 
 

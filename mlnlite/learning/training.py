@@ -153,6 +153,7 @@ def prepare(
     learn_hard: bool = False,
     pll_moves: bool = False,
     deadline: float = math.inf,
+    max_memory: float | None = None,
 ) -> TrainingSet:
     """Ground the training databases and line up one weight per first-order clause.
 
@@ -174,6 +175,8 @@ def prepare(
     deadline : float, default inf
         A ``time.perf_counter()`` value: grounding stops between clauses once it
         is past, raising :class:`~mlnlite.errors.MLNTimeLimitError`.
+    max_memory : float, optional
+        The grounder's memory budget in bytes (default 80% of the memory available).
     pll_moves : bool, default False
         Compute the pseudo-likelihood's moves (:mod:`mlnlite.learning.pll_moves`)
         instead of grounding the networks, where that applies (no blocks among
@@ -228,15 +231,25 @@ def prepare(
         # Training databases are complete (Alchemy without -withEM): every evidence
         # predicate is closed world, even one the database never mentions.
         closed = [p for p in model.predicates if p not in preds]
-        net = ground(
-            model,
-            db,
-            query=preds,
-            closed_world=closed,
-            training=True,
-            domains=domains,
-            progress=_deadline_check(deadline),
-        )
+        try:
+            net = ground(
+                model,
+                db,
+                query=preds,
+                closed_world=closed,
+                training=True,
+                domains=domains,
+                progress=_deadline_check(deadline),
+                max_memory=max_memory,
+                deadline=deadline,
+            )
+        except MLNTimeLimitError as err:
+            if "no weights learned" in err.message:
+                raise
+            raise MLNTimeLimitError(
+                f"{err.message} of the training data: no weights learned",
+                suggestion=err.suggestion,
+            ) from None
         networks.append(net)
         networks[-1] = replace(
             net,

@@ -247,7 +247,20 @@ def to_cnf(
     f: Formula, var_types: dict[str, str], domains: Domains, location: object = None
 ) -> list[Clause]:
     """Return the CNF of ``f`` as simplified clauses; ``var_types`` gains renamed variables."""
-    nnf = _nnf(_eliminate(f), True, var_types, domains, _Fresh(var_types))
+    eliminated = _eliminate(f)
+    # Estimated before expanding: a chain of 30 <=> would otherwise expand without end.
+    size = cnf_size(eliminated, var_types, domains)
+    if size > MAX_CLAUSES_PER_FORMULA:
+        text = str(f)
+        text = text if len(text) <= 80 else text[:77] + "..."
+        raise MLNFormulaError(
+            f"converting formula '{text}' to CNF would build "
+            + ("more than 1e+30" if size >= _SIZE_CAP else f"about {float(size):.3g}")
+            + f" clauses, above the limit of {MAX_CLAUSES_PER_FORMULA:,} per formula",
+            location if location is not None else None,  # type: ignore[arg-type]
+            suggestion="split the formula, or avoid chains of <=> and wide EXIST",
+        )
+    nnf = _nnf(eliminated, True, var_types, domains, _Fresh(var_types))
     clauses = _distribute(nnf, location)
     out: list[Clause] = []
     seen: set[frozenset[Literal]] = set()
@@ -260,6 +273,82 @@ def to_cnf(
             seen.add(key)
             out.append(s)
     return out
+
+
+# Sizes above this are "too many" alike: counting stops growing there.
+_SIZE_CAP = 10**30
+
+
+def cnf_size(f: Formula, var_types: dict[str, str], domains: Domains) -> int:
+    """Return an upper bound on the clauses of ``f``'s CNF (``f`` without ``=>``/``<=>``).
+
+    Counted per node of the formula as a DAG (``_eliminate`` shares the two
+    sides of an equivalence), both for the node and its negation: a
+    conjunction's clauses add up, a disjunction's multiply, an ``EXIST`` over
+    ``D`` groundings is a disjunction of ``D`` copies. Iterative, so deep
+    formulas do not exhaust the stack; linear in the DAG's size.
+    """
+    memo: dict[int, tuple[int, int]] = {}
+    stack: list[tuple[Formula, bool]] = [(f, False)]
+    while stack:
+        node, ready = stack.pop()
+        key = id(node)
+        if key in memo:
+            continue
+        kids = _children(node)
+        if not ready:
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in memo)
+            continue
+        if isinstance(node, Atom) or not kids:
+            memo[key] = (1, 1)
+            continue
+        sizes = [memo[id(k)] for k in kids]
+        if isinstance(node, Not):
+            pos, neg = sizes[0][1], sizes[0][0]
+        elif isinstance(node, And):
+            pos, neg = sum(p for p, _ in sizes), _product(n for _, n in sizes)
+        elif isinstance(node, Or):
+            pos, neg = _product(p for p, _ in sizes), sum(n for _, n in sizes)
+        else:  # a quantifier: EXIST expands into a disjunction over its groundings
+            d = 1
+            for v in node.variables:  # type: ignore[attr-defined]
+                t = var_types.get(v)
+                d *= max(len(domains.constants(t)), 1) if t else 1
+            p, n = sizes[0]
+            if isinstance(node, Exists):
+                pos, neg = _power(p, d), min(d * n, _SIZE_CAP)
+            else:
+                pos, neg = p, _power(n, d)
+        memo[key] = (min(pos, _SIZE_CAP), min(neg, _SIZE_CAP))
+    return memo[id(f)][0]
+
+
+def _children(f: Formula) -> tuple[Formula, ...]:
+    if isinstance(f, Atom):
+        return ()
+    if isinstance(f, Not):
+        return (f.arg,)
+    if isinstance(f, And | Or):
+        return tuple(f.args)
+    if isinstance(f, Exists | Forall):
+        return (f.body,)
+    if isinstance(f, Implies | Equiv):
+        return (f.left, f.right)
+    return ()
+
+
+def _product(values: Iterator[int]) -> int:
+    out = 1
+    for v in values:
+        out = min(out * v, _SIZE_CAP)
+    return out
+
+
+def _power(base: int, exp: int) -> int:
+    if base <= 1:
+        return base
+    return _SIZE_CAP if exp * base.bit_length() > 110 else min(base**exp, _SIZE_CAP)
 
 
 def _eliminate(f: Formula) -> Formula:

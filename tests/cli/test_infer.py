@@ -238,10 +238,10 @@ def test_marginal_default_says_whether_it_converged(
     out = tmp_path / "out.result"
     assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer"]) == 0
     err = capsys.readouterr().err
-    assert "converged: every R-hat below 1.05" in err
+    assert "converged: every atom has R-hat below 1.01, ESS at least 400" in err
     assert "nan" not in err
     assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer",
                  "--time-limit", "0.05", "-burnIn", "100000"]) == 0
     err = capsys.readouterr().err
-    assert "stopped by the time limit before every R-hat was below 1.05" in err
+    assert "stopped by the time limit before every atom had R-hat below 1.01" in err
     assert "nan" not in err

@@ -200,3 +200,28 @@ def test_hard_formula_gives_hard_clauses():
 def test_constants_survive():
     _, clauses = clauses_of("1 R(x, A)")
     assert clauses[0].literals[0].atom.args[1] == Const("A")
+
+
+def test_cnf_size_bounds_the_clauses_built():
+    # The estimate (made before expanding) is an upper bound on the clauses the
+    # expansion builds before simplification, and exact on plain shapes.
+    from mlnlite.io import parse_mln
+    from mlnlite.logic.cnf import _distribute, _eliminate, _Fresh, _nnf, cnf_size
+    from mlnlite.logic.model import Domains
+
+    text = (
+        "t = {A, B, C}\nP(t)\nQ(t)\nR(t)\n"
+        "1 P(x) <=> (Q(x) <=> R(x))\n"
+        "1 (P(x) ^ Q(x)) v (R(x) ^ P(x)) v Q(x)\n"
+        "1 EXIST y (P(y) ^ Q(y)) => R(x)\n"
+        "1 !(P(x) => (Q(x) ^ R(x)))\n"
+    )
+    mln = parse_mln(text)
+    domains = Domains.build(mln)
+    for wf, types in zip(mln.formulas, mln.formula_types, strict=True):
+        types = dict(types)
+        elim = _eliminate(wf.formula)
+        built = len(_distribute(_nnf(elim, True, types, domains, _Fresh(types)), None))
+        assert cnf_size(elim, types, domains) >= built
+    f = mln.formulas[1].formula
+    assert cnf_size(_eliminate(f), dict(mln.formula_types[1]), domains) == 4

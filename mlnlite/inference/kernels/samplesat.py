@@ -193,8 +193,12 @@ def samplesat(
     stop_at_solution: bool,
     movable: np.ndarray,
     n_movable: int,
-) -> bool:
-    """Run ``moves`` SampleSAT moves; end on the last solution visited; return whether one was.
+) -> int:
+    """Run ``moves`` SampleSAT moves; end on the last solution visited.
+
+    Returns the moves made when a solution was visited, else ``-1 - moves made``
+    (so ``result >= 0`` says whether one was, and the caller can charge the
+    moves to a budget).
 
     While some constraint is violated, a move is a WalkSAT move with probability
     ``p_walk`` (a random violated constraint; a random eligible atom with
@@ -213,12 +217,14 @@ def samplesat(
     cq_costly = st[10][6]
     n_atoms = len(truth)
     if n_atoms == 0:
-        return True  # nothing to sample (every atom fixed by evidence)
+        return 0  # nothing to sample (every atom fixed by evidence)
     found = n_costly(st) == 0
     if found and stop_at_solution:
-        return True
+        return 0
     n_log = 0
+    made = 0
     for _ in range(moves):
+        made += 1
         n_bad = n_costly(st)
         if n_bad > 0 and np.random.random() < p_walk:
             greedy = np.random.random() >= noise
@@ -274,14 +280,14 @@ def samplesat(
             n_log = 0
             found = True
             if stop_at_solution:
-                return True
+                return made
         elif n_log >= len(log) - 2:
             n_log = 0  # (only without a solution so far: nothing to undo to)
     if n_costly(st) > 0 and found:
         for i in range(n_log - 1, -1, -1):
             apply_move(log[i], -1, net, st, blk)
         init_block_true(truth, blk)
-    return found
+    return made if found else -1 - made
 
 
 @njit(cache=True)
@@ -350,8 +356,16 @@ def mcsat_chunk(
     gblk: tuple,
     gibbs: tuple,
     sweeps: int,
-) -> None:
+    work_budget: int = -1,
+) -> tuple[int, int]:
     """Run ``n_steps`` MC-SAT steps; when ``record``, add each sample's truth to ``counts``.
+
+    Returns the steps completed and the work spent. ``work_budget >= 0`` caps the work of the call
+    (SampleSAT moves, plus ``n_atoms + 1`` per step for the selection and
+    restart): the caller derives it from the time left (the kernel cannot read
+    a clock), and a step it would overrun is abandoned with the previous state
+    kept, so one call ends near the deadline even when one SampleSAT walk of a
+    large network takes minutes. ``-1``: no cap.
 
     ``model`` comes from :func:`selection_model`. With ``restart`` each
     SampleSAT call starts from a uniformly random (block-respecting) state,
@@ -379,7 +393,13 @@ def mcsat_chunk(
     fixed = np.zeros(n_atoms, dtype=np.bool_)
     for a in range(n_atoms):
         movable[a] = a
+    capped = work_budget >= 0
+    spent = 0
+    done = 0
     for _ in range(n_steps):
+        if capped and spent >= work_budget:
+            break
+        spent += n_atoms + 1
         if restart:
             select_constraints(net, st, model, False)
             fallback[:] = truth
@@ -389,11 +409,24 @@ def mcsat_chunk(
             init_block_true(truth, blk)
             reset(net, st)
             k = moves if moves >= 0 else max(100, m)
-            ok = samplesat(net, st, blk, max_walk, 1.0, noise, temperature, log, True,
-                           movable, m)
-            if ok:
+            walk = max_walk
+            if capped:
+                walk = max(0, min(max_walk, work_budget - spent))
+            r = samplesat(net, st, blk, walk, 1.0, noise, temperature, log, True,
+                          movable, m)
+            spent += r if r >= 0 else -1 - r
+            # Cut short by the budget (the walk capped, or no work left for the
+            # sampling moves): abandon the step, which is not a failed walk.
+            cut = capped and ((r < 0 and walk < max_walk) or (r >= 0 and spent + k > work_budget))
+            if cut:
+                truth[:] = fallback
+                init_block_true(truth, blk)
+                reset(net, st)
+                break
+            if r >= 0:
                 samplesat(net, st, blk, k, p_walk, noise, temperature, log, False, movable, m)
                 tally[1] += k
+                spent += k
             else:
                 tally[0] += 1
                 truth[:] = fallback
@@ -402,8 +435,11 @@ def mcsat_chunk(
         else:
             select_constraints(net, st, model, True)
             k = moves if moves >= 0 else max(100, n_atoms)
+            if capped and spent + k > work_budget:
+                break
             samplesat(net, st, blk, k, p_walk, noise, temperature, log, False, movable, n_atoms)
             tally[1] += k
+            spent += k
         if sweeps > 0:
             _sync(net, st, gst, gblk)
             free, pairs, links, scratch = gibbs
@@ -413,6 +449,8 @@ def mcsat_chunk(
             for a in range(n_atoms):
                 if truth[a]:
                     counts[a] += 1.0
+        done += 1
+    return done, spent
 
 
 @njit(cache=True)

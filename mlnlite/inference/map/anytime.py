@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mlnlite.grounding.components import components
+from mlnlite.grounding.memory import format_bytes, memory_headroom, memory_limit
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state, soft_total
 from mlnlite.inference.budget import Budget
@@ -90,6 +91,15 @@ def finish(
     return MapResult(state, cost, cost if optimal else lower, gap, optimal, stats)
 
 
+def _zero_cost(network: GroundNetwork, state: np.ndarray) -> bool:
+    """Whether ``state`` loses no soft weight and respects every hard clause and block."""
+    return (
+        network.cost(state) <= 0.0
+        and broken_groundings(network, state) == 0
+        and network.blocks_respected(state)
+    )
+
+
 def _key(network: GroundNetwork, state: np.ndarray) -> tuple[float, float]:
     return broken_groundings(network, state), network.cost(state)
 
@@ -145,13 +155,31 @@ def solve_anytime(
         )
         best = ws.state.copy()
         stats["walksat_cost"] = network.cost(best)
+        if _zero_cost(network, best):
+            # No soft weight lost, no hard clause broken: cost 0 meets the bound 0,
+            # so the state is optimal and the exact phase has nothing to prove.
+            stats["exact_skipped"] = "MaxWalkSAT reached cost 0, the lower bound"
         stats["walksat_flips"] = ws.flips
         stats["walksat_seconds"] = ws.seconds
         say("maxwalksat", best, 0.0)
     lower = 0.0
     hard_lower = 0.0
     optimal = False
-    if not budget.expired():
+    if "exact_skipped" not in stats and exact in ("auto", "mip"):
+        from mlnlite.inference.map.mip import mip_memory_estimate
+
+        need = mip_memory_estimate(network)
+        room = memory_headroom(budget.max_memory)
+        if need > room:
+            _, source = memory_limit(budget.max_memory)
+            stats["exact_skipped"] = (
+                f"the integer program would need about {format_bytes(need)}, more than "
+                f"{source} leaves ({format_bytes(max(room, 0.0))}): MaxWalkSAT's state "
+                "is not proved optimal (raise --max-memory, or --solver rc2)")
+    if "exact_skipped" in stats and _zero_cost(network, best):
+        lower, optimal = 0.0, True
+        say(exact, best, lower)
+    elif "exact_skipped" not in stats and not budget.expired():
         if exact in ("auto", "mip"):
             from mlnlite.inference.map.mip import solve_mip
 

@@ -66,6 +66,24 @@ class MipModel:
     cliques: Cliques
 
 
+# Peak bytes of building and solving the integer program per nonzero of its matrix
+# (HiGHS copies the model for presolve and keeps its search tree), and a fixed part:
+# measured 820, 500 and 415 bytes per nonzero at 0.1, 0.5 and 2 million nonzeros
+# (bench/RESULTS.md, session 5).
+MIP_BYTES_PER_NONZERO = 500
+MIP_BYTES_FIXED = 40e6
+
+
+def mip_memory_estimate(network: GroundNetwork) -> float:
+    """Return the bytes :func:`solve_mip` may need on ``network``, before building anything.
+
+    The matrix has at most one nonzero per literal plus one per clause (its
+    auxiliary column); compacting cliques only removes rows.
+    """
+    nonzeros = len(network.clause_lits) + network.n_clauses
+    return MIP_BYTES_FIXED + MIP_BYTES_PER_NONZERO * float(nonzeros)
+
+
 def build_model(network: GroundNetwork, break_hard: bool = False) -> MipModel:
     """Return the integer program of ``network`` (see the module docstring)."""
     cliques = find_cliques(network)

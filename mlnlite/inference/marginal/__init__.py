@@ -4,8 +4,9 @@ Samplers: ``mcsat`` (:mod:`~mlnlite.inference.marginal.mcsat`, the default),
 ``gibbs`` (:mod:`~mlnlite.inference.marginal.gibbs`) and ``exact``
 (:mod:`~mlnlite.inference.marginal.exact`, small networks only). MC-SAT and
 Gibbs share one chain loop (:mod:`~mlnlite.inference.marginal.chains`): by
-default 4 chains sampled until every atom's R-hat is below 1.05 or the time
-budget ends, ``stats["stop_reason"]`` saying which.
+default 4 chains sampled until every atom's R-hat is below 1.01, its ESS at
+least 400 and its MCSE at most 0.005, or the time budget ends,
+``stats["stop_reason"]`` saying which.
 
 Soft evidence (``0.7 Smokes(Anna)`` in a ``.db``) reaches inference as a unit
 clause of weight ``log(p / (1 - p))`` made by the grounder; the samplers treat
@@ -55,7 +56,7 @@ def marginals(
         The algorithm.
     chains : ChainOptions or int, optional
         How the chains run (an int: that many chains, other settings default).
-        Default: 4 chains until every R-hat < 1.05.
+        Default: 4 chains until every R-hat < 1.01, ESS >= 400, MCSE <= 0.005.
     options : McsatOptions, GibbsOptions or EnumerateOptions, optional
         The sampler's own settings.
     n_samples, burn_in : int, optional
@@ -76,7 +77,8 @@ def marginals(
     -------
     Marginals
         Probabilities per atom and diagnostics (``stop_reason``, ``converged``,
-        ``r_hat_max`` (None when no atom has a finite R-hat), ``frozen_atoms``).
+        ``r_hat_max`` (None when no atom has a finite R-hat), ``ess_min``,
+        ``mcse_max``, ``precise``, ``frozen_atoms``).
 
     Raises
     ------

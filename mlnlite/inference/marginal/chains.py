@@ -1,20 +1,37 @@
-"""The one chain loop of MC-SAT and Gibbs sampling: burn-in, batches, R-hat, stopping.
+"""The one chain loop of MC-SAT and Gibbs sampling: burn-in, batches, precision, stopping.
 
 A sampler supplies two functions: ``new_chain(i)`` (a chain in its start state)
 and ``advance(chain, k, counts)`` (``k`` steps; when ``counts`` is given, each
 sample's 0/1 values are added to it). The loop runs every chain's burn-in, then
-records batches of ``check_every`` samples per chain, round-robin, until
+records batches of samples per chain, round-robin, until
 
 * a fixed number of samples is reached (``ChainOptions.samples``), or
-* (``samples=None``) every atom's split R-hat across the chains is below
-  ``r_hat_target`` after at least ``min_samples`` per chain, or
+* (``samples=None``, the default) the precision targets hold for every atom
+  that varies, after at least ``min_samples`` per chain and
+  :data:`MIN_BATCHES` batches per chain: split R-hat below ``r_hat_target``
+  (1.01), effective sample size at least ``ess_target`` (400) and Monte Carlo
+  standard error at most ``mcse_target`` (0.005), or
 * the budget ends (time limit, Ctrl-C) or ``max_samples`` is reached,
 
-and says which in ``stats["stop_reason"]``. Split R-hat uses the first and
-second half of each chain's batches. An atom that never changes within a chain
-but differs between chains has R-hat ``inf``: the chains are frozen, which is
-reported (``frozen_atoms``), never as a finite R-hat; an atom constant and equal
-in every chain has no R-hat (``constant_atoms``).
+and says which in ``stats["stop_reason"]``, with the precision reached
+(``r_hat_max``, ``ess_min``, ``mcse_max``).
+
+The diagnostics follow Vehtari, Gelman, Simpson, Carpenter and Buerkner (2021)
+for the quantity each atom is, its 0/1 indicator. Rank-normalising a 0/1 draw
+is an affine map of it (ties get one mid-rank), and R-hat is invariant under
+affine maps, so their rank-normalised split R-hat (bulk and folded alike) is
+the split R-hat of the indicators, computed exactly from counts. The effective
+sample size and standard error come from batch means (the chains' batches
+compared with the mean over every chain, so disagreeing chains lower the ESS):
+``MCSE^2 = sum_k b_k (mean_k - p)^2 / (K - 1) / N`` over the ``K`` batches of
+sizes ``b_k``, ``ESS = p (1 - p) / MCSE^2`` (at most ``N``). Each chain keeps
+at most :data:`MAX_BATCHES` batches: when it has that many, neighbours merge and
+the batch size doubles, so memory does not grow with the samples.
+
+An atom that never changes within a chain but differs between chains has R-hat
+``inf``: the chains are frozen, which is reported (``frozen_atoms``), never as a
+finite R-hat; an atom constant and equal in every chain has no diagnostics
+(``constant_atoms``).
 """
 
 from __future__ import annotations
@@ -24,39 +41,96 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite.grounding.memory import check_memory
+from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.marginal.common import split_r_hat
 from mlnlite.inference.options import ChainOptions
 
+# Batches each chain keeps (neighbours merge beyond), and the fewest per chain
+# before the precision targets may declare convergence (batch means need several).
+MAX_BATCHES = 32
+MIN_BATCHES = 8
+
 
 @dataclass
 class ChainRun:
-    """What the loop recorded: per chain its batches of summed 0/1 samples."""
+    """What the loop recorded: per chain its batches of summed 0/1 samples and their sizes."""
 
-    chains: list[object]
-    batches: list[list[np.ndarray]]
-    sizes: list[list[int]]
+    sums: np.ndarray  # [chains, MAX_BATCHES, atoms] true-counts per batch
+    sizes: np.ndarray  # [chains, MAX_BATCHES] samples per batch
+    filled: list[int]  # batches used per chain
     stop_reason: str
     r_hat: np.ndarray
+    ess: np.ndarray
+    mcse: np.ndarray
 
     @property
     def samples(self) -> int:
         """Recorded samples over all chains."""
-        return int(sum(sum(s) for s in self.sizes))
+        return int(self.sizes.sum())
 
     def indicator_means(self) -> np.ndarray:
         """Return the fraction of recorded samples in which each atom was true."""
-        total = np.zeros_like(self.batches[0][0]) if self.batches and self.batches[0] else None
-        if total is None:
-            return np.zeros(0)
-        for bs in self.batches:
-            for b in bs:
-                total += b
+        total = self.sums.sum(axis=(0, 1), dtype=np.float64)
         return total / max(self.samples, 1)
 
 
+def precision(sums: np.ndarray, sizes: np.ndarray, filled: list[int]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return split R-hat, effective sample size and MCSE per atom (see the module docstring)."""
+    m, _, n = sums.shape
+    halves = np.zeros((m, 2, n))
+    counts = np.zeros((m, 2))
+    for i in range(m):
+        k = filled[i]
+        cut = k // 2 if k >= 2 else k
+        halves[i, 0] = sums[i, :cut].sum(axis=0)
+        halves[i, 1] = sums[i, cut:k].sum(axis=0)
+        counts[i, 0] = sizes[i, :cut].sum()
+        counts[i, 1] = sizes[i, cut:k].sum()
+    rh = split_r_hat(halves, counts)
+    b = np.concatenate([sizes[i, : filled[i]] for i in range(m)]).astype(np.float64)
+    s = np.concatenate([sums[i, : filled[i]] for i in range(m)], axis=0).astype(np.float64)
+    total = float(b.sum())
+    ess = np.full(n, np.nan)
+    mcse = np.full(n, np.nan)
+    if len(b) < 2 or total <= 0:
+        return rh, ess, mcse
+    p = s.sum(axis=0) / total
+    var = p * (1.0 - p)
+    dev = s / b[:, None] - p[None, :]
+    var_mean = (b[:, None] * dev**2).sum(axis=0) / (len(b) - 1) / total
+    varies = var > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.where(var_mean > 0, var / var_mean, np.inf)
+    e = np.minimum(e, total)
+    ess[varies] = e[varies]
+    mcse[varies] = np.sqrt(var[varies] / e[varies])
+    return rh, ess, mcse
+
+
+def summarize_precision(run: ChainRun, plan: ChainOptions) -> dict[str, object]:
+    """Return the precision reached: R-hat, ESS and MCSE statistics and the targets."""
+    out = summarize_r_hat(run.r_hat, plan.r_hat_target)
+    ok = np.isfinite(run.ess)
+    out["ess_min"] = float(run.ess[ok].min()) if ok.any() else None
+    out["mcse_max"] = float(run.mcse[ok].max()) if ok.any() else None
+    out["ess_target"] = plan.ess_target
+    out["mcse_target"] = plan.mcse_target
+    out["precise"] = bool(out["converged"]) and _targets_met(run.ess, run.mcse, plan)
+    return out
+
+
+def _targets_met(ess: np.ndarray, mcse: np.ndarray, plan: ChainOptions) -> bool:
+    ok = np.isfinite(ess)
+    if not ok.any():
+        return True
+    return bool(ess[ok].min() >= plan.ess_target and mcse[ok].max() <= plan.mcse_target)
+
+
 def chain_r_hat(batches: list[list[np.ndarray]], sizes: list[list[int]], n: int) -> np.ndarray:
-    """Return split R-hat per atom from per-chain batches (halves: first and second half)."""
+    """Return split R-hat per atom from per-chain lists of batches (first and second half)."""
     halves = np.zeros((len(batches), 2, n))
     counts = np.zeros((len(batches), 2))
     for i, (bs, ss) in enumerate(zip(batches, sizes, strict=True)):
@@ -64,10 +138,10 @@ def chain_r_hat(batches: list[list[np.ndarray]], sizes: list[list[int]], n: int)
         if m == 0:
             continue
         cut = m // 2 if m >= 2 else m
-        for j, (b, s) in enumerate(zip(bs, ss, strict=True)):
+        for j, (b, sz) in enumerate(zip(bs, ss, strict=True)):
             half = 0 if j < cut else 1
             halves[i, half] += b
-            counts[i, half] += s
+            counts[i, half] += sz
     return split_r_hat(halves, counts)
 
 
@@ -85,60 +159,140 @@ def summarize_r_hat(rh: np.ndarray, target: float) -> dict[str, object]:
     }
 
 
+# Bytes of one local-search state (kernels/engine.py's make_state) per clause, per
+# literal and per atom, and of the fixed kernel arrays shared by the chains.
+_STATE_BYTES = (24, 12, 40)
+_SHARED_BYTES = (48, 24, 80)
+
+
+def chain_memory_estimate(network: GroundNetwork, chains: int, states_per_chain: int) -> float:
+    """Return the bytes the samplers' kernels and ``chains`` chains allocate on ``network``.
+
+    Each chain holds ``states_per_chain`` engine states (MC-SAT: its SampleSAT
+    state and its Gibbs sweeps' state) plus its batches of counts (at most
+    :data:`MAX_BATCHES` per chain); the clause and occurrence arrays are shared.
+    """
+    c, n_lits, a = float(network.n_clauses), float(len(network.clause_lits)), float(
+        network.n_atoms)
+    state = _STATE_BYTES[0] * c + _STATE_BYTES[1] * n_lits + _STATE_BYTES[2] * a
+    shared = _SHARED_BYTES[0] * c + _SHARED_BYTES[1] * n_lits + _SHARED_BYTES[2] * a
+    return shared + float(chains) * (states_per_chain * state + 4.0 * a * (MAX_BATCHES + 2))
+
+
+def check_chain_memory(network: GroundNetwork, plan: ChainOptions, max_memory: float | None,
+                       sampler: str, states_per_chain: int) -> None:
+    """Refuse, before allocating, chains whose memory estimate is above the budget."""
+    need = chain_memory_estimate(network, plan.chains, states_per_chain)
+    fewer = max(1, plan.chains // 4)
+    check_memory(
+        need, max_memory, f"{sampler} with {plan.chains:,} chains over "
+        f"{network.n_clauses:,} clauses",
+        f"use fewer chains (-numChains {fewer}), add evidence so fewer clauses remain, or "
+        "raise --max-memory if the machine has the memory",
+    )
+
+
 def run_chains(
     n_atoms: int,
     plan: ChainOptions,
     budget: Budget,
     new_chain: Callable[[int], object],
-    advance: Callable[[object, int, np.ndarray | None], None],
+    advance: Callable[[object, int, np.ndarray | None], int | None],
     progress: Callable[[int], None] | None = None,
 ) -> ChainRun:
-    """Run the chains as the module docstring says; return what they recorded."""
-    chains = [new_chain(i) for i in range(plan.chains)]
+    """Run the chains as the module docstring says; return what they recorded.
+
+    ``advance`` may return the number of steps it made when the budget cut a
+    batch short (None: all ``k``); the batch then records that many samples.
+    """
+    chains = []
+    for i in range(plan.chains):  # a million chains take minutes to set up: watch the clock
+        if budget.expired():
+            break
+        chains.append(new_chain(i))
+    m = max(len(chains), 1)
     burn_chunk = max(1, min(plan.check_every, plan.burn_in))
     for ch in chains:
         left = plan.burn_in
         while left > 0 and not budget.expired():
             k = min(burn_chunk, left)
-            advance(ch, k, None)
-            left -= k
-    batches: list[list[np.ndarray]] = [[] for _ in chains]
-    sizes: list[list[int]] = [[] for _ in chains]
+            made = advance(ch, k, None)
+            left -= k if made is None else max(int(made), 1)
+    sums = np.zeros((m, MAX_BATCHES, n_atoms), dtype=np.float32)
+    sizes = np.zeros((m, MAX_BATCHES), dtype=np.int64)
+    filled = [0] * m
+    if not chains:
+        z = np.full(n_atoms, np.nan)
+        reason = "interrupted" if budget.interrupted else "time limit"
+        return ChainRun(sums[:0], sizes[:0], [], reason, z, z.copy(), z.copy())
     if plan.samples is not None:
-        q, r = divmod(plan.samples, plan.chains)
-        target = [q + (1 if i < r else 0) for i in range(plan.chains)]
+        q, r = divmod(plan.samples, m)
+        target = [q + (1 if i < r else 0) for i in range(m)]
         # At least two batches per chain so split R-hat has two halves.
         batch = max(1, min(plan.check_every, max(1, (q + 1) // 2)))
     else:
-        target = [plan.max_samples // plan.chains + 1] * plan.chains
+        target = [plan.max_samples // m + 1] * m
         batch = plan.check_every
-    done = [0] * plan.chains
+    done = [0] * m
     reason = ""
-    rh = np.full(n_atoms, np.nan)
+    counts = np.zeros(n_atoms)
     while not reason:
+        if max(filled) >= MAX_BATCHES:
+            _merge(sums, sizes, filled)
+            batch *= 2
         for i, ch in enumerate(chains):
             k = min(batch, target[i] - done[i])
             if k <= 0:
                 continue
-            counts = np.zeros(n_atoms)
-            advance(ch, k, counts)
-            batches[i].append(counts)
-            sizes[i].append(k)
-            done[i] += k
-            if progress is not None:
-                progress(k)
+            counts[:] = 0.0
+            made = advance(ch, k, counts)
+            k = k if made is None else int(made)
+            if k > 0:
+                sums[i, filled[i]] = counts
+                sizes[i, filled[i]] = k
+                filled[i] += 1
+                done[i] += k
+                if progress is not None:
+                    progress(k)
             if budget.expired():
                 break
         if budget.expired():
             reason = "interrupted" if budget.interrupted else "time limit"
         elif all(d >= t for d, t in zip(done, target, strict=True)):
             reason = "samples" if plan.samples is not None else "max samples"
-        elif plan.samples is None and min(done) >= plan.min_samples:
-            rh = chain_r_hat(batches, sizes, n_atoms)
-            if summarize_r_hat(rh, plan.r_hat_target)["converged"]:
+        elif (plan.samples is None and min(done) >= plan.min_samples
+              and min(filled) >= MIN_BATCHES):
+            rh, ess, mcse = precision(sums, sizes, filled)
+            if summarize_r_hat(rh, plan.r_hat_target)["converged"] and _targets_met(
+                    ess, mcse, plan):
                 reason = "converged"
-    rh = chain_r_hat(batches, sizes, n_atoms)
-    return ChainRun(chains, batches, sizes, reason, rh)
+    rh, ess, mcse = precision(sums, sizes, filled)
+    return ChainRun(sums, sizes, filled, reason, rh, ess, mcse)
 
 
-__all__ = ["ChainRun", "chain_r_hat", "run_chains", "summarize_r_hat"]
+def _merge(sums: np.ndarray, sizes: np.ndarray, filled: list[int]) -> None:
+    """Merge each chain's neighbouring batches in place (halving the batches kept)."""
+    for i in range(len(filled)):
+        k = filled[i]
+        half = k // 2
+        sums[i, :half] = sums[i, 0 : 2 * half : 2] + sums[i, 1 : 2 * half : 2]
+        sizes[i, :half] = sizes[i, 0 : 2 * half : 2] + sizes[i, 1 : 2 * half : 2]
+        if k % 2:
+            sums[i, half] = sums[i, k - 1]
+            sizes[i, half] = sizes[i, k - 1]
+        sums[i, half + k % 2 : k] = 0.0
+        sizes[i, half + k % 2 : k] = 0
+        filled[i] = half + k % 2
+
+
+__all__ = [
+    "MAX_BATCHES",
+    "ChainRun",
+    "chain_memory_estimate",
+    "check_chain_memory",
+    "chain_r_hat",
+    "precision",
+    "run_chains",
+    "summarize_precision",
+    "summarize_r_hat",
+]

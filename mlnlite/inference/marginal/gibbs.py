@@ -23,7 +23,7 @@ from mlnlite.inference.budget import Budget
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.gibbs import gibbs_chunk, pair_links
-from mlnlite.inference.marginal.chains import run_chains, summarize_r_hat
+from mlnlite.inference.marginal.chains import check_chain_memory, run_chains, summarize_precision
 from mlnlite.inference.marginal.common import engine_cliques, hard_start, sampling_network
 from mlnlite.inference.options import ChainOptions, GibbsOptions
 from mlnlite.inference.results import Marginals
@@ -108,6 +108,7 @@ def gibbs(
     t0 = time.perf_counter()
     plan = plan or ChainOptions()
     budget = budget or Budget(None)
+    check_chain_memory(network, plan, budget.max_memory, "Gibbs sampling", 1)
     seed_kernels(int(seed) % (2**32))
     kernel = GibbsKernel(network, options)
     run = run_chains(
@@ -119,12 +120,12 @@ def gibbs(
     stats: dict[str, object] = {
         "sampler": "gibbs",
         "samples": run.samples,
-        "chains": plan.chains,
+        "chains": run.sums.shape[0],  # fewer than asked when the time ran out first
         "burn_in": plan.burn_in,
         "stop_reason": run.stop_reason,
         "timed_out": run.stop_reason == "time limit",
         "interrupted": run.stop_reason == "interrupted",
         "seconds": time.perf_counter() - t0,
     }
-    stats.update(summarize_r_hat(run.r_hat, plan.r_hat_target))
+    stats.update(summarize_precision(run, plan))
     return Marginals(probs, stats, run.r_hat)

@@ -12,7 +12,7 @@ already, SampleSAT stays near it, and near-deterministic models (transitivity
 rules of weight 2-5) freeze: tested against exact marginals in
 ``tests/inference/test_near_deterministic.py``.
 
-Defaults: 4 chains sampled until every R-hat is below 1.05 (see
+Defaults: 4 chains sampled until every R-hat is below 1.01, ESS >= 400, MCSE <= 0.005 (see
 :mod:`mlnlite.inference.marginal.chains`); soft at-most-one cliques as single
 factors (``McsatOptions.cliques``); SampleSAT makes ``max(100, free atoms)``
 moves per sample, the free atoms being those the selection does not fix, a
@@ -33,7 +33,7 @@ from mlnlite.inference.budget import Budget
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.samplesat import mcsat_chunk, selection_model
-from mlnlite.inference.marginal.chains import run_chains, summarize_r_hat
+from mlnlite.inference.marginal.chains import check_chain_memory, run_chains, summarize_precision
 from mlnlite.inference.marginal.common import engine_cliques, hard_start, sampling_network
 from mlnlite.inference.marginal.gibbs import GibbsKernel
 from mlnlite.inference.options import ChainOptions, GibbsOptions, McsatOptions
@@ -70,6 +70,10 @@ class McsatKernel:
         self.movable = np.zeros(n, dtype=np.int32)
         self.tally = np.zeros(2, dtype=np.int64)  # steps without a solution, moves
         self.steps = 0
+        # The deadline the kernel's work cap follows (set by :func:`mcsat`), and the
+        # kernel's measured work per second.
+        self.budget: Budget | None = None
+        self._rate: float | None = None
         self._none = np.zeros(0)
         self._scratch = np.zeros(n)
         self._free0 = np.zeros(0, np.int64)
@@ -93,8 +97,11 @@ class McsatKernel:
         g = self.gibbs.chain(truth) if self.gibbs is not None else None
         return st, blk, np.zeros(len(truth), dtype=np.bool_), g
 
-    def advance(self, chain: object, k: int, counts: np.ndarray | None) -> None:
+    def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
         """Run ``k`` steps of ``chain``; add each sample to ``counts`` when given.
+
+        Returns the steps made: fewer than ``k`` when :attr:`budget`'s deadline
+        came first (the kernel's work cap, see :meth:`_work_budget`).
 
         A step is one MC-SAT step, then ``gibbs_sweeps`` Gibbs sweeps (with pair
         moves) from its state: both leave the distribution invariant, so their
@@ -114,12 +121,35 @@ class McsatKernel:
             (gst, gblk), sweeps = g, o.gibbs_sweeps
             gk = self.gibbs
             gibbs = (gk.free, gk.pairs, gk.links, self._scratch)
-        mcsat_chunk(
+        work = self._work_budget()
+        t0 = time.perf_counter()
+        done, spent = mcsat_chunk(
             self.net, st, blk, self.model, k, record, self.moves, o.p_walk, o.noise,
             o.temperature, out, self.log, o.restart, self.max_walk, fallback, self.movable,
-            self.tally, gst, gblk, gibbs, sweeps,
+            self.tally, gst, gblk, gibbs, sweeps, work,
         )
-        self.steps += k
+        seconds = time.perf_counter() - t0
+        if spent > 0 and seconds > 1e-4:
+            # Work per second of this network, remembered for the next call's cap.
+            rate = spent / seconds
+            self._rate = rate if self._rate is None else 0.5 * (self._rate + rate)
+        self.steps += done
+        return done
+
+    def _work_budget(self) -> int:
+        """Return the work cap of the next kernel call from the time left (-1: none).
+
+        The first call, before the kernel's speed is known, gets one step's worth
+        of moves; later ones the work the measured speed does in the time left.
+        """
+        budget = self.budget
+        if budget is None or budget.deadline is None:
+            return -1
+        left = budget.remaining()
+        if self._rate is None:
+            return int(self.network.n_atoms + 1 + self.max_walk + max(self.moves, 100,
+                                                                      self.network.n_atoms))
+        return int(max(1.0, self._rate * left))
 
     @property
     def failed(self) -> int:
@@ -165,8 +195,10 @@ def mcsat(
     t0 = time.perf_counter()
     plan = plan or ChainOptions()
     budget = budget or Budget(None)
+    check_chain_memory(network, plan, budget.max_memory, "MC-SAT", 2)
     seed_kernels(int(seed) % (2**32))
     kernel = McsatKernel(network, options)
+    kernel.budget = budget
     run = run_chains(
         network.n_atoms, plan, budget,
         lambda i: kernel.chain(hard_start(kernel.network, kernel.net)),
@@ -176,7 +208,7 @@ def mcsat(
     stats: dict[str, object] = {
         "sampler": "mcsat",
         "samples": run.samples,
-        "chains": plan.chains,
+        "chains": run.sums.shape[0],  # fewer than asked when the time ran out first
         "burn_in": plan.burn_in,
         "moves_per_sample": kernel.moves if kernel.moves >= 0 else round(kernel.mean_moves, 1),
         "restart": kernel.opts.restart,
@@ -188,5 +220,5 @@ def mcsat(
         "interrupted": run.stop_reason == "interrupted",
         "seconds": time.perf_counter() - t0,
     }
-    stats.update(summarize_r_hat(run.r_hat, plan.r_hat_target))
+    stats.update(summarize_precision(run, plan))
     return Marginals(probs, stats, run.r_hat)
