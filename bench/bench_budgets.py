@@ -3,9 +3,10 @@
 Each case runs ``python -m mlnlite ...`` in a child process (under an
 address-space limit and a timeout, so a regression cannot take the machine)
 and reports its wall time, its peak resident memory (``wait4``'s
-``ru_maxrss``), the start-up time of ``python -m mlnlite --version`` measured
-in the same run, and for time-limited cases the overrun ``wall - limit -
-start-up``. The models are generated: transitive closures over ``n``
+``ru_maxrss``), the start-up time measured
+in the same run (a whole ``infer`` on a one-atom model: imports and kernels
+loaded from numba's cache), and for time-limited cases the overrun ``wall -
+limit - start-up``. The models are generated: transitive closures over ``n``
 constants (``1 R(x,y) ^ R(y,z) => R(x,z)``, ``n^3`` groundings), the issue's
 2-atom model, and (when ``../shared/benchdata`` is present) Tuffy's cse and
 UW-CSE.
@@ -126,9 +127,15 @@ def main() -> int:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        _, startup, _, _ = run(["--version"], 60)
-        print(f"start-up (python -m mlnlite --version): {startup:.2f} s; load average "
-              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        _, version, _, _ = run(["--version"], 60)
+        one = tmp / "one.mln"
+        one.write_text("t = {A}\nP(t)\n1 P(x)\n")
+        # Start-up: a whole command on a one-atom model (imports, kernels from the cache).
+        _, startup, _, _ = run(["infer", "-i", str(one), "-q", "P", "-r", str(tmp / "s.result"),
+                                "-maxSteps", "10"], 120)
+        print(f"start-up: {startup:.2f} s (infer on a one-atom model; --version "
+              f"{version:.2f} s); load average {os.getloadavg()[0]:.1f} on "
+              f"{os.cpu_count()} cores")
         wanted = [w for w in a.cases.split(",") if w]
         for name, argv, limit, timeout in cases(tmp, a.scale):
             if wanted and not any(w in name for w in wanted):

@@ -8,7 +8,8 @@ Measures, on ``../shared/benchdata/tuffy-samples/samples/cse`` (query
   at-most-one cliques as single factors, SampleSAT moves only on the atoms the
   selection leaves free) and, with ``--compare``, the same step on the pair
   clauses with ``n_atoms`` moves per sample (the previous default step);
-* the default "sample until every R-hat < 1.05" run: samples, CPU and wall;
+* the default "sample until every R-hat < 1.01, ESS >= 400 and MCSE <= 0.005" run
+  (120 s limit): samples, CPU and wall, the precision reached;
 * MaxWalkSAT, 1 M flips from the all-false state, CPU and wall flips/s (best of
   ``--repeat``).
 
@@ -69,9 +70,12 @@ def main() -> int:
     m, cpu, wall = _timed(lambda: marginals(net, "mcsat", seed=1, time_limit=120))
     s = m.stats  # type: ignore[attr-defined]
     rh = s["r_hat_max"]
-    print(f"MC-SAT until every R-hat < 1.05 (default, 4 chains): {s['stop_reason']} after "
-          f"{s['samples']} samples, {cpu:.2f} s CPU, {wall:.2f} s wall; max R-hat "
-          f"{'none' if rh is None else round(rh, 3)}, frozen atoms {s['frozen_atoms']}")
+    ess, mcse = s.get("ess_min"), s.get("mcse_max")
+    print(f"MC-SAT default (R-hat < 1.01, ESS >= 400, MCSE <= 0.005; 4 chains): "
+          f"{s['stop_reason']} after {s['samples']} samples, {cpu:.2f} s CPU, {wall:.2f} s "
+          f"wall; max R-hat {'none' if rh is None else round(rh, 4)}, min ESS "
+          f"{'none' if ess is None else round(ess)}, max MCSE "
+          f"{'none' if mcse is None else round(mcse, 4)}, frozen atoms {s['frozen_atoms']}")
     if not args.skip_walksat:
         flips = 1_000_000
         map_state(net, "walksat", options=WalksatOptions(max_flips=1000), lower_bound=False)

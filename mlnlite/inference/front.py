@@ -54,12 +54,16 @@ def _ground(
     mln: object, db: object, query: object, closed_world: Iterable[str],
     open_world: Iterable[str], break_hard: bool, max_clauses: float | None,
     max_memory: float | None,
+    budget: Budget | None = None,
 ) -> GroundNetwork:
     import inspect
 
     from mlnlite.grounding import ground
 
     kwargs: dict[str, object] = {"break_hard": break_hard}
+    if budget is not None and budget.deadline is not None:
+        # A caller's time limit bounds grounding too (a join stops between chunks).
+        kwargs["deadline"] = budget.deadline
     if max_clauses is not None:
         kwargs["max_clauses"] = max_clauses
     if max_memory is not None:
@@ -136,7 +140,8 @@ def infer_map(
     if lazy is not True:
         try:
             network = _ground(
-                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory
+                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory,
+                budget,
             )
         except GroundingTooLargeError as err:
             if lazy is False:
@@ -236,7 +241,7 @@ def infer_marginals(
     t0 = time.perf_counter()
     try:
         network = _ground(
-            mln, db, query, closed_world, open_world, False, max_clauses, max_memory
+            mln, db, query, closed_world, open_world, False, max_clauses, max_memory, budget
         )
     except GroundingTooLargeError as err:
         raise GroundingTooLargeError(

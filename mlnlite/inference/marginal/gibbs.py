@@ -55,6 +55,10 @@ class GibbsKernel:
             (0, 2), np.int64)
         self.links = pair_links(self.net, self.pairs)
         self.rb = np.zeros(network.n_atoms)
+        # The deadline sweeps are cut to (set by :func:`gibbs`), and the measured
+        # seconds per sweep.
+        self.budget: Budget | None = None
+        self._sweep_seconds: float | None = None
 
     def chain(self, truth: np.ndarray) -> tuple:
         """Return a chain ``(state, blocks)`` at ``truth`` (hard part satisfied)."""
@@ -63,16 +67,36 @@ class GibbsKernel:
         cq = engine_cliques(self.network, self.cliques, soft=True)
         return make_state(truth, self.w, self.net, cq), blk
 
-    def advance(self, chain: object, k: int, counts: np.ndarray | None) -> None:
-        """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``."""
+    def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
+        """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``.
+
+        With a deadline (:attr:`budget`) the sweeps run in pieces sized by the
+        measured seconds per sweep, and stop once the deadline is past, so a
+        batch of sweeps over a large network does not overrun the time limit.
+        Returns the sweeps made.
+        """
         st, blk = chain  # type: ignore[misc]
-        if counts is None:
-            dummy = np.zeros(self.network.n_atoms)
-            gibbs_chunk(self.net, st, blk, self.free, k, False, dummy, dummy, self.pairs,
+        dummy = counts is None
+        rb = np.zeros(self.network.n_atoms) if dummy else self.rb
+        out = rb if dummy else counts
+        budget = self.budget
+        done = 0
+        while done < k:
+            piece = k - done
+            if budget is not None and budget.deadline is not None:
+                if done and budget.expired():
+                    break
+                if self._sweep_seconds is not None:
+                    fit = int(budget.remaining() / max(self._sweep_seconds, 1e-9))
+                    piece = max(1, min(piece, fit))
+                else:
+                    piece = 1
+            t0 = time.perf_counter()
+            gibbs_chunk(self.net, st, blk, self.free, piece, not dummy, rb, out, self.pairs,
                         self.links)
-        else:
-            gibbs_chunk(self.net, st, blk, self.free, k, True, self.rb, counts, self.pairs,
-                        self.links)
+            self._sweep_seconds = (time.perf_counter() - t0) / piece
+            done += piece
+        return done
 
 
 def coupled_pairs(network: GroundNetwork, min_weight: float) -> np.ndarray:
@@ -111,6 +135,7 @@ def gibbs(
     check_chain_memory(network, plan, budget.max_memory, "Gibbs sampling", 1)
     seed_kernels(int(seed) % (2**32))
     kernel = GibbsKernel(network, options)
+    kernel.budget = budget
     run = run_chains(
         network.n_atoms, plan, budget,
         lambda i: kernel.chain(hard_start(kernel.network, kernel.net)),
