@@ -144,6 +144,9 @@ def solve_anytime(
 
     # Phase 1: MaxWalkSAT for a good state fast (skipped when the caller has one).
     best = start
+    if budget.expired():
+        skip_walksat = True  # the deadline passed while grounding: keep the start state
+        stats["walksat_skipped"] = "the time limit had passed before MaxWalkSAT could start"
     if not skip_walksat:
         w = opts.walksat or WalksatOptions(
             max_flips=int(min(300_000, max(10_000, 20 * network.n_clauses)))
@@ -155,7 +158,7 @@ def solve_anytime(
         )
         best = ws.state.copy()
         stats["walksat_cost"] = network.cost(best)
-        if _zero_cost(network, best):
+        if stats["walksat_cost"] <= 0.0 and _zero_cost(network, best):
             # No soft weight lost, no hard clause broken: cost 0 meets the bound 0,
             # so the state is optimal and the exact phase has nothing to prove.
             stats["exact_skipped"] = "MaxWalkSAT reached cost 0, the lower bound"
