@@ -202,6 +202,24 @@ def test_mcsat_summary_names_frozen_chains_not_no_variation():
              "mcse_target": 0.005}
     text = _sampling_summary("mcsat", stats)
     assert "no atom varied" not in text and "frozen" in text
+    # One sample per chain (a million chains cut by the time limit): no R-hat, but
+    # the probabilities vary across chains, and the summary must say so.
+    stats.update(frozen_atoms=0, varied_atoms=2)
+    text = _sampling_summary("mcsat", stats)
+    assert "changed" not in text and "2 probabilities written are strictly between" in text
+    stats.update(varied_atoms=0)
+    assert "every probability written is 0 or 1" in _sampling_summary("mcsat", stats)
+
+
+def test_gibbs_reports_the_atoms_whose_probability_varies():
+    from mlnlite.grounding.network import GroundNetwork
+    from mlnlite.inference import marginals
+
+    net = GroundNetwork.from_clauses(2, [([1], 0.5), ([-1, 2], 1.0)])
+    for sampler in ("mcsat", "gibbs"):
+        res = marginals(net, sampler, n_samples=400, seed=0)
+        want = int(((res.probabilities > 0) & (res.probabilities < 1)).sum())
+        assert res.stats["varied_atoms"] == want == 2
 
 
 def test_map_summary_proved_optimal_takes_precedence():

@@ -271,9 +271,9 @@ def _sampling_summary(sampler: str, stats: dict[str, Any], asked: int | None = N
                        f"{stats['mcse_max']:.4f}")
     elif frozen:
         figure = f"no finite R-hat: the {frozen} atoms that vary are frozen within each chain"
-    elif sampler == "gibbs":
-        figure = ("no atom's sampled value changed in any chain; the probabilities written "
-                  "are Gibbs's conditional averages")
+    elif stats.get("varied_atoms"):
+        figure = (f"no R-hat: too few samples per chain to compare halves, although "
+                  f"{stats['varied_atoms']} probabilities written are strictly between 0 and 1")
     else:
         figure = "no atom's value changed in any chain: every probability written is 0 or 1"
     targets = (f"R-hat below {stats.get('r_hat_target')}, ESS at least "

@@ -148,6 +148,8 @@ def gibbs(
         "chains": run.sums.shape[0],  # fewer than asked when the time ran out first
         "burn_in": plan.burn_in,
         "stop_reason": run.stop_reason,
+        # Atoms whose written probability is strictly between 0 and 1.
+        "varied_atoms": int(((probs > 0.0) & (probs < 1.0)).sum()),
         "timed_out": run.stop_reason == "time limit",
         "interrupted": run.stop_reason == "interrupted",
         "seconds": time.perf_counter() - t0,

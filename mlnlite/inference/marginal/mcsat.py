@@ -216,6 +216,8 @@ def mcsat(
         "cliques": kernel.cliques.n_cliques,
         "clique_rows_replaced": len(kernel.cliques.covered),
         "stop_reason": run.stop_reason,
+        # Atoms whose written probability is strictly between 0 and 1.
+        "varied_atoms": int(((probs > 0.0) & (probs < 1.0)).sum()),
         "timed_out": run.stop_reason == "time limit",
         "interrupted": run.stop_reason == "interrupted",
         "seconds": time.perf_counter() - t0,
