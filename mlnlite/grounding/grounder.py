@@ -438,6 +438,11 @@ class _NetworkBuilder:
                 req.setdefault(t.index, []).append(all_keys)
         return req
 
+    def _tick(self) -> None:
+        # The deadline between the phases of building the arrays (each is vectorised).
+        if self.check is not None:
+            self.check(len(self.origin_text) - 1)
+
     def build(self, propagate: bool) -> GroundNetwork:
         ev = self.ev
         tables = list(ev.predicates.values())
@@ -449,6 +454,7 @@ class _NetworkBuilder:
         offsets: dict[int, int] = {}
         total = 0
         for t in tables:
+            self._tick()
             arrs = seen[t.index]
             uniq = (
                 np.unique(np.concatenate(arrs)).astype(np.int64) if arrs else np.zeros(0, np.int64)
@@ -465,6 +471,7 @@ class _NetworkBuilder:
         rows_by_len: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
         parts, self.parts = self.parts, []
         for i in range(len(parts)):
+            self._tick()
             origin, preds, signs, keys = parts[i]
             parts[i] = None  # type: ignore[call-overload]
             enc = np.zeros(keys.shape, dtype=lit_dtype)
@@ -494,6 +501,7 @@ class _NetworkBuilder:
         ow = np.asarray(self.origin_weight, dtype=np.float64)
         oh = np.asarray(self.origin_hard, dtype=bool)
         for length in sorted(rows_by_len):
+            self._tick()
             group = rows_by_len.pop(length)  # freed as soon as merged
             single = len(group) == 1  # one origin: its rows are unique already
             mats = group[0][0] if single else np.concatenate([r[0] for r in group])
