@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mlnlite.grounding.memory import check_memory
+from mlnlite.grounding.memory import check_memory, memory_headroom
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.marginal.common import split_r_hat
@@ -183,7 +183,10 @@ def check_chain_memory(network: GroundNetwork, plan: ChainOptions, max_memory: f
                        sampler: str, states_per_chain: int) -> None:
     """Refuse, before allocating, chains whose memory estimate is above the budget."""
     need = chain_memory_estimate(network, plan.chains, states_per_chain)
-    fewer = max(1, plan.chains // 4)
+    shared = chain_memory_estimate(network, 0, states_per_chain)
+    per_chain = (need - shared) / max(plan.chains, 1)
+    fits = int((memory_headroom(max_memory) - shared) // max(per_chain, 1.0))
+    fewer = max(1, min(plan.chains - 1, fits))
     check_memory(
         need, max_memory, f"{sampler} with {plan.chains:,} chains over "
         f"{network.n_clauses:,} clauses",
