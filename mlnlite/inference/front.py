@@ -54,12 +54,16 @@ def _ground(
     mln: object, db: object, query: object, closed_world: Iterable[str],
     open_world: Iterable[str], break_hard: bool, max_clauses: float | None,
     max_memory: float | None,
+    budget: Budget | None = None,
 ) -> GroundNetwork:
     import inspect
 
     from mlnlite.grounding import ground
 
     kwargs: dict[str, object] = {"break_hard": break_hard}
+    if budget is not None and budget.deadline is not None:
+        # A caller's time limit bounds grounding too (a join stops between chunks).
+        kwargs["deadline"] = budget.deadline
     if max_clauses is not None:
         kwargs["max_clauses"] = max_clauses
     if max_memory is not None:
@@ -136,7 +140,8 @@ def infer_map(
     if lazy is not True:
         try:
             network = _ground(
-                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory
+                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory,
+                budget,
             )
         except GroundingTooLargeError as err:
             if lazy is False:
@@ -164,6 +169,8 @@ def infer_map(
         budget = Budget(default)
     else:
         budget.use_default(default)
+    if max_memory is not None:
+        budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
     if network is None:
         from mlnlite.inference.options import CpiOptions
@@ -224,8 +231,9 @@ def infer_marginals(
     :class:`~mlnlite.errors.GroundingTooLargeError` located at the largest
     formula, with what to do instead.
     ``chains`` is a :class:`~mlnlite.inference.options.ChainOptions` (default:
-    4 chains until every R-hat is below 1.05 or the time budget, 60 s by
-    default, ends); ``options`` the sampler's options object. See
+    4 chains until every R-hat is below 1.01, every ESS at least 400 and every
+    MCSE at most 0.005, or the time budget, 60 s by default, ends; with a fixed
+    number of samples no default time budget applies); ``options`` the sampler's options object. See
     :func:`mlnlite.inference.marginals`.
     """
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
@@ -233,7 +241,7 @@ def infer_marginals(
     t0 = time.perf_counter()
     try:
         network = _ground(
-            mln, db, query, closed_world, open_world, False, max_clauses, max_memory
+            mln, db, query, closed_world, open_world, False, max_clauses, max_memory, budget
         )
     except GroundingTooLargeError as err:
         raise GroundingTooLargeError(
@@ -244,13 +252,26 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
+    # A fixed number of samples (-maxSteps) is what the user asked for: no default
+    # deadline cuts it short; only their own time limit may.
+    fixed = getattr(chains, "samples", None) is not None
     default = time_limit if time_limit is not None else (
-        None if sampler == "exact" else DEFAULT_SAMPLING_SECONDS)
+        None if sampler == "exact" or fixed else DEFAULT_SAMPLING_SECONDS)
+    if sampler in ("mcsat", "gibbs"):
+        from mlnlite.inference.marginal.chains import check_chain_memory
+        from mlnlite.inference.options import ChainOptions
+
+        plan = chains if isinstance(chains, ChainOptions) else ChainOptions()
+        # Refused before compiling or allocating anything (the samplers check again).
+        check_chain_memory(network, plan, max_memory, "MC-SAT" if sampler == "mcsat" else
+                           "Gibbs sampling", 2 if sampler == "mcsat" else 1)
     warm_up(sampler)  # compiling is not sampling: before a default deadline starts
     if budget is None:
         budget = Budget(default)
     else:
         budget.use_default(default)
+    if max_memory is not None:
+        budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
     marg = marginals(
         network, sampler, chains=chains, options=options, budget=budget, seed=seed,
