@@ -16,10 +16,20 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from domains.features import FeatureSpace, Projection
-from domains.game import GameEnv, option_mdp_kwargs
-from domains.sorter import SorterEnv
-from domains.transporter import TransporterEnv, TransporterParams
+from domains.game_option import option_mdp_kwargs
+from mlnlite._lazy import lazy_exports
+
+# The environments are imported on first use (PEP 562): they compile numba kernels,
+# and registering them needs only their entry-point strings.
+_EXPORTS = {
+    "FeatureSpace": "domains.features",
+    "Projection": "domains.features",
+    "GameEnv": "domains.game",
+    "SorterEnv": "domains.sorter",
+    "TransporterEnv": "domains.transporter",
+    "TransporterParams": "domains.transporter",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 NAMESPACE = "instructrl"
 ENV_IDS = (

@@ -75,6 +75,7 @@ import numpy as np
 
 from domains._base import KernelEnv, Kernels, check_float, check_int
 from domains.features import Feature, FeatureSpace
+from domains.game_option import option_mdp_kwargs
 from mlnlite.errors import MLNValueError, check_param
 
 OPTIONS = ("north", "east", "south", "west")
@@ -87,21 +88,6 @@ _CHASE = 12
 # Tag of the run's (world) random stream, so it never coincides with an episode stream.
 _WORLD_STREAM = 0x6A3E
 VIEWS = ("learner", "instructor")
-
-
-def option_mdp_kwargs(size: int = 5) -> dict[str, Any]:
-    """Return the Game keyword arguments of the training (option) MDP of DOS.
-
-    Only a delayer (adversary 0) and a retriever (adversary 1), whose roles are
-    known; their CHASE and HOLD are ours (the thesis does not give them).
-    """
-    return {
-        "size": size,
-        "n_adversaries": 2,
-        "roles": (0, 1),
-        "chase": (0.6, 0.8),
-        "hold": (0.4, 0.4),
-    }
 
 
 @numba.njit(cache=True)

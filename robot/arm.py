@@ -17,9 +17,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 
 from robot import assets
+from robot.libraries import import_pybullet
+
+pb = import_pybullet()  # quietly: pybullet prints its build time when imported
 
 LIMITS = np.array(assets.ARM_LIMITS)
 

@@ -50,7 +50,6 @@ from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-import open3d as o3d
 
 from domains._base import check_float, check_int
 from domains.features import Projection
@@ -69,10 +68,13 @@ from domains.sorter import (
 )
 from mlnlite.errors import MLNValueError, check_param
 from robot.acting import SorterRobot, record_library
+from robot.libraries import import_open3d
 from robot.perception import ArenaBelief, Recogniser
 from robot.pointing import PERSON_SPOTS, PointingPerson, Skeleton, pointed_entity
 from robot.scene import N_COLORS, random_scene
 from robot.sim import TIME_STEP, RobotSim
+
+o3d = import_open3d()  # libusb from its wheel, log at errors only
 
 PICKUP, DROP = 0, 1
 _LIBRARIES: dict[tuple[int, int, float], list[tuple[str, float, np.ndarray]]] = {}

@@ -25,12 +25,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import open3d as o3d
 from scipy.optimize import linear_sum_assignment
 
 from domains.sorter import ENTITIES
+from robot.libraries import import_open3d
 from robot.scene import PALETTE, nominal_xy
 from robot.sim import Frame
+
+o3d = import_open3d()  # libusb from its wheel, log at errors only
 
 VOXEL = 0.01
 FLOOR_TOL = 0.012

@@ -19,12 +19,12 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
 from mlnlite.errors import MLNValueError
 from robot import assets
 from robot.arm import HOME
+from robot.libraries import import_pybullet
 from robot.scene import (
     BASKET_HEIGHT,
     BASKET_SIZE,
@@ -35,6 +35,8 @@ from robot.scene import (
     PALETTE,
     SceneSpec,
 )
+
+pb = import_pybullet()  # quietly: pybullet prints its build time when imported
 
 TIME_STEP = 1.0 / 240.0
 # The window redraws at most every 100 ms. pybullet's window thread serves API calls

@@ -24,6 +24,8 @@ ALLOWED = {
     "inference": {"errors", "logic", "grounding"},
     "learning": {"errors", "logic", "io", "grounding", "inference"},
 }
+# Every layer may make its package's exports lazy (mlnlite/_lazy.py imports nothing of ours).
+ALLOWED = {layer: allowed | {"_lazy"} for layer, allowed in ALLOWED.items()} | {"_lazy": set()}
 # Inside logic, clause generation points one way.
 LOGIC_ALLOWED = {
     "syntax": set(),

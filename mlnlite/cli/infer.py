@@ -40,7 +40,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("-q", default="", metavar="P,Q(x,A)", help="query predicates or atoms")
     p.add_argument("-f", default=None, metavar="FILE", help="file of query atoms")
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("-ms", action="store_true", help="MC-SAT marginals (the default)")
+    mode.add_argument(
+        "-ms", action="store_true",
+        help="MC-SAT marginals (the default; without -ms, -p or -maxSteps a network of at "
+        "most 4,096 worlds is enumerated exactly instead)",
+    )
     mode.add_argument("-p", action="store_true", help="Gibbs sampling marginals")
     mode.add_argument("-m", action="store_true", help="MAP: write the true query atoms")
     mode.add_argument("-a", action="store_true", help="MAP: write every query atom as 0/1")
@@ -99,10 +103,27 @@ def _queries(args: argparse.Namespace) -> list[str]:
     return queries
 
 
-def _bar(total: int | None, unit: str) -> Any:
-    from tqdm import tqdm
+class _LazyBar:
+    """A progress bar created at its first update: an exact answer never imports tqdm."""
 
-    return tqdm(total=total, unit=unit, file=sys.stderr, disable=None, leave=False)
+    def __init__(self, total: int | None, unit: str) -> None:
+        self.total, self.unit, self.bar = total, unit, None
+
+    def update(self, n: int = 1) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=self.total, unit=self.unit, file=sys.stderr, disable=None, leave=False
+            )
+        self.bar.update(n)
+
+    def __enter__(self) -> _LazyBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _check_flags(args: argparse.Namespace) -> None:
@@ -221,11 +242,13 @@ def run(args: argparse.Namespace) -> int:
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
     else:
         sampler = "exact" if args.exact else ("gibbs" if args.p else "mcsat")
+        if sampler == "mcsat" and not (args.ms or args.maxSteps or args.numChains):
+            sampler = "auto"  # no sampler asked for: a small network is enumerated exactly
         plan = ChainOptions(
             chains=args.numChains or 4, samples=args.maxSteps, burn_in=args.burnIn,
         )
         budget = Budget(args.time_limit, default_later=args.time_limit is None)
-        with budget.catch_sigint(), _bar(
+        with budget.catch_sigint(), _LazyBar(
             args.maxSteps if sampler != "exact" else None, "sample"
         ) as bar:
             ans = infer_marginals(
@@ -236,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         rows = query_values(ans.network, marg.probabilities)
         n = write_result(args.r, rows, "marginal")
         interrupted = bool(marg.stats.get("interrupted"))
+        sampler = str(marg.stats.get("sampler", sampler))
         _say(_sampling_summary(sampler, marg.stats))
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
     _say(
@@ -248,6 +272,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _sampling_summary(sampler: str, stats: dict[str, Any]) -> str:
     if sampler == "exact":
+        if stats.get("small_network"):
+            return (f"exact: enumerated all {stats.get('worlds', 0):,.0f} worlds (a network this "
+                    "small is answered exactly unless -ms, -p or -maxSteps asks for sampling)")
         return "exact: enumerated every world"
     rh = stats.get("r_hat_max")
     if not stats.get("samples"):

@@ -34,7 +34,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("-o", required=True, metavar="OUT.mln", help="learned model to write")
     p.add_argument("-t", required=True, metavar="A.db,B.db", help="training databases")
     p.add_argument("-ne", default="", metavar="P,Q", help="non-evidence predicates [all]")
-    p.add_argument("-penalty", type=float, default=0.01, help="score penalty per literal edit")
+    p.add_argument("-penalty", type=float, default=0.01, help="score penalty per literal edit [0.01]")
     p.add_argument("-beamSize", type=int, default=5, help="beam size [5]")
     p.add_argument("-maxVars", type=int, default=6, help="most variables per clause [6]")
     p.add_argument("-maxNumPredicates", type=int, default=4, help="most literals per clause [4]")
@@ -64,8 +64,8 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="no linked-pair candidates (a !R(x,y) literal and one that uses y, added at once)",
     )
-    p.add_argument("--max-rounds", type=int, default=None, help="most clauses to add")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds of search")
+    p.add_argument("--max-rounds", type=int, default=None, help="most clauses to add [no limit]")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds of search [no limit]")
     p.add_argument("-seed", type=int, default=0, help="random seed [0]")
     p.add_argument(
         "-q", default="", metavar="P,Q", help="the same as -ne: -q means query in every command"

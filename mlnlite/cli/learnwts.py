@@ -62,7 +62,7 @@ def register(subparsers: Any) -> None:
         default="auto",
         help="expected counts for -d: exact, MC-SAT, Gibbs, or exact when small [auto]",
     )
-    p.add_argument("--samples", type=int, default=100, help="MC-SAT samples per iteration")
+    p.add_argument("--samples", type=int, default=100, help="MC-SAT samples per iteration [100]")
     p.add_argument("-seed", type=int, default=0, help="random seed [0]")
     p.add_argument(
         "--time-limit",

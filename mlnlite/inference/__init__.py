@@ -10,22 +10,37 @@ Each solver and sampler takes one immutable options object
 never the parser.
 """
 
-from mlnlite.grounding.components import Component, components
-from mlnlite.inference.budget import Budget
-from mlnlite.inference.front import MapAnswer, MarginalAnswer, infer_map, infer_marginals
-from mlnlite.inference.map import SOLVERS, map_state
-from mlnlite.inference.map.cpi import ClauseRows, ClauseSource, NetworkClauseSource
-from mlnlite.inference.marginal import SAMPLERS, marginals, sample_worlds
-from mlnlite.inference.options import (
-    ChainOptions,
-    CpiOptions,
-    EnumerateOptions,
-    ExactOptions,
-    GibbsOptions,
-    McsatOptions,
-    WalksatOptions,
-)
-from mlnlite.inference.results import MapResult, Marginals
+from mlnlite._lazy import lazy_exports
+
+# Imported on first use (PEP 562): the solvers and samplers import numba, and the
+# command line's small networks are answered without them.
+_EXPORTS = {
+    "Component": "mlnlite.grounding.components",
+    "components": "mlnlite.grounding.components",
+    "Budget": "mlnlite.inference.budget",
+    "MapAnswer": "mlnlite.inference.front",
+    "MarginalAnswer": "mlnlite.inference.front",
+    "infer_map": "mlnlite.inference.front",
+    "infer_marginals": "mlnlite.inference.front",
+    "SOLVERS": "mlnlite.inference.map",
+    "map_state": "mlnlite.inference.map",
+    "ClauseRows": "mlnlite.inference.map.cpi",
+    "ClauseSource": "mlnlite.inference.map.cpi",
+    "NetworkClauseSource": "mlnlite.inference.map.cpi",
+    "SAMPLERS": "mlnlite.inference.marginal",
+    "marginals": "mlnlite.inference.marginal",
+    "sample_worlds": "mlnlite.inference.marginal",
+    "ChainOptions": "mlnlite.inference.options",
+    "CpiOptions": "mlnlite.inference.options",
+    "EnumerateOptions": "mlnlite.inference.options",
+    "ExactOptions": "mlnlite.inference.options",
+    "GibbsOptions": "mlnlite.inference.options",
+    "McsatOptions": "mlnlite.inference.options",
+    "WalksatOptions": "mlnlite.inference.options",
+    "MapResult": "mlnlite.inference.results",
+    "Marginals": "mlnlite.inference.results",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "SAMPLERS",

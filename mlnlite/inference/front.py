@@ -13,12 +13,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from mlnlite.errors import GroundingTooLargeError, MLNValueError
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
-from mlnlite.inference.map.anytime import Report
 from mlnlite.inference.results import MapResult, Marginals
+
+if TYPE_CHECKING:  # the solvers import numba: only when a network needs them
+    from mlnlite.inference.map.anytime import Report
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +106,8 @@ def infer_map(
         World-assumption overrides.
     solver : str, default "auto"
         A solver of :func:`mlnlite.inference.map_state`; with a lazy grounding
-        the solver is cutting-plane inference (``cpi``).
+        the solver is cutting-plane inference (``cpi``). ``auto`` enumerates a
+        network of at most 4,096 worlds in numpy (:mod:`mlnlite.inference.small`).
     lazy : bool, optional
         ``True``: ground lazily (cutting planes); ``False``: never; ``None``
         (default): lazily only when the full grounding is refused as too big.
@@ -128,8 +132,6 @@ def infer_map(
     -------
     MapAnswer
     """
-    from mlnlite.inference.map import default_time_budget, map_state
-
     t0 = time.perf_counter()
     notes: list[str] = []
     network = None
@@ -157,6 +159,16 @@ def infer_map(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(atoms, network is None)
+    if network is not None and solver == "auto" and not break_hard:
+        from mlnlite.inference.small import small_map
+
+        t1 = time.perf_counter()
+        small = small_map(network)
+        if small is not None:
+            return MapAnswer(small, network, network, False, t_ground,
+                             time.perf_counter() - t1, 0.0, notes)
+    from mlnlite.inference.map import default_time_budget, map_state
+
     default = time_limit
     if default is None:
         default = default_time_budget(network) if network is not None else 300.0
@@ -226,10 +238,10 @@ def infer_marginals(
     ``chains`` is a :class:`~mlnlite.inference.options.ChainOptions` (default:
     4 chains until every R-hat is below 1.05 or the time budget, 60 s by
     default, ends); ``options`` the sampler's options object. See
-    :func:`mlnlite.inference.marginals`.
+    :func:`mlnlite.inference.marginals`. ``sampler="auto"``: exact enumeration
+    in numpy for a network of at most 4,096 worlds (:mod:`mlnlite.inference.small`),
+    else MC-SAT.
     """
-    from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
-
     t0 = time.perf_counter()
     try:
         network = _ground(
@@ -244,6 +256,16 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
+    if sampler == "auto":
+        from mlnlite.inference.small import small_marginals
+
+        t1 = time.perf_counter()
+        small = small_marginals(network)
+        if small is not None:
+            return MarginalAnswer(small, network, t_ground, time.perf_counter() - t1)
+        sampler = "mcsat"
+    from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
+
     default = time_limit if time_limit is not None else (
         None if sampler == "exact" else DEFAULT_SAMPLING_SECONDS)
     warm_up(sampler)  # compiling is not sampling: before a default deadline starts

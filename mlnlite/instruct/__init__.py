@@ -10,27 +10,30 @@
 * :mod:`mlnlite.instruct.experiments` -- declarative experiments, backends, curves, plots.
 """
 
-from mlnlite.instruct.control import (
-    EXPLORATION,
-    INSTRUCTION,
-    MODEL,
-    Q_LEARNER,
-    SOURCES,
-    Controller,
-    Decision,
-    FollowInstructions,
-    KernelController,
-)
-from mlnlite.instruct.instructions import Instruction, InstructionSet
-from mlnlite.instruct.instructors import (
-    Instructor,
-    NoisyInstructor,
-    ObliviousInstructor,
-    OptimalInstructor,
-    PolicyInstructor,
-    ScriptedInstructor,
-)
-from mlnlite.instruct.qlearning import SMDPQLearner
+from mlnlite._lazy import lazy_exports
+
+# Imported on first use (PEP 562): the learners and controllers import numba.
+_EXPORTS = {
+    "EXPLORATION": "mlnlite.instruct.control",
+    "INSTRUCTION": "mlnlite.instruct.control",
+    "MODEL": "mlnlite.instruct.control",
+    "Q_LEARNER": "mlnlite.instruct.control",
+    "SOURCES": "mlnlite.instruct.control",
+    "Controller": "mlnlite.instruct.control",
+    "Decision": "mlnlite.instruct.control",
+    "FollowInstructions": "mlnlite.instruct.control",
+    "KernelController": "mlnlite.instruct.control",
+    "Instruction": "mlnlite.instruct.instructions",
+    "InstructionSet": "mlnlite.instruct.instructions",
+    "Instructor": "mlnlite.instruct.instructors",
+    "NoisyInstructor": "mlnlite.instruct.instructors",
+    "ObliviousInstructor": "mlnlite.instruct.instructors",
+    "OptimalInstructor": "mlnlite.instruct.instructors",
+    "PolicyInstructor": "mlnlite.instruct.instructors",
+    "ScriptedInstructor": "mlnlite.instruct.instructors",
+    "SMDPQLearner": "mlnlite.instruct.qlearning",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "EXPLORATION",

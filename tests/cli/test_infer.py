@@ -236,12 +236,36 @@ def test_marginal_default_says_whether_it_converged(
     mln = _write(tmp_path, "smokers.mln", SMOKERS)
     db = _write(tmp_path, "smokers.db", SMOKERS_DB)
     out = tmp_path / "out.result"
-    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer"]) == 0
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer", "-ms"]) == 0
     err = capsys.readouterr().err
     assert "converged: every R-hat below 1.05" in err
     assert "nan" not in err
-    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer",
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer", "-ms",
                  "--time-limit", "0.05", "-burnIn", "100000"]) == 0
     err = capsys.readouterr().err
     assert "stopped by the time limit before every R-hat was below 1.05" in err
     assert "nan" not in err
+
+
+def test_small_network_is_answered_exactly_unless_sampling_is_asked_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mlnlite.inference import marginals
+    from mlnlite.io import read_db, read_mln
+
+    mln = _write(tmp_path, "smokers.mln", SMOKERS)
+    db = _write(tmp_path, "smokers.db", SMOKERS_DB)
+    out = tmp_path / "out.result"
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer"]) == 0
+    err = capsys.readouterr().err
+    assert "exact: enumerated all" in err and "R-hat" not in err
+    from mlnlite.grounding import ground
+    from mlnlite.grounding.network import query_values
+
+    model = read_mln(mln)
+    net = ground(model, read_db(db, model), query="Smokes,Cancer")
+    exact = dict(query_values(net, marginals(net, sampler="exact").probabilities))
+    assert _values(out) == pytest.approx({k: round(v, 4) for k, v in exact.items()}, abs=1e-4)
+    assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer",
+                 "-maxSteps", "50"]) == 0
+    assert "mcsat: 50 samples" in capsys.readouterr().err

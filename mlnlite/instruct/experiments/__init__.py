@@ -6,17 +6,23 @@
 >>> plot(out)                                           # doctest: +SKIP
 """
 
-from mlnlite.instruct.experiments.definitions import EXPERIMENTS, get_experiment
-from mlnlite.instruct.experiments.plotting import plot
-from mlnlite.instruct.experiments.runner import (
-    aggregate,
-    convergence_episode,
-    reference_line,
-    run_experiment,
-    run_one,
-    summarize,
-)
-from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
+from mlnlite._lazy import lazy_exports
+
+# Imported on first use (PEP 562): `experiment list` reads the definitions only.
+_EXPORTS = {
+    "EXPERIMENTS": "mlnlite.instruct.experiments.definitions",
+    "get_experiment": "mlnlite.instruct.experiments.definitions",
+    "plot": "mlnlite.instruct.experiments.plotting",
+    "aggregate": "mlnlite.instruct.experiments.runner",
+    "convergence_episode": "mlnlite.instruct.experiments.runner",
+    "reference_line": "mlnlite.instruct.experiments.runner",
+    "run_experiment": "mlnlite.instruct.experiments.runner",
+    "run_one": "mlnlite.instruct.experiments.runner",
+    "summarize": "mlnlite.instruct.experiments.runner",
+    "Experiment": "mlnlite.instruct.experiments.spec",
+    "LearnerSpec": "mlnlite.instruct.experiments.spec",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "EXPERIMENTS",

@@ -6,7 +6,7 @@ episodes, runs and seeds stay, so curves remain comparable.
 
 from __future__ import annotations
 
-from domains.game import option_mdp_kwargs
+from domains.game_option import option_mdp_kwargs
 from mlnlite.errors import MLNValueError
 from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
 

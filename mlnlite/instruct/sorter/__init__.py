@@ -12,19 +12,21 @@
   the beyond-the-thesis experiments; :mod:`.interactive` -- a person instructs.
 """
 
-from mlnlite.instruct.sorter.gestures import (
-    DeicticProjection,
-    gesture_for_option,
-    phi_reading,
-    pi_reading,
-)
-from mlnlite.instruct.sorter.instructors import (
-    ObliviousInstructor,
-    OptimalInstructor,
-    SorterInstructor,
-)
-from mlnlite.instruct.sorter.learner import SorterIFLearner
-from mlnlite.instruct.sorter.mln_models import SorterMLN
+from mlnlite._lazy import lazy_exports
+
+# Imported on first use (PEP 562): the learner and the MLN models import numba.
+_EXPORTS = {
+    "DeicticProjection": "mlnlite.instruct.sorter.gestures",
+    "gesture_for_option": "mlnlite.instruct.sorter.gestures",
+    "phi_reading": "mlnlite.instruct.sorter.gestures",
+    "pi_reading": "mlnlite.instruct.sorter.gestures",
+    "ObliviousInstructor": "mlnlite.instruct.sorter.instructors",
+    "OptimalInstructor": "mlnlite.instruct.sorter.instructors",
+    "SorterInstructor": "mlnlite.instruct.sorter.instructors",
+    "SorterIFLearner": "mlnlite.instruct.sorter.learner",
+    "SorterMLN": "mlnlite.instruct.sorter.mln_models",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "DeicticProjection",
