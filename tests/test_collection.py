@@ -1,4 +1,4 @@
-"""A missing optional system library skips the robot tests with a reason; it never stops the suite."""
+"""A missing optional system library skips the robot tests with a reason, never stops the suite."""
 
 from __future__ import annotations
 

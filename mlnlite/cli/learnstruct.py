@@ -34,7 +34,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("-o", required=True, metavar="OUT.mln", help="learned model to write")
     p.add_argument("-t", required=True, metavar="A.db,B.db", help="training databases")
     p.add_argument("-ne", default="", metavar="P,Q", help="non-evidence predicates [all]")
-    p.add_argument("-penalty", type=float, default=0.01, help="score penalty per literal edit [0.01]")
+    p.add_argument(
+        "-penalty", type=float, default=0.01, help="score penalty per literal edit [0.01]"
+    )
     p.add_argument("-beamSize", type=int, default=5, help="beam size [5]")
     p.add_argument("-maxVars", type=int, default=6, help="most variables per clause [6]")
     p.add_argument("-maxNumPredicates", type=int, default=4, help="most literals per clause [4]")
