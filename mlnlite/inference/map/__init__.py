@@ -1,7 +1,7 @@
 """MAP inference over a ground network: :func:`map_state` over pluggable solvers.
 
 Solvers (each with its own immutable options object, :mod:`mlnlite.inference.options`)
--------------------------------------------------------------------------------------
+--------------------------------------------------------------------------------------
 ``auto`` (the default), ``mip``, ``rc2`` — :class:`ExactOptions`
     Anytime (:mod:`mlnlite.inference.map.anytime`): MaxWalkSAT first, then an
     exact solver improving and bounding its state within the time budget (by
