@@ -132,6 +132,13 @@ def test_runs_at_the_small_setting(path: Path, extra: str, kernel_dir: str):
     missing = [m for m in REQUIRES.get(path.stem, ()) if importlib.util.find_spec(m) is None]
     if missing:
         pytest.skip(f"{path.name} needs {', '.join(missing)}: robot/ and its extra, '.[robot]'")
+    if "open3d" in REQUIRES.get(path.stem, ()):
+        from robot.libraries import import_open3d
+
+        try:  # installed is not enough: a system library open3d links may be missing
+            import_open3d()
+        except (ImportError, OSError) as err:
+            pytest.skip(f"{path.name} cannot load open3d: {err}")
     nb = with_small_setting(nbformat.read(path, as_version=4), extra)
     client = NotebookClient(
         nb,
