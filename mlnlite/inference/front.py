@@ -165,8 +165,9 @@ def infer_map(
         t1 = time.perf_counter()
         small = small_map(network)
         if small is not None:
+            broken = float(network.stats.get("evidence_violated_hard_groundings", 0.0))
             return MapAnswer(small, network, network, False, t_ground,
-                             time.perf_counter() - t1, 0.0, notes)
+                             time.perf_counter() - t1, broken, notes)
     from mlnlite.inference.map import default_time_budget, map_state
 
     default = time_limit
