@@ -4,6 +4,14 @@
         [-ms (MC-SAT, default) | -p (Gibbs) | -m (MAP, true atoms) | -a (MAP, 0/1)]
         [--exact] [--solver rc2|walksat|cpi] [--lazy] [-maxSteps N] [-mwsMaxSteps N]
         [-seed S] [--time-limit SECONDS] [-cw P,...] [-ow P,...] [--break-hard]
+        [--lifted auto|on|off|bp]
+
+``--lifted auto`` (the default) answers liftable models (two logical variables
+per formula, unary and binary predicates, unary evidence) exactly without
+grounding them, when no particular solver or sampler was asked for
+(:mod:`mlnlite.inference.lifted`), and otherwise says in one line why not and
+grounds; ``on`` makes that an error, ``off`` always grounds, ``bp`` grounds and
+runs approximate lifted belief propagation for marginals.
 
 With ``--solver cpi``, a model whose full grounding the grounder refuses as too
 big is solved by cutting planes over lazily ground clauses
@@ -81,6 +89,12 @@ def register(subparsers: Any) -> None:
         "--lazy", action="store_true",
         help="MAP by cutting planes over lazily ground clauses (implies --solver cpi); "
         "used automatically with --solver cpi when the full grounding is too big",
+    )
+    p.add_argument(
+        "--lifted", choices=("auto", "on", "off", "bp"), default="auto",
+        help="exact lifted inference for liftable models [auto: when liftable and no "
+        "solver/sampler was chosen; on: fail if not liftable; off: ground; bp: lifted "
+        "belief propagation (approximate marginals)]",
     )
     p.set_defaults(run=run)
 
@@ -175,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
     cw, ow = split_list(args.cw), split_list(args.ow)
     if args.lazy and not (args.m or args.a):
         raise MLNValueError("--lazy is for MAP inference: add -m or -a")
+    lifted = _lifted_mode(args)
     common = dict(
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
         max_memory=args.max_memory, on_grounded=_on_grounded,
@@ -190,10 +205,12 @@ def run(args: argparse.Namespace) -> int:
             ans = infer_map(
                 mln, db, queries, solver=solver, lazy=True if args.lazy else None,
                 options=options, budget=budget, break_hard=args.break_hard,
-                report=_report, **common,  # type: ignore[arg-type]
+                report=_report, lifted=lifted, **common,  # type: ignore[arg-type]
             )
         for note in ans.notes:
             _say(note)
+        if ans.lifted is not None:
+            return _write_lifted(args, ans, t0, "true" if args.m else "all")
         res = ans.result
         if ans.evidence_hard_groundings_broken:
             _say(f"the evidence alone breaks {ans.evidence_hard_groundings_broken:,.0f} hard "
@@ -230,13 +247,17 @@ def run(args: argparse.Namespace) -> int:
         ) as bar:
             ans = infer_marginals(
                 mln, db, queries, sampler=sampler, chains=plan, budget=budget,
-                progress=bar.update, **common,  # type: ignore[arg-type]
+                progress=bar.update, lifted=lifted, **common,  # type: ignore[arg-type]
             )
+        for note in ans.notes:
+            _say(note)
+        if ans.lifted is not None:
+            return _write_lifted(args, ans, t0, "marginal")
         marg = ans.marginals
         rows = query_values(ans.network, marg.probabilities)
         n = write_result(args.r, rows, "marginal")
         interrupted = bool(marg.stats.get("interrupted"))
-        _say(_sampling_summary(sampler, marg.stats))
+        _say(_sampling_summary("lifted-bp" if lifted == "bp" else sampler, marg.stats))
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
     _say(
         f"wrote {n} atoms to {args.r}{' (partial: interrupted)' if interrupted else ''}; "
@@ -246,9 +267,43 @@ def run(args: argparse.Namespace) -> int:
     return 130 if interrupted else 0
 
 
+def _lifted_mode(args: argparse.Namespace) -> str:
+    """``--lifted`` as the front door's ``lifted=``: auto only where nothing else was chosen."""
+    mode = args.lifted
+    is_map = args.m or args.a
+    if mode == "bp" and is_map:
+        raise MLNValueError("--lifted bp (lifted belief propagation) is for marginals: drop -m/-a")
+    chosen = args.exact or args.p or args.lazy or (is_map and args.solver != "auto")
+    if mode == "auto" and chosen:
+        return "off"
+    return mode
+
+
+def _write_lifted(args: argparse.Namespace, ans: Any, t0: float, mode: str) -> int:
+    from mlnlite.io.result_writer import write_result
+
+    n = write_result(args.r, ans.lifted.rows(), mode)
+    st = ans.lifted.stats
+    if mode == "marginal":
+        _say(f"lifted: exact marginals over {st['effective_cells']} effective cells and "
+             f"{st['terms']:,} cell-count vectors, log Z = {st['log_z']:,.6f}")
+    else:
+        _say(f"MAP (lifted, exact over {st['terms']:,} cell-count vectors): cost "
+             f"{st['cost']:,.4f} over every grounding (evidence-decided ones included), "
+             "proved optimal")
+    _say(f"wrote {n} atoms to {args.r}; lifting {ans.grounding_seconds:.2f} s, inference "
+         f"{ans.inference_seconds:.2f} s, total {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
 def _sampling_summary(sampler: str, stats: dict[str, Any]) -> str:
     if sampler == "exact":
         return "exact: enumerated every world"
+    if sampler == "lifted-bp":
+        conv = "converged" if stats.get("converged") else "not converged"
+        return (f"lifted BP (approximate): {stats.get('atom_colours')} atom colours, "
+                f"{stats.get('clause_colours')} clause colours, {stats.get('iterations')} "
+                f"iterations, {conv}")
     rh = stats.get("r_hat_max")
     if not stats.get("samples"):
         figure = "no sample recorded: the burn-in did not finish, every probability written is 0"

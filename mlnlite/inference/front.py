@@ -37,6 +37,9 @@ class MapAnswer:
     inference_seconds: float
     evidence_hard_groundings_broken: float = 0.0
     notes: list[str] = field(default_factory=list)
+    # The exact lifted answer (``lifted="auto"/"on"`` on a liftable model): a
+    # LiftedMap; then ``atoms`` and ``network`` are None and ``result.state`` empty.
+    lifted: object | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +51,9 @@ class MarginalAnswer:
     grounding_seconds: float
     inference_seconds: float
     notes: list[str] = field(default_factory=list)
+    # The exact lifted answer (``lifted="auto"/"on"`` on a liftable model): a
+    # LiftedMarginals; then ``network`` is None and ``marginals.probabilities`` empty.
+    lifted: object | None = None
 
 
 def _ground(
@@ -90,6 +96,7 @@ def infer_map(
     max_memory: float | None = None,
     report: Report | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    lifted: str = "off",
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -123,6 +130,11 @@ def infer_map(
         Receives :class:`~mlnlite.inference.map.anytime.Progress` reports.
     on_grounded : callable, optional
         Called with ``(network or template, lazy)`` once grounding is done.
+    lifted : {"off", "auto", "on"}, default "off"
+        ``"auto"``: exact lifted MAP (:mod:`mlnlite.inference.lifted`) when the
+        model and evidence are liftable, else the ground path with a note saying
+        why not; ``"on"``: raise :class:`~mlnlite.inference.lifted.NotLiftableError`
+        instead of grounding. The answer's ``lifted`` then holds the world.
 
     Returns
     -------
@@ -130,8 +142,14 @@ def infer_map(
     """
     from mlnlite.inference.map import default_time_budget, map_state
 
-    t0 = time.perf_counter()
     notes: list[str] = []
+    if lifted != "off":
+        from mlnlite.inference.lifted.dispatch import lifted_map_answer
+
+        lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)
+        if lifted_ans is not None:
+            return lifted_ans  # type: ignore[return-value]
+    t0 = time.perf_counter()
     network = None
     if lazy is not True:
         try:
@@ -215,6 +233,7 @@ def infer_marginals(
     max_memory: float | None = None,
     progress: Callable[[int], None] | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    lifted: str = "off",
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -227,9 +246,22 @@ def infer_marginals(
     4 chains until every R-hat is below 1.05 or the time budget, 60 s by
     default, ends); ``options`` the sampler's options object. See
     :func:`mlnlite.inference.marginals`.
+    ``lifted``: ``"auto"`` answers exactly without grounding when the model and
+    evidence are liftable (FO^2, unary evidence; the answer's ``lifted`` is a
+    :class:`~mlnlite.inference.lifted.LiftedMarginals`, ``network`` None), else
+    grounds with a note saying why not; ``"on"`` raises instead of grounding;
+    ``"bp"`` grounds and runs approximate lifted belief propagation.
     """
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
 
+    notes: list[str] = []
+    if lifted != "off":
+        from mlnlite.inference.lifted.dispatch import lifted_marginal_answer
+
+        lifted_ans, notes = lifted_marginal_answer(
+            mln, db, query, closed_world, open_world, lifted)
+        if lifted_ans is not None:
+            return lifted_ans  # type: ignore[return-value]
     t0 = time.perf_counter()
     try:
         network = _ground(
@@ -252,11 +284,16 @@ def infer_marginals(
     else:
         budget.use_default(default)
     t1 = time.perf_counter()
-    marg = marginals(
-        network, sampler, chains=chains, options=options, budget=budget, seed=seed,
-        progress=progress,
-    )
-    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1)
+    if lifted == "bp":
+        from mlnlite.inference.lifted.bp import lifted_bp
+
+        marg = lifted_bp(network, seed=seed)
+    else:
+        marg = marginals(
+            network, sampler, chains=chains, options=options, budget=budget, seed=seed,
+            progress=progress,
+        )
+    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]
