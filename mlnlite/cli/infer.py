@@ -8,7 +8,8 @@
 
 ``--lifted auto`` (the default) answers liftable models (two logical variables
 per formula, unary and binary predicates, unary evidence) exactly without
-grounding them, when no particular solver or sampler was asked for
+grounding them, when no particular solver or sampler (nor --break-hard) was
+asked for
 (:mod:`mlnlite.inference.lifted`), and otherwise says in one line why not and
 grounds; ``on`` makes that an error, ``off`` always grounds, ``bp`` grounds and
 runs approximate lifted belief propagation for marginals.
@@ -273,7 +274,8 @@ def _lifted_mode(args: argparse.Namespace) -> str:
     is_map = args.m or args.a
     if mode == "bp" and is_map:
         raise MLNValueError("--lifted bp (lifted belief propagation) is for marginals: drop -m/-a")
-    chosen = args.exact or args.p or args.lazy or (is_map and args.solver != "auto")
+    chosen = (args.exact or args.p or args.lazy or args.break_hard
+              or (is_map and args.solver != "auto"))
     if mode == "auto" and chosen:
         return "off"
     return mode

@@ -143,7 +143,7 @@ def infer_map(
     from mlnlite.inference.map import default_time_budget, map_state
 
     notes: list[str] = []
-    if lifted != "off":
+    if lifted != "off" and not (break_hard and lifted == "auto"):  # lifting breaks none
         from mlnlite.inference.lifted.dispatch import lifted_map_answer
 
         lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)

@@ -309,3 +309,26 @@ def _log_weight(N: np.ndarray, log_u: np.ndarray, L: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["CellSpace", "Decomposition", "PairTable", "cell_space", "decompose", "pair_table"]
+
+
+def unsatisfiable_error(theory: LiftedTheory, what: str) -> Exception:
+    """Return the error for a theory without any world.
+
+    It names the first hard clause that, with the hard clauses before it and
+    the evidence, leaves no world.
+    """
+    from dataclasses import replace
+
+    from mlnlite.errors import UnsatisfiableError
+
+    hard = [c for c in theory.clauses if c.hard]
+    for k in range(len(hard)):
+        dec = decompose(replace(theory, clauses=hard[: k + 1]), "max")
+        if not len(dec.log_terms) or not np.isfinite(np.max(dec.log_terms)):
+            return UnsatisfiableError(
+                f"the hard formulas and the evidence have no world in common ({what}): "
+                f"`{hard[k].text}` cannot hold together with the evidence and the hard "
+                "clauses before it", clause=hard[k].text,
+            )
+    return UnsatisfiableError(
+        f"the hard formulas and the evidence have no world in common ({what})")

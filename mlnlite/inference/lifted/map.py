@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mlnlite.errors import UnsatisfiableError
-from mlnlite.inference.lifted.cells import Decomposition, decompose
+from mlnlite.inference.lifted.cells import Decomposition, decompose, unsatisfiable_error
 from mlnlite.inference.lifted.liftable import LiftedTheory
 
 
@@ -118,9 +117,7 @@ def lifted_map(theory: LiftedTheory) -> LiftedMap:
     t0 = time.perf_counter()
     dec = decompose(theory, "max")
     if not len(dec.log_terms) or not np.isfinite(np.max(dec.log_terms)):
-        raise UnsatisfiableError(
-            "the hard formulas and the evidence have no world in common (lifted MAP)"
-        )
+        raise unsatisfiable_error(theory, "lifted MAP")
     best = int(np.argmax(dec.log_terms))
     counts = dec.counts[best].astype(np.int64)
     cell_of: dict[str, np.ndarray] = {}

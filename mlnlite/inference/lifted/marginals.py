@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import logsumexp
 
-from mlnlite.errors import UnsatisfiableError
-from mlnlite.inference.lifted.cells import Decomposition, decompose
+from mlnlite.inference.lifted.cells import Decomposition, decompose, unsatisfiable_error
 from mlnlite.inference.lifted.liftable import LiftedTheory
 
 
@@ -112,9 +111,7 @@ def lifted_marginals(theory: LiftedTheory) -> LiftedMarginals:
     dec = decompose(theory, "sum")
     log_z = dec.log_z + theory.constant_log_weight
     if not np.isfinite(log_z):
-        raise UnsatisfiableError(
-            "the hard formulas and the evidence have no world in common (lifted count 0)"
-        )
+        raise unsatisfiable_error(theory, "lifted count 0")
     e1, e2 = _expectations(dec)
     K = len(dec.eff_members)
     # Per effective cell and pooled cell: the cell's weight within its effective cell.
