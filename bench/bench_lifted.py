@@ -1,0 +1,125 @@
+"""Lifted inference on smokers-friends: exact lifted marginals vs grounding, lifted BP vs ground BP.
+
+Run: ``.venv/bin/python bench/bench_lifted.py`` (``--quick`` for 10^2..10^4 only).
+
+The model is the issue's smokers-friends: ``1.1 Friends(x, y) ^ Smokes(x) =>
+Smokes(y)``, ``1.5 Smokes(x) => Cancer(x)``, Friends open-world (summed out),
+query Smokes and Cancer, evidence: every tenth person smokes. Printed:
+
+1. exact lifted marginals (the front door, ``lifted="on"``: evidence indexing,
+   liftability check, cell decomposition) at 10^2..10^6 people, against the
+   ground network's size (n^2 + n clauses) and the grounder's time where the
+   grounding fits (up to 1,000 people);
+2. lifted BP (colour passing + counting BP) against the same BP without
+   compression and against MC-SAT (2 chains x 200 samples), as the domain grows,
+   each with its largest error against the exact lifted marginals. Two models:
+   the issue's, and the same with a ``-1 Friends(x, y)`` prior (sparse friendships,
+   where loopy BP is accurate).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from mlnlite.grounding import ground
+from mlnlite.inference import ChainOptions, infer_marginals, marginals
+from mlnlite.inference.lifted import lift, lifted_bp, lifted_marginals
+from mlnlite.io import parse_mln
+from mlnlite.logic.database import Database
+
+MODEL = """person = {P0}
+Friends(person, person)
+Smokes(person)
+Cancer(person)
+1.5 Smokes(x) => Cancer(x)
+1.1 Friends(x, y) ^ Smokes(x) => Smokes(y)
+"""
+
+
+def smokers(n: int, prior: float | None = None) -> tuple[object, Database]:
+    """Return the model over ``n`` people and evidence that every tenth person smokes.
+
+    The type is built directly: the .db reader is quadratic in the size of an
+    enumerated type (10^5 people take minutes to read).
+    """
+    mln = parse_mln(MODEL + (f"{prior} Friends(x, y)\n" if prior is not None else ""))
+    mln.types["person"] = tuple(f"P{i}" for i in range(n))
+    db = Database()
+    for i in range(0, n, 10):
+        db.set("Smokes", (f"P{i}",), 1.0)
+    return mln, db
+
+
+def lifted_table(sizes: list[int], ground_upto: int) -> None:
+    print("\n## exact lifted marginals vs grounding (smokers-friends, query Smokes, Cancer)")
+    print("| people | lifted marginals (s) | terms | P(Smokes) unknown | ground clauses "
+          "| grounding (s) |")
+    print("|---|---|---|---|---|---|")
+    for n in sizes:
+        mln, db = smokers(n)
+        t0 = time.perf_counter()
+        ans = infer_marginals(mln, db, ["Smokes", "Cancer"], open_world=["Friends"],
+                              lifted="on")
+        t_lift = time.perf_counter() - t0
+        lm = ans.lifted
+        p_unknown = float(lm.per_constant("Smokes")[1])
+        ground_s = "-"
+        if n <= ground_upto:
+            t1 = time.perf_counter()
+            net = ground(mln, db, query=["Smokes", "Cancer"], open_world=["Friends"])
+            ground_s = f"{time.perf_counter() - t1:.2f} ({net.n_clauses:,} clauses)"
+        print(f"| {n:,} | **{t_lift:.3f}** | {lm.stats['terms']:,} | {p_unknown:.6f} "
+              f"| {n * n + n:,} | {ground_s} |", flush=True)
+
+
+def bp_table(sizes: list[int], prior: float | None) -> None:
+    name = "issue's model" if prior is None else f"with a {prior} Friends prior"
+    print(f"\n## lifted BP vs ground BP vs MC-SAT ({name}; query Smokes, Cancer, Friends)")
+    print("| people | atoms | grounding (s) | lifted BP (s) | colours | ground BP (s) "
+          "| MC-SAT 2x200 samples (s) | max error: lifted BP / ground BP / MC-SAT |")
+    print("|---|---|---|---|---|---|---|---|")
+    q = ["Smokes", "Cancer", "Friends"]
+    for n in sizes:
+        mln, db = smokers(n, prior)
+        exact = dict(lifted_marginals(lift(mln, db, q)).rows())
+        t0 = time.perf_counter()
+        net = ground(mln, db, query=q)
+        t_ground = time.perf_counter() - t0
+        ref = np.array([exact[net.atom_name(i)] for i in range(net.n_atoms)])
+        t0 = time.perf_counter()
+        lb = lifted_bp(net)
+        t_lbp = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        gb = lifted_bp(net, compress=False)
+        t_gbp = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ms = marginals(net, "mcsat", chains=ChainOptions(chains=2, samples=200, burn_in=50),
+                       seed=0)
+        t_ms = time.perf_counter() - t0
+        errs = [float(np.max(np.abs(m.probabilities - ref))) for m in (lb, gb, ms)]
+        print(f"| {n} | {net.n_atoms:,} | {t_ground:.2f} | **{t_lbp:.3f}** "
+              f"| {lb.stats['atom_colours']} | {t_gbp:.3f} | {t_ms:.2f} "
+              f"| {errs[0]:.4f} / {errs[1]:.4f} / {errs[2]:.4f} |", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="10^2..10^4 people only")
+    args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} at start")
+    sizes = [100, 1000, 10_000] if args.quick else [100, 1000, 10_000, 100_000, 1_000_000]
+    # The first call compiles nothing but imports scipy and numba: keep it out of the table.
+    infer_marginals(*smokers(10), ["Smokes"], open_world=["Friends"], lifted="on")
+    lifted_table(sizes, ground_upto=1000)
+    bp_sizes = [10, 30, 100] if args.quick else [10, 30, 100, 300]
+    for prior in (None, -1.0):
+        bp_table(bp_sizes, prior)
+    print(f"\nload average {os.getloadavg()[0]:.1f} at end")
+
+
+if __name__ == "__main__":
+    main()
