@@ -100,6 +100,8 @@ def random_models(draw: st.DrawFn, max_atoms: int = 14) -> RandomModel:
         w = draw(st.floats(-2.0, 2.0, allow_nan=False).map(lambda x: round(x, 2)))
         joiner = " ^ " if len(lits) > 1 and draw(st.booleans()) else " v "
         formulas.append(f"{w} {joiner.join(lits)}")
+    if binary and draw(st.integers(0, 2)) == 0:
+        formulas.append(_existential(draw, unary, binary))
     decl = "\n".join(f"{t} = {{{', '.join(constants[t])}}}" for t in types)
     preds = [f"{p}({t})" for p, t in unary] + [f"{p}({a}, {b})" for p, a, b in binary]
     text = decl + "\n\n" + "\n".join(preds) + "\n" + "\n".join(formulas) + "\n"
@@ -116,6 +118,29 @@ def random_models(draw: st.DrawFn, max_atoms: int = 14) -> RandomModel:
     if not query:
         query = [unary[0][0]]
     return RandomModel(text, "\n".join(ev) + "\n", query, constants)
+
+
+def _existential(draw: st.DrawFn, unary: list, binary: list) -> str:
+    """A formula with EXIST y over one free x: hard of any shape, or a one-clause soft one."""
+    p, a, b = draw(st.sampled_from(binary))
+    flipped = draw(st.booleans())
+    x_type, y_type = (b, a) if flipped else (a, b)
+    atom = f"{p}(y,x)" if flipped else f"{p}(x,y)"
+    if draw(st.booleans()):
+        atom = "!" + atom
+    ys = [q for q, t in unary if t == y_type]
+    xs = [q for q, t in unary if t == x_type]
+    if draw(st.booleans()):  # hard
+        body = atom
+        if ys and draw(st.booleans()):
+            body = f"({atom} ^ {'!' if draw(st.booleans()) else ''}{draw(st.sampled_from(ys))}(y))"
+        head = f"{draw(st.sampled_from(xs))}(x) => " if xs and draw(st.booleans()) else ""
+        return f"{head}EXIST y {body}."
+    w = draw(st.floats(-2.0, 2.0, allow_nan=False).map(lambda v: round(v, 2)))
+    body = atom
+    if ys and draw(st.booleans()):
+        body = f"({atom} v {draw(st.sampled_from(ys))}(y))"
+    return f"{w} EXIST y {body}"
 
 
 def brute_force_log_z(mln: object, db: object, closed: set[str]) -> float:

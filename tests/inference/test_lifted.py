@@ -96,14 +96,19 @@ def test_log_z_invariant_under_renaming_constants(model: RandomModel) -> None:
 @given(random_models())
 def test_lifted_map_is_optimal_on_the_ground_network(model: RandomModel) -> None:
     mln, db = model.parse()
+    theory = lift(mln, db, model.query)
+    if theory.negative_predicates:  # EXIST: Skolem weights of -1 have no max-product form
+        with pytest.raises(NotLiftableError, match="MAP with EXIST"):
+            lifted_map(theory)
+        return
     try:
         net = ground(mln, db, query=model.query)
         best = exact_map(net)
     except UnsatisfiableError:
         with pytest.raises(UnsatisfiableError):
-            lifted_map(lift(mln, db, model.query))
+            lifted_map(theory)
         return
-    world = lifted_map(lift(mln, db, model.query))
+    world = lifted_map(theory)
     values = dict(world.rows())
     state = np.array([values[net.atom_name(i)] for i in range(net.n_atoms)], dtype=bool)
     assert not net.hard_violations(state).any()
@@ -124,6 +129,28 @@ def _smokers(n: int, evidence: str = "") -> tuple[object, object]:
     return mln, parse_db(evidence, mln)
 
 
+@pytest.mark.parametrize("n", [3, 50, 1000])
+def test_existential_against_its_closed_form(n: int) -> None:
+    """``EXIST y Friends(x, y).``: each person's row of Friends is any non-empty set, so
+    P(Friends(a, b)) = 2^(n-1) / (2^n - 1) and Z = (2^n - 1)^n * (1 + e^0.3)^n."""
+    mln = parse_mln("person = {P0}\nFriends(person, person)\nSmokes(person)\n"
+                    "EXIST y Friends(x, y).\n0.3 Smokes(x)\n")
+    mln.types["person"] = tuple(f"P{i}" for i in range(n))
+    lm = lifted_marginals(lift(mln, parse_db("", mln), ["Friends", "Smokes"]))
+    expected = 2.0 ** (n - 1) / (2.0**n - 1)
+    assert lm.binary["Friends"][0, 0] == pytest.approx(expected, abs=1e-12)
+    assert lm.reflexive["Friends"][0] == pytest.approx(expected, abs=1e-12)
+    log_z = n * (n * np.log(2) + np.log1p(-(2.0**-n))) + n * np.log1p(np.exp(0.3))
+    assert lm.log_z == pytest.approx(log_z, rel=1e-12)
+    with pytest.raises(NotLiftableError, match="MAP with EXIST"):
+        lifted_map(lift(mln, parse_db("", mln), ["Friends"]))
+    ans = infer_map(mln if n == 3 else parse_mln(
+        "person = {A, B, C}\nFriends(person, person)\nSmokes(person)\n"
+        "EXIST y Friends(x, y).\n0.3 Smokes(x)\n"), parse_db("", mln), ["Friends"],
+        lifted="auto", time_limit=5)
+    assert ans.lifted is None and "MAP with EXIST" in ans.notes[0]
+
+
 def test_smokers_merges_to_two_effective_cells() -> None:
     mln, db = _smokers(50)
     lm = lifted_marginals(lift(mln, db, ["Smokes", "Cancer"], open_world=["Friends"]))
@@ -140,7 +167,8 @@ def test_smokers_merges_to_two_effective_cells() -> None:
          "evidence on the binary predicate R"),
         ("t = {A, B}\nP(t)\nR(t, t, t)\n1 R(x, x, x) => P(x)\n", "", "arity 3"),
         ("t = {A, B}\nP(t)\n1 P(A)\n", "", "names the constant A"),
-        ("t = {A, B}\nP(t)\nR(t, t)\n1 EXIST y R(x, y)\n", "", "existential quantifier"),
+        ("t = {A, B}\nP(t)\nR(t, t)\n1 P(x) ^ EXIST y R(x, y)\n", "", "with EXIST has"),
+        ("t = {A, B}\nP(t)\nEXIST x P(x).\n", "", "0 free variables"),
         ("t = {A, B}\nP(t)\nR(t, t!)\n1 R(x, y) => P(x)\n", "", "`!` block"),
         ("t = {A, B}\nP(t)\nQ(t)\n1 P(x) => Q(x)\n", "0.3 Q(A)\n", "soft evidence"),
         ("t = {1, 2}\nP(t)\nQ(t)\n1 P(x) ^ x < y => Q(y)\n", "", "compares constants"),

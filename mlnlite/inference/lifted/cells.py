@@ -48,7 +48,8 @@ class CellSpace:
     type_name: str
     atoms: list[str]  # unary predicates, then reflexive binary predicates
     bits: np.ndarray  # bool [C, m]
-    log_u: np.ndarray  # float [C]
+    log_u: np.ndarray  # float [C]: log |weight|
+    sign: np.ndarray  # float [C]: -1 for a cell with an odd number of false Skolem atoms
 
     def column(self, pred: str) -> int:
         """Index of ``pred``'s atom in ``bits``."""
@@ -111,7 +112,11 @@ def cell_space(theory: LiftedTheory, type_name: str) -> CellSpace:
         if all(t == type_name for t in c.var_types) and c.var_types:
             # One variable: its grounding at the constant; two of this type: the x = y one.
             log_u = log_u + _clause_log_factor(c, (0,) * len(c.var_types), value, log_u.shape)
-    return CellSpace(type_name, atoms, bits, log_u)
+    sign = np.ones(len(bits))
+    for k, pred in enumerate(atoms):
+        if pred in theory.negative_predicates:
+            sign = np.where(bits[:, k], sign, -sign)
+    return CellSpace(type_name, atoms, bits, log_u, sign)
 
 
 def pair_table(theory: LiftedTheory, a: CellSpace, b: CellSpace) -> PairTable:
@@ -179,16 +184,24 @@ class Decomposition:
     log_weight_eff: np.ndarray
     L: np.ndarray  # effective [K, K]
     counts: np.ndarray  # float [T, K]
-    log_terms: np.ndarray  # float [T]
+    log_terms: np.ndarray  # float [T]: log |term|
+    semiring: str = "sum"
+    term_signs: np.ndarray | None = None  # float [T]: +-1 (Skolem predicates' -1 weights)
 
     @property
     def log_z(self) -> float:
-        """``log`` of the sum (or the max) of the terms."""
+        """``log`` of the sum (or the max) of the terms; -inf when it is not positive."""
+        if not len(self.log_terms):
+            return -np.inf
         if self.semiring == "max":
-            return float(np.max(self.log_terms)) if len(self.log_terms) else -np.inf
-        return float(logsumexp(self.log_terms)) if len(self.log_terms) else -np.inf
+            return float(np.max(self.log_terms))
+        value, sign = logsumexp(self.log_terms, b=self.signs, return_sign=True)
+        return float(value) if sign > 0 else -np.inf
 
-    semiring: str = "sum"
+    @property
+    def signs(self) -> np.ndarray:
+        """Each term's sign."""
+        return np.ones(len(self.log_terms)) if self.term_signs is None else self.term_signs
 
 
 def _compositions(n: int, k: int) -> np.ndarray:
@@ -233,8 +246,15 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
             oa, ob = offsets[ta], offsets[tb]
             log_r[oa:oa + block.shape[0], ob:ob + block.shape[1]] = block
             log_r[ob:ob + block.shape[1], oa:oa + block.shape[0]] = block.T
+    if semiring == "max" and theory.negative_predicates:
+        raise NotLiftableError(
+            "not liftable here: MAP with EXIST (Skolem predicates weigh -1, which the "
+            "(max, +) decomposition cannot use)"
+        )
     pooled_u = np.concatenate([spaces[t].log_u for t in theory.types]) if total else np.zeros(0)
-    eff_members, eff_weights, eff_group, log_weight_eff = [], [], [], []
+    pooled_sign = (np.concatenate([spaces[t].sign for t in theory.types]) if total
+                   else np.zeros(0))
+    eff_members, eff_weights, eff_group, log_weight_eff, eff_sign = [], [], [], [], []
     group_sizes: list[tuple[int, int]] = []  # (n_g, K_g) in order
     for t in theory.types:
         space, tg = spaces[t], theory.groups[t]
@@ -254,9 +274,13 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
                 for cls in range(int(inverse.max()) + 1):
                     members = cells[inverse == cls]
                     lu = pooled_u[members]
+                    sgn = 1.0
                     if semiring == "sum":
-                        total_u = float(logsumexp(lu))
-                        weights = np.exp(lu - total_u)
+                        total_u, sgn = logsumexp(lu, b=pooled_sign[members], return_sign=True)
+                        total_u = float(total_u)
+                        if sgn == 0:
+                            continue  # the cells' signed weights cancel: none can be used
+                        weights = pooled_sign[members] * sgn * np.exp(lu - total_u)
                     else:
                         total_u = float(np.max(lu))
                         weights = (np.arange(len(lu)) == int(np.argmax(lu))).astype(float)
@@ -264,6 +288,7 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
                     eff_weights.append(weights)
                     eff_group.append((t, g))
                     log_weight_eff.append(total_u)
+                    eff_sign.append(float(sgn))
             group_sizes.append((int(sizes[g]), len(eff_members) - k_before))
     K = len(eff_members)
     rep = np.array([m[0] for m in eff_members], dtype=np.int64)
@@ -287,9 +312,13 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
             [np.repeat(counts, len(comp), axis=0), np.tile(comp, (t_old, 1))], axis=1)
         log_mult = (log_mult[:, None] + lm[None, :]).reshape(-1)
     log_terms = log_mult + _log_weight(counts, np.asarray(log_weight_eff, dtype=float), L)
+    negative = np.asarray(eff_sign, dtype=float) < 0
+    signs = None
+    if negative.any():
+        signs = np.where(counts[:, negative].sum(axis=1) % 2 == 1, -1.0, 1.0)
     return Decomposition(
         spaces, tables, offsets, log_r, eff_members, eff_weights, eff_group,
-        np.asarray(log_weight_eff, dtype=float), L, counts, log_terms, semiring,
+        np.asarray(log_weight_eff, dtype=float), L, counts, log_terms, semiring, signs,
     )
 
 
@@ -321,7 +350,7 @@ def unsatisfiable_error(theory: LiftedTheory, what: str) -> Exception:
 
     from mlnlite.errors import UnsatisfiableError
 
-    hard = [c for c in theory.clauses if c.hard]
+    hard = [c for c in theory.clauses if c.hard] if not theory.negative_predicates else []
     for k in range(len(hard)):
         dec = decompose(replace(theory, clauses=hard[: k + 1]), "max")
         if not len(dec.log_terms) or not np.isfinite(np.max(dec.log_terms)):

@@ -53,6 +53,14 @@ def try_lift(
 __all__ = ["LIFTED_MODES", "check_mode", "try_lift"]
 
 
+def _fallback(err: NotLiftableError, mode: str, notes: list[str]) -> tuple[None, list[str]]:
+    """``auto``: replace the "liftable" note by the reason and ground; ``on``: raise."""
+    if mode == "on":
+        raise err
+    notes[:] = [f"{err.message}; running the ground path"]
+    return None, notes
+
+
 def lifted_marginal_answer(
     mln: object, db: object, query: object, closed_world: Iterable[str],
     open_world: Iterable[str], mode: str,
@@ -76,7 +84,10 @@ def lifted_marginal_answer(
     if theory is None:
         return None, notes
     t1 = time.perf_counter()
-    lm = lifted_marginals(theory)
+    try:
+        lm = lifted_marginals(theory)
+    except NotLiftableError as err:
+        return _fallback(err, mode, notes)
     marg = Marginals(np.zeros(0), dict(lm.stats))
     return MarginalAnswer(marg, None, t1 - t0, time.perf_counter() - t1,  # type: ignore[arg-type]
                           notes, lifted=lm), notes
@@ -103,7 +114,10 @@ def lifted_map_answer(
     if theory is None:
         return None, notes
     t1 = time.perf_counter()
-    lm = lifted_map(theory)
+    try:
+        lm = lifted_map(theory)
+    except NotLiftableError as err:
+        return _fallback(err, mode, notes)
     res = MapResult(np.zeros(0, dtype=bool), lm.cost, lm.cost, 0.0, True, dict(lm.stats))
     return MapAnswer(res, None, None, False, t1 - t0, time.perf_counter() - t1,  # type: ignore[arg-type]
                      0.0, notes, lifted=lm), notes

@@ -20,10 +20,25 @@ import numpy as np
 
 from mlnlite.errors import MLNError, SourceLocation
 from mlnlite.grounding.evidence import FALSE, TRUE, QuerySpec, build_evidence, parse_query
-from mlnlite.logic.cnf import FOClause, model_clauses
+from mlnlite.logic.cnf import FOClause, formula_clauses
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN, Domains
-from mlnlite.logic.syntax import Const, Exists, Func, Var
+from mlnlite.logic.syntax import (
+    And,
+    Atom,
+    Const,
+    Equiv,
+    Exists,
+    Forall,
+    Formula,
+    Func,
+    Implies,
+    Not,
+    Or,
+    Var,
+    WeightedFormula,
+    free_variables,
+)
 
 
 class NotLiftableError(MLNError):
@@ -95,6 +110,8 @@ class LiftedTheory:
     constant_log_weight: float = 0.0
     # Sum of weight * groundings over the positive soft clauses (MAP cost = this - log weight).
     positive_weight_total: float = 0.0
+    # Skolem predicates: weight 1 when true, -1 when false (Van den Broeck et al. 2014).
+    negative_predicates: set[str] = field(default_factory=set)
 
     @property
     def domain_sizes(self) -> dict[str, int]:
@@ -183,13 +200,6 @@ def lift(
                 f"predicate {decl} declares a `!` block (exactly one true value is a counting "
                 "constraint outside FO^2)", decl.location,
             )
-    for index, wf in enumerate(mln.formulas):
-        if _contains(wf.formula, Exists):
-            raise _refuse(
-                f"formula `{_formula_text(mln, index)}` has an existential quantifier "
-                "(mlnlite expands EXIST over the domain; Skolemisation with negative "
-                "weights is not implemented)", wf.location,
-            )
     if db.functions or mln.functions:
         raise _refuse("the model declares functions")
     domains = Domains.build(mln, [db])
@@ -217,7 +227,13 @@ def lift(
             unary.setdefault(decl.arg_types[0], []).append(name)
     clauses = []
     constant, positive = 0.0, 0.0
-    for c in model_clauses(mln, domains):
+    skolem = _Skolemiser(mln, domains)
+    fo_clauses: list[FOClause] = []
+    for index, wf in enumerate(mln.formulas):
+        fo_clauses.extend(skolem.clauses(index, wf))
+    for name, ty in skolem.new_predicates:
+        unary.setdefault(ty, []).append(name)
+    for c in fo_clauses:
         lc = _lift_clause(mln, c, false_preds)
         n_groundings = float(np.prod([len(domains.of_type.get(t, [])) for _, t in c.var_types]))
         if not c.hard and c.weight > 0:
@@ -230,7 +246,7 @@ def lift(
     for ty in mln.types:
         ids = domains.of_type.get(ty, [])
         names = [domains.constant_names[i] for i in ids]
-        preds = unary.get(ty, [])
+        preds = [p for p in unary.get(ty, []) if p in ev.predicates]  # fresh ones: no evidence
         n = len(ids)
         keys = np.arange(n, dtype=np.int64)
         sig = np.zeros((n, len(preds)), dtype=np.int8)
@@ -249,11 +265,100 @@ def lift(
         types=list(mln.types), unary={t: unary.get(t, []) for t in mln.types}, binary=binary,
         clauses=clauses, groups=groups, false_predicates=false_preds, queries=specs,
         constant_log_weight=constant, positive_weight_total=positive,
+        negative_predicates=set(skolem.negative),
     )
     for name, t in ev.predicates.items():
         if t.is_query:
             theory.query_keys[name] = t.query_keys
     return theory
+
+
+class _Skolemiser:
+    """Existentials to universal clauses with fresh unary predicates, for model counting.
+
+    A positive ``EXIST y psi(x, y)`` becomes a fresh atom ``E(x)`` with the hard
+    formulas ``psi(x, y) => E(x)`` and ``S(x) v (E(x) ^ !psi(x, y))``, where the
+    Skolem predicate ``S`` weighs 1 when true and -1 when false: summed over
+    ``S``, a world where ``E(x)`` holds without a witness ``y`` cancels
+    (Van den Broeck, Meert and Darwiche 2014). A negative ``EXIST`` is a
+    universal and needs nothing.
+    """
+
+    def __init__(self, mln: MLN, domains: Domains) -> None:
+        self.mln, self.domains = mln, domains
+        self.new_predicates: list[tuple[str, str]] = []
+        self.negative: list[str] = []
+
+    def clauses(self, index: int, wf: WeightedFormula) -> list[FOClause]:
+        types = dict(self.mln.formula_types[index])
+        if not _contains(wf.formula, Exists) and not _contains(wf.formula, Forall):
+            return formula_clauses(wf, types, self.domains, index)
+        extra: list[Formula] = []
+        body = self._replace(wf.formula, True, types, extra, index)
+        out = formula_clauses(WeightedFormula(body, wf.weight, wf.hard, wf.fixed, wf.location),
+                              types, self.domains, index)
+        if not wf.hard and extra:
+            ground = formula_clauses(wf, types, self.domains, index)
+            if len(ground) != 1 or len(out) != 1 or ground[0].weight != out[0].weight:
+                raise _refuse(
+                    f"soft formula `{_formula_text(self.mln, index)}` with EXIST has "
+                    f"{len(ground)} clauses once EXIST is expanded over the domain (its weight "
+                    "is split among them): only a soft EXIST whose expansion is one clause "
+                    "is lifted", wf.location,
+                )
+        for f in extra:
+            out.extend(formula_clauses(WeightedFormula(f, None, True, False, wf.location),
+                                       types, self.domains, index))
+        return out
+
+    def _replace(
+        self, f: Formula, positive: bool, types: dict[str, str], extra: list[Formula],
+        index: int,
+    ) -> Formula:
+        where = self.mln.formulas[index].location
+        text = _formula_text(self.mln, index)
+        if isinstance(f, Atom):
+            return f
+        if isinstance(f, Not):
+            return Not(self._replace(f.arg, not positive, types, extra, index))
+        if isinstance(f, And | Or):
+            return type(f)(tuple(self._replace(a, positive, types, extra, index)
+                                 for a in f.args))
+        if isinstance(f, Implies):
+            return Implies(self._replace(f.left, not positive, types, extra, index),
+                           self._replace(f.right, positive, types, extra, index))
+        if isinstance(f, Equiv):
+            if _contains(f, Exists) or _contains(f, Forall):
+                raise _refuse(f"formula `{text}` has a quantifier inside `<=>` (both an "
+                              "existential and a universal)", where)
+            return f
+        is_exists = isinstance(f, Exists)
+        if is_exists != positive:  # a universal: FORALL, or a negated EXIST
+            if _contains(f.body, Exists) or _contains(f.body, Forall):
+                raise _refuse(f"formula `{text}` nests quantifiers", where)
+            return f
+        if _contains(f.body, Exists) or _contains(f.body, Forall):
+            raise _refuse(f"formula `{text}` nests quantifiers", where)
+        if not is_exists:
+            raise _refuse(f"formula `{text}` has a FORALL under a negation (an existential "
+                          "over several variables)", where)
+        outer = [v for v in free_variables(f) if v not in f.variables]
+        if len(f.variables) != 1 or len(outer) != 1:
+            raise _refuse(
+                f"formula `{text}` has EXIST over {', '.join(f.variables)} with "
+                f"{len(outer)} free variables: lifted only as EXIST y psi(x, y) with one "
+                "free x", where,
+            )
+        x, y = Var(outer[0]), f.variables[0]
+        k = len(self.negative)
+        e_name, s_name = f"_exists{k}", f"_skolem{k}"
+        self.new_predicates += [(e_name, types[x.name]), (s_name, types[x.name])]
+        self.negative.append(s_name)
+        e_atom, s_atom = Atom(e_name, (x,)), Atom(s_name, (x,))
+        extra.append(Implies(f.body, e_atom))
+        extra.append(Or((s_atom, And((e_atom, Not(f.body))))))
+        del y
+        return e_atom
 
 
 def _contains(f: object, kind: type) -> bool:

@@ -92,7 +92,7 @@ class LiftedMarginals:
 
 def _expectations(dec: Decomposition) -> tuple[np.ndarray, np.ndarray]:
     """``E[n_k]`` and ``E[n_k (n_l - [k = l])]`` under the terms' distribution."""
-    p = np.exp(dec.log_terms - logsumexp(dec.log_terms))
+    p = dec.signs * np.exp(dec.log_terms - dec.log_z)
     N = dec.counts
     e1 = p @ N
     e2 = (N * p[:, None]).T @ N - np.diag(e1)
