@@ -202,6 +202,16 @@ def lift(
             )
     if db.functions or mln.functions:
         raise _refuse("the model declares functions")
+    for name, atoms in db.atoms.items():  # before indexing: the common refusal is cheap
+        decl = mln.predicates.get(name)
+        if decl is not None and decl.arity == 2:
+            for args, value in atoms.items():
+                if value == 1.0:
+                    raise _refuse(
+                        f"evidence on the binary predicate {name} (e.g. {name}("
+                        f"{','.join(args)})) breaks the symmetry between constants (only "
+                        "unary evidence is lifted)"
+                    )
     domains = Domains.build(mln, [db])
     _check_disjoint_types(mln, domains)
     ev = build_evidence(mln, db, specs, closed_world, open_world, domains=domains)
@@ -350,6 +360,9 @@ class _Skolemiser:
                 "free x", where,
             )
         x, y = Var(outer[0]), f.variables[0]
+        if not self.domains.of_type.get(types[y], []):
+            # Skolemisation assumes a non-empty domain for y (else S would be unconstrained).
+            raise _refuse(f"formula `{text}` has EXIST over the empty type {types[y]}", where)
         k = len(self.negative)
         e_name, s_name = f"_exists{k}", f"_skolem{k}"
         self.new_predicates += [(e_name, types[x.name]), (s_name, types[x.name])]
@@ -357,7 +370,6 @@ class _Skolemiser:
         e_atom, s_atom = Atom(e_name, (x,)), Atom(s_name, (x,))
         extra.append(Implies(f.body, e_atom))
         extra.append(Or((s_atom, And((e_atom, Not(f.body))))))
-        del y
         return e_atom
 
 

@@ -174,10 +174,7 @@ def lifted_marginals(theory: LiftedTheory) -> LiftedMarginals:
                 if pairs <= 0:
                     continue
                 ks, ls = group_index.get((ta, g), []), group_index.get((tb, h), [])
-                if first == 0:
-                    num = np.sum(e2[np.ix_(ks, ls)] * eff[np.ix_(ks, ls)])
-                else:
-                    num = np.sum(e2[np.ix_(ks, ls)] * eff[np.ix_(ks, ls)])
+                num = np.sum(e2[np.ix_(ks, ls)] * eff[np.ix_(ks, ls)])
                 out[g, h] = float(num / pairs)
         binary[pred] = out
     stats: dict[str, object] = {
