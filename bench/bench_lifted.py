@@ -10,7 +10,9 @@ query Smokes and Cancer, evidence: every tenth person smokes. Printed:
    liftability check, cell decomposition) at 10^2..10^6 people, against the
    ground network's size (n^2 + n clauses) and the grounder's time where the
    grounding fits (up to 1,000 people);
-2. lifted BP (colour passing + counting BP) against the same BP without
+2. (``--agreement 20``) exact lifted marginals against MC-SAT on random FO^2 models
+   at 100 people, within MC-SAT's sampling error;
+3. lifted BP (colour passing + counting BP) against the same BP without
    compression and against MC-SAT (2 chains x 200 samples), as the domain grows,
    each with its largest error against the exact lifted marginals. Two models:
    the issue's, and the same with a ``-1 Friends(x, y)`` prior (sparse friendships,
@@ -106,10 +108,71 @@ def bp_table(sizes: list[int], prior: float | None) -> None:
               f"| {errs[0]:.4f} / {errs[1]:.4f} / {errs[2]:.4f} |", flush=True)
 
 
+# FO^2 formulas for the agreement run; the coupling ones get small weights, since at 100
+# people each person is in 99 pairs (with large ones MC-SAT cannot mix, see RESULTS).
+UNARY_FORMULAS = ["Smokes(x) => Cancer(x)", "Smokes(x)", "Cancer(x)", "Smokes(x) v Cancer(x)",
+                  "Friends(x, x)"]
+PAIR_FORMULAS = ["Friends(x, y) ^ Smokes(x) => Smokes(y)", "Friends(x, y) => Friends(y, x)",
+                 "Friends(x, y) ^ Cancer(x) => Cancer(y)", "Friends(x, y) v Smokes(y)",
+                 "Friends(x, y)", "Smokes(x) ^ Cancer(y) => Friends(x, y)"]
+
+
+def random_model(rng: np.random.Generator, n: int) -> tuple[object, Database]:
+    """Return a random FO^2 model over Smokes, Cancer, Friends and random unary evidence."""
+    lines = [f"{rng.uniform(-1.5, 1.5):.2f} {f}"
+             for f in rng.choice(UNARY_FORMULAS, size=rng.integers(1, 4), replace=False)]
+    lines += [f"{rng.uniform(-0.05, 0.05) if f != 'Friends(x, y)' else rng.uniform(-1, 0):.3f} {f}"
+              for f in rng.choice(PAIR_FORMULAS, size=rng.integers(1, 4), replace=False)]
+    mln = parse_mln(MODEL.split("1.5")[0] + "\n".join(lines) + "\n")
+    mln.types["person"] = tuple(f"P{i}" for i in range(n))
+    db = Database()
+    for i in rng.choice(n, size=n // 10, replace=False):
+        db.set(str(rng.choice(["Smokes", "Cancer"])), (f"P{i}",), float(rng.integers(0, 2)))
+    return mln, db
+
+
+def agreement_table(n_models: int, n: int) -> None:
+    print(f"\n## exact lifted vs MC-SAT on {n_models} random FO^2 models at {n} people "
+          "(query Smokes, Cancer; Friends open-world, hidden)")
+    print("| model | formulas | MC-SAT (s) | max atom error | max error of a group mean "
+          "| 5 SE bound (effective size 100) |")
+    print("|---|---|---|---|---|---|")
+    rng = np.random.default_rng(2026)
+    worst = 0.0
+    for k in range(n_models):
+        mln, db = random_model(rng, n)
+        q = ["Smokes", "Cancer"]
+        exact = lifted_marginals(lift(mln, db, q, open_world=["Friends"]))
+        t0 = time.perf_counter()
+        ans = infer_marginals(mln, db, q, open_world=["Friends"], lifted="off", seed=k,
+                              chains=ChainOptions(chains=2, samples=300, burn_in=50))
+        t_ms = time.perf_counter() - t0
+        from mlnlite.grounding.network import query_values
+
+        errs, groups = [], {}
+        bound_ok = True
+        for atom, p in query_values(ans.network, ans.marginals.probabilities):
+            name, _, arg = atom.partition("(")
+            ref = exact.probability(name, (arg.rstrip(")"),))
+            errs.append(abs(p - ref))
+            bound_ok &= abs(p - ref) < 5 * np.sqrt(max(ref * (1 - ref), 0.01) / 100)
+            groups.setdefault((name, round(ref, 9)), []).append(p - ref)
+        group_err = max(abs(float(np.mean(v))) for v in groups.values())
+        worst = max(worst, max(errs))
+        print(f"| {k} | {len(mln.formulas)} | {t_ms:.1f} | {max(errs):.4f} | {group_err:.4f} "
+              f"| {'within' if bound_ok else '**outside**'} |", flush=True)
+    print(f"largest atom error over the {n_models} models: {worst:.4f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10^2..10^4 people only")
+    parser.add_argument("--agreement", type=int, default=0, metavar="MODELS",
+                        help="only: exact lifted vs MC-SAT on this many random models at 100")
     args = parser.parse_args()
+    if args.agreement:
+        agreement_table(args.agreement, 100)
+        return
     print(f"load average {os.getloadavg()[0]:.1f} at start")
     sizes = [100, 1000, 10_000] if args.quick else [100, 1000, 10_000, 100_000, 1_000_000]
     # The first call compiles nothing but imports scipy and numba: keep it out of the table.

@@ -8,9 +8,8 @@
 
 ``--lifted auto`` (the default) answers liftable models (two logical variables
 per formula, unary and binary predicates, unary evidence) exactly without
-grounding them, when no particular solver or sampler (nor --break-hard) was
-asked for
-(:mod:`mlnlite.inference.lifted`), and otherwise says in one line why not and
+grounding them (:mod:`mlnlite.inference.lifted`), when no particular solver or
+sampler (nor --break-hard) was asked for, and otherwise says in one line why not and
 grounds; ``on`` makes that an error, ``off`` always grounds, ``bp`` grounds and
 runs approximate lifted belief propagation for marginals.
 

@@ -278,7 +278,8 @@ def infer_marginals(
         on_grounded(network, False)
     default = time_limit if time_limit is not None else (
         None if sampler == "exact" else DEFAULT_SAMPLING_SECONDS)
-    warm_up(sampler)  # compiling is not sampling: before a default deadline starts
+    if lifted != "bp":
+        warm_up(sampler)  # compiling is not sampling: before a default deadline starts
     if budget is None:
         budget = Budget(default)
     else:
@@ -287,7 +288,7 @@ def infer_marginals(
     if lifted == "bp":
         from mlnlite.inference.lifted.bp import lifted_bp
 
-        marg = lifted_bp(network, seed=seed)
+        marg = lifted_bp(network, seed=seed, budget=budget)
     else:
         marg = marginals(
             network, sampler, chains=chains, options=options, budget=budget, seed=seed,

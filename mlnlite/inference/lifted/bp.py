@@ -82,12 +82,15 @@ def lifted_bp(
     tolerance: float = 1e-10,
     damping: float = 0.0,
     seed: int = 0,
+    budget: object | None = None,
 ) -> Marginals:
     """Return loopy-BP marginals of ``net``'s atoms, on the colour-compressed graph.
 
     Hard clauses are factors of value 0 when violated. ``stats`` has
     ``approximate=True``, the colours, the iterations and whether messages
-    converged (largest change below ``tolerance``).
+    converged (largest change below ``tolerance``). A ``budget``
+    (:class:`~mlnlite.inference.budget.Budget`) ends the iterations when it
+    expires or is interrupted (``stop_reason`` says which).
     """
     t0 = time.perf_counter()
     if net.n_blocks:
@@ -158,6 +161,8 @@ def lifted_bp(
         if change < tolerance:
             converged = True
             break
+        if budget is not None and budget.expired():  # type: ignore[attr-defined]
+            break
     total = np.zeros((max(n_acol, 0), 2))
     np.add.at(total, class_atom_colour, cnt[:, None] * lm)
     with np.errstate(invalid="ignore"):
@@ -171,6 +176,9 @@ def lifted_bp(
         "colour_rounds": rounds,
         "iterations": it,
         "converged": converged,
+        "stop_reason": "converged" if converged else (
+            "time limit" if budget is not None and budget.expired()  # type: ignore[attr-defined]
+            else "iterations"),
         "compress_seconds": t_compress,
         "seconds": time.perf_counter() - t0,
     }
