@@ -29,7 +29,7 @@ import numpy as np
 
 from mlnlite.grounding import ground
 from mlnlite.inference import ChainOptions, infer_marginals, marginals
-from mlnlite.inference.lifted import lift, lifted_bp, lifted_marginals
+from mlnlite.inference.lifted import NotLiftableError, lift, lifted_bp, lifted_marginals
 from mlnlite.io import parse_mln
 from mlnlite.logic.database import Database
 
@@ -139,10 +139,16 @@ def agreement_table(n_models: int, n: int) -> None:
     print("|---|---|---|---|---|---|")
     rng = np.random.default_rng(2026)
     worst = 0.0
-    for k in range(n_models):
+    k, refused = 0, 0
+    while k < n_models:
         mln, db = random_model(rng, n)
         q = ["Smokes", "Cancer"]
-        exact = lifted_marginals(lift(mln, db, q, open_world=["Friends"]))
+        try:
+            exact = lifted_marginals(lift(mln, db, q, open_world=["Friends"]))
+        except NotLiftableError as err:
+            refused += 1
+            print(f"| - | {len(mln.formulas)} | refused: {err.message} | | | |", flush=True)
+            continue
         t0 = time.perf_counter()
         ans = infer_marginals(mln, db, q, open_world=["Friends"], lifted="off", seed=k,
                               chains=ChainOptions(chains=2, samples=300, burn_in=50))
@@ -161,7 +167,9 @@ def agreement_table(n_models: int, n: int) -> None:
         worst = max(worst, max(errs))
         print(f"| {k} | {len(mln.formulas)} | {t_ms:.1f} | {max(errs):.4f} | {group_err:.4f} "
               f"| {'within' if bound_ok else '**outside**'} |", flush=True)
-    print(f"largest atom error over the {n_models} models: {worst:.4f}")
+        k += 1
+    print(f"largest atom error over the {n_models} models: {worst:.4f} ({refused} models "
+          "refused as too many cell-count vectors, not counted)")
 
 
 def main() -> None:

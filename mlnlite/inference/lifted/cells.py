@@ -33,7 +33,7 @@ from mlnlite.inference.lifted.liftable import LiftedClause, LiftedTheory, NotLif
 MAX_CELL_ATOMS = 12
 MAX_PAIR_ATOMS = 12
 MAX_TABLE = 2**24
-MAX_TERMS = 20_000_000
+MAX_TERMS = 20_000_000  # entries of the terms x cells count matrix (160 MB)
 
 
 def _bits(m: int) -> np.ndarray:
@@ -296,10 +296,12 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
     n_terms = 1
     for n, k in group_sizes:
         n_terms *= _n_compositions(n, k)
-        if n_terms > MAX_TERMS:
+        # The count matrix is terms x cells floats, with a few temporaries of its size.
+        if n_terms * max(K, 1) > MAX_TERMS:
             raise NotLiftableError(
-                f"not liftable here: more than {MAX_TERMS:,} cell-count vectors (unary "
-                "evidence splits the constants into many groups with several cells each)"
+                f"not liftable here: {n_terms:,} cell-count vectors over {K} effective cells "
+                f"(at most {MAX_TERMS:,} entries; unary evidence splits the constants into "
+                "groups with several cells each)"
             )
     counts = np.zeros((1, 0), dtype=np.float64)
     log_mult = np.zeros(1)
