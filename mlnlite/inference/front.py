@@ -40,6 +40,9 @@ class MapAnswer:
     inference_seconds: float
     evidence_hard_groundings_broken: float = 0.0
     notes: list[str] = field(default_factory=list)
+    # The exact lifted answer (``lifted="auto"/"on"`` on a liftable model): a
+    # LiftedMap; then ``atoms`` and ``network`` are None and ``result.state`` empty.
+    lifted: object | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,6 +54,9 @@ class MarginalAnswer:
     grounding_seconds: float
     inference_seconds: float
     notes: list[str] = field(default_factory=list)
+    # The exact lifted answer (``lifted="auto"/"on"`` on a liftable model): a
+    # LiftedMarginals; then ``network`` is None and ``marginals.probabilities`` empty.
+    lifted: object | None = None
 
 
 def _ground(
@@ -97,6 +103,7 @@ def infer_map(
     max_memory: float | None = None,
     report: Report | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    lifted: str = "off",
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -131,13 +138,24 @@ def infer_map(
         Receives :class:`~mlnlite.inference.map.anytime.Progress` reports.
     on_grounded : callable, optional
         Called with ``(network or template, lazy)`` once grounding is done.
+    lifted : {"off", "auto", "on"}, default "off"
+        ``"auto"``: exact lifted MAP (:mod:`mlnlite.inference.lifted`) when the
+        model and evidence are liftable, else the ground path with a note saying
+        why not; ``"on"``: raise :class:`~mlnlite.inference.lifted.NotLiftableError`
+        instead of grounding. The answer's ``lifted`` then holds the world.
 
     Returns
     -------
     MapAnswer
     """
-    t0 = time.perf_counter()
     notes: list[str] = []
+    if lifted != "off" and not (break_hard and lifted == "auto"):  # lifting breaks none
+        from mlnlite.inference.lifted.dispatch import lifted_map_answer
+
+        lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)
+        if lifted_ans is not None:
+            return lifted_ans  # type: ignore[return-value]
+    t0 = time.perf_counter()
     network = None
     if lazy is not True:
         try:
@@ -235,6 +253,7 @@ def infer_marginals(
     max_memory: float | None = None,
     progress: Callable[[int], None] | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    lifted: str = "off",
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -250,7 +269,20 @@ def infer_marginals(
     :func:`mlnlite.inference.marginals`. ``sampler="auto"``: exact enumeration
     in numpy for a network of at most 4,096 worlds (:mod:`mlnlite.inference.small`),
     else MC-SAT.
+    ``lifted``: ``"auto"`` answers exactly without grounding when the model and
+    evidence are liftable (FO^2, unary evidence; the answer's ``lifted`` is a
+    :class:`~mlnlite.inference.lifted.LiftedMarginals`, ``network`` None), else
+    grounds with a note saying why not; ``"on"`` raises instead of grounding;
+    ``"bp"`` grounds and runs approximate lifted belief propagation.
     """
+    notes: list[str] = []
+    if lifted != "off":
+        from mlnlite.inference.lifted.dispatch import lifted_marginal_answer
+
+        lifted_ans, notes = lifted_marginal_answer(
+            mln, db, query, closed_world, open_world, lifted)
+        if lifted_ans is not None:
+            return lifted_ans  # type: ignore[return-value]
     t0 = time.perf_counter()
     try:
         network = _ground(
@@ -265,13 +297,13 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
-    if sampler == "auto":
+    if sampler == "auto" and lifted != "bp":
         from mlnlite.inference.small import small_marginals
 
         t1 = time.perf_counter()
         small = small_marginals(network)
         if small is not None:
-            return MarginalAnswer(small, network, t_ground, time.perf_counter() - t1)
+            return MarginalAnswer(small, network, t_ground, time.perf_counter() - t1, notes)
         sampler = "mcsat"
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
 
@@ -288,7 +320,8 @@ def infer_marginals(
         # Refused before compiling or allocating anything (the samplers check again).
         check_chain_memory(network, plan, max_memory, "MC-SAT" if sampler == "mcsat" else
                            "Gibbs sampling", 2 if sampler == "mcsat" else 1)
-    warm_up(sampler)  # compiling is not sampling: before a default deadline starts
+    if lifted != "bp":
+        warm_up(sampler)  # compiling is not sampling: before a default deadline starts
     if budget is None:
         budget = Budget(default)
     else:
@@ -296,11 +329,16 @@ def infer_marginals(
     if max_memory is not None:
         budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
-    marg = marginals(
-        network, sampler, chains=chains, options=options, budget=budget, seed=seed,
-        progress=progress,
-    )
-    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1)
+    if lifted == "bp":
+        from mlnlite.inference.lifted.bp import lifted_bp
+
+        marg = lifted_bp(network, seed=seed, budget=budget)
+    else:
+        marg = marginals(
+            network, sampler, chains=chains, options=options, budget=budget, seed=seed,
+            progress=progress,
+        )
+    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]
