@@ -36,7 +36,7 @@ def assert_same_curves(a, b):
 
 def test_spec_round_trip_and_fingerprint():
     for exp in EXPERIMENTS.values():
-        back = Experiment.from_dict(json.loads(json.dumps(exp.to_dict())))
+        back = type(exp).from_dict(json.loads(json.dumps(exp.to_dict())))
         assert back == exp and back.fingerprint() == exp.fingerprint()
     exp = small()
     assert exp.with_overrides(n_runs=7).fingerprint() == exp.fingerprint()
@@ -129,8 +129,9 @@ def test_summary_and_plot(tmp_path):
     )
     (row,) = summarize(out)
     assert row["learner"] == "SMDP-Q" and row["optimum"] == 11.0 and row["final"] >= 11.0
-    png = plot(out)
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    (png,) = plot(out)
+    assert png == out / "plot.png" and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png.stat().st_size > 10_000
     with pytest.raises(Exception, match="holds no finished experiment"):
         plot(tmp_path / "nothing")
 
@@ -148,8 +149,11 @@ def test_cli_run_and_plot(tmp_path, capsys, monkeypatch):
         "sorter-exp2-smdpq: 2 runs x 25 episodes" in text and "SMDP-Q" in text and "11.000" in text
     )
     assert (out / "plot.png").exists() and (out / "curves.csv").exists()
+    before = (out / "plot.png").stat().st_mtime_ns
     assert cli.main(["experiment", "plot", str(out), "--output", str(tmp_path / "p.png")]) == 0
     assert (tmp_path / "p.png").exists()
+    assert f"plot: {tmp_path / 'p.png'}" in capsys.readouterr().out
+    assert (out / "plot.png").stat().st_mtime_ns == before  # --output: the folder's plot stays
     assert cli.main(["experiment", "list"]) == 0
     assert "game-dos-training" in capsys.readouterr().out
     assert cli.main(["experiment", "run", "nope", "--out", str(tmp_path / "x")]) == 1

@@ -132,7 +132,7 @@ def test_game_experiments_run_resume_and_plot(tmp_path):
     assert (out / "runs" / "L0_R000.npz").stat().st_mtime_ns == before
     from mlnlite.instruct.experiments import plot
 
-    assert plot(out).exists()
+    assert plot(out)[0].exists()
     cfg = (out / "config.json").read_text()
     assert "option MDP optimum" in cfg
 

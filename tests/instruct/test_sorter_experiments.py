@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from mlnlite.errors import MLNValueError
+from mlnlite.instruct.experiments import plot
 from mlnlite.instruct.sorter.experiments import (
     EXPERIMENTS,
     IFExperiment,
@@ -15,7 +16,6 @@ from mlnlite.instruct.sorter.experiments import (
     block_table,
     clause_table,
     get_experiment,
-    plot,
     run_experiment,
 )
 from mlnlite.instruct.sorter.interactive import interactive_session
@@ -58,11 +58,11 @@ def test_experiment_2_short_interpretations_and_fig_4_5(tmp_path):
 def test_runs_resume_and_another_experiment_is_refused(tmp_path):
     exp = get_experiment("sorter-main").with_overrides(n_runs=2, n_episodes=30)
     out = run_experiment(exp, tmp_path / "m", workers=1, progress=False)
-    before = (out / "runs" / "R000.npz").stat().st_mtime_ns
+    before = (out / "runs" / "L0_R000.npz").stat().st_mtime_ns
     run_experiment(exp.with_overrides(n_runs=3), out, workers=1, progress=False)
-    assert (out / "runs" / "R000.npz").stat().st_mtime_ns == before
-    assert (out / "runs" / "R002.npz").exists()
-    assert int(aggregate(out)["n_runs"]) == 3
+    assert (out / "runs" / "L0_R000.npz").stat().st_mtime_ns == before
+    assert (out / "runs" / "L1_R002.npz").exists()
+    assert int(aggregate(out)["SMDP-Q/n_runs"]) == 3
     with pytest.raises(MLNValueError, match="different experiment"):
         run_experiment(exp.with_overrides(n_episodes=31), out, workers=1, progress=False)
 

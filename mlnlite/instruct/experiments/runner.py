@@ -1,32 +1,32 @@
-"""Run an experiment: every (learner, run) task, saved as it finishes, resumable.
+"""Run an Experiment (Transporter, Game, Sorter SMDP-Q): its (learner, run) tasks, resumable.
 
-Layout of an output directory::
-
-    config.json           the experiment, its fingerprint, the reference line
-    runs/L<j>_R<i>.npz    one run: per-episode return, disc_return, steps, time, and
-                          the decisions by source, requests and instructions
-    curves.npz            per learner and metric: mean and std over runs, smoothed
-    curves.csv            the same as a table, one row per episode
-    plot.png              written by :func:`mlnlite.instruct.experiments.plotting.plot`
-
-A directory that already holds runs of the same experiment (same fingerprint) is
-resumed: only the missing runs are computed.
+The output directory has the layout of :mod:`mlnlite.instruct.experiments.store`
+(one for every experiment); each run also saves the decisions by source, the
+requests and the instructions per episode.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mlnlite.errors import MLNValueError
-from mlnlite.instruct.experiments.backends import BACKENDS, Task, run_local, run_ray
+from mlnlite.instruct.experiments.backends import Task
 from mlnlite.instruct.experiments.spec import METRICS, Experiment
+from mlnlite.instruct.experiments.store import (
+    check_backend,
+    episode_stats,
+    execute,
+    load_config,
+    load_curves,
+    load_runs,
+    prepare,
+    run_path,
+    smooth,
+    write_curves,
+)
 from mlnlite.instruct.qlearning import HISTORY_KEYS, SMDPQLearner
 from mlnlite.instruct.registry import LEARNERS, make_controller, make_instructor, make_learner
 
@@ -141,40 +141,6 @@ def reference_line(exp: Experiment) -> dict[str, Any] | None:
     return None
 
 
-def _run_path(out: Path, learner: int, run: int) -> Path:
-    return out / "runs" / f"L{learner}_R{run:03d}.npz"
-
-
-def _save_npz(path: Path, arrays: dict[str, Any]) -> None:
-    # Write then rename, so an interrupted experiment never leaves half a run behind.
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    os.close(fd)
-    os.chmod(tmp, 0o644)
-    with open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
-    os.replace(tmp, path)
-
-
-def _prepare(exp: Experiment, out: Path) -> dict[str, Any]:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "runs").mkdir(exist_ok=True)
-    cfg_path = out / "config.json"
-    fp = exp.fingerprint()
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
-        if old.get("fingerprint") != fp:
-            raise MLNValueError(
-                f"{out} holds results of a different experiment "
-                f"({old.get('experiment', {}).get('name')!r}, "
-                f"fingerprint {old.get('fingerprint')}); choose another --out or delete it."
-            )
-        if old.get("experiment", {}).get("n_runs") == exp.n_runs:
-            return old
-    cfg = {"experiment": exp.to_dict(), "fingerprint": fp, "reference": reference_line(exp)}
-    cfg_path.write_text(json.dumps(cfg, indent=2))
-    return cfg
-
-
 def run_experiment(
     exp: Experiment,
     out: str | Path,
@@ -206,92 +172,51 @@ def run_experiment(
     pathlib.Path
         The output directory.
     """
-    if backend not in BACKENDS:
-        raise MLNValueError(
-            f"The 'backend' parameter must be one of {BACKENDS}. Got {backend!r} instead."
-        )
+    check_backend(backend)
     out = Path(out)
-    _prepare(exp, out)
+    prepare(out, exp, reference_line)
     tasks: list[Task] = [
         (j, i)
         for j in range(len(exp.learners))
         for i in range(exp.n_runs)
-        if not _run_path(out, j, i).exists()
+        if not run_path(out, j, i).exists()
     ]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        total = len(exp.learners) * exp.n_runs
-        bar = tqdm(
-            total=total, initial=total - len(tasks), desc=exp.name, unit="run", file=sys.stderr
-        )
-
-    def on_result(task: Task, result: dict[str, Any]) -> None:
-        _save_npz(_run_path(out, *task), result)
-        if bar is not None:
-            bar.update(1)
-
-    data = exp.to_dict()
-    try:
-        if tasks:
-            if backend == "ray":
-                run_ray(run_one, data, tasks, on_result, address=address)
-            else:
-                run_local(run_one, data, tasks, on_result, workers=workers)
-    finally:
-        if bar is not None:
-            bar.close()
+    execute(
+        exp,
+        out,
+        run_one,
+        tasks,
+        per_run=False,
+        backend=backend,
+        workers=workers,
+        address=address,
+        progress=progress,
+    )
     aggregate(out)
     return out
-
-
-def _smooth(x: np.ndarray, w: int) -> np.ndarray:
-    """Trailing moving average over the last ``w`` episodes (shorter at the start)."""
-    if w <= 1:
-        return x.astype(np.float64)
-    c = np.cumsum(np.insert(x.astype(np.float64), 0, 0.0, axis=-1), axis=-1)
-    n = x.shape[-1]
-    idx = np.arange(1, n + 1)
-    lo = np.maximum(idx - w, 0)
-    return (c[..., idx] - c[..., lo]) / (idx - lo)
 
 
 def aggregate(out: str | Path) -> dict[str, np.ndarray]:
     """Combine the saved runs of ``out`` into ``curves.npz`` and ``curves.csv``."""
     out = Path(out)
-    cfg = json.loads((out / "config.json").read_text())
-    exp = Experiment.from_dict(cfg["experiment"])
+    exp = Experiment.from_dict(load_config(out)["experiment"])
     curves: dict[str, np.ndarray] = {}
     cols: list[tuple[str, np.ndarray]] = []
     for j, spec in enumerate(exp.learners):
-        paths = [_run_path(out, j, i) for i in range(exp.n_runs)]
-        missing = [p.name for p in paths if not p.exists()]
-        if missing:
-            raise MLNValueError(
-                f"{out} lacks {len(missing)} runs (e.g. {missing[0]}); run it again to resume."
-            )
-        runs = [np.load(p) for p in paths]
+        runs = load_runs(out, j, exp.n_runs)
         curves[f"{spec.label}/n_runs"] = np.array(len(runs))
         curves[f"{spec.label}/n_states"] = np.array([int(r["n_states"]) for r in runs])
         for m in METRICS:
             x = np.stack([r[m].astype(np.float64) for r in runs])
-            s = _smooth(x, exp.smooth)
-            for name, arr in (
-                ("mean", x.mean(0)),
-                ("std", x.std(0)),
-                ("smooth_mean", s.mean(0)),
-                ("smooth_std", s.std(0)),
-            ):
-                curves[f"{spec.label}/{m}/{name}"] = arr
+            episode_stats(curves, spec.label, m, x, exp.smooth)
             cols.append((f"{spec.label}:{m}:mean", x.mean(0)))
             if m == exp.metric:
                 cols.append((f"{spec.label}:{m}:std", x.std(0)))
         for k in EXTRAS:
-            if all(k in r.files for r in runs):  # runs saved before the extras lack them
+            if all(k in r for r in runs):  # runs saved before the extras lack them
                 curves[f"{spec.label}/{k}/mean"] = np.stack([r[k] for r in runs]).mean(0)
         # Learner-specific curves (own-loop learners): NaN marks "not measured".
-        own = set(runs[0].files) - set(METRICS) - set(EXTRAS) - {"n_states"}
+        own = set(runs[0]) - set(METRICS) - set(EXTRAS) - {"n_states"}
         for k in sorted(own):
             x = np.stack([r[k].astype(np.float64) for r in runs])
             seen = np.isfinite(x)
@@ -300,10 +225,7 @@ def aggregate(out: str | Path) -> dict[str, np.ndarray]:
             mean = np.divide(total, count, out=np.full(x.shape[1:], np.nan), where=count > 0)
             curves[f"{spec.label}/{k}/mean"] = mean
             curves[f"{spec.label}/{k}/count"] = count
-    np.savez_compressed(out / "curves.npz", **curves)
-    header = ",".join(["episode", *(c for c, _ in cols)])
-    table = np.column_stack([np.arange(1, exp.n_episodes + 1), *(v for _, v in cols)])
-    np.savetxt(out / "curves.csv", table, delimiter=",", header=header, comments="", fmt="%.6g")
+    write_curves(out, curves, exp.n_episodes, cols)
     return curves
 
 
@@ -317,7 +239,7 @@ def convergence_episode(
     episodes to count as converged (a curve hovering at the band's edge that
     slips in near the end has shown nothing); otherwise None.
     """
-    ma = _smooth(np.asarray(curve, dtype=np.float64), window)
+    ma = smooth(np.asarray(curve, dtype=np.float64), window)
     outside = np.flatnonzero(np.abs(ma - target) > band)
     if outside.size == 0:
         return 1
@@ -338,9 +260,9 @@ def summarize(out: str | Path) -> list[dict[str, Any]]:
     :func:`convergence_episode`) and ``regret`` (area between target and curve).
     """
     out = Path(out)
-    cfg = json.loads((out / "config.json").read_text())
+    cfg = load_config(out)
     exp = Experiment.from_dict(cfg["experiment"])
-    curves = np.load(out / "curves.npz")
+    curves = load_curves(out)
     ref = cfg.get("reference")
     rows = []
     tail = max(1, exp.n_episodes // 10)

@@ -6,31 +6,45 @@ same worlds and the same instructions, and one task computes every learner of a
 run: learners that got the same instructions share one fitted and compiled set
 of MLNs (:func:`~mlnlite.instruct.sorter.learner._cached_fit`). Runs go to the
 local process pool by default or to Ray (:mod:`mlnlite.instruct.experiments.backends`),
-each saved as it finishes (``runs/R<i>.npz``); the same command resumes.
+each saved as it finishes; the same command resumes.
 
-Outputs in the directory: ``config.json``, ``runs/``, ``curves.npz`` (per learner
-the per-episode mean and std over runs of steps, return and the fraction of
-decisions each source chose), ``clauses.csv`` (the learned clauses of the first
-learner with MLN models: mean and std of each weight over runs, beside thesis
-table 4.2), ``plot.png`` (steps per episode with the optimum, like Figs 4.3/4.4)
-and ``sources.png`` (Fig 4.5: the fraction of decisions each model chose).
+The output directory has the layout of every experiment
+(:mod:`mlnlite.instruct.experiments.store`: ``config.json``, ``runs/``,
+``curves.npz``, ``curves.csv``, ``plot.png``). The Sorter adds per learner
+``<label>/sources/mean`` to ``curves.npz`` (per episode, the fraction of
+decisions each source chose: instruction, pi-MLN, Phi-MLN, Q-learner,
+exploration), ``clauses.tsv`` (the learned clauses of the first learner with
+template MLN models: mean and std of each weight over runs, beside thesis table
+4.2), ``clauses-L<j>.tsv`` for learners with learned structure, and
+``sources.png`` (Fig 4.5).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import sys
-import tempfile
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mlnlite.errors import MLNFileError, MLNValueError
+from mlnlite.errors import MLNValueError
+from mlnlite.instruct.experiments.store import (
+    check_backend,
+    episode_stats,
+    execute,
+    load_config,
+    load_curves,
+    load_runs,
+    prepare,
+    run_path,
+    write_curves,
+)
 
 SETTINGS = ("exp1", "exp2")
+# The per-episode metrics every Sorter run saves; the plotted one is "steps".
+METRICS = ("steps", "return", "disc_return", "wrong")
+SOURCES = ("instruction", "pi-MLN", "Phi-MLN", "Q-learner", "exploration")
 # Thesis table 4.2 (the Goto(basket) model), clause -> weight, in our clause spelling.
 THESIS_TABLE_4_2 = (
     ("!isBasket(a1) v !isObject(a1)", 17.015, "!isBasket(a) v !isObject(a)"),
@@ -110,6 +124,11 @@ class IFExperiment:
         labels = [s.label for s in self.learners]
         ok = bool(labels) and len(set(labels)) == len(labels)
         check_param("learners", o, labels, ok, "learners with distinct labels")
+
+    @property
+    def domain(self) -> str:
+        """The domain: always the Sorter (as :attr:`Experiment.domain`)."""
+        return "sorter"
 
     def with_overrides(self, n_runs: int | None = None, n_episodes: int | None = None):
         """Return a copy with another number of runs and/or episodes."""
@@ -261,13 +280,13 @@ EXPERIMENTS: dict[str, IFExperiment] = {
 
 
 def get_experiment(name: str) -> IFExperiment:
-    """Return a shipped Sorter experiment by name."""
-    try:
+    """Return a shipped Sorter experiment by name (unknown: the registry's suggestion)."""
+    if name in EXPERIMENTS:
         return EXPERIMENTS[name]
-    except KeyError:
-        raise MLNValueError(
-            f"Unknown Sorter experiment {name!r}; they are {', '.join(EXPERIMENTS)}."
-        ) from None
+    from mlnlite.instruct.experiments.catalog import get_experiment as any_experiment
+
+    exp = any_experiment(name)  # raises for an unknown name, suggesting one of all
+    raise MLNValueError(f"{name!r} is not a Sorter experiment with MLN models ({exp.domain}).")
 
 
 # --------------------------------------------------------------------- running
@@ -302,7 +321,7 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             env_seed=env_seed,
         )
         h = learner.history_
-        for m in ("steps", "return", "disc_return", "wrong"):
+        for m in METRICS:
             out[f"L{j}/{m}"] = h[m].astype(np.float32)
         out[f"L{j}/sources"] = h["sources"].astype(np.int32)
         out[f"L{j}/n_instructions"] = np.int64(len(learner.instructions_))
@@ -315,24 +334,13 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             out[f"L{j}/clauses/weight"] = np.array([c.weight for c in cl])
             out[f"L{j}/clauses/hard"] = np.array([c.hard for c in cl])
         elif learner.mln_ is not None and not clauses_done:
+            # The first learner with template models: its clauses go to clauses.tsv.
             cl = learner.mln_.learned_clauses()
-            out["clauses/text"] = np.array([f"{c.model}\t{c.clause}" for c in cl])
-            out["clauses/weight"] = np.array([c.weight for c in cl])
-            out["clauses/hard"] = np.array([c.hard for c in cl])
+            out[f"L{j}/clauses/text"] = np.array([f"{c.model}\t{c.clause}" for c in cl])
+            out[f"L{j}/clauses/weight"] = np.array([c.weight for c in cl])
+            out[f"L{j}/clauses/hard"] = np.array([c.hard for c in cl])
             clauses_done = True
     return out
-
-
-def _save_npz(path: Path, arrays: dict[str, Any]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    os.close(fd)
-    with open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
-    os.replace(tmp, path)
-
-
-def _run_path(out: Path, run: int) -> Path:
-    return out / "runs" / f"R{run:03d}.npz"
 
 
 def optimum(exp: IFExperiment) -> float:
@@ -355,6 +363,11 @@ def optimum(exp: IFExperiment) -> float:
     return float(np.mean(vals))
 
 
+def reference(exp: IFExperiment) -> dict[str, Any]:
+    """Return the experiment's reference line: the exact optimum (see :func:`optimum`)."""
+    return {"value": optimum(exp), "label": "optimum (exact search)"}
+
+
 def run_experiment(
     exp: IFExperiment,
     out: str | Path,
@@ -365,109 +378,84 @@ def run_experiment(
     progress: bool = True,
 ) -> Path:
     """Run every missing run of ``exp`` into ``out``, then aggregate; return ``out``."""
-    from mlnlite.instruct.experiments.backends import BACKENDS, run_local, run_ray
-
-    if backend not in BACKENDS:
-        raise MLNValueError(f"The 'backend' parameter must be one of {BACKENDS}. Got {backend!r}.")
+    check_backend(backend)
     out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    cfg_path = out / "config.json"
-    fp = exp.fingerprint()
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
-        if old.get("fingerprint") != fp:
-            raise MLNValueError(
-                f"{out} holds results of a different experiment "
-                f"({old.get('experiment', {}).get('name')!r}); choose another --out or delete it."
-            )
-    cfg = {"experiment": exp.to_dict(), "fingerprint": fp, "optimum": optimum(exp)}
-    cfg_path.write_text(json.dumps(cfg, indent=2))
-    tasks = [(0, i) for i in range(exp.n_runs) if not _run_path(out, i).exists()]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=exp.n_runs,
-            initial=exp.n_runs - len(tasks),
-            desc=exp.name,
-            unit="run",
-            file=sys.stderr,
-        )
-
-    def on_result(task: tuple[int, int], result: dict[str, Any]) -> None:
-        _save_npz(_run_path(out, task[1]), result)
-        if bar is not None:
-            bar.update(1)
-
-    try:
-        if tasks:
-            if backend == "ray":
-                run_ray(run_one, exp.to_dict(), tasks, on_result, address=address)
-            else:
-                run_local(run_one, exp.to_dict(), tasks, on_result, workers=workers)
-    finally:
-        if bar is not None:
-            bar.close()
+    prepare(out, exp, reference)
+    n = len(exp.learners)
+    tasks = [
+        (0, i) for i in range(exp.n_runs) if not all(run_path(out, j, i).exists() for j in range(n))
+    ]
+    execute(
+        exp,
+        out,
+        run_one,
+        tasks,
+        per_run=True,
+        backend=backend,
+        workers=workers,
+        address=address,
+        progress=progress,
+    )
     aggregate(out)
     return out
 
 
 def _load(out: Path) -> tuple[IFExperiment, dict[str, Any]]:
-    try:
-        cfg = json.loads((out / "config.json").read_text())
-    except FileNotFoundError:
-        raise MLNFileError(f"{out} holds no Sorter experiment (config.json is missing).") from None
+    cfg = load_config(out)
     return IFExperiment.from_dict(cfg["experiment"]), cfg
 
 
 def aggregate(out: str | Path) -> dict[str, np.ndarray]:
-    """Combine the saved runs into ``curves.npz`` and ``clauses.csv``."""
+    """Combine the saved runs into ``curves.npz``, ``curves.csv`` and the clause tables."""
     out = Path(out)
     exp, _cfg = _load(out)
-    paths = [_run_path(out, i) for i in range(exp.n_runs)]
-    missing = [p.name for p in paths if not p.exists()]
-    if missing:
-        raise MLNValueError(f"{out} lacks {len(missing)} runs (e.g. {missing[0]}); run it again.")
-    runs = [dict(np.load(p)) for p in paths]
-    curves: dict[str, np.ndarray] = {"n_runs": np.array(len(runs))}
+    curves: dict[str, np.ndarray] = {}
+    cols: list[tuple[str, np.ndarray]] = []
+    template_runs: list[dict[str, Any]] | None = None
     for j, spec in enumerate(exp.learners):
         lab = spec.label
-        for m in ("steps", "return", "wrong"):
-            x = np.stack([r[f"L{j}/{m}"].astype(np.float64) for r in runs])
-            curves[f"{lab}/{m}/mean"], curves[f"{lab}/{m}/std"] = x.mean(0), x.std(0)
-        src = np.stack([r[f"L{j}/sources"].astype(np.float64) for r in runs])  # runs, ep, 5
+        runs = load_runs(out, j, exp.n_runs)
+        curves[f"{lab}/n_runs"] = np.array(len(runs))
+        for m in METRICS:
+            x = np.stack([r[m].astype(np.float64) for r in runs])
+            episode_stats(curves, lab, m, x, exp.smooth)
+            cols.append((f"{lab}:{m}:mean", x.mean(0)))
+            if m == "steps":
+                cols.append((f"{lab}:{m}:std", x.std(0)))
+        src = np.stack([r["sources"].astype(np.float64) for r in runs])  # runs, ep, 5
         frac = src / np.maximum(src.sum(axis=2, keepdims=True), 1)
         curves[f"{lab}/sources/mean"] = frac.mean(0)
         curves[f"{lab}/sources/total"] = src.sum(axis=(0, 1))
         for k in ("n_instructions", "n_asked", "n_states"):
-            curves[f"{lab}/{k}"] = np.array([int(r[f"L{j}/{k}"]) for r in runs])
-    np.savez_compressed(out / "curves.npz", **curves)
-    texts = [r["clauses/text"] for r in runs if "clauses/text" in r]
+            curves[f"{lab}/{k}"] = np.array([int(r[k]) for r in runs])
+        if spec.structure == "learned":
+            _write_learned_clauses(out / f"clauses-L{j}.tsv", runs)
+        elif template_runs is None and all("clauses/text" in r for r in runs):
+            template_runs = runs
+    write_curves(out, curves, exp.n_episodes, cols)
+    texts = [r["clauses/text"] for r in template_runs or ()]
     if texts and all(len(t) == len(texts[0]) for t in texts):
-        w = np.stack([r["clauses/weight"] for r in runs if "clauses/text" in r])
+        assert template_runs is not None
+        w = np.stack([r["clauses/weight"] for r in template_runs])
+        hard = template_runs[0]["clauses/hard"]
         lines = ["model\tclause\tmean_weight\tstd_weight\thard"]
-        hard = runs[0]["clauses/hard"] if "clauses/hard" in runs[0] else np.zeros(len(w[0]))
         for k, t in enumerate(texts[0]):
             lines.append(f"{t}\t{w[:, k].mean():.4f}\t{w[:, k].std():.4f}\t{bool(hard[k])}")
         (out / "clauses.tsv").write_text("\n".join(lines) + "\n")
-    for j, spec in enumerate(exp.learners):
-        if spec.structure == "learned":
-            _write_learned_clauses(out / f"clauses-L{j}.tsv", runs, j)
     return curves
 
 
-def _write_learned_clauses(path: Path, runs: list[dict[str, Any]], j: int) -> None:
+def _write_learned_clauses(path: Path, runs: list[dict[str, Any]]) -> None:
     """Write one learned-structure learner's clauses: how many runs found each, its weights."""
     found: dict[tuple[str, str], list[float]] = {}
     hard: dict[tuple[str, str], bool] = {}
     n = 0
     for r in runs:
-        if f"L{j}/clauses/text" not in r:
+        if "clauses/text" not in r:
             continue
         n += 1
-        for t, w, h in zip(r[f"L{j}/clauses/text"], r[f"L{j}/clauses/weight"],
-                           r[f"L{j}/clauses/hard"], strict=True):  # fmt: skip
+        for t, w, h in zip(r["clauses/text"], r["clauses/weight"], r["clauses/hard"],
+                           strict=True):  # fmt: skip
             key = tuple(str(t).split("\t", 1))
             found.setdefault(key, []).append(float(w))  # type: ignore[arg-type]
             hard[key] = bool(h)  # type: ignore[index]
@@ -483,15 +471,16 @@ def block_table(out: str | Path) -> str:
     """Return the printed table: steps per block of episodes, optimum, model choices."""
     out = Path(out)
     exp, cfg = _load(out)
-    curves = np.load(out / "curves.npz")
-    opt = cfg["optimum"]
+    curves = load_curves(out)
+    opt = cfg["reference"]["value"]
     block = exp.block if exp.setting == "exp1" else max(1, exp.n_episodes // 5)
     edges = list(range(0, exp.n_episodes, block)) + [exp.n_episodes]
     heads = [f"{a + 1}-{b}" for a, b in zip(edges[:-1], edges[1:], strict=True)]
     width = max(12, max(len(s.label) for s in exp.learners) + 2)
     lines = [
         f"{exp.name}: {exp.title}",
-        f"{int(curves['n_runs'])} runs x {exp.n_episodes} episodes; steps (options) to sort "
+        f"{int(curves[exp.learners[0].label + '/n_runs'])} runs x {exp.n_episodes} episodes; "
+        "steps (options) to sort "
         f"all three objects, mean over runs per block of {block} episodes",
         "".ljust(width) + "".join(f"{h:>11s}" for h in heads),
     ]
@@ -513,6 +502,9 @@ def block_table(out: str | Path) -> str:
             lines.append(("  wrong drops").ljust(width) + wrong)
     lines.append("optimum".ljust(width) + "".join(f"{opt:11.2f}" for _ in heads))
     lines.append("(optimum: fewest options from each start, exact search over the state graph;")
+    if exp.setting == "exp1":
+        lines.append(" 'first 10': the mean of each block's first 10 episodes, just after a colour")
+        lines.append(" was replaced (block 1: the first start): what a change costs a learner;")
     lines.append(" 'wrong drops': objects per episode dropped into a basket of another colour,")
     lines.append(" shown where there are any: a wrong drop also ends an object's trip)")
     lines.append("")
@@ -553,6 +545,16 @@ def clause_table(out: str | Path) -> str:
     for c, (m, s, h) in ours.items():
         if c not in shown:
             lines.append(f"{'':14s}  {c:48s} {('hard' if h else f'{m:9.3f} +- {s:6.3f}')}")
+    lines.append("(+- is the standard deviation over runs.")
+    if any(not h and s < 5e-4 for m, s, h in ours.values()):
+        lines.append(
+            " +- 0.000: every run fitted the same weight, because every run learned from the"
+        )
+        lines.append(
+            " same instructions (the same first start and a deterministic instructor).)"
+        )
+    else:
+        lines[-1] += ")"
     exp, _cfg = _load(Path(out))
     for j, spec in enumerate(exp.learners):
         learned = Path(out) / f"clauses-L{j}.tsv"
@@ -566,97 +568,3 @@ def clause_table(out: str | Path) -> str:
                 wt = "hard" if h == "True" else f"{float(m):9.3f} +- {float(s):6.3f}"
                 lines.append(f"{runs:>14s}  {c:48s} {wt}")
     return "\n".join(lines)
-
-
-def _smooth(x: np.ndarray, w: int) -> np.ndarray:
-    if w <= 1:
-        return x
-    c = np.cumsum(np.insert(x, 0, 0.0, axis=0), axis=0)
-    idx = np.arange(1, x.shape[0] + 1)
-    lo = np.maximum(idx - w, 0)
-    return ((c[idx] - c[lo]).T / (idx - lo)).T
-
-
-def plot(out: str | Path) -> tuple[Path, Path]:
-    """Draw ``plot.png`` (steps per episode, optimum dashed) and ``sources.png`` (Fig 4.5)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out)
-    exp, cfg = _load(out)
-    curves = np.load(out / "curves.npz")
-    n = int(curves["n_runs"])
-    ep = np.arange(1, exp.n_episodes + 1)
-    fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
-    for spec in exp.learners:
-        m = _smooth(curves[f"{spec.label}/steps/mean"], exp.smooth)
-        s = _smooth(curves[f"{spec.label}/steps/std"], exp.smooth)
-        (line,) = ax.plot(ep, m, lw=1.3, label=spec.label)
-        ax.fill_between(
-            ep,
-            m - 1.96 * s / np.sqrt(n),
-            m + 1.96 * s / np.sqrt(n),
-            color=line.get_color(),
-            alpha=0.2,
-            lw=0,
-        )
-    ax.axhline(
-        cfg["optimum"],
-        color="k",
-        ls="--",
-        lw=1,
-        label=f"optimum (exact search): {cfg['optimum']:.3g}",
-    )
-    if exp.setting == "exp1":
-        for b in range(exp.block, exp.n_episodes, exp.block):
-            ax.axvline(b + 0.5, color="grey", lw=0.6, ls=":")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("steps (options) to sort the three objects")
-    ax.set_yscale("log")
-    ax.set_title(
-        f"{exp.title}\nmean of {n} runs, moving average of {exp.smooth}, band: 95% CI", fontsize=9
-    )
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    p1 = out / "plot.png"
-    fig.savefig(p1)
-    plt.close(fig)
-    with_models = [s for s in exp.learners if s.models]
-    fig, axes = plt.subplots(
-        len(with_models) or 1,
-        1,
-        figsize=(7.5, 2.6 * max(1, len(with_models))),
-        dpi=120,
-        squeeze=False,
-    )
-    names = ("instruction", "pi-MLN", "Phi-MLN", "Q-learner", "exploration")
-    for ax, spec in zip(axes[:, 0], with_models, strict=False):
-        frac = _smooth(curves[f"{spec.label}/sources/mean"], exp.smooth)
-        for k in (1, 2, 3):
-            ax.plot(ep, 100 * frac[:, k], lw=1.2, label=names[k])
-        ax.set_ylabel("% of decisions")
-        ax.set_ylim(0, 100)
-        ax2 = ax.twinx()
-        ax2.plot(
-            ep,
-            _smooth(curves[f"{spec.label}/steps/mean"], exp.smooth),
-            color="k",
-            lw=0.9,
-            ls="-",
-            alpha=0.6,
-            label="steps (right axis)",
-        )
-        ax2.axhline(cfg["optimum"], color="k", ls="--", lw=0.8)
-        ax2.set_ylabel("steps")
-        ax.set_title(f"{spec.label}: who chose the option (Fig 4.5)", fontsize=9)
-        ax.legend(fontsize=7, loc="center right")
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("episode")
-    fig.tight_layout()
-    p2 = out / "sources.png"
-    fig.savefig(p2)
-    plt.close(fig)
-    return p1, p2

@@ -1,0 +1,205 @@
+"""Re-measure every shipped experiment's headline figure and print it beside bench/RESULTS.md's.
+
+    python bench/bench_headlines.py [--runs N] [--episodes-scale F] [--only NAME,...]
+        [--workers N] [--out DIR]
+
+For each figure below (an experiment, a learner, a statistic over a window of
+episodes, and the value RESULTS.md records for it) the script runs the
+experiment with ``--runs`` runs (the recorded figures use 50) and its episodes
+times ``--episodes-scale`` (1 = the recorded protocol), reads the per-run files
+(``runs/L<j>_R<i>.npz``, the one output layout of every experiment), computes the
+statistic per run, and prints the mean over runs with its 95% confidence
+interval (mean +- 1.96 standard errors; Student's t for fewer than 30 runs)
+beside the recorded figure, and whether the recorded figure lies inside that
+interval. Windows are fractions of the episodes, so a reduced number of
+episodes measures the same window of a shorter run: such rows say
+"not comparable" (the curves have not reached the recorded stage), and only a
+run at scale 1 can confirm or refute a recorded figure.
+
+Output directories (``--out``, default ``bench/out/headlines``) are resumed, so a
+second call with more runs only computes the missing ones, and a finished full
+run (``mlnlite experiment run NAME --out DIR``) can be summarised by pointing
+``--out`` at its parent with the experiment's name as folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mlnlite.instruct.experiments import get_experiment, run_experiment  # noqa: E402
+from mlnlite.instruct.experiments.store import run_path  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Headline:
+    """One recorded figure: ``stat`` of ``learner`` in ``experiment`` over a window."""
+
+    experiment: str
+    learner: str
+    stat: str  # a key of STATS
+    window: tuple[float, float]  # fraction of the episodes, (start, end]
+    recorded: float
+    where: str  # the RESULTS.md table it is read from
+
+
+def _window(x: np.ndarray, w: tuple[float, float]) -> np.ndarray:
+    n = x.shape[0]
+    a, b = int(round(w[0] * n)), max(int(round(w[1] * n)), int(round(w[0] * n)) + 1)
+    return x[a:b]
+
+
+def _mean_of(key: str):
+    def f(run: dict[str, np.ndarray], w: tuple[float, float]) -> float:
+        return float(np.nanmean(_window(run[key].astype(np.float64), w)))
+
+    return f
+
+
+def _instructions(run: dict[str, np.ndarray], w: tuple[float, float]) -> float:
+    if "n_instructions" in run:  # the Sorter's learners count them per run
+        return float(run["n_instructions"])
+    return float(_window(run["instructions"].astype(np.float64), w).sum())
+
+
+STATS = {
+    "return": _mean_of("return"),
+    "steps": _mean_of("steps"),
+    "greedy steps": _mean_of("greedy_steps"),
+    "weight updates": _mean_of("id_updates"),
+    "instructions per run": _instructions,
+}
+LAST10 = (0.9, 1.0)
+LAST_BLOCK = (0.8, 1.0)  # the Sorter's episodes 801-1000
+LAST100 = (0.9, 1.0)  # the Sorter's last 100 of 1000
+ALL = (0.0, 1.0)
+TR = "Instruction framework on the Transporter"
+GAME = "Game: Fig 3.5a with 50 runs / Fig 3.5b"
+SORTER = "Sorter: multiple interpretations"
+HEADLINES = (
+    Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
+    Headline("transporter-if", "IF z=0.1", "return", LAST10, -61.40, f"{TR}, Fig 3.3"),
+    Headline("transporter-if", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
+    Headline("transporter-if", "kNN-only z=0.1", "return", LAST10, -60.30, f"{TR}, Fig 3.3"),
+    Headline("transporter-peers", "PolicyShaping z=0.1", "return", LAST10, -64.35, f"{TR}, peers"),
+    Headline("transporter-peers", "TAMER+RL z=0.1", "return", LAST10, -66.14, f"{TR}, peers"),
+    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -63.93, f"{TR}, peers"),
+    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -66.54, f"{TR}, peers"),
+    Headline("transporter-calibrated", "calibrated z=0.1", "return", LAST10, -65.31, f"{TR}"),
+    Headline("transporter-checked", "checked clean z=0.1", "return", LAST10, -60.24, f"{TR}"),
+    Headline("transporter-ask", "IF asks for help", "return", LAST10, -61.39, f"{TR}"),
+    Headline("transporter-ask", "IF asks for help", "instructions per run", ALL, 156, f"{TR}"),
+    Headline("game-if", "DOS", "steps", LAST10, 61.8, GAME),
+    Headline("game-if", "IF", "steps", LAST10, 64.2, GAME),
+    Headline("game-if", "IF", "greedy steps", LAST10, 59.9, GAME),
+    Headline("game-dos", "DOS", "steps", LAST10, 61.8, f"{GAME} (game-if's DOS)"),
+    Headline("game-if-chase", "IF", "weight updates", ALL, 48.7, GAME),
+    Headline("game-if-chase", "chase", "weight updates", ALL, 19.2, GAME),
+    Headline("game-if-scarce", "chase", "weight updates", ALL, 20.7, GAME),
+    Headline("game-if-scarce", "chase+confidence", "weight updates", ALL, 21.1, GAME),
+    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
+    Headline("sorter-if-exp1", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER}, exp. 1"),
+    Headline("sorter-if-exp1", "IF, calibrated", "steps", LAST_BLOCK, 13.12, f"{SORTER}, exp. 1"),
+    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER} (= exp. 1)"),
+    Headline("sorter-main", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER} (= exp. 1)"),
+    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 14.17, f"{SORTER}, exp. 2"),
+    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.65, f"{SORTER}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.08, f"{SORTER}, exp. 2"),
+    Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
+    Headline(
+        "sorter-if-learnstruct", "IF, learned structure", "steps", LAST_BLOCK, 11.41,
+        "Structure learning, session 4",
+    ),  # fmt: skip
+    Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
+    Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 11.54, SORTER),
+    Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.06, SORTER),
+    Headline("sorter-if-ask", "IF, 1 episode + asks", "instructions per run", ALL, 37.9, SORTER),
+)
+# Shipped experiments with no figure in RESULTS.md (listed so that none is forgotten).
+UNRECORDED = ("game-dos-training", "sorter-exp1-smdpq", "sorter-exp2-smdpq")
+
+
+def interval(values: np.ndarray) -> tuple[float, float]:
+    """Return the mean and the half-width of its 95% confidence interval over runs."""
+    n = len(values)
+    mean = float(np.mean(values))
+    if n < 2:
+        return mean, float("nan")
+    q = stats.t.ppf(0.975, n - 1) if n < 30 else 1.96
+    return mean, float(q * np.std(values, ddof=1) / np.sqrt(n))
+
+
+def measure(h: Headline, out: Path, n_runs: int) -> np.ndarray:
+    """Return the statistic of every run of ``h.learner`` saved in ``out``."""
+    exp = get_experiment(h.experiment)
+    j = [s.label for s in exp.learners].index(h.learner)
+    vals = []
+    for i in range(n_runs):
+        with np.load(run_path(out, j, i)) as z:
+            vals.append(STATS[h.stat]({k: z[k] for k in z.files}, h.window))
+    return np.array(vals)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the experiments at the stated scale and print the comparison table."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--runs", type=int, default=50, help="runs per experiment [50, as recorded]")
+    p.add_argument(
+        "--episodes-scale", type=float, default=1.0, help="fraction of the episodes [1]"
+    )
+    p.add_argument("--only", default=None, help="comma-separated experiment names [all]")
+    p.add_argument("--workers", type=int, default=None, help="local processes [all cores]")
+    p.add_argument("--out", default=str(ROOT / "bench" / "out" / "headlines"))
+    args = p.parse_args(argv)
+    names = list(dict.fromkeys(h.experiment for h in HEADLINES))
+    if args.only:
+        wanted = args.only.split(",")
+        for w in wanted:
+            get_experiment(w)  # a located error, with a suggestion, for a wrong name
+        names = [n for n in names if n in wanted]
+    comparable = args.episodes_scale == 1.0
+    rows = []
+    for name in names:
+        base = get_experiment(name)
+        episodes = max(10, int(round(base.n_episodes * args.episodes_scale)))
+        exp = base.with_overrides(n_runs=args.runs, n_episodes=episodes)
+        out = Path(args.out) / f"{name}-e{episodes}"
+        t0 = time.perf_counter()
+        run_experiment(exp, out, workers=args.workers, progress=False)
+        wall = time.perf_counter() - t0
+        print(f"{name}: {args.runs} runs x {episodes} episodes, {wall:.1f} s", file=sys.stderr)
+        for h in (h for h in HEADLINES if h.experiment == name):
+            mean, half = interval(measure(h, out, args.runs))
+            inside = abs(h.recorded - mean) <= half
+            verdict = ("yes" if inside else "**no**") if comparable else "not comparable"
+            if not np.isfinite(half):
+                verdict = "one run: no interval"
+            rows.append((h, episodes, mean, half, verdict))
+    print(
+        f"`python bench/bench_headlines.py --runs {args.runs} --episodes-scale "
+        f"{args.episodes_scale:g}" + (f" --only {args.only}" if args.only else "") + "`\n"
+    )
+    print("| experiment | learner | figure | episodes | recorded | now (95% CI) | recorded in CI |")
+    print("|---|---|---|---|---|---|---|")
+    for h, episodes, mean, half, verdict in rows:
+        lo, hi = h.window
+        what = f"{h.stat}, episodes {lo:.0%}-{hi:.0%}" if (lo, hi) != ALL else h.stat
+        print(
+            f"| {h.experiment} | {h.learner} | {what} | {episodes} | {h.recorded:g} | "
+            f"{mean:.2f} +- {half:.2f} | {verdict} |"
+        )
+    print(f"\nNo figure recorded for: {', '.join(UNRECORDED)}.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

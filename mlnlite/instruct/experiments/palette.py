@@ -1,0 +1,106 @@
+"""One colour per learner in every figure: the palette the plots and the notebooks use.
+
+A learner's colour comes from its family (SMDP-Q, IF, kNN-only, ...: the first
+prefix rule its label matches) and, within the family, a shade and a line style
+fixed by the label's place among the family's labels in the experiment registry.
+So ``"IF z=0.1"`` has the same colour and style in every figure it is in, and two
+learners of one figure never look alike. Reference lines are black or grey and
+drawn behind the curves (:data:`REFERENCE_ZORDER`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+
+from matplotlib.colors import to_hex, to_rgb
+
+# (label test, family colour): the first rule a label matches gives its family.
+# A rule is a prefix, or "*text" for labels containing text.
+FAMILIES: tuple[tuple[str, str], ...] = (
+    ("*calibrated", "#e377c2"),  # calibrated confidences (pink)
+    ("checked", "#bcbd22"),  # the model checked by Q (olive)
+    ("chase", "#8c564b"),  # the Game's CHASE classifier (brown)
+    ("SMDP-Q", "#1f77b4"),  # the baseline (blue)
+    ("Q+instr", "#d62728"),  # SMDP-Q following instructions (red)
+    ("kNN-only", "#2ca02c"),  # green
+    ("PolicyShaping", "#9467bd"),  # purple
+    ("TAMER+RL", "#7f3b08"),  # dark brown
+    ("DOS", "#17becf"),  # cyan
+    ("Pi+Q", "#393b79"),  # navy
+    ("Phi+Q", "#637939"),  # dark olive
+    ("Pi+Phi+Q", "#ff7f0e"),  # the Sorter's IF (orange)
+    ("IF", "#ff7f0e"),  # the instruction framework (orange)
+)
+OTHER = "#7f7f7f"
+# The instruction framework at each domain's default setting: one learner, drawn alike
+# (the family's first colour and a solid line) in every domain's figures.
+ALIASES = {"IF (Pi+Phi+Q)": "IF", "Pi+Phi+Q": "IF", "IF z=0.1": "IF"}
+# Shades (mixed towards black < 0, white > 0) and line styles of a family's members.
+SHADES = (0.0, -0.35, 0.4, -0.6)
+STYLES = ("-", "--", "-.", ":")
+# Who chose an option (Fig 4.5 and the Transporter's sources), in every figure.
+SOURCE_COLORS = {
+    "instruction": "#d62728",
+    "model": "#ff7f0e",
+    "pi-MLN": "#ff7f0e",
+    "Phi-MLN": "#9467bd",
+    "q": "#1f77b4",
+    "Q-learner": "#1f77b4",
+    "explore": "#bcbd22",
+    "exploration": "#bcbd22",
+}
+REFERENCE_ZORDER = 1  # optimum lines and bands, behind the curves
+CURVE_ZORDER = 3
+
+
+def family(label: str) -> str:
+    """Return the family rule that ``label`` matches ("" when none)."""
+    for rule, _ in FAMILIES:
+        if (rule[1:] in label) if rule.startswith("*") else label.startswith(rule):
+            return rule
+    return ""
+
+
+@lru_cache(maxsize=1)
+def _known_members() -> dict[str, tuple[str, ...]]:
+    """Return per family the shipped labels, in registry order (their shade indices)."""
+    from mlnlite.instruct.experiments.catalog import EXPERIMENTS
+
+    members: dict[str, list[str]] = {"IF": ["IF"]}
+    for exp in EXPERIMENTS.values():
+        for spec in exp.learners:
+            name = ALIASES.get(spec.label, spec.label)
+            fam = members.setdefault(family(name), [])
+            if name not in fam:
+                fam.append(name)
+    return {k: tuple(v) for k, v in members.items()}
+
+
+def _member_index(label: str) -> int:
+    label = ALIASES.get(label, label)
+    known = _known_members().get(family(label), ())
+    if label in known:
+        return known.index(label)
+    # A label no shipped experiment has: a stable index from its text.
+    return len(known) + int(hashlib.sha256(label.encode()).hexdigest(), 16) % 7
+
+
+def style(label: str) -> dict[str, object]:
+    """Return matplotlib keyword arguments (``color``, ``ls``, ``zorder``) of a learner's curve."""
+    base = dict(FAMILIES).get(family(label), OTHER)
+    k = _member_index(label)
+    shade = SHADES[k % len(SHADES)]
+    rgb = to_rgb(base)
+    target = 1.0 if shade > 0 else 0.0
+    mixed = tuple(c + abs(shade) * (target - c) for c in rgb)
+    return {
+        "color": to_hex(mixed),
+        "ls": STYLES[(k // len(SHADES) + k) % len(STYLES)],
+        "zorder": CURVE_ZORDER,
+    }
+
+
+def color(label: str) -> str:
+    """Return the colour of a learner's curve."""
+    return str(style(label)["color"])

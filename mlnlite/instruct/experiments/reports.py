@@ -1,0 +1,77 @@
+"""The printed summary of a finished experiment directory (either kind of experiment)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from mlnlite.instruct.experiments.store import load_config
+
+
+def report(out: str | Path) -> str:
+    """Return the summary table ``mlnlite experiment run`` prints for the directory ``out``.
+
+    Sorter experiments with MLN models: steps per block of episodes, who chose
+    the options and the learned clauses beside thesis table 4.2. The others: per
+    learner the metric's first 1% and last 10%, and the convergence to the
+    optimum where one is known.
+    """
+    from mlnlite.instruct.experiments.catalog import experiment_of, is_sorter_if
+
+    if is_sorter_if(experiment_of(load_config(out))):
+        from mlnlite.instruct.sorter.experiments import block_table, clause_table
+
+        return block_table(out) + "\n\n" + clause_table(out)
+    from mlnlite.instruct.experiments.runner import summarize
+
+    rows = summarize(out)
+    if rows and "band" in rows[0]:
+        return _convergence(rows)
+    return _summary(rows)
+
+
+def _summary(rows: list[dict[str, Any]]) -> str:
+    width = max(12, *(len(r["learner"]) for r in rows))
+    lines = [
+        f"{'learner':{width}s} {'metric':8s} {'first 1%':>10s} {'last 10%':>10s} "
+        f"{'optimum':>10s}  near optimum (5%)"
+    ]
+    for r in rows:
+        opt = f"{r['optimum']:10.3f}" if "optimum" in r else f"{'-':>10s}"
+        at = r.get("within_5pct_at")
+        near = f"from episode {at}" if at else ("never" if "optimum" in r else "-")
+        lines.append(
+            f"{r['learner']:{width}s} {r['metric']:8s} {r['first']:10.3f} {r['final']:10.3f} "
+            f"{opt}  {near}"
+        )
+    lines.append(
+        "(first 1% / last 10%: the metric's mean over runs and over the first 1% / last 10% "
+        "of the episodes; near optimum: the first episode whose moving average, the plot's, "
+        "is within 5% of it)"
+    )
+    return "\n".join(lines)
+
+
+def _convergence(rows: list[dict[str, Any]]) -> str:
+    r0 = rows[0]
+    width = max(12, *(len(r["learner"]) for r in rows))
+    lines = [
+        f"optimum {r0['optimum']:.3f} (greedy), {r0['target']:.3f} with exploration; converged ="
+        f" the 100-episode moving average stays within {r0['band']:.3f} of {r0['target']:.3f}",
+        f"{'learner':{width}s} {'first 1%':>9s} {'last 10%':>9s} {'mean (AUC)':>10s} "
+        f"{'regret':>9s} {'converged at':>12s} {'5% of opt at':>12s} {'instructions':>12s}",
+    ]
+    for r in rows:
+        at, near = r["converged_at"], r["within_5pct_at"]
+        conv = f"{at:d}" if at else "never"
+        first = f"{near:d}" if near else "never"
+        ins = f"{r['instructions']:.0f}" if "instructions" in r else "-"
+        lines.append(
+            f"{r['learner']:{width}s} {r['first']:9.2f} {r['final']:9.2f} {r['auc']:10.2f} "
+            f"{r['regret']:9.0f} {conv:>12s} {first:>12s} {ins:>12s}"
+        )
+    lines.append(
+        "5% of opt at: first episode whose moving average (the plot's) is within 5% of the "
+        "greedy optimum"
+    )
+    return "\n".join(lines)
