@@ -55,11 +55,11 @@ CURVE_ZORDER = 3
 
 
 def family(label: str) -> str:
-    """Return the family rule that ``label`` matches ("" when none)."""
-    for rule, _ in FAMILIES:
+    """Return the colour of the family ``label`` belongs to (rules of one colour: one family)."""
+    for rule, colour in FAMILIES:
         if (rule[1:] in label) if rule.startswith("*") else label.startswith(rule):
-            return rule
-    return ""
+            return colour
+    return OTHER
 
 
 @lru_cache(maxsize=1)
@@ -67,7 +67,7 @@ def _known_members() -> dict[str, tuple[str, ...]]:
     """Return per family the shipped labels, in registry order (their shade indices)."""
     from mlnlite.instruct.experiments.catalog import EXPERIMENTS
 
-    members: dict[str, list[str]] = {"IF": ["IF"]}
+    members: dict[str, list[str]] = {family("IF"): ["IF"]}
     for exp in EXPERIMENTS.values():
         for spec in exp.learners:
             name = ALIASES.get(spec.label, spec.label)
@@ -88,7 +88,7 @@ def _member_index(label: str) -> int:
 
 def style(label: str) -> dict[str, object]:
     """Return matplotlib keyword arguments (``color``, ``ls``, ``zorder``) of a learner's curve."""
-    base = dict(FAMILIES).get(family(label), OTHER)
+    base = family(label)
     k = _member_index(label)
     shade = SHADES[k % len(SHADES)]
     rgb = to_rgb(base)
