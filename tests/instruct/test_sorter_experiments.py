@@ -78,3 +78,25 @@ def test_interactive_session_learns_from_what_the_person_points_at():
     assert "Point at an entity" in text and "-> Pickup" in text
     assert res["final_steps"] < 13
     assert len(res["learner"].instructions_) == 22
+
+
+def test_a_directory_of_the_earlier_layout_resumes(tmp_path):
+    exp = get_experiment("sorter-main").with_overrides(n_runs=2, n_episodes=12)
+    out = run_experiment(exp, tmp_path / "old", workers=1, progress=False)
+    want = dict(np.load(out / "curves.npz"))
+    for i in range(2):  # what an earlier version wrote: one file per run, every learner
+        merged = {}
+        for j in range(2):
+            path = out / "runs" / f"L{j}_R{i:03d}.npz"
+            for k, v in np.load(path).items():
+                merged[k if k.startswith("clauses/") else f"L{j}/{k}"] = v
+            path.unlink()
+        np.savez(out / "runs" / f"R{i:03d}.npz", **merged)
+    run_experiment(exp, out, workers=1, progress=False)
+    assert sorted(p.name for p in (out / "runs").iterdir()) == [
+        "L0_R000.npz", "L0_R001.npz", "L1_R000.npz", "L1_R001.npz"
+    ]
+    again = np.load(out / "curves.npz")
+    for k, v in want.items():
+        np.testing.assert_array_equal(again[k], v, err_msg=k)
+    assert (out / "clauses.tsv").exists()

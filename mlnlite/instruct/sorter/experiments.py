@@ -38,6 +38,7 @@ from mlnlite.instruct.experiments.store import (
     load_runs,
     prepare,
     run_path,
+    save_npz,
     write_curves,
 )
 
@@ -381,6 +382,7 @@ def run_experiment(
     check_backend(backend)
     out = Path(out)
     prepare(out, exp, reference)
+    _split_legacy_runs(out, exp)
     n = len(exp.learners)
     tasks = [
         (0, i) for i in range(exp.n_runs) if not all(run_path(out, j, i).exists() for j in range(n))
@@ -398,6 +400,31 @@ def run_experiment(
     )
     aggregate(out)
     return out
+
+
+def _split_legacy_runs(out: Path, exp: IFExperiment) -> None:
+    """Split runs saved before the common layout (``runs/R<i>.npz``, every learner of run i).
+
+    Each becomes ``runs/L<j>_R<i>.npz``, so a directory of an earlier version resumes
+    instead of computing its runs again. Its ``clauses/*`` arrays were the first
+    template learner's.
+    """
+    first = next(
+        (j for j, s in enumerate(exp.learners) if s.models and s.structure != "learned"), None
+    )
+    for old in sorted((out / "runs").glob("R[0-9][0-9][0-9].npz")):
+        i = int(old.stem[1:])
+        with np.load(old) as z:
+            data = {k: z[k] for k in z.files}
+        for k in [k for k in data if k.startswith("clauses/")]:
+            v = data.pop(k)
+            if first is not None:
+                data[f"L{first}/{k}"] = v
+        for j in range(len(exp.learners)):
+            pre = f"L{j}/"
+            mine = {k[len(pre) :]: v for k, v in data.items() if k.startswith(pre)}
+            save_npz(run_path(out, j, i), mine)
+        old.unlink()
 
 
 def _load(out: Path) -> tuple[IFExperiment, dict[str, Any]]:
