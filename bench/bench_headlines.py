@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         what = f"{h.stat}, episodes {lo:.0%}-{hi:.0%}" if (lo, hi) != ALL else h.stat
         print(
             f"| {h.experiment} | {h.learner} | {what} | {episodes} | {h.recorded:g} | "
-            f"{mean:.2f} +- {half:.2f} | {verdict} |"
+            f"{mean:.3f} +- {half:.3f} | {verdict} |"
         )
     print(f"\nNo figure recorded for: {', '.join(UNRECORDED)}.")
     return 0

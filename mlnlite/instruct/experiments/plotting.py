@@ -240,35 +240,52 @@ def _game(exp: Any, cfg: dict[str, Any], curves: Any, dest: Path) -> Path:
 
 # ---------------------------------------------------------------- the Sorter
 def _sorter_steps(exp: Any, cfg: dict[str, Any], curves: Any, dest: Path) -> Path:
-    """Draw steps per episode of every learner (Figs 4.3, 4.4), linear axis, optimum behind."""
+    """Draw steps per episode of every learner (Figs 4.3, 4.4), linear axes, optimum behind.
+
+    The lower panel repeats the curves on a narrow range above the optimum: a
+    learner near it (IF ends about 0.05 steps above) would otherwise hide the
+    optimum's line, and its gap could not be read.
+    """
     import matplotlib.pyplot as plt
 
     from mlnlite.instruct.experiments.palette import style
 
     opt = cfg["reference"]["value"]
     ep = np.arange(1, exp.n_episodes + 1)
-    fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
+    fig, (ax, zx) = plt.subplots(
+        2, 1, figsize=(9.0, 5.6), dpi=120, sharex=True, gridspec_kw={"height_ratios": (3, 1.4)}
+    )
     top = opt
     for spec in exp.learners:
         n = int(curves[f"{spec.label}/n_runs"])
         m = curves[f"{spec.label}/steps/smooth_mean"]
+        sd = curves[f"{spec.label}/steps/smooth_std"]
         st = style(spec.label)
         ax.plot(ep, m, lw=1.6, label=f"{spec.label} (mean of {n} runs)", **st)
-        _band(ax, ep, m, curves[f"{spec.label}/steps/smooth_std"], n, str(st["color"]))
+        _band(ax, ep, m, sd, n, str(st["color"]))
+        zx.plot(ep, m, lw=1.6, label=f"_{spec.label}", **st)
+        _band(zx, ep, m, sd, n, str(st["color"]))
         top = max(top, float(np.nanmax(m)))
-    ax.axhline(opt, ls="--", label=f"optimum (exact search): {opt:.3g}", **REFERENCE)
-    if exp.setting == "exp1":
-        _block_lines(ax, exp.block, exp.n_episodes)
+    for a in (ax, zx):
+        a.axhline(opt, ls="--", label=f"optimum (exact search): {opt:.3g}", **REFERENCE)
+        if exp.setting == "exp1":
+            _block_lines(a, exp.block, exp.n_episodes)
+        a.grid(alpha=0.3)
+    for line in zx.get_lines():  # the zoom repeats the upper panel: its lines are named there
+        if not line.get_label().startswith("_"):
+            line.set_label("_" + line.get_label())
     ax.set_ylim(0, top * 1.05)
     ax.set_xlim(1, exp.n_episodes)
-    ax.set_xlabel("episode")
-    ax.set_ylabel("steps (options) to sort the three objects")
+    zx.set_ylim(opt - 0.5, opt + 4.0)
+    ax.set_ylabel("steps (options) to sort\nthe three objects")
+    zx.set_ylabel("near the optimum\n(zoom)")
+    zx.set_xlabel("episode")
     ax.set_title(
         f"{exp.title}\nmoving average of {exp.smooth} episodes, band: 95% CI over runs",
         fontsize=9,
     )
-    ax.grid(alpha=0.3)
     _outside_legend(ax)
+    fig.tight_layout()
     return _save(fig, dest)
 
 
