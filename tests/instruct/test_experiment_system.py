@@ -182,3 +182,31 @@ def test_figures_read_at_a_glance(family, tmp_path, monkeypatch):
     monkeypatch.setattr(plotting, "_save", check)
     assert plot(out)
     assert problems == []
+
+
+def _headlines_module():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "bench" / "bench_headlines.py"
+    spec = importlib.util.spec_from_file_location("bench_headlines", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bench_headlines"] = mod  # its dataclass looks its module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_headline_harness_covers_every_experiment_and_its_interval():
+    from scipy import stats
+
+    h = _headlines_module()
+    covered = {x.experiment for x in h.HEADLINES} | set(h.UNRECORDED)
+    assert covered == set(EXPERIMENTS)
+    for x in h.HEADLINES:
+        assert x.learner in [s.label for s in get_experiment(x.experiment).learners], x
+        assert x.stat in h.STATS and 0 <= x.window[0] < x.window[1] <= 1
+    v = np.array([1.0, 2.0, 4.0, 7.0])
+    mean, half = h.interval(v)
+    lo, hi = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
+    assert mean == pytest.approx(v.mean()) and half == pytest.approx((hi - lo) / 2)
