@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from mlnlite.errors import MLNFileError
 from mlnlite.instruct.experiments.store import load_config, load_curves
 
 YLABEL = {
@@ -61,16 +62,26 @@ def plot(out: str | Path, path: str | Path | None = None) -> list[Path]:
     exp = experiment_of(cfg)
     dest = Path(path) if path is not None else out / "plot.png"
     dest.parent.mkdir(parents=True, exist_ok=True)
-    if is_sorter_if(exp):
-        extra = (
-            dest.with_name(f"{dest.stem}-sources{dest.suffix or '.png'}")
-            if path is not None
-            else out / "sources.png"
-        )
-        return [_sorter_steps(exp, cfg, curves, dest), _sorter_sources(exp, cfg, curves, extra)]
-    if any(ls.controller in LEARNERS for ls in exp.learners):
-        return [_game(exp, cfg, curves, dest)]
-    return [_curves(exp, cfg, curves, dest)]
+    try:
+        if is_sorter_if(exp):
+            extra = (
+                dest.with_name(f"{dest.stem}-sources{dest.suffix or '.png'}")
+                if path is not None
+                else out / "sources.png"
+            )
+            return [
+                _sorter_steps(exp, cfg, curves, dest),
+                _sorter_sources(exp, cfg, curves, extra),
+            ]
+        if any(ls.controller in LEARNERS for ls in exp.learners):
+            return [_game(exp, cfg, curves, dest)]
+        return [_curves(exp, cfg, curves, dest)]
+    except KeyError as err:
+        raise MLNFileError(
+            f"{out / 'curves.npz'} lacks {err}: an earlier version wrote it. "
+            f"`mlnlite experiment run {exp.name} --out {out}` (same --runs/--episodes) "
+            "rewrites it from the saved runs."
+        ) from None
 
 
 def _save(fig: Any, dest: Path) -> Path:
