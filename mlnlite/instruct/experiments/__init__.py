@@ -9,29 +9,38 @@
 Game and Sorter, :mod:`.catalog`); the output layout is :mod:`.store`'s.
 """
 
-from mlnlite.instruct.experiments.catalog import EXPERIMENTS, get_experiment, run_experiment
-from mlnlite.instruct.experiments.plotting import plot
-from mlnlite.instruct.experiments.reports import report
-from mlnlite.instruct.experiments.runner import (
-    aggregate,
-    convergence_episode,
-    reference_line,
-    run_one,
-    summarize,
-)
-from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
+from __future__ import annotations
 
-__all__ = [
-    "EXPERIMENTS",
-    "Experiment",
-    "LearnerSpec",
-    "aggregate",
-    "convergence_episode",
-    "get_experiment",
-    "plot",
-    "reference_line",
-    "report",
-    "run_experiment",
-    "run_one",
-    "summarize",
-]
+import importlib
+from typing import Any
+
+# Names resolved on first use (PEP 562): importing a submodule (``.store`` from the
+# Sorter's experiments, say) then does not import the registry, which imports them.
+_WHERE = {
+    "EXPERIMENTS": "catalog",
+    "get_experiment": "catalog",
+    "run_experiment": "catalog",
+    "plot": "plotting",
+    "report": "reports",
+    "aggregate": "runner",
+    "convergence_episode": "runner",
+    "reference_line": "runner",
+    "run_one": "runner",
+    "summarize": "runner",
+    "Experiment": "spec",
+    "LearnerSpec": "spec",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})
