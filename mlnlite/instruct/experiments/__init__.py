@@ -1,39 +1,46 @@
-"""Experiments: declarative descriptions, backends (local pool, Ray), curves and plots.
+"""Experiments of every domain: one registry, one output layout, backends, reports and plots.
 
 >>> from mlnlite.instruct.experiments import get_experiment, run_experiment, plot
 >>> exp = get_experiment("transporter-smdpq").with_overrides(n_runs=4, n_episodes=2000)
 >>> out = run_experiment(exp, "out/transporter")        # doctest: +SKIP
 >>> plot(out)                                           # doctest: +SKIP
+
+``get_experiment`` and ``run_experiment`` take every shipped name (Transporter,
+Game and Sorter, :mod:`.catalog`); the output layout is :mod:`.store`'s.
 """
 
-from mlnlite._lazy import lazy_exports
+from __future__ import annotations
 
-# Imported on first use (PEP 562): `experiment list` reads the definitions only.
-_EXPORTS = {
-    "EXPERIMENTS": "mlnlite.instruct.experiments.definitions",
-    "get_experiment": "mlnlite.instruct.experiments.definitions",
-    "plot": "mlnlite.instruct.experiments.plotting",
-    "aggregate": "mlnlite.instruct.experiments.runner",
-    "convergence_episode": "mlnlite.instruct.experiments.runner",
-    "reference_line": "mlnlite.instruct.experiments.runner",
-    "run_experiment": "mlnlite.instruct.experiments.runner",
-    "run_one": "mlnlite.instruct.experiments.runner",
-    "summarize": "mlnlite.instruct.experiments.runner",
-    "Experiment": "mlnlite.instruct.experiments.spec",
-    "LearnerSpec": "mlnlite.instruct.experiments.spec",
+import importlib
+from typing import Any
+
+# Names resolved on first use (PEP 562): importing a submodule (``.store`` from the
+# Sorter's experiments, say) then does not import the registry, which imports them.
+_WHERE = {
+    "EXPERIMENTS": "catalog",
+    "get_experiment": "catalog",
+    "run_experiment": "catalog",
+    "plot": "plotting",
+    "report": "reports",
+    "aggregate": "runner",
+    "convergence_episode": "runner",
+    "reference_line": "runner",
+    "run_one": "runner",
+    "summarize": "runner",
+    "Experiment": "spec",
+    "LearnerSpec": "spec",
 }
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "EXPERIMENTS",
-    "Experiment",
-    "LearnerSpec",
-    "aggregate",
-    "convergence_episode",
-    "get_experiment",
-    "plot",
-    "reference_line",
-    "run_experiment",
-    "run_one",
-    "summarize",
-]
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})
