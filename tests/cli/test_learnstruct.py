@@ -57,11 +57,12 @@ def test_round_trip_through_infer_and_learnwts(files, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["-beamSize", "0"], "beam_size"),
+        # Numbers are refused by the command line before reading, named as the flag.
+        (["-beamSize", "0"], "-beamSize must be"),
         (["-penalty", "-1"], "penalty"),
         (["-ne", "Smokez"], "did you mean"),
-        (["-fractAtoms", "2"], "fract_atoms"),
-        (["-maxCandidateRows", "0"], "max_candidate_rows"),
+        (["-fractAtoms", "2"], "-fractAtoms must be"),
+        (["-maxCandidateRows", "0"], "-maxCandidateRows must be"),
     ],
 )
 def test_bad_input_is_one_located_line(files, capsys, argv, message):
