@@ -152,6 +152,22 @@ def finite(x: float | None) -> bool:
     return x is not None and math.isfinite(x)
 
 
+def check_not_included(mln: MLN, outputs: Sequence[tuple[str, str | None]]) -> None:
+    """Refuse an output path naming a file the model includes (known once it is read)."""
+    import os
+
+    from mlnlite.errors import MLNFileError
+
+    read = {os.path.realpath(s) for s in mln.sources}
+    for flag, path in outputs:
+        if path and os.path.realpath(path) in read:
+            raise MLNFileError(
+                f"{flag} {path} is a file the model includes: writing it would overwrite "
+                "the input",
+                suggestion=f"give {flag} another file name",
+            )
+
+
 def positive_int(text: str) -> int:
     """Parse an int >= 1; argparse type."""
     try:

@@ -9,6 +9,7 @@ from typing import Any
 from mlnlite.cli.common import (
     add_memory_argument,
     add_model_arguments,
+    check_not_included,
     check_output_path,
     input_files,
     load_evidence,
@@ -68,6 +69,7 @@ def run(args: Any) -> int:
         check_output_path(args.cnf, "--cnf", [("--wcnf", args.wcnf)])
     t0 = time.perf_counter()
     mln = load_model(args)
+    check_not_included(mln, [("--wcnf", args.wcnf), ("--cnf", args.cnf)])
     db = load_evidence(args, mln)
     warn(mln.warnings + db.warnings)
     t_read = time.perf_counter() - t0

@@ -24,6 +24,7 @@ from typing import Any
 
 from mlnlite.cli.common import (
     add_memory_argument,
+    check_not_included,
     check_output_path,
     input_files,
     load_evidence,
@@ -179,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     mln = load_model(args)
+    check_not_included(mln, [("-r", args.r)])
     db = load_evidence(args, mln)  # several -e files are one world's evidence
     warn(mln.warnings + db.warnings)
     queries = _queries(args)

@@ -106,7 +106,7 @@ def _check_flags(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``learnstruct``; return the exit status."""
-    from mlnlite.cli.common import check_output_path, input_files
+    from mlnlite.cli.common import check_not_included, check_output_path, input_files
     from mlnlite.errors import MLNValueError
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.structure import StructureLearner
@@ -119,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             raise MLNValueError("-q and -ne name different predicates; give one of them")
         ne = split_list(args.q)
     mln = read_mln(*split_list(args.i))
+    check_not_included(mln, [("-o", args.o)])
     dbs = [db for path in split_list(args.t) for db in read_dbs(path, mln)]
     learner = StructureLearner(
         query_predicates=ne,

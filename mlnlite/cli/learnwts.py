@@ -113,13 +113,14 @@ def _optimiser_failed(message: str) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``learnwts``; return the exit status."""
-    from mlnlite.cli.common import check_output_path, input_files
+    from mlnlite.cli.common import check_not_included, check_output_path, input_files
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
     _check_flags(args)
     check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     mln = read_mln(args.i)
+    check_not_included(mln, [("-o", args.o)])
     dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
     ne = _split(args.ne)
     if args.q:

@@ -259,3 +259,16 @@ def test_learnwts_ctrl_c_marks_the_file_partial(files, tmp_path, capsys, monkeyp
     assert main(["learnwts", "-g", "-i", str(m), "-t", str(e), "-o", str(out), "--quiet"]) == 130
     assert out.read_text().splitlines()[0].startswith("// partial: interrupted (Ctrl-C)")
     assert main(["check", "-i", str(out)]) == 0
+
+
+@pytest.mark.parametrize("command", ["infer", "learnwts", "learnstruct", "ground-wcnf"])
+def test_an_output_naming_an_included_file_is_refused(tmp_path, capsys, command):
+    (tmp_path / "decls.mln").write_text("person = {Anna, Bob}\nSmokes(person)\nCancer(person)\n")
+    m, e = tmp_path / "m.mln", tmp_path / "e.db"
+    m.write_text('#include "decls.mln"\n1.5 Smokes(x) => Cancer(x)\n')
+    e.write_text(DB)
+    target = str(tmp_path / "decls.mln")
+    before = (tmp_path / "decls.mln").read_text()
+    assert main(_commands(m, e, target)[command]) == 1
+    assert "is a file the model includes" in capsys.readouterr().err
+    assert (tmp_path / "decls.mln").read_text() == before
