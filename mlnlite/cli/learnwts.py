@@ -115,7 +115,7 @@ def _optimiser_failed(message: str) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``learnwts``; return the exit status."""
-    from mlnlite.cli.common import check_output_path, input_files
+    from mlnlite.cli.common import check_not_included, check_output_path, input_files
     from mlnlite.io import read_dbs, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
@@ -123,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     started = time.perf_counter()
     mln = read_mln(args.i)
+    check_not_included(mln, [("-o", args.o)])
     dbs = [db for path in _split(args.t) for db in read_dbs(path, mln)]
     ne = _split(args.ne)
     if args.q:
