@@ -232,3 +232,26 @@ def test_map_summary_proved_optimal_takes_precedence():
     assert _map_status(proved) == "lower bound 0.0000, proved optimal"
     open_gap = MapResult(state, 2.0, 1.0, 1.0, False, {"timed_out": True})
     assert "not proved optimal; the time limit ended the search" in _map_status(open_gap)
+
+
+def test_learnwts_with_no_iteration_done_refuses_to_write(tmp_path, capsys, monkeypatch):
+    # Item 14: grounding finished, but the limit ended learning before its first
+    # iteration: the starting weights must not be written as learned ones.
+    from mlnlite.cli import main
+    from mlnlite.learning import learner as learner_module
+
+    def no_progress(self, *args, **kwargs):
+        self.n_iter_, self.converged_, self.interrupted_ = 0, False, False
+        self.message_ = "time limit of 5 s reached"
+
+    monkeypatch.setattr(learner_module.DiscriminativeLearner, "_fit", no_progress)
+    model = tmp_path / "m.mln"
+    model.write_text("t = {A, B}\nP(t)\nQ(t)\n1 P(x) => Q(x)\n")
+    db = tmp_path / "t.db"
+    db.write_text("P(A)\nQ(A)\n")
+    out = tmp_path / "out.mln"
+    code = main(["learnwts", "-d", "-i", str(model), "-t", str(db), "-ne", "Q", "-o", str(out),
+                 "--time-limit", "5", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1 and not out.exists()
+    assert "stopped before its first iteration (time limit of 5 s reached)" in err

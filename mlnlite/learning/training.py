@@ -247,7 +247,8 @@ def prepare(
             if "no weights learned" in err.message:
                 raise
             raise MLNTimeLimitError(
-                f"{err.message} of the training data: no weights learned",
+                err.message.replace("while grounding", "while grounding the training data", 1)
+                + ": no weights learned",
                 suggestion=err.suggestion,
             ) from None
         networks.append(net)

@@ -129,22 +129,6 @@ def _targets_met(ess: np.ndarray, mcse: np.ndarray, plan: ChainOptions) -> bool:
     return bool(ess[ok].min() >= plan.ess_target and mcse[ok].max() <= plan.mcse_target)
 
 
-def chain_r_hat(batches: list[list[np.ndarray]], sizes: list[list[int]], n: int) -> np.ndarray:
-    """Return split R-hat per atom from per-chain lists of batches (first and second half)."""
-    halves = np.zeros((len(batches), 2, n))
-    counts = np.zeros((len(batches), 2))
-    for i, (bs, ss) in enumerate(zip(batches, sizes, strict=True)):
-        m = len(bs)
-        if m == 0:
-            continue
-        cut = m // 2 if m >= 2 else m
-        for j, (b, sz) in enumerate(zip(bs, ss, strict=True)):
-            half = 0 if j < cut else 1
-            halves[i, half] += b
-            counts[i, half] += sz
-    return split_r_hat(halves, counts)
-
-
 def summarize_r_hat(rh: np.ndarray, target: float) -> dict[str, object]:
     """Return R-hat statistics: finite maximum (None if none), frozen and constant atom counts."""
     finite = rh[np.isfinite(rh)]
@@ -293,7 +277,6 @@ __all__ = [
     "ChainRun",
     "chain_memory_estimate",
     "check_chain_memory",
-    "chain_r_hat",
     "precision",
     "run_chains",
     "summarize_precision",
