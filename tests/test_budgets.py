@@ -103,6 +103,16 @@ def test_map_skips_the_integer_program_above_the_budget(tmp_path):
     assert got["peak"] <= 250e6
 
 
+def test_mcsat_peak_stays_within_max_memory(tmp_path):
+    # Item 2: MC-SAT's chains are estimated before they are built; within the budget
+    # the run's peak stays below it.
+    model = _transitive(tmp_path, 40)  # 64,000 groundings
+    got = _run("infer", "-i", model, "-q", "R", "-r", str(tmp_path / "o.result"),
+               "-maxSteps", "200", "--max-memory", "400000000")
+    assert got["rc"] == 0, got["err"]
+    assert got["peak"] <= 400e6
+
+
 def test_mcsat_chains_above_the_budget_are_refused(tmp_path):
     # Items 2 and 4: the chains' memory is estimated before any is built.
     model = _transitive(tmp_path, 30)
