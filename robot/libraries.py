@@ -5,7 +5,7 @@ opens); the ``libusb-package`` wheel of the ``robot`` extra carries that library
 so it is loaded from there when the system has none, and no system package is
 needed for it. open3d also needs libGL, libEGL and libX11 (Debian: ``libgl1
 libegl1``); without them :func:`import_open3d` raises an ImportError that says
-so. pybullet prints its build time to standard output when imported and open3d
+so. pybullet writes its build time to standard error when imported and open3d
 prints ``[Open3D INFO]`` lines; both are silenced here, so a user's output holds
 only what mlnlite says.
 """
@@ -23,30 +23,35 @@ OPEN3D_SYSTEM_LIBRARIES = "libGL, libEGL and libX11 (Debian/Ubuntu: apt-get inst
 
 
 @contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Send what C code prints to file descriptor 1 to /dev/null meanwhile."""
+def _quiet_c_output() -> Iterator[None]:
+    """Send what C code writes to file descriptors 1 and 2 to /dev/null meanwhile.
+
+    pybullet writes its build time straight to descriptor 2 when imported; Python's
+    own exceptions are unaffected (they are raised, not printed).
+    """
     sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no standard output at all: nothing to silence
-        yield
-        return
+    sys.stderr.flush()
+    saved = []
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        for fd in (1, 2):
+            with contextlib.suppress(OSError):  # a closed descriptor: nothing to silence
+                saved.append((fd, os.dup(fd)))
+                os.dup2(devnull, fd)
         yield
     finally:
-        with contextlib.suppress(Exception):
-            ctypes.CDLL(None).fflush(None)  # C's buffer, before the descriptor comes back
-        os.dup2(saved, 1)
-        os.close(saved)
+        with contextlib.suppress(OSError, AttributeError):  # C's buffers, before fds return
+            ctypes.CDLL("libc.so.6").fflush(None)
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
         os.close(devnull)
 
 
 def import_pybullet() -> ModuleType:
-    """Return pybullet, imported without its build-time line on standard output."""
+    """Return pybullet, imported without its build-time line (on standard error)."""
     if "pybullet" not in sys.modules:
-        with _quiet_stdout():
+        with _quiet_c_output():
             import pybullet  # noqa: F401
     return sys.modules["pybullet"]
 

@@ -19,8 +19,8 @@ def _run(code: str) -> subprocess.CompletedProcess[str]:
 def test_importing_the_robot_prints_nothing() -> None:
     out = _run("import robot.sim, robot.perception, robot.env")
     assert out.returncode == 0, out.stderr
-    assert out.stdout == "", out.stdout  # pybullet's build-time line is silenced
-    assert "Open3D" not in out.stderr
+    assert out.stdout == "", out.stdout
+    assert "build time" not in out.stderr and "Open3D" not in out.stderr, out.stderr
 
 
 def test_open3d_loads_where_the_system_has_no_libusb() -> None:
