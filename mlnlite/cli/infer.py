@@ -192,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     lifted = _lifted_mode(args)
     common = dict(
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
-        max_memory=args.max_memory, on_grounded=_on_grounded,
+        max_memory=args.max_memory, on_grounded=_on_grounded, on_note=_say,
     )
     if args.m or args.a:
         solver = "enumerate" if args.exact else args.solver

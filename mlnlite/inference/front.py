@@ -97,6 +97,7 @@ def infer_map(
     report: Report | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
     lifted: str = "off",
+    on_note: Callable[[str], None] | None = None,
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -135,6 +136,9 @@ def infer_map(
         model and evidence are liftable, else the ground path with a note saying
         why not; ``"on"``: raise :class:`~mlnlite.inference.lifted.NotLiftableError`
         instead of grounding. The answer's ``lifted`` then holds the world.
+    on_note : callable, optional
+        Receives the line saying why the model is not lifted, before grounding
+        (instead of it being in the answer's ``notes``).
 
     Returns
     -------
@@ -149,6 +153,10 @@ def infer_map(
         lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
+        if on_note is not None:  # say why not lifted before grounding, not after inference
+            for note in notes:
+                on_note(note)
+            notes = []
     t0 = time.perf_counter()
     network = None
     if lazy is not True:
@@ -234,6 +242,7 @@ def infer_marginals(
     progress: Callable[[int], None] | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
     lifted: str = "off",
+    on_note: Callable[[str], None] | None = None,
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -251,6 +260,8 @@ def infer_marginals(
     :class:`~mlnlite.inference.lifted.LiftedMarginals`, ``network`` None), else
     grounds with a note saying why not; ``"on"`` raises instead of grounding;
     ``"bp"`` grounds and runs approximate lifted belief propagation.
+    ``on_note`` receives the line saying why not lifted before grounding (then
+    it is not in the answer's ``notes``).
     """
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
 
@@ -262,6 +273,10 @@ def infer_marginals(
             mln, db, query, closed_world, open_world, lifted)
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
+        if on_note is not None:  # say why not lifted before grounding, not after inference
+            for note in notes:
+                on_note(note)
+            notes = []
     t0 = time.perf_counter()
     try:
         network = _ground(
