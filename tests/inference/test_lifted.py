@@ -267,3 +267,19 @@ Cancer(person)
     for (name, ref), ps in by_value.items():
         # The mean over interchangeable constants is much tighter.
         assert abs(np.mean(ps) - ref) < 0.03 + 0.25 / np.sqrt(len(ps)), (name, ref)
+
+
+def test_marginals_stay_probabilities_at_100000_people() -> None:
+    """Log terms reach 1e10 here: the terms' weights are normalised by their own sum, so a
+    group whose evidence fixes Smokes has probability 1 to rounding, not 1 + 1e-6."""
+    mln = parse_mln("person = {P0}\nFriends(person, person)\nSmokes(person)\nCancer(person)\n"
+                    "1.5 Smokes(x) => Cancer(x)\n0.000001 Friends(x, y) ^ Smokes(x) => Smokes(y)\n")
+    mln.types["person"] = tuple(f"P{i}" for i in range(100_000))
+    db = parse_db("", mln)
+    for i in range(0, 100_000, 10):
+        db.set("Smokes", (f"P{i}",), 1.0)
+    lm = lifted_marginals(lift(mln, db, ["Smokes", "Cancer"], open_world=["Friends"]))
+    smokes = lm.unary["Smokes"]
+    assert smokes.max() == pytest.approx(1.0, abs=1e-9)
+    assert 0.0 < smokes.min() < 1.0
+    assert np.all((lm.unary["Cancer"] >= 0) & (lm.unary["Cancer"] <= 1 + 1e-12))

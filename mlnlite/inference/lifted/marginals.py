@@ -92,7 +92,10 @@ class LiftedMarginals:
 
 def _expectations(dec: Decomposition) -> tuple[np.ndarray, np.ndarray]:
     """``E[n_k]`` and ``E[n_k (n_l - [k = l])]`` under the terms' distribution."""
-    p = dec.signs * np.exp(dec.log_terms - dec.log_z)
+    # Shift by the largest term and normalise by the sum itself: log terms reach 1e12 at
+    # 10^6 constants, and subtracting log Z there leaves an error of 1e-4 in their sum.
+    p = dec.signs * np.exp(dec.log_terms - np.max(dec.log_terms))
+    p = p / p.sum()
     N = dec.counts
     e1 = p @ N
     e2 = (N * p[:, None]).T @ N - np.diag(e1)
