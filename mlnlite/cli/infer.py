@@ -337,7 +337,7 @@ def _lifted_mode(args: argparse.Namespace) -> str:
     is_map = args.m or args.a
     if mode == "bp" and is_map:
         raise MLNValueError("--lifted bp (lifted belief propagation) is for marginals: drop -m/-a")
-    chosen = (args.exact or args.p or args.lazy or args.break_hard
+    chosen = (args.exact or args.p or args.ms or args.maxSteps or args.lazy or args.break_hard
               or (is_map and args.solver != "auto"))
     if mode == "auto" and chosen:
         return "off"

@@ -250,10 +250,18 @@ def test_learnstruct_ctrl_c_exits_130_and_marks_the_file_partial(files, tmp_path
 def test_learnwts_ctrl_c_marks_the_file_partial(files, tmp_path, capsys, monkeypatch):
     import mlnlite.learning.learner as learner
 
-    def interrupt(*args, **kwargs):
-        raise KeyboardInterrupt
+    real = learner.minimize
 
-    monkeypatch.setattr(learner, "minimize", interrupt)
+    def interrupt_after_one_iteration(*args, callback=None, **kwargs):
+        # Ctrl-C after an accepted iterate: there are learned weights to keep (with none,
+        # learnwts writes nothing: tests/cli/test_learnwts.py).
+        def stop(intermediate_result):  # the name scipy passes the iterate by
+            callback(intermediate_result)
+            raise KeyboardInterrupt
+
+        return real(*args, callback=stop, **kwargs)
+
+    monkeypatch.setattr(learner, "minimize", interrupt_after_one_iteration)
     m, e = files
     out = tmp_path / "out.mln"
     assert main(["learnwts", "-g", "-i", str(m), "-t", str(e), "-o", str(out), "--quiet"]) == 130

@@ -107,6 +107,7 @@ def test_summary_states_the_precision(tmp_path, capsys):
     m = tmp_path / "m.mln"
     m.write_text("t = {A}\nP(t)\nQ(t)\n1 P(x) => Q(x)\n")
     out = tmp_path / "o.result"
-    assert main(["infer", "-i", str(m), "-r", str(out), "-q", "P,Q"]) == 0
+    # -ms: MC-SAT asked for (without it a network this small is answered exactly)
+    assert main(["infer", "-i", str(m), "-r", str(out), "-q", "P,Q", "-ms"]) == 0
     err = capsys.readouterr().err
     assert "max R-hat" in err and "min ESS" in err and "max MCSE" in err
