@@ -295,6 +295,13 @@ def run(args: argparse.Namespace) -> int:
         marg = ans.marginals
         rows = query_values(ans.network, marg.probabilities)
         interrupted = bool(marg.stats.get("interrupted"))
+        if marg.stats.get("samples") == 0 and lifted != "bp" and not args.exact:
+            # No sample: every probability would be a 0 that no chain drew, so none is written.
+            why = "Ctrl-C" if interrupted else "the time limit"
+            print(f"error: {why} stopped sampling before its first sample (burn-in included): "
+                  f"nothing was written to {args.r} (raise --time-limit or lower -burnIn)",
+                  file=sys.stderr)
+            return 130 if interrupted else 1
         n = write_result(
             args.r, rows, "marginal", flag="-r",
             header=_PARTIAL_MARGINALS if interrupted else None,
@@ -375,7 +382,7 @@ def _sampling_summary(sampler: str, stats: dict[str, Any], asked: int | None = N
     rh = stats.get("r_hat_max")
     frozen = stats.get("frozen_atoms", 0)
     if not stats.get("samples"):
-        figure = "no sample recorded: the burn-in did not finish, every probability written is 0"
+        figure = "no sample recorded: the burn-in did not finish"
     elif rh is not None:
         figure = f"max R-hat {rh:.4f}"
         if stats.get("ess_min") is not None:

@@ -25,9 +25,14 @@ MAX_CELLS = 1 << 22  # worlds x literals of the truth table (4 MB of booleans)
 
 
 def world_count(network: GroundNetwork) -> float:
-    """Return the number of worlds: 2 per free atom times the size of each block."""
+    """Return the number of worlds: 2 per free atom times the size of each block.
+
+    Counted in log2 and returned as ``inf`` beyond a float's range (a network of
+    thousands of atoms is simply not small; ``2.0**n`` would overflow).
+    """
     n_free = network.n_atoms - len(network.block_atoms)
-    return float(2.0**n_free * np.prod(np.diff(network.block_ptr).astype(float)))
+    log2 = n_free + float(np.log2(np.diff(network.block_ptr).astype(float)).sum())
+    return float(2.0**log2) if log2 < 1000 else float("inf")
 
 
 def is_small(network: GroundNetwork) -> bool:

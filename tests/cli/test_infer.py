@@ -240,11 +240,20 @@ def test_marginal_default_says_whether_it_converged(
     err = capsys.readouterr().err
     assert "converged: every atom has R-hat below 1.01, ESS at least 400" in err
     assert "nan" not in err
+    before = out.read_text()
     assert main(["infer", "-i", mln, "-e", db, "-r", str(out), "-q", "Smokes,Cancer", "-ms",
-                 "--time-limit", "0.05", "-burnIn", "100000"]) == 0
+                 "--time-limit", "0.05", "-burnIn", "100000"]) == 1
     err = capsys.readouterr().err
-    assert "stopped by the time limit before every atom had R-hat below 1.01" in err
-    assert "nan" not in err
+    assert "stopped sampling before its first sample" in err and "nothing was written" in err
+    assert out.read_text() == before  # no probabilities that no chain drew
+    from mlnlite.cli.infer import _sampling_summary
+
+    said = _sampling_summary("mcsat", {
+        "samples": 300, "chains": 4, "r_hat_max": 1.04, "ess_min": 120.0, "mcse_max": 0.02,
+        "r_hat_target": 1.01, "ess_target": 400, "mcse_target": 0.005,
+        "stop_reason": "time limit"})  # fmt: skip
+    assert "stopped by the time limit before every atom had R-hat below 1.01" in said
+    assert "max R-hat 1.0400, min ESS 120, max MCSE 0.0200" in said
 
 
 def test_small_network_is_answered_exactly_unless_sampling_is_asked_for(

@@ -59,3 +59,18 @@ def test_a_network_above_the_limit_is_left_to_the_samplers() -> None:
     n = int(np.log2(MAX_WORLDS)) + 1
     net = GroundNetwork.from_clauses(n, [([a + 1], 0.5) for a in range(n)])
     assert not is_small(net) and small_marginals(net) is None and small_map(net) is None
+
+
+def test_a_network_of_thousands_of_atoms_is_not_small():
+    # 2.0 ** 2500 overflows a float: the world count is taken in log2 (a 50-constant
+    # transitive model once raised OverflowError from the default MAP).
+    from mlnlite.grounding import ground
+    from mlnlite.io import parse_mln
+
+    consts = ", ".join(f"C{i}" for i in range(2500))
+    mln = parse_mln(f"t = {{{consts}}}\nP(t)\n1 P(x)\n", filename="big.mln")
+    from mlnlite.logic import Database
+
+    net = ground(mln, Database(), query=["P"])
+    assert net.n_atoms == 2500 and not is_small(net)
+    assert small_map(net) is None and small_marginals(net) is None
