@@ -86,3 +86,26 @@ def test_bad_input_gives_one_clear_message_and_status_1(files, capsys):
     assert "empty" in capsys.readouterr().err
     assert main([*args, "-t", str(files / "a.db")]) == 1
     assert "-ne" in capsys.readouterr().err
+
+
+def test_shipped_smokers_example_teaches_smoking_causes_cancer(tmp_path):
+    # The example's data must teach what its model says: Smokes => Cancer with a positive
+    # weight (the README's Python example prints it).
+    from pathlib import Path
+
+    import mlnlite
+
+    examples = Path(mlnlite.__file__).parent / "examples"
+    out = tmp_path / "learned.mln"
+    argv = ["learnwts", "-g", "-i", str(examples / "smokers.mln"), "-o", str(out),
+            "-t", str(examples / "smokers.db"), "--quiet"]
+    assert main(argv) == 0
+    weights = {}
+    for line in out.read_text().splitlines():
+        if line and not line.startswith("//") and " " in line:
+            w, _, clause = line.partition(" ")
+            try:
+                weights[clause.strip()] = float(w)
+            except ValueError:
+                continue
+    assert weights["!Smokes(x) v Cancer(x)"] > 1.0, weights
