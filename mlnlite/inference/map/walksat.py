@@ -99,10 +99,30 @@ def solve_walksat(
     """
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
+
+    def late() -> bool:
+        # The whole call's budget (not this phase's slice) decides whether to start.
+        if budget is not None:
+            return budget.expired()
+        return deadline is not None and time.perf_counter() > deadline
+
+    start = default_state(network) if init is None else np.asarray(init, np.bool_).copy()
+
+    def unstarted() -> WalksatOutcome:
+        # The time ran out while setting up (each set-up pass is linear in the
+        # clauses, seconds on millions): the start state is the answer, unwalked.
+        state = start.astype(bool)
+        return WalksatOutcome(state, len(network.hard_violations(state)), network.cost(state),
+                              0, 0, True, time.perf_counter() - t0, 0)
+
     net = kernel_net(network)
+    if late():
+        return unstarted()
     w = search_weights(network, hard_weight)
     seed_kernels(int(seed) % (2**32))
     n_comp, labels = component_labels(network)
+    if late():
+        return unstarted()
     comp_of = labels.astype(np.int32)
     order = np.argsort(comp_of, kind="stable").astype(np.int32)
     comp_ptr = np.concatenate([[0], np.cumsum(np.bincount(comp_of, minlength=n_comp))])
@@ -114,10 +134,7 @@ def solve_walksat(
     done_tries = 0
     for t in range(max(1, tries)):
         blk = kernel_blocks(network)
-        if t == 0:
-            truth = default_state(network) if init is None else np.asarray(init, np.bool_).copy()
-        else:
-            truth = random_state(network.n_atoms, blk)
+        truth = start.copy() if t == 0 else random_state(network.n_atoms, blk)
         init_block_true(truth, blk)
         st = make_state(truth, w, net)
         if descent:
