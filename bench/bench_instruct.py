@@ -10,6 +10,14 @@ Run: ``.venv/bin/python bench/bench_instruct.py`` (about a minute on 2 cores).
   controller through ``env.step``), in one process, and of the compiled loop
   with the model checked by Q (``ModelCheckedByQ``).
 
+``python bench/bench_instruct.py loop`` measures only the one loop (issue 23): the
+numba compile time of a worker (a fresh process with an empty numba cache:
+the first small fit of Algorithm 1 on the Transporter and of Algorithm 2 on
+the Sorter), the per-decision time on the Transporter, and Algorithm 2's
+decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
+MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
+compiled loop alone (the decisions after the models are compiled).
+
 Each experiment starts from an empty directory under ``bench/out/`` and includes
 process start-up, compilation (the controlled loop compiles once per worker
 process and controller) and the exact reference line.
@@ -74,6 +82,78 @@ def _per_decision(checked: bool = False) -> tuple[float, float]:
     return out[0], out[1]
 
 
+_COMPILE = """
+import time, numpy as np
+t0 = time.perf_counter()
+from domains.solvers import transporter_value_iteration
+from domains.transporter import TransporterEnv
+from mlnlite.instruct import OptimalInstructor, SMDPQLearner
+from mlnlite.instruct.arbitration import Algorithm1
+sol = transporter_value_iteration()
+t1 = time.perf_counter()
+ins = OptimalInstructor(sol.best_option, zeta=0.1, cutoff=1000, n_options=3)
+SMDPQLearner(seed=0).fit(TransporterEnv(), 5, controller=Algorithm1(
+    categorical=("shape", "in_arm")), instructor=ins)
+t2 = time.perf_counter()
+from domains.sorter import SorterEnv
+from mlnlite.instruct.sorter import SorterIFLearner
+t3 = time.perf_counter()
+SorterIFLearner(seed=0, n_train=1).fit(SorterEnv(), 2)
+t4 = time.perf_counter()
+print(t1 - t0, t2 - t1, t4 - t3)
+"""
+
+
+def _compile_times() -> tuple[float, float, float]:
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        res = subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
+                             capture_output=True, text=True)  # fmt: skip
+    imp, tr, so = (float(v) for v in res.stdout.split()[-3:])
+    return imp, tr, so
+
+
+def _sorter_rates() -> dict[str, float]:
+    from domains.sorter import SorterEnv, color_change_schedule
+    from mlnlite.instruct.sorter import SorterIFLearner
+
+    out = {}
+    for name, kw, starts, models in (
+        ("experiment 2, IF", {"random_start": True}, None, ("pi", "phi")),
+        ("experiment 1, IF", {}, color_change_schedule(1000, 200), ("pi", "phi")),
+        ("experiment 1, SMDP-Q", {}, color_change_schedule(1000, 200), ()),
+    ):
+        SorterIFLearner(seed=99, models=models).fit(SorterEnv(**kw), 20, starts=starts)
+        t0 = time.perf_counter()
+        run = SorterIFLearner(seed=1, models=models).fit(SorterEnv(**kw), 1000, starts=starts)
+        out[name] = run.history_["steps"].sum() / (time.perf_counter() - t0)
+    return out
+
+
+def loop_main() -> None:
+    """Print the one loop's figures (compile time, per decision, Sorter decisions/s)."""
+    import os
+
+    imp, tr, so = _compile_times()
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"compile, fresh worker, empty numba cache: imports + value iteration {imp:.2f} s; "
+        f"first Transporter Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s"
+    )
+    fast, _ = _per_decision()
+    print(f"per decision, Transporter, Algorithm 1, compiled loop: {fast * 1e6:.2f} us")
+    for name, rate in _sorter_rates().items():
+        print(
+            f"Sorter {name}, one run of 1000 episodes: {rate:,.0f} decisions/s amortised "
+            f"(instructor table, MLN learning and compilation included)"
+        )
+
+
 def main() -> None:
     w_if, r_if = _wall(("IF z=0.1",))
     w_q, r_q = _wall(("SMDP-Q",))
@@ -100,4 +180,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    loop_main() if sys.argv[1:] == ["loop"] else main()

@@ -27,7 +27,7 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,9 +37,9 @@ from mlnlite.errors import MLNValueError
 from mlnlite.instruct.instructions import Instruction
 from mlnlite.instruct.instructors import NoisyInstructor, OptimalInstructor, PolicyInstructor
 from mlnlite.instruct.sorter.gestures import phi_reading, pi_reading  # re-exported: the readings
-from robot.acting import NEAR_TILT
-from robot.sim import RobotSim
-from robot.window import KeyboardPerson
+
+if TYPE_CHECKING:  # the simulator (pybullet, open3d) is imported only to run it
+    from robot.sim import RobotSim
 
 
 class SorterPolicy:
@@ -126,9 +126,15 @@ class PointingInstructor:
                 "PointingInstructor's 'cutoff' is for a person; give the inner instructor its own."
             )
         self.env = env.unwrapped
-        self.inner, self.person, self.cutoff = inner, person, cutoff
+        self.inner, self.person = inner, person
+        # The schedule: the person's cut-off, or the inner instructor's.
+        self.cutoff = cutoff if inner is None else getattr(inner, "cutoff", None)
         self.name = f"pointing({inner.name})" if inner is not None else "pointing(person)"
         self.log: list[dict[str, Any]] = []
+
+    def exhausted(self, episode: int) -> bool:
+        """Return True from the cut-off on: the learner then lets go of the instructor."""
+        return self.cutoff is not None and episode >= self.cutoff
 
     def instruct(
         self,
@@ -139,9 +145,9 @@ class PointingInstructor:
         asked: bool = False,
     ) -> Instruction | None:
         """Return the instruction the robot read from the person's gesture, or None."""
+        if self.exhausted(episode):
+            return None
         if self.person is not None:
-            if self.cutoff is not None and episode >= self.cutoff:
-                return None
             meant_entity = self.person(obs)
             if meant_entity is None:
                 return None
@@ -238,6 +244,8 @@ class EpisodeStats:
 
 def _stats_wrapper(env: Any, stats: list[EpisodeStats], recorder: Recorder | None) -> Any:
     import gymnasium as gym
+
+    from robot.acting import NEAR_TILT
 
     class Logged(gym.Wrapper):
         """Records per-episode and per-option times and failures (and camera images)."""
@@ -350,6 +358,8 @@ def run(
     try:
         wrapped = _stats_wrapper(env, stats, recorder)
         if instructor == "person":
+            from robot.window import KeyboardPerson
+
             chooser = person if person is not None else KeyboardPerson(env.unwrapped.sim)
             pointing = PointingInstructor(wrapped, person=chooser, cutoff=cutoff)
         else:
@@ -401,7 +411,6 @@ def mean_seconds(stats: list[EpisodeStats]) -> dict[str, tuple[float, float, flo
 
 __all__ = [
     "EpisodeStats",
-    "KeyboardPerson",
     "PointingInstructor",
     "Recorder",
     "SorterPolicy",

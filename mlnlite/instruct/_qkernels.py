@@ -8,6 +8,8 @@ while paying only for the states it meets.
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numba
 import numpy as np
 from numba import types
@@ -41,24 +43,33 @@ def state_key(state: np.ndarray, cols: np.ndarray, mult: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
-def greedy(q: np.ndarray, row: int, rng: np.random.Generator) -> int:
-    """Return an option of maximal value, ties broken uniformly at random."""
-    n_a = q.shape[1]
-    best = q[row, 0]
+def argmax_first(p: np.ndarray) -> int:
+    """Return the lowest index of a maximal entry of the vector ``p`` (no draw)."""
+    b = 0
+    for a in range(1, p.shape[0]):
+        if p[a] > p[b]:
+            b = a
+    return b
+
+
+@numba.njit(cache=True)
+def argmax_random(p: np.ndarray, rng: np.random.Generator) -> int:
+    """Return an index of a maximal entry of ``p``, ties broken uniformly at random.
+
+    One draw from ``rng`` only when two or more entries tie.
+    """
+    n_a = p.shape[0]
+    best = p[0]
     ties = 1
     for a in range(1, n_a):
-        v = q[row, a]
+        v = p[a]
         if v > best:
             best, ties = v, 1
         elif v == best:
             ties += 1
-    if ties == 1:
-        for a in range(n_a):
-            if q[row, a] == best:
-                return a
-    k = min(int(rng.random() * ties), ties - 1)
+    k = min(int(rng.random() * ties), ties - 1) if ties > 1 else 0
     for a in range(n_a):
-        if q[row, a] == best:
+        if p[a] == best:
             if k == 0:
                 return a
             k -= 1
@@ -66,11 +77,30 @@ def greedy(q: np.ndarray, row: int, rng: np.random.Generator) -> int:
 
 
 @numba.njit(cache=True)
-def select(q: np.ndarray, row: int, eps: float, rng: np.random.Generator) -> int:
-    """Epsilon-greedy choice: a uniform option with probability ``eps``, else greedy."""
+def greedy(q: np.ndarray, row: int, rng: np.random.Generator) -> int:
+    """Return an option of maximal value in row ``row``, ties broken uniformly at random."""
+    return argmax_random(q[row], rng)
+
+
+@numba.njit(cache=True)
+def first_argmax(q: np.ndarray, row: int) -> int:
+    """Return the lowest-index option of maximal value in row ``row``."""
+    return argmax_first(q[row])
+
+
+@numba.njit(cache=True)
+def explore(q: np.ndarray, eps: float, rng: np.random.Generator) -> int:
+    """Return a uniformly drawn option with probability ``eps``, else -1."""
     if rng.random() < eps:
         return min(int(rng.random() * q.shape[1]), q.shape[1] - 1)
-    return greedy(q, row, rng)
+    return -1
+
+
+@numba.njit(cache=True)
+def select(q: np.ndarray, row: int, eps: float, rng: np.random.Generator) -> int:
+    """Epsilon-greedy choice: a uniform option with probability ``eps``, else greedy."""
+    a = explore(q, eps, rng)
+    return a if a >= 0 else greedy(q, row, rng)
 
 
 @numba.njit(cache=True)
@@ -128,6 +158,89 @@ def no_instruct(ins, obs, key, ep, k, asked, rng):  # type: ignore[no-untyped-de
     return -1
 
 
+# ---------------------------------------------------------------- the one loop
+# The compiled loop's arguments, grouped (numba takes named tuples of arrays and
+# scalars as they are). Each group is made once per ``fit`` chunk in Python.
+class EnvArrays(NamedTuple):
+    """The domain's side: its parameters, per-episode starts, state and generator."""
+
+    params: np.ndarray
+    starts: np.ndarray
+    state: np.ndarray
+    rng: np.random.Generator
+
+
+class QTable(NamedTuple):
+    """The learner's Q table: key -> row map, row keys, rows in use, values and statistics."""
+
+    index: Any
+    keys: np.ndarray
+    meta: np.ndarray
+    q: np.ndarray
+    n: np.ndarray
+    mean: np.ndarray
+    var: np.ndarray
+
+
+class Projections(NamedTuple):
+    """Mixed-radix keys: the learner's projection (Q rows) and the full one (tables)."""
+
+    cols: np.ndarray
+    mult: np.ndarray
+    fcols: np.ndarray
+    fmult: np.ndarray
+
+
+class LoopConfig(NamedTuple):
+    """The learner's constants and which episodes to run."""
+
+    alpha: float
+    eps: float
+    beta: float
+    gamma: float
+    q_init: float
+    max_steps: int
+    first_reset: bool
+    ep0: int
+    ep1: int
+    ep_off: int
+
+
+class Dataset(NamedTuple):
+    """``D_I``: episode, decision, option and observation of each instruction; ``meta[0]`` rows."""
+
+    episodes: np.ndarray
+    decisions: np.ndarray
+    options: np.ndarray
+    states: np.ndarray
+    meta: np.ndarray
+
+
+class Outputs(NamedTuple):
+    """Per-episode outputs of the loop.
+
+    Return, discounted return, options, time, decisions by source, requests
+    for help, and the controller's own columns (``ctl``).
+    """
+
+    ret: np.ndarray
+    disc: np.ndarray
+    steps: np.ndarray
+    time: np.ndarray
+    src: np.ndarray
+    req: np.ndarray
+    ctl: np.ndarray
+
+
+@numba.njit(cache=True)
+def _row(tab: QTable, key: int, q_init: float) -> int:
+    r0 = tab.meta[0]
+    r = row_of(tab.index, tab.keys, tab.meta, key)
+    if r == r0:
+        _init_row(tab.q, r, q_init)
+    return r
+
+
 # Not cached: numba cannot match a cache entry for functions taking dispatchers
 # (the domain's, controller's and instructor's kernels) as arguments, so caching
 # would only pile up files. It compiles once per process and (domain, controller,
@@ -136,119 +249,96 @@ def no_instruct(ins, obs, key, ep, k, asked, rng):  # type: ignore[no-untyped-de
 def run_controlled(
     reset_k,
     step_k,
-    params,
-    starts,
-    state,
-    env_rng,
-    rng,
-    irng,
-    cols,
-    mult,
-    fcols,
-    fmult,
-    index,
-    keys,
-    meta,
-    q,
-    n,
-    mean,
-    var,
-    alpha,
-    eps,
-    beta,
-    gamma,
-    q_init,
-    max_steps,
-    first_reset,
-    ep0,
-    ep1,
-    ep_off,
     ask_k,
     decide_k,
     observe_k,
+    start_k,
+    end_k,
     cs,
     instruct_k,
     ins,
-    ds_ep,
-    ds_dec,
-    ds_opt,
-    ds_states,
-    ds_meta,
-    out_return,
-    out_disc,
-    out_steps,
-    out_time,
-    out_src,
-    out_req,
+    env: EnvArrays,
+    tab: QTable,
+    proj: Projections,
+    cfg: LoopConfig,
+    rng,
+    irng,
+    ds: Dataset,
+    out: Outputs,
 ):  # type: ignore[no-untyped-def]
-    """Run episodes ``ep0 .. ep1 - 1`` with per-decision control; return the first not run.
+    """Run episodes ``cfg.ep0 .. cfg.ep1 - 1`` with per-decision control; return the first not run.
 
-    The loop of :mod:`mlnlite.instruct.control`: ask, instruct (record in the
-    dataset ``ds_*``), decide, execute (an instruction overrides), update Q on
-    every executed option, observe. Returns early when the Q table or the
-    dataset might not hold one more episode. ``ep`` indexes the output arrays;
-    the instructor, the controller and the dataset see episode ``ep + ep_off``
-    (episodes of earlier ``partial_fit`` calls count).
+    The loop of :mod:`mlnlite.instruct.control`: at an episode's start the
+    controller's ``start`` hook; at each decision ask, instruct (record in
+    ``D_I``), decide, execute (an instruction overrides), update Q on every
+    executed option, observe; at the episode's end the controller's ``end``
+    hook, which writes its per-episode columns and may return True to hand
+    control back to Python before the next episode (e.g. to refit a model).
+    Returns early, before an episode, when the Q table or ``D_I`` might not hold
+    one more. ``ep`` indexes the outputs; the instructor, the controller and
+    ``D_I`` see episode ``ep + cfg.ep_off`` (episodes of earlier calls count).
     """
-    cap = q.shape[0]
-    dcap = ds_opt.shape[0]
-    n_obs = ds_states.shape[1]
+    cap = tab.q.shape[0]
+    dcap = ds.options.shape[0]
+    n_obs = ds.states.shape[1]
+    max_steps = cfg.max_steps
+    q, n, mean, var = tab.q, tab.n, tab.mean, tab.var
     prev = np.empty(n_obs, dtype=np.int64)
-    for ep in range(ep0, ep1):
-        if meta[0] + max_steps + 1 > cap or ds_meta[0] + max_steps > dcap:
+    state = env.state
+    for ep in range(cfg.ep0, cfg.ep1):
+        if tab.meta[0] + max_steps + 1 > cap or ds.meta[0] + max_steps > dcap:
             return ep
-        if ep > ep0 or first_reset:
-            reset_k(state, params, env_rng, starts[ep % starts.shape[0]])
-        r0 = meta[0]
-        row = row_of(index, keys, meta, state_key(state, cols, mult))
-        if row == r0:
-            _init_row(q, row, q_init)
+        if ep > cfg.ep0 or cfg.first_reset:
+            reset_k(state, env.params, env.rng, env.starts[ep % env.starts.shape[0]])
+        e = ep + cfg.ep_off
+        start_k(cs, state[:n_obs], e)
+        row = _row(tab, state_key(state, proj.cols, proj.mult), cfg.q_init)
         total = 0.0
         disc = 0.0
         g_acc = 1.0
         t = 0
         k = 0
+        term = False
         while True:
             obs = state[:n_obs]
-            fkey = state_key(state, fcols, fmult)
-            m = ds_meta[0]
-            e = ep + ep_off
-            asked = ask_k(cs, obs, fkey, row, q, n, mean, var, ds_states, ds_opt, m, e, k)
+            fkey = state_key(state, proj.fcols, proj.fmult)
+            m = ds.meta[0]
+            asked = ask_k(cs, obs, fkey, row, q, n, mean, var, ds.states, ds.options, m, e, k)
             if asked:
-                out_req[ep] += 1
+                out.req[ep] += 1
             instr = instruct_k(ins, obs, fkey, e, k, asked, irng)
             if instr >= 0:
-                ds_ep[m] = e
-                ds_dec[m] = k
-                ds_opt[m] = instr
-                ds_states[m, :] = obs
+                ds.episodes[m] = e
+                ds.decisions[m] = k
+                ds.options[m] = instr
+                ds.states[m, :] = obs
                 m += 1
-                ds_meta[0] = m
+                ds.meta[0] = m
             a, src = decide_k(
-                cs, obs, fkey, row, q, n, mean, var, instr, ds_states, ds_opt, m, e, k, eps, rng
-            )
+                cs, obs, fkey, row, q, n, mean, var, instr, ds.states, ds.options, m, e, k,
+                cfg.eps, rng,
+            )  # fmt: skip
             if instr >= 0:
                 a, src = instr, 0
-            out_src[ep, src] += 1
+            out.src[ep, src] += 1
             prev[:] = obs
-            reward, tau, term = step_k(state, a, params, env_rng)
+            reward, tau, term = step_k(state, a, env.params, env.rng)
             k += 1
             t += tau
             total += reward
             disc += g_acc * reward
-            g = gamma**tau
+            g = cfg.gamma**tau
             g_acc *= g
-            r0 = meta[0]
-            nxt = row_of(index, keys, meta, state_key(state, cols, mult))
-            if nxt == r0:
-                _init_row(q, nxt, q_init)
-            update(q, n, mean, var, row, a, reward, g, nxt, term, alpha, beta)
+            nxt = _row(tab, state_key(state, proj.cols, proj.mult), cfg.q_init)
+            update(q, n, mean, var, row, a, reward, g, nxt, term, cfg.alpha, cfg.beta)
             observe_k(cs, prev, a, src, reward, tau, state[:n_obs], term, e, k - 1)
             row = nxt
             if term or k >= max_steps:
                 break
-        out_return[ep] = total
-        out_disc[ep] = disc
-        out_steps[ep] = k
-        out_time[ep] = t
-    return ep1
+        out.ret[ep] = total
+        out.disc[ep] = disc
+        out.steps[ep] = k
+        out.time[ep] = t
+        if end_k(cs, state[:n_obs], term, e, k, out.ctl[ep]):
+            return ep + 1
+    return cfg.ep1

@@ -44,7 +44,7 @@ import numba
 import numpy as np
 
 from mlnlite.errors import check_param
-from mlnlite.instruct._qkernels import greedy
+from mlnlite.instruct._qkernels import explore, first_argmax, greedy
 from mlnlite.instruct.control import (
     EXPLORATION,
     INSTRUCTION,
@@ -56,24 +56,6 @@ from mlnlite.instruct.control import (
     q_confidence,
 )
 from mlnlite.instruct.knn import KNNInstructionModel, knn_cached
-
-
-@numba.njit(cache=True)
-def first_argmax(q: np.ndarray, row: int) -> int:
-    """Return the lowest-index option of maximal value."""
-    best = 0
-    for a in range(1, q.shape[1]):
-        if q[row, a] > q[row, best]:
-            best = a
-    return best
-
-
-@numba.njit(cache=True)
-def explore(q: np.ndarray, eps: float, rng: np.random.Generator) -> int:
-    """Return a uniformly drawn option with probability ``eps``, else -1."""
-    if rng.random() < eps:
-        return min(int(rng.random() * q.shape[1]), q.shape[1] - 1)
-    return -1
 
 
 @numba.njit(cache=True)

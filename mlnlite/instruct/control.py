@@ -61,10 +61,21 @@ the running mean and variance of each estimate, ``instr`` the instructed option
 or -1, ``ds_states[:ds_n], ds_options[:ds_n]`` the instruction dataset ``D_I``
 (this decision's instruction included), ``eps`` the learner's epsilon and
 ``rng`` its exploration generator. The whole episode loop then runs compiled
-(``ask_noop`` and ``observe_noop`` are ready-made no-ops). The same functions
-also serve the Python loop (``choose`` calls ``decide``), so both loops give the
-same results. Examples: :class:`FollowInstructions` here (the default) and
-:class:`mlnlite.instruct.arbitration.Algorithm1`.
+(``ask_noop`` and ``observe_noop`` are ready-made no-ops). Two optional hooks
+frame each episode::
+
+    start(cs, obs, ep) -> None
+    end(cs, obs, terminal, ep, n_decisions, out) -> bool
+
+``end`` writes the controller's per-episode columns (``out[j]`` for
+``outputs[j]``) and returns True to hand control back to Python before the next
+episode, where ``between_episodes`` runs (a model refit, say) and the loop
+resumes with the arrays ``compiled()`` then gives. The same functions also serve
+the Python loop (``choose`` calls ``decide``), so both loops give the same
+results. Examples: :class:`FollowInstructions` here (the default),
+:class:`mlnlite.instruct.arbitration.Algorithm1`, and thesis Algorithm 2,
+:class:`mlnlite.instruct.sorter.controller.Algorithm2` (a second Q table, its
+own sources and outputs, and a model refit between episodes).
 """
 
 from __future__ import annotations
@@ -114,12 +125,43 @@ class Decision:
 
 
 class Controller:
-    """Base class of a per-decision controller (see the module docstring)."""
+    """Base class of a per-decision controller (see the module docstring).
+
+    ``sources`` names what ``choose`` may return as a source (source 0 is always
+    the executed instruction) and ``source_kinds`` maps each to the core's four
+    (:data:`SOURCES`), so that every learner's history has ``src_instruction``,
+    ``src_model``, ``src_q`` and ``src_explore``; a finer source gets its own
+    ``src_<name>`` too. ``outputs`` names per-episode columns the controller
+    writes at each episode's end (``history_[name]``).
+    """
 
     name = "controller"
+    sources: tuple[str, ...] = SOURCES
+    source_kinds: tuple[int, ...] = (INSTRUCTION, MODEL, Q_LEARNER, EXPLORATION)
+    outputs: tuple[str, ...] = ()
 
     def start(self, learner: SMDPQLearner, env: Any) -> None:
         """Reset whatever the controller learned (called at the start of ``fit``)."""
+
+    def between_episodes(self, learner: SMDPQLearner, episode: int) -> None:
+        """Run in Python before episode ``episode``, when the loop hands back.
+
+        The compiled loop hands back when ``end`` returns True (and between its
+        chunks); the Python loop after every episode whose ``episode_end`` returned
+        True. A controller refits its models here (e.g. Algorithm 2's MLNs).
+        """
+
+    def episode_start(self, obs: np.ndarray, episode: int) -> None:
+        """Start an episode of the Python loop (the compiled loop calls ``start``)."""
+
+    def episode_end(
+        self, obs: np.ndarray, terminal: bool, episode: int, n_decisions: int, out: np.ndarray
+    ) -> bool:
+        """End an episode of the Python loop: write ``out[j]`` for ``outputs[j]``.
+
+        Return True to be called back (``between_episodes``) before the next episode.
+        """
+        return False
 
     def wants_instruction(self, d: Decision) -> bool:
         """Return True to ask the instructor for help at this decision point."""
@@ -142,13 +184,27 @@ class Controller:
         """Learn from the option that ran (called after the Q update)."""
 
 
+@numba.njit(cache=True)
+def start_noop(cs, obs, ep):  # type: ignore[no-untyped-def]
+    """Do nothing at an episode's start."""
+    return None
+
+
+@numba.njit(cache=True)
+def end_noop(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
+    """Do nothing at an episode's end; never hand back to Python."""
+    return False
+
+
 class CompiledControl(NamedTuple):
-    """The compiled form of a controller: three numba functions and their arrays."""
+    """The compiled form of a controller: its numba hooks and the arrays they share."""
 
     ask: Any
     decide: Any
     observe: Any
-    state: tuple[np.ndarray, ...]
+    state: tuple[Any, ...]
+    start: Any = start_noop
+    end: Any = end_noop
 
 
 @numba.njit(cache=True)
@@ -166,8 +222,9 @@ def observe_noop(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: igno
 @numba.njit(cache=True)
 def epsilon_greedy(q: np.ndarray, row: int, eps: float, rng: np.random.Generator):  # type: ignore[no-untyped-def]
     """Return ``(option, source)`` of an epsilon-greedy choice (the draws of ``qk.select``)."""
-    if rng.random() < eps:
-        return min(int(rng.random() * q.shape[1]), q.shape[1] - 1), EXPLORATION
+    a = qk.explore(q, eps, rng)
+    if a >= 0:
+        return a, EXPLORATION
     return qk.greedy(q, row, rng), Q_LEARNER
 
 
@@ -240,6 +297,19 @@ class KernelController(Controller):
             d.episode, d.index,
         )  # fmt: skip
 
+    def episode_start(self, obs: np.ndarray, episode: int) -> None:
+        """Call the ``start`` kernel."""
+        c = self.compiled()
+        c.start(c.state, np.asarray(obs, dtype=np.int64), int(episode))
+
+    def episode_end(
+        self, obs: np.ndarray, terminal: bool, episode: int, n_decisions: int, out: np.ndarray
+    ) -> bool:
+        """Call the ``end`` kernel."""
+        c = self.compiled()
+        o = np.asarray(obs, dtype=np.int64)
+        return bool(c.end(c.state, o, bool(terminal), int(episode), int(n_decisions), out))
+
 
 # --------------------------------------------------------------- the two basics
 @numba.njit(cache=True)
@@ -278,7 +348,9 @@ __all__ = [
     "FollowInstructions",
     "KernelController",
     "ask_noop",
+    "end_noop",
     "epsilon_greedy",
     "observe_noop",
     "q_confidence",
+    "start_noop",
 ]

@@ -23,6 +23,13 @@ defined on *every* state, such as the exact solvers' ``best_option``):
 * :class:`ScriptedInstructor` -- replays given instructions at given
   ``(episode, decision)`` points (e.g. a recorded :class:`InstructionSet`).
 
+Schedule. An instructor answers only within its schedule (the cut-off, and
+for the Sorter's :class:`~mlnlite.instruct.sorter.instructors.ScheduledPointing`
+a budget of answered requests). ``exhausted(episode)`` says when nothing more
+will be answered; the learner then lets go of the instructor (and of the
+optimal policy's table it holds), so nothing can read the oracle after its
+instructed episodes.
+
 Compiled form. An instructor with a ``compiled(space)`` method returning
 ``(kernel, state)`` can run inside the compiled learner loop. ``kernel`` is a
 numba function ``kernel(state, obs_vec, obs_key, episode, decision, asked, rng)
@@ -150,6 +157,10 @@ class PolicyInstructor:
         self.answers_requests = bool(answers_requests)
         self.n_options = int(n_options)
         self.name = name
+
+    def exhausted(self, episode: int) -> bool:
+        """Return True from the cut-off on (requests go unanswered too: the schedule)."""
+        return self.cutoff is not None and episode >= self.cutoff
 
     def instruct(
         self,
@@ -320,6 +331,11 @@ class ScriptedInstructor:
         if len(self._by_time) != len(rows):
             raise MLNValueError("ScriptedInstructor: two instructions at the same decision point.")
         self.name = name
+        self._last = max((e for e, _ in self._by_time), default=-1)
+
+    def exhausted(self, episode: int) -> bool:
+        """Return True after the last scripted episode."""
+        return episode > self._last
 
     def instruct(
         self,

@@ -180,6 +180,9 @@ class SMDPQLearner:
             env_seed = int(ss.generate_state(1)[0])
         self.controller_ = controller if controller is not None else FollowInstructions()
         self.instructor_ = instructor
+        self._instructor_name = None if instructor is None else getattr(
+            instructor, "name", "instructor"
+        )
         self.controller_.start(self, env)
         return self._run(env, n_episodes, starts, progress, compiled, env_seed)
 
@@ -263,6 +266,8 @@ class SMDPQLearner:
             and ins_k is not None
         ):
             self._run_compiled(base, n_episodes, starts, progress, env_seed, out, ins_k)
+            if self._instructor_name is not None:
+                self.instructions_.label_compiled(self._instructor_name)
         else:
             if starts is not None:
                 raise MLNValueError("'starts' needs a domain env run by the compiled kernels.")
@@ -270,7 +275,9 @@ class SMDPQLearner:
         out["instructions"] = self.instructions_.per_episode(self._ep_off + n_episodes)[
             self._ep_off :
         ].astype(np.float64)
-        self.history_ = {k: np.concatenate([self.history_[k], v]) for k, v in out.items()}
+        self.history_ = {
+            k: np.concatenate([self.history_.get(k, np.zeros(0)), v]) for k, v in out.items()
+        }
         return self
 
     def _compiled_instructor(self, base: Any) -> tuple[Any, tuple[np.ndarray, ...]] | None:
@@ -303,64 +310,37 @@ class SMDPQLearner:
             raise MLNValueError(
                 f"'starts' must be a non-empty 2-D int array. Got shape {st.shape} instead."
             )
-        ctl = self.controller_.compiled()
-        src = np.zeros((n_ep, len(SOURCES)), dtype=np.int64)
+        ctl_py = self.controller_
+        src = np.zeros((n_ep, len(ctl_py.sources)), dtype=np.int64)
         req = np.zeros(n_ep, dtype=np.int64)
+        ctl_out = np.zeros((n_ep, max(1, len(ctl_py.outputs))))
         ds = self.instructions_
+        envs = qk.EnvArrays(kern.params, st, base._state, base.np_random)
+        proj = qk.Projections(self._cols, self._mult, self._fcols, self._fmult)
+        outs = qk.Outputs(out["return"], out["disc_return"], out["steps"], out["time"], src, req,
+                          ctl_out)  # fmt: skip
         chunk = max(1, min(n_ep, 2000))
         ep, first_reset = 0, env_seed is None or starts is not None
         while ep < n_ep:
-            stop = min(n_ep, ep + chunk)
+            stop = min(n_ep, ep + chunk, self._schedule_break(ep))
+            ctl_py.between_episodes(self, self._ep_off + ep)
+            if self._instructor_done(self._ep_off + ep):
+                ins_k = (qk.no_instruct, (np.zeros(1, dtype=np.int64),))
+            ctl = ctl_py.compiled()
             ds.reserve(kern.max_steps + 1)
+            tab = qk.QTable(self._index, self._keys, self._meta, self.q_, self.counts_,
+                            self.q_mean_, self.q_var_)  # fmt: skip
+            cfg = qk.LoopConfig(
+                float(self.alpha), float(self.epsilon), float(self.var_decay), self.gamma_,
+                float(self.q_init), int(kern.max_steps), first_reset, ep, stop, self._ep_off,
+            )  # fmt: skip
+            dsa = qk.Dataset(ds.episodes, ds.decisions, ds.options, ds.states, ds.meta)
             nxt = qk.run_controlled(
-                kern.reset,
-                kern.step,
-                kern.params,
-                st,
-                base._state,
-                base.np_random,
-                self._rng,
-                self._irng,
-                self._cols,
-                self._mult,
-                self._fcols,
-                self._fmult,
-                self._index,
-                self._keys,
-                self._meta,
-                self.q_,
-                self.counts_,
-                self.q_mean_,
-                self.q_var_,
-                float(self.alpha),
-                float(self.epsilon),
-                float(self.var_decay),
-                self.gamma_,
-                float(self.q_init),
-                int(kern.max_steps),
-                first_reset,
-                ep,
-                stop,
-                self._ep_off,
-                ctl.ask,
-                ctl.decide,
-                ctl.observe,
-                ctl.state,
-                ins_k[0],
-                ins_k[1],
-                ds.episodes,
-                ds.decisions,
-                ds.options,
-                ds.states,
-                ds.meta,
-                out["return"],
-                out["disc_return"],
-                out["steps"],
-                out["time"],
-                src,
-                req,
-            )
-            if nxt < stop:
+                kern.reset, kern.step, ctl.ask, ctl.decide, ctl.observe, ctl.start, ctl.end,
+                ctl.state, ins_k[0], ins_k[1], envs, tab, proj, cfg, self._rng, self._irng,
+                dsa, outs,
+            )  # fmt: skip
+            if nxt == ep:
                 if self._meta[0] + kern.max_steps + 1 > self.q_.shape[0]:
                     self._alloc(2 * self.q_.shape[0] + kern.max_steps)
                 ds.reserve(max(ds.capacity, kern.max_steps + 1))
@@ -368,12 +348,41 @@ class SMDPQLearner:
             if progress is not None and nxt > ep:
                 progress(nxt - ep)
             ep = nxt
-        if self.instructor_ is not None:
-            ds.label_compiled(getattr(self.instructor_, "name", "instructor"))
-        for i, name in enumerate(SOURCES):
-            out[f"src_{name}"] = src[:, i].astype(np.float64)
+        self._finish_sources(out, src, ctl_out)
         out["requests"] = req.astype(np.float64)
         base._done = True  # the kernels ran the env past any episode it knew of
+
+    def _schedule_break(self, ep: int) -> int:
+        """Return where a chunk must end so that the instructor is dropped at its cut-off."""
+        cut = getattr(self.instructor_, "cutoff", None)
+        if cut is None or self._ep_off + ep >= cut:
+            return 1 << 62
+        return int(cut) - self._ep_off
+
+    def _instructor_done(self, episode: int) -> bool:
+        """Release the instructor once it can answer nothing more; True when there is none.
+
+        The oracle is out of reach after its schedule (issue 23, item 4).
+        """
+        ins = self.instructor_
+        if ins is None:
+            return True
+        done = getattr(ins, "exhausted", None)
+        if done is not None and done(episode):
+            self.instructor_ = None  # the learner keeps no reference to the oracle
+            return True
+        return False
+
+    def _finish_sources(self, out: History, src: np.ndarray, ctl_out: np.ndarray) -> None:
+        ctl = self.controller_
+        for i, name in enumerate(SOURCES):
+            cols = [j for j, kind in enumerate(ctl.source_kinds) if kind == i]
+            out[f"src_{name}"] = src[:, cols].sum(axis=1).astype(np.float64)
+        for j, name in enumerate(ctl.sources):
+            if name not in SOURCES:
+                out[f"src_{name}"] = src[:, j].astype(np.float64)
+        for j, name in enumerate(ctl.outputs):
+            out[name] = ctl_out[:, j].copy()
 
     def _key(self, obs: Any) -> Any:
         if self.projection_ is not None:
@@ -401,16 +410,23 @@ class SMDPQLearner:
         g = self.gamma_
         base = env.unwrapped
         max_steps = getattr(getattr(base, "kernels", None), "max_steps", 10**9)
-        ctl, ins = self.controller_, self.instructor_
+        ctl = self.controller_
         ds = self.instructions_
         full = base.projection(None) if _is_kernel_env(base) else None
-        src = np.zeros((n_ep, len(SOURCES)), dtype=np.int64)
+        src = np.zeros((n_ep, len(ctl.sources)), dtype=np.int64)
+        ctl_out = np.zeros((n_ep, max(1, len(ctl.outputs))))
+        call_back = True
         for ep in range(n_ep):
             e = self._ep_off + ep
+            if call_back:
+                ctl.between_episodes(self, e)
+            ins = None if self._instructor_done(e) else self.instructor_
             obs, _ = env.reset(seed=env_seed) if (ep == 0 and env_seed is not None) else env.reset()
+            ctl.episode_start(obs, e)
             row = self._row(obs)
             total = disc = 0.0
             g_acc, k, t = 1.0, 0, 0
+            term = False
             while True:
                 key = full.key(obs) if full is not None else 0
                 d = Decision(obs, e, k, row, key, self, self._rng)
@@ -430,20 +446,9 @@ class SMDPQLearner:
                 disc += g_acc * float(r)
                 g_acc *= g**tau
                 nxt = self._row(obs)
-                qk.update(
-                    self.q_,
-                    self.counts_,
-                    self.q_mean_,
-                    self.q_var_,
-                    row,
-                    int(a),
-                    float(r),
-                    g**tau,
-                    nxt,
-                    bool(term),
-                    float(self.alpha),
-                    float(self.var_decay),
-                )
+                qk.update(self.q_, self.counts_, self.q_mean_, self.q_var_, row, int(a),
+                          float(r), g**tau, nxt, bool(term), float(self.alpha),
+                          float(self.var_decay))  # fmt: skip
                 ctl.observe(d, int(a), int(source), float(r), tau, obs, bool(term))
                 row = nxt
                 if term or trunc or k >= max_steps:
@@ -454,10 +459,10 @@ class SMDPQLearner:
                 k,
                 t,
             )
+            call_back = ctl.episode_end(obs, bool(term), e, k, ctl_out[ep])
             if progress is not None:
                 progress(1)
-        for i, name in enumerate(SOURCES):
-            out[f"src_{name}"] = src[:, i].astype(np.float64)
+        self._finish_sources(out, src, ctl_out)
 
     # --------------------------------------------------------------- predicting
     @property

@@ -1,10 +1,15 @@
-"""Compiled decision loop of Algorithm 2 on the Sorter (see :mod:`.learner`).
+"""Algorithm 2 on the Sorter, compiled: the hooks of its controller on the core loop.
 
-One call runs whole episodes: the instructor (a compiled table plus noise), the
-three candidate models (pi-MLN and Phi-MLN as compiled lookups, the Q-learners
-as tables), eq. 4.1 or the calibrated confidence, the Sorter's own kernels, and
-both Q updates. Everything is numpy arrays and typed dicts, so a decision costs
-microseconds.
+:class:`~mlnlite.instruct.sorter.controller.Algorithm2` runs in the framework's
+one episode loop (:func:`mlnlite.instruct._qkernels.run_controlled`) through
+the hooks here: ``ask`` measures every candidate's confidence (eq. 4.1 or the
+calibrated one) and asks for help when all are below the threshold, ``decide``
+lets the most confident candidate choose and binds the reduced-space
+Q-learner, ``observe`` updates that Q-learner, the reward-aware reliability
+and the wrong-drop count, and ``end`` bootstraps a truncated episode's last
+reduced-space update, writes the per-episode columns and hands back to Python
+when the MLNs are due to be (re)fitted. The instruction models are compiled
+lookups, so a decision costs microseconds.
 """
 
 from __future__ import annotations
@@ -12,12 +17,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from domains.sorter import BOTAT, DROP, PICKUP, relational_key, reset_kernel, step_kernel
-from mlnlite.instruct._qkernels import row_of, state_key, update
+from domains.sorter import BOTAT, CARRY, DROP, PICKUP, relational_key
+from mlnlite.instruct._qkernels import argmax_first, argmax_random, explore, update
 from mlnlite.instruct.sorter.confidence import egreedy_dist, margin, p_best, softmax_dist
 from mlnlite.instruct.sorter.gestures import deictic_key
 
-# Who chose an option: the columns of the per-episode source counts.
+# Who chose an option: the controller's sources (the per-episode counts' columns).
 INSTRUCTION, PI, PHI, QLEARNER, EXPLORE = 0, 1, 2, 3, 4
 SOURCES = ("instruction", "pi", "phi", "q", "explore")
 # Configuration vector slots.
@@ -28,33 +33,18 @@ SOURCES = ("instruction", "pi", "phi", "q", "explore")
 C_TIES = 17
 CFG_SIZE = 18
 TIES = ("q", "models")
-
-
-@numba.njit(cache=True)
-def _argmax_random(p: np.ndarray, rng: np.random.Generator) -> int:
-    best = p[0]
-    for v in p:
-        best = max(best, v)
-    ties = 0
-    for v in p:
-        if v == best:
-            ties += 1
-    k = min(int(rng.random() * ties), ties - 1) if ties > 1 else 0
-    for a in range(p.shape[0]):
-        if p[a] == best:
-            if k == 0:
-                return a
-            k -= 1
-    return 0
-
-
-@numba.njit(cache=True)
-def _argmax_first(p: np.ndarray) -> int:
-    b = 0
-    for a in range(1, p.shape[0]):
-        if p[a] > p[b]:
-            b = a
-    return b
+# Scratch slots of the controller (one float vector, reset at each episode's start).
+S_CONF = 0  # 0..2: this decision's confidences of pi, Phi, Q
+S_CONF_SUM = 3  # 3..5: their sums over the episode
+S_WRONG = 6  # drops into a basket of another colour this episode
+S_ASKED_EP = 7  # an asked-for instruction came this episode
+S_ASKED = 8  # asked-for instructions so far (the budget's count)
+S_CACHED, S_SRC, S_X, S_MROW = 9, 10, 11, 12  # the choice ``ask`` measured
+S_PEND = 13  # 13..16: the reduced-space update waiting for the next binding (key, a, r, g)
+S_BIND = 17  # the reduced-space key of this decision
+SCRATCH = 18
+# The Sorter's parameter vector (domains.sorter): the wrong-drop and action rewards.
+P_WRONG, P_ACTION = 5, 6
 
 
 @numba.njit(cache=True)
@@ -77,7 +67,7 @@ def _q_dist(
         softmax_dist(q, temp, out)
         return margin(out)
     p_best(mean, var, n.astype(np.float64), scale, out)
-    return out[_argmax_first(q)]
+    return out[argmax_first(q)]
 
 
 @numba.njit(cache=True)
@@ -95,33 +85,17 @@ def _gesture(state: np.ndarray, a: int) -> int:
 
 
 @numba.njit(cache=True)
-def decide(
-    state,
-    cfg,
-    qrow,
-    q,
-    qn,
-    qmean,
-    qvar,
-    qp,
-    qpn,
-    qpmean,
-    qpvar,
-    mi,
-    pi_tab,
-    att_tab,
-    rel,
-    rng,
-    confs,
-):
-    """Algorithm 2's post-training choice at one state.
+def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_tab, att_tab,
+                rel, confs):  # fmt: skip
+    """Measure every candidate's confidence at ``state``; return ``(source, binding, model row)``.
 
-    Returns ``(option, source, binding)``: the option of the most confident
-    candidate (ties go to the Q-learner, then the pi-model; with ``cfg[C_TIES]``
-    set, to the pi-model, then the Phi-model), who chose it
-    (:data:`SOURCES`), and the entity the Phi-model attends to (the binding of
-    the reduced-space Q-learner). ``confs`` receives the confidence of pi, Phi
-    and Q (``-1`` for a model not in use).
+    The source is the most confident candidate (ties go to the Q-learner, then
+    the pi-model; with ``cfg[C_TIES]`` set, to the pi-model, then the
+    Phi-model), the binding is the entity the Phi-model attends to (the
+    reduced-space Q-learner's), the model row that of ``state`` in the compiled
+    lookups (-1 without models). ``confs`` receives the confidence of pi, Phi
+    and Q (``-1`` for a model not in use). Draws nothing; with the calibrated
+    confidence it updates the reliability where the Q-learner is sure.
     """
     code = int(cfg[C_CONF])
     eps, temp, scale = cfg[C_EPS], cfg[C_TEMP], cfg[C_SCALE]
@@ -131,7 +105,7 @@ def decide(
     conf_q = _q_dist(code, q[qrow], qmean[qrow], qvar[qrow], qn[qrow], eps, temp, scale, dq)
     confs[:] = -1.0
     confs[2] = conf_q
-    greedy = _argmax_first(q[qrow])
+    greedy = argmax_first(q[qrow])
     x = -1
     row = -1
     if use_pi or use_phi:
@@ -139,12 +113,12 @@ def decide(
         if rk not in mi:
             raise ValueError("a Sorter state is missing from the compiled model table")
         row = mi[rk]
-        x = _argmax_first(att_tab[row])
+        x = argmax_first(att_tab[row])
     dpi = np.zeros(8)
     if use_pi:
         dpi[:] = pi_tab[row]
         if code == 2:
-            a_pi = _argmax_first(dpi)
+            a_pi = argmax_first(dpi)
             confs[0] = (
                 dpi[a_pi] * (rel[0, a_pi, 0] + 1.0) / (rel[0, a_pi, 0] + rel[0, a_pi, 1] + 2.0)
             )
@@ -157,7 +131,7 @@ def decide(
         k = deictic_key(state, x, nc)
         c = _q_dist(code, qp[k], qpmean[k], qpvar[k], qpn[k], eps, temp, scale, dphi)
         if code == 2:
-            g = _argmax_first(qp[k])
+            g = argmax_first(qp[k])
             c = att_tab[row][x] * dphi[g]
             dphi[:] = 0.0
             dphi[g] = 1.0
@@ -184,29 +158,48 @@ def decide(
     if code == 2 and (use_pi or use_phi) and dq[greedy] > 0.95:
         # Reliability: where the Q-learner is sure, does each model agree with it?
         if use_pi:
-            ap = _argmax_first(dpi)
+            ap = argmax_first(dpi)
             rel[0, ap, 0 if ap == greedy else 1] += 1.0
         if use_phi:
-            af = _argmax_first(dphi)
+            af = argmax_first(dphi)
             rel[1, af, 0 if af == greedy else 1] += 1.0
+    return src, x, row
+
+
+@numba.njit(cache=True)
+def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng):  # type: ignore[no-untyped-def]
+    """Return ``(option, source)`` of the chosen candidate (its ties broken at random).
+
+    The Q-learner explores with probability ``eps`` (source ``EXPLORE``).
+    """
     if src == PI:
-        return _argmax_random(dpi, rng), PI, x
+        return argmax_random(pi_tab[mrow], rng), PI
     if src == PHI:
-        k = deictic_key(state, x, nc)
-        return _argmax_random(qp[k], rng), PHI, x
-    if rng.random() < eps:
-        return min(int(rng.random() * 8), 7), EXPLORE, x
-    return _argmax_random(q[qrow], rng), QLEARNER, x
+        return argmax_random(qp[deictic_key(state, x, nc)], rng), PHI
+    a = explore(q, eps, rng)
+    if a >= 0:
+        return a, EXPLORE
+    return argmax_random(q[qrow], rng), QLEARNER
 
 
 @numba.njit(cache=True)
-def _init_row(q, r, q_init):
-    for a in range(q.shape[1]):
-        q[r, a] = q_init
+def decide(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_tab, att_tab, rel,
+           rng, confs):  # fmt: skip
+    """Algorithm 2's post-training choice at one state: ``(option, source, binding)``.
+
+    :func:`confidences`, then :func:`pick` with the learner's epsilon
+    ``cfg[C_EPS]``.
+    """
+    src, x, mrow = confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi,
+                               pi_tab, att_tab, rel, confs)  # fmt: skip
+    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, cfg[C_EPS], rng)
+    return a, src, x
 
 
+# ------------------------------------------------------ the controller's hooks
+# cs = (cfg, qp, qpn, qpmean, qpvar, rel, mi, pi_tab, att_tab, scratch, params)
 @numba.njit(cache=True)
-def _max_row(q, r):
+def _max_row(q, r):  # type: ignore[no-untyped-def]
     m = q[r, 0]
     for a in range(1, q.shape[1]):
         m = max(m, q[r, a])
@@ -214,186 +207,110 @@ def _max_row(q, r):
 
 
 @numba.njit(cache=True)
-def run_if_episodes(
-    params,
-    starts,
-    state,
-    env_rng,
-    rng,
-    cfg,
-    cols,
-    mult,
-    index,
-    keys,
-    meta,
-    q,
-    qn,
-    qmean,
-    qvar,
-    qp,
-    qpn,
-    qpmean,
-    qpvar,
-    mi,
-    pi_tab,
-    att_tab,
-    rel,
-    ii,
-    ins_opt,
-    ins_ent,
-    buf_state,
-    buf_ent,
-    buf_ep,
-    buf_meta,
-    ep0,
-    ep1,
-    out_ret,
-    out_disc,
-    out_steps,
-    out_time,
-    out_wrong,
-    out_src,
-    out_conf,
-):
-    """Run episodes ``ep0 .. ep1 - 1``; return the first episode not run.
+def ask(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
+    """Measure the candidates (after the training period); ask when all are unsure."""
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
+    sc[S_CACHED] = 0.0
+    if ep < cfg[C_NTRAIN]:
+        return False
+    confs = sc[S_CONF : S_CONF + 3]
+    src, x, mrow = confidences(obs, cfg, row, q, n, mean, var, qp, qpn, qpm, qpv, mi, pi_tab,
+                               att_tab, rel, confs)  # fmt: skip
+    top = confs[0]
+    for m in range(3):
+        sc[S_CONF_SUM + m] += confs[m]
+        top = max(top, confs[m])
+    sc[S_CACHED], sc[S_SRC], sc[S_X], sc[S_MROW] = 1.0, src, x, mrow
+    if cfg[C_ASK] >= 0.0 and sc[S_ASKED] < cfg[C_BUDGET]:
+        return top < cfg[C_ASK]
+    return False
 
-    Returns early (before an episode) when the Q table needs rows, and after an
-    episode in which the learner asked for instructions when ``cfg[C_REFIT]`` is
-    set (the caller refits the MLNs and resumes).
-    """
-    alpha, beta = cfg[C_ALPHA], cfg[C_BETA]
-    gamma, q_init, noise = cfg[C_GAMMA], cfg[C_QINIT], cfg[C_NOISE]
+
+@numba.njit(cache=True)
+def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
+    """Execute an instruction, or let the most confident candidate choose; bind Q'."""
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
     nc = int(cfg[C_NCOL])
-    max_steps = int(cfg[C_MAXSTEPS])
-    n_train = int(cfg[C_NTRAIN])
-    ask = cfg[C_ASK]
-    confs = np.empty(3)
-    cap = q.shape[0]
-    for ep in range(ep0, ep1):
-        if meta[0] + max_steps + 1 > cap:
-            return ep
-        reset_kernel(state, params, env_rng, starts[ep % starts.shape[0]])
-        training = ep < n_train
-        r0 = meta[0]
-        row = row_of(index, keys, meta, state_key(state, cols, mult))
-        if row == r0:
-            _init_row(q, row, q_init)
-        total = 0.0
-        disc = 0.0
-        g_acc = 1.0
-        t = 0
-        k = 0
-        asked_any = False
-        wrong = 0
-        pend_key = -1
-        pend_a = 0
-        pend_r = 0.0
-        pend_g = 0.0
-        for m in range(3):
-            out_conf[ep, m] = 0.0
-        while True:
-            a = 0
-            src = QLEARNER
-            x = -1
-            give = training
-            if not training:
-                a, src, x = decide(
-                    state,
-                    cfg,
-                    row,
-                    q,
-                    qn,
-                    qmean,
-                    qvar,
-                    qp,
-                    qpn,
-                    qpmean,
-                    qpvar,
-                    mi,
-                    pi_tab,
-                    att_tab,
-                    rel,
-                    rng,
-                    confs,
-                )
-                for m in range(3):
-                    out_conf[ep, m] += confs[m]
-                if ask >= 0.0 and buf_meta[1] < int(cfg[C_BUDGET]):
-                    top = confs[2]
-                    for m in range(2):
-                        top = max(top, confs[m])
-                    give = top < ask
-            if give:
-                rk = relational_key(state)
-                if rk not in ii:
-                    raise ValueError("a Sorter state is missing from the compiled instructor")
-                ir = ii[rk]
-                a = ins_opt[ir]
-                if noise > 0.0 and rng.random() < noise:
-                    kk = min(int(rng.random() * 7), 6)
-                    a = kk if kk < a else kk + 1
-                x = _gesture(state, a)
-                a = _pi_reading(state, x)
-                src = INSTRUCTION
-                b = buf_meta[0]
-                if b < buf_state.shape[0]:
-                    buf_state[b, :] = state[: buf_state.shape[1]]
-                    buf_ent[b] = x
-                    buf_ep[b, 0] = ep
-                    buf_ep[b, 1] = k
-                    buf_meta[0] = b + 1
-                if not training:
-                    buf_meta[1] += 1
-                    asked_any = True
-            if x < 0:
-                x = _gesture(state, a)
-            # The reduced-space Q-learner: finish the previous update now that the
-            # binding at this state is known.
-            kx = deictic_key(state, x, nc)
-            if pend_key >= 0:
-                target = pend_r + pend_g * _max_row(qp, kx)
-                update(qp, qpn, qpmean, qpvar, pend_key, pend_a, target, 0.0, kx, True, alpha, beta)
-            out_src[ep, src] += 1
-            carried = state[1]
-            reward, tau, term = step_kernel(state, a, params, env_rng)
-            if a == DROP and carried > 0 and state[1] == 0 and reward == params[5]:
-                wrong += 1  # params[5] is the wrong-drop reward (domains.sorter)
-            if PI <= src <= PHI and reward < params[6]:
-                # Reward-aware reliability: an option this model chose was punished
-                # (below the plain action reward, params[6]): trust its choices of
-                # this option less.
-                rel[src - PI, a, 1] += 1.0
-            k += 1
-            t += tau
-            total += reward
-            disc += g_acc * reward
-            g = gamma**tau
-            g_acc *= g
-            r0 = meta[0]
-            nxt = row_of(index, keys, meta, state_key(state, cols, mult))
-            if nxt == r0:
-                _init_row(q, nxt, q_init)
-            update(q, qn, qmean, qvar, row, a, reward, g, nxt, term, alpha, beta)
-            row = nxt
-            pend_key, pend_a, pend_r, pend_g = kx, a, reward, g
-            if term:
-                update(qp, qpn, qpmean, qpvar, kx, a, reward, 0.0, kx, True, alpha, beta)
-                pend_key = -1
-            if term or k >= max_steps:
-                break
-        if pend_key >= 0:
-            # Truncated: bootstrap from the binding the state would get next.
-            xb = _gesture(state, 0)
-            kb = deictic_key(state, xb, nc)
-            update(qp, qpn, qpmean, qpvar, pend_key, pend_a, pend_r, pend_g, kb, False, alpha, beta)
-        out_ret[ep] = total
-        out_disc[ep] = disc
-        out_steps[ep] = k
-        out_time[ep] = t
-        out_wrong[ep] = wrong
-        if k > 0:
-            for m in range(3):
-                out_conf[ep, m] /= k
-        if asked_any and cfg[C_REFIT] > 0:
-            return ep + 1
-    return ep1
+    x = -1
+    if ep < cfg[C_NTRAIN]:
+        if instr >= 0:
+            a, src = instr, INSTRUCTION
+        else:  # a training episode without an instruction: plain epsilon-greedy
+            a, src = pick(QLEARNER, -1, -1, obs, nc, row, q, qp, pi_tab, eps, rng)
+    else:
+        if sc[S_CACHED] > 0.0:
+            src, x, mrow = int(sc[S_SRC]), int(sc[S_X]), int(sc[S_MROW])
+        else:  # called without ``ask`` (a prediction): measure now, count nothing
+            src, x, mrow = confidences(obs, cfg, row, q, n, mean, var, qp, qpn, qpm, qpv, mi,
+                                       pi_tab, att_tab, rel, np.empty(3))  # fmt: skip
+        # The candidate draws even when an asked-for instruction overrides it,
+        # so that asking never shifts the learner's random stream.
+        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, eps, rng)
+        if instr >= 0:
+            a, src, x = instr, INSTRUCTION, -1
+            sc[S_ASKED] += 1.0
+            sc[S_ASKED_EP] = 1.0
+    sc[S_CACHED] = 0.0
+    if x < 0:
+        x = _gesture(obs, a)
+    # The reduced-space Q-learner: finish the previous update now that the
+    # binding at this state is known.
+    kx = deictic_key(obs, x, nc)
+    if sc[S_PEND] >= 0.0:
+        pk, pa, pr, pg = int(sc[S_PEND]), int(sc[S_PEND + 1]), sc[S_PEND + 2], sc[S_PEND + 3]
+        target = pr + pg * _max_row(qp, kx)
+        update(qp, qpn, qpm, qpv, pk, pa, target, 0.0, kx, True, cfg[C_ALPHA], cfg[C_BETA])
+        sc[S_PEND] = -1.0
+    sc[S_BIND] = kx
+    return a, src
+
+
+@numba.njit(cache=True)
+def observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no-untyped-def]
+    """Count a wrong drop, distrust a punished model choice, queue the reduced-space update."""
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, params = cs
+    if a == DROP and prev[CARRY] > 0 and obs[CARRY] == 0 and reward == params[P_WRONG]:
+        sc[S_WRONG] += 1.0
+    if PI <= src <= PHI and reward < params[P_ACTION]:
+        # Reward-aware reliability: an option this model chose was punished
+        # (below the plain action reward): trust its choices of this option less.
+        rel[src - PI, a, 1] += 1.0
+    kx = int(sc[S_BIND])
+    if term:
+        update(qp, qpn, qpm, qpv, kx, a, reward, 0.0, kx, True, cfg[C_ALPHA], cfg[C_BETA])
+        sc[S_PEND] = -1.0
+    else:
+        sc[S_PEND], sc[S_PEND + 1] = kx, a
+        sc[S_PEND + 2], sc[S_PEND + 3] = reward, cfg[C_GAMMA] ** tau
+
+
+@numba.njit(cache=True)
+def start(cs, obs, ep):  # type: ignore[no-untyped-def]
+    """Reset the episode's counts."""
+    sc = cs[9]
+    for m in range(S_CONF_SUM, S_ASKED_EP + 1):
+        sc[m] = 0.0
+    sc[S_CACHED] = 0.0
+    sc[S_PEND] = -1.0
+
+
+@numba.njit(cache=True)
+def end(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
+    """Bootstrap a truncated episode, write its columns; hand back when the MLNs are due.
+
+    ``out``: wrong drops, then the mean confidence of pi, Phi and Q per decision.
+    """
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
+    if sc[S_PEND] >= 0.0:
+        # Truncated: bootstrap from the binding the state would get next.
+        kb = deictic_key(obs, _gesture(obs, 0), int(cfg[C_NCOL]))
+        pk, pa, pr, pg = int(sc[S_PEND]), int(sc[S_PEND + 1]), sc[S_PEND + 2], sc[S_PEND + 3]
+        update(qp, qpn, qpm, qpv, pk, pa, pr, pg, kb, False, cfg[C_ALPHA], cfg[C_BETA])
+        sc[S_PEND] = -1.0
+    out[0] = sc[S_WRONG]
+    for m in range(3):
+        out[1 + m] = sc[S_CONF_SUM + m] / k if k > 0 else 0.0
+    models = cfg[C_USE_PI] > 0 or cfg[C_USE_PHI] > 0
+    if models and ep == cfg[C_NTRAIN] - 1:
+        return True  # the training period is over: learn the MLNs
+    return sc[S_ASKED_EP] > 0.0 and cfg[C_REFIT] > 0

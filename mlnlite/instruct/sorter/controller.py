@@ -1,17 +1,22 @@
-"""Algorithm 2 as a controller on the framework core (:mod:`mlnlite.instruct.control`).
+"""Thesis Algorithm 2 (LearnWithInstructions), one implementation: a controller of the core loop.
 
-``SMDPQLearner.fit(env, n, controller=Algorithm2(), instructor=PointingInstructor(...))``
-runs thesis Algorithm 2 in the core's learner loop: the core executes the
-instructions, keeps ``D_I`` and updates the plain Q-learner on every executed
-option; this controller learns the MLN models from ``D_I`` at the first decision
-after the instructed episodes, keeps the reduced-space Q-learner, and chooses by
-confidence with the same compiled :func:`~mlnlite.instruct.sorter._kernels.decide`
-as the fast :class:`~mlnlite.instruct.sorter.learner.SorterIFLearner`. It runs in
-the core's Python loop (a few tens of microseconds per decision), which is what a
-person or a robot instructing it needs; the experiments use the compiled learner.
+``SMDPQLearner.fit(env, n, controller=Algorithm2(), instructor=...)`` runs it in
+the framework's episode loop (:mod:`mlnlite.instruct.control`): the core
+executes the instructions, keeps ``D_I`` and updates the plain Q-learner on
+every executed option; this controller keeps the second Q table (the
+Phi-model's reduced-space Q-learner, bound to the attended entity), learns the
+MLN models from ``D_I`` when the training period ends (and refits them after
+episodes with asked-for instructions), and chooses by confidence
+(:mod:`mlnlite.instruct.sorter._kernels`). The same numba hooks run in the
+compiled loop (the abstract Sorter: :class:`SorterIFLearner
+<mlnlite.instruct.sorter.learner.SorterIFLearner>`, the experiments,
+``sorter-main``) and in the Python loop (the robot's perceived states,
+``robot/loop.py``, a person at a prompt), so both give the same decisions.
 
-The core has one source for "an instruction model chose"; ``model_sources_``
-tells the pi-model from the Phi-model per episode.
+Its sources are ``instruction``, ``pi``, ``phi``, ``q``, ``explore`` (the core's
+``model`` is pi plus Phi: ``history_["src_model"] = src_pi + src_phi``); its
+per-episode outputs ``wrong`` (drops into a basket of another colour) and
+``conf_pi``, ``conf_phi``, ``conf_q`` (the mean confidence per decision).
 """
 
 from __future__ import annotations
@@ -21,17 +26,24 @@ from typing import Any
 
 import numpy as np
 
-from domains.sorter import COL
-from mlnlite.errors import MLNValueError
+from domains.sorter import COL, SorterEnv, relational_key
+from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
-from mlnlite.instruct.control import EXPLORATION, INSTRUCTION, MODEL, Q_LEARNER, Controller
+from mlnlite.instruct.control import (
+    EXPLORATION,
+    INSTRUCTION,
+    MODEL,
+    Q_LEARNER,
+    CompiledControl,
+    KernelController,
+)
 from mlnlite.instruct.instructions import Instruction
 from mlnlite.instruct.sorter import _kernels as kn
-from mlnlite.instruct.sorter.confidence import CONF_CODE
-from mlnlite.instruct.sorter.gestures import deictic_key, gesture_for_option, phi_reading
-from mlnlite.instruct.sorter.mln_models import SorterMLN
+from mlnlite.instruct.sorter.confidence import CONF_CODE, CONFIDENCES
+from mlnlite.instruct.sorter.gestures import gesture_for_option, phi_reading
+from mlnlite.instruct.sorter.mln_models import STRUCTURES, SorterMLN
 
-_SOURCE = {kn.PI: MODEL, kn.PHI: MODEL, kn.QLEARNER: Q_LEARNER, kn.EXPLORE: EXPLORATION}
+MODEL_NAMES = ("pi", "phi")
 
 
 class PointingInstructor:
@@ -45,6 +57,12 @@ class PointingInstructor:
     def __init__(self, inner: Any) -> None:
         self.inner = inner
         self.name = getattr(inner, "name", "pointing")
+        self.cutoff = getattr(inner, "cutoff", None)
+
+    def exhausted(self, episode: int) -> bool:
+        """As the inner instructor's (False when it does not say)."""
+        done = getattr(self.inner, "exhausted", None)
+        return bool(done(episode)) if done is not None else False
 
     def instruct(
         self,
@@ -64,17 +82,32 @@ class PointingInstructor:
         )
 
 
-class Algorithm2(Controller):
+def _sorter_of(base: Any) -> SorterEnv:
+    """Return the abstract Sorter behind an env (itself, or a robot env's ``abstract``)."""
+    if isinstance(base, SorterEnv):
+        return base
+    abstract = getattr(base, "abstract", None)
+    if isinstance(abstract, SorterEnv):
+        return abstract
+    raise MLNValueError(
+        "Algorithm 2 runs on the Sorter: a domains.sorter.SorterEnv or an env with one as "
+        f"'abstract' (the robot's). Got {type(base).__name__}."
+    )
+
+
+class Algorithm2(KernelController):
     """Thesis Algorithm 2 (see the module docstring).
 
     Parameters
     ----------
     n_train : int
-        Episodes after which the MLN models are learned from ``D_I`` (thesis: 6).
+        Instructed episodes; the MLN models are learned from ``D_I`` after them (thesis: 6).
     models : sequence of {"pi", "phi"}
-        The instruction models that compete with the Q-learner.
+        The instruction models that compete with the Q-learner: ``("pi", "phi")``
+        is IF ("Pi+Phi+Q"), ``()`` SMDP-Q that obeys the training period's instructions.
     confidence : {"egreedy", "softmax", "calibrated"}
-        See :mod:`mlnlite.instruct.sorter.confidence`.
+        How a candidate's confidence is measured (:mod:`mlnlite.instruct.sorter.confidence`);
+        ``"egreedy"`` is eq. 4.1 of the thesis.
     temperature, scale : float
         Of the softmax and calibrated confidences.
     prior_stddev : float
@@ -82,33 +115,50 @@ class Algorithm2(Controller):
     structure : {"templates", "learned"}
         Where the MLNs' clauses come from (see :class:`SorterMLN`).
     ties : {"q", "models"}
-        Who wins when confidences are equal: the Q-learner (then pi; the
-        compiled learner's rule), or the instruction models (pi, then Phi; the
-        Q-learner only when strictly more confident). The thesis does not say.
-        Under eq. 4.1 it matters: a pi-model that gives two good options equal
-        probability (two objects left to fetch) has confidence 0, and so has an
-        epsilon-greedy Q-learner at any state where untried options tie at
-        ``Q0 = 0``, so after few instructed episodes ``"q"`` hands those
-        decisions to a Q-learner that picks at random among its untried options.
+        Who wins when confidences are equal: the Q-learner (then pi), or the
+        instruction models (pi, then Phi; the Q-learner only when strictly more
+        confident). The thesis does not say. Under eq. 4.1 it matters: a pi-model
+        that gives two good options equal probability (two objects left to
+        fetch) has confidence 0, and so has an epsilon-greedy Q-learner at any
+        state where untried options tie at ``Q0 = 0``, so after few instructed
+        episodes ``"q"`` hands those decisions to a Q-learner that picks at
+        random among its untried options.
+    ask_threshold : float, optional
+        After the training period, ask for an instruction whenever every
+        candidate's confidence is below this (None: never ask).
+    ask_budget : int
+        Most instructions asked for.
+    refit_every : int
+        Refit the MLNs once this many asked-for instructions are new (and when
+        the budget is spent), before the next episode.
+    patterns : sequence of colour patterns, optional
+        The colourings the episodes can have: their states are compiled into
+        the models' lookups at each fit (the compiled loop needs every state it
+        can meet). None: the start patterns of a SorterEnv, and in the Python
+        loop each new colouring as it is met (the robot's perceived colours).
     """
 
     name = "sorter-algorithm2"
+    sources = kn.SOURCES
+    source_kinds = (INSTRUCTION, MODEL, MODEL, Q_LEARNER, EXPLORATION)
+    outputs = ("wrong", "conf_pi", "conf_phi", "conf_q")
 
     def __init__(
         self,
         *,
         n_train: int = 6,
-        models: Sequence[str] = ("pi", "phi"),
+        models: Sequence[str] = MODEL_NAMES,
         confidence: str = "egreedy",
         temperature: float = 5.0,
         scale: float = 10.0,
         prior_stddev: float = 100.0,
         structure: str = "templates",
         ties: str = "q",
+        ask_threshold: float | None = None,
+        ask_budget: int = 0,
+        refit_every: int = 10,
+        patterns: Sequence[Sequence[int]] | None = None,
     ) -> None:
-        if ties not in kn.TIES:
-            raise MLNValueError(f"'ties' must be one of {kn.TIES}. Got {ties!r} instead.")
-        self.ties = ties
         self.n_train = n_train
         self.models = tuple(models)
         self.confidence = confidence
@@ -116,106 +166,163 @@ class Algorithm2(Controller):
         self.scale = scale
         self.prior_stddev = prior_stddev
         self.structure = structure
+        self.ties = ties
+        self.ask_threshold = ask_threshold
+        self.ask_budget = ask_budget
+        self.refit_every = refit_every
+        self.patterns = patterns
+        self.validate()
 
+    def validate(self, owner: str = "Algorithm2") -> None:
+        """Check every parameter (a clear error naming the first bad one)."""
+        o = owner
+        ok = set(self.models) <= set(MODEL_NAMES) and len(set(self.models)) == len(self.models)
+        check_param("models", o, self.models, ok, f"a subset of {MODEL_NAMES}")
+        ok = self.confidence in CONFIDENCES
+        check_param("confidence", o, self.confidence, ok, f"one of {CONFIDENCES}")
+        ok = self.structure in STRUCTURES
+        check_param("structure", o, self.structure, ok, f"one of {STRUCTURES}")
+        check_param("ties", o, self.ties, self.ties in kn.TIES, f"one of {kn.TIES}")
+        ok = isinstance(self.n_train, (int, np.integer)) and self.n_train >= 0
+        check_param("n_train", o, self.n_train, ok, "an int in the range [0, inf)")
+        ok = (not self.models) or self.n_train >= 1 or self.ask_threshold is not None
+        check_param("n_train", o, self.n_train, ok, "at least 1 when models are learned")
+        for name in ("temperature", "scale"):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and v > 0
+            check_param(name, o, v, ok, "a float in the range (0, inf)")
+        t = self.ask_threshold
+        ok = t is None or (isinstance(t, (int, float)) and 0.0 <= t <= 1.0)
+        check_param("ask_threshold", o, t, ok, "None or a float in the range [0, 1]")
+        ok = isinstance(self.ask_budget, (int, np.integer)) and self.ask_budget >= 0
+        check_param("ask_budget", o, self.ask_budget, ok, "an int in the range [0, inf)")
+        ok = isinstance(self.refit_every, (int, np.integer)) and self.refit_every >= 1
+        check_param("refit_every", o, self.refit_every, ok, "an int in the range [1, inf)")
+
+    # ------------------------------------------------------------ the learner's hooks
     def start(self, learner: Any, env: Any) -> None:
-        """Forget the models and the reduced-space Q-learner."""
+        """Forget the models, the reduced-space Q-learner and the reliabilities."""
+        from mlnlite.instruct.sorter.learner import start_patterns
+
+        self.validate()
         base = env.unwrapped
-        self._nc = int(base.n_colors)
-        red = 6 * 6 * 4 * self._nc * 2
-        self._qp = np.zeros((red, 8))
-        self._qpn = np.zeros((red, 8), dtype=np.int64)
-        self._qpm, self._qpv = np.zeros((red, 8)), np.zeros((red, 8))
-        self._rel = np.zeros((2, 8, 2))
-        self._pending: tuple[int, int, float, float] | None = None
-        self._gamma = float(base.gamma)
+        sorter = _sorter_of(base)
+        self._learner = learner
+        nc = int(sorter.n_colors)
+        red = 6 * 6 * 4 * nc * 2
+        q0 = float(learner.q_init)
+        qp, qpn = np.full((red, 8), q0), np.zeros((red, 8), dtype=np.int64)
+        qpm, qpv = np.full((red, 8), q0), np.zeros((red, 8))
+        self.reliability_ = np.zeros((2, 8, 2))
         self.mln_: SorterMLN | None = None
-        self._mi = qk.new_index()
-        self.model_sources_: list[list[int]] = []
+        self.refits_ = 0
+        self._fitted_on = 0
+        if self.patterns is not None:
+            self._patterns: list[tuple[int, ...]] = [tuple(p) for p in self.patterns]
+        elif base is sorter:
+            self._patterns = start_patterns(sorter, None)
+        else:
+            self._patterns = []  # the robot: compiled as perceived
         cfg = np.zeros(kn.CFG_SIZE)
+        cfg[kn.C_EPS], cfg[kn.C_ALPHA] = learner.epsilon, learner.alpha
+        cfg[kn.C_BETA], cfg[kn.C_QINIT] = learner.var_decay, q0
         cfg[kn.C_TEMP], cfg[kn.C_SCALE] = self.temperature, self.scale
+        cfg[kn.C_GAMMA] = float(getattr(base, "gamma", sorter.gamma))
+        cfg[kn.C_ASK] = -1.0 if self.ask_threshold is None else float(self.ask_threshold)
         cfg[kn.C_CONF] = CONF_CODE[self.confidence]
         cfg[kn.C_USE_PI] = float("pi" in self.models)
         cfg[kn.C_USE_PHI] = float("phi" in self.models)
-        cfg[kn.C_NCOL] = self._nc
+        cfg[kn.C_NCOL], cfg[kn.C_MAXSTEPS] = nc, sorter.kernels.max_steps
+        cfg[kn.C_NTRAIN], cfg[kn.C_BUDGET] = self.n_train, self.ask_budget
+        cfg[kn.C_REFIT] = float(bool(self.models) and self.ask_threshold is not None)
         cfg[kn.C_TIES] = float(self.ties == "models")
-        self._cfg = cfg
+        sc = np.zeros(kn.SCRATCH)
+        sc[kn.S_PEND] = -1.0
+        self._mi = qk.new_index()
+        self._pi_tab, self._att_tab = np.zeros((1, 8)), np.zeros((1, 6))
+        self._arrays = (cfg, qp, qpn, qpm, qpv, self.reliability_)
+        self._sc, self._params = sc, sorter.kernels.params.astype(np.float64)
+        self._nc = nc
 
-    def _fit(self, learner: Any) -> None:
-        ds = learner.instructions_
-        states = [np.asarray(i.state, dtype=np.int64) for i in ds if i.option is not None]
-        opts = [int(i.option) for i in ds if i.option is not None]
-        ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
-        self.mln_ = SorterMLN(prior_stddev=self.prior_stddev, structure=self.structure).fit(
-            states, opts, ents
-        )
+    def compiled(self) -> CompiledControl:
+        """Return the hooks and the arrays they share (see :mod:`.._kernels`)."""
+        state = (*self._arrays, self._mi, self._pi_tab, self._att_tab, self._sc, self._params)
+        return CompiledControl(kn.ask, kn._decide, kn.observe, state, kn.start, kn.end)
 
-    def _tables(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        assert self.mln_ is not None
-        self.mln_.compile([tuple(int(c) for c in obs[COL : COL + 6])])  # no-op once compiled
-        index, pi_tab, att_tab = self.mln_.tables()
-        for k, r in index.items():
-            if k not in self._mi:
-                self._mi[k] = r
-        return pi_tab, att_tab
-
-    def _finish_pending(self, obs: np.ndarray, x: int) -> None:
-        if self._pending is None:
+    def between_episodes(self, learner: Any, episode: int) -> None:
+        """Learn the MLNs when the training period is over; refit after asked-for ones."""
+        if not self.models or episode < self.n_train:
             return
-        k, a, r, g = self._pending
-        target = r + g * float(self._qp[deictic_key(obs, x, self._nc)].max())
-        qk.update(self._qp, self._qpn, self._qpm, self._qpv, k, a, target, 0.0, k, True,
-                  float(self._alpha), float(self._beta))  # fmt: skip
-        self._pending = None
+        n = len(learner.instructions_)
+        asked = int(self._sc[kn.S_ASKED])
+        if n > self._fitted_on and (
+            self._fitted_on == 0
+            or n - self._fitted_on >= self.refit_every
+            or asked >= self.ask_budget
+        ):
+            self.fit_models(learner)
+            self.refits_ += 1
+        elif n == 0:
+            raise MLNValueError("No instructions were given: the MLN models cannot be learned.")
+
+    def fit_models(self, learner: Any) -> None:
+        """Learn the MLN models from ``learner.instructions_`` and compile their lookups."""
+        from mlnlite.instruct.sorter.learner import cached_fit
+
+        ds = learner.instructions_
+        n = len(ds)
+        states = [ds.states[i].copy() for i in range(n)]
+        opts = [int(ds.options[i]) for i in range(n)]
+        ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
+        self.mln_ = cached_fit(states, opts, ents, self.prior_stddev, self.structure)
+        if self._patterns:
+            self.mln_.compile(self._patterns)
+        self._fitted_on = n
+        self._refresh_tables()
+
+    def _refresh_tables(self) -> None:
+        assert self.mln_ is not None
+        index, self._pi_tab, self._att_tab = self.mln_.tables()
+        mi = qk.new_index()
+        for k, r in index.items():
+            mi[k] = r
+        self._mi = mi
+
+    def _ensure_compiled(self, obs: np.ndarray) -> None:
+        """Python loop: compile the models on a colouring not met before (the robot's)."""
+        if self.mln_ is None or not self.models:
+            return
+        if int(relational_key(np.asarray(obs, dtype=np.int64))) in self._mi:
+            return
+        self.mln_.compile([tuple(int(c) for c in np.asarray(obs)[COL : COL + 6])])
+        self._refresh_tables()
+
+    def wants_instruction(self, d: Any) -> bool:
+        """Call the ``ask`` hook (the models compiled on ``d.obs`` first)."""
+        if d.episode >= self.n_train:
+            self._ensure_compiled(d.obs)
+        return super().wants_instruction(d)
 
     def choose(self, d: Any, instruction: Instruction | None) -> tuple[int, int]:
-        """Execute an instruction, or let the most confident model choose."""
-        obs = np.asarray(d.obs, dtype=np.int64)
-        L = d.learner
-        self._alpha, self._beta = L.alpha, L.var_decay
-        while len(self.model_sources_) <= d.episode:
-            self.model_sources_.append([0] * len(kn.SOURCES))
-        if instruction is not None and instruction.option is not None:
-            a, src, x = int(instruction.option), kn.INSTRUCTION, -1
-        elif self.models and d.episode < self.n_train:
-            a, src = qk.select(L.q_, d.row, float(L.epsilon), d.rng), kn.QLEARNER
-            x = -1
-        else:
-            if self.models and self.mln_ is None:
-                self._fit(L)
-            pi_tab, att_tab = (
-                self._tables(obs) if self.models else (np.zeros((1, 8)), np.zeros((1, 6)))
-            )
-            self._cfg[kn.C_EPS] = float(L.epsilon)
-            confs = np.empty(3)
-            a, src, x = kn.decide(
-                obs, self._cfg, d.row, L.q_, L.counts_, L.q_mean_, L.q_var_, self._qp,
-                self._qpn, self._qpm, self._qpv, self._mi, pi_tab, att_tab, self._rel, d.rng,
-                confs,
-            )  # fmt: skip
-        if x < 0:
-            x = gesture_for_option(obs, int(a))
-        self._finish_pending(obs, x)
-        self._bind = x
-        self.model_sources_[d.episode][src] += 1
-        return int(a), INSTRUCTION if src == kn.INSTRUCTION else _SOURCE[int(src)]
+        """Call the ``decide`` hook (the models compiled on ``d.obs`` first)."""
+        if d.episode >= self.n_train:
+            self._ensure_compiled(d.obs)
+        return super().choose(d, instruction)
 
-    def observe(
-        self,
-        d: Any,
-        option: int,
-        source: int,
-        reward: float,
-        tau: int,
-        next_obs: np.ndarray,
-        terminal: bool,
-    ) -> None:
-        """Update the reduced-space Q-learner bound to this decision's entity."""
-        obs = np.asarray(d.obs, dtype=np.int64)
-        k = deictic_key(obs, self._bind, self._nc)
-        g = self._gamma**tau
-        if terminal:
-            qk.update(self._qp, self._qpn, self._qpm, self._qpv, k, option, float(reward), 0.0,
-                      k, True, float(self._alpha), float(self._beta))  # fmt: skip
-            self._pending = None
-        else:
-            self._pending = (k, option, float(reward), g)
+    # ------------------------------------------------------------------ read-outs
+    @property
+    def n_asked_(self) -> int:
+        """Instructions given on request so far."""
+        return int(self._sc[kn.S_ASKED])
+
+    @property
+    def q_reduced_(self) -> tuple[np.ndarray, ...]:
+        """The reduced-space Q-learner: values, counts, running means and variances."""
+        return self._arrays[1:5]
+
+    @property
+    def model_sources_(self) -> list[list[int]]:
+        """Per episode of the learner, decisions by instruction, pi, Phi, Q, exploration."""
+        h = self._learner.history_
+        cols = [h.get(f"src_{s}", np.zeros(0)) for s in kn.SOURCES]
+        return np.column_stack(cols).astype(int).tolist() if len(cols[0]) else []

@@ -4,7 +4,7 @@ An :class:`IFExperiment` is plain data (JSON next to its results). Run ``i``
 seeds the env from ``(seed, i)`` for every learner, so all learners meet the
 same worlds and the same instructions, and one task computes every learner of a
 run: learners that got the same instructions share one fitted and compiled set
-of MLNs (:func:`~mlnlite.instruct.sorter.learner._cached_fit`). Runs go to the
+of MLNs (:func:`~mlnlite.instruct.sorter.learner.cached_fit`). Runs go to the
 local process pool by default or to Ray (:mod:`mlnlite.instruct.experiments.backends`),
 each saved as it finishes (``runs/R<i>.npz``); the same command resumes.
 

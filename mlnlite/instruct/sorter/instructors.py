@@ -20,15 +20,18 @@ learner; the noise is drawn there with the learner's generator, exactly as
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import Any
 
+import numba
 import numpy as np
 from numba import types
 from numba.typed import Dict
 
 from domains.solvers import SorterPolicy
-from domains.sorter import COL, SorterEnv, reachable_states, relational_key
+from domains.sorter import BOTAT, COL, DROP, PICKUP, SorterEnv, reachable_states, relational_key
 from mlnlite.errors import check_param
-from mlnlite.instruct.sorter.gestures import gesture_for_option
+from mlnlite.instruct.instructions import Instruction
+from mlnlite.instruct.sorter.gestures import gesture_for_option, phi_reading, pi_reading
 
 
 class SorterInstructor:
@@ -103,3 +106,102 @@ class ObliviousInstructor(SorterInstructor):
 
 
 INSTRUCTORS = {"optimal": OptimalInstructor, "oblivious": ObliviousInstructor}
+
+
+# ------------------------------------------- the core protocol, with a schedule
+@numba.njit(cache=True)
+def _read_pointing(obs: np.ndarray, a: int) -> int:
+    """Return the pi reading of the gesture that means option ``a``."""
+    x = obs[BOTAT] if a in (PICKUP, DROP) else a - 2
+    if obs[BOTAT] == x:
+        return PICKUP if x < 3 else DROP
+    return 2 + x
+
+
+@numba.njit(cache=True)
+def _scheduled_instruct(ins, obs, key, ep, k, asked, rng):  # type: ignore[no-untyped-def]
+    """Kernel of :class:`ScheduledPointing` (the same draws as its ``instruct``)."""
+    index, opts, par, used = ins
+    if ep >= par[0]:
+        if not asked or used[0] >= par[1]:
+            return -1
+        used[0] += 1
+    rk = relational_key(obs)
+    if rk not in index:
+        raise ValueError("a Sorter state is missing from the compiled instructor")
+    a = opts[index[rk]]
+    if par[2] > 0.0 and rng.random() < par[2]:
+        j = min(int(rng.random() * 7), 6)
+        a = j if j < a else j + 1
+    return _read_pointing(obs, a)
+
+
+class ScheduledPointing:
+    """A Sorter instructor in the framework's protocol, answering only within its schedule.
+
+    It points at every decision point of episodes ``0 .. cutoff - 1`` and, after
+    that, only when asked, at most ``ask_budget`` times; then it is exhausted
+    (:meth:`exhausted`) and a learner lets go of it, so no learner can read the
+    instructor's table after its instructed episodes. The instruction carries
+    both readings of the gesture (pi: the option, Phi: attend to the thing).
+    A wrong option (probability ``noise``, uniform among the other seven) is
+    drawn from the instructor's generator, the one the learner keeps for it.
+
+    Parameters
+    ----------
+    inner : SorterInstructor
+        Whose rule it follows (tabulated over ``patterns`` for the compiled loop).
+    patterns : iterable of colour patterns
+        The colourings the episodes can have (``start_patterns``).
+    cutoff : int
+        First episode without unasked instructions.
+    ask_budget : int
+        Most instructions given on request after the cut-off.
+    noise : float
+        Probability of a wrong option.
+    """
+
+    def __init__(
+        self,
+        inner: SorterInstructor,
+        patterns: Iterable[Sequence[int]],
+        *,
+        cutoff: int,
+        ask_budget: int = 0,
+        noise: float = 0.0,
+    ) -> None:
+        ok = isinstance(noise, (int, float)) and 0.0 <= noise < 1.0
+        check_param("noise", "ScheduledPointing", noise, ok, "a float in the range [0, 1)")
+        self.name = inner.name
+        self.cutoff = int(cutoff)
+        self.ask_budget = int(ask_budget)
+        self._index, self._opts, _ = inner.table(patterns)
+        self._par = np.array([float(cutoff), float(ask_budget), float(noise)])
+        self._used = np.zeros(1, dtype=np.int64)
+
+    def exhausted(self, episode: int) -> bool:
+        """Return True when nothing will be answered from ``episode`` on."""
+        return episode >= self.cutoff and int(self._used[0]) >= self.ask_budget
+
+    def instruct(
+        self,
+        obs: np.ndarray,
+        episode: int,
+        decision: int,
+        rng: np.random.Generator,
+        asked: bool = False,
+    ) -> Instruction | None:
+        """Return the pointing instruction at this decision point, or None (see the class)."""
+        o = np.asarray(obs, dtype=np.int64)
+        a = int(_scheduled_instruct((self._index, self._opts, self._par, self._used), o, 0,
+                                    int(episode), int(decision), bool(asked), rng))  # fmt: skip
+        if a < 0:
+            return None
+        x = gesture_for_option(o, a)
+        return Instruction(self.name, int(episode), int(decision), tuple(o.tolist()),
+                           option=pi_reading(o, x), projection=phi_reading(x))  # fmt: skip
+
+    def compiled(self, space: Any) -> tuple[Any, tuple[Any, ...]]:
+        """Return the kernel and its arrays (the table, the schedule, the requests answered)."""
+        return _scheduled_instruct, (self._index, self._opts, self._par, self._used)
+

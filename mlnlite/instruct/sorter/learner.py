@@ -1,5 +1,11 @@
 """Algorithm 2 of the thesis (LearnWithInstructions) on the Sorter, fit/predict style.
 
+:class:`SorterIFLearner` is a front for the one implementation of Algorithm 2,
+the controller :class:`~mlnlite.instruct.sorter.controller.Algorithm2` on the
+framework's compiled loop (:class:`~mlnlite.instruct.SMDPQLearner`), with a
+Sorter instructor given the schedule of the thesis
+(:class:`~mlnlite.instruct.sorter.instructors.ScheduledPointing`).
+
 Training period (the first ``n_train`` episodes, thesis 4.3: six): the instructor
 points at every decision point; the learner executes the gesture's pi reading,
 stores the instruction (both readings), and updates both Q-learners -- the plain
@@ -13,12 +19,11 @@ on every executed option.
 
 The Phi-model: the Phi-MLN gives ``P(attend x | s)``; the reduced-space
 Q-learner gives an action distribution at ``rho_x(s)``
-(:func:`~mlnlite.instruct.sorter.gestures.deictic_key`); the Phi-model's action
-policy is their mixture ``sum_x P(x | s) pi_Q'(. | rho_x(s))``, and the Q-learner
-in the reduced space is bound to ``argmax_x P(x | s)`` (thesis 4.2.1: the lifted
-action is the same action). Beyond the thesis: ``ask_threshold`` makes the
-learner ask for an instruction whenever every model's confidence is below it
-(up to ``ask_budget`` times), refitting the MLNs after each such episode.
+(:func:`~mlnlite.instruct.sorter.gestures.deictic_key`), bound to
+``argmax_x P(x | s)`` (thesis 4.2.1: the lifted action is the same action).
+Beyond the thesis: ``ask_threshold`` makes the learner ask for an instruction
+whenever every model's confidence is below it (up to ``ask_budget`` times),
+refitting the MLNs after such episodes.
 """
 
 from __future__ import annotations
@@ -30,15 +35,19 @@ from typing import Any
 import numpy as np
 
 from domains.solvers.sorter import _canonical_colors
-from domains.sorter import COL, N_OBS, SorterEnv, has_solution
+from domains.sorter import COL, SorterEnv, has_solution
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
 from mlnlite.instruct.instructions import Instruction
 from mlnlite.instruct.sorter import _kernels as kn
-from mlnlite.instruct.sorter.confidence import CONF_CODE, CONFIDENCES
-from mlnlite.instruct.sorter.gestures import phi_reading, pi_reading
-from mlnlite.instruct.sorter.instructors import OptimalInstructor, SorterInstructor
-from mlnlite.instruct.sorter.mln_models import STRUCTURES, SorterMLN
+from mlnlite.instruct.sorter.confidence import CONF_CODE
+from mlnlite.instruct.sorter.gestures import gesture_for_option, phi_reading
+from mlnlite.instruct.sorter.instructors import (
+    OptimalInstructor,
+    ScheduledPointing,
+    SorterInstructor,
+)
+from mlnlite.instruct.sorter.mln_models import SorterMLN
 
 MODEL_NAMES = ("pi", "phi")
 SOURCES = kn.SOURCES
@@ -99,6 +108,10 @@ class SorterIFLearner:
     structure : {"templates", "learned"}
         Where the MLNs' clauses come from: the hand-written templates, or
         structure learning on the instructions (see :class:`SorterMLN`).
+    ties : {"q", "models"}
+        Who wins a tie of confidences (see
+        :class:`~mlnlite.instruct.sorter.controller.Algorithm2`); ``"q"``, the
+        Q-learner, is what every shipped experiment uses.
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -132,6 +145,7 @@ class SorterIFLearner:
         prior_stddev: float = 100.0,
         structure: str = "templates",
         refit_every: int = 10,
+        ties: str = "q",
         seed: int | None = None,
     ) -> None:
         self.models = tuple(models)
@@ -148,33 +162,26 @@ class SorterIFLearner:
         self.prior_stddev = prior_stddev
         self.structure = structure
         self.refit_every = refit_every
+        self.ties = ties
         self.seed = seed
+
+    def _controller(self, patterns: Any = None) -> Any:
+        from mlnlite.instruct.sorter.controller import Algorithm2
+
+        return Algorithm2(
+            n_train=self.n_train, models=self.models, confidence=self.confidence,
+            temperature=self.temperature, scale=self.scale, prior_stddev=self.prior_stddev,
+            structure=self.structure, ties=self.ties, ask_threshold=self.ask_threshold,
+            ask_budget=self.ask_budget, refit_every=self.refit_every, patterns=patterns,
+        )  # fmt: skip
 
     def _validate(self) -> None:
         o = "SorterIFLearner"
-        ok = set(self.models) <= set(MODEL_NAMES) and len(set(self.models)) == len(self.models)
-        check_param("models", o, self.models, ok, f"a subset of {MODEL_NAMES}")
-        ok = self.confidence in CONFIDENCES
-        check_param("confidence", o, self.confidence, ok, f"one of {CONFIDENCES}")
-        ok = self.structure in STRUCTURES
-        check_param("structure", o, self.structure, ok, f"one of {STRUCTURES}")
-        ok = isinstance(self.n_train, int) and self.n_train >= 0
-        check_param("n_train", o, self.n_train, ok, "an int in the range [0, inf)")
-        ok = (not self.models) or self.n_train >= 1 or self.ask_threshold is not None
-        check_param("n_train", o, self.n_train, ok, "at least 1 when models are learned")
         for name, lo, hi in (("alpha", 0.0, 1.0), ("epsilon", -1e-12, 1.0)):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and lo < v <= hi
             check_param(name, o, v, ok, f"a float in the range ({max(lo, 0):g}, {hi:g}]")
-        for name in ("temperature", "scale"):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and v > 0
-            check_param(name, o, v, ok, "a float in the range (0, inf)")
-        t = self.ask_threshold
-        ok = t is None or (isinstance(t, (int, float)) and 0.0 <= t <= 1.0)
-        check_param("ask_threshold", o, t, ok, "None or a float in the range [0, 1]")
-        ok = isinstance(self.ask_budget, int) and self.ask_budget >= 0
-        check_param("ask_budget", o, self.ask_budget, ok, "an int in the range [0, inf)")
+        self._controller().validate(o)
 
     # ------------------------------------------------------------------ fitting
     def fit(
@@ -216,12 +223,12 @@ class SorterIFLearner:
         check_param("n_episodes", "SorterIFLearner.fit", n_episodes, ok, "an int in [0, inf)")
         ok = isinstance(noise, (int, float)) and 0.0 <= noise < 1.0
         check_param("noise", "SorterIFLearner.fit", noise, ok, "a float in the range [0, 1)")
-        instructor = instructor if instructor is not None else OptimalInstructor(base)
+        from mlnlite.instruct.qlearning import SMDPQLearner
+
+        inner = instructor if instructor is not None else OptimalInstructor(base)
         ss = np.random.SeedSequence(self.seed)
-        rng = np.random.default_rng(ss.spawn(1)[0])
         if env_seed is None:
             env_seed = int(ss.generate_state(1)[0])
-        base.reset(seed=env_seed)
         st = np.full((1, 7), -1, dtype=np.int64) if starts is None else np.asarray(starts)
         st = st.astype(np.int64)
         if st.ndim != 2 or st.shape[0] == 0 or st.shape[1] != 7:
@@ -233,159 +240,53 @@ class SorterIFLearner:
             )
         patterns = start_patterns(base, None if starts is None else st)
         self.patterns_ = patterns
-        ii, ins_opt, ins_ent = instructor.table(patterns)
-        self._instructor_name = instructor.name
-        kern = base.kernels
-        proj = base.projection()
-        cfg = np.zeros(kn.CFG_SIZE)
-        cfg[kn.C_EPS], cfg[kn.C_ALPHA], cfg[kn.C_BETA] = self.epsilon, self.alpha, self.var_decay
-        cfg[kn.C_TEMP], cfg[kn.C_SCALE], cfg[kn.C_QINIT] = self.temperature, self.scale, self.q_init
-        cfg[kn.C_GAMMA], cfg[kn.C_NOISE] = kern.gamma, noise
-        cfg[kn.C_ASK] = -1.0 if self.ask_threshold is None else self.ask_threshold
-        cfg[kn.C_CONF] = CONF_CODE[self.confidence]
-        cfg[kn.C_USE_PI] = float("pi" in self.models)
-        cfg[kn.C_USE_PHI] = float("phi" in self.models)
-        cfg[kn.C_NCOL], cfg[kn.C_MAXSTEPS] = base.n_colors, kern.max_steps
-        cfg[kn.C_NTRAIN], cfg[kn.C_BUDGET] = self.n_train, self.ask_budget
-        cfg[kn.C_REFIT] = float(bool(self.models) and self.ask_threshold is not None)
-        index = qk.new_index()
-        cap = 4096
-        keys = np.zeros(cap, dtype=np.int64)
-        meta = np.zeros(1, dtype=np.int64)
-        q = np.full((cap, 8), float(self.q_init))
-        qn = np.zeros((cap, 8), dtype=np.int64)
-        qmean, qvar = np.full((cap, 8), float(self.q_init)), np.zeros((cap, 8))
-        red = 6 * 6 * 4 * base.n_colors * 2
-        qp = np.full((red, 8), float(self.q_init))
-        qpn = np.zeros((red, 8), dtype=np.int64)
-        qpmean, qpvar = np.full((red, 8), float(self.q_init)), np.zeros((red, 8))
-        rel = np.zeros((2, 8, 2))
-        n_buf = self.n_train * kern.max_steps + self.ask_budget
-        buf_state = np.zeros((max(n_buf, 1), N_OBS), dtype=np.int64)
-        buf_ent = np.zeros(max(n_buf, 1), dtype=np.int64)
-        buf_ep = np.zeros((max(n_buf, 1), 2), dtype=np.int64)  # episode, decision
-        buf_meta = np.zeros(2, dtype=np.int64)
-        out = {k: np.zeros(n_episodes) for k in ("return", "disc_return", "steps", "time", "wrong")}
-        out_src = np.zeros((n_episodes, len(SOURCES)), dtype=np.int64)
-        out_conf = np.zeros((n_episodes, 3))
-        self.mln_ = None
-        mi = qk.new_index()
-        pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
-        self.refits_ = 0
-        fitted_on = 0
-        ep = 0
-        while ep < n_episodes:
-            stop = n_episodes
-            if self.models and ep < self.n_train:
-                stop = min(n_episodes, self.n_train)
-            elif self.models and buf_meta[0] > fitted_on and (
-                fitted_on == 0
-                or buf_meta[0] - fitted_on >= self.refit_every
-                or buf_meta[1] >= self.ask_budget
-            ):
-                mi, pi_tab, att_tab = self._fit_models(buf_state, buf_ent, buf_meta, patterns)
-                fitted_on = int(buf_meta[0])
-                self.refits_ += 1
-            elif self.models and buf_meta[0] == 0:
-                raise MLNValueError("No instructions were given: the MLN models cannot be learned.")
-            nxt = kn.run_if_episodes(
-                kern.params,
-                st,
-                base._state,
-                base.np_random,
-                rng,
-                cfg,
-                proj.columns,
-                proj.multipliers,
-                index,
-                keys,
-                meta,
-                q,
-                qn,
-                qmean,
-                qvar,
-                qp,
-                qpn,
-                qpmean,
-                qpvar,
-                mi,
-                pi_tab,
-                att_tab,
-                rel,
-                ii,
-                ins_opt,
-                ins_ent,
-                buf_state,
-                buf_ent,
-                buf_ep,
-                buf_meta,
-                ep,
-                stop,
-                out["return"],
-                out["disc_return"],
-                out["steps"],
-                out["time"],
-                out["wrong"],
-                out_src,
-                out_conf,
-            )
-            if nxt == ep or meta[0] + kern.max_steps + 1 > q.shape[0]:
-                cap2 = 2 * q.shape[0] + kern.max_steps
-                grow = cap2 - q.shape[0]
-                keys = np.concatenate([keys, np.zeros(grow, dtype=np.int64)])
-                q = np.concatenate([q, np.full((grow, 8), float(self.q_init))])
-                qn = np.concatenate([qn, np.zeros((grow, 8), dtype=np.int64)])
-                qmean = np.concatenate([qmean, np.full((grow, 8), float(self.q_init))])
-                qvar = np.concatenate([qvar, np.zeros((grow, 8))])
-            if progress is not None and nxt > ep:
-                progress(nxt - ep)
-            ep = nxt
-        if self.models and self.mln_ is None and buf_meta[0] > 0:
-            self._fit_models(buf_state, buf_ent, buf_meta, patterns)
-        base._done = True
-        self.history_ = dict(out)
-        self.history_["sources"] = out_src
-        self.history_["confidence"] = out_conf
-        self.q_, self.counts_, self._index, self._meta = q, qn, index, meta
-        self.q_mean_, self.q_var_ = qmean, qvar
-        self.q_reduced_ = qp
-        self._reduced = (qp, qpn, qpmean, qpvar)
-        self.reliability_ = rel
-        self._proj = proj
+        # The instructor's own noise applies where the fit gives none.
+        p = float(noise) if noise > 0.0 else float(getattr(inner, "noise", 0.0))
+        budget = self.ask_budget if self.ask_threshold is not None else 0
+        # The oracle's table lives in this instructor only; the core loop lets go of
+        # it once its schedule (the training period, the asked budget) is over.
+        scheduled = ScheduledPointing(inner, patterns, cutoff=self.n_train, ask_budget=budget,
+                                      noise=p)  # fmt: skip
+        ctl = self._controller(patterns)
+        core = SMDPQLearner(
+            alpha=self.alpha, epsilon=self.epsilon, q_init=self.q_init,
+            var_decay=self.var_decay, seed=self.seed,
+        )  # fmt: skip
+        core.fit(base, int(n_episodes), starts=st, env_seed=env_seed, controller=ctl,
+                 instructor=scheduled, progress=progress)  # fmt: skip
+        del scheduled
+        if self.models and ctl.mln_ is None and len(core.instructions_) > 0:
+            ctl.fit_models(core)  # fewer episodes than the training period
+        h = core.history_
+        self.history_ = {k: h[k].copy() for k in ("return", "disc_return", "steps", "time")}
+        self.history_["wrong"] = h["wrong"].copy()
+        self.history_["sources"] = np.column_stack(
+            [h[f"src_{s}"] for s in SOURCES]
+        ).astype(np.int64).reshape(-1, len(SOURCES))
+        self.history_["confidence"] = np.column_stack(
+            [h[f"conf_{m}"] for m in ("pi", "phi", "q")]
+        ).reshape(-1, 3)
+        self.learner_, self.controller_ = core, ctl
+        self.mln_ = ctl.mln_
+        self.refits_ = ctl.refits_
+        self.q_, self.counts_ = core.q_, core.counts_
+        self.q_mean_, self.q_var_ = core.q_mean_, core.q_var_
+        self._index, self._meta = core._index, core._meta
+        self._reduced = ctl.q_reduced_
+        self.q_reduced_ = self._reduced[0]
+        self.reliability_ = ctl.reliability_
+        self._proj = core.projection_
         self._n_colors = base.n_colors
-        n = int(buf_meta[0])
+        ds = core.instructions_
         self.instructions_ = [
             Instruction(
-                self._instructor_name,
-                int(buf_ep[i, 0]),
-                int(buf_ep[i, 1]),
-                tuple(buf_state[i].tolist()),
-                option=pi_reading(buf_state[i], int(buf_ent[i])),
-                projection=phi_reading(int(buf_ent[i])),
-            )
-            for i in range(n)
+                ins.source, ins.episode, ins.decision, ins.state, option=ins.option,
+                projection=phi_reading(gesture_for_option(np.asarray(ins.state), ins.option)),
+            )  # fmt: skip
+            for ins in ds
         ]
-        self.n_asked_ = int(buf_meta[1])
+        self.n_asked_ = ctl.n_asked_
         return self
-
-    def _fit_models(self, buf_state, buf_ent, buf_meta, patterns):
-        from domains.sorter import BOTAT, DROP, PICKUP
-
-        n = int(buf_meta[0])
-        states = [buf_state[i] for i in range(n)]
-        ents = [int(buf_ent[i]) for i in range(n)]
-        opts = [
-            (PICKUP if e < 3 else DROP) if int(s[BOTAT]) == e else 2 + e
-            for s, e in zip(states, ents, strict=True)
-        ]
-        mln = _cached_fit(states, opts, ents, self.prior_stddev, self.structure)
-        mln.compile(patterns)
-        self.mln_ = mln
-        index, pi_tab, att_tab = mln.tables()
-        mi = qk.new_index()
-        for k, r in index.items():
-            mi[k] = r
-        return mi, pi_tab, att_tab
 
     # --------------------------------------------------------------- predicting
     def q_values(self, obs: np.ndarray) -> np.ndarray:
@@ -426,6 +327,7 @@ class SorterIFLearner:
         cfg[kn.C_USE_PI] = float("pi" in self.models)
         cfg[kn.C_USE_PHI] = float("phi" in self.models)
         cfg[kn.C_NCOL] = self._n_colors
+        cfg[kn.C_TIES] = float(self.ties == "models")
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:
@@ -462,7 +364,7 @@ class SorterIFLearner:
 _FIT_CACHE: dict[tuple[Any, ...], SorterMLN] = {}
 
 
-def _cached_fit(states, opts, ents, prior_stddev, structure="templates") -> SorterMLN:
+def cached_fit(states, opts, ents, prior_stddev, structure="templates") -> SorterMLN:
     """Fit (or reuse, within a process) the MLNs for one set of instructions.
 
     Experiment 1's runs all see the same six instructed episodes (one start, a
