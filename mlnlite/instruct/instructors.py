@@ -78,13 +78,16 @@ class Instructor(Protocol):
 @numba.njit(cache=True)
 def _policy_instruct(ins, obs, key, ep, k, asked, rng):  # type: ignore[no-untyped-def]
     """Kernel of :class:`PolicyInstructor` (the same draws as its ``instruct``)."""
-    table, par = ins
+    table, par, answered = ins
     zeta, cutoff, noise, answers, n_act = par[0], par[1], par[2], par[3], int(par[4])
     if ep >= cutoff:
         return -1
-    # A request is answered without a draw; otherwise one draw decides.
-    if not (asked and answers > 0.0) and (zeta <= 0.0 or rng.random() >= zeta):
+    # A request is answered without a draw (within the budget); otherwise one draw decides.
+    request = asked and answers > 0.0 and answered[0] < par[5]
+    if not request and (zeta <= 0.0 or rng.random() >= zeta):
         return -1
+    if request:
+        answered[0] += 1
     a = table[key]
     if noise > 0.0 and rng.random() < noise:
         j = min(int(rng.random() * (n_act - 1)), n_act - 2)
@@ -122,6 +125,9 @@ class PolicyInstructor:
     answers_requests : bool
         Whether a request for help (``asked=True``) is always answered (before
         the cut-off); with ``zeta = 0`` the instructor then speaks only when asked.
+    ask_budget : int, optional
+        Most requests answered over the instructor's life (None: no limit);
+        once it is spent a request is treated as no request.
     n_options : int
         Number of options (needed to draw a wrong one).
     name : str
@@ -136,6 +142,7 @@ class PolicyInstructor:
         cutoff: int | None = None,
         noise: float = 0.0,
         answers_requests: bool = True,
+        ask_budget: int | None = None,
         n_options: int,
         name: str = "policy",
     ) -> None:
@@ -148,6 +155,8 @@ class PolicyInstructor:
         check_param("noise", o, noise, ok, "a float in the range [0, 1]")
         ok = isinstance(n_options, (int, np.integer)) and n_options >= 1
         check_param("n_options", o, n_options, ok, "an int in the range [1, inf)")
+        ok = ask_budget is None or (isinstance(ask_budget, (int, np.integer)) and ask_budget >= 0)
+        check_param("ask_budget", o, ask_budget, ok, "None or an int in the range [0, inf)")
         if noise > 0 and n_options < 2:
             raise MLNValueError(f"A noisy {o} needs at least two options.")
         self.policy = policy
@@ -157,10 +166,23 @@ class PolicyInstructor:
         self.answers_requests = bool(answers_requests)
         self.n_options = int(n_options)
         self.name = name
+        self.ask_budget = ask_budget
+        # Requests answered so far: shared by the Python and the compiled form.
+        self._answered = np.zeros(1, dtype=np.int64)
+
+    def _answers_request(self) -> bool:
+        budget = math.inf if self.ask_budget is None else self.ask_budget
+        return self.answers_requests and int(self._answered[0]) < budget
 
     def exhausted(self, episode: int) -> bool:
-        """Return True from the cut-off on (requests go unanswered too: the schedule)."""
-        return self.cutoff is not None and episode >= self.cutoff
+        """Return True when nothing more will be said.
+
+        From the cut-off on, or when it never speaks unasked (``zeta = 0``) and
+        has no request left to answer.
+        """
+        if self.cutoff is not None and episode >= self.cutoff:
+            return True
+        return self.zeta <= 0.0 and not self._answers_request()
 
     def instruct(
         self,
@@ -173,10 +195,11 @@ class PolicyInstructor:
         """Return an instruction (see the class docstring for when), or None."""
         if self.cutoff is not None and episode >= self.cutoff:
             return None
-        if not (asked and self.answers_requests) and (
-            self.zeta <= 0.0 or rng.random() >= self.zeta
-        ):
+        request = asked and self._answers_request()
+        if not request and (self.zeta <= 0.0 or rng.random() >= self.zeta):
             return None
+        if request:
+            self._answered[0] += 1
         a = int(self.policy(obs))
         if self.noise > 0.0 and rng.random() < self.noise:
             j = min(int(rng.random() * (self.n_options - 1)), self.n_options - 2)
@@ -193,10 +216,12 @@ class PolicyInstructor:
         if table is None:
             return None
         cut = math.inf if self.cutoff is None else float(self.cutoff)
+        budget = math.inf if self.ask_budget is None else float(self.ask_budget)
         par = np.array(
-            [self.zeta, cut, self.noise, float(self.answers_requests), float(self.n_options)]
-        )
-        return _policy_instruct, (table, par)
+            [self.zeta, cut, self.noise, float(self.answers_requests), float(self.n_options),
+             budget]
+        )  # fmt: skip
+        return _policy_instruct, (table, par, self._answered)
 
 
 class OptimalInstructor(PolicyInstructor):

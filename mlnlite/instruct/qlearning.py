@@ -272,6 +272,7 @@ class SMDPQLearner:
             if starts is not None:
                 raise MLNValueError("'starts' needs a domain env run by the compiled kernels.")
             self._run_python(env, n_episodes, progress, env_seed, out)
+        self._instructor_done(self._ep_off + n_episodes)  # let go of a spent instructor
         out["instructions"] = self.instructions_.per_episode(self._ep_off + n_episodes)[
             self._ep_off :
         ].astype(np.float64)

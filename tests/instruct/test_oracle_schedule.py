@@ -13,6 +13,8 @@ from domains.sorter import SorterEnv
 from domains.transporter import TransporterEnv
 from mlnlite.instruct import OptimalInstructor, SMDPQLearner
 from mlnlite.instruct.arbitration import Algorithm1
+from mlnlite.instruct.control import FollowInstructions
+from mlnlite.instruct.instructors import PolicyInstructor
 from mlnlite.instruct.sorter import SorterIFLearner
 from mlnlite.instruct.sorter.instructors import OptimalInstructor as SorterOptimal
 from mlnlite.instruct.sorter.instructors import ScheduledPointing
@@ -101,3 +103,28 @@ def test_an_optimal_instructor_says_when_it_is_exhausted():
     ins = OptimalInstructor(sol.best_option, zeta=1.0, cutoff=3, n_options=3)
     assert not ins.exhausted(2) and ins.exhausted(3)
     assert not OptimalInstructor(sol.best_option, zeta=1.0, n_options=3).exhausted(10**6)
+
+
+@numba.njit(cache=True)
+def _ask_always(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
+    return True
+
+
+class AskAlways(FollowInstructions):
+    """Follows instructions and asks for help at every decision point."""
+
+    def compiled(self):
+        c = super().compiled()
+        return c._replace(ask=_ask_always)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_request_budget_bounds_the_answers_and_then_the_instructor_is_let_go(compiled):
+    sol = transporter_value_iteration()
+    ins = PolicyInstructor(sol.best_option, zeta=0.0, ask_budget=5, n_options=3)
+    learner = SMDPQLearner(seed=1).fit(
+        TransporterEnv(), 6, controller=AskAlways(), instructor=ins, compiled=compiled
+    )
+    assert len(learner.instructions_) == 5 and ins.exhausted(0)
+    assert learner.history_["requests"].sum() == learner.history_["steps"].sum()
+    assert learner.instructor_ is None
