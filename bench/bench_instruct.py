@@ -10,9 +10,10 @@ Run: ``.venv/bin/python bench/bench_instruct.py`` (about a minute on 2 cores).
   controller through ``env.step``), in one process, and of the compiled loop
   with the model checked by Q (``ModelCheckedByQ``).
 
-``python bench/bench_instruct.py loop`` measures only the one loop (issue 23): the
-numba compile time of a worker (a fresh process with an empty numba cache:
-the first small fit of Algorithm 1 on the Transporter and of Algorithm 2 on
+``python bench/bench_instruct.py loop [--compile-only]`` measures only the one
+loop (issue 23): the numba compile time of a worker (a fresh process with an
+empty numba cache, then a second one with the cache the first left: the first
+small fit of Algorithm 1 on the Transporter and of Algorithm 2 on
 the Sorter), the per-decision time on the Transporter, and Algorithm 2's
 decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
 MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
@@ -104,18 +105,25 @@ print(t1 - t0, t2 - t1, t4 - t3)
 """
 
 
-def _compile_times() -> tuple[float, float, float]:
+def _compile_times() -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Return (imports, Transporter fit, Sorter fit) seconds of a fresh worker, twice.
+
+    First with an empty numba cache, then with the cache the first one left (a
+    pool's later workers).
+    """
     import os
     import subprocess
     import sys
     import tempfile
 
+    out = []
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        res = subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
-                             capture_output=True, text=True)  # fmt: skip
-    imp, tr, so = (float(v) for v in res.stdout.split()[-3:])
-    return imp, tr, so
+        for _ in range(2):
+            res = subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
+                                 capture_output=True, text=True)  # fmt: skip
+            out.append(tuple(float(v) for v in res.stdout.split()[-3:]))
+    return out[0], out[1]
 
 
 def _sorter_rates() -> dict[str, float]:
@@ -138,13 +146,17 @@ def _sorter_rates() -> dict[str, float]:
 def loop_main() -> None:
     """Print the one loop's figures (compile time, per decision, Sorter decisions/s)."""
     import os
+    import sys
 
-    imp, tr, so = _compile_times()
+    cold, warm = _compile_times()
     print(f"load average {os.getloadavg()[0]:.2f}")
-    print(
-        f"compile, fresh worker, empty numba cache: imports + value iteration {imp:.2f} s; "
-        f"first Transporter Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s"
-    )
+    for label, (imp, tr, so) in (("empty numba cache", cold), ("warm numba cache", warm)):
+        print(
+            f"fresh worker, {label}: imports + value iteration {imp:.2f} s; first Transporter "
+            f"Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s"
+        )
+    if "--compile-only" in sys.argv:
+        return
     fast, _ = _per_decision()
     print(f"per decision, Transporter, Algorithm 1, compiled loop: {fast * 1e6:.2f} us")
     for name, rate in _sorter_rates().items():
@@ -182,4 +194,4 @@ def main() -> None:
 if __name__ == "__main__":
     import sys
 
-    loop_main() if sys.argv[1:] == ["loop"] else main()
+    loop_main() if sys.argv[1:2] == ["loop"] else main()

@@ -192,7 +192,7 @@ class Projections(NamedTuple):
 
 
 class LoopConfig(NamedTuple):
-    """The learner's constants and which episodes to run."""
+    """The learner's constants, whether an instructor is consulted, which episodes to run."""
 
     alpha: float
     eps: float
@@ -201,6 +201,7 @@ class LoopConfig(NamedTuple):
     q_init: float
     max_steps: int
     first_reset: bool
+    instruct: bool
     ep0: int
     ep1: int
     ep_off: int
@@ -306,7 +307,7 @@ def run_controlled(
             asked = ask_k(cs, obs, fkey, row, q, n, mean, var, ds.states, ds.options, m, e, k)
             if asked:
                 out.req[ep] += 1
-            instr = instruct_k(ins, obs, fkey, e, k, asked, irng)
+            instr = instruct_k(ins, obs, fkey, e, k, asked, irng) if cfg.instruct else -1
             if instr >= 0:
                 ds.episodes[m] = e
                 ds.decisions[m] = k

@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from numba.typed import Dict
 
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
@@ -47,6 +48,20 @@ HISTORY_KEYS = (
     "requests",
     "instructions",
 )
+
+
+def _blank(arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+    """Return empty arrays (and maps) of the same types: an instructor's state, emptied."""
+    out: list[Any] = []
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            out.append(np.zeros((0,) * a.ndim, dtype=a.dtype))
+        elif isinstance(a, Dict):
+            t = a._dict_type
+            out.append(Dict.empty(key_type=t.key_type, value_type=t.value_type))
+        else:
+            out.append(a)
+    return tuple(out)
 
 
 def _is_kernel_env(env: Any) -> bool:
@@ -325,15 +340,18 @@ class SMDPQLearner:
         while ep < n_ep:
             stop = min(n_ep, ep + chunk, self._schedule_break(ep))
             ctl_py.between_episodes(self, self._ep_off + ep)
-            if self._instructor_done(self._ep_off + ep):
-                ins_k = (qk.no_instruct, (np.zeros(1, dtype=np.int64),))
+            consult = not self._instructor_done(self._ep_off + ep)
+            if not consult:
+                # Same kernel types (no recompilation), none of the oracle's arrays.
+                ins_k = (ins_k[0], _blank(ins_k[1]))
             ctl = ctl_py.compiled()
             ds.reserve(kern.max_steps + 1)
             tab = qk.QTable(self._index, self._keys, self._meta, self.q_, self.counts_,
                             self.q_mean_, self.q_var_)  # fmt: skip
             cfg = qk.LoopConfig(
                 float(self.alpha), float(self.epsilon), float(self.var_decay), self.gamma_,
-                float(self.q_init), int(kern.max_steps), first_reset, ep, stop, self._ep_off,
+                float(self.q_init), int(kern.max_steps), first_reset, consult, ep, stop,
+                self._ep_off,
             )  # fmt: skip
             dsa = qk.Dataset(ds.episodes, ds.decisions, ds.options, ds.states, ds.meta)
             nxt = qk.run_controlled(
