@@ -17,7 +17,7 @@
   writes them as PNGs and a GIF.
 * :func:`run` -- episodes on the robot env of SMDP-Q that follows the instructions
   (:class:`mlnlite.instruct.control.FollowInstructions`), or of thesis Algorithm 2
-  (:class:`mlnlite.instruct.sorter.controller.Algorithm2`, unchanged): instructed
+  (:class:`mlnlite.instruct.sorter.controller.Algorithm2`, the experiments' own): instructed
   training episodes, then the pi-MLN, the Phi-MLN and the Q-learner compete.
 """
 

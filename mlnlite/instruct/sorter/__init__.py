@@ -3,11 +3,14 @@
 * :mod:`.gestures` -- a pointing gesture's pi reading (an option) and Phi reading
   (a projection relative to the pointed entity); a gesture is the core's
   :class:`mlnlite.instruct.instructions.Instruction` with both readings.
-* :mod:`.instructors` -- optimal, noisy and oblivious instructors.
+* :mod:`.instructors` -- optimal, noisy and oblivious instructors, and
+  :class:`~.instructors.ScheduledPointing`, one in the core protocol with a schedule.
 * :mod:`.mln_models` -- the pi- and Phi-models as MLNs learned and queried with
   mlnlite, compiled into lookups.
 * :mod:`.confidence` -- eq. 4.1 and the calibrated confidence.
-* :mod:`.learner` -- Algorithm 2 (:class:`SorterIFLearner`).
+* :mod:`.controller` -- Algorithm 2, the one implementation: a controller of the
+  core loop (:mod:`._kernels`, its compiled hooks); :mod:`.learner` -- its
+  fit/predict front :class:`SorterIFLearner`.
 * :mod:`.experiments` -- ``sorter-main``, ``sorter-if-exp1``, ``sorter-if-exp2`` and
   the beyond-the-thesis experiments; :mod:`.interactive` -- a person instructs.
 """
