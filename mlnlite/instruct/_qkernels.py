@@ -42,14 +42,45 @@ def state_key(state: np.ndarray, cols: np.ndarray, mult: np.ndarray) -> int:
     return k
 
 
+# The row forms index the table in place (no row view): they run at every decision.
 @numba.njit(cache=True)
-def argmax_first(p: np.ndarray) -> int:
-    """Return the lowest index of a maximal entry of the vector ``p`` (no draw)."""
+def greedy(q: np.ndarray, row: int, rng: np.random.Generator) -> int:
+    """Return an option of maximal value in row ``row``, ties broken uniformly at random.
+
+    One draw from ``rng`` only when two or more options tie.
+    """
+    n_a = q.shape[1]
+    best = q[row, 0]
+    ties = 1
+    for a in range(1, n_a):
+        v = q[row, a]
+        if v > best:
+            best, ties = v, 1
+        elif v == best:
+            ties += 1
+    k = min(int(rng.random() * ties), ties - 1) if ties > 1 else 0
+    for a in range(n_a):
+        if q[row, a] == best:
+            if k == 0:
+                return a
+            k -= 1
+    return 0
+
+
+@numba.njit(cache=True)
+def first_argmax(q: np.ndarray, row: int) -> int:
+    """Return the lowest-index option of maximal value in row ``row``."""
     b = 0
-    for a in range(1, p.shape[0]):
-        if p[a] > p[b]:
+    for a in range(1, q.shape[1]):
+        if q[row, a] > q[row, b]:
             b = a
     return b
+
+
+@numba.njit(cache=True)
+def argmax_first(p: np.ndarray) -> int:
+    """Return the lowest index of a maximal entry of the (contiguous) vector ``p``; no draw."""
+    return first_argmax(p.reshape((1, p.shape[0])), 0)
 
 
 @numba.njit(cache=True)
@@ -58,34 +89,7 @@ def argmax_random(p: np.ndarray, rng: np.random.Generator) -> int:
 
     One draw from ``rng`` only when two or more entries tie.
     """
-    n_a = p.shape[0]
-    best = p[0]
-    ties = 1
-    for a in range(1, n_a):
-        v = p[a]
-        if v > best:
-            best, ties = v, 1
-        elif v == best:
-            ties += 1
-    k = min(int(rng.random() * ties), ties - 1) if ties > 1 else 0
-    for a in range(n_a):
-        if p[a] == best:
-            if k == 0:
-                return a
-            k -= 1
-    return 0
-
-
-@numba.njit(cache=True)
-def greedy(q: np.ndarray, row: int, rng: np.random.Generator) -> int:
-    """Return an option of maximal value in row ``row``, ties broken uniformly at random."""
-    return argmax_random(q[row], rng)
-
-
-@numba.njit(cache=True)
-def first_argmax(q: np.ndarray, row: int) -> int:
-    """Return the lowest-index option of maximal value in row ``row``."""
-    return argmax_first(q[row])
+    return greedy(p.reshape((1, p.shape[0])), 0, rng)
 
 
 @numba.njit(cache=True)
