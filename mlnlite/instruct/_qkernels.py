@@ -237,15 +237,6 @@ class Outputs(NamedTuple):
     ctl: np.ndarray
 
 
-@numba.njit(cache=True)
-def _row(tab: QTable, key: int, q_init: float) -> int:
-    r0 = tab.meta[0]
-    r = row_of(tab.index, tab.keys, tab.meta, key)
-    if r == r0:
-        _init_row(tab.q, r, q_init)
-    return r
-
-
 # Not cached: numba cannot match a cache entry for functions taking dispatchers
 # (the domain's, controller's and instructor's kernels) as arguments, so caching
 # would only pile up files. It compiles once per process and (domain, controller,
@@ -297,7 +288,11 @@ def run_controlled(
             reset_k(state, env.params, env.rng, env.starts[ep % env.starts.shape[0]])
         e = ep + cfg.ep_off
         start_k(cs, state[:n_obs], e)
-        row = _row(tab, state_key(state, proj.cols, proj.mult), cfg.q_init)
+        index, keys, meta = tab.index, tab.keys, tab.meta
+        r0 = meta[0]
+        row = row_of(index, keys, meta, state_key(state, proj.cols, proj.mult))
+        if row == r0:
+            _init_row(q, row, cfg.q_init)
         total = 0.0
         disc = 0.0
         g_acc = 1.0
@@ -334,7 +329,10 @@ def run_controlled(
             disc += g_acc * reward
             g = cfg.gamma**tau
             g_acc *= g
-            nxt = _row(tab, state_key(state, proj.cols, proj.mult), cfg.q_init)
+            r0 = meta[0]
+            nxt = row_of(index, keys, meta, state_key(state, proj.cols, proj.mult))
+            if nxt == r0:
+                _init_row(q, nxt, cfg.q_init)
             update(q, n, mean, var, row, a, reward, g, nxt, term, cfg.alpha, cfg.beta)
             observe_k(cs, prev, a, src, reward, tau, state[:n_obs], term, e, k - 1)
             row = nxt
