@@ -27,7 +27,8 @@ ALLOWED = {
 # Inside logic, clause generation points one way.
 LOGIC_ALLOWED = {
     "syntax": set(),
-    "database": set(),
+    "database": {"tables"},
+    "tables": set(),
     "model": {"syntax", "database"},
     "cnf": {"syntax", "database", "model"},
 }

@@ -63,10 +63,19 @@ def load_model(args: Any) -> MLN:
 
 
 def load_evidence(args: Any, mln: MLN) -> Database:
-    """Read the ``-e`` files into one database (later files override earlier atoms)."""
+    """Read the ``-e`` files into one database (later files override earlier atoms).
+
+    Each is a ``.db`` file, a DuckDB file (``.duckdb``) or a folder of
+    Parquet/CSV tables (:mod:`mlnlite.io.tables`).
+    """
     db = Database(source=args.e or "<no evidence>")
     for path in split_list(args.e or ""):
-        part = read_db(Path(path), mln)
+        if _is_table_evidence(path):
+            from mlnlite.io.tables import read_table_evidence
+
+            part = read_table_evidence(path, mln)
+        else:
+            part = read_db(Path(path), mln)
         for pred, table in part.atoms.items():
             for a, v in table.items():
                 db.set(pred, a, v)
@@ -76,6 +85,11 @@ def load_evidence(args: Any, mln: MLN) -> Database:
             db.type_constants.setdefault(t, []).extend(consts)
         db.warnings.extend(part.warnings)
     return db
+
+
+def _is_table_evidence(path: str) -> bool:
+    p = Path(path)
+    return p.is_dir() or p.suffix.lower() in (".duckdb", ".ddb")
 
 
 def check_output_path(path: str, flag: str) -> Path:

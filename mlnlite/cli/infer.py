@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
             _say(f"the evidence alone breaks {ans.evidence_hard_groundings_broken:,.0f} hard "
                  "groundings (--break-hard)")
         rows = query_values(ans.atoms, res.state.astype(float))
-        n = write_result(args.r, rows, "true" if args.m else "all")
+        n = _write(args.r, rows, "true" if args.m else "all", write_result)
         interrupted = bool(res.stats.get("interrupted"))
         status = f"lower bound {res.lower_bound:,.4f}, " + (
             "proved optimal" if res.optimal else f"gap {res.gap:,.4f}: not proved optimal"
@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
             )
         marg = ans.marginals
         rows = query_values(ans.network, marg.probabilities)
-        n = write_result(args.r, rows, "marginal")
+        n = _write(args.r, rows, "marginal", write_result)
         interrupted = bool(marg.stats.get("interrupted"))
         _say(_sampling_summary(sampler, marg.stats))
         t_ground, t_inf = ans.grounding_seconds, ans.inference_seconds
@@ -244,6 +244,15 @@ def run(args: argparse.Namespace) -> int:
         f"{time.perf_counter() - t0:.2f} s"
     )
     return 130 if interrupted else 0
+
+
+def _write(path: str, rows: list, mode: str, write_result: Any) -> int:
+    """Write ``.result`` text, or a table for ``-r out.parquet`` / ``out.csv``."""
+    if Path(path).suffix.lower() in (".parquet", ".csv"):
+        from mlnlite.io.tables import write_result_table
+
+        return write_result_table(path, rows, mode)
+    return write_result(path, rows, mode)
 
 
 def _sampling_summary(sampler: str, stats: dict[str, Any]) -> str:

@@ -36,6 +36,14 @@ class MapResult:
     optimal: bool
     stats: dict[str, object] = field(default_factory=dict)
 
+    def to_frame(self, network: object) -> object:
+        """Return the query atoms' values (0/1) as a pandas DataFrame.
+
+        Columns ``atom``, ``predicate``, ``a1 ..``, ``value``; ``network`` is the
+        one the state belongs to.
+        """
+        return _frame(network, self.state.astype(float))
+
     @property
     def relative_gap(self) -> float:
         """``gap / max(cost, 1e-12)``; 0 for an optimal state."""
@@ -62,3 +70,31 @@ class Marginals:
     probabilities: np.ndarray
     stats: dict[str, object] = field(default_factory=dict)
     r_hat: np.ndarray | None = None
+
+    def to_frame(self, network: object) -> object:
+        """Return the query atoms' probabilities as a pandas DataFrame.
+
+        Columns ``atom``, ``predicate``, ``a1 ..``, ``value``; ``network`` is the
+        one sampled.
+        """
+        return _frame(network, self.probabilities)
+
+
+def _frame(network: object, values: np.ndarray) -> object:
+    """Return one row per query atom (fixed ones included) as a DataFrame."""
+    import pandas as pd
+
+    from mlnlite.grounding.network import query_values
+
+    rows = query_values(network, values)  # type: ignore[arg-type]
+    preds, args = [], []
+    for text, _ in rows:
+        name, _, rest = text.partition("(")
+        preds.append(name)
+        args.append(rest.rstrip(")").split(",") if rest else [])
+    width = max((len(a) for a in args), default=0)
+    data: dict[str, object] = {"atom": [r[0] for r in rows], "predicate": preds}
+    for j in range(width):
+        data[f"a{j + 1}"] = [a[j] if j < len(a) else None for a in args]
+    data["value"] = np.array([r[1] for r in rows], dtype=np.float64)
+    return pd.DataFrame(data)

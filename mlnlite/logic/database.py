@@ -7,7 +7,9 @@ lives here, below every layer that uses it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass
@@ -38,3 +40,29 @@ class Database:
     def n_atoms(self) -> int:
         """Number of atoms the database mentions."""
         return sum(len(v) for v in self.atoms.values())
+
+    # ------------------------------------------------------------ tables
+    @classmethod
+    def from_frames(
+        cls, frames: Mapping[str, Any], mln: Any, source: str = "<tables>"
+    ) -> Database:
+        """Return the evidence of ``{predicate: table}`` (DataFrames, Arrow tables, dicts).
+
+        See :mod:`mlnlite.logic.tables` for the table form and its checks.
+        """
+        from mlnlite.logic.tables import database_from_frames
+
+        return database_from_frames(frames, mln, cls, source)
+
+    @classmethod
+    def from_duckdb(cls, path_or_connection: Any, mln: Any) -> Database:
+        """Return the evidence in a DuckDB file or connection (tables named after predicates)."""
+        from mlnlite.logic.tables import database_from_duckdb
+
+        return database_from_duckdb(path_or_connection, mln, cls)
+
+    def to_frames(self, mln: Any | None = None) -> dict[str, Any]:
+        """Return ``{predicate: DataFrame}`` with argument columns and a ``truth`` column."""
+        from mlnlite.logic.tables import database_to_frames
+
+        return database_to_frames(self, mln)

@@ -1,0 +1,128 @@
+"""Evidence files as tables (a DuckDB file, a folder of Parquet/CSV files) and result tables.
+
+* ``evidence.duckdb`` (or ``.ddb``): tables or views named after predicates.
+* a folder: one file per predicate, ``Pred.parquet`` or ``Pred.csv`` (with a
+  header row); a file naming no predicate is an error (a misspelt name would
+  otherwise drop its evidence silently).
+* anything else: an Alchemy ``.db`` file.
+
+The table form (argument columns, optional ``truth``) is
+:mod:`mlnlite.logic.tables`'s. Result tables (``-r out.parquet``/``.csv``)
+have one row per query atom: ``atom``, ``predicate``, ``a1 ..`` and ``value``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from mlnlite.errors import MLNEvidenceError, MLNFileError
+from mlnlite.logic.database import Database
+from mlnlite.logic.model import MLN
+from mlnlite.logic.tables import add_table
+
+DUCKDB_SUFFIXES = (".duckdb", ".ddb")
+TABLE_SUFFIXES = (".parquet", ".csv")
+
+
+def is_table_evidence(path: str | Path) -> bool:
+    """Return whether ``path`` is table evidence (a DuckDB file or a folder), not ``.db`` text."""
+    p = Path(path)
+    return p.is_dir() or p.suffix.lower() in DUCKDB_SUFFIXES
+
+
+def read_table_folder(path: str | Path, mln: MLN) -> Database:
+    """Read a folder of ``Pred.parquet`` / ``Pred.csv`` files into one database."""
+    folder = Path(path)
+    files = sorted(f for f in folder.iterdir() if f.suffix.lower() in TABLE_SUFFIXES)
+    if not files:
+        raise MLNFileError(
+            f"evidence folder {folder} holds no .parquet or .csv file",
+            suggestion="put one file per predicate in it, named after the predicate",
+        )
+    db = Database(source=str(folder))
+    by_lower = {p.lower(): p for p in mln.predicates}
+    for f in files:
+        pred = f.stem if f.stem in mln.predicates else by_lower.get(f.stem.lower())
+        if pred is None:
+            raise MLNEvidenceError(
+                f"{f}: the file names no predicate of the model",
+                suggestion=mln.suggest(f.stem) or "name each file after a declared predicate",
+            )
+        add_table(db, mln, pred, _read_file(f), str(f))
+    return db
+
+
+def _read_file(f: Path) -> object:
+    try:
+        if f.suffix.lower() == ".parquet":
+            import pyarrow.parquet as pq
+
+            return pq.read_table(f)
+        import pyarrow.csv as pcsv
+
+        return pcsv.read_csv(f)
+    except OSError as err:
+        raise MLNFileError(f"cannot read {f}: {err}") from None
+    except Exception as err:  # noqa: BLE001 - pyarrow's parse errors name the line
+        raise MLNEvidenceError(f"{f}: not a readable table ({err})") from None
+
+
+def read_table_evidence(path: str | Path, mln: MLN) -> Database:
+    """Read a DuckDB file or a folder of tables (see the module text)."""
+    p = Path(path)
+    if not p.exists():
+        raise MLNFileError(f"evidence {p} does not exist")
+    if p.is_dir():
+        return read_table_folder(p, mln)
+    try:
+        return Database.from_duckdb(str(p), mln)
+    except MLNEvidenceError:
+        raise
+    except Exception as err:  # noqa: BLE001 - duckdb's IOException and friends
+        raise MLNFileError(f"cannot read DuckDB file {p}: {err}") from None
+
+
+def write_result_table(path: str | Path, rows: list[tuple[str, float]], mode: str) -> int:
+    """Write ``(atom text, value)`` rows as a Parquet or CSV table; return the rows written.
+
+    ``mode`` is the ``.result`` mode: ``"true"`` keeps the true atoms only. The
+    file is written to a temporary name beside it and renamed, so a reader never
+    sees half a table.
+    """
+    import pyarrow as pa
+
+    if mode == "true":
+        rows = [r for r in rows if r[1] >= 0.5]
+    preds, args = [], []
+    for text, _ in rows:
+        name, _, rest = text.partition("(")
+        preds.append(name)
+        args.append(rest.rstrip(")").split(",") if rest else [])
+    width = max((len(a) for a in args), default=0)
+    data = {
+        "atom": pa.array([r[0] for r in rows], pa.string()),
+        "predicate": pa.array(preds, pa.string()),
+    }
+    for j in range(width):
+        data[f"a{j + 1}"] = pa.array([a[j] if j < len(a) else None for a in args], pa.string())
+    data["value"] = pa.array([float(r[1]) for r in rows], pa.float64())
+    table = pa.table(data)
+    out = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent or ".")
+    os.close(fd)
+    try:
+        if out.suffix.lower() == ".csv":
+            import pyarrow.csv as pcsv
+
+            pcsv.write_csv(table, tmp)
+        else:
+            import pyarrow.parquet as pq
+
+            pq.write_table(table, tmp)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return len(rows)
