@@ -44,6 +44,17 @@ def register(subparsers: Any) -> None:
         help=f"refuse above this estimate [{DEFAULT_MAX_CLAUSES:,}]",
     )
     add_memory_argument(p)
+    p.add_argument(
+        "--out", metavar="NET.mlnnet",
+        help="write the network to disk, memory-mapped (read by `infer --network`); with "
+        "--grounder duckdb it streams there, never whole in memory (no unit propagation)",
+    )
+    p.add_argument(
+        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
+        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
+        "memory budget]",
+    )
+    p.add_argument("--temp-dir", metavar="DIR", help="where DuckDB spills [system temp]")
     p.set_defaults(run=run)
 
 
@@ -62,6 +73,8 @@ def run(args: Any) -> int:
     db = load_evidence(args, mln)
     warn(mln.warnings + db.warnings)
     t_read = time.perf_counter() - t0
+    if args.out:
+        return _ground_out(args, mln, db, t_read)
     net = ground(
         mln,
         db,
@@ -75,6 +88,7 @@ def run(args: Any) -> int:
         on_estimate=lambda bound: print(
             f"grounding: at most {bound:,.0f} ground clauses (estimate)", file=sys.stderr
         ),
+        grounder=args.grounder,
     )
     n_comp, _ = component_labels(net)
     n_soft = net.n_clauses - net.n_hard
@@ -103,4 +117,43 @@ def run(args: Any) -> int:
             except OSError as e:
                 raise MLNFileError(f"cannot write {flag}: {e.strerror}") from None
             print(f"wrote {flag}")
+    return 0
+
+
+def _ground_out(args: Any, mln: Any, db: Any, t_read: float) -> int:
+    """``ground --out NET.mlnnet``: stream from DuckDB, or ground in memory and write."""
+    out = Path(args.out)
+    if out.exists() and not (out / "header.json").is_file():
+        raise MLNFileError(f"--out {out} exists and is not a network",
+                           suggestion="give a new name ending in .mlnnet")
+    check_output_path(str(out.parent / (out.name + ".check")), "--out")
+    from mlnlite.grounding.network_file import open_network, write_network
+    from mlnlite.grounding.sql import choose_grounder, ground_to_disk
+
+    q, cw, ow = split_list(args.q), split_list(args.cw), split_list(args.ow)
+    grounder = args.grounder
+    if grounder == "auto":
+        grounder = choose_grounder(mln, db, q, cw, ow, open_unmentioned=args.open_unmentioned,
+                                   max_memory=args.max_memory)
+    t0 = time.perf_counter()
+    if grounder == "duckdb":
+        ground_to_disk(mln, db, out, q, cw, ow, open_unmentioned=args.open_unmentioned,
+                       max_memory=args.max_memory, temp_dir=args.temp_dir)
+    else:
+        from mlnlite.grounding import ground
+
+        net = ground(mln, db, q, cw, ow, max_clauses=args.max_clauses,
+                     max_memory=args.max_memory, open_unmentioned=args.open_unmentioned)
+        write_network(net, out)
+        del net
+    t_ground = time.perf_counter() - t0
+    net = open_network(out)
+    print(f"ground atoms:      {net.n_atoms:,} ({int(net.is_query.sum()):,} query)")
+    print(f"ground clauses:    {net.n_clauses:,} ({net.n_clauses - net.n_hard:,} soft, "
+          f"{net.n_hard:,} hard)")
+    print(f"blocks:            {net.n_blocks:,}")
+    print(f"grounder:          {grounder}")
+    print(f"seconds:           read {t_read:.2f}, ground and write {t_ground:.2f}")
+    print(f"disk:              {net.disk_bytes / 1e6:,.1f} MB in {out}")
+    print(f"peak memory:       {peak_rss_mb():.0f} MB")
     return 0

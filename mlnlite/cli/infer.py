@@ -34,7 +34,8 @@ def register(subparsers: Any) -> None:
         description="Infer query atoms given evidence (Alchemy's infer).",
         allow_abbrev=False,
     )
-    p.add_argument("-i", required=True, metavar="MODEL.mln", help="input model")
+    p.add_argument("-i", default=None, metavar="MODEL.mln",
+                   help="input model (required unless --network is given)")
     p.add_argument("-e", default="", metavar="A.db,B.db", help="evidence databases")
     p.add_argument("-r", required=True, metavar="OUT.result", help="result file to write")
     p.add_argument("-q", default="", metavar="P,Q(x,A)", help="query predicates or atoms")
@@ -74,6 +75,16 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("-cw", default="", metavar="P,Q", help="closed-world predicates")
     p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
+    p.add_argument(
+        "--network", default=None, metavar="NET.mlnnet",
+        help="infer over a network written by `mlnlite ground --out` (memory-mapped; "
+        "no -i/-e/-q needed: its query atoms are the network's)",
+    )
+    p.add_argument(
+        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
+        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
+        "memory budget]",
+    )
     p.add_argument(
         "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
     )
@@ -135,7 +146,9 @@ def _check_flags(args: argparse.Namespace) -> None:
     for flag, value, ok, allowed in checks:
         if not ok:
             raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
-    if not args.q and not args.f:
+    if not args.network and not args.i:
+        raise MLNValueError("no model: give one with -i, or a ground network with --network")
+    if not args.q and not args.f and not args.network:
         raise MLNValueError("no query: give query predicates or atoms with -q, or a file with -f")
 
 
@@ -168,9 +181,12 @@ def run(args: argparse.Namespace) -> int:
     from mlnlite.io.result_writer import write_result
 
     t0 = time.perf_counter()
-    mln = load_model(args)
-    db = load_evidence(args, mln)  # several -e files are one world's evidence
-    warn(mln.warnings + db.warnings)
+    if args.network:
+        mln = db = None
+    else:
+        mln = load_model(args)
+        db = load_evidence(args, mln)  # several -e files are one world's evidence
+        warn(mln.warnings + db.warnings)
     queries = _queries(args)
     cw, ow = split_list(args.cw), split_list(args.ow)
     if args.lazy and not (args.m or args.a):
@@ -178,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
     common = dict(
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
         max_memory=args.max_memory, on_grounded=_on_grounded,
+        network=args.network, grounder=args.grounder,
     )
     if args.m or args.a:
         solver = "enumerate" if args.exact else args.solver

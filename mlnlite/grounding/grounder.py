@@ -179,6 +179,7 @@ def ground(
     break_hard: bool = False,
     open_unmentioned: bool = False,
     max_memory: float | None = None,
+    grounder: str = "memory",
 ) -> GroundNetwork:
     """Ground ``mln`` given evidence ``db``.
 
@@ -214,7 +215,26 @@ def ground(
         Do not raise where evidence alone violates a hard clause: count those
         groundings (``stats["evidence_violated_hard_groundings"]``) and keep the
         rest, for solvers that minimise broken hard clauses. Implies no propagation.
+    grounder
+        ``"memory"`` (default): joins in numpy; ``"duckdb"``: every clause's joins
+        in DuckDB (:mod:`mlnlite.grounding.sql`; the same network); ``"auto"``:
+        DuckDB where the join plans' bound exceeds the memory budget.
     """
+    if grounder not in ("memory", "duckdb", "auto"):
+        raise ValueError(f"grounder must be 'memory', 'duckdb' or 'auto', not {grounder!r}")
+    if grounder != "memory":
+        from mlnlite.grounding.sql import choose_grounder, ground_in_duckdb
+
+        if grounder == "duckdb" or choose_grounder(
+            mln, db, query, closed_world, open_world, training=training, domains=domains,
+            open_unmentioned=open_unmentioned, max_memory=max_memory,
+        ) == "duckdb":
+            return ground_in_duckdb(
+                mln, db, query, closed_world, open_world, training=training,
+                max_clauses=max_clauses, propagate=propagate, progress=progress,
+                domains=domains, on_estimate=on_estimate, break_hard=break_hard,
+                open_unmentioned=open_unmentioned, max_memory=max_memory,
+            )
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
     total_bound = sum(p.estimate for p in prep.plans)

@@ -12,6 +12,9 @@ def kernel_net(network: GroundNetwork) -> tuple:
     """Return the fixed ``net`` tuple: clause CSR and atom-to-clause CSR."""
     ptr = np.ascontiguousarray(network.clause_ptr, dtype=np.int64)
     lits = np.ascontiguousarray(network.clause_lits, dtype=np.int32)
+    stored = getattr(network, "occurrences", None)  # a network on disk keeps its incidence
+    if stored is not None:
+        return (ptr, lits, *(np.ascontiguousarray(a) for a in stored))
     occ_ptr, occ_clause, occ_pos = build_occurrences(network.n_atoms, ptr, lits)
     return (ptr, lits, occ_ptr, occ_clause, occ_pos)
 

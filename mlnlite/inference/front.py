@@ -53,7 +53,7 @@ class MarginalAnswer:
 def _ground(
     mln: object, db: object, query: object, closed_world: Iterable[str],
     open_world: Iterable[str], break_hard: bool, max_clauses: float | None,
-    max_memory: float | None,
+    max_memory: float | None, grounder: str = "memory",
 ) -> GroundNetwork:
     import inspect
 
@@ -66,6 +66,8 @@ def _ground(
         if "max_memory" not in inspect.signature(ground).parameters:
             raise MLNValueError("this grounder has no memory bound (--max-memory)")
         kwargs["max_memory"] = max_memory
+    if grounder != "memory":
+        kwargs["grounder"] = grounder
     return ground(
         mln, db, query=query, closed_world=list(closed_world),  # type: ignore[arg-type]
         open_world=list(open_world), **kwargs,  # type: ignore[arg-type]
@@ -90,6 +92,8 @@ def infer_map(
     max_memory: float | None = None,
     report: Report | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    network: GroundNetwork | str | None = None,
+    grounder: str = "memory",
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -123,6 +127,11 @@ def infer_map(
         Receives :class:`~mlnlite.inference.map.anytime.Progress` reports.
     on_grounded : callable, optional
         Called with ``(network or template, lazy)`` once grounding is done.
+    network : GroundNetwork or str, optional
+        A network ground before (in memory, or a ``.mlnnet`` path written by
+        ``mlnlite ground --out``): no grounding; ``mln`` and ``db`` may be None.
+    grounder : str, default "memory"
+        ``"memory"``, ``"duckdb"`` or ``"auto"`` (see :func:`mlnlite.grounding.ground`).
 
     Returns
     -------
@@ -132,11 +141,15 @@ def infer_map(
 
     t0 = time.perf_counter()
     notes: list[str] = []
-    network = None
-    if lazy is not True:
+    given, network = _given_network(network), None
+    if given is not None:
+        network, lazy = given, False
+        solver = _disk_solver(network, solver, max_memory, notes)
+    elif lazy is not True:
         try:
             network = _ground(
-                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory
+                mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory,
+                grounder,
             )
         except GroundingTooLargeError as err:
             if lazy is False:
@@ -215,6 +228,8 @@ def infer_marginals(
     max_memory: float | None = None,
     progress: Callable[[int], None] | None = None,
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
+    network: GroundNetwork | str | None = None,
+    grounder: str = "memory",
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -226,14 +241,16 @@ def infer_marginals(
     ``chains`` is a :class:`~mlnlite.inference.options.ChainOptions` (default:
     4 chains until every R-hat is below 1.05 or the time budget, 60 s by
     default, ends); ``options`` the sampler's options object. See
-    :func:`mlnlite.inference.marginals`.
+    :func:`mlnlite.inference.marginals`. ``network`` (a network or a
+    ``.mlnnet`` path) skips grounding, as in :func:`infer_map`.
     """
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS, marginals, warm_up
 
     t0 = time.perf_counter()
+    given = _given_network(network)
     try:
-        network = _ground(
-            mln, db, query, closed_world, open_world, False, max_clauses, max_memory
+        network = given if given is not None else _ground(
+            mln, db, query, closed_world, open_world, False, max_clauses, max_memory, grounder
         )
     except GroundingTooLargeError as err:
         raise GroundingTooLargeError(
@@ -257,6 +274,40 @@ def infer_marginals(
         progress=progress,
     )
     return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1)
+
+
+def _given_network(network: GroundNetwork | str | None) -> GroundNetwork | None:
+    """Return ``network``, opening a ``.mlnnet`` path (memory-mapped, not loaded)."""
+    if network is None or isinstance(network, GroundNetwork):
+        return network
+    from mlnlite.grounding.network_file import open_network
+
+    return open_network(network)
+
+
+# The MIP and RC2 copy the whole network into their own structures (several times its
+# size); over a network on disk bigger than this share of the budget, MaxWalkSAT runs.
+MIP_BYTES_PER_DISK_BYTE = 4.0
+
+
+def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
+                 notes: list[str]) -> str:
+    path = getattr(network, "path", None)
+    if not path or solver not in ("auto", "mip", "rc2"):
+        return solver
+    from mlnlite.grounding.grounder import default_memory_budget, format_bytes
+
+    size = float(network.disk_bytes)  # type: ignore[attr-defined]
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    if size * MIP_BYTES_PER_DISK_BYTE <= budget:
+        return solver
+    notes.append(
+        f"the {'exact MIP' if solver != 'rc2' else 'RC2 MaxSAT solver'} needs the whole "
+        f"network in memory (about {format_bytes(size * MIP_BYTES_PER_DISK_BYTE)}, above "
+        f"{format_bytes(budget)}): MaxWalkSAT over the network on disk instead (no "
+        "optimality proof)"
+    )
+    return "walksat"
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]

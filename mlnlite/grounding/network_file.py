@@ -1,0 +1,298 @@
+"""The ground network on disk (``net.mlnnet``): memory-mapped arrays and a small header.
+
+A ``.mlnnet`` is a directory: ``header.json`` (sizes, dtypes, the names of
+predicates, constants and first-order clauses, statistics) and one raw
+little-endian array file per :class:`~mlnlite.grounding.network.GroundNetwork`
+array, plus the atom-to-clause incidence (``occ_ptr``, ``occ_clause``,
+``occ_positive``) the local-search kernels read. :func:`open_network` maps
+the files read-only (numpy memmaps) into a :class:`DiskNetwork`, which *is* a
+``GroundNetwork``: every solver and sampler reads it unchanged, and the
+operating system pages its arrays in and out; only per-atom state and the
+solvers' own per-clause bookkeeping are allocated.
+
+:class:`NetworkWriter` appends clause chunks as grounding streams them (the
+network is never whole in memory) into a directory with a temporary name and
+renames it to the final name only once every file and the header are
+written and flushed: an interrupted write leaves a ``.partial-*`` directory
+that :func:`open_network` never takes for a network.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mlnlite.errors import MLNFileError
+from mlnlite.grounding.network import FixedAtoms, GroundNetwork
+
+FORMAT = "mlnlite-network"
+VERSION = 1
+HEADER = "header.json"
+_CLAUSE_ARRAYS = {
+    "clause_lits": np.int32,
+    "weights": np.float64,
+    "hard": np.bool_,
+    "clause_origin": np.int32,
+    "multiplicity": np.float64,
+}
+_ATOM_ARRAYS = {
+    "atom_predicate": np.int32,
+    "atom_args": np.int32,
+    "is_query": np.bool_,
+    "block_ptr": np.int64,
+    "block_atoms": np.int32,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class DiskNetwork(GroundNetwork):
+    """A :class:`GroundNetwork` whose arrays are memory-mapped from a ``.mlnnet`` directory.
+
+    ``occurrences`` is the stored atom-to-clause CSR ``(occ_ptr, occ_clause,
+    occ_positive)``, so the kernels need not build it in memory.
+    """
+
+    path: str = ""
+    occurrences: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def disk_bytes(self) -> int:
+        """Bytes of the files on disk."""
+        return sum(f.stat().st_size for f in Path(self.path).iterdir())
+
+
+def _partial_name(path: Path) -> Path:
+    return path.with_name(f"{path.name}.partial-{os.getpid()}")
+
+
+class NetworkWriter:
+    """Write a network to ``path`` in chunks; :meth:`close` makes it appear, complete.
+
+    Use as a context manager: leaving it by an exception removes the partial
+    directory and leaves any older network at ``path`` untouched.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.tmp = _partial_name(self.path)
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir(parents=True)
+        self._files = {
+            name: (self.tmp / f"{name}.bin").open("wb") for name in _CLAUSE_ARRAYS
+        }
+        self._ptr = (self.tmp / "clause_ptr.bin").open("wb")
+        self._ptr.write(np.zeros(1, np.int64).tobytes())
+        self.n_clauses = 0
+        self.nnz = 0
+        self.max_atom = 0
+        self.closed = False
+
+    def __enter__(self) -> NetworkWriter:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is not None or not self.closed:
+            self.abort()
+
+    def add(self, lengths: np.ndarray, lits: np.ndarray, weights: np.ndarray,
+            hard: np.ndarray, origin: np.ndarray, multiplicity: np.ndarray) -> None:
+        """Append clauses: ``lengths[i]`` literals each, ``lits`` concatenated (signed, 1-based)."""
+        lengths = np.asarray(lengths, np.int64)
+        if len(lengths) == 0:
+            return
+        ptr = self.nnz + np.cumsum(lengths)
+        self._ptr.write(ptr.astype(np.int64).tobytes())
+        lits = np.asarray(lits)
+        arrays = {"clause_lits": lits, "weights": weights, "hard": hard,
+                  "clause_origin": origin, "multiplicity": multiplicity}
+        for name, arr in arrays.items():
+            self._files[name].write(np.ascontiguousarray(arr, _CLAUSE_ARRAYS[name]).tobytes())
+        self.n_clauses += len(lengths)
+        self.nnz = int(ptr[-1])
+        if len(lits):
+            self.max_atom = max(self.max_atom, int(np.abs(lits).max()))
+
+    def close(self, atoms: GroundNetwork, extra_stats: dict[str, float] | None = None) -> Path:
+        """Write the atom table (from ``atoms``), the incidence and the header; rename into place.
+
+        ``atoms`` is a network whose atom arrays, blocks and names are this
+        network's (its clauses are ignored).
+        """
+        for f in (*self._files.values(), self._ptr):
+            f.flush()
+            os.fsync(f.fileno())
+            f.close()
+        n_atoms = atoms.n_atoms
+        if self.max_atom > n_atoms:
+            raise ValueError("a clause refers to an atom beyond the atom table")
+        for name, dtype in _ATOM_ARRAYS.items():
+            _write(self.tmp / f"{name}.bin", np.ascontiguousarray(getattr(atoms, name), dtype))
+        shapes = {"atom_args": list(atoms.atom_args.shape)}
+        fixed = atoms.fixed_query
+        if fixed is not None:
+            _write(self.tmp / "fixed_predicate.bin", fixed.predicate.astype(np.int32))
+            _write(self.tmp / "fixed_args.bin", fixed.args.astype(np.int32))
+            _write(self.tmp / "fixed_value.bin", fixed.value.astype(np.bool_))
+            shapes["fixed_args"] = list(fixed.args.shape)
+        if atoms.truth is not None:
+            _write(self.tmp / "truth.bin", atoms.truth.astype(np.int8))
+        self._write_occurrences(n_atoms)
+        stats = dict(atoms.stats)
+        stats.update(extra_stats or {})
+        header = {
+            "format": FORMAT, "version": VERSION, "complete": True,
+            "n_atoms": n_atoms, "n_clauses": self.n_clauses, "nnz": self.nnz,
+            "n_blocks": atoms.n_blocks, "n_fixed": 0 if fixed is None else len(fixed.value),
+            "has_truth": atoms.truth is not None, "shapes": shapes,
+            "predicate_names": list(atoms.predicate_names),
+            "constant_names": list(atoms.constant_names),
+            "origin_text": list(atoms.origin_text),
+            "stats": {k: float(v) for k, v in stats.items()},
+        }
+        with (self.tmp / HEADER).open("w", encoding="utf-8") as fh:
+            json.dump(header, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if self.path.exists():
+            old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
+            os.replace(self.path, old)
+            os.replace(self.tmp, self.path)
+            shutil.rmtree(old, ignore_errors=True) if old.is_dir() else old.unlink()
+        else:
+            os.replace(self.tmp, self.path)
+        self.closed = True
+        return self.path
+
+    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 24) -> None:
+        # Two passes over the literals on disk: counts per atom, then each literal
+        # placed; chunks keep memory at O(atoms + chunk).
+        lits = _map(self.tmp / "clause_lits.bin", np.int32, (self.nnz,))
+        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
+        counts = np.zeros(n_atoms + 1, dtype=np.int64)
+        for s in range(0, self.nnz, chunk):
+            counts += np.bincount(np.abs(lits[s : s + chunk]), minlength=n_atoms + 1)
+        occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
+        _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
+        occ_clause = _map(self.tmp / "occ_clause.bin", np.int32, (self.nnz,), create=True)
+        occ_pos = _map(self.tmp / "occ_positive.bin", np.bool_, (self.nnz,), create=True)
+        fill = occ_ptr[:-1].copy()
+        for s in range(0, self.nnz, chunk):
+            part = np.asarray(lits[s : s + chunk])
+            at = np.arange(s, s + len(part), dtype=np.int64)
+            clause = np.searchsorted(ptr, at, side="right") - 1
+            atom = np.abs(part).astype(np.int64) - 1
+            order = np.argsort(atom, kind="stable")  # clause order kept within an atom
+            a_sorted = atom[order]
+            first = np.searchsorted(a_sorted, a_sorted, side="left")
+            dest = fill[a_sorted] + (np.arange(len(order)) - first)
+            occ_clause[dest] = clause[order]
+            occ_pos[dest] = part[order] > 0
+            np.add.at(fill, a_sorted, 1)
+        for m in (occ_clause, occ_pos):
+            m.flush()
+        del occ_clause, occ_pos
+
+    def abort(self) -> None:
+        """Remove the partial directory (an older network at ``path`` stays)."""
+        for f in (*self._files.values(), self._ptr):
+            if not f.closed:
+                f.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _write(path: Path, arr: np.ndarray) -> None:
+    with path.open("wb") as fh:
+        fh.write(np.ascontiguousarray(arr).tobytes())
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _map(path: Path, dtype: Any, shape: tuple[int, ...], create: bool = False) -> np.ndarray:
+    n = int(np.prod(shape))
+    if n == 0:
+        if create:
+            path.write_bytes(b"")
+        return np.zeros(shape, dtype=dtype)
+    if create:
+        return np.memmap(path, dtype=dtype, mode="w+", shape=shape)
+    return np.memmap(path, dtype=dtype, mode="r", shape=shape)
+
+
+def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22) -> Path:
+    """Write an in-memory network to ``path`` (a ``.mlnnet`` directory), in chunks."""
+    with NetworkWriter(path) as w:
+        ptr = network.clause_ptr
+        for s in range(0, network.n_clauses, chunk):
+            e = min(s + chunk, network.n_clauses)
+            w.add(np.diff(ptr[s : e + 1]), network.clause_lits[ptr[s] : ptr[e]],
+                  network.weights[s:e], network.hard[s:e], network.clause_origin[s:e],
+                  network.multiplicity[s:e])
+        return w.close(network)
+
+
+def open_network(path: str | Path) -> DiskNetwork:
+    """Map a ``.mlnnet`` directory read-only; raise a located error if it is not a complete one."""
+    p = Path(path)
+    head = p / HEADER
+    if not p.is_dir() or not head.is_file():
+        partial = sorted(p.parent.glob(f"{p.name}.partial-*")) if p.parent.is_dir() else []
+        hint = (f" ({partial[0].name} is an interrupted write)" if partial else "")
+        raise MLNFileError(
+            f"{p} is not a complete mlnlite network{hint}",
+            suggestion="write one with `mlnlite ground ... --out NET.mlnnet`",
+        )
+    try:
+        header = json.loads(head.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise MLNFileError(f"{head}: unreadable network header ({err})") from None
+    if header.get("format") != FORMAT or not header.get("complete"):
+        raise MLNFileError(f"{head}: not a complete mlnlite network header")
+    if header.get("version") != VERSION:
+        raise MLNFileError(f"{head}: network format version {header.get('version')}, "
+                           f"this mlnlite reads version {VERSION}")
+    n_a, n_c, nnz, n_b = (int(header[k]) for k in ("n_atoms", "n_clauses", "nnz", "n_blocks"))
+    shapes = header["shapes"]
+
+    def m(name: str, dtype: Any, shape: tuple[int, ...]) -> np.ndarray:
+        f = p / f"{name}.bin"
+        want = int(np.prod(shape)) * np.dtype(dtype).itemsize
+        if not f.is_file() or f.stat().st_size != want:
+            raise MLNFileError(f"{f}: missing or of the wrong size (expected {want} bytes)")
+        return _map(f, dtype, shape)
+
+    fixed = None
+    if header.get("n_fixed"):
+        k = int(header["n_fixed"])
+        fixed = FixedAtoms(np.asarray(m("fixed_predicate", np.int32, (k,))),
+                           np.asarray(m("fixed_args", np.int32, tuple(shapes["fixed_args"]))),
+                           np.asarray(m("fixed_value", np.bool_, (k,))))
+    occ = (m("occ_ptr", np.int64, (n_a + 1,)), m("occ_clause", np.int32, (nnz,)),
+           m("occ_positive", np.bool_, (nnz,)))
+    return DiskNetwork(
+        atom_predicate=m("atom_predicate", np.int32, (n_a,)),
+        atom_args=m("atom_args", np.int32, tuple(shapes["atom_args"])),
+        is_query=m("is_query", np.bool_, (n_a,)),
+        clause_ptr=m("clause_ptr", np.int64, (n_c + 1,)),
+        clause_lits=m("clause_lits", np.int32, (nnz,)),
+        weights=m("weights", np.float64, (n_c,)),
+        hard=m("hard", np.bool_, (n_c,)),
+        clause_origin=m("clause_origin", np.int32, (n_c,)),
+        block_ptr=m("block_ptr", np.int64, (n_b + 1,)),
+        block_atoms=m("block_atoms", np.int32, (int(m("block_ptr", np.int64, (n_b + 1,))[-1]),)),
+        predicate_names=tuple(header["predicate_names"]),
+        constant_names=tuple(header["constant_names"]),
+        origin_text=tuple(header["origin_text"]),
+        multiplicity=m("multiplicity", np.float64, (n_c,)),
+        truth=m("truth", np.int8, (n_a,)) if header.get("has_truth") else None,
+        fixed_query=fixed,
+        stats=dict(header.get("stats", {})),
+        path=str(p),
+        occurrences=occ,
+    )

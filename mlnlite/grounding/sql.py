@@ -1,0 +1,645 @@
+"""Grounding in DuckDB: each clause's join plan compiled to one SQL query.
+
+The evidence tables of :mod:`mlnlite.grounding.evidence` go into DuckDB as one
+table per predicate (``key``, ``val`` and the argument positions ``a0 ..``:
+for a closed-world predicate its true and unknown atoms, for an open-world one
+its true and false atoms, so that an absent key has the predicate's default)
+and one table per type (position, constant id, integer value and name rank,
+for comparisons). A clause's query is the same pruning as
+:class:`~mlnlite.grounding.joins.ClausePlan`: its generators (closed-world
+negative literals) are scans of their candidate atoms joined on shared
+variables, the variables no generator binds range over their type's table,
+and every other literal is a left join on its atom key that drops the
+groundings evidence makes true. The rows are the same multiset of groundings
+the in-memory plan yields (one per binding), as literal keys with ``-1`` where
+evidence falsified the literal, so numbering, merging and propagation are the
+in-memory grounder's own and the networks are identical.
+
+DuckDB runs the joins in its own memory (``memory_limit``, spilling to a
+temporary directory), so a join whose bound is far above the real number of
+groundings never needs that bound in RAM. Clauses with functions (``succ``,
+``+``, declared functions) or ``substr`` have no SQL form here and are ground
+in memory (the result is the same; ``stats["sql_fallback_clauses"]`` counts
+them).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from mlnlite.errors import GroundingTooLargeError
+from mlnlite.grounding.evidence import EvidenceTables, QuerySpec
+from mlnlite.grounding.joins import ClausePlan, GroundedClause, _Compare, _PredLit
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.logic.database import Database
+from mlnlite.logic.model import MLN, Domains
+
+FETCH_ROWS = 1 << 20  # groundings fetched from DuckDB at a time
+
+
+def connect(max_memory: float | None = None, temp_dir: str | None = None,
+            database: str = ":memory:") -> object:
+    """Return a DuckDB connection whose memory limit is ``max_memory`` bytes (spilling to disk).
+
+    ``temp_dir`` is where DuckDB spills (default: a directory under the system's
+    temporary directory).
+    """
+    import duckdb
+
+    config: dict[str, object] = {}
+    if max_memory is not None:
+        config["memory_limit"] = f"{max(int(max_memory) // 1_000_000, 64)}MB"
+    if temp_dir is None:
+        temp_dir = os.path.join(tempfile.gettempdir(), "mlnlite-duckdb")
+    config["temp_directory"] = temp_dir
+    config["preserve_insertion_order"] = False
+    return duckdb.connect(database, config=config)
+
+
+@dataclass
+class _Term:
+    """A literal argument in SQL: a column expression over positions, or a constant position."""
+
+    sql: str | None  # None: a constant
+    pos: int  # the constant's position in the argument type (-1: not of the type)
+
+
+class SqlEvidence:
+    """The evidence tables of one grounding, loaded into a DuckDB connection."""
+
+    def __init__(self, ev: EvidenceTables, con: object) -> None:
+        import pyarrow as pa
+
+        self.ev = ev
+        self.con = con
+        self.type_index = {t: i for i, t in enumerate(ev.mln.types)}
+        for ty, i in self.type_index.items():
+            ids = np.asarray(ev.domains.of_type.get(ty, []), dtype=np.int64)
+            rank = _ranks(ev)
+            table = pa.table({
+                "pos": np.arange(len(ids), dtype=np.int32),
+                "cid": ids.astype(np.int32),
+                "is_int": ev.const_is_int[ids] if len(ids) else np.zeros(0, bool),
+                "ival": ev.const_int[ids] if len(ids) else np.zeros(0, np.int64),
+                "rnk": rank[ids] if len(ids) else np.zeros(0, np.int64),
+            })
+            self._load(f"d{i}", table)
+        for t in ev.predicates.values():
+            if t.closed_world:
+                keys = np.concatenate([t.true_keys, t.unknown_keys])
+                vals = np.concatenate([np.ones(len(t.true_keys), np.int8),
+                                       np.full(len(t.unknown_keys), -1, np.int8)])
+            else:
+                keys = np.concatenate([t.true_keys, t.false_keys])
+                vals = np.concatenate([np.ones(len(t.true_keys), np.int8),
+                                       np.zeros(len(t.false_keys), np.int8)])
+            # One value per key (an unknown atom that a block's true atom made false
+            # is false); the in-memory lookup lets true win, then false/unknown.
+            keys, first = np.unique(keys, return_index=True)
+            vals = vals[first]
+            cols = {"key": keys.astype(np.int64), "val": vals}
+            for j, (dom, stride) in enumerate(zip(t.domains, t.strides, strict=True)):
+                cols[f"a{j}"] = ((keys // stride) % max(len(dom), 1)).astype(np.int32)
+            self._load(f"e{t.index}", pa.table(cols))
+
+    def _load(self, name: str, table: object) -> None:
+        # A view over the Arrow table (no copy); the table is kept alive with this object.
+        self._tables = getattr(self, "_tables", [])
+        self._tables.append(table)
+        self.con.register(name, table)  # type: ignore[attr-defined]
+
+    # ------------------------------------------------------------ compile
+    def compile(self, plan: ClausePlan) -> str | None:
+        """Return the clause's SQL (columns ``k0 ..``), or None where it has no SQL form."""
+        if plan.funcs or not plan.pred_lits:
+            return None
+        if any(c.op == "substr" for c in plan.compares):
+            return None
+        var_sql: dict[str, str] = {}
+        var_type = plan.types
+        froms: list[str] = []
+        where: list[str] = []
+        gen_alias: dict[int, str] = {}
+        for kind, obj in plan.steps:
+            if kind == "join":
+                p: _PredLit = obj  # type: ignore[assignment]
+                alias = f"g{p.index}"
+                gen_alias[p.index] = alias
+                froms.append(f"e{p.table.index} AS {alias}")
+                for j, a in enumerate(p.args):
+                    col = f"{alias}.a{j}"
+                    ty = p.table.decl.arg_types[j]
+                    if isinstance(a, int):
+                        pos = self._const_pos(a, ty)
+                        where.append(f"{col} = {pos}" if pos >= 0 else "FALSE")
+                    elif var_type.get(a) != ty:
+                        return None  # a variable across two types: keep the in-memory ids
+                    elif a in var_sql:
+                        where.append(f"{col} = {var_sql[a]}")
+                    else:
+                        var_sql[a] = col
+            elif kind == "expand":
+                v: str = obj  # type: ignore[assignment]
+                ty = var_type.get(v, "")
+                if ty not in self.type_index:
+                    return None
+                froms.append(f"d{self.type_index[ty]} AS x_{_ident(v)}")
+                var_sql[v] = f"x_{_ident(v)}.pos"
+        # Type tables for the variables an ordering comparison needs.
+        joins: list[str] = []
+        ordered = {
+            a for c in plan.compares if c.op != "=" for a in c.args if isinstance(a, str)
+        }
+        for v in sorted(ordered):
+            ty = var_type.get(v, "")
+            if ty not in self.type_index:
+                return None
+            joins.append(f"JOIN d{self.type_index[ty]} AS c_{_ident(v)} ON "
+                         f"c_{_ident(v)}.pos = {var_sql[v]}")
+        for c in plan.compares:
+            cond = self._compare(c, var_sql, var_type)
+            if cond is None:
+                return None
+            # The comparison literal must not be true (a true one satisfies the clause).
+            where.append(f"NOT ({cond})" if c.positive else f"({cond})")
+        outs: list[str] = []
+        for p in plan.pred_lits:
+            t = p.table
+            if p.index in gen_alias:
+                alias = gen_alias[p.index]
+                outs.append(f"CASE WHEN {alias}.val = -1 THEN {alias}.key ELSE -1 END")
+                continue
+            terms = []
+            for j, a in enumerate(p.args):
+                ty = t.decl.arg_types[j]
+                if isinstance(a, int):
+                    terms.append(_Term(None, self._const_pos(a, ty)))
+                elif var_type.get(a) != ty:
+                    return None
+                else:
+                    terms.append(_Term(var_sql[a], 0))
+            if any(x.sql is None and x.pos < 0 for x in terms):
+                # The atom does not exist: the literal is false (a negative one is true).
+                if not p.positive:
+                    where.append("FALSE")
+                outs.append("-1")
+                continue
+            const = sum(int(x.pos) * int(s) for x, s in zip(terms, t.strides, strict=True)
+                        if x.sql is None)
+            parts = [f"CAST({x.sql} AS BIGINT) * {int(s)}" if int(s) != 1
+                     else f"CAST({x.sql} AS BIGINT)"
+                     for x, s in zip(terms, t.strides, strict=True) if x.sql is not None]
+            key = " + ".join(parts + ([str(const)] if const or not parts else []))
+            alias = f"l{p.index}"
+            joins.append(f"LEFT JOIN e{t.index} AS {alias} ON {alias}.key = {key}")
+            default = 0 if t.closed_world else -1
+            val = f"COALESCE({alias}.val, {default})"
+            true_when = 1 if p.positive else 0
+            where.append(f"{val} <> {true_when}")
+            outs.append(f"CASE WHEN {val} = -1 THEN {key} ELSE -1 END")
+        select = ", ".join(f"{o} AS k{j}" for j, o in enumerate(outs))
+        sql = f"SELECT {select} FROM " + (" CROSS JOIN ".join(froms) if froms else
+                                          "(SELECT 1) AS one")
+        if joins:
+            sql += " " + " ".join(joins)
+        if where:
+            sql += " WHERE " + " AND ".join(where)
+        return sql
+
+    def _const_pos(self, cid: int, ty: str) -> int:
+        pos = self.ev.type_position.get(ty)
+        if pos is None or cid >= len(pos):
+            return -1
+        return int(pos[cid])
+
+    def _compare(self, c: _Compare, var_sql: dict[str, str], var_type: dict[str, str]
+                 ) -> str | None:
+        a, b = c.args
+        if c.op == "=":
+            if isinstance(a, int) and isinstance(b, int):
+                return "TRUE" if a == b else "FALSE"
+            if isinstance(a, int):
+                a, b = b, a
+            if isinstance(b, int):
+                pos = self._const_pos(b, var_type.get(a, ""))  # type: ignore[arg-type]
+                return f"{var_sql[a]} = {pos}" if pos >= 0 else "FALSE"  # type: ignore[index]
+            if var_type.get(a) != var_type.get(b):  # type: ignore[arg-type]
+                return None
+            return f"{var_sql[a]} = {var_sql[b]}"  # type: ignore[index]
+        sides = []
+        rank = _ranks(self.ev)
+        for x in (a, b):
+            if isinstance(x, int):
+                is_int = bool(self.ev.const_is_int[x]) if x < len(self.ev.const_is_int) else False
+                ival = int(self.ev.const_int[x]) if is_int else 0
+                rnk = int(rank[x]) if x < len(rank) else None
+                if rnk is None:
+                    return None
+                sides.append(("TRUE" if is_int else "FALSE", str(ival), str(rnk)))
+            else:
+                alias = f"c_{_ident(x)}"
+                sides.append((f"{alias}.is_int", f"{alias}.ival", f"{alias}.rnk"))
+        op = c.op
+        (ai, av, ar), (bi, bv, br) = sides
+        return f"CASE WHEN {ai} AND {bi} THEN {av} {op} {bv} ELSE {ar} {op} {br} END"
+
+    # ------------------------------------------------------------ execute
+    def chunks(self, sql: str, n_lits: int, key_dtype: type = np.int64,
+               con: object | None = None) -> Iterator[np.ndarray]:
+        """Yield the query's rows as key matrices of at most :data:`FETCH_ROWS` rows."""
+        reader = (con or self.con).sql(sql).to_arrow_reader(FETCH_ROWS)  # type: ignore[attr-defined]
+        for batch in reader:
+            if batch.num_rows == 0:
+                continue
+            keys = np.empty((batch.num_rows, n_lits), dtype=key_dtype)
+            for j in range(n_lits):
+                keys[:, j] = batch.column(j).to_numpy()
+            yield keys
+
+
+def _ident(v: str) -> str:
+    # A variable name as an SQL identifier part: letters and digits kept, the rest hex-coded.
+    return "".join(ch if ch.isalnum() else f"_{ord(ch):x}_" for ch in v)
+
+
+_RANK_CACHE: dict[int, np.ndarray] = {}
+
+
+def _ranks(ev: EvidenceTables) -> np.ndarray:
+    from mlnlite.grounding.joins import _name_ranks
+
+    cached = _RANK_CACHE.get(id(ev))
+    if cached is None or len(cached) != ev.n_constants:
+        cached = _name_ranks(ev)
+        _RANK_CACHE.clear()
+        _RANK_CACHE[id(ev)] = cached
+    return cached
+
+
+class _SqlPlan:
+    """A :class:`ClausePlan` whose ``run`` executes its SQL form (same result)."""
+
+    def __init__(self, plan: ClausePlan, sql: str, evidence: SqlEvidence,
+                 on_rows: Callable[[int], None] | None = None) -> None:
+        self.plan = plan
+        self.clause = plan.clause
+        self.pred_lits = plan.pred_lits
+        self.estimate = plan.estimate
+        self.sql = sql
+        self.evidence = evidence
+        self.on_rows = on_rows
+
+    def run(self, key_dtype: type = np.int64) -> GroundedClause:
+        k = len(self.plan.pred_lits)
+        outs, violated = [], 0
+        for keys in self.evidence.chunks(self.sql, k, key_dtype):
+            dead = (keys < 0).all(axis=1)
+            n_dead = int(dead.sum())
+            if n_dead:
+                violated += n_dead
+                keys = keys[~dead]
+            outs.append(keys)
+            if self.on_rows is not None:
+                self.on_rows(len(keys))
+        if violated and self.clause.hard:
+            # The in-memory plan names the violated groundings in its error.
+            return self.plan.run(key_dtype)
+        keys = (outs[0] if len(outs) == 1 else
+                np.concatenate(outs) if outs else np.zeros((0, k), dtype=key_dtype))
+        return GroundedClause(self.plan.pred_lits, keys, violated, self.plan.estimate, None)
+
+
+def ground_in_duckdb(
+    mln: MLN,
+    db: Database | None = None,
+    query: Iterable[str | QuerySpec] | str = (),
+    closed_world: Iterable[str] = (),
+    open_world: Iterable[str] = (),
+    *,
+    training: bool = False,
+    max_clauses: float | None = None,
+    propagate: bool | None = None,
+    progress: bool | Callable[[int, int, str], None] = False,
+    domains: Domains | None = None,
+    on_estimate: Callable[[float], None] | None = None,
+    break_hard: bool = False,
+    open_unmentioned: bool = False,
+    max_memory: float | None = None,
+    connection: object | None = None,
+    temp_dir: str | None = None,
+) -> GroundNetwork:
+    """Ground like :func:`mlnlite.grounding.ground`, with every clause's joins run in DuckDB.
+
+    The result is the in-memory grounder's network (same atoms, clauses, weights).
+    The join-plan bound is not a limit here (DuckDB spills); what is limited is
+    what the network holds: ``max_clauses`` groundings kept, and ``max_memory``
+    (DuckDB gets half of it, the groundings held the other half).
+    """
+    from mlnlite.grounding.grounder import (
+        PEAK_BYTES_PER_CLAUSE,
+        PEAK_BYTES_PER_LITERAL,
+        _NetworkBuilder,
+        _prepare,
+        _progress,
+        default_memory_budget,
+        format_bytes,
+    )
+
+    t0 = time.perf_counter()
+    prep = _prepare(mln, db, query, closed_world, open_world, training, domains,
+                    open_unmentioned)
+    total_bound = float(sum(p.estimate for p in prep.plans))
+    if on_estimate is not None:
+        on_estimate(total_bound)
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    con = connection if connection is not None else connect(
+        budget / 2 if np.isfinite(budget) else None, temp_dir)
+    try:
+        evidence = SqlEvidence(prep.ev, con)
+        builder = _NetworkBuilder(prep, training, break_hard)
+        bar = _progress(progress, len(prep.plans))
+        held = {"rows": 0.0, "bytes": 0.0}
+        fallback = 0
+
+        def count(plan: ClausePlan) -> Callable[[int], None]:
+            per_row = PEAK_BYTES_PER_CLAUSE + PEAK_BYTES_PER_LITERAL * len(plan.pred_lits)
+
+            def on_rows(n: int) -> None:
+                held["rows"] += n
+                held["bytes"] += n * per_row
+                limit = max_clauses if max_clauses is not None else np.inf
+                if held["rows"] > limit or held["bytes"] > budget / 2:
+                    raise GroundingTooLargeError(
+                        f"grounding in DuckDB: the network passed {held['rows']:,.0f} ground "
+                        f"clauses ({format_bytes(held['bytes'])} held), above "
+                        + (f"the limit of {limit:,.0f} clauses" if held["rows"] > limit else
+                           f"half the memory budget ({format_bytes(budget / 2)})"),
+                        estimate=held["bytes"], limit=budget / 2,
+                        suggestion="write the network to disk instead (ground --out "
+                        "net.mlnnet, then infer --network net.mlnnet)",
+                    )
+
+            return on_rows
+
+        for origin, plan in enumerate(prep.plans):
+            sql = evidence.compile(plan)
+            if sql is None:
+                fallback += 1
+                builder.add(origin, plan)
+            else:
+                builder.add(origin, _SqlPlan(plan, sql, evidence, count(plan)))  # type: ignore[arg-type]
+            bar(origin + 1, len(prep.plans), plan.clause.text)
+        builder.add_soft_evidence()
+    finally:
+        if connection is None:
+            con.close()  # type: ignore[attr-defined]
+    if propagate is None:
+        propagate = not (training or break_hard)
+    net = builder.build(propagate=propagate)
+    if break_hard:
+        net.stats["evidence_violated_hard_groundings"] = float(builder.hard_violated)
+    net.stats.update({
+        "seconds": time.perf_counter() - t0,
+        "estimate": total_bound,
+        "first_order_clauses": float(len(prep.clauses)),
+        "sql_fallback_clauses": float(fallback),
+    })
+    return net
+
+
+def choose_grounder(
+    mln: MLN, db: Database | None, query: Iterable[str | QuerySpec] | str,
+    closed_world: Iterable[str], open_world: Iterable[str], *, training: bool = False,
+    domains: Domains | None = None, open_unmentioned: bool = False,
+    max_memory: float | None = None,
+) -> str:
+    """Return ``"duckdb"`` where the join plans' peak-memory bound exceeds the budget.
+
+    Else ``"memory"``: the in-memory grounder is faster where it fits.
+    """
+    from mlnlite.grounding.grounder import _prepare, default_memory_budget, estimate_bytes
+
+    prep = _prepare(mln, db, query, closed_world, open_world, training, domains,
+                    open_unmentioned)
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    return "duckdb" if estimate_bytes(prep.plans) > budget else "memory"
+
+
+def ground_to_disk(
+    mln: MLN,
+    db: Database | None,
+    path: str | os.PathLike[str],
+    query: Iterable[str | QuerySpec] | str = (),
+    closed_world: Iterable[str] = (),
+    open_world: Iterable[str] = (),
+    *,
+    break_hard: bool = False,
+    open_unmentioned: bool = False,
+    max_memory: float | None = None,
+    temp_dir: str | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> dict[str, float]:
+    """Ground in DuckDB and stream the network to ``path`` (a ``.mlnnet``), never whole in RAM.
+
+    The groundings of every clause are a DuckDB table (spilled to ``temp_dir``
+    beyond DuckDB's memory limit, ``max_memory`` / 2); atoms are numbered as
+    the in-memory grounder numbers them; each clause's rows are encoded and
+    canonicalised chunk by chunk in numpy, identical rows are merged by one
+    ``GROUP BY`` per clause length (weights summed, hard rows kept hard), and
+    the merged rows stream into a :class:`~mlnlite.grounding.network_file.NetworkWriter`.
+    Unit propagation is not applied (it needs the whole network): the network
+    is the in-memory grounder's with ``propagate=False``. Returns statistics
+    (clauses, seconds per phase). ``progress(phase, fraction)`` is called as
+    phases advance.
+    """
+    import pyarrow as pa
+
+    from mlnlite.errors import UnsatisfiableError
+    from mlnlite.grounding.grounder import (
+        _canonical_codes,
+        _decode,
+        _NetworkBuilder,
+        _prepare,
+        default_memory_budget,
+    )
+    from mlnlite.grounding.network_file import NetworkWriter
+
+    say = progress or (lambda phase, frac: None)
+    t0 = time.perf_counter()
+    prep = _prepare(mln, db, query, closed_world, open_world, False, None, open_unmentioned)
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    tmp = tempfile.mkdtemp(prefix="mlnlite-ground-", dir=temp_dir)
+    con = connect(budget / 2 if np.isfinite(budget) else None, tmp,
+                  database=os.path.join(tmp, "ground.duckdb"))
+    stats: dict[str, float] = {"estimate": float(sum(p.estimate for p in prep.plans))}
+    try:
+        evidence = SqlEvidence(prep.ev, con)
+        builder = _NetworkBuilder(prep, False, break_hard)
+        # 1. Every clause's groundings, as a table; violated ones counted and dropped.
+        tables: list[tuple[int, str, list[_PredLit]]] = []
+        soft_violated, hard_violated, raw = 0.0, 0, 0
+        for origin, plan in enumerate(prep.plans):
+            k = len(plan.pred_lits)
+            if k == 0:
+                builder.add(origin, plan)  # only comparisons: nothing to keep, maybe violated
+                continue
+            name = f"g{origin}"
+            sql = evidence.compile(plan)
+            if sql is None:
+                con.execute(f"CREATE TABLE {name} ({', '.join(f'k{j} BIGINT' for j in range(k))})")  # type: ignore[attr-defined]
+                for keys in plan.run_chunks():
+                    cols = {f"k{j}": keys[:, j].astype(np.int64) for j in range(k)}
+                    con.register("_mlnlite_in", pa.table(cols))  # type: ignore[attr-defined]
+                    con.execute(f"INSERT INTO {name} SELECT * FROM _mlnlite_in")  # type: ignore[attr-defined]
+                    con.unregister("_mlnlite_in")  # type: ignore[attr-defined]
+            else:
+                con.execute(f"CREATE TABLE {name} AS {sql}")  # type: ignore[attr-defined]
+            dead = " AND ".join(f"k{j} = -1" for j in range(k))
+            n_dead = con.execute(f"SELECT count(*) FROM {name} WHERE {dead}").fetchone()[0]  # type: ignore[attr-defined]
+            if n_dead:
+                if plan.clause.hard and not break_hard:
+                    raise UnsatisfiableError(
+                        f"the evidence violates hard clause '{plan.clause.text}' "
+                        f"({n_dead} grounding{'s' if n_dead > 1 else ''} false)",
+                        clause=plan.clause.text,
+                        suggestion="check the evidence against this clause",
+                    )
+                if plan.clause.hard:
+                    hard_violated += n_dead
+                elif plan.clause.weight > 0:
+                    soft_violated += plan.clause.weight * n_dead
+                con.execute(f"DELETE FROM {name} WHERE {dead}")  # type: ignore[attr-defined]
+            raw += con.execute(f"SELECT count(*) FROM {name}").fetchone()[0]  # type: ignore[attr-defined]
+            tables.append((origin, name, plan.pred_lits))
+            say("joins", (origin + 1) / len(prep.plans))
+        stats["groundings"] = float(raw)
+        stats["seconds_joins"] = time.perf_counter() - t0
+        # 2. Atoms: per predicate, the keys any kept grounding mentions, sorted.
+        builder.add_soft_evidence()
+        soft_parts, builder.parts = builder.parts, []
+        pred_keys: dict[int, np.ndarray] = {}
+        required = builder._required_atoms()  # query atoms and open blocks, in no clause too
+        for t in prep.ev.predicates.values():
+            selects = [f"SELECT k{j} AS key FROM {name} WHERE k{j} >= 0"
+                       for _, name, lits in tables for j, p in enumerate(lits)
+                       if p.table.index == t.index]
+            keys = np.zeros(0, np.int64)
+            if selects:
+                keys = con.execute(  # type: ignore[attr-defined]
+                    f"SELECT DISTINCT key FROM ({' UNION ALL '.join(selects)}) ORDER BY key"
+                ).fetchnumpy()["key"].astype(np.int64)
+            soft = [k[0] for _, pr, _, k in soft_parts if int(pr[0]) == t.index]
+            if soft:
+                keys = np.union1d(keys, np.asarray(soft, np.int64).ravel())
+            for extra in required.get(t.index, []):
+                keys = np.union1d(keys, np.asarray(extra, np.int64))
+            pred_keys[t.index] = keys
+            builder.seen[t.index] = [keys] if len(keys) else []
+        offsets, total = {}, 0
+        for t in prep.ev.predicates.values():
+            offsets[t.index] = total
+            total += len(pred_keys[t.index])
+        lit_dtype = np.int32 if 2 * total + 2 < 2**31 else np.int64
+        sql_int = "INTEGER" if lit_dtype == np.int32 else "BIGINT"
+        stats["seconds_atoms"] = time.perf_counter() - t0 - stats["seconds_joins"]
+        # 3. Encoded, canonical rows per length, with their signed weight contributions.
+        lengths_made: set[int] = set()
+
+        def put(length: int, mat: np.ndarray, origin: int, counts: np.ndarray) -> None:
+            if length not in lengths_made:
+                cols = ", ".join(f"c{j} {sql_int}" for j in range(length))
+                con.execute(f"CREATE TABLE r{length} ({cols}, origin INTEGER, hard BOOLEAN, "  # type: ignore[attr-defined]
+                            "cnt DOUBLE, wc DOUBLE)")
+                lengths_made.add(length)
+            sign = np.ones(len(mat))
+            hard = bool(builder.origin_hard[origin])
+            if length == 1 and not hard:
+                flip = (mat[:, 0] & 1) == 1  # a soft unit !a of weight w is a of weight -w
+                mat = mat.copy()
+                mat[flip, 0] -= 1
+                sign[flip] = -1.0
+            cols = {f"c{j}": mat[:, j] for j in range(length)}
+            cols["origin"] = np.full(len(mat), origin, np.int32)
+            cols["hard"] = np.full(len(mat), hard)
+            cols["cnt"] = counts.astype(np.float64)
+            cols["wc"] = (0.0 if hard else builder.origin_weight[origin]) * counts * sign
+            con.register("_mlnlite_in", pa.table(cols))  # type: ignore[attr-defined]
+            con.execute(f"INSERT INTO r{length} SELECT * FROM _mlnlite_in")  # type: ignore[attr-defined]
+            con.unregister("_mlnlite_in")  # type: ignore[attr-defined]
+
+        def encode(origin: int, preds: list[int], signs: list[bool], keys: np.ndarray) -> None:
+            enc = np.zeros(keys.shape, dtype=lit_dtype)
+            for j, p in enumerate(preds):
+                col = keys[:, j]
+                ok = col >= 0
+                ids = np.searchsorted(pred_keys[p], col[ok]).astype(lit_dtype)
+                ids += offsets[p] + 1
+                enc[ok, j] = 2 * ids + (0 if signs[j] else 1)
+            mat, counts = _canonical_codes(enc)
+            if len(mat) == 0:
+                return
+            lengths = np.count_nonzero(mat, axis=1)
+            for length in np.unique(lengths):
+                sel = lengths == length
+                put(int(length), mat[sel][:, mat.shape[1] - length:], origin, counts[sel])
+
+        for i, (origin, name, lits) in enumerate(tables):
+            preds = [p.table.index for p in lits]
+            signs = [p.positive for p in lits]
+            reading = con.cursor()  # type: ignore[attr-defined]  # inserts go on meanwhile
+            for keys in evidence.chunks(f"SELECT * FROM {name}", len(lits), con=reading):
+                encode(origin, preds, signs, keys)
+            reading.close()
+            con.execute(f"DROP TABLE {name}")  # type: ignore[attr-defined]
+            say("encode", (i + 1) / max(len(tables), 1))
+        for origin, preds, signs, keys in soft_parts:
+            encode(origin, [int(x) for x in preds], [bool(x) for x in signs],
+                   keys.astype(np.int64))
+        stats["seconds_encode"] = time.perf_counter() - t0 - stats["seconds_joins"] - \
+            stats["seconds_atoms"]
+        # 4. Merge identical rows (per length) and stream them to the file.
+        atoms = builder.build(propagate=False)  # no rows left: the atom table and blocks
+        with NetworkWriter(path) as writer:
+            for length in sorted(lengths_made):
+                cs = ", ".join(f"c{j}" for j in range(length))
+                group = cs + (", hard" if break_hard else "")
+                q = (f"SELECT {cs}, bool_or(hard) AS h, "
+                     "coalesce(sum(wc) FILTER (WHERE NOT hard), 0) AS w, min(origin) AS o, "
+                     "CASE WHEN bool_or(hard) THEN sum(cnt) FILTER (WHERE hard) "
+                     f"ELSE sum(cnt) END AS m FROM r{length} GROUP BY {group} ORDER BY {cs}")
+                for batch in con.sql(q).to_arrow_reader(FETCH_ROWS):  # type: ignore[attr-defined]
+                    n = batch.num_rows
+                    if n == 0:
+                        continue
+                    codes = np.empty((n, length), dtype=lit_dtype)
+                    for j in range(length):
+                        codes[:, j] = batch.column(j).to_numpy()
+                    hard = batch.column(length).to_numpy(zero_copy_only=False).astype(bool)
+                    w = batch.column(length + 1).to_numpy(zero_copy_only=False).astype(float)
+                    w[hard] = np.inf
+                    writer.add(np.full(n, length), _decode(codes.ravel()), w, hard,
+                               batch.column(length + 2).to_numpy(zero_copy_only=False),
+                               batch.column(length + 3).to_numpy(zero_copy_only=False))
+                con.execute(f"DROP TABLE r{length}")  # type: ignore[attr-defined]
+                say("merge", 1.0)
+            stats.update({
+                "evidence_violated_soft_weight": soft_violated,
+                "evidence_violated_hard_groundings": float(hard_violated),
+                "clauses": float(writer.n_clauses),
+                "seconds": time.perf_counter() - t0,
+            })
+            stats["seconds_merge"] = stats["seconds"] - stats["seconds_joins"] - \
+                stats["seconds_atoms"] - stats["seconds_encode"]
+            writer.close(atoms, stats)
+    finally:
+        con.close()  # type: ignore[attr-defined]
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)
+    return stats

@@ -1,0 +1,138 @@
+"""The DuckDB grounder gives exactly the in-memory grounder's network.
+
+On every shipped benchmark (the .mln/.db pairs of ../shared/benchdata, found by
+the walk of tests/io/test_benchdata_walk.py; skipped with a message without
+it) and on random small models (hypothesis). Networks are compared after
+canonical sorting: atom names in order, and the multiset of (literals,
+weight, hard) rows. Benchmarks whose join bound exceeds BOUND_LIMIT ground
+clauses are left out to keep this test's time modest (Tuffy's ``class``,
+evidence 3.4 MB, is the one excluded; ``cse`` and UW-CSE are in).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mlnlite.errors import MLNError
+from mlnlite.grounding import ground
+from mlnlite.grounding.grounder import estimate
+from mlnlite.io import parse_mln, read_dbs, read_mln
+from mlnlite.io.db_reader import parse_db
+
+pytest.importorskip("duckdb")
+pytest.importorskip("pyarrow")
+
+ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "benchdata"
+BOUND_LIMIT = 3e6
+
+
+def canonical(net):
+    atoms = [net.atom_name(i) for i in range(net.n_atoms)]
+    rows = sorted(
+        (tuple(net.clause(c).tolist()), float(net.weights[c]), bool(net.hard[c]))
+        for c in range(net.n_clauses)
+    )
+    blocks = sorted(tuple(sorted(net.block(b).tolist())) for b in range(net.n_blocks))
+    return atoms, rows, blocks, net.is_query.tolist()
+
+
+def _outcome(mln, db, query, grounder, **kw):
+    try:
+        return canonical(ground(mln, db, query, grounder=grounder, **kw))
+    except MLNError as err:
+        return (type(err).__name__, err.message)
+
+
+def _pairs():
+    if not ROOT.is_dir():
+        return []
+    import re
+
+    mlns = sorted(ROOT.rglob("*.mln"))
+    included = set()
+    for p in mlns:
+        for m in re.finditer(r'#include\s+"([^"]+)"', p.read_text(errors="replace")):
+            included.add((p.parent / m.group(1)).resolve())
+    pairs = []
+    for d in sorted(ROOT.rglob("*.db")):
+        near = [p for p in mlns if p.resolve() not in included
+                and p.parent in (d.parent, d.parent.parent, d.parent.parent / "mlns")]
+        if near:
+            pairs.append((near, d))
+    return pairs
+
+
+@pytest.mark.skipif(not ROOT.is_dir(), reason=f"benchmark data not present at {ROOT}")
+def test_duckdb_grounder_equals_memory_on_every_benchmark():
+    compared, skipped = 0, []
+    for near, d in _pairs():
+        for p in near:
+            try:
+                mln = read_mln(p)
+                db = read_dbs(d, mln, split=False)[0]
+            except MLNError:
+                continue
+            in_db = {k for k, v in db.atoms.items() if v}
+            query = [q for q in mln.predicates if q not in in_db] or [next(iter(mln.predicates))]
+            try:
+                bound = sum(e.bound for e in estimate(mln, db, query))
+            except MLNError:
+                bound = 0.0
+            if bound > BOUND_LIMIT:
+                skipped.append(os.path.relpath(d, ROOT))
+                break
+            want = _outcome(mln, db, query, "memory")
+            got = _outcome(mln, db, query, "duckdb")
+            assert got == want, f"{p.name} with {d}"
+            compared += 1
+            break
+    assert compared >= 40, (compared, skipped)
+    assert len(skipped) <= 2, skipped
+
+
+MODEL = """
+t = {A, B, C, 1, 2}
+P(t)
+Q(t, t)
+R(t)
+S(t, t!)
+"""
+FORMULAS = [
+    "1.2 P(x) => R(x)",
+    "0.7 Q(x, y) ^ P(x) => P(y)",
+    "-0.4 Q(x, y) ^ Q(y, z) => Q(x, z)",
+    "Q(x, y) => Q(y, x).",
+    "0.5 Q(x, y) ^ x != y => R(y)",
+    "0.3 P(x) ^ x < y => Q(x, y)",
+    "0.9 !P(A) v R(x)",
+    "1.1 S(x, y) => P(y)",
+    "0.6 Q(x, x) => R(x)",
+    "2 R(x) ^ P(y) ^ x >= y => Q(y, x)",
+    "-1 P(x) v R(x)",
+]
+LINES = ["P(A)", "!P(B)", "?P(C)", "Q(A,B)", "Q(B,C)", "!Q(C,A)", "R(1)", "0.6 R(2)", "Q(1,2)",
+         "S(A,B)", "?Q(2,2)", "Q(C,C)"]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.sampled_from(FORMULAS), min_size=1, max_size=5, unique=True),
+    st.lists(st.sampled_from(LINES), max_size=8, unique=True),
+    st.sampled_from([["R"], ["P", "R"], ["Q"], ["P", "Q", "R", "S"], ["R", "S"]]),
+    st.booleans(),
+)
+def test_duckdb_grounder_equals_memory_on_random_models(formulas, lines, query, open_p):
+    mln = parse_mln(MODEL + "\n".join(formulas) + "\n")
+    db = parse_db("\n".join(lines) + "\n", mln)
+    ow = ["P"] if open_p and "P" not in query else []
+    want = _outcome(mln, db, query, "memory", open_world=ow)
+    got = _outcome(mln, db, query, "duckdb", open_world=ow)
+    assert got == want
+    if not isinstance(want[0], str):
+        assert np.isfinite(len(want[1]))
