@@ -474,6 +474,8 @@ def ground_to_disk(
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, False, None, open_unmentioned)
     budget = default_memory_budget() if max_memory is None else float(max_memory)
+    if temp_dir is not None:
+        os.makedirs(temp_dir, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix="mlnlite-ground-", dir=temp_dir)
     con = connect(budget / 2 if np.isfinite(budget) else None, tmp,
                   database=os.path.join(tmp, "ground.duckdb"))

@@ -5,8 +5,10 @@ the walk of tests/io/test_benchdata_walk.py; skipped with a message without
 it) and on random small models (hypothesis). Networks are compared after
 canonical sorting: atom names in order, and the multiset of (literals,
 weight, hard) rows. Benchmarks whose join bound exceeds BOUND_LIMIT ground
-clauses are left out to keep this test's time modest (Tuffy's ``class``,
-evidence 3.4 MB, is the one excluded; ``cse`` and UW-CSE are in).
+clauses, or whose model file is above MODEL_BYTES_LIMIT, are left out to keep
+this test's time modest: Tuffy's ``class`` (evidence 3.4 MB) and pracmln's
+``meals`` (a 2.4 MB model of 19,591 formulas, which takes ~15 s to read alone);
+``cse`` and UW-CSE are in.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ pytest.importorskip("pyarrow")
 
 ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "benchdata"
 BOUND_LIMIT = 3e6
+MODEL_BYTES_LIMIT = 500_000
 
 
 def canonical(net):
@@ -73,6 +76,9 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark():
     compared, skipped = 0, []
     for near, d in _pairs():
         for p in near:
+            if p.stat().st_size > MODEL_BYTES_LIMIT:
+                skipped.append(os.path.relpath(p, ROOT))
+                break
             try:
                 mln = read_mln(p)
                 db = read_dbs(d, mln, split=False)[0]
@@ -93,7 +99,7 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark():
             compared += 1
             break
     assert compared >= 40, (compared, skipped)
-    assert len(skipped) <= 2, skipped
+    assert len(skipped) <= 4, skipped
 
 
 MODEL = """

@@ -1,0 +1,211 @@
+"""Big networks: generated models as Parquet evidence, ground in DuckDB to disk, inference over it.
+
+    python bench/bench_scale.py --model er --size 200 --dir /work/scratch-outofcore
+    python bench/bench_scale.py --model smokers --size 100000 --degree 20 --memory-path
+
+Models (written to ``DIR/<model>-<size>/``: ``model.mln`` and ``evidence/*.parquet``):
+
+* ``smokers``: N people, ``Friends`` evidence with ``--degree`` random friends
+  per person, ``Smokes`` evidence for 10%; query Smokes, Cancer. Ground
+  clauses ~ N * degree (``Friends(x,y) ^ Smokes(x) => Smokes(y)``) + 2N.
+  ``--transitive`` adds ``Friends(x,y) ^ Friends(y,z) => Friends(x,z)`` with
+  Friends a query (N^3 groundings).
+* ``er``: entity resolution over N records: ``Similar`` evidence (``--degree``
+  similar records each), query ``SameAs`` with symmetry and transitivity:
+  ~N^3 ground clauses (N = 465 gives 10^8).
+
+Each phase runs in its own process under ``/usr/bin/time -v`` (peak RSS of that
+process, as the kernel counts it: anonymous memory plus the file pages of the
+memory-mapped network that are resident): grounding (``mlnlite ground
+--grounder duckdb --out``), MaxWalkSAT flips and Gibbs sweeps over the
+network on disk, and with ``--memory-path`` the same over the in-memory
+network. It prints one line per phase and the machine's load (uptime).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+# Constants come from the evidence (no enumerated type: a 10^6-name type line is slow to parse).
+
+SMOKERS = """Friends(person, person)
+Smokes(person)
+Cancer(person)
+0.5 Smokes(x) => Cancer(x)
+0.4 Friends(x, y) ^ Smokes(x) => Smokes(y)
+-0.2 Smokes(x)
+{transitive}"""
+ER = """Similar(rec, rec)
+SameAs(rec, rec)
+1.5 Similar(x, y) => SameAs(x, y)
+-1.0 SameAs(x, y)
+2.0 SameAs(x, y) => SameAs(y, x)
+1.0 SameAs(x, y) ^ SameAs(y, z) => SameAs(x, z)
+"""
+
+
+def generate(model: str, n: int, degree: int, transitive: bool, out: Path, seed: int = 0) -> str:
+    """Write ``out/model.mln`` and ``out/evidence/*.parquet``; return the query."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(seed)
+    names = [f"P{i}" for i in range(n)]
+    out.mkdir(parents=True, exist_ok=True)
+    ev = out / "evidence"
+    if ev.exists():
+        shutil.rmtree(ev)
+    ev.mkdir()
+    a = np.repeat(np.arange(n), degree)
+    b = rng.integers(0, n, size=len(a))
+    keep = a != b
+    pairs = np.unique(np.stack([a[keep], b[keep]], axis=1), axis=0)
+    col = np.asarray(names, dtype=object)
+    table = pa.table({"a": pa.array(col[pairs[:, 0]], pa.string()),
+                      "b": pa.array(col[pairs[:, 1]], pa.string())})
+    if model == "smokers":
+        pq.write_table(table, ev / "Friends.parquet")
+        smokers = rng.choice(n, size=max(n // 10, 1), replace=False)
+        pq.write_table(pa.table({"x": pa.array(col[smokers], pa.string())}),
+                       ev / "Smokes.parquet")
+        rule = "0.3 Friends(x, y) ^ Friends(y, z) => Friends(x, z)\n" if transitive else ""
+        text = SMOKERS.format(transitive=rule)
+        query = "Smokes,Cancer" + (",Friends" if transitive else "")
+    else:
+        pq.write_table(table, ev / "Similar.parquet")
+        text = ER
+        query = "SameAs"
+    (out / "model.mln").write_text(text)
+    return query
+
+
+def uptime() -> str:
+    """Return the load averages."""
+    return open("/proc/loadavg").read().split(" ", 3)[:3].__str__()
+
+
+def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
+    """Run ``cmd`` under /usr/bin/time -v; return (wall seconds, peak RSS MB, stdout)."""
+    t0 = time.perf_counter()
+    p = subprocess.run(["/usr/bin/time", "-v", *cmd], capture_output=True, text=True,
+                       env=env)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stdout}\n{p.stderr}")
+    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", p.stderr)
+    return wall, (int(m.group(1)) / 1024 if m else float("nan")), p.stdout
+
+
+INFER = r"""
+import json, sys, time
+import numpy as np
+from mlnlite.grounding.network_file import open_network
+where, flips, sweeps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+t = time.perf_counter()
+if where.endswith(".mlnnet"):
+    net = open_network(where)
+else:
+    from mlnlite.grounding import ground
+    from mlnlite.io import read_mln
+    from mlnlite.io.tables import read_table_evidence
+    mln = read_mln(where + "/model.mln")
+    db = read_table_evidence(where + "/evidence", mln)
+    net = ground(mln, db, sys.argv[4], max_memory=float(sys.argv[5]), max_clauses=2e9)
+load = time.perf_counter() - t
+out = {"atoms": net.n_atoms, "clauses": net.n_clauses, "load_seconds": load}
+from mlnlite.inference.map.walksat import solve_walksat
+solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
+if flips:
+    t = time.perf_counter()
+    r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000)
+    out["flips"] = r.flips
+    out["flip_seconds"] = time.perf_counter() - t
+    out["cost"] = r.cost
+if sweeps:
+    from mlnlite.inference import ChainOptions
+    from mlnlite.inference.marginal import marginals, warm_up
+    warm_up("gibbs")
+    t = time.perf_counter()
+    m = marginals(net, "gibbs", chains=ChainOptions(chains=1, samples=sweeps, burn_in=0))
+    out["sweeps"] = int(m.stats["samples"])
+    out["sweep_seconds"] = time.perf_counter() - t
+print(json.dumps(out))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
+    ap.add_argument("--size", type=int, default=10_000, help="people / records")
+    ap.add_argument("--degree", type=int, default=10, help="evidence pairs per person")
+    ap.add_argument("--transitive", action="store_true", help="smokers: transitive Friends")
+    ap.add_argument("--dir", default="/tmp/mlnlite-scale", help="where data and networks go")
+    ap.add_argument("--max-memory", default="4G", help="the --max-memory of every phase")
+    ap.add_argument("--flips", type=int, default=10_000_000)
+    ap.add_argument("--sweeps", type=int, default=10)
+    ap.add_argument("--memory-path", action="store_true",
+                    help="also ground and infer in memory (where it fits)")
+    ap.add_argument("--keep", action="store_true", help="keep the network on disk")
+    args = ap.parse_args()
+    base = Path(args.dir) / f"{args.model}-{args.size}"
+    query = generate(args.model, args.size, args.degree, args.transitive, base)
+    py = [sys.executable]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    net = base / "net.mlnnet"
+    print(f"# {args.model} N={args.size} degree={args.degree} load {uptime()}", flush=True)
+    wall, rss, out = timed([*py, "-m", "mlnlite", "ground", "-i", str(base / "model.mln"),
+                            "-e", str(base / "evidence"), "-q", query, "--grounder", "duckdb",
+                            "--out", str(net), "--max-memory", args.max_memory,
+                            "--temp-dir", str(base / "tmp")], env)
+    clauses = int(re.search(r"ground clauses:\s+([\d,]+)", out).group(1).replace(",", ""))
+    read_s, ground_s = (float(x) for x in re.search(
+        r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
+    disk = sum(f.stat().st_size for f in net.iterdir())
+    print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
+          f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
+          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
+          f"load {uptime()}", flush=True)
+    from mlnlite.cli.common import parse_size
+
+    budget = str(parse_size(args.max_memory))
+    wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps)],
+                           env)
+    r = json.loads(out.strip().splitlines()[-1])
+    line = f"disk network: open {r['load_seconds']:.2f} s"
+    if args.flips:
+        line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "
+                 f"{r['flips'] / r['flip_seconds'] / 1e6:.2f} M flips/s")
+    if args.sweeps:
+        line += (f"; Gibbs {r['sweeps']} sweeps in {r['sweep_seconds']:.1f} s = "
+                 f"{r['sweeps'] / r['sweep_seconds']:.3f} sweeps/s")
+    print(f"{line}; peak RSS {rss:,.0f} MB; load {uptime()}", flush=True)
+    if args.memory_path:
+        wall, rss, out = timed([*py, "-c", INFER, str(base), str(args.flips), str(args.sweeps),
+                                query, budget], env)
+        r = json.loads(out.strip().splitlines()[-1])
+        line = (f"in memory: read + ground {r['load_seconds']:.1f} s "
+                f"({r['clauses'] / r['load_seconds'] / 1e6:.2f} M clauses/s)")
+        if args.flips:
+            line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "
+                     f"{r['flips'] / r['flip_seconds'] / 1e6:.2f} M flips/s")
+        if args.sweeps:
+            line += (f"; Gibbs {r['sweeps']} sweeps in {r['sweep_seconds']:.1f} s = "
+                     f"{r['sweeps'] / r['sweep_seconds']:.3f} sweeps/s")
+        print(f"{line}; peak RSS {rss:,.0f} MB; load {uptime()}", flush=True)
+    if not args.keep:
+        shutil.rmtree(net, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
