@@ -170,7 +170,7 @@ class NetworkWriter:
         self.closed = True
         return self.path
 
-    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 24) -> None:
+    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 18) -> None:
         # Two passes over the literals on disk: counts per atom, then each literal
         # placed; chunks keep memory at O(atoms + chunk).
         lits = _map(self.tmp / "clause_lits.bin", np.int32, (self.nnz,))
@@ -178,6 +178,7 @@ class NetworkWriter:
         counts = np.zeros(n_atoms + 1, dtype=np.int64)
         for s in range(0, self.nnz, chunk):
             counts += np.bincount(np.abs(lits[s : s + chunk]), minlength=n_atoms + 1)
+            _drop_pages(lits)
         occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
         _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
         occ_clause = _map(self.tmp / "occ_clause.bin", np.int32, (self.nnz,), create=True)
@@ -195,6 +196,7 @@ class NetworkWriter:
             occ_clause[dest] = clause[order]
             occ_pos[dest] = part[order] > 0
             np.add.at(fill, a_sorted, 1)
+            _drop_pages(lits, ptr, occ_clause, occ_pos)
         for m in (occ_clause, occ_pos):
             m.flush()
         del occ_clause, occ_pos
@@ -205,6 +207,22 @@ class NetworkWriter:
             if not f.closed:
                 f.close()
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _drop_pages(*maps: np.ndarray) -> None:
+    """Unmap the resident pages of memory maps from this process.
+
+    They stay in the page cache (dirty ones are written back): streaming over a
+    file then keeps the process's resident memory at one chunk, not the file's size.
+    """
+    import mmap
+
+    for m in maps:
+        mm = getattr(m, "_mmap", None)
+        if mm is not None and hasattr(mm, "madvise"):
+            if isinstance(m, np.memmap) and m.mode in ("w+", "r+"):
+                m.flush()
+            mm.madvise(mmap.MADV_DONTNEED)
 
 
 def _write(path: Path, arr: np.ndarray) -> None:

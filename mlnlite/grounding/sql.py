@@ -18,8 +18,9 @@ in-memory grounder's own and the networks are identical.
 DuckDB runs the joins in its own memory (``memory_limit``, spilling to a
 temporary directory), so a join whose bound is far above the real number of
 groundings never needs that bound in RAM. Clauses with functions (``succ``,
-``+``, declared functions) or ``substr`` have no SQL form here and are ground
-in memory (the result is the same; ``stats["sql_fallback_clauses"]`` counts
+``+``, declared functions) or ``substr`` have no SQL form here, and clauses of
+more than :data:`MAX_SQL_LITERALS` predicate literals (expanded existentials:
+few rows, slow to plan) are faster in numpy; both are ground in memory (the result is the same; ``stats["sql_fallback_clauses"]`` counts
 them).
 """
 
@@ -40,7 +41,10 @@ from mlnlite.grounding.network import GroundNetwork
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN, Domains
 
-FETCH_ROWS = 1 << 20  # groundings fetched from DuckDB at a time
+# DuckDB's planner slows down with the number of joins (an expanded existential of 300
+# literals took seconds to plan for 43 rows): wider clauses are ground in memory.
+MAX_SQL_LITERALS = 16
+FETCH_ROWS = 1 << 18  # groundings fetched from DuckDB at a time (a few MB per chunk)
 
 
 def connect(max_memory: float | None = None, temp_dir: str | None = None,
@@ -54,11 +58,12 @@ def connect(max_memory: float | None = None, temp_dir: str | None = None,
 
     config: dict[str, object] = {}
     if max_memory is not None:
-        config["memory_limit"] = f"{max(int(max_memory) // 1_000_000, 64)}MB"
+        config["memory_limit"] = f"{max(int(max_memory) // 1_000_000, 16)}MB"
     if temp_dir is None:
         temp_dir = os.path.join(tempfile.gettempdir(), "mlnlite-duckdb")
     config["temp_directory"] = temp_dir
     config["preserve_insertion_order"] = False
+    config["threads"] = 1 if max_memory is not None and max_memory < 1e9 else os.cpu_count() or 1
     return duckdb.connect(database, config=config)
 
 
@@ -117,7 +122,7 @@ class SqlEvidence:
     # ------------------------------------------------------------ compile
     def compile(self, plan: ClausePlan) -> str | None:
         """Return the clause's SQL (columns ``k0 ..``), or None where it has no SQL form."""
-        if plan.funcs or not plan.pred_lits:
+        if plan.funcs or not plan.pred_lits or len(plan.pred_lits) > MAX_SQL_LITERALS:
             return None
         if any(c.op == "substr" for c in plan.compares):
             return None
@@ -448,7 +453,7 @@ def ground_to_disk(
     """Ground in DuckDB and stream the network to ``path`` (a ``.mlnnet``), never whole in RAM.
 
     The groundings of every clause are a DuckDB table (spilled to ``temp_dir``
-    beyond DuckDB's memory limit, ``max_memory`` / 2); atoms are numbered as
+    beyond DuckDB's memory limit, ``max_memory`` / 4: it overshoots); atoms are numbered as
     the in-memory grounder numbers them; each clause's rows are encoded and
     canonicalised chunk by chunk in numpy, identical rows are merged by one
     ``GROUP BY`` per clause length (weights summed, hard rows kept hard), and
@@ -477,7 +482,7 @@ def ground_to_disk(
     if temp_dir is not None:
         os.makedirs(temp_dir, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix="mlnlite-ground-", dir=temp_dir)
-    con = connect(budget / 2 if np.isfinite(budget) else None, tmp,
+    con = connect(budget / 4 if np.isfinite(budget) else None, tmp,
                   database=os.path.join(tmp, "ground.duckdb"))
     stats: dict[str, float] = {"estimate": float(sum(p.estimate for p in prep.plans))}
     try:

@@ -142,9 +142,10 @@ def infer_map(
     t0 = time.perf_counter()
     notes: list[str] = []
     given, network = _given_network(network), None
+    in_ram_bound = True  # the LP bound of MaxWalkSAT's result needs the network in memory
     if given is not None:
         network, lazy = given, False
-        solver = _disk_solver(network, solver, max_memory, notes)
+        solver, in_ram_bound = _disk_solver(network, solver, max_memory, notes)
     elif lazy is not True:
         try:
             network = _ground(
@@ -189,6 +190,7 @@ def infer_map(
         res = map_state(
             network, solver, options=options, budget=budget, seed=seed,
             break_hard=break_hard, report=report,
+            **({} if in_ram_bound else {"lower_bound": False}),
         )
     evidence_broken = (
         network.stats.get("evidence_violated_hard_groundings", 0.0)
@@ -291,23 +293,27 @@ MIP_BYTES_PER_DISK_BYTE = 4.0
 
 
 def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
-                 notes: list[str]) -> str:
+                 notes: list[str]) -> tuple[str, bool]:
+    """Return the solver for a given network and whether an in-memory LP bound fits."""
     path = getattr(network, "path", None)
-    if not path or solver not in ("auto", "mip", "rc2"):
-        return solver
+    if not path or solver not in ("auto", "mip", "rc2", "walksat"):
+        return solver, True
     from mlnlite.grounding.grounder import default_memory_budget, format_bytes
 
     size = float(network.disk_bytes)  # type: ignore[attr-defined]
     budget = default_memory_budget() if max_memory is None else float(max_memory)
     if size * MIP_BYTES_PER_DISK_BYTE <= budget:
-        return solver
+        return solver, True
+    if solver == "walksat":
+        notes.append("no LP lower bound: it needs the whole network in memory")
+        return solver, False
     notes.append(
         f"the {'exact MIP' if solver != 'rc2' else 'RC2 MaxSAT solver'} needs the whole "
         f"network in memory (about {format_bytes(size * MIP_BYTES_PER_DISK_BYTE)}, above "
         f"{format_bytes(budget)}): MaxWalkSAT over the network on disk instead (no "
-        "optimality proof)"
+        "optimality proof, no LP bound)"
     )
-    return "walksat"
+    return "walksat", False
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]
