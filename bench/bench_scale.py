@@ -179,6 +179,10 @@ def main() -> None:
     from mlnlite.cli.common import parse_size
 
     budget = str(parse_size(args.max_memory))
+    if not (args.flips or args.sweeps):
+        if not args.keep:
+            shutil.rmtree(net, ignore_errors=True)
+        return
     wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps)],
                            env)
     r = json.loads(out.strip().splitlines()[-1])

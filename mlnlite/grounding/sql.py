@@ -20,8 +20,8 @@ temporary directory), so a join whose bound is far above the real number of
 groundings never needs that bound in RAM. Clauses with functions (``succ``,
 ``+``, declared functions) or ``substr`` have no SQL form here, and clauses of
 more than :data:`MAX_SQL_LITERALS` predicate literals (expanded existentials:
-few rows, slow to plan) are faster in numpy; both are ground in memory (the result is the same; ``stats["sql_fallback_clauses"]`` counts
-them).
+few rows, slow to plan) are faster in numpy; both are ground in memory (the
+result is the same; ``stats["sql_fallback_clauses"]`` counts them).
 """
 
 from __future__ import annotations
