@@ -177,3 +177,14 @@ def test_cli_reads_table_evidence_and_writes_parquet(mln, tmp_path, capsys):
     assert main(["infer", "-i", str(model), "-e", str(folder), "-q", "Cancer", "-a",
                  "-r", str(out)]) == 1
     assert "column 'truth', row 1: truth value 3" in capsys.readouterr().err
+
+
+def test_import_mlnlite_needs_no_table_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, mlnlite, mlnlite.grounding, mlnlite.inference, mlnlite.io, mlnlite.cli; "
+            "print(sorted(m for m in ('duckdb', 'pyarrow', 'pandas') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
