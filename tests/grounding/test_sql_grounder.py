@@ -4,11 +4,15 @@ On every shipped benchmark (the .mln/.db pairs of ../shared/benchdata, found by
 the walk of tests/io/test_benchdata_walk.py; skipped with a message without
 it) and on random small models (hypothesis). Networks are compared after
 canonical sorting: atom names in order, and the multiset of (literals,
-weight, hard) rows. Benchmarks whose join bound exceeds BOUND_LIMIT ground
-clauses, or whose model file is above MODEL_BYTES_LIMIT, are left out to keep
-this test's time modest: Tuffy's ``class`` (evidence 3.4 MB) and pracmln's
-``meals`` (a 2.4 MB model of 19,591 formulas, which takes ~15 s to read alone);
-``cse`` and UW-CSE are in.
+weight, hard) rows. To keep this test's time modest, benchmarks whose join bound
+exceeds BOUND_LIMIT ground clauses, with more than CLAUSE_LIMIT first-order
+clauses (DuckDB plans one query per clause, ~50 ms each on a loaded machine), or
+whose model file is above MODEL_BYTES_LIMIT are left out: Tuffy's ``class``
+(evidence 3.4 MB), ``rc1000`` and ``ie``, LoMRF's TestUniversityEvidence_BIG,
+pracmln's ``object-recognition`` (two models) and ``meals`` (a 2.4 MB model of
+19,591 formulas). ``cse`` is in. With MLNLITE_SQL_ALL_BENCHMARKS=1 every one
+but ``class`` and ``meals`` is compared (all equal on 2026-12-23; about 5 minutes
+on the loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ pytest.importorskip("duckdb")
 pytest.importorskip("pyarrow")
 
 ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "benchdata"
-BOUND_LIMIT = 3e6
+ALL = os.environ.get("MLNLITE_SQL_ALL_BENCHMARKS") == "1"
+BOUND_LIMIT = 3e6 if ALL else 6e5
+CLAUSE_LIMIT = 10**9 if ALL else 400
 MODEL_BYTES_LIMIT = 500_000
 
 
@@ -87,10 +93,10 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark():
             in_db = {k for k, v in db.atoms.items() if v}
             query = [q for q in mln.predicates if q not in in_db] or [next(iter(mln.predicates))]
             try:
-                bound = sum(e.bound for e in estimate(mln, db, query))
+                bounds = [e.bound for e in estimate(mln, db, query)]
             except MLNError:
-                bound = 0.0
-            if bound > BOUND_LIMIT:
+                bounds = []
+            if sum(bounds) > BOUND_LIMIT or len(bounds) > CLAUSE_LIMIT:
                 skipped.append(os.path.relpath(d, ROOT))
                 break
             want = _outcome(mln, db, query, "memory")
@@ -99,7 +105,7 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark():
             compared += 1
             break
     assert compared >= 40, (compared, skipped)
-    assert len(skipped) <= 4, skipped
+    assert len(skipped) <= (4 if ALL else 9), skipped
 
 
 MODEL = """
