@@ -212,16 +212,16 @@ class NetworkWriter:
 def _drop_pages(*maps: np.ndarray) -> None:
     """Unmap the resident pages of memory maps from this process.
 
-    They stay in the page cache (dirty ones are written back): streaming over a
-    file then keeps the process's resident memory at one chunk, not the file's size.
+    They stay in the page cache (for a shared file mapping the dirty pages are the
+    page cache's, written back by the kernel: no flush is needed, and a flush per
+    chunk made the 10^8-clause write I/O-bound): streaming over a file then keeps
+    the process's resident memory at one chunk, not the file's size.
     """
     import mmap
 
     for m in maps:
         mm = getattr(m, "_mmap", None)
         if mm is not None and hasattr(mm, "madvise"):
-            if isinstance(m, np.memmap) and m.mode in ("w+", "r+"):
-                m.flush()
             mm.madvise(mmap.MADV_DONTNEED)
 
 
