@@ -29,7 +29,8 @@ ALLOWED = {layer: allowed | {"_lazy"} for layer, allowed in ALLOWED.items()} | {
 # Inside logic, clause generation points one way.
 LOGIC_ALLOWED = {
     "syntax": set(),
-    "database": set(),
+    "database": {"tables"},
+    "tables": set(),
     "model": {"syntax", "database"},
     "cnf": {"syntax", "database", "model"},
 }

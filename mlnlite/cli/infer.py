@@ -51,7 +51,8 @@ def register(subparsers: Any) -> None:
         description="Infer query atoms given evidence (Alchemy's infer).",
         allow_abbrev=False,
     )
-    p.add_argument("-i", required=True, metavar="MODEL.mln", help="input model")
+    p.add_argument("-i", default=None, metavar="MODEL.mln",
+                   help="input model (required unless --network is given)")
     p.add_argument("-e", default="", metavar="A.db,B.db", help="evidence databases")
     p.add_argument("-r", required=True, metavar="OUT.result", help="result file to write")
     p.add_argument("-q", default="", metavar="P,Q(x,A)", help="query predicates or atoms")
@@ -94,6 +95,16 @@ def register(subparsers: Any) -> None:
     add_memory_argument(p)  # SIZE: 1G, 500M or bytes, as in every command
     p.add_argument("-cw", default="", metavar="P,Q", help="closed-world predicates")
     p.add_argument("-ow", default="", metavar="P,Q", help="open-world predicates")
+    p.add_argument(
+        "--network", default=None, metavar="NET.mlnnet",
+        help="infer over a network written by `mlnlite ground --out` (memory-mapped; "
+        "no -i/-e/-q needed: its query atoms are the network's)",
+    )
+    p.add_argument(
+        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
+        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
+        "memory budget]",
+    )
     p.add_argument(
         "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
     )
@@ -178,7 +189,9 @@ def _check_flags(args: argparse.Namespace) -> None:
     for flag, value, ok, allowed in checks:
         if not ok:
             raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
-    if not args.q and not args.f:
+    if not args.network and not args.i:
+        raise MLNValueError("no model: give one with -i, or a ground network with --network")
+    if not args.q and not args.f and not args.network:
         raise MLNValueError("no query: give query predicates or atoms with -q, or a file with -f")
     if args.q and not split_list(args.q) and not args.f:
         raise MLNValueError(
@@ -213,13 +226,14 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.r, "-r", input_files(args, ("-i", "-e", "-f")))
     from mlnlite.grounding.network import query_values
     from mlnlite.inference import Budget, ChainOptions, WalksatOptions, infer_map, infer_marginals
-    from mlnlite.io.result_writer import write_result
-
     t0 = time.perf_counter()
-    mln = load_model(args)
-    check_not_included(mln, [("-r", args.r)])
-    db = load_evidence(args, mln)  # several -e files are one world's evidence
-    warn(mln.warnings + db.warnings)
+    if args.network:
+        mln = db = None
+    else:
+        mln = load_model(args)
+        check_not_included(mln, [("-r", args.r)])
+        db = load_evidence(args, mln)  # several -e files are one world's evidence
+        warn(mln.warnings + db.warnings)
     queries = _queries(args)
     if not queries:
         raise MLNValueError(
@@ -233,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
     common = dict(
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
         max_memory=args.max_memory, on_grounded=_on_grounded, on_note=_say,
+        network=args.network, grounder=args.grounder,
     )
     if args.m or args.a:
         solver = "enumerate" if args.exact else args.solver
@@ -257,10 +272,8 @@ def run(args: argparse.Namespace) -> int:
                  "groundings (--break-hard)")
         rows = query_values(ans.atoms, res.state.astype(float))
         interrupted = bool(res.stats.get("interrupted"))
-        n = write_result(
-            args.r, rows, "true" if args.m else "all", flag="-r",
-            header=_PARTIAL_MAP if interrupted else None,
-        )
+        n = _write(args.r, rows, "true" if args.m else "all",
+                   _PARTIAL_MAP if interrupted else None)
         status = _map_status(res)
         where = ""
         if ans.lazy:
@@ -302,10 +315,7 @@ def run(args: argparse.Namespace) -> int:
                   f"nothing was written to {args.r} (raise --time-limit or lower -burnIn)",
                   file=sys.stderr)
             return 130 if interrupted else 1
-        n = write_result(
-            args.r, rows, "marginal", flag="-r",
-            header=_PARTIAL_MARGINALS if interrupted else None,
-        )
+        n = _write(args.r, rows, "marginal", _PARTIAL_MARGINALS if interrupted else None)
         sampler = str(marg.stats.get("sampler", sampler))
         _say(_sampling_summary("lifted-bp" if lifted == "bp" else sampler, marg.stats,
                                args.maxSteps))
@@ -321,6 +331,17 @@ def run(args: argparse.Namespace) -> int:
 # The first line of a result file written after Ctrl-C (a `//` comment; read_result skips it).
 _PARTIAL_MAP = "partial: interrupted (Ctrl-C); the best state found so far"
 _PARTIAL_MARGINALS = "partial: interrupted (Ctrl-C); marginals from the samples drawn so far"
+
+
+def _write(path: str, rows: list, mode: str, header: str | None = None) -> int:
+    """Write ``.result`` text, or a table for ``-r out.parquet`` / ``out.csv``."""
+    if Path(path).suffix.lower() in (".parquet", ".csv"):
+        from mlnlite.io.tables import write_result_table
+
+        return write_result_table(path, rows, mode)
+    from mlnlite.io.result_writer import write_result
+
+    return write_result(path, rows, mode, header=header, flag="-r")
 
 
 def _map_status(res: Any) -> str:
@@ -352,9 +373,7 @@ def _lifted_mode(args: argparse.Namespace) -> str:
 
 
 def _write_lifted(args: argparse.Namespace, ans: Any, t0: float, mode: str) -> int:
-    from mlnlite.io.result_writer import write_result
-
-    n = write_result(args.r, ans.lifted.rows(), mode, flag="-r")
+    n = _write(args.r, ans.lifted.rows(), mode)
     st = ans.lifted.stats
     if mode == "marginal":
         _say(f"lifted: exact marginals over {st['effective_cells']} effective cells and "

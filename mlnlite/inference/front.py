@@ -64,6 +64,7 @@ def _ground(
     open_world: Iterable[str], break_hard: bool, max_clauses: float | None,
     max_memory: float | None,
     budget: Budget | None = None,
+    grounder: str = "memory",
 ) -> GroundNetwork:
     import inspect
 
@@ -79,6 +80,8 @@ def _ground(
         if "max_memory" not in inspect.signature(ground).parameters:
             raise MLNValueError("this grounder has no memory bound (--max-memory)")
         kwargs["max_memory"] = max_memory
+    if grounder != "memory":
+        kwargs["grounder"] = grounder
     return ground(
         mln, db, query=query, closed_world=list(closed_world),  # type: ignore[arg-type]
         open_world=list(open_world), **kwargs,  # type: ignore[arg-type]
@@ -105,6 +108,8 @@ def infer_map(
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
     lifted: str = "off",
     on_note: Callable[[str], None] | None = None,
+    network: GroundNetwork | str | None = None,
+    grounder: str = "memory",
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -147,13 +152,19 @@ def infer_map(
     on_note : callable, optional
         Receives the line saying why the model is not lifted, before grounding
         (instead of it being in the answer's ``notes``).
+    network : GroundNetwork or str, optional
+        A network ground before (in memory, or a ``.mlnnet`` path written by
+        ``mlnlite ground --out``): no grounding; ``mln`` and ``db`` may be None.
+    grounder : str, default "memory"
+        ``"memory"``, ``"duckdb"`` or ``"auto"`` (see :func:`mlnlite.grounding.ground`).
 
     Returns
     -------
     MapAnswer
     """
     notes: list[str] = []
-    if lifted != "off" and not (break_hard and lifted == "auto"):  # lifting breaks none
+    # Lifting breaks no hard clause; a network given is answered as ground.
+    if network is None and lifted != "off" and not (break_hard and lifted == "auto"):
         from mlnlite.inference.lifted.dispatch import lifted_map_answer
 
         lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)
@@ -164,12 +175,16 @@ def infer_map(
                 on_note(note)
             notes = []
     t0 = time.perf_counter()
-    network = None
-    if lazy is not True:
+    given, network = _given_network(network), None
+    in_ram_bound = True  # the LP bound of MaxWalkSAT's result needs the network in memory
+    if given is not None:
+        network, lazy = given, False
+        solver, in_ram_bound = _disk_solver(network, solver, max_memory, notes)
+    elif lazy is not True:
         try:
             network = _ground(
                 mln, db, query, closed_world, open_world, break_hard, max_clauses, max_memory,
-                budget,
+                budget, grounder,
             )
         except GroundingTooLargeError as err:
             if lazy is False:
@@ -222,6 +237,7 @@ def infer_map(
         res = map_state(
             network, solver, options=options, budget=budget, seed=seed,
             break_hard=break_hard, report=report,
+            **({} if in_ram_bound else {"lower_bound": False}),
         )
     evidence_broken = (
         network.stats.get("evidence_violated_hard_groundings", 0.0)
@@ -263,6 +279,8 @@ def infer_marginals(
     on_grounded: Callable[[GroundNetwork, bool], None] | None = None,
     lifted: str = "off",
     on_note: Callable[[str], None] | None = None,
+    network: GroundNetwork | str | None = None,
+    grounder: str = "memory",
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -285,9 +303,11 @@ def infer_marginals(
     ``"bp"`` grounds and runs approximate lifted belief propagation.
     ``on_note`` receives the line saying why not lifted before grounding (then
     it is not in the answer's ``notes``).
+    ``network`` (a network or a ``.mlnnet`` path) skips grounding, as in
+    :func:`infer_map`.
     """
     notes: list[str] = []
-    if lifted != "off":
+    if network is None and lifted != "off":
         from mlnlite.inference.lifted.dispatch import lifted_marginal_answer
 
         lifted_ans, notes = lifted_marginal_answer(
@@ -299,9 +319,11 @@ def infer_marginals(
                 on_note(note)
             notes = []
     t0 = time.perf_counter()
+    given = _given_network(network)
     try:
-        network = _ground(
-            mln, db, query, closed_world, open_world, False, max_clauses, max_memory, budget
+        network = given if given is not None else _ground(
+            mln, db, query, closed_world, open_world, False, max_clauses, max_memory, budget,
+            grounder
         )
     except GroundingTooLargeError as err:
         raise GroundingTooLargeError(
@@ -354,6 +376,44 @@ def infer_marginals(
             progress=progress,
         )
     return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
+
+
+def _given_network(network: GroundNetwork | str | None) -> GroundNetwork | None:
+    """Return ``network``, opening a ``.mlnnet`` path (memory-mapped, not loaded)."""
+    if network is None or isinstance(network, GroundNetwork):
+        return network
+    from mlnlite.grounding.network_file import open_network
+
+    return open_network(network)
+
+
+# The MIP and RC2 copy the whole network into their own structures (several times its
+# size); over a network on disk bigger than this share of the budget, MaxWalkSAT runs.
+MIP_BYTES_PER_DISK_BYTE = 4.0
+
+
+def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
+                 notes: list[str]) -> tuple[str, bool]:
+    """Return the solver for a given network and whether an in-memory LP bound fits."""
+    path = getattr(network, "path", None)
+    if not path or solver not in ("auto", "mip", "rc2", "walksat"):
+        return solver, True
+    from mlnlite.grounding.grounder import default_memory_budget, format_bytes
+
+    size = float(network.disk_bytes)  # type: ignore[attr-defined]
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    if size * MIP_BYTES_PER_DISK_BYTE <= budget:
+        return solver, True
+    if solver == "walksat":
+        notes.append("no LP lower bound: it needs the whole network in memory")
+        return solver, False
+    notes.append(
+        f"the {'exact MIP' if solver != 'rc2' else 'RC2 MaxSAT solver'} needs the whole "
+        f"network in memory (about {format_bytes(size * MIP_BYTES_PER_DISK_BYTE)}, above "
+        f"{format_bytes(budget)}): MaxWalkSAT over the network on disk instead (no "
+        "optimality proof, no LP bound)"
+    )
+    return "walksat", False
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]
