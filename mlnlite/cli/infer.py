@@ -235,7 +235,7 @@ def run(args: argparse.Namespace) -> int:
         db = load_evidence(args, mln)  # several -e files are one world's evidence
         warn(mln.warnings + db.warnings)
     queries = _queries(args)
-    if not queries:
+    if not queries and not args.network:
         raise MLNValueError(
             f"no query: -f {args.f} holds no query atom" if args.f else "no query",
             suggestion="give query predicates with -q Pred,... or atoms in the -f file",

@@ -300,10 +300,13 @@ class _SqlPlan:
         self.evidence = evidence
         self.on_rows = on_rows
 
-    def run(self, key_dtype: type = np.int64) -> GroundedClause:
+    def run(self, key_dtype: type = np.int64,
+            check: Callable[[], None] | None = None) -> GroundedClause:
         k = len(self.plan.pred_lits)
         outs, violated = [], 0
         for keys in self.evidence.chunks(self.sql, k, key_dtype):
+            if check is not None:
+                check()  # the caller's deadline, between chunks as in the in-memory joins
             dead = (keys < 0).all(axis=1)
             n_dead = int(dead.sum())
             if n_dead:
@@ -314,7 +317,7 @@ class _SqlPlan:
                 self.on_rows(len(keys))
         if violated and self.clause.hard:
             # The in-memory plan names the violated groundings in its error.
-            return self.plan.run(key_dtype)
+            return self.plan.run(key_dtype, check)
         keys = (outs[0] if len(outs) == 1 else
                 np.concatenate(outs) if outs else np.zeros((0, k), dtype=key_dtype))
         return GroundedClause(self.plan.pred_lits, keys, violated, self.plan.estimate, None)

@@ -38,6 +38,10 @@ def test_auto_is_lifted_and_equals_ground_enumeration(tmp_path: Path, capsys) ->
     err = capsys.readouterr().err
     assert code == 0 and "lifted: the model and evidence are liftable" in err
     assert "grounded" not in err
+    # A sampler asked for by name (-ms, -maxSteps) is run, not replaced by lifting.
+    code, _ = _run(tmp_path, db, "-q", "Smokes,Cancer,Friends", "-ms", "-maxSteps", "50")
+    err = capsys.readouterr().err
+    assert code == 0 and "lifted:" not in err and "mcsat: 50 samples" in err
     code, ground = _run(tmp_path, db, "-q", "Smokes,Cancer,Friends", "--exact")
     assert code == 0 and set(ground) == set(lifted)
     for atom, p in ground.items():
@@ -46,7 +50,7 @@ def test_auto_is_lifted_and_equals_ground_enumeration(tmp_path: Path, capsys) ->
 
 def test_auto_falls_back_with_one_line_and_on_fails(tmp_path: Path, capsys) -> None:
     db = "Friends(Anna, Bob)\n"
-    code, fallback = _run(tmp_path, db, "-q", "Smokes", "-ow", "Cancer", "-maxSteps", "200")
+    code, fallback = _run(tmp_path, db, "-q", "Smokes", "-ow", "Cancer")
     err = capsys.readouterr().err
     assert code == 0 and len(fallback) == 4
     lines = [ln for ln in err.splitlines() if "not liftable" in ln]
