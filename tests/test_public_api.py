@@ -68,3 +68,17 @@ def test_readme_example_runs_as_a_doctest(monkeypatch: pytest.MonkeyPatch) -> No
         runner.run(test)
     result = runner.summarize(verbose=False)
     assert result.failed == 0, f"{result.failed} README example lines failed (see above)"
+
+
+def test_a_small_infer_that_does_not_lift_loads_no_scipy_or_numba(tmp_path: Path) -> None:
+    # The liftability check runs on every `infer` (--lifted auto): the decomposition's
+    # SciPy is imported only once a model lifts, and a small network is enumerated in numpy.
+    ex = ROOT / "mlnlite" / "examples"
+    code = (
+        "from mlnlite.cli import main\n"
+        f"assert main(['infer', '-i', {str(ex / 'smokers.mln')!r}, '-e', "
+        f"{str(ex / 'smokers.db')!r}, '-q', 'Cancer', '-r', {str(tmp_path / 'o.result')!r}]) == 0"
+    )
+    loaded = _modules_after(code)
+    bad = sorted(m for m in loaded if m.split(".")[0] in ("scipy", "numba"))
+    assert not bad, f"a small infer imports {bad[:5]}"

@@ -8,12 +8,21 @@
 * :mod:`~mlnlite.inference.lifted.dispatch`: the front door's ``lifted=`` option.
 """
 
-from mlnlite.inference.lifted.bp import colour_refinement, lifted_bp
-from mlnlite.inference.lifted.liftable import LiftedTheory, NotLiftableError, lift
-from mlnlite.inference.lifted.map import LiftedMap, lifted_map
-from mlnlite.inference.lifted.marginals import LiftedMarginals, lifted_marginals
+from mlnlite._lazy import lazy_exports
 
-__all__ = [
-    "LiftedMap", "LiftedMarginals", "LiftedTheory", "NotLiftableError", "colour_refinement",
-    "lift", "lifted_bp", "lifted_map", "lifted_marginals",
-]
+# Imported on first use (PEP 562): the front door's liftability check (``liftable``)
+# runs on every `infer`, and must not import SciPy, which the decomposition needs.
+_EXPORTS = {
+    "colour_refinement": "mlnlite.inference.lifted.bp",
+    "lifted_bp": "mlnlite.inference.lifted.bp",
+    "LiftedTheory": "mlnlite.inference.lifted.liftable",
+    "NotLiftableError": "mlnlite.inference.lifted.liftable",
+    "lift": "mlnlite.inference.lifted.liftable",
+    "LiftedMap": "mlnlite.inference.lifted.map",
+    "lifted_map": "mlnlite.inference.lifted.map",
+    "LiftedMarginals": "mlnlite.inference.lifted.marginals",
+    "lifted_marginals": "mlnlite.inference.lifted.marginals",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+
+__all__ = sorted(_EXPORTS)

@@ -75,7 +75,6 @@ def lifted_marginal_answer(
     import numpy as np
 
     from mlnlite.inference.front import MarginalAnswer
-    from mlnlite.inference.lifted.marginals import lifted_marginals
     from mlnlite.inference.results import Marginals
 
     notes: list[str] = []
@@ -83,6 +82,9 @@ def lifted_marginal_answer(
     theory = try_lift(mln, db, query, closed_world, open_world, mode, notes)
     if theory is None:
         return None, notes
+    # SciPy (the decomposition) is imported only once the model lifts: start-up.
+    from mlnlite.inference.lifted.marginals import lifted_marginals
+
     t1 = time.perf_counter()
     try:
         lm = lifted_marginals(theory)
@@ -103,7 +105,6 @@ def lifted_map_answer(
     import numpy as np
 
     from mlnlite.inference.front import MapAnswer
-    from mlnlite.inference.lifted.map import lifted_map
     from mlnlite.inference.results import MapResult
 
     if mode == "bp":
@@ -113,6 +114,9 @@ def lifted_map_answer(
     theory = try_lift(mln, db, query, closed_world, open_world, mode, notes)
     if theory is None:
         return None, notes
+    # SciPy (the decomposition) is imported only once the model lifts: start-up.
+    from mlnlite.inference.lifted.map import lifted_map
+
     t1 = time.perf_counter()
     try:
         lm = lifted_map(theory)
