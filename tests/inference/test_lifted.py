@@ -283,3 +283,20 @@ def test_marginals_stay_probabilities_at_100000_people() -> None:
     assert smokes.max() == pytest.approx(1.0, abs=1e-9)
     assert 0.0 < smokes.min() < 1.0
     assert np.all((lm.unary["Cancer"] >= 0) & (lm.unary["Cancer"] <= 1 + 1e-12))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_skolem_cells_of_opposite_signs_are_not_pooled(n: int) -> None:
+    # Found by hypothesis: a hard two-variable clause beside a hard EXIST. Skolem cells of
+    # weight +1 and -1 with the same pairwise row were pooled; a pool whose signed weights
+    # cancel was dropped, and the marginals lost its members' terms (U0 came out 0, not 0.5).
+    consts = ", ".join(f"C{i}" for i in range(n))
+    text = (f"T0 = {{{consts}}}\nU0(T0)\nB0(T0, T0)\n!U0(x) v !B0(y,x).\n0.0 !U0(x)\n"
+            "EXIST y !B0(y,x).\n")
+    mln = parse_mln(text, filename="m.mln")
+    db = parse_db("", mln)
+    expected = _ground_marginals(mln, db, ["U0", "B0"])
+    got = dict(lifted_marginals(lift(mln, db, ["U0", "B0"])).rows())
+    assert expected is not None and set(got) == set(expected)
+    for atom, p in expected.items():
+        assert got[atom] == pytest.approx(p, abs=1e-9), atom

@@ -265,8 +265,11 @@ def decompose(theory: LiftedTheory, semiring: str = "sum") -> Decomposition:
                 ok &= space.bits[:, space.column(pred)] == val
             cells = np.flatnonzero(ok) + offsets[t]
             # Interchangeable cells: identical rows of r (computed by the same operations,
-            # so equal rows are bitwise equal).
-            rows = log_r[cells]
+            # so equal rows are bitwise equal) and the same sign. Cells of opposite signs
+            # (Skolem predicates, EXIST) are never pooled: a pool whose signed weights
+            # cancel has no weight to normalise by, yet its members' atoms still count
+            # in the marginals' numerators (pooling them lost those terms).
+            rows = np.column_stack([log_r[cells], pooled_sign[cells]])
             k_before = len(eff_members)
             if len(cells):
                 _, inverse = np.unique(rows, axis=0, return_inverse=True)
