@@ -210,6 +210,15 @@ def parse_size(text: str) -> float:
     return float(m.group(1)) * _SIZE_UNITS[unit]
 
 
+def add_grounder_argument(parser: Any) -> None:
+    """Add ``--grounder``: where the joins of grounding run (in numpy or in DuckDB)."""
+    parser.add_argument(
+        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
+        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
+        "memory budget]",
+    )
+
+
 def add_memory_argument(p: argparse.ArgumentParser) -> None:
     """Add ``--max-memory``: the grounding memory budget."""
     p.add_argument(

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from mlnlite.cli.common import (
+    add_grounder_argument,
     add_memory_argument,
     add_model_arguments,
     check_not_included,
@@ -52,11 +53,7 @@ def register(subparsers: Any) -> None:
         help="write the network to disk, memory-mapped (read by `infer --network`); with "
         "--grounder duckdb it streams there, never whole in memory (no unit propagation)",
     )
-    p.add_argument(
-        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
-        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
-        "memory budget]",
-    )
+    add_grounder_argument(p)
     p.add_argument("--temp-dir", metavar="DIR", help="where DuckDB spills [system temp]")
     p.set_defaults(run=run)
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from mlnlite.cli.common import (
+    add_grounder_argument,
     add_memory_argument,
     check_not_included,
     check_output_path,
@@ -100,11 +101,7 @@ def register(subparsers: Any) -> None:
         help="infer over a network written by `mlnlite ground --out` (memory-mapped; "
         "no -i/-e/-q needed: its query atoms are the network's)",
     )
-    p.add_argument(
-        "--grounder", choices=("memory", "duckdb", "auto"), default="memory",
-        help="where the joins run [memory; auto: DuckDB when the estimate exceeds the "
-        "memory budget]",
-    )
+    add_grounder_argument(p)
     p.add_argument(
         "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
     )

@@ -85,16 +85,12 @@ def _frame(network: object, values: np.ndarray) -> object:
     import pandas as pd
 
     from mlnlite.grounding.network import query_values
+    from mlnlite.logic.tables import atom_columns
 
     rows = query_values(network, values)  # type: ignore[arg-type]
-    preds, args = [], []
-    for text, _ in rows:
-        name, _, rest = text.partition("(")
-        preds.append(name)
-        args.append(rest.rstrip(")").split(",") if rest else [])
-    width = max((len(a) for a in args), default=0)
+    preds, columns = atom_columns([r[0] for r in rows])
     data: dict[str, object] = {"atom": [r[0] for r in rows], "predicate": preds}
-    for j in range(width):
-        data[f"a{j + 1}"] = [a[j] if j < len(a) else None for a in args]
+    for j, column in enumerate(columns):
+        data[f"a{j + 1}"] = column
     data["value"] = np.array([r[1] for r in rows], dtype=np.float64)
     return pd.DataFrame(data)

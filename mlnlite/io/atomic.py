@@ -52,8 +52,10 @@ def _is_special(path: str) -> bool:
 
 
 @contextmanager
-def atomic_output(path: str | Path, flag: str = "") -> Iterator[TextIO]:
-    """Yield a text stream whose content replaces ``path`` only when the block ends normally.
+def atomic_output(
+    path: str | Path, flag: str = "", binary: bool = False
+) -> Iterator[TextIO]:
+    """Yield a stream whose content replaces ``path`` only when the block ends normally.
 
     Parameters
     ----------
@@ -61,6 +63,8 @@ def atomic_output(path: str | Path, flag: str = "") -> Iterator[TextIO]:
         The file to write. A symbolic link is followed: the file it points to is replaced.
     flag : str, optional
         The command-line flag that named the file (``-r``), for the error message.
+    binary : bool, default False
+        Yield a binary stream (for writers of binary formats such as Parquet).
 
     Raises
     ------
@@ -71,7 +75,7 @@ def atomic_output(path: str | Path, flag: str = "") -> Iterator[TextIO]:
     target = os.path.realpath(os.fspath(path))
     if _is_special(target):
         try:
-            with open(target, "w", encoding="utf-8") as fh:
+            with open(target, "wb") if binary else open(target, "w", encoding="utf-8") as fh:
                 yield fh
         except OSError as err:
             raise _write_error(flag, path, err, kept=False) from None
@@ -82,7 +86,7 @@ def atomic_output(path: str | Path, flag: str = "") -> Iterator[TextIO]:
     with suppress(OSError):
         mode = stat.S_IMODE(os.stat(target).st_mode)
     try:
-        stream = _open_temporary(tmp)
+        stream = (_open_temporary_binary if binary else _open_temporary)(tmp)
     except OSError as err:
         raise _write_error(flag, path, err) from None
     done = False
@@ -108,6 +112,12 @@ def _open_temporary(tmp: str) -> TextIO:
     # Mode 0o666 minus the umask, as a plain open() would create the file.
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     return os.fdopen(fd, "w", encoding="utf-8")
+
+
+def _open_temporary_binary(tmp: str) -> TextIO:
+    """Create ``tmp`` (it must not exist) for writing bytes (Parquet, say)."""
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    return os.fdopen(fd, "wb")  # type: ignore[return-value]
 
 
 def write_text_atomic(path: str | Path, text: str, flag: str = "") -> None:

@@ -13,14 +13,13 @@ have one row per query atom: ``atom``, ``predicate``, ``a1 ..`` and ``value``.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 from mlnlite.errors import MLNEvidenceError, MLNFileError
+from mlnlite.io.atomic import atomic_output
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN
-from mlnlite.logic.tables import add_table
+from mlnlite.logic.tables import add_table, atom_columns
 
 DUCKDB_SUFFIXES = (".duckdb", ".ddb")
 TABLE_SUFFIXES = (".parquet", ".csv")
@@ -95,34 +94,22 @@ def write_result_table(path: str | Path, rows: list[tuple[str, float]], mode: st
 
     if mode == "true":
         rows = [r for r in rows if r[1] >= 0.5]
-    preds, args = [], []
-    for text, _ in rows:
-        name, _, rest = text.partition("(")
-        preds.append(name)
-        args.append(rest.rstrip(")").split(",") if rest else [])
-    width = max((len(a) for a in args), default=0)
+    preds, columns = atom_columns([r[0] for r in rows])
     data = {
         "atom": pa.array([r[0] for r in rows], pa.string()),
         "predicate": pa.array(preds, pa.string()),
     }
-    for j in range(width):
-        data[f"a{j + 1}"] = pa.array([a[j] if j < len(a) else None for a in args], pa.string())
+    for j, column in enumerate(columns):
+        data[f"a{j + 1}"] = pa.array(column, pa.string())
     data["value"] = pa.array([float(r[1]) for r in rows], pa.float64())
     table = pa.table(data)
-    out = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent or ".")
-    os.close(fd)
-    try:
-        if out.suffix.lower() == ".csv":
+    with atomic_output(path, "-r", binary=True) as fh:
+        if Path(path).suffix.lower() == ".csv":
             import pyarrow.csv as pcsv
 
-            pcsv.write_csv(table, tmp)
+            pcsv.write_csv(table, fh)
         else:
             import pyarrow.parquet as pq
 
-            pq.write_table(table, tmp)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            pq.write_table(table, fh)
     return len(rows)

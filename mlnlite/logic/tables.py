@@ -254,3 +254,18 @@ def _fetch_arrow(result: Any) -> Any:
     if hasattr(result, "to_arrow_table"):
         return result.to_arrow_table()
     return result.arrow()
+
+
+def atom_columns(atoms: list[str]) -> tuple[list[str], list[list[str | None]]]:
+    """Return ``(predicates, argument columns)`` of ground atoms' texts such as ``P(A,B)``.
+
+    Column ``j`` holds every atom's ``j``-th argument, ``None`` where an atom has fewer;
+    the result tables of ``Marginals.to_frame`` and ``-r out.parquet`` are built from it.
+    """
+    preds, args = [], []
+    for text in atoms:
+        name, _, rest = text.partition("(")
+        preds.append(name)
+        args.append(rest.rstrip(")").split(",") if rest else [])
+    width = max((len(a) for a in args), default=0)
+    return preds, [[a[j] if j < len(a) else None for a in args] for j in range(width)]
