@@ -164,16 +164,11 @@ def infer_map(
     """
     notes: list[str] = []
     # Lifting breaks no hard clause; a network given is answered as ground.
-    if network is None and lifted != "off" and not (break_hard and lifted == "auto"):
-        from mlnlite.inference.lifted.dispatch import lifted_map_answer
-
-        lifted_ans, notes = lifted_map_answer(mln, db, query, closed_world, open_world, lifted)
+    if network is None and not (break_hard and lifted == "auto"):
+        lifted_ans, notes = _lifted_first("map", mln, db, query, closed_world, open_world,
+                                          lifted, on_note)
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
-        if on_note is not None:  # say why not lifted before grounding, not after inference
-            for note in notes:
-                on_note(note)
-            notes = []
     t0 = time.perf_counter()
     given, network = _given_network(network), None
     in_ram_bound = True  # the LP bound of MaxWalkSAT's result needs the network in memory
@@ -307,17 +302,11 @@ def infer_marginals(
     :func:`infer_map`.
     """
     notes: list[str] = []
-    if network is None and lifted != "off":
-        from mlnlite.inference.lifted.dispatch import lifted_marginal_answer
-
-        lifted_ans, notes = lifted_marginal_answer(
-            mln, db, query, closed_world, open_world, lifted)
+    if network is None:
+        lifted_ans, notes = _lifted_first("marginal", mln, db, query, closed_world, open_world,
+                                          lifted, on_note)
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
-        if on_note is not None:  # say why not lifted before grounding, not after inference
-            for note in notes:
-                on_note(note)
-            notes = []
     t0 = time.perf_counter()
     given = _given_network(network)
     try:
@@ -376,6 +365,28 @@ def infer_marginals(
             progress=progress,
         )
     return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
+
+
+def _lifted_first(
+    kind: str, mln: object, db: object, query: object, closed_world: Iterable[str],
+    open_world: Iterable[str], lifted: str, on_note: Callable[[str], None] | None,
+) -> tuple[object | None, list[str]]:
+    """Return ``(the exact lifted answer or None, notes)`` for ``lifted=`` (``kind``: map/marginal).
+
+    With ``on_note`` the line saying why the model is not lifted goes there at once,
+    before grounding, instead of into the notes returned.
+    """
+    if lifted == "off":
+        return None, []
+    from mlnlite.inference.lifted import dispatch
+
+    answer = dispatch.lifted_map_answer if kind == "map" else dispatch.lifted_marginal_answer
+    ans, notes = answer(mln, db, query, closed_world, open_world, lifted)
+    if ans is None and on_note is not None:
+        for note in notes:
+            on_note(note)
+        notes = []
+    return ans, notes
 
 
 def _given_network(network: GroundNetwork | str | None) -> GroundNetwork | None:
