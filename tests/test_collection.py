@@ -33,10 +33,14 @@ def test_robot_tests_skip_with_a_reason_when_open3d_cannot_load(tmp_path: Path) 
     (tmp_path / "site").mkdir()
     (tmp_path / "site" / "sitecustomize.py").write_text(BREAK_OPEN3D)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "site"), str(ROOT)])}
-    out = subprocess.run(
-        [sys.executable, "-m", "pytest", "tests", "-rs", "-q", "-p", "no:cacheprovider"],
-        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600,
-    )
-    assert out.returncode == 5, out.stdout + out.stderr  # 5: collected nothing, no error
-    assert "SKIPPED" in out.stdout and "libGL.so.1" in out.stdout, out.stdout
-    assert "cannot load open3d" in out.stdout
+    # Both ways a user runs them: the whole suite, and the robot folder named directly
+    # (there the conftest is loaded before collection, where a module-level skip is an error).
+    for target in ("tests", "tests/robot"):
+        out = subprocess.run(
+            [sys.executable, "-m", "pytest", target, "-rs", "-q", "-p", "no:cacheprovider"],
+            capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600,
+        )
+        report = out.stdout + out.stderr
+        assert out.returncode == 5, report  # 5: every module skipped, nothing collected, no error
+        assert "1 skipped" in out.stdout and "libGL.so.1" in out.stdout, report
+        assert "cannot load open3d" in out.stdout and "error" not in out.stdout.lower(), report
