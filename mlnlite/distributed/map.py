@@ -1,0 +1,241 @@
+"""Partitioned MAP (Tuffy-style): MaxWalkSAT per part, Gauss-Seidel rounds over the colours.
+
+Every round visits the colours of the part graph in turn; the parts of one
+colour share no clause, so they are solved at the same time, each by the
+project's MaxWalkSAT (:func:`~mlnlite.inference.map.walksat.solve_walksat`) on
+its clauses conditioned on the current values of its boundary atoms
+(:func:`~mlnlite.distributed.parts.condition`), starting from its current
+state; a part small enough to enumerate (at most 4,096 worlds) is solved
+exactly instead. A part keeps its new state only when it is strictly better
+(fewer broken hard clauses, then lower cost) under that boundary; since the
+clauses the boundary decides cost the same either way, the whole network's
+cost never rises from one colour to the next. Rounds stop when a round no
+longer lowers the whole network's cost, at the round limit, or at the time
+limit / Ctrl-C (then the best state so far is returned marked partial).
+
+The answer is re-scored on the whole network. Block coordinate descent stops
+at a state no single part can improve given its neighbours, which need not be
+the optimum: the result never claims optimality (``optimal`` False, lower
+bound 0, ``stats["optimality"] == "not proved"``).
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mlnlite.distributed.partition import Partition, partition_network
+from mlnlite.distributed.parts import PartNetwork, build_parts, condition
+from mlnlite.distributed.workers import make_executor
+from mlnlite.grounding.network import GroundNetwork
+from mlnlite.inference.budget import Budget
+from mlnlite.inference.results import MapResult
+
+
+@dataclass(frozen=True)
+class RoundReport:
+    """Progress after one colour or round (passed to ``progress``)."""
+
+    round: int
+    parts_done: int
+    n_parts: int
+    cost: float
+    hard_violations: int
+    seconds: float
+
+    def line(self) -> str:
+        """Return the progress line the command line prints."""
+        hv = f", {self.hard_violations} hard broken" if self.hard_violations else ""
+        return (f"round {self.round}: {self.parts_done}/{self.n_parts} parts done, "
+                f"cost {self.cost:.6g}{hv} ({self.seconds:.1f} s)")
+
+
+def part_seed(seed: int, round_: int, part: int) -> int:
+    """Return the kernel seed of one part in one round (the same wherever it runs)."""
+    return zlib.crc32(f"{seed}:{round_}:{part}".encode()) & 0x7FFFFFFF
+
+
+def solve_part(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
+               max_flips: int, seed: int, time_limit: float | None,
+               exact: bool) -> tuple[np.ndarray, bool]:
+    """Return ``(the part's new state, whether it improved)`` given its boundary.
+
+    Runs on a worker: a pure function of its arguments.
+    """
+    from mlnlite.inference.map.walksat import solve_walksat
+    from mlnlite.inference.small import is_small, small_map
+
+    net, _, _ = condition(part, boundary_values)
+    current = np.asarray(current, dtype=bool)
+    cand = None
+    if exact and net.n_atoms and is_small(net):
+        res = small_map(net)
+        cand = None if res is None else res.state
+    if cand is None:
+        out = solve_walksat(net, max_flips=max_flips, seed=seed, init=current,
+                            time_limit=time_limit)
+        cand = out.state
+    old = (len(net.hard_violations(current)), net.cost(current))
+    new = (len(net.hard_violations(cand)), net.cost(cand))
+    better = new[0] < old[0] or (new[0] == old[0] and new[1] < old[1] - 1e-9)
+    return (np.asarray(cand, bool) if better else current), better
+
+
+def _score(network: GroundNetwork, state: np.ndarray) -> tuple[int, float]:
+    return int(len(network.hard_violations(state))), float(network.cost(state))
+
+
+def partitioned_map(
+    network: GroundNetwork,
+    *,
+    backend: str = "ray",
+    workers: int | None = None,
+    address: str | None = None,
+    max_part_atoms: int | None = None,
+    parts_per_worker: int = 2,
+    partition: Partition | None = None,
+    max_rounds: int = 50,
+    max_flips: int = 100_000,
+    exact_parts: bool = True,
+    init: np.ndarray | None = None,
+    seed: int = 0,
+    budget: Budget | None = None,
+    progress: Callable[[RoundReport], None] | None = None,
+    on_round: Callable[[int, object], None] | None = None,
+    max_restarts: int = 2,
+) -> MapResult:
+    """Return a MAP state of ``network`` found part by part on workers.
+
+    Parameters
+    ----------
+    network : GroundNetwork
+        The whole network (in memory or on disk).
+    backend : {"ray", "local"}, default "ray"
+        Ray actors, or this process (same answer, for tests and machines without Ray).
+    workers : int, optional
+        Ray actors (default: the CPUs Ray offers).
+    address : str, optional
+        A Ray cluster's address; None starts a local Ray.
+    max_part_atoms : int, optional
+        Most atoms per part (default: a share of the network such that there are
+        ``parts_per_worker`` parts per worker).
+    parts_per_worker : int, default 2
+        Parts per worker when ``max_part_atoms`` is not given.
+    partition : Partition, optional
+        A partition made before (:func:`~mlnlite.distributed.partition.partition_network`).
+    max_rounds : int, default 50
+        Most Gauss-Seidel rounds.
+    max_flips : int, default 100_000
+        MaxWalkSAT flips per part per round.
+    exact_parts : bool, default True
+        Enumerate parts of at most 4,096 worlds instead of searching.
+    init : numpy.ndarray, optional
+        Start state (default all false, each block's first atom true).
+    seed : int, default 0
+        Seed of every part's search (per part and round).
+    budget : Budget, optional
+        Deadline and Ctrl-C stop; the best state so far is returned, marked partial.
+    progress : callable, optional
+        Receives a :class:`RoundReport` after every colour.
+    on_round : callable, optional
+        Called with ``(round, executor)`` before each round (tests kill a worker here).
+    max_restarts : int, default 2
+        Restarts of a dead Ray worker before the run stops.
+
+    Returns
+    -------
+    MapResult
+        Re-scored on the whole network; ``optimal`` is False (``stats["optimality"]``
+        says ``"not proved"``), ``stats["partial"]`` True when stopped early.
+    """
+    t0 = time.perf_counter()
+    budget = budget or Budget(None)
+    n_workers = workers or 2
+    if partition is None:
+        size = max_part_atoms or max(1, -(-network.n_atoms // (n_workers * parts_per_worker)))
+        partition = partition_network(network, size, min_parts=1 if max_part_atoms else
+                                      n_workers * parts_per_worker, seed=seed)
+    parts = build_parts(network, partition)
+    from mlnlite.inference.arrays import default_state
+
+    state = default_state(network) if init is None else np.asarray(init, bool).copy()
+    executor = make_executor(backend, parts, workers=workers, address=address,
+                             colour=partition.colour, max_restarts=max_restarts)
+    colours = [np.flatnonzero(partition.colour == c) for c in range(partition.n_colours)]
+    score = _score(network, state)
+    history = [score[1]]
+    rounds = 0
+    partial = False
+    improved_parts = 0
+    try:
+        for r in range(max_rounds):
+            if budget.expired():
+                partial = True
+                break
+            if on_round is not None:
+                on_round(r, executor)
+            t_round = time.perf_counter()
+            done = 0
+            for members in colours:
+                left = budget.remaining()
+                tl = None if left == float("inf") else max(left, 1e-3)
+                calls = [(int(p), (state[parts[p].boundary], state[parts[p].atoms],
+                                   int(max_flips), part_seed(seed, r, int(p)), tl,
+                                   bool(exact_parts))) for p in members]
+                results = executor.map(solve_part, calls, poll=budget.expired)
+                for p, res in zip(members, results, strict=True):
+                    if res is None:  # given up at the deadline: the part keeps its state
+                        partial = True
+                        continue
+                    new, better = res
+                    state[parts[p].atoms] = new
+                    improved_parts += int(better)
+                    done += 1
+                if progress is not None:
+                    hv, cost = _score(network, state)
+                    progress(RoundReport(r + 1, done, partition.n_parts, cost, hv,
+                                         time.perf_counter() - t0))
+                if partial:
+                    break
+            executor.traffic.close_round(time.perf_counter() - t_round)
+            rounds = r + 1
+            new_score = _score(network, state)
+            history.append(new_score[1])
+            if partial:
+                break
+            if not (new_score[0] < score[0] or (new_score[0] == score[0]
+                                                and new_score[1] < score[1] - 1e-9)):
+                score = new_score
+                break
+            score = new_score
+    except KeyboardInterrupt:
+        partial = True
+        budget.stop()
+    finally:
+        executor.close()
+    hv, cost = _score(network, state)
+    converged = not partial and rounds < max_rounds
+    stats: dict[str, object] = {
+        "solver": f"partitioned-walksat ({executor.name})",
+        "optimality": "not proved",
+        "rounds": rounds, "converged": converged, "partial": partial,
+        "timed_out": partial and budget.timed_out, "interrupted": budget.interrupted,
+        "parts": partition.n_parts, "colours": partition.n_colours,
+        "cut_clauses": partition.n_cut_clauses,
+        "boundary_atoms": int(partition.boundary_atoms.sum()),
+        "workers": executor.n_workers, "hard_violations": hv,
+        "hard_groundings_broken": hv, "blocks_respected": network.blocks_respected(state),
+        "cost_per_round": history, "improved_parts": improved_parts,
+        "seconds": time.perf_counter() - t0,
+        "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
+        "worker_compute_seconds": executor.traffic.compute_seconds,
+        **executor.traffic.rounds_summary(),
+    }
+    return MapResult(state, cost, 0.0, cost, False, stats)
+
+
+__all__ = ["RoundReport", "part_seed", "partitioned_map", "solve_part"]

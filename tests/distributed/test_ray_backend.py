@@ -1,0 +1,59 @@
+"""The Ray backend gives the local backend's answers, and survives (or reports) a lost worker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mlnlite.distributed.map import partitioned_map
+from mlnlite.distributed.workers import WorkerLostError
+from mlnlite.grounding.network import GroundNetwork
+
+
+def grid(n: int, seed: int = 0) -> GroundNetwork:
+    """An n x n grid of atoms with random couplings and fields (one component)."""
+    rng = np.random.default_rng(seed)
+    clauses = []
+    for i in range(n):
+        for j in range(n):
+            a = i * n + j + 1
+            for b in ([a + 1] if j + 1 < n else []) + ([a + n] if i + 1 < n else []):
+                w = float(rng.uniform(0.2, 1.5))
+                clauses += [([a, -b], w), ([-a, b], w)]
+            clauses.append(([a if rng.random() < 0.5 else -a], float(rng.uniform(0.1, 1.0))))
+    return GroundNetwork.from_clauses(n * n, clauses)
+
+
+def test_ray_map_equals_the_local_run(local_ray) -> None:
+    net = grid(12)
+    kw = dict(max_part_atoms=20, seed=3, exact_parts=False, max_flips=5000)
+    local = partitioned_map(net, backend="local", **kw)
+    remote = partitioned_map(net, backend="ray", workers=2, **kw)
+    np.testing.assert_array_equal(local.state, remote.state)
+    assert remote.cost == local.cost == net.cost(remote.state)
+    assert remote.stats["workers"] == 2 and remote.stats["bytes_per_round"] > 0
+
+
+def test_a_killed_worker_is_replaced_and_the_answer_unchanged(local_ray) -> None:
+    net = grid(10, seed=1)
+    kw = dict(max_part_atoms=15, seed=1, exact_parts=False, max_flips=3000)
+    ref = partitioned_map(net, backend="local", **kw)
+
+    def kill(r: int, executor: object) -> None:
+        if r == 1:
+            local_ray.kill(executor.actors[0], no_restart=True)  # type: ignore[attr-defined]
+
+    res = partitioned_map(net, backend="ray", workers=2, on_round=kill, **kw)
+    np.testing.assert_array_equal(ref.state, res.state)
+    assert not res.stats["partial"]
+
+
+def test_a_worker_lost_beyond_its_restarts_stops_the_run(local_ray) -> None:
+    net = grid(8, seed=2)
+
+    def kill(r: int, executor: object) -> None:
+        local_ray.kill(executor.actors[0], no_restart=True)  # type: ignore[attr-defined]
+
+    with pytest.raises(WorkerLostError, match="died and was restarted 0 times"):
+        partitioned_map(net, backend="ray", workers=2, max_part_atoms=16, on_round=kill,
+                        max_restarts=0)
