@@ -79,9 +79,14 @@ def _nbytes(obj: Any) -> int:
 class PartWorker:
     """The parts of one worker and the task functions it runs on them."""
 
-    def __init__(self, parts: Sequence[Any]) -> None:
+    def __init__(self, parts: Sequence[Any] = ()) -> None:
         """Keep ``parts`` (a list of :class:`~mlnlite.distributed.parts.PartNetwork`)."""
         self.parts = {p.part: p for p in parts}
+
+    def load(self, parts: Sequence[Any]) -> int:
+        """Replace the parts held (a pooled actor starting a new run); return their number."""
+        self.parts = {p.part: p for p in parts}
+        return len(self.parts)
 
     def run(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
         """Return ``(fn(part network, *args), seconds)``."""
@@ -181,17 +186,29 @@ class RayExecutor:
         self.owner = owner
         # Restarts are done here, not by Ray's max_restarts: a new actor gets the
         # parts again from the references kept below and the lost calls are re-sent.
-        self._remote = ray.remote(num_cpus=1, max_restarts=0)(PartWorker)
+        self._remote = _remote_worker(ray)
         self.traffic = Traffic()
-        self.actors = []
         self.restarts = [0] * n
-        # The parts stay referenced here for the run: a restarted actor reads them again.
+        # Actors outlive a run (starting one costs seconds: a process importing numba and
+        # the kernels): the next run in this process loads its parts into the same ones.
+        pool = _POOL.setdefault("actors", [])
+        while len(pool) < n:
+            pool.append(self._remote.remote())
+        self.actors = pool[:n]
+        # The parts stay referenced here for the run: a replacement actor reads them again.
         self._part_refs = []
         for w in range(n):
             mine = [parts[p] for p in np.flatnonzero(owner == w)]
             self.traffic.sent += sum(p.nbytes for p in mine)
             self._part_refs.append(ray.put(mine))
-            self.actors.append(self._remote.remote(self._part_refs[-1]))
+        try:
+            ray.get([a.load.remote(ref) for a, ref in zip(self.actors, self._part_refs,
+                                                          strict=True)])
+        except ray.exceptions.RayActorError:
+            # A pooled actor died between runs: start this run with fresh ones.
+            for w in range(n):
+                self.actors[w] = self._remote.remote(self._part_refs[w])
+            pool[:n] = self.actors
 
     def map(self, fn: Callable[..., Any], calls: Sequence[tuple[int, tuple]],
             poll: Callable[[], bool] | None = None) -> list[Any]:
@@ -237,6 +254,7 @@ class RayExecutor:
                         self.restarts[w] += 1
                         generation[w] += 1
                         self.actors[w] = self._remote.remote(self._part_refs[w])
+                        _POOL["actors"][w] = self.actors[w]
                     submit(i)
                     pending = list(info)
                     continue
@@ -253,11 +271,26 @@ class RayExecutor:
         return [int(p) for p in self.ray.get([a.pid.remote() for a in self.actors])]
 
     def close(self) -> None:
-        """Stop the actors (the Ray instance stays up for the next call)."""
-        for a in self.actors:
-            self.ray.kill(a, no_restart=True)
+        """Release this run's parts; the actors stay in the pool for the next run."""
+        try:
+            self.ray.get([a.load.remote([]) for a in self.actors])
+        except self.ray.exceptions.RayActorError:
+            _POOL.pop("actors", None)
         self.actors = []
         self._part_refs = []
+
+
+# The pooled actors of this process, valid while the Ray instance they run on lives.
+_POOL: dict[str, list[Any]] = {}
+
+
+def _remote_worker(ray: Any) -> Any:
+    """Return the remote actor class, and empty the pool if Ray was restarted since."""
+    node = ray.get_runtime_context().get_job_id()
+    if _POOL.get("job") != [node]:
+        _POOL.clear()
+        _POOL["job"] = [node]
+    return ray.remote(num_cpus=1, max_restarts=0)(PartWorker)
 
 
 def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = None,

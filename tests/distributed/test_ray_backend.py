@@ -57,3 +57,15 @@ def test_a_worker_lost_beyond_its_restarts_stops_the_run(local_ray) -> None:
     with pytest.raises(WorkerLostError, match="died and was restarted 0 times"):
         partitioned_map(net, backend="ray", workers=2, max_part_atoms=16, on_round=kill,
                         max_restarts=0)
+
+
+def test_ray_gibbs_equals_the_local_run(local_ray) -> None:
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+
+    net = grid(6)
+    kw = dict(max_part_atoms=9, seed=2, chains=2, min_rounds=30, max_rounds=30,
+              r_hat_target=0.0)
+    local = partitioned_gibbs(net, backend="local", **kw)
+    remote = partitioned_gibbs(net, backend="ray", workers=2, **kw)
+    np.testing.assert_array_equal(local.probabilities, remote.probabilities)
+    assert remote.stats["workers"] == 2
