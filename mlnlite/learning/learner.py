@@ -379,6 +379,17 @@ class GenerativeLearner(_Learner):
         self.verbose = verbose
         self.max_memory = max_memory
 
+    def _objective(self, networks: list[GroundNetwork], n: int,
+                   moves: Sequence[Any]) -> PseudoLikelihood:
+        """Return the pseudo-likelihood (the distributed learner shards it over workers)."""
+        if moves:
+            return PseudoLikelihood.from_moves(
+                moves, n, equal_predicate_weight=self.equal_predicate_weight
+            )
+        return PseudoLikelihood.from_networks(
+            networks, n, equal_predicate_weight=self.equal_predicate_weight
+        )
+
     def _fit(
         self,
         networks: list[GroundNetwork],
@@ -387,14 +398,7 @@ class GenerativeLearner(_Learner):
         learn: np.ndarray,
         moves: Sequence[Any] = (),
     ) -> None:
-        if moves:
-            pll = PseudoLikelihood.from_moves(
-                moves, n, equal_predicate_weight=self.equal_predicate_weight
-            )
-        else:
-            pll = PseudoLikelihood.from_networks(
-                networks, n, equal_predicate_weight=self.equal_predicate_weight
-            )
+        pll = self._objective(networks, n, moves)
         prior = self._prior(n)
         L = np.flatnonzero(learn)
         curve: list[float] = []

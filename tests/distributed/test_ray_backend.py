@@ -69,3 +69,20 @@ def test_ray_gibbs_equals_the_local_run(local_ray) -> None:
     remote = partitioned_gibbs(net, backend="ray", workers=2, **kw)
     np.testing.assert_array_equal(local.probabilities, remote.probabilities)
     assert remote.stats["workers"] == 2
+
+
+def test_ray_workers_learn_the_single_process_weights(local_ray) -> None:
+    from pathlib import Path
+
+    import mlnlite
+    from mlnlite.distributed.learning import DistributedGenerativeLearner
+    from mlnlite.io import read_db, read_mln
+    from mlnlite.learning.learner import GenerativeLearner
+
+    examples = Path(mlnlite.__file__).parent / "examples"
+    mln = read_mln(examples / "smokers.mln")
+    db = read_db(examples / "smokers.db", mln)
+    one = GenerativeLearner().fit(mln, [db])
+    ray_fit = DistributedGenerativeLearner(backend="ray", workers=2).fit(mln, [db])
+    np.testing.assert_allclose(ray_fit.weights_, one.weights_, atol=1e-6)
+    assert ray_fit.traffic_.tasks >= 2 * ray_fit.n_iter_
