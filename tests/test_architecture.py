@@ -23,6 +23,7 @@ ALLOWED = {
     "grounding": {"errors", "logic"},
     "inference": {"errors", "logic", "grounding"},
     "learning": {"errors", "logic", "io", "grounding", "inference"},
+    "distributed": {"errors", "logic", "io", "grounding", "inference", "learning"},
 }
 # Every layer may make its package's exports lazy (mlnlite/_lazy.py imports nothing of ours).
 ALLOWED = {layer: allowed | {"_lazy"} for layer, allowed in ALLOWED.items()} | {"_lazy": set()}

@@ -219,6 +219,29 @@ def add_grounder_argument(parser: Any) -> None:
     )
 
 
+def add_backend_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--backend``, ``--address`` and ``--workers``: where inference or learning runs."""
+    p.add_argument(
+        "--backend", choices=("single", "ray"), default="single",
+        help="single: this process; ray: partitioned over Ray workers (docs/DISTRIBUTED.md) "
+        "[single]",
+    )
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --backend ray: the Ray cluster (host:6379, ray://host:10001 or "
+                   "auto) [a local Ray]")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                   help="with --backend ray: workers [the CPUs Ray offers]")
+
+
+def backend_from_args(args: Any) -> object | None:
+    """Return the front door's ``backend=`` for ``--backend`` (None: this process)."""
+    if getattr(args, "backend", "single") != "ray":
+        return None
+    from mlnlite.distributed.front import RayBackend
+
+    return RayBackend(address=args.address, workers=args.workers)
+
+
 def add_memory_argument(p: argparse.ArgumentParser) -> None:
     """Add ``--max-memory``: the grounding memory budget."""
     p.add_argument(

@@ -31,8 +31,10 @@ from pathlib import Path
 from typing import Any
 
 from mlnlite.cli.common import (
+    add_backend_arguments,
     add_grounder_argument,
     add_memory_argument,
+    backend_from_args,
     check_not_included,
     check_output_path,
     input_files,
@@ -102,6 +104,7 @@ def register(subparsers: Any) -> None:
         "no -i/-e/-q needed: its query atoms are the network's)",
     )
     add_grounder_argument(p)
+    add_backend_arguments(p)
     p.add_argument(
         "--break-hard", action="store_true", help="let hard clauses break (fewest first)"
     )
@@ -245,6 +248,7 @@ def run(args: argparse.Namespace) -> int:
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
         max_memory=args.max_memory, on_grounded=_on_grounded, on_note=_say,
         network=args.network, grounder=args.grounder,
+        backend=backend_from_args(args),
     )
     if args.m or args.a:
         solver = "enumerate" if args.exact else args.solver
@@ -270,7 +274,8 @@ def run(args: argparse.Namespace) -> int:
         rows = query_values(ans.atoms, res.state.astype(float))
         interrupted = bool(res.stats.get("interrupted"))
         n = _write(args.r, rows, "true" if args.m else "all",
-                   _PARTIAL_MAP if interrupted else None)
+                   _PARTIAL_MAP if interrupted else
+                   _PARTIAL_ROUNDS if res.stats.get("partial") else None)
         status = _map_status(res)
         where = ""
         if ans.lazy:
@@ -312,7 +317,9 @@ def run(args: argparse.Namespace) -> int:
                   f"nothing was written to {args.r} (raise --time-limit or lower -burnIn)",
                   file=sys.stderr)
             return 130 if interrupted else 1
-        n = _write(args.r, rows, "marginal", _PARTIAL_MARGINALS if interrupted else None)
+        ray_partial = args.backend == "ray" and bool(marg.stats.get("partial"))
+        n = _write(args.r, rows, "marginal", _PARTIAL_MARGINALS if interrupted else
+                   _PARTIAL_SAMPLING if ray_partial else None)
         sampler = str(marg.stats.get("sampler", sampler))
         _say(_sampling_summary("lifted-bp" if lifted == "bp" else sampler, marg.stats,
                                args.maxSteps))
@@ -328,6 +335,9 @@ def run(args: argparse.Namespace) -> int:
 # The first line of a result file written after Ctrl-C (a `//` comment; read_result skips it).
 _PARTIAL_MAP = "partial: interrupted (Ctrl-C); the best state found so far"
 _PARTIAL_MARGINALS = "partial: interrupted (Ctrl-C); marginals from the samples drawn so far"
+_PARTIAL_SAMPLING = ("partial: the time limit ended partitioned sampling before every R-hat "
+                     "reached its target; marginals from the samples drawn so far")
+_PARTIAL_ROUNDS = "partial: the time limit ended the rounds; the best state found so far"
 
 
 def _write(path: str, rows: list, mode: str, header: str | None = None) -> int:
@@ -350,6 +360,9 @@ def _map_status(res: Any) -> str:
         status += "; interrupted (Ctrl-C): the best state so far was written"
     elif res.stats.get("timed_out") and not res.optimal:
         status += "; the time limit ended the search"
+    if "parts" in res.stats:
+        status += (f"; {res.stats['parts']} parts ({res.stats['cut_clauses']} cut clauses), "
+                   f"{res.stats['rounds']} rounds on {res.stats['workers']} workers")
     skipped = res.stats.get("exact_skipped")
     if skipped and not res.optimal:
         status += f"; no exact phase: {skipped}"
@@ -363,7 +376,7 @@ def _lifted_mode(args: argparse.Namespace) -> str:
     if mode == "bp" and is_map:
         raise MLNValueError("--lifted bp (lifted belief propagation) is for marginals: drop -m/-a")
     chosen = (args.exact or args.p or args.ms or args.maxSteps or args.lazy or args.break_hard
-              or (is_map and args.solver != "auto"))
+              or (is_map and args.solver != "auto") or args.backend != "single")
     if mode == "auto" and chosen:
         return "off"
     return mode
@@ -395,6 +408,13 @@ def _sampling_summary(sampler: str, stats: dict[str, Any], asked: int | None = N
         return (f"lifted BP (approximate): {stats.get('atom_colours')} atom colours, "
                 f"{stats.get('clause_colours')} clause colours, {stats.get('iterations')} "
                 f"iterations, {conv}")
+    if sampler.startswith("partitioned"):
+        state = "partial (stopped before the R-hat target)" if stats.get("partial") else (
+            "converged" if stats.get("converged") else "the asked number of samples")
+        return (f"{sampler}: {stats.get('samples')} samples per chain over {stats.get('chains')}"
+                f" chains, {stats.get('parts')} parts ({stats.get('colours')} colours, "
+                f"{stats.get('cut_clauses')} cut clauses), max R-hat "
+                f"{stats.get('r_hat_max', float('nan')):.4f}; {state}")
     rh = stats.get("r_hat_max")
     frozen = stats.get("frozen_atoms", 0)
     if not stats.get("samples"):

@@ -20,7 +20,7 @@ import time
 import warnings
 from typing import Any
 
-from mlnlite.cli.common import add_memory_argument
+from mlnlite.cli.common import add_backend_arguments, add_memory_argument
 from mlnlite.errors import MLNValueError
 
 
@@ -76,6 +76,7 @@ def register(subparsers: Any) -> None:
         "best weights so far are written",
     )
     add_memory_argument(p)
+    add_backend_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -145,7 +146,19 @@ def run(args: argparse.Namespace) -> int:
         max_memory=args.max_memory,
     )
     learner: GenerativeLearner | DiscriminativeLearner
-    if args.g:
+    if args.g and args.backend == "ray":
+        from mlnlite.distributed.learning import DistributedGenerativeLearner
+
+        learner = DistributedGenerativeLearner(
+            backend="ray", address=args.address, workers=args.workers,
+            max_iter=args.gMaxIter, conv_thresh=args.gConvThresh,
+            equal_predicate_weight=not args.gNoEqualPredWt, **common,
+        )
+    elif args.backend == "ray":
+        raise MLNValueError(
+            "--backend ray learns generatively (-g) only: discriminative learning runs in "
+            "one process", suggestion="add -g, or drop --backend ray")
+    elif args.g:
         learner = GenerativeLearner(
             max_iter=args.gMaxIter,
             conv_thresh=args.gConvThresh,

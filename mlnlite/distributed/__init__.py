@@ -13,3 +13,7 @@
 * :mod:`~mlnlite.distributed.learning`: pseudo-likelihood learning with the
   objective's shards on workers, L-BFGS-B on the driver.
 """
+
+from mlnlite.distributed.front import RayBackend
+
+__all__ = ["RayBackend"]

@@ -91,7 +91,7 @@ class PartWorker:
     def run(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
         """Return ``(fn(part network, *args), seconds)``."""
         t0 = time.perf_counter()
-        out = fn(self.parts[part], *args)
+        out = fn(self.parts.get(part), *args)
         return out, time.perf_counter() - t0
 
     def pid(self) -> int:
@@ -293,6 +293,43 @@ def _remote_worker(ray: Any) -> Any:
     return ray.remote(num_cpus=1, max_restarts=0)(PartWorker)
 
 
+def _warm_task(kind: str) -> int:
+    """Load the kernels a run will call (numba's cache) on a worker; return its pid."""
+    from mlnlite.grounding.network import GroundNetwork
+
+    net = GroundNetwork.from_clauses(3, [([1, -2], 1.0), ([2, 3], 0.5)], blocks=[[0, 1]])
+    if kind == "map":
+        from mlnlite.inference.map.walksat import solve_walksat
+
+        solve_walksat(net, max_flips=10)
+    else:
+        from mlnlite.inference.marginal.gibbs import GibbsKernel
+
+        kernel = GibbsKernel(net)
+        kernel.advance(kernel.chain(kernel.network.atom_block() == 0), 1, None)
+    return os.getpid()
+
+
+def warm_workers(kind: str, workers: int | None = None, address: str | None = None) -> int:
+    """Start Ray and the pooled actors and load the kernels there; return the actors started.
+
+    Called before a default deadline starts (starting processes and loading compiled
+    kernels is not inference, as :func:`mlnlite.inference.marginal.warm_up` in one
+    process). ``kind``: ``"map"`` or ``"marginal"``.
+    """
+    ray = start_ray(address, workers)
+    remote = _remote_worker(ray)
+    n = workers or max(1, int(ray.available_resources().get("CPU", 1)))
+    pool = _POOL.setdefault("actors", [])
+    while len(pool) < n:
+        pool.append(remote.remote())
+    try:
+        ray.get([a.run.remote(lambda _p, k: _warm_task(k), -1, kind) for a in pool[:n]])
+    except ray.exceptions.RayActorError:
+        _POOL.pop("actors", None)
+    return n
+
+
 def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = None,
                   address: str | None = None, colour: np.ndarray | None = None,
                   max_restarts: int = 2) -> LocalExecutor | RayExecutor:
@@ -305,4 +342,4 @@ def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = N
 
 
 __all__ = ["LOCAL_OBJECT_STORE", "LocalExecutor", "PartWorker", "RayExecutor", "Traffic",
-           "WorkerLostError", "make_executor", "start_ray"]
+           "WorkerLostError", "make_executor", "start_ray", "warm_workers"]

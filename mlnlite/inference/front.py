@@ -110,6 +110,7 @@ def infer_map(
     on_note: Callable[[str], None] | None = None,
     network: GroundNetwork | str | None = None,
     grounder: str = "memory",
+    backend: object | None = None,
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -157,6 +158,11 @@ def infer_map(
         ``mlnlite ground --out``): no grounding; ``mln`` and ``db`` may be None.
     grounder : str, default "memory"
         ``"memory"``, ``"duckdb"`` or ``"auto"`` (see :func:`mlnlite.grounding.ground`).
+    backend : object, optional
+        Where the ground network is solved: None, this process; a
+        :class:`mlnlite.distributed.RayBackend` (a Ray cluster's address or a local
+        Ray, workers): partitioned MaxWalkSAT on Ray workers (never proved
+        optimal), progress lines to ``on_note``.
 
     Returns
     -------
@@ -200,6 +206,9 @@ def infer_map(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(atoms, network is None)
+    if backend is not None:
+        return _on_backend_map(network, backend, budget, time_limit, seed, on_note, t_ground,
+                               notes)
     if network is not None and solver == "auto" and not break_hard:
         from mlnlite.inference.small import small_map
 
@@ -276,6 +285,7 @@ def infer_marginals(
     on_note: Callable[[str], None] | None = None,
     network: GroundNetwork | str | None = None,
     grounder: str = "memory",
+    backend: object | None = None,
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -300,6 +310,8 @@ def infer_marginals(
     it is not in the answer's ``notes``).
     ``network`` (a network or a ``.mlnnet`` path) skips grounding, as in
     :func:`infer_map`.
+    ``backend`` (a :class:`mlnlite.distributed.RayBackend`, as in :func:`infer_map`):
+    partitioned Gibbs sampling on Ray workers.
     """
     notes: list[str] = []
     if network is None:
@@ -323,6 +335,9 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
+    if backend is not None:
+        return _on_backend_marginals(network, backend, budget, time_limit, seed, on_note,
+                                     t_ground, notes, chains, sampler)
     if sampler == "auto" and lifted != "bp":
         from mlnlite.inference.small import small_marginals
 
@@ -425,6 +440,51 @@ def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
         "optimality proof, no LP bound)"
     )
     return "walksat", False
+
+
+def _on_backend_map(network: GroundNetwork | None, backend: object, budget: Budget | None,
+                    time_limit: float | None, seed: int,
+                    on_note: Callable[[str], None] | None, t_ground: float,
+                    notes: list[str]) -> MapAnswer:
+    """Return MAP from another backend (``backend.map``, e.g. partitioned on Ray workers)."""
+    if network is None:
+        raise MLNValueError(f"{backend} needs the full network; lazy grounding (--lazy) runs "
+                            "in one process")
+    from mlnlite.inference.map import default_time_budget
+
+    backend.warm("map")  # type: ignore[attr-defined]  # starting workers is not inference
+    default = time_limit if time_limit is not None else default_time_budget(network)
+    if budget is None:
+        budget = Budget(default)
+    else:
+        budget.use_default(default)
+    t1 = time.perf_counter()
+    res = backend.map(network, budget, seed, on_note)  # type: ignore[attr-defined]
+    broken = float(network.stats.get("evidence_violated_hard_groundings", 0.0))
+    return MapAnswer(res, network, network, False, t_ground, time.perf_counter() - t1,
+                     broken, notes)
+
+
+def _on_backend_marginals(network: GroundNetwork, backend: object, budget: Budget | None,
+                          time_limit: float | None, seed: int,
+                          on_note: Callable[[str], None] | None, t_ground: float,
+                          notes: list[str], chains: object | None,
+                          sampler: str) -> MarginalAnswer:
+    """Return marginals from another backend (``backend.marginals``)."""
+    from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS
+
+    backend.warm("marginal")  # type: ignore[attr-defined]  # starting workers is not sampling
+    fixed = getattr(chains, "samples", None) is not None
+    default = time_limit if time_limit is not None else (
+        None if fixed else DEFAULT_SAMPLING_SECONDS)
+    if budget is None:
+        budget = Budget(default)
+    else:
+        budget.use_default(default)
+    t1 = time.perf_counter()
+    marg, more = backend.marginals(  # type: ignore[attr-defined]
+        network, budget, seed, on_note, chains, sampler)
+    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes + more)
 
 
 __all__ = ["MapAnswer", "MarginalAnswer", "infer_map", "infer_marginals"]

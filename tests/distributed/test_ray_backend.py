@@ -86,3 +86,56 @@ def test_ray_workers_learn_the_single_process_weights(local_ray) -> None:
     ray_fit = DistributedGenerativeLearner(backend="ray", workers=2).fit(mln, [db])
     np.testing.assert_allclose(ray_fit.weights_, one.weights_, atol=1e-6)
     assert ray_fit.traffic_.tasks >= 2 * ray_fit.n_iter_
+
+
+def _example(name: str) -> str:
+    from pathlib import Path
+
+    import mlnlite
+
+    return str(Path(mlnlite.__file__).parent / "examples" / name)
+
+
+def test_cli_infer_and_learnwts_on_ray(local_ray, tmp_path, capsys) -> None:
+    from mlnlite.cli import main
+    from mlnlite.io import read_db, read_mln
+    from mlnlite.learning.learner import GenerativeLearner
+
+    mln, db = _example("smokers.mln"), _example("smokers.db")
+    out = tmp_path / "map.result"
+    base = ["infer", "-i", mln, "-e", db, "-q", "Smokes,Cancer", "--backend", "ray",
+            "--workers", "2"]
+    assert main([*base, "-r", str(out), "-a"]) == 0
+    err = capsys.readouterr().err
+    assert "partitioned-walksat (ray)" in err and "not proved optimal" in err
+    assert "round 1:" in err and "parts done" in err
+    assert len(out.read_text().splitlines()) == 16
+    out = tmp_path / "marg.result"
+    assert main([*base, "-r", str(out), "-maxSteps", "200"]) == 0
+    err = capsys.readouterr().err
+    assert "partitioned-gibbs (ray): 200 samples per chain" in err
+    assert not out.read_text().startswith("// partial")
+    # learnwts -g on Ray writes the single-process weights.
+    learned = tmp_path / "out.mln"
+    assert main(["learnwts", "-i", mln, "-t", db, "-o", str(learned), "-g", "--backend", "ray",
+                 "--workers", "2", "-q", "Smokes,Cancer"]) == 0
+    one = GenerativeLearner(query_predicates=["Smokes", "Cancer"]).fit(read_mln(mln),
+                                                                      [read_db(db, read_mln(mln))])
+    def body(text: str) -> list[str]:
+        return [ln for ln in text.splitlines() if not ln.startswith("//")]
+
+    assert body(learned.read_text()) == body(one.to_mln())
+    assert main(["learnwts", "-i", mln, "-t", db, "-o", str(tmp_path / "d.mln"), "-d", "-ne",
+                 "Smokes", "--backend", "ray"]) == 1
+    assert "generatively (-g) only" in capsys.readouterr().err
+
+
+def test_a_time_limit_writes_a_partial_state(local_ray, tmp_path, capsys) -> None:
+    from mlnlite.distributed.map import partitioned_map
+    from mlnlite.inference.budget import Budget
+
+    net = grid(12, seed=4)
+    res = partitioned_map(net, backend="ray", workers=2, max_part_atoms=20,
+                          budget=Budget(1e-9))
+    assert res.stats["partial"] and res.stats["timed_out"] and not res.optimal
+    assert res.cost == net.cost(res.state)
