@@ -1,0 +1,276 @@
+"""Partitioned inference and learning on Ray (issue 21) against the single process.
+
+Three parts, each printing what it measured:
+
+* ``correctness``: on Tuffy's ``cse`` and ``class``, the UW-CSE areas (the 66
+  hand-built rules, query ``advisedBy``) and a generated smokers-friends model,
+  partitioned MAP on a local 2-worker Ray re-scored on the whole network
+  against single-process MaxWalkSAT with the same flips per atom (relative
+  cost difference; target within 1%), and partitioned Gibbs marginals against a
+  long single-process chain (mean absolute difference over the atoms; target
+  0.01). The issue names MC-SAT for the partitioned sampler; the partitioned
+  sampler here is Gibbs, compared with single-process Gibbs *and* MC-SAT.
+* ``efficiency``: partitioned Gibbs rounds on a generated grid network big
+  enough that a round's compute dwarfs its messages, with 1 and with 2 workers
+  on the same parts; parallel efficiency ``T1 / (2 T2)`` of the seconds per
+  round, the bytes per round, and a projection to 8 and 32 workers from the
+  measured compute and per-task overhead (a model, stated in the output).
+* ``learning``: UW-CSE generative learning on four areas (graphics, language,
+  systems, theory), single process against 2 Ray workers: largest weight
+  difference and wall times.
+
+Usage::
+
+    .venv/bin/python bench/bench_distributed.py [--parts correctness,efficiency,learning]
+        [--grid 300] [--time 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "benchdata"
+TUFFY = SHARED / "tuffy-samples" / "samples"
+UWCSE = SHARED / "uw-cse" / "data" / "uw_cse"
+AREAS = ("ai", "graphics", "language", "systems", "theory")
+
+
+def load_case(name: str, tmp: Path) -> object:
+    """Return the ground network of a named case."""
+    from mlnlite.grounding import ground
+    from mlnlite.io import read_db, read_mln
+
+    if name in ("cse", "class"):
+        d = TUFFY / name
+        mln = read_mln(d / "prog.mln")
+        db = read_db(d / "evidence.db", mln)
+        return ground(mln, db, query="advisedBy" if name == "cse" else "category")
+    if name.startswith("uwcse-"):
+        area = name.split("-", 1)[1]
+        model = tmp / "uwcse.mln"
+        model.write_text((UWCSE / "ai" / "predicates").read_text() + "\n"
+                         + (UWCSE / "ai" / "rules").read_text())
+        ev = tmp / f"{area}.db"
+        ev.write_text((UWCSE / area / "facts").read_text())
+        mln = read_mln(model)
+        return ground(mln, read_db(ev, mln), query="advisedBy")
+    if name == "smokers":
+        return smokers_network(tmp, 60, seed=0)
+    raise SystemExit(f"unknown case {name}")
+
+
+def smokers_network(tmp: Path, n: int, seed: int) -> object:
+    """Ground the smokers-friends model over ``n`` people with random friendships."""
+    from mlnlite.grounding import ground
+    from mlnlite.io import read_db, read_mln
+
+    rng = np.random.default_rng(seed)
+    people = [f"P{i}" for i in range(n)]
+    (tmp / "smk.mln").write_text(
+        "person = {" + ", ".join(people) + "}\n"
+        "Friends(person, person)\nSmokes(person)\nCancer(person)\n"
+        "1.5 Smokes(x) => Cancer(x)\n1.1 Friends(x, y) => (Smokes(x) <=> Smokes(y))\n"
+        "-1.0 Smokes(x)\n")
+    lines = []
+    for i in range(n):
+        for j in rng.choice(n, 3, replace=False):
+            if j != i:
+                lines.append(f"Friends({people[i]}, {people[int(j)]})")
+        if rng.random() < 0.2:
+            lines.append(f"Smokes({people[i]})")
+    (tmp / "smk.db").write_text("\n".join(lines) + "\n")
+    mln = read_mln(tmp / "smk.mln")
+    return ground(mln, read_db(tmp / "smk.db", mln), query=["Smokes", "Cancer"],
+                  closed_world=["Friends"])
+
+
+def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+    from mlnlite.distributed.map import partitioned_map
+    from mlnlite.inference.budget import Budget
+    from mlnlite.inference.map.walksat import solve_walksat
+    from mlnlite.inference.marginal import marginals
+
+    print("== correctness: partitioned (local Ray, 2 workers) vs single process")
+    print("| case | atoms / clauses | parts (cut clauses) | MAP single (MaxWalkSAT) | "
+          "MAP partitioned (re-scored) | rel. diff | MAD Gibbs vs single Gibbs | "
+          "MAD vs single MC-SAT |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in cases:
+        net = load_case(name, tmp)
+        flips = max(100_000, 50 * net.n_atoms)
+        t0 = time.perf_counter()
+        single = solve_walksat(net, max_flips=flips, seed=1, time_limit=seconds)
+        t_single = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        part = partitioned_map(net, backend="ray", workers=2, seed=1, budget=Budget(seconds),
+                               max_flips=max(10_000, 50 * net.n_atoms // 4))
+        t_part = time.perf_counter() - t0
+        rel = (part.cost - single.cost) / max(abs(single.cost), 1e-9)
+        hv = f", {part.stats['hard_violations']} hard broken" if part.stats[
+            "hard_violations"] else ""
+        # Marginals: a long single-process chain against the partitioned sampler.
+        ref_g = marginals(net, "gibbs", chains=4, n_samples=20_000, burn_in=500,
+                          time_limit=seconds, seed=2).probabilities
+        ref_m = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
+                          time_limit=seconds, seed=3).probabilities
+        pg = partitioned_gibbs(net, backend="ray", workers=2, chains=4, budget=Budget(seconds),
+                               max_rounds=500, min_rounds=500, r_hat_target=0.0, seed=4)
+        mad_g = float(np.abs(pg.probabilities - ref_g).mean())
+        mad_m = float(np.abs(pg.probabilities - ref_m).mean())
+        print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {part.stats['parts']} "
+              f"({part.stats['cut_clauses']:,}) | {single.cost:,.2f} ({t_single:.1f} s) | "
+              f"{part.cost:,.2f} ({t_part:.1f} s, {part.stats['rounds']} rounds{hv}) | "
+              f"{100 * rel:+.2f}% | {mad_g:.4f} ({pg.stats['samples']} samples/chain) | "
+              f"{mad_m:.4f} |", flush=True)
+
+
+def grid_network(n: int, seed: int = 0) -> object:
+    """Return an n x n grid: attractive pair clauses both ways and a random field per atom."""
+    from mlnlite.grounding.network import GroundNetwork
+
+    rng = np.random.default_rng(seed)
+    idx = np.arange(n * n).reshape(n, n) + 1
+    pairs = [(idx[:, :-1].ravel(), idx[:, 1:].ravel()), (idx[:-1, :].ravel(), idx[1:, :].ravel())]
+    a = np.concatenate([p[0] for p in pairs])
+    b = np.concatenate([p[1] for p in pairs])
+    w = rng.uniform(0.2, 0.8, len(a))
+    field = rng.uniform(-0.5, 0.5, n * n)
+    m = 2 * len(a) + n * n
+    lits = np.empty(2 * 2 * len(a) + n * n, np.int64)
+    ptr = np.zeros(m + 1, np.int64)
+    # Clauses (a v !b), (!a v b) per pair, then one unit clause per atom.
+    two = np.stack([np.stack([a, -b], 1), np.stack([-a, b], 1)], 1).reshape(-1, 2)
+    two = np.sort(two, axis=1)
+    order = np.argsort(np.abs(two), axis=1)
+    two = np.take_along_axis(two, order, 1)
+    lits[: two.size] = two.ravel()
+    lits[two.size:] = np.arange(1, n * n + 1)
+    ptr[1: 2 * len(a) + 1] = np.arange(1, 2 * len(a) + 1) * 2
+    ptr[2 * len(a) + 1:] = two.size + np.arange(1, n * n + 1)
+    weights = np.concatenate([np.repeat(w, 2), field])
+    return GroundNetwork(
+        atom_predicate=np.zeros(n * n, np.int32), atom_args=np.zeros((n * n, 0), np.int32),
+        is_query=np.ones(n * n, bool), clause_ptr=ptr, clause_lits=lits, weights=weights,
+        hard=np.zeros(m, bool), clause_origin=np.zeros(m, np.int32),
+        block_ptr=np.zeros(1, np.int64), block_atoms=np.zeros(0, np.int32),
+    )
+
+
+def efficiency(n: int, rounds: int) -> None:
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+    from mlnlite.distributed.partition import partition_network
+
+    net = grid_network(n)
+    part = partition_network(net, -(-net.n_atoms // 8), min_parts=8, seed=0)
+    print(f"== efficiency: {n}x{n} grid, {net.n_atoms:,} atoms, {net.n_clauses:,} clauses; "
+          f"{part.summary()}")
+    kw = dict(partition=part, chains=2, sweeps_per_round=10, burn_in_rounds=1,
+              min_rounds=rounds, max_rounds=rounds, r_hat_target=0.0, seed=0)
+    figures = {}
+    for workers in (1, 2):
+        # One short run first: the workers start and load the kernels outside the timing.
+        partitioned_gibbs(net, backend="ray", workers=workers, **{**kw, "min_rounds": 1,
+                                                                  "max_rounds": 1})
+        m = partitioned_gibbs(net, backend="ray", workers=workers, **kw)
+        per_round = m.stats["wall_seconds_per_round"]
+        figures[workers] = m.stats
+        print(f"  {workers} worker(s): {per_round:.3f} s per round (wall), worker compute "
+              f"{m.stats['compute_seconds_per_round']:.3f} s per round, "
+              f"{m.stats['bytes_per_round'] / 1e6:.2f} MB per round "
+              f"({m.stats['boundary_atoms']:,} boundary atoms)", flush=True)
+    t1 = figures[1]["wall_seconds_per_round"]
+    t2 = figures[2]["wall_seconds_per_round"]
+    eff = t1 / (2 * t2)
+    print(f"  parallel efficiency T1 / (2 T2) = {t1:.3f} / (2 x {t2:.3f}) = {100 * eff:.0f}%")
+    # The model: a round is C / P of compute plus the driver's per-task cost for each of
+    # the round's tasks (one per part, at least one per worker and colour) plus the bytes
+    # at a bandwidth B; measured C and per-task cost o at P = 2, B assumed 1 GB/s.
+    comp = figures[2]["compute_seconds_per_round"]
+    colours = part.n_colours
+    tasks2 = part.n_parts
+    overhead = max(t2 - comp / 2, 0.0)
+    o_task = overhead / tasks2
+    bytes2 = figures[2]["bytes_per_round"]
+    print(f"  model: T(P) = C/P + o * tasks(P) + bytes(P)/B with C = {comp:.3f} s, "
+          f"o = {1e3 * o_task:.2f} ms per task (measured at P = 2), tasks(P) = max(parts, "
+          f"{colours} colours x P), bytes(P) = {bytes2 / 1e6:.2f} MB x sqrt(P / 2) (a grid's "
+          "boundary grows as the square root of the parts), B = 1 GB/s (assumed)")
+    for p in (8, 32):
+        tasks = max(tasks2, colours * p)
+        t = comp / p + o_task * tasks + bytes2 * np.sqrt(p / 2) / 1e9
+        print(f"  projected efficiency at {p} workers: {100 * comp / p / t:.0f}% "
+              f"(T = {t:.3f} s per round) -- a model, not a measurement")
+
+
+def learning(tmp: Path) -> None:
+    from mlnlite.distributed.learning import DistributedGenerativeLearner
+    from mlnlite.io import read_db, read_mln
+    from mlnlite.learning.learner import GenerativeLearner
+
+    model = tmp / "uwcse.mln"
+    model.write_text((UWCSE / "ai" / "predicates").read_text() + "\n"
+                     + (UWCSE / "ai" / "rules").read_text())
+    mln = read_mln(model)
+    dbs = []
+    for a in AREAS[1:]:
+        p = tmp / f"{a}.train.db"
+        p.write_text((UWCSE / a / "facts").read_text() + "\n" + (UWCSE / a / "queries").read_text())
+        dbs.append(read_db(p, mln))
+    common = dict(query_predicates=["advisedBy"], multiple_databases=True)
+    t0 = time.perf_counter()
+    one = GenerativeLearner(**common).fit(mln, dbs)
+    t_one = time.perf_counter() - t0
+    from mlnlite.distributed.workers import warm_workers
+
+    warm_workers("learning", 2)
+    t0 = time.perf_counter()
+    two = DistributedGenerativeLearner(backend="ray", workers=2, **common).fit(mln, dbs)
+    t_two = time.perf_counter() - t0
+    diff = float(np.abs(one.weights_ - two.weights_).max())
+    print("== learning: UW-CSE generative (pseudo-likelihood), areas graphics, language, "
+          "systems, theory, query advisedBy")
+    print(f"  single process: {t_one:.2f} s ({one.n_iter_} iterations; grounding "
+          f"{one.ground_seconds_:.2f} s)")
+    print(f"  2 Ray workers:  {t_two:.2f} s ({two.n_iter_} iterations, {two.n_shards_} shards, "
+          f"{two.traffic_.tasks} tasks; grounding {two.ground_seconds_:.2f} s on the driver)")
+    print(f"  largest weight difference {diff:.2e} over {len(one.weights_)} weights "
+          f"(target 1e-6)")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", default="correctness,efficiency,learning")
+    ap.add_argument("--cases", default="smokers,uwcse-language,uwcse-theory,cse,class")
+    ap.add_argument("--grid", type=int, default=300, help="grid side of the efficiency network")
+    ap.add_argument("--rounds", type=int, default=10, help="timed rounds in the efficiency part")
+    ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
+    args = ap.parse_args()
+    import tempfile
+
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=300 * 1024 * 1024)
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
+    parts = args.parts.split(",")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        if "learning" in parts:
+            learning(tmp)
+        if "efficiency" in parts:
+            efficiency(args.grid, args.rounds)
+        if "correctness" in parts:
+            correctness(args.cases.split(","), args.time, tmp)
+    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
