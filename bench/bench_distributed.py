@@ -163,9 +163,29 @@ def grid_network(n: int, seed: int = 0) -> object:
     )
 
 
+def _noop(part: object) -> int:
+    return 0
+
+
+def task_latency(parts: list, workers: int, repeats: int = 20) -> float:
+    """Return the seconds one empty task costs the driver (submit, wait, fetch) per task."""
+    from mlnlite.distributed.workers import RayExecutor
+
+    ex = RayExecutor(parts, workers)
+    calls = [(p.part, ()) for p in parts]
+    ex.map(_noop, calls)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        ex.map(_noop, calls)
+    out = (time.perf_counter() - t0) / (repeats * len(calls))
+    ex.close()
+    return out
+
+
 def efficiency(n: int, rounds: int) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.partition import partition_network
+    from mlnlite.distributed.parts import build_parts
 
     net = grid_network(n)
     part = partition_network(net, -(-net.n_atoms // 8), min_parts=8, seed=0)
@@ -173,40 +193,47 @@ def efficiency(n: int, rounds: int) -> None:
           f"{part.summary()}")
     kw = dict(partition=part, chains=2, sweeps_per_round=10, burn_in_rounds=1,
               min_rounds=rounds, max_rounds=rounds, r_hat_target=0.0, seed=0)
-    figures = {}
-    for workers in (1, 2):
-        # One short run first: the workers start and load the kernels outside the timing.
+    best: dict[int, dict] = {}
+    # Alternate 1 and 2 workers twice and keep each one's fastest round: the machine is
+    # shared, and the fastest round is the one least disturbed by the other jobs.
+    for workers in (1, 2, 1, 2):
         partitioned_gibbs(net, backend="ray", workers=workers, **{**kw, "min_rounds": 1,
                                                                   "max_rounds": 1})
         m = partitioned_gibbs(net, backend="ray", workers=workers, **kw)
-        per_round = m.stats["wall_seconds_per_round"]
-        figures[workers] = m.stats
-        print(f"  {workers} worker(s): {per_round:.3f} s per round (wall), worker compute "
-              f"{m.stats['compute_seconds_per_round']:.3f} s per round, "
-              f"{m.stats['bytes_per_round'] / 1e6:.2f} MB per round "
-              f"({m.stats['boundary_atoms']:,} boundary atoms)", flush=True)
-    t1 = figures[1]["wall_seconds_per_round"]
-    t2 = figures[2]["wall_seconds_per_round"]
+        st = m.stats
+        print(f"  {workers} worker(s): fastest round {st['min_wall_seconds_per_round']:.3f} s, "
+              f"mean {st['wall_seconds_per_round']:.3f} s (wall); worker compute "
+              f"{st['compute_seconds_per_round']:.3f} s per round; "
+              f"{st['bytes_per_round'] / 1e6:.2f} MB per round", flush=True)
+        if workers not in best or (st["min_wall_seconds_per_round"]
+                                   < best[workers]["min_wall_seconds_per_round"]):
+            best[workers] = st
+    t1 = best[1]["min_wall_seconds_per_round"]
+    t2 = best[2]["min_wall_seconds_per_round"]
     eff = t1 / (2 * t2)
-    print(f"  parallel efficiency T1 / (2 T2) = {t1:.3f} / (2 x {t2:.3f}) = {100 * eff:.0f}%")
-    # The model: a round is C / P of compute plus the driver's per-task cost for each of
-    # the round's tasks (one per part, at least one per worker and colour) plus the bytes
-    # at a bandwidth B; measured C and per-task cost o at P = 2, B assumed 1 GB/s.
-    comp = figures[2]["compute_seconds_per_round"]
+    print(f"  parallel efficiency T1 / (2 T2) = {t1:.3f} / (2 x {t2:.3f}) = {100 * eff:.0f}% "
+          f"(fastest rounds)")
+    b = best[2]
+    boundary_bytes = 2 * int(part.boundary_atoms.sum())  # one byte per boundary atom and chain
+    print(f"  per round: {b['bytes_per_round'] / 1e6:.2f} MB in all ({boundary_bytes:,} bytes of "
+          f"boundary values; the rest is each part's state out and its states and count sums "
+          f"back); the parts themselves, {b['bytes_of_parts'] / 1e6:.1f} MB, once")
+    o_task = task_latency(build_parts(net, part), 2)
+    comp = t1  # one worker: the whole round is compute (plus its own few tasks)
     colours = part.n_colours
-    tasks2 = part.n_parts
-    overhead = max(t2 - comp / 2, 0.0)
-    o_task = overhead / tasks2
-    bytes2 = figures[2]["bytes_per_round"]
-    print(f"  model: T(P) = C/P + o * tasks(P) + bytes(P)/B with C = {comp:.3f} s, "
-          f"o = {1e3 * o_task:.2f} ms per task (measured at P = 2), tasks(P) = max(parts, "
-          f"{colours} colours x P), bytes(P) = {bytes2 / 1e6:.2f} MB x sqrt(P / 2) (a grid's "
-          "boundary grows as the square root of the parts), B = 1 GB/s (assumed)")
-    for p in (8, 32):
-        tasks = max(tasks2, colours * p)
-        t = comp / p + o_task * tasks + bytes2 * np.sqrt(p / 2) / 1e9
-        print(f"  projected efficiency at {p} workers: {100 * comp / p / t:.0f}% "
-              f"(T = {t:.3f} s per round) -- a model, not a measurement")
+    print(f"  measured: C = {comp:.3f} s of compute per round (1 worker), o = "
+          f"{1e3 * o_task:.2f} ms per task (an empty task, 2 workers), {colours} colours")
+    print("  model (not a measurement): with k parts per worker, a colour holds about "
+          "k P / c parts, run ceil(k / c) at a time on each worker, so "
+          "T(P) = c ceil(k / c) C / (k P) + o k P + bytes(P) / B, "
+          "bytes(P) = bytes(2) sqrt(P / 2) (a grid's boundary grows as the square root of the "
+          "parts), B = 1 GB/s (assumed)")
+    for k in (2, 8):
+        for p in (8, 32):
+            t = colours * -(-k // colours) * comp / (k * p) + o_task * k * p \
+                + b["bytes_per_round"] * np.sqrt(p / 2) / 1e9
+            print(f"    k = {k}, P = {p}: projected efficiency {100 * comp / p / t:.0f}% "
+                  f"(T = {t:.3f} s per round)")
 
 
 def learning(tmp: Path) -> None:

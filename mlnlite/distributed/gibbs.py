@@ -172,8 +172,9 @@ def partitioned_gibbs(
     ----------
     network : GroundNetwork
         The whole network.
-    backend, workers, address, max_part_atoms, parts_per_worker, partition, seed, budget,
-    on_round, max_restarts
+    backend, workers, address, max_part_atoms, parts_per_worker
+        As in :func:`~mlnlite.distributed.map.partitioned_map`.
+    partition, seed, budget, on_round, max_restarts
         As in :func:`~mlnlite.distributed.map.partitioned_map`.
     chains : int, default 4
         Chains (at least 2 for R-hat).
@@ -284,6 +285,7 @@ def partitioned_gibbs(
         "boundary_atoms": int(partition.boundary_atoms.sum()),
         "workers": executor.n_workers, "seconds": time.perf_counter() - t0,
         "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
+        "bytes_of_parts": executor.traffic.setup_sent,
         "worker_compute_seconds": executor.traffic.compute_seconds,
         **executor.traffic.rounds_summary(),
     }

@@ -119,9 +119,11 @@ class DistributedGenerativeLearner(GenerativeLearner):
     max_restarts : int, default 2
         Restarts of a dead worker before the fit stops
         (:class:`~mlnlite.distributed.workers.WorkerLostError`).
-    query_predicates, prior_mean, prior_stddev, no_prior, equal_predicate_weight, max_iter,
-    conv_thresh, time_limit, add_unit_clauses, multiple_databases, learn_hard, verbose,
-    max_memory
+    query_predicates, prior_mean, prior_stddev, no_prior, equal_predicate_weight
+        As in :class:`~mlnlite.learning.learner.GenerativeLearner`.
+    max_iter, conv_thresh, time_limit, add_unit_clauses, multiple_databases
+        As in :class:`~mlnlite.learning.learner.GenerativeLearner`.
+    learn_hard, verbose, max_memory
         As in :class:`~mlnlite.learning.learner.GenerativeLearner`.
     """
 

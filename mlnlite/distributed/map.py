@@ -232,6 +232,7 @@ def partitioned_map(
         "cost_per_round": history, "improved_parts": improved_parts,
         "seconds": time.perf_counter() - t0,
         "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
+        "bytes_of_parts": executor.traffic.setup_sent,
         "worker_compute_seconds": executor.traffic.compute_seconds,
         **executor.traffic.rounds_summary(),
     }

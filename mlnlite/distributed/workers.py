@@ -40,6 +40,7 @@ class Traffic:
 
     sent: int = 0
     received: int = 0
+    setup_sent: int = 0  # the parts, sent once when the run starts
     compute_seconds: float = 0.0
     tasks: int = 0
     per_round: list[dict[str, float]] = field(default_factory=list)
@@ -60,6 +61,7 @@ class Traffic:
             return {}
         k = len(self.per_round)
         return {
+            "min_wall_seconds_per_round": min(r["wall_seconds"] for r in self.per_round),
             "bytes_per_round": sum(r["sent"] + r["received"] for r in self.per_round) / k,
             "compute_seconds_per_round": sum(r["compute_seconds"] for r in self.per_round) / k,
             "wall_seconds_per_round": sum(r["wall_seconds"] for r in self.per_round) / k,
@@ -199,7 +201,7 @@ class RayExecutor:
         self._part_refs = []
         for w in range(n):
             mine = [parts[p] for p in np.flatnonzero(owner == w)]
-            self.traffic.sent += sum(p.nbytes for p in mine)
+            self.traffic.setup_sent += sum(p.nbytes for p in mine)
             self._part_refs.append(ray.put(mine))
         try:
             ray.get([a.load.remote(ref) for a, ref in zip(self.actors, self._part_refs,

@@ -442,6 +442,14 @@ def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
     return "walksat", False
 
 
+def _warm(backend: object, kind: str, budget: Budget | None) -> None:
+    """Start the backend's workers; the seconds it takes are not inference (the limit moves)."""
+    t0 = time.perf_counter()
+    backend.warm(kind)  # type: ignore[attr-defined]
+    if budget is not None and budget.deadline is not None:
+        budget.deadline += time.perf_counter() - t0
+
+
 def _on_backend_map(network: GroundNetwork | None, backend: object, budget: Budget | None,
                     time_limit: float | None, seed: int,
                     on_note: Callable[[str], None] | None, t_ground: float,
@@ -452,7 +460,7 @@ def _on_backend_map(network: GroundNetwork | None, backend: object, budget: Budg
                             "in one process")
     from mlnlite.inference.map import default_time_budget
 
-    backend.warm("map")  # type: ignore[attr-defined]  # starting workers is not inference
+    _warm(backend, "map", budget)
     default = time_limit if time_limit is not None else default_time_budget(network)
     if budget is None:
         budget = Budget(default)
@@ -473,7 +481,7 @@ def _on_backend_marginals(network: GroundNetwork, backend: object, budget: Budge
     """Return marginals from another backend (``backend.marginals``)."""
     from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS
 
-    backend.warm("marginal")  # type: ignore[attr-defined]  # starting workers is not sampling
+    _warm(backend, "marginal", budget)
     fixed = getattr(chains, "samples", None) is not None
     default = time_limit if time_limit is not None else (
         None if fixed else DEFAULT_SAMPLING_SECONDS)
