@@ -93,7 +93,10 @@ def ray_map(network: GroundNetwork, budget: Budget, seed: int, ray: RayBackend,
 def ray_marginals(network: GroundNetwork, budget: Budget, seed: int, ray: RayBackend,
                   on_note: Callable[[str], None] | None, chains: object | None,
                   sampler: str) -> tuple[Marginals, list[str]]:
-    """Return partitioned Gibbs marginals over ``network`` on Ray, and notes.
+    """Return partitioned marginals over ``network`` on Ray, and notes.
+
+    ``sampler`` ``"mcsat"`` (``-ms``) runs MC-SAT steps per part, anything else
+    Gibbs sweeps (faster per sample; the default).
 
     ``chains`` (:class:`~mlnlite.inference.options.ChainOptions`) gives the
     chains, the burn-in and a fixed number of samples per chain (rounded up to
@@ -102,8 +105,9 @@ def ray_marginals(network: GroundNetwork, budget: Budget, seed: int, ray: RayBac
     """
     from mlnlite.distributed.gibbs import partitioned_gibbs
 
-    notes = []
-    if sampler not in ("gibbs", "auto"):
+    notes: list[str] = []
+    part_sampler = "mcsat" if sampler == "mcsat" else "gibbs"
+    if sampler not in ("gibbs", "auto", "mcsat"):
         notes.append(f"--backend ray samples by partitioned Gibbs sampling ({sampler} is not "
                      "partitioned)")
     n_chains = int(getattr(chains, "chains", 4) or 4)
@@ -116,7 +120,7 @@ def ray_marginals(network: GroundNetwork, budget: Budget, seed: int, ray: RayBac
     say = _throttled(on_note or (lambda _: None))
     marg = partitioned_gibbs(
         network, backend="ray", workers=ray.workers, address=ray.address,
-        max_part_atoms=ray.max_part_atoms, chains=max(2, n_chains),
+        max_part_atoms=ray.max_part_atoms, chains=max(2, n_chains), sampler=part_sampler,
         sweeps_per_round=SWEEPS_PER_ROUND, burn_in_rounds=-(-burn // SWEEPS_PER_ROUND),
         seed=seed, budget=budget, progress=lambda rep: say(rep.line()), **rounds,
     )

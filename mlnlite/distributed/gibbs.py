@@ -127,6 +127,37 @@ def sample_part(part: PartNetwork, boundary_values: np.ndarray, states: np.ndarr
     return out, rb, values
 
 
+def sample_part_mcsat(part: PartNetwork, boundary_values: np.ndarray, states: np.ndarray,
+                      steps: int, seed: int, hard_weight: float,
+                      count: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Advance every chain of one part by ``steps`` MC-SAT steps given its boundary.
+
+    The part's clauses are conditioned on the chain's boundary
+    (:func:`~mlnlite.distributed.parts.condition`) and the project's MC-SAT
+    kernel (:class:`~mlnlite.inference.marginal.mcsat.McsatKernel`, one Gibbs
+    sweep after each step, as in one process) runs on them: a step of MC-SAT on
+    the conditional distribution, so the round keeps the joint one invariant.
+    Returns the new states and, when ``count``, the sums of the sampled values
+    (twice: MC-SAT's estimate is not Rao-Blackwellised).
+    """
+    from mlnlite.distributed.parts import condition
+    from mlnlite.inference.kernels.engine import seed as seed_kernels
+    from mlnlite.inference.marginal.mcsat import McsatKernel
+    from mlnlite.inference.options import McsatOptions
+
+    seed_kernels(seed)
+    chains, n = states.shape
+    out = np.array(states, dtype=bool)
+    values = np.zeros((chains, n))
+    for c in range(chains):
+        net, _, _ = condition(part, boundary_values[c])
+        kernel = McsatKernel(net, McsatOptions(cliques=False))
+        chain = kernel.chain(out[c])
+        kernel.advance(chain, steps, values[c] if count else None)
+        out[c] = chain[0][0]
+    return out, values, values
+
+
 def _start_states(network: GroundNetwork, chains: int, seed: int) -> np.ndarray:
     """Return ``[chains, n_atoms]`` random start states satisfying the hard clauses."""
     from mlnlite.inference.arrays import kernel_blocks, kernel_net
@@ -155,6 +186,7 @@ def partitioned_gibbs(
     parts_per_worker: int = 2,
     partition: Partition | None = None,
     chains: int = 4,
+    sampler: str = "gibbs",
     sweeps_per_round: int = 10,
     burn_in_rounds: int = 10,
     min_rounds: int = 50,
@@ -178,8 +210,11 @@ def partitioned_gibbs(
         As in :func:`~mlnlite.distributed.map.partitioned_map`.
     chains : int, default 4
         Chains (at least 2 for R-hat).
+    sampler : {"gibbs", "mcsat"}, default "gibbs"
+        What each part runs: Gibbs sweeps (Rao-Blackwellised) or MC-SAT steps on its
+        clauses conditioned on the boundary (:func:`sample_part_mcsat`).
     sweeps_per_round : int, default 10
-        Gibbs sweeps of a part between boundary exchanges.
+        Sweeps (or MC-SAT steps) of a part between boundary exchanges.
     burn_in_rounds : int, default 10
         Rounds not counted.
     min_rounds, max_rounds : int
@@ -199,6 +234,11 @@ def partitioned_gibbs(
     from mlnlite.inference.marginal.diagnostics import r_hat
 
     t0 = time.perf_counter()
+    if sampler not in ("gibbs", "mcsat"):
+        from mlnlite.errors import MLNValueError
+
+        raise MLNValueError(f"unknown partitioned sampler {sampler!r}: expected gibbs or mcsat")
+    step = sample_part if sampler == "gibbs" else sample_part_mcsat
     budget = budget or Budget(None)
     chains = max(1, int(chains))
     n_workers = workers or 2
@@ -237,7 +277,7 @@ def partitioned_gibbs(
                 calls = [(int(p), (new_states[:, parts[p].boundary], new_states[:, parts[p].atoms],
                                    int(sweeps_per_round), part_seed(seed, r, int(p)),
                                    hard_weight, count)) for p in members]
-                results = executor.map(sample_part, calls, poll=budget.expired)
+                results = executor.map(step, calls, poll=budget.expired)
                 if any(res is None for res in results):
                     partial = True
                     break
@@ -275,7 +315,7 @@ def partitioned_gibbs(
     probs = rb.sum(axis=0) / max(samples * chains, 1) if samples else np.full(n, 0.5)
     rmax = float(np.nanmax(rh)) if (np.isfinite(rh) | np.isinf(rh)).any() else float("nan")
     stats: dict[str, object] = {
-        "sampler": f"partitioned-gibbs ({executor.name})", "chains": chains,
+        "sampler": f"partitioned-{sampler} ({executor.name})", "chains": chains,
         "samples": samples, "samples_per_chain": samples, "rounds": rounds,
         "counted_rounds": counted, "sweeps_per_round": sweeps_per_round,
         "r_hat_max": rmax, "converged": converged, "partial": partial or samples == 0,
@@ -292,4 +332,4 @@ def partitioned_gibbs(
     return Marginals(probs, stats, rh)
 
 
-__all__ = ["SampleReport", "partitioned_gibbs", "sample_part"]
+__all__ = ["SampleReport", "partitioned_gibbs", "sample_part", "sample_part_mcsat"]
