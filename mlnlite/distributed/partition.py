@@ -132,8 +132,15 @@ def _unit_graph(network: GroundNetwork, unit: np.ndarray, n_units: int,
 
 def _metis(graph: sp.csr_matrix, vweights: np.ndarray, n_parts: int, seed: int) -> np.ndarray:
     """Return METIS's part per vertex of ``graph`` (integer edge weights, scaled)."""
-    import pymetis
-
+    if n_parts <= 1 or graph.shape[0] <= n_parts:
+        return np.arange(graph.shape[0]) % max(n_parts, 1)
+    try:
+        import pymetis
+    except ImportError:
+        raise MLNError(
+            "splitting a component too big for one part needs pymetis: "
+            "pip install 'mlnlite[ray]' (or pip install pymetis)"
+        ) from None
     if n_parts <= 1 or graph.shape[0] <= n_parts:
         return np.arange(graph.shape[0]) % max(n_parts, 1)
     graph.sum_duplicates()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,6 +15,8 @@ from mlnlite.distributed.parts import build_parts, condition
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.small import small_map
 from tests.inference.strategies import networks
+
+pytest.importorskip("pymetis", reason="splitting components needs pymetis (mlnlite[ray])")
 
 
 def _worlds(n: int) -> np.ndarray:

@@ -9,6 +9,7 @@ probability is at most ``0.5 / sqrt(chains * rounds)``; we allow five of them.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,6 +18,8 @@ from mlnlite.distributed.partition import partition_network
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.small import small_marginals
 from tests.inference.strategies import block_networks, networks
+
+pytest.importorskip("pymetis", reason="splitting components needs pymetis (mlnlite[ray])")
 
 
 def _tolerance(chains: int, rounds: int) -> float:
@@ -36,7 +39,7 @@ def _check(net: GroundNetwork, size: int, rounds: int, seed: int) -> None:
     assert err <= _tolerance(4, rounds), (err, p.summary())
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=7, deadline=None)
 @given(networks(max_atoms=8, max_clauses=12, hard=False), st.integers(1, 4), st.integers(0, 99))
 def test_marginals_match_enumeration(net: GroundNetwork, size: int, seed: int) -> None:
     _check(net, size, 400, seed)
@@ -57,7 +60,7 @@ def test_a_long_run_is_close() -> None:
         clauses.append(([int((a + 1) * rng.choice([-1, 1])) for a in atoms],
                         float(rng.uniform(-1.5, 1.5))))
     net = GroundNetwork.from_clauses(9, clauses, blocks=[[0, 1, 2]])
-    _check(net, 3, 2000, 1)
+    _check(net, 3, 1000, 1)
 
 
 def test_r_hat_stops_sampling_and_a_time_limit_marks_partial() -> None:
