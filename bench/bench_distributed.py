@@ -93,6 +93,7 @@ def smokers_network(tmp: Path, n: int, seed: int) -> object:
 def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.map import partitioned_map
+    from mlnlite.distributed.workers import warm_workers
     from mlnlite.inference.budget import Budget
     from mlnlite.inference.map.walksat import solve_walksat
     from mlnlite.inference.marginal import marginals
@@ -108,6 +109,7 @@ def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
         t0 = time.perf_counter()
         single = solve_walksat(net, max_flips=flips, seed=1, time_limit=seconds)
         t_single = time.perf_counter() - t0
+        warm_workers("map", 2)  # starting the workers is not solving
         t0 = time.perf_counter()
         part = partitioned_map(net, backend="ray", workers=2, seed=1, budget=Budget(seconds),
                                max_flips=max(10_000, 50 * net.n_atoms // 4))
@@ -120,6 +122,7 @@ def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
                           time_limit=seconds, seed=2).probabilities
         ref_m = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
                           time_limit=seconds, seed=3).probabilities
+        warm_workers("marginal", 2)
         pg = partitioned_gibbs(net, backend="ray", workers=2, chains=4, budget=Budget(seconds),
                                max_rounds=500, min_rounds=500, r_hat_target=0.0, seed=4)
         mad_g = float(np.abs(pg.probabilities - ref_g).mean())

@@ -95,8 +95,9 @@ def ray_marginals(network: GroundNetwork, budget: Budget, seed: int, ray: RayBac
                   sampler: str) -> tuple[Marginals, list[str]]:
     """Return partitioned marginals over ``network`` on Ray, and notes.
 
-    ``sampler`` ``"mcsat"`` (``-ms``) runs MC-SAT steps per part, anything else
-    Gibbs sweeps (faster per sample; the default).
+    ``sampler`` ``"gibbs"`` (``-p``) runs Gibbs sweeps per part (Rao-Blackwellised,
+    several times faster per sample), anything else MC-SAT steps, as one process
+    samples by default.
 
     ``chains`` (:class:`~mlnlite.inference.options.ChainOptions`) gives the
     chains, the burn-in and a fixed number of samples per chain (rounded up to
@@ -106,9 +107,9 @@ def ray_marginals(network: GroundNetwork, budget: Budget, seed: int, ray: RayBac
     from mlnlite.distributed.gibbs import partitioned_gibbs
 
     notes: list[str] = []
-    part_sampler = "mcsat" if sampler == "mcsat" else "gibbs"
+    part_sampler = "gibbs" if sampler == "gibbs" else "mcsat"
     if sampler not in ("gibbs", "auto", "mcsat"):
-        notes.append(f"--backend ray samples by partitioned Gibbs sampling ({sampler} is not "
+        notes.append(f"--backend ray samples by partitioned MC-SAT ({sampler} is not "
                      "partitioned)")
     n_chains = int(getattr(chains, "chains", 4) or 4)
     samples = getattr(chains, "samples", None)

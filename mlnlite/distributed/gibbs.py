@@ -274,6 +274,9 @@ def partitioned_gibbs(
             round_values = np.zeros_like(values)
             new_states = states.copy()
             for members in colours:
+                if budget.expired():  # the round is not finished: its counts are dropped
+                    partial = True
+                    break
                 calls = [(int(p), (new_states[:, parts[p].boundary], new_states[:, parts[p].atoms],
                                    int(sweeps_per_round), part_seed(seed, r, int(p)),
                                    hard_weight, count)) for p in members]

@@ -181,6 +181,9 @@ def partitioned_map(
             t_round = time.perf_counter()
             done = 0
             for members in colours:
+                if budget.expired():  # a stop (Ctrl-C) or the deadline between colours
+                    partial = True
+                    break
                 left = budget.remaining()
                 tl = None if left == float("inf") else max(left, 1e-3)
                 calls = [(int(p), (state[parts[p].boundary], state[parts[p].atoms],

@@ -165,3 +165,23 @@ def test_a_single_part_is_the_whole_network() -> None:
     res = partitioned_map(net, backend="local", max_part_atoms=10)
     exact = small_map(net)
     assert res.stats["parts"] == 1 and abs(res.cost - exact.cost) < 1e-9
+
+
+def test_a_stop_request_returns_the_best_state_so_far_marked_partial() -> None:
+    from mlnlite.inference.budget import Budget
+
+    rng = np.random.default_rng(3)
+    clauses = [([int(a) + 1, -(int(a) + 2)], float(rng.uniform(0.5, 1))) for a in range(29)]
+    clauses += [([int(a) + 1], float(rng.uniform(-1, 1))) for a in range(30)]
+    net = GroundNetwork.from_clauses(30, clauses)
+    budget = Budget(None)
+    seen = []
+
+    def stop_after_first(rep) -> None:  # as Ctrl-C does (Budget.catch_sigint)
+        seen.append(rep.cost)
+        budget.stop()
+
+    res = partitioned_map(net, backend="local", max_part_atoms=5, budget=budget,
+                          progress=stop_after_first, exact_parts=False)
+    assert res.stats["partial"] and res.stats["interrupted"] and not res.stats["converged"]
+    assert res.cost == net.cost(res.state) == seen[-1]

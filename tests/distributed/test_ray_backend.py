@@ -113,8 +113,18 @@ def test_cli_infer_and_learnwts_on_ray(local_ray, tmp_path, capsys) -> None:
     out = tmp_path / "marg.result"
     assert main([*base, "-r", str(out), "-maxSteps", "200"]) == 0
     err = capsys.readouterr().err
-    assert "partitioned-gibbs (ray): 200 samples per chain" in err
+    assert "partitioned-mcsat (ray): 200 samples per chain" in err
+    assert main([*base, "-r", str(out), "-maxSteps", "200", "-p"]) == 0
+    assert "partitioned-gibbs (ray): 200 samples per chain" in capsys.readouterr().err
     assert not out.read_text().startswith("// partial")
+    # A network ground before: the time limit is all inference's, and ends the rounds.
+    net = tmp_path / "smk.mlnnet"
+    assert main(["ground", "-i", mln, "-e", db, "-q", "Smokes,Cancer", "--out", str(net)]) == 0
+    out = tmp_path / "partial.result"
+    assert main(["infer", "--network", str(net), "-r", str(out), "-a", "--backend", "ray",
+                 "--time-limit", "0.001"]) == 0
+    assert out.read_text().startswith("// partial: the time limit ended the rounds")
+    assert "the time limit ended the search" in capsys.readouterr().err
     # learnwts -g on Ray writes the single-process weights.
     learned = tmp_path / "out.mln"
     assert main(["learnwts", "-i", mln, "-t", db, "-o", str(learned), "-g", "--backend", "ray",
