@@ -230,7 +230,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --backend ray: the Ray cluster (host:6379, ray://host:10001 or "
                    "auto) [a local Ray]")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                   help="with --backend ray: workers [the CPUs Ray offers]")
+                   help="with --backend ray: workers [the CPUs of the Ray cluster]")
 
 
 def backend_from_args(args: Any) -> object | None:

@@ -36,7 +36,7 @@ import numpy as np
 from mlnlite.distributed.map import part_seed
 from mlnlite.distributed.partition import Partition, partition_network
 from mlnlite.distributed.parts import PartNetwork, build_parts
-from mlnlite.distributed.workers import make_executor
+from mlnlite.distributed.workers import default_workers, make_executor
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.results import Marginals
@@ -241,7 +241,7 @@ def partitioned_gibbs(
     step = sample_part if sampler == "gibbs" else sample_part_mcsat
     budget = budget or Budget(None)
     chains = max(1, int(chains))
-    n_workers = workers or 2
+    n_workers = default_workers(backend, workers, address)
     if partition is None:
         size = max_part_atoms or max(1, -(-network.n_atoms // (n_workers * parts_per_worker)))
         partition = partition_network(network, size, min_parts=1 if max_part_atoms else

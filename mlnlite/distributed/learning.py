@@ -111,7 +111,7 @@ class DistributedGenerativeLearner(GenerativeLearner):
     backend : {"ray", "local"}, default "ray"
         Ray actors (a local Ray unless ``address``), or this process (tests).
     workers : int, optional
-        Ray actors (default: the CPUs Ray offers).
+        Ray actors (default: the CPUs of the Ray cluster).
     address : str, optional
         A Ray cluster's address.
     shards : int, optional

@@ -30,7 +30,7 @@ import numpy as np
 
 from mlnlite.distributed.partition import Partition, partition_network
 from mlnlite.distributed.parts import PartNetwork, build_parts, condition
-from mlnlite.distributed.workers import make_executor
+from mlnlite.distributed.workers import default_workers, make_executor
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.results import MapResult
@@ -117,7 +117,7 @@ def partitioned_map(
     backend : {"ray", "local"}, default "ray"
         Ray actors, or this process (same answer, for tests and machines without Ray).
     workers : int, optional
-        Ray actors (default: the CPUs Ray offers).
+        Ray actors (default: the CPUs of the Ray cluster).
     address : str, optional
         A Ray cluster's address; None starts a local Ray.
     max_part_atoms : int, optional
@@ -154,7 +154,7 @@ def partitioned_map(
     """
     t0 = time.perf_counter()
     budget = budget or Budget(None)
-    n_workers = workers or 2
+    n_workers = default_workers(backend, workers, address)
     if partition is None:
         size = max_part_atoms or max(1, -(-network.n_atoms // (n_workers * parts_per_worker)))
         partition = partition_network(network, size, min_parts=1 if max_part_atoms else

@@ -9,6 +9,10 @@ same inputs and seed, giving the same answer. When the retries are used up,
 :class:`WorkerLostError` says so and the caller stops with a partial result rather
 than presenting one as complete.
 
+Actors are pooled: the next run in the same process (a notebook, the tests)
+reuses them instead of starting processes again. A pooled actor keeps its CPU
+reserved until Ray shuts down (``ray.shutdown()``, or the process ends).
+
 The :class:`LocalExecutor` runs the same task functions in this process, in
 the same order, for the tests and for a user without Ray: a partitioned run's
 answer does not depend on where its parts ran.
@@ -175,7 +179,7 @@ class RayExecutor:
         ray = start_ray(address, workers)
         self.ray = ray
         if workers is None:
-            workers = max(1, int(ray.available_resources().get("CPU", 1)))
+            workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         n = max(1, min(int(workers), len(parts)))
         self.n_workers = n
         self.max_restarts = int(max_restarts)
@@ -321,7 +325,7 @@ def warm_workers(kind: str, workers: int | None = None, address: str | None = No
     """
     ray = start_ray(address, workers)
     remote = _remote_worker(ray)
-    n = workers or max(1, int(ray.available_resources().get("CPU", 1)))
+    n = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     pool = _POOL.setdefault("actors", [])
     while len(pool) < n:
         pool.append(remote.remote())
@@ -330,6 +334,16 @@ def warm_workers(kind: str, workers: int | None = None, address: str | None = No
     except ray.exceptions.RayActorError:
         _POOL.pop("actors", None)
     return n
+
+
+def default_workers(backend: str, workers: int | None, address: str | None) -> int:
+    """Return ``workers``, or the CPUs of the Ray cluster (``backend="ray"``), or 2 (local)."""
+    if workers is not None:
+        return int(workers)
+    if backend != "ray":
+        return 2
+    ray = start_ray(address, None)
+    return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
 
 def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = None,
@@ -344,4 +358,4 @@ def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = N
 
 
 __all__ = ["LOCAL_OBJECT_STORE", "LocalExecutor", "PartWorker", "RayExecutor", "Traffic",
-           "WorkerLostError", "make_executor", "start_ray", "warm_workers"]
+           "WorkerLostError", "default_workers", "make_executor", "start_ray", "warm_workers"]
