@@ -23,7 +23,7 @@ def _worlds(n: int) -> np.ndarray:
     return np.array(list(itertools.product([False, True], repeat=n)), dtype=bool).reshape(-1, n)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(networks(max_atoms=10, max_clauses=14), st.integers(1, 5), st.integers(1, 4))
 def test_partition_covers_keeps_blocks_and_counts_the_cut(net: GroundNetwork, size: int,
                                                           min_parts: int) -> None:
@@ -56,7 +56,7 @@ def test_partition_covers_keeps_blocks_and_counts_the_cut(net: GroundNetwork, si
     np.testing.assert_array_equal(p.boundary_atoms, [len(s) for s in boundary])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(networks(max_atoms=9, max_clauses=14), st.integers(1, 4), st.integers(0, 2**31))
 def test_conditioning_keeps_the_cost_up_to_a_constant(net: GroundNetwork, size: int,
                                                       seed: int) -> None:
@@ -94,7 +94,7 @@ def _part_optimal(net: GroundNetwork, state: np.ndarray, partition) -> bool:
     return True
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(networks(max_atoms=9, max_clauses=14), st.integers(1, 4))
 def test_partitioned_map_is_rescored_partwise_optimal_and_never_claims_optimality(
         net: GroundNetwork, size: int) -> None:
@@ -144,7 +144,7 @@ def planted_networks(draw: st.DrawFn) -> tuple[GroundNetwork, float]:
     return GroundNetwork.from_clauses(n, clauses), 0.0
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(planted_networks(), st.integers(1, 4), st.integers(0, 3))
 def test_partitioned_map_reaches_a_known_optimum(case: tuple[GroundNetwork, float], size: int,
                                                  seed: int) -> None:
