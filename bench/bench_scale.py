@@ -2,6 +2,7 @@
 
     python bench/bench_scale.py --model er --size 200 --dir /work/scratch-outofcore
     python bench/bench_scale.py --model smokers --size 100000 --degree 20 --memory-path
+    python bench/bench_scale.py --uwcse-tables [--areas ai,theory]
 
 Models (written to ``DIR/<model>-<size>/``: ``model.mln`` and ``evidence/*.parquet``):
 
@@ -20,6 +21,14 @@ memory-mapped network that are resident): grounding (``mlnlite ground
 --grounder duckdb --out``), MaxWalkSAT flips and Gibbs sweeps over the
 network on disk, and with ``--memory-path`` the same over the in-memory
 network. It prints one line per phase and the machine's load (uptime).
+
+``--uwcse-tables`` checks instead that UW-CSE's evidence read from a Parquet
+folder, a CSV folder and a DuckDB file (each written from the ``.db`` facts by
+``write_table_folder`` / ``Database.to_duckdb``) gives bit-identical MC-SAT
+marginals of ``advisedBy`` for one seed as the ``.db`` file (a fixed number of
+samples, ``--samples``: the adaptive run's 60 s deadline would make the
+comparison depend on the machine's load, not on the evidence's source). It needs
+``../shared/benchdata/uw-cse`` and says so when that is absent.
 """
 
 from __future__ import annotations
@@ -144,6 +153,54 @@ print(json.dumps(out))
 """
 
 
+UWCSE = ROOT.parent / "shared" / "benchdata" / "uw-cse" / "data" / "uw_cse"
+
+
+def uwcse_tables(areas: list[str], tmp: Path, samples: int, seed: int = 1) -> int:
+    """Compare per-seed marginals from UW-CSE's .db facts and their table exports."""
+    from mlnlite.inference import ChainOptions
+    from mlnlite.inference.front import infer_marginals
+    from mlnlite.io import read_mln
+    from mlnlite.io.db_reader import read_db
+    from mlnlite.io.tables import read_table_evidence, write_table_folder
+
+    if not UWCSE.is_dir():
+        print(f"skipped: UW-CSE data not found at {UWCSE}")
+        return 0
+    bad = 0
+    for area in areas:
+        d = UWCSE / area
+        model = tmp / f"uwcse-{area}.mln"
+        model.write_text((d / "predicates").read_text() + "\n" + (d / "rules").read_text())
+        mln = read_mln(model)
+        db = read_db(d / "facts", mln)
+        write_table_folder(db, tmp / f"{area}-parquet", mln)
+        write_table_folder(db, tmp / f"{area}-csv", mln, fmt="csv")
+        db.to_duckdb(tmp / f"{area}.duckdb", mln)
+
+        def run(ev: object, mln: object = mln) -> tuple[dict[str, float], float]:
+            t = time.perf_counter()
+            ans = infer_marginals(mln, ev, "advisedBy", seed=seed,
+                                  chains=ChainOptions(samples=samples))
+            net = ans.network
+            probs = {net.atom_name(i): float(p)
+                     for i, p in enumerate(ans.marginals.probabilities)}
+            return probs, time.perf_counter() - t
+
+        want, secs = run(db)
+        line = f"UW-CSE {area}: {len(want):,} atoms, .db {secs:.1f} s"
+        for src in (f"{area}-parquet", f"{area}-csv", f"{area}.duckdb"):
+            got, secs = run(read_table_evidence(tmp / src, mln))
+            same = got == want
+            diff = max((abs(got[a] - want[a]) for a in want if a in got), default=0.0)
+            bad += not same
+            line += (f"; {src.split('-')[-1].split('.')[-1]}: "
+                     f"{'bit-identical' if same else f'DIFFERENT (max diff {diff:.3g})'}"
+                     f" ({secs:.1f} s)")
+        print(f"{line}; seed {seed}, {samples} MC-SAT samples; load {uptime()}", flush=True)
+    return bad
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
@@ -157,7 +214,18 @@ def main() -> None:
     ap.add_argument("--memory-path", action="store_true",
                     help="also ground and infer in memory (where it fits)")
     ap.add_argument("--keep", action="store_true", help="keep the network on disk")
+    ap.add_argument("--uwcse-tables", action="store_true",
+                    help="check UW-CSE marginals from table evidence against the .db files")
+    ap.add_argument("--areas", default="ai,graphics,language,systems,theory")
+    ap.add_argument("--samples", type=int, default=2000,
+                    help="--uwcse-tables: MC-SAT samples")
     args = ap.parse_args()
+    if args.uwcse_tables:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            bad = uwcse_tables(args.areas.split(","), Path(tmp), args.samples)
+        raise SystemExit(1 if bad else 0)
     base = Path(args.dir) / f"{args.model}-{args.size}"
     query = generate(args.model, args.size, args.degree, args.transitive, base)
     py = [sys.executable]

@@ -3,7 +3,9 @@
 * ``evidence.duckdb`` (or ``.ddb``): tables or views named after predicates.
 * a folder: one file per predicate, ``Pred.parquet`` or ``Pred.csv`` (with a
   header row); a file naming no predicate is an error (a misspelt name would
-  otherwise drop its evidence silently).
+  otherwise drop its evidence silently). An optional ``_predicate_order`` file
+  (one predicate a line) gives the order atoms are numbered in;
+  :func:`write_table_folder` writes it.
 * anything else: an Alchemy ``.db`` file.
 
 The table form (argument columns, optional ``truth``) is
@@ -19,7 +21,13 @@ from mlnlite.errors import MLNEvidenceError, MLNFileError
 from mlnlite.io.atomic import atomic_output
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN
-from mlnlite.logic.tables import add_table, atom_columns
+from mlnlite.logic.tables import (
+    ORDER_NAME,
+    add_table,
+    atom_columns,
+    database_to_frames,
+    predicate_order,
+)
 
 DUCKDB_SUFFIXES = (".duckdb", ".ddb")
 TABLE_SUFFIXES = (".parquet", ".csv")
@@ -42,6 +50,7 @@ def read_table_folder(path: str | Path, mln: MLN) -> Database:
         )
     db = Database(source=str(folder))
     by_lower = {p.lower(): p for p in mln.predicates}
+    file_of: dict[str, Path] = {}
     for f in files:
         pred = f.stem if f.stem in mln.predicates else by_lower.get(f.stem.lower())
         if pred is None:
@@ -49,8 +58,46 @@ def read_table_folder(path: str | Path, mln: MLN) -> Database:
                 f"{f}: the file names no predicate of the model",
                 suggestion=mln.suggest(f.stem) or "name each file after a declared predicate",
             )
-        add_table(db, mln, pred, _read_file(f), str(f))
+        if pred in file_of:
+            raise MLNEvidenceError(
+                f"{f}: a second table for predicate {pred} (besides {file_of[pred].name})",
+                suggestion="give each predicate one file",
+            )
+        file_of[pred] = f
+    order_file = folder / ORDER_NAME
+    recorded = None
+    if order_file.is_file():
+        recorded = [line.strip() for line in order_file.read_text().splitlines() if line.strip()]
+    for pred in predicate_order(list(file_of), mln, recorded):
+        add_table(db, mln, pred, _read_file(file_of[pred]), str(file_of[pred]))
     return db
+
+
+def write_table_folder(db: Database, path: str | Path, mln: MLN | None = None,
+                       fmt: str = "parquet") -> list[Path]:
+    """Write ``db`` as a folder of ``Pred.parquet`` (or ``.csv``) files; return the files.
+
+    The folder also gets a ``_predicate_order`` file, so that reading it back
+    (``-e folder``) numbers atoms as ``db`` does: the same seed then gives the
+    same chains as the ``.db`` file ``db`` came from.
+    """
+    if fmt not in ("parquet", "csv"):
+        raise ValueError(f"table format {fmt!r}: expected 'parquet' or 'csv'")
+    folder = Path(path)
+    folder.mkdir(parents=True, exist_ok=True)
+    frames = database_to_frames(db, mln)
+    written = []
+    for pred, frame in frames.items():
+        out = folder / f"{pred}.{fmt}"
+        with atomic_output(out, "evidence table", binary=True) as fh:
+            if fmt == "parquet":
+                frame.to_parquet(fh, index=False)
+            else:
+                frame.to_csv(fh, index=False)
+        written.append(out)
+    with atomic_output(folder / ORDER_NAME, "evidence table order") as fh:
+        fh.write("".join(f"{p}\n" for p in frames))
+    return written
 
 
 def _read_file(f: Path) -> object:

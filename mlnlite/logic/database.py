@@ -61,6 +61,12 @@ class Database:
 
         return database_from_duckdb(path_or_connection, mln, cls)
 
+    def to_duckdb(self, path_or_connection: Any, mln: Any | None = None) -> None:
+        """Write the evidence to a DuckDB file or connection (read back, numbered the same)."""
+        from mlnlite.logic.tables import database_to_duckdb
+
+        database_to_duckdb(self, path_or_connection, mln)
+
     def to_frames(self, mln: Any | None = None) -> dict[str, Any]:
         """Return ``{predicate: DataFrame}`` with argument columns and a ``truth`` column."""
         from mlnlite.logic.tables import database_to_frames

@@ -9,6 +9,16 @@ Constants are strings or integers. Tables are pandas DataFrames, Arrow tables
 or anything ``pyarrow.table()`` accepts; pandas and pyarrow are imported only
 here, when a table is read, so ``import mlnlite`` does not need them.
 
+Atoms (and so constants) are numbered in the order the evidence lists them,
+as for a ``.db`` file: predicates in the order of their first line, rows in
+order. A ``{predicate: table}`` mapping keeps its own order. A DuckDB file or a
+folder has no order of its own, so its predicates are read in the order its
+``_predicate_order`` table/file records (written by :func:`database_to_duckdb`
+and :func:`mlnlite.io.tables.write_table_folder`, so a ``.db`` file exported to
+tables gives the same numbering, and the same chains for a seed, as the
+``.db``), and without one in the model's declaration order (not in file-name
+order: renaming a file must not change a result).
+
 Every bad table is reported with the table, the column and the row (1-based,
 counting data rows): a wrong number of columns, a constant that is not a
 string or integer (or not of an enumerated type), a truth value that is not
@@ -24,6 +34,17 @@ from typing import Any
 from mlnlite.errors import MLNEvidenceError
 
 TRUTH_COLUMN = "truth"
+ORDER_NAME = "_predicate_order"  # a table (DuckDB) or a one-name-a-line file (folder)
+
+
+def predicate_order(preds: list[str], mln: Any, recorded: list[str] | None) -> list[str]:
+    """Return ``preds`` in reading order: ``recorded``'s order, then the model's declaration order.
+
+    Predicates the record does not name follow those it names.
+    """
+    declared = {p: i for i, p in enumerate(mln.predicates)}
+    position = {p: i for i, p in enumerate(recorded or ())}
+    return sorted(preds, key=lambda p: (position.get(p, len(position)), declared.get(p, 0)))
 
 
 def _arrow(table: Any, name: str) -> Any:
@@ -236,14 +257,50 @@ def database_from_duckdb(
         ]
         db = db_cls(source=source or str(connection))
         by_lower = {p.lower(): p for p in mln.predicates}
+        recorded = None
+        table_of: dict[str, str] = {}
         for n in names:
+            if n == ORDER_NAME:
+                recorded = [r[0] for r in con.execute(
+                    f'SELECT predicate FROM "{ORDER_NAME}" ORDER BY position').fetchall()]
+                continue
             pred = mln.predicates.get(n) and n or by_lower.get(n.lower())
             if pred is None:
                 db.warnings.append(f"{db.source}: table '{n}' names no predicate; ignored")
                 continue
-            table = _fetch_arrow(con.sql(f'SELECT * FROM "{n}"'))
+            table_of[pred] = n
+        for pred in predicate_order(list(table_of), mln, recorded):
+            table = _fetch_arrow(con.sql(f'SELECT * FROM "{table_of[pred]}"'))
             add_table(db, mln, pred, table, db.source)
         return db
+    finally:
+        if own:
+            con.close()
+
+
+def database_to_duckdb(db: Any, connection: Any, mln: Any | None = None) -> None:
+    """Write ``db`` into a DuckDB file or connection: one table per predicate and the order.
+
+    Tables have argument columns ``a1 ..`` and ``truth`` (see
+    :func:`database_to_frames`); the ``_predicate_order`` table records the
+    predicates' order so that reading the file back numbers atoms as ``db`` does.
+    An existing table of the same name is replaced.
+    """
+    import duckdb
+
+    own = not hasattr(connection, "execute")
+    con = duckdb.connect(str(connection)) if own else connection
+    try:
+        frames = database_to_frames(db, mln)
+        for i, (pred, frame) in enumerate(frames.items()):
+            view = f"_mlnlite_frame_{i}"
+            con.register(view, frame)
+            con.execute(f'CREATE OR REPLACE TABLE "{pred}" AS SELECT * FROM "{view}"')
+            con.unregister(view)
+        con.execute(f'CREATE OR REPLACE TABLE "{ORDER_NAME}" '
+                    "(position INTEGER, predicate VARCHAR)")
+        con.executemany(f'INSERT INTO "{ORDER_NAME}" VALUES (?, ?)',
+                        [[i, p] for i, p in enumerate(frames)])
     finally:
         if own:
             con.close()

@@ -188,3 +188,74 @@ def test_import_mlnlite_needs_no_table_library():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]"
+
+
+# A model without an enumerated type: the constants are numbered from the evidence, in
+# the order it lists them, so the .db file's order of predicates decides the numbering.
+ORDER_MODEL = """
+Friends(person, person)
+Smokes(person)
+Cancer(person)
+0.8 Smokes(x) => Cancer(x)
+1.1 Friends(x, y) ^ Smokes(x) => Smokes(y)
+-0.3 Smokes(x)
+"""
+# Lines in neither declaration nor file-name order, each predicate naming people in
+# another order.
+ORDER_DB = """Smokes(Eve)
+!Cancer(Bob)
+Friends(Dan, Anna)
+Friends(Anna, Chris)
+Smokes(Chris)
+Cancer(Fay)
+Friends(Bob, Eve)
+"""
+
+
+def _seeded_marginals(mln, db):
+    from mlnlite.inference.front import infer_marginals
+
+    ans = infer_marginals(mln, db, "Smokes,Cancer,Friends", seed=7)
+    net = ans.network
+    assert net.n_atoms > 12  # sampled by MC-SAT, not enumerated exactly
+    return {net.atom_name(i): p for i, p in enumerate(ans.marginals.probabilities)}
+
+
+def test_table_export_of_a_db_gives_the_same_chain_per_seed(tmp_path):
+    from mlnlite.io.tables import read_table_evidence, write_table_folder
+    from mlnlite.logic.model import Domains
+
+    m = parse_mln(ORDER_MODEL)
+    db = parse_db(ORDER_DB, m)
+    want = _seeded_marginals(m, db)
+    people = Domains.build(m, [db]).constants("person")
+    write_table_folder(db, tmp_path / "pq", m)
+    write_table_folder(db, tmp_path / "csv", m, fmt="csv")
+    db.to_duckdb(tmp_path / "ev.duckdb", m)
+    for source in (tmp_path / "pq", tmp_path / "csv", tmp_path / "ev.duckdb"):
+        back = read_table_evidence(source, m)
+        assert Domains.build(m, [back]).constants("person") == people, source
+        assert _seeded_marginals(m, back) == want, source  # bit-identical, not close
+    # Without the recorded order, folders and DuckDB files read predicates in the
+    # model's declaration order (both the same, whatever the files are called), which
+    # numbers this .db's people differently: the record is what makes the chains equal.
+    (tmp_path / "pq" / "_predicate_order").unlink()
+    for f in (tmp_path / "pq").iterdir():
+        f.rename(f.with_name(f.name.lower()))
+    con = duckdb.connect(str(tmp_path / "ev.duckdb"))
+    con.execute('DROP TABLE "_predicate_order"')
+    con.close()
+    plain = [read_table_evidence(s, m) for s in (tmp_path / "pq", tmp_path / "ev.duckdb")]
+    assert list(plain[0].atoms) == list(plain[1].atoms) == ["Friends", "Smokes", "Cancer"]
+    assert Domains.build(m, [plain[0]]).constants("person") != people
+    assert _seeded_marginals(m, plain[0]) == _seeded_marginals(m, plain[1])
+
+
+def test_a_folder_with_two_tables_for_one_predicate_is_an_error(tmp_path):
+    from mlnlite.io.tables import read_table_folder
+
+    m = parse_mln(ORDER_MODEL)
+    pd.DataFrame({"x": ["Anna"]}).to_parquet(tmp_path / "Smokes.parquet")
+    pd.DataFrame({"x": ["Bob"]}).to_csv(tmp_path / "smokes.csv", index=False)
+    with pytest.raises(MLNEvidenceError, match="a second table for predicate Smokes"):
+        read_table_folder(tmp_path, m)
