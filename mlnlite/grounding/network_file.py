@@ -198,7 +198,8 @@ class NetworkWriter:
             np.add.at(fill, a_sorted, 1)
             _drop_pages(lits, ptr, occ_clause, occ_pos)
         for m in (occ_clause, occ_pos):
-            m.flush()
+            if isinstance(m, np.memmap):  # not when the network has no literals
+                m.flush()
         del occ_clause, occ_pos
 
     def abort(self) -> None:

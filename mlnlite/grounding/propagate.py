@@ -22,6 +22,19 @@ def propagate_units(net: GroundNetwork) -> GroundNetwork:
     """Return ``net`` with hard units and blocks propagated (itself if nothing is forced)."""
     if not net.hard.any() and net.n_blocks == 0:
         return net  # nothing can be forced: no pass over the clauses
+    value = forced_values(net)
+    if not (value >= 0).any():
+        return net
+    return _simplify(net, value)
+
+
+def forced_values(net: GroundNetwork) -> np.ndarray:
+    """Return each atom's value forced by ``net``'s hard clauses and blocks (1, 0; -1 free).
+
+    Only hard clauses and blocks force anything, so ``net`` may hold just those
+    (the out-of-core grounder passes its hard clauses alone, then simplifies the
+    soft ones as they stream with :func:`simplify_rows`).
+    """
     n = net.n_atoms
     value = np.full(n, -1, dtype=np.int8)
     lits = net.clause_lits.astype(np.int64)
@@ -83,9 +96,7 @@ def propagate_units(net: GroundNetwork) -> GroundNetwork:
             rows = units[np.isin(units, _rows_with_atom(net, bad_atom))]
             _unsat_clause(net, int(rows[0]) if len(rows) else int(units[0]), bad_atom)
         value[fa] = fv
-    if not (value >= 0).any():
-        return net
-    return _simplify(net, value)
+    return value
 
 
 def _rows_with_atom(net: GroundNetwork, a: int) -> np.ndarray:
@@ -113,30 +124,53 @@ def _unsat_block(net: GroundNetwork, b: int) -> None:
     )
 
 
-def _simplify(net: GroundNetwork, value: np.ndarray) -> GroundNetwork:
-    lits = net.clause_lits.astype(np.int64)
+def simplify_rows(
+    value: np.ndarray, new_id: np.ndarray, ptr: np.ndarray, lits: np.ndarray,
+    weights: np.ndarray, hard: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Apply forced values to clauses in CSR form (``ptr``, signed 1-based ``lits``).
+
+    Returns ``(keep_clause, new_ptr, new_lits, lost)``: the clauses that stay
+    (neither satisfied nor constant), their open literals renumbered by
+    ``new_id`` (the free atoms' new 0-based ids), and the positive weight of
+    soft clauses the forced values falsify. Rows keep their order, so a
+    network simplified in chunks is the network simplified at once.
+    """
+    lits = lits.astype(np.int64)
+    n = len(ptr) - 1
     atom = np.abs(lits) - 1
     v = value[atom]
     lit_true = (v >= 0) & ((v == 1) == (lits > 0))
     lit_open = v < 0
-    starts = net.clause_ptr[:-1]
-    sat = np.logical_or.reduceat(lit_true, starts) if len(lits) else np.zeros(0, bool)
+    starts = ptr[:-1]
+    nonempty = np.diff(ptr) > 0
+    if len(lits):
+        # reduceat of an empty row reads the next row's first literal: mask those rows.
+        sat = np.logical_or.reduceat(lit_true, np.minimum(starts, len(lits) - 1)) & nonempty
+        n_open = np.add.reduceat(lit_open.astype(np.int64),
+                                 np.minimum(starts, len(lits) - 1)) * nonempty
+    else:
+        sat = np.zeros(n, bool)
+        n_open = np.zeros(n, np.int64)
     keep_clause = ~sat
-    n_open = (
-        np.add.reduceat(lit_open.astype(np.int64), starts) if len(lits) else np.zeros(0, np.int64)
-    )
     # A soft clause whose literals are all false is a constant: it leaves the network.
-    violated_soft = keep_clause & (n_open == 0) & ~net.hard
-    lost = float(np.where(net.weights[violated_soft] > 0, net.weights[violated_soft], 0).sum())
+    violated_soft = keep_clause & (n_open == 0) & ~hard
+    lost = float(np.where(weights[violated_soft] > 0, weights[violated_soft], 0).sum())
     keep_clause &= n_open > 0
-    row = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
+    row = np.repeat(np.arange(n), np.diff(ptr))
     keep_lit = keep_clause[row] & lit_open
-    free = value < 0
-    new_id = np.cumsum(free) - 1
     new_lits = lits[keep_lit]
     new_lits = np.sign(new_lits) * (new_id[np.abs(new_lits) - 1] + 1)
-    counts = np.bincount(row[keep_lit], minlength=net.n_clauses)[keep_clause]
-    ptr = np.concatenate([[0], np.cumsum(counts)])
+    counts = np.bincount(row[keep_lit], minlength=n)[keep_clause]
+    new_ptr = np.concatenate([[0], np.cumsum(counts)])
+    return keep_clause, new_ptr, new_lits, lost
+
+
+def _simplify(net: GroundNetwork, value: np.ndarray) -> GroundNetwork:
+    free = value < 0
+    new_id = np.cumsum(free) - 1
+    keep_clause, ptr, new_lits, lost = simplify_rows(
+        value, new_id, net.clause_ptr, net.clause_lits, net.weights, net.hard)
     # Blocks lose their fixed atoms; a block with a true atom is decided and goes.
     blocks: list[np.ndarray] = []
     for b in range(net.n_blocks):

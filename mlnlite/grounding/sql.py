@@ -452,6 +452,7 @@ def ground_to_disk(
     max_memory: float | None = None,
     temp_dir: str | None = None,
     progress: Callable[[str, float], None] | None = None,
+    propagate: bool = True,
 ) -> dict[str, float]:
     """Ground in DuckDB and stream the network to ``path`` (a ``.mlnnet``), never whole in RAM.
 
@@ -461,8 +462,14 @@ def ground_to_disk(
     canonicalised chunk by chunk in numpy, identical rows are merged by one
     ``GROUP BY`` per clause length (weights summed, hard rows kept hard), and
     the merged rows stream into a :class:`~mlnlite.grounding.network_file.NetworkWriter`.
-    Unit propagation is not applied (it needs the whole network): the network
-    is the in-memory grounder's with ``propagate=False``. Returns statistics
+    With ``propagate`` (the default, as in memory; never with ``break_hard``)
+    hard units and blocks are propagated as :func:`mlnlite.grounding.ground`
+    propagates them: the forced values come from the hard clauses and blocks
+    alone, so only those are read into RAM (if they would take more than a
+    quarter of ``max_memory`` propagation is skipped and ``stats`` says so: the
+    network is then the in-memory grounder's with ``propagate=False``, as
+    correct, less simplified); the soft clauses are simplified as they stream
+    to the file, in order, so the file is the in-memory network. Returns statistics
     (clauses, seconds per phase). ``progress(phase, fraction)`` is called as
     phases advance.
     """
@@ -615,6 +622,17 @@ def ground_to_disk(
             stats["seconds_atoms"]
         # 4. Merge identical rows (per length) and stream them to the file.
         atoms = builder.build(propagate=False)  # no rows left: the atom table and blocks
+        value = None
+        if propagate and not break_hard:
+            value = _forced_by_hard_rows(con, atoms, sorted(lengths_made), lit_dtype,
+                                         budget / 4, stats)
+        lost = 0.0
+        if value is not None:
+            from mlnlite.grounding.propagate import _simplify
+
+            new_id = np.cumsum(value < 0) - 1
+            atoms = _simplify(atoms, value)
+            stats["propagated_atoms"] = float((value >= 0).sum())
         with NetworkWriter(path) as writer:
             for length in sorted(lengths_made):
                 cs = ", ".join(f"c{j}" for j in range(length))
@@ -633,13 +651,23 @@ def ground_to_disk(
                     hard = batch.column(length).to_numpy(zero_copy_only=False).astype(bool)
                     w = batch.column(length + 1).to_numpy(zero_copy_only=False).astype(float)
                     w[hard] = np.inf
-                    writer.add(np.full(n, length), _decode(codes.ravel()), w, hard,
-                               batch.column(length + 2).to_numpy(zero_copy_only=False),
-                               batch.column(length + 3).to_numpy(zero_copy_only=False))
+                    lits = _decode(codes.ravel())
+                    origin = batch.column(length + 2).to_numpy(zero_copy_only=False)
+                    mult = batch.column(length + 3).to_numpy(zero_copy_only=False)
+                    lengths = np.full(n, length)
+                    if value is not None:
+                        from mlnlite.grounding.propagate import simplify_rows
+
+                        keep, ptr, lits, gone = simplify_rows(
+                            value, new_id, np.arange(0, n * length + 1, length), lits, w, hard)
+                        lost += gone
+                        lengths, w, hard = np.diff(ptr), w[keep], hard[keep]
+                        origin, mult = origin[keep], mult[keep]
+                    writer.add(lengths, lits, w, hard, origin, mult)
                 con.execute(f"DROP TABLE r{length}")  # type: ignore[attr-defined]
                 say("merge", 1.0)
             stats.update({
-                "evidence_violated_soft_weight": soft_violated,
+                "evidence_violated_soft_weight": soft_violated + lost,
                 "evidence_violated_hard_groundings": float(hard_violated),
                 "clauses": float(writer.n_clauses),
                 "seconds": time.perf_counter() - t0,
@@ -653,3 +681,60 @@ def ground_to_disk(
 
         shutil.rmtree(tmp, ignore_errors=True)
     return stats
+
+
+def _forced_by_hard_rows(con: object, atoms: GroundNetwork, lengths: list[int],
+                         lit_dtype: type, limit: float,
+                         stats: dict[str, float]) -> np.ndarray | None:
+    """Return the values hard units and blocks force (None if none), from the hard rows alone.
+
+    The merged hard rows of every length (the ``r<length>`` tables) are read
+    into a network with ``atoms``' atom table and blocks, and
+    :func:`~mlnlite.grounding.propagate.forced_values` runs on it. If their
+    literals would take more than ``limit`` bytes, nothing is propagated
+    (``stats["propagation_skipped_hard_literals"]`` says how many there were).
+    """
+    from dataclasses import replace
+
+    from mlnlite.grounding.grounder import _decode
+    from mlnlite.grounding.propagate import forced_values
+
+    n_lits = 0
+    for length in lengths:
+        cs = ", ".join(f"c{j}" for j in range(length))
+        n = con.execute(  # type: ignore[attr-defined]
+            f"SELECT count(*) FROM (SELECT DISTINCT {cs} FROM r{length} WHERE hard)"
+        ).fetchall()[0][0]
+        n_lits += n * length
+    # Per literal: the code, the decoded literal and propagation's working arrays
+    # (atom, sign, values, masks): about 40 bytes.
+    if n_lits * 40 > limit:
+        stats["propagation_skipped_hard_literals"] = float(n_lits)
+        return None
+    if n_lits == 0 and atoms.n_blocks == 0:
+        return None
+    parts, origins, sizes = [], [], []
+    for length in lengths:
+        cs = ", ".join(f"c{j}" for j in range(length))
+        res = con.execute(  # type: ignore[attr-defined]  # the main merge's groups
+            f"SELECT {cs}, min(origin) AS o FROM r{length} GROUP BY {cs} "
+            f"HAVING bool_or(hard) ORDER BY {cs}").fetchnumpy()
+        n = len(res["o"])
+        if n == 0:
+            continue
+        codes = np.empty((n, length), dtype=lit_dtype)
+        for j in range(length):
+            codes[:, j] = res[f"c{j}"]
+        parts.append(_decode(codes.ravel()))
+        origins.append(np.asarray(res["o"], np.int32))
+        sizes.append(np.full(n, length, np.int64))
+    lits = np.concatenate(parts) if parts else np.zeros(0, np.int64)
+    size = np.concatenate(sizes) if sizes else np.zeros(0, np.int64)
+    m = len(size)
+    hard_net = replace(
+        atoms, clause_ptr=np.concatenate([[0], np.cumsum(size)]).astype(np.int64),
+        clause_lits=lits, weights=np.full(m, np.inf), hard=np.ones(m, bool),
+        clause_origin=np.concatenate(origins) if origins else np.zeros(0, np.int32),
+        multiplicity=np.ones(m))
+    value = forced_values(hard_net)
+    return value if (value >= 0).any() else None

@@ -32,6 +32,7 @@ Likes(person, colour!)
 -0.3 Smokes(x) ^ Smokes(y) => Friends(x, y)
 0.8 Likes(x, c) ^ Friends(x, y) => Likes(y, c)
 0.4 Likes(x, Red) => Smokes(x)
+Friends(x, y) ^ Smokes(x) => Cancer(x).
 """
 EVIDENCE = "Friends(Anna, Bob)\nSmokes(Anna)\n0.3 Cancer(Bob)\nLikes(Chris, Blue)\n!Smokes(Eve)\n"
 QUERY = "Smokes,Cancer,Friends,Likes"
@@ -65,11 +66,19 @@ def test_write_and_open_round_trip(model, tmp_path):
 def test_streaming_from_duckdb_equals_memory_grounder(model, tmp_path):
     from mlnlite.grounding.sql import ground_to_disk
 
-    net = ground(*model, QUERY, propagate=False)
+    net = ground(*model, QUERY)  # hard units and blocks propagated
+    assert net.stats["propagated_atoms"] > 0
     stats = ground_to_disk(*model, tmp_path / "s.mlnnet", QUERY)
     disk = open_network(tmp_path / "s.mlnnet")
     _same(net, disk)
     assert stats["clauses"] == net.n_clauses
+    assert stats["propagated_atoms"] == net.stats["propagated_atoms"]
+    assert disk.fixed_query is not None and np.array_equal(
+        disk.fixed_query.value, net.fixed_query.value)
+    plain = ground(*model, QUERY, propagate=False)
+    ground_to_disk(*model, tmp_path / "p.mlnnet", QUERY, propagate=False)
+    _same(plain, open_network(tmp_path / "p.mlnnet"))
+    assert plain.n_clauses > net.n_clauses
 
 
 LINES = ["Friends(Anna,Bob)", "Friends(Bob,Chris)", "!Friends(Chris,Anna)", "Smokes(Dan)",
@@ -85,9 +94,13 @@ def test_streaming_equals_memory_on_random_evidence(tmp_path, lines, query):
 
     mln = parse_mln(MODEL)
     db = parse_db("\n".join(lines) + "\n", mln)
-    net = ground(mln, db, query, propagate=False)
-    ground_to_disk(mln, db, tmp_path / "r.mlnnet", query)
-    _same(net, open_network(tmp_path / "r.mlnnet"))
+    for propagate in (True, False):
+        net = ground(mln, db, query, propagate=propagate)
+        ground_to_disk(mln, db, tmp_path / "r.mlnnet", query, propagate=propagate)
+        disk = open_network(tmp_path / "r.mlnnet")
+        _same(net, disk)
+        assert net.stats.get("evidence_violated_soft_weight") == pytest.approx(
+            disk.stats.get("evidence_violated_soft_weight"))
 
 
 def test_an_interrupted_write_never_reads_as_complete(model, tmp_path, monkeypatch):

@@ -58,6 +58,23 @@ def _outcome(mln, db, query, grounder, **kw):
         return (type(err).__name__, err.message)
 
 
+def _disk_outcome(mln, db, query, path, **kw):
+    """Ground to a .mlnnet (propagating as in memory) and open it; an error's type."""
+    from mlnlite.grounding.network_file import open_network
+    from mlnlite.grounding.sql import ground_to_disk
+
+    try:
+        ground_to_disk(mln, db, path, query, **kw)
+    except MLNError as err:
+        return (type(err).__name__,)
+    return canonical(open_network(path))
+
+
+def _same_outcome(want, got):
+    """Networks equal; for an error, the same kind (the disk path may name another clause)."""
+    return got == (want[:1] if isinstance(want[0], str) else want)
+
+
 def _pairs():
     if not ROOT.is_dir():
         return []
@@ -78,7 +95,7 @@ def _pairs():
 
 
 @pytest.mark.skipif(not ROOT.is_dir(), reason=f"benchmark data not present at {ROOT}")
-def test_duckdb_grounder_equals_memory_on_every_benchmark():
+def test_duckdb_grounder_equals_memory_on_every_benchmark(tmp_path):
     compared, skipped = 0, []
     for near, d in _pairs():
         for p in near:
@@ -102,6 +119,8 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark():
             want = _outcome(mln, db, query, "memory")
             got = _outcome(mln, db, query, "duckdb")
             assert got == want, f"{p.name} with {d}"
+            disk = _disk_outcome(mln, db, query, tmp_path / f"{compared}.mlnnet")
+            assert _same_outcome(want, disk), f"{p.name} with {d} (ground_to_disk)"
             compared += 1
             break
     assert compared >= 40, (compared, skipped)
@@ -140,11 +159,16 @@ LINES = ["P(A)", "!P(B)", "?P(C)", "Q(A,B)", "Q(B,C)", "!Q(C,A)", "R(1)", "0.6 R
     st.booleans(),
 )
 def test_duckdb_grounder_equals_memory_on_random_models(formulas, lines, query, open_p):
+    import tempfile
+
     mln = parse_mln(MODEL + "\n".join(formulas) + "\n")
     db = parse_db("\n".join(lines) + "\n", mln)
     ow = ["P"] if open_p and "P" not in query else []
     want = _outcome(mln, db, query, "memory", open_world=ow)
     got = _outcome(mln, db, query, "duckdb", open_world=ow)
     assert got == want
+    with tempfile.TemporaryDirectory() as tmp:
+        disk = _disk_outcome(mln, db, query, Path(tmp) / "n.mlnnet", open_world=ow)
+    assert _same_outcome(want, disk)
     if not isinstance(want[0], str):
         assert np.isfinite(len(want[1]))
