@@ -123,7 +123,9 @@ from mlnlite.grounding.network_file import open_network
 where, flips, sweeps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 t = time.perf_counter()
 if where.endswith(".mlnnet"):
+    from mlnlite.inference.disk_state import set_memory_budget
     net = open_network(where)
+    set_memory_budget(float(sys.argv[4]))  # the state on disk, resident set under the budget
 else:
     from mlnlite.grounding import ground
     from mlnlite.io import read_mln
@@ -138,6 +140,7 @@ solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
 if flips:
     t = time.perf_counter()
     r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000)
+    out["walk_seconds"] = time.perf_counter() - t
     out["flips"] = r.flips
     out["flip_seconds"] = time.perf_counter() - t
     out["cost"] = r.cost
@@ -209,6 +212,8 @@ def main() -> None:
     ap.add_argument("--transitive", action="store_true", help="smokers: transitive Friends")
     ap.add_argument("--dir", default="/tmp/mlnlite-scale", help="where data and networks go")
     ap.add_argument("--max-memory", default="4G", help="the --max-memory of every phase")
+    ap.add_argument("--infer-max-memory", default=None,
+                    help="budget of inference over the disk network (default --max-memory)")
     ap.add_argument("--flips", type=int, default=10_000_000)
     ap.add_argument("--sweeps", type=int, default=10)
     ap.add_argument("--memory-path", action="store_true",
@@ -251,10 +256,12 @@ def main() -> None:
         if not args.keep:
             shutil.rmtree(net, ignore_errors=True)
         return
-    wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps)],
-                           env)
+    disk_budget = str(parse_size(args.infer_max_memory or args.max_memory))
+    wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps),
+                            disk_budget], env)
     r = json.loads(out.strip().splitlines()[-1])
-    line = f"disk network: open {r['load_seconds']:.2f} s"
+    line = (f"disk network (budget {int(disk_budget) / 2**20:,.0f} MB): "
+            f"open {r['load_seconds']:.2f} s")
     if args.flips:
         line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "
                  f"{r['flips'] / r['flip_seconds'] / 1e6:.2f} M flips/s")

@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -208,6 +208,14 @@ class NetworkWriter:
             if not f.closed:
                 f.close()
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def network_maps(network: GroundNetwork) -> tuple[np.ndarray, ...]:
+    """Return the memory maps of a network on disk (its clause, atom and incidence arrays)."""
+    arrays = [getattr(network, f.name) for f in fields(network)
+              if isinstance(getattr(network, f.name), np.ndarray)]
+    arrays += list(getattr(network, "occurrences", None) or ())
+    return tuple(a for a in arrays if isinstance(a, np.memmap))
 
 
 def _drop_pages(*maps: np.ndarray) -> None:

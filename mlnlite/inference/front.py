@@ -170,7 +170,7 @@ def infer_map(
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
     t0 = time.perf_counter()
-    given, network = _given_network(network), None
+    given, network = _given_network(network, max_memory), None
     in_ram_bound = True  # the LP bound of MaxWalkSAT's result needs the network in memory
     if given is not None:
         network, lazy = given, False
@@ -308,7 +308,7 @@ def infer_marginals(
         if lifted_ans is not None:
             return lifted_ans  # type: ignore[return-value]
     t0 = time.perf_counter()
-    given = _given_network(network)
+    given = _given_network(network, max_memory)
     try:
         network = given if given is not None else _ground(
             mln, db, query, closed_world, open_world, False, max_clauses, max_memory, budget,
@@ -389,8 +389,16 @@ def _lifted_first(
     return ans, notes
 
 
-def _given_network(network: GroundNetwork | str | None) -> GroundNetwork | None:
-    """Return ``network``, opening a ``.mlnnet`` path (memory-mapped, not loaded)."""
+def _given_network(network: GroundNetwork | str | None,
+                   max_memory: float | None = None) -> GroundNetwork | None:
+    """Return ``network``, opening a ``.mlnnet`` path (memory-mapped, not loaded).
+
+    Inference over a network on disk keeps its resident set under ``max_memory``.
+    """
+    if network is not None and max_memory is not None:
+        from mlnlite.inference.disk_state import set_memory_budget
+
+        set_memory_budget(max_memory)
     if network is None or isinstance(network, GroundNetwork):
         return network
     from mlnlite.grounding.network_file import open_network

@@ -103,26 +103,37 @@ def cliques_tuple(n_atoms: int, ptr: np.ndarray, atoms: np.ndarray, w: np.ndarra
     )
 
 
-def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = None) -> tuple:
+def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = None,
+               alloc: object | None = None) -> tuple:
     """Return a state for ``truth`` and signed weights ``w`` (both copied), filled by :func:`reset`.
 
     ``cq`` (default: none) is taken over, not copied; without it the state has
-    no clique part (10 arrays) and compiles to clique-free code.
+    no clique part (10 arrays) and compiles to clique-free code. ``alloc(shape,
+    dtype)``, when given, makes the per-clause and per-occurrence arrays
+    (zeroed; e.g. file-backed, :mod:`mlnlite.inference.disk_state`); their
+    contents, and so every result, are the same as without it.
     """
     clause_ptr, clause_lits, occ_ptr, occ_clause, _ = net
     n_clauses = len(clause_ptr) - 1
     n_atoms = len(truth)
+    make = alloc if alloc is not None else np.zeros
+    w_st = make(len(w), np.float64)
+    w_st[:] = w
+    costly_pos = make(n_clauses, np.int32)
+    costly_pos[:] = -1
+    other = make(len(occ_clause), np.int32)
+    _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause, other)
     st = (
         np.array(truth, dtype=np.bool_),
-        np.array(w, dtype=np.float64),
-        np.zeros((n_clauses, 2), dtype=np.int32),
+        w_st,
+        make((n_clauses, 2), np.int32),
         np.zeros(n_atoms, dtype=np.float64),
-        np.zeros(n_clauses, dtype=np.int32),
-        np.full(n_clauses, -1, dtype=np.int32),
+        make(n_clauses, np.int32),
+        costly_pos,
         np.zeros(2, dtype=np.int64),
         np.zeros(1, dtype=np.float64),
-        np.empty(len(occ_clause), dtype=np.float64),
-        _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause),
+        make(len(occ_clause), np.float64),
+        other,
     )
     if cq is not None:
         st = (*st, cq)
@@ -132,16 +143,15 @@ def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = 
 
 @njit(cache=True)
 def _other_atoms(clause_ptr: np.ndarray, clause_lits: np.ndarray, occ_ptr: np.ndarray,
-                 occ_clause: np.ndarray) -> np.ndarray:
-    # Per occurrence of an atom in a two-literal clause, the clause's other atom.
-    out = np.full(len(occ_clause), -1, dtype=np.int32)
+                 occ_clause: np.ndarray, out: np.ndarray) -> None:
+    # Per occurrence of an atom in a two-literal clause, the clause's other atom (else -1).
     for a in range(len(occ_ptr) - 1):
         for k in range(occ_ptr[a], occ_ptr[a + 1]):
             c = occ_clause[k]
+            out[k] = -1
             if clause_ptr[c + 1] - clause_ptr[c] == 2:
                 b0 = abs(clause_lits[clause_ptr[c]]) - 1
                 out[k] = abs(clause_lits[clause_ptr[c] + 1]) - 1 if b0 == a else b0
-    return out
 
 
 @njit(cache=True, inline="always")

@@ -23,6 +23,7 @@ from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_state import ChunkSizer, StateFiles, state_files_for
 from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk
@@ -56,6 +57,7 @@ def solve_walksat(
     progress: Callable[[int], None] | None = None,
     descent: bool = True,
     budget: Budget | None = None,
+    max_memory: float | None = None,
 ) -> WalksatOutcome:
     """Run MaxWalkSAT and return the best state found.
 
@@ -91,6 +93,10 @@ def solve_walksat(
         again from its best state after it (not counted in ``max_flips``).
     budget : Budget, optional
         Shared deadline and stop request (Ctrl-C), checked between chunks.
+    max_memory : float, optional
+        For a network on disk: the resident set the walk keeps under (default
+        the grounder's memory budget); its state's per-clause arrays are then
+        file-backed (:mod:`mlnlite.inference.disk_state`), same results.
 
     Returns
     -------
@@ -118,6 +124,25 @@ def solve_walksat(
     net = kernel_net(network)
     if late():
         return unstarted()
+    # A network on disk: the state's big arrays on disk too, resident pages
+    # dropped between short chunks once the process nears ``max_memory``.
+    store = state_files_for(network, max_memory)
+    try:
+        return _walk(network, net, store, start, late, unstarted, t0, deadline, max_flips,
+                     tries, noise, tabu_length, seed, hard_weight, chunk, progress, descent,
+                     budget)
+    finally:
+        if store is not None:
+            store.close()
+
+
+def _walk(network: GroundNetwork, net: tuple, store: StateFiles | None, start: np.ndarray,
+          late: Callable[[], bool], unstarted: Callable[[], WalksatOutcome], t0: float,
+          deadline: float | None, max_flips: int, tries: int, noise: float, tabu_length: int,
+          seed: int, hard_weight: float | None, chunk: int,
+          progress: Callable[[int], None] | None, descent: bool,
+          budget: Budget | None) -> WalksatOutcome:
+    alloc = None if store is None else store.alloc
     w = search_weights(network, hard_weight)
     seed_kernels(int(seed) % (2**32))
     n_comp, labels = component_labels(network)
@@ -136,7 +161,9 @@ def solve_walksat(
         blk = kernel_blocks(network)
         truth = start.copy() if t == 0 else random_state(network.n_atoms, blk)
         init_block_true(truth, blk)
-        st = make_state(truth, w, net)
+        if store is not None:
+            store.renew()
+        st = make_state(truth, w, net, alloc=alloc)
         if descent:
             descents += descend(net, st, blk, network.n_atoms)
         best_truth = st[0].copy()
@@ -144,11 +171,16 @@ def solve_walksat(
         comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
         last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
         step = 0
+        sizer = None if store is None else ChunkSizer(chunk)
         while step < max_flips:
-            n = min(chunk, max_flips - step)
+            n = min(chunk if sizer is None else sizer.next(), max_flips - step)
+            t_chunk = time.perf_counter()
             made = mws_chunk(
                 net, st, blk, comp, n, noise, tabu_length, last_flip, step, best_truth
             )
+            if sizer is not None and store is not None:
+                sizer.done(made, time.perf_counter() - t_chunk)
+                store.release()
             step += made
             flips += made
             if progress is not None:
@@ -163,7 +195,9 @@ def solve_walksat(
         done_tries += 1
         if descent:  # polish: the walk's best state, then down to a local minimum
             init_block_true(best_truth, blk)
-            st = make_state(best_truth, w, net)
+            if store is not None:
+                store.renew()
+            st = make_state(best_truth, w, net, alloc=alloc)
             descents += descend(net, st, blk, network.n_atoms)
             best_truth = st[0]
         state = best_truth.astype(bool)

@@ -20,6 +20,7 @@ import numpy as np
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import kernel_blocks, kernel_net, soft_total
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_state import state_files_for
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.gibbs import gibbs_chunk, pair_links
@@ -55,6 +56,9 @@ class GibbsKernel:
             (0, 2), np.int64)
         self.links = pair_links(self.net, self.pairs)
         self.rb = np.zeros(network.n_atoms)
+        # A network on disk: chain states file-backed, pages dropped between sweeps
+        # once the process nears the memory budget (same results).
+        self.store = state_files_for(network)
         # The deadline sweeps are cut to (set by :func:`gibbs`), and the measured
         # seconds per sweep.
         self.budget: Budget | None = None
@@ -65,7 +69,8 @@ class GibbsKernel:
         truth = np.ascontiguousarray(truth, dtype=np.bool_)
         blk = kernel_blocks(self.network, truth)
         cq = engine_cliques(self.network, self.cliques, soft=True)
-        return make_state(truth, self.w, self.net, cq), blk
+        alloc = None if self.store is None else self.store.alloc
+        return make_state(truth, self.w, self.net, cq, alloc=alloc), blk
 
     def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
         """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``.
@@ -92,8 +97,12 @@ class GibbsKernel:
                 else:
                     piece = 1
             t0 = time.perf_counter()
+            if self.store is not None:
+                piece = 1  # one sweep per call: the resident set is checked between sweeps
             gibbs_chunk(self.net, st, blk, self.free, piece, not dummy, rb, out, self.pairs,
                         self.links)
+            if self.store is not None:
+                self.store.release()
             self._sweep_seconds = (time.perf_counter() - t0) / piece
             done += piece
         return done

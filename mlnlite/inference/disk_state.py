@@ -1,0 +1,151 @@
+"""Local-search state on disk, for networks on disk: the process's memory bounded.
+
+The kernels' state has a few arrays per clause (signed weights, true-literal
+counts, the costly list and its positions) and two per occurrence (the clause
+weight and, for two-literal clauses, the other atom): about 24 bytes per
+clause plus 12 per literal, 7.6 GB at 10^8 three-literal clauses. For a
+network on disk (:class:`~mlnlite.grounding.network_file.DiskNetwork`) a
+:class:`StateFiles` backs those arrays with files in a scratch directory
+beside the network (sparse files: zero pages cost nothing), mapped shared.
+The kernels see ordinary arrays of the same types and contents, so every
+result is the in-memory state's, bit for bit (``tests/inference/test_disk_state.py``).
+
+What bounds memory is :meth:`StateFiles.release`, called between kernel
+chunks: once the process's resident set passes the budget, the resident pages
+of every mapping (the network's and the state's) are dropped from the process
+(``madvise(MADV_DONTNEED)``). They stay in the page cache, dirty state pages
+included (a shared mapping's pages are the page cache's; the kernel writes
+them back), so the next touch is a minor fault, not a disk read, while the
+machine has memory to spare; per-atom arrays stay anonymous and resident.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import shutil
+import tempfile
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+from mlnlite.grounding.memory import process_rss
+
+# Headroom kept under the budget: pages a chunk may touch before the next check.
+HEADROOM_BYTES = 256 * 2**20
+# The budget of inference over a network on disk when a caller names none
+# (set by the front door from ``--max-memory``; None: the grounder's default).
+_budget: list[float | None] = [None]
+
+
+def set_memory_budget(max_memory: float | None) -> None:
+    """Set the resident-set budget of inference over networks on disk (None: the default)."""
+    _budget[0] = None if max_memory is None else float(max_memory)
+
+
+class StateFiles:
+    """File-backed arrays for a kernel state, and the release of resident pages.
+
+    ``alloc(shape, dtype)`` returns a zeroed array mapped from a new file in
+    ``directory`` (a fresh ``mlnlite-state-*`` folder, removed by :meth:`close`).
+    ``release()`` drops the resident pages of these maps and of ``others``
+    (the network's memory maps) when the resident set is above
+    ``max_memory - HEADROOM_BYTES``; it returns whether it did.
+    """
+
+    def __init__(self, directory: str | os.PathLike[str] | None, max_memory: float,
+                 others: tuple[np.ndarray, ...] = ()) -> None:
+        self.dir = Path(tempfile.mkdtemp(prefix="mlnlite-state-", dir=directory))
+        # Removed when the store is collected or the process exits, if close() is not called.
+        self._cleanup = weakref.finalize(self, shutil.rmtree, str(self.dir), True)
+        self.max_memory = float(max_memory)
+        self.others: list[np.memmap] = [m for m in others if isinstance(m, np.memmap)]
+        self.maps: list[np.memmap] = []
+        self.releases = 0
+        self._n = 0
+
+    def alloc(self, shape: int | tuple[int, ...], dtype: object) -> np.ndarray:
+        """Return a zeroed file-backed array (a plain ``ndarray`` view of the map)."""
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        if int(np.prod(shape)) == 0:
+            return np.zeros(shape, dtype=dtype)
+        self._n += 1
+        m = np.memmap(self.dir / f"a{self._n}.bin", dtype=dtype, mode="w+", shape=shape)
+        self.maps.append(m)
+        return m.view(np.ndarray)
+
+    def release(self, force: bool = False) -> bool:
+        """Drop the maps' resident pages if the resident set is near the budget."""
+        if not force and process_rss() < self.max_memory - HEADROOM_BYTES:
+            return False
+        for m in (*self.others, *self.maps):
+            mm = getattr(m, "_mmap", None)
+            if mm is not None and hasattr(mm, "madvise"):
+                mm.madvise(mmap.MADV_DONTNEED)
+        self.releases += 1
+        return True
+
+    def renew(self) -> None:
+        """Forget the arrays made so far and remove their files (for a new state)."""
+        self.maps.clear()
+        for f in self.dir.glob("a*.bin"):
+            f.unlink()  # a map still referenced stays valid: the file lives until unmapped
+
+    def close(self) -> None:
+        """Unmap the files and remove the scratch directory."""
+        self.maps.clear()
+        self.others.clear()
+        self._cleanup()
+
+    def __enter__(self) -> StateFiles:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def state_files_for(network: object, max_memory: float | None = None,
+                    directory: str | os.PathLike[str] | None = None) -> StateFiles | None:
+    """Return file-backed state for a network on disk, or None for one in memory.
+
+    The scratch directory is beside the network (where its owner put a big
+    file, so there is room) unless ``directory`` is given; ``max_memory``
+    defaults to :func:`set_memory_budget`'s, else the grounder's memory budget.
+    """
+    path = getattr(network, "path", None)
+    if not path or getattr(network, "occurrences", None) is None:
+        return None
+    from mlnlite.grounding.grounder import default_memory_budget
+    from mlnlite.grounding.network_file import network_maps
+
+    if max_memory is None:
+        max_memory = _budget[0]
+    budget = default_memory_budget() if max_memory is None else float(max_memory)
+    where = directory if directory is not None else Path(path).resolve().parent
+    return StateFiles(where, budget, network_maps(network))
+
+
+class ChunkSizer:
+    """Flips (or sweeps) per kernel call so that a call takes about ``seconds``.
+
+    Over a network on disk the resident set is checked between calls, so a
+    call must not touch more than the headroom: short calls keep the check
+    frequent whatever a flip costs on this model.
+    """
+
+    def __init__(self, limit: int, seconds: float = 0.02, start: int = 1000) -> None:
+        self.limit = max(1, int(limit))
+        self.seconds = seconds
+        self.n = min(start, self.limit)
+
+    def next(self) -> int:
+        """Return the size of the next call."""
+        return self.n
+
+    def done(self, made: int, elapsed: float) -> None:
+        """Adapt to the last call (``made`` units in ``elapsed`` seconds)."""
+        if made <= 0:
+            return
+        rate = made / max(elapsed, 1e-6)
+        self.n = int(min(self.limit, max(1, min(4 * self.n, rate * self.seconds))))

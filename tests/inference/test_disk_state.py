@@ -1,0 +1,112 @@
+"""File-backed kernel state over a network on disk: the in-memory state's results, per seed.
+
+The state's per-clause arrays on disk and the resident pages dropped between
+short chunks change where the arrays live and how the walk is cut into kernel
+calls, never what it computes: MaxWalkSAT over the disk network with the
+smallest budget (pages dropped after every chunk) equals MaxWalkSAT over the
+in-memory network, state for state, and Gibbs marginals are bit-identical.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mlnlite.grounding import ground
+from mlnlite.io import parse_mln
+from mlnlite.io.db_reader import parse_db
+
+pytest.importorskip("duckdb")
+
+MODEL = """
+person = {A, B, C, D, E, F, G, H}
+colour = {Red, Blue, Green}
+Friends(person, person)
+Smokes(person)
+Cancer(person)
+Likes(person, colour!)
+1.5 Smokes(x) => Cancer(x)
+1.1 Friends(x, y) ^ Smokes(x) => Smokes(y)
+0.5 Friends(x, y) => Friends(y, x)
+-0.3 Smokes(x) ^ Smokes(y) => Friends(x, y)
+0.8 Likes(x, c) ^ Friends(x, y) => Likes(y, c)
+-0.6 Cancer(x)
+Friends(x, y) ^ Smokes(x) ^ Smokes(y) => Cancer(y).
+"""
+EVIDENCE = "Friends(A, B)\nSmokes(A)\n!Smokes(E)\nLikes(C, Blue)\n"
+
+
+@pytest.fixture(scope="module")
+def nets(tmp_path_factory):
+    from mlnlite.grounding.network_file import open_network, write_network
+
+    mln = parse_mln(MODEL)
+    net = ground(mln, parse_db(EVIDENCE, mln), "Friends,Smokes,Cancer,Likes")
+    path = write_network(net, tmp_path_factory.mktemp("n") / "n.mlnnet")
+    return net, open_network(path)
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_walksat_with_state_on_disk_equals_memory(nets, seed, monkeypatch):
+    from mlnlite.inference import disk_state
+    from mlnlite.inference.map.walksat import solve_walksat
+
+    net, disk = nets
+    made = []
+    real = disk_state.StateFiles.release
+
+    def always(self, force=False):  # the tightest budget: drop pages after every chunk
+        made.append(self.dir)
+        return real(self, force=True)
+
+    monkeypatch.setattr(disk_state.StateFiles, "release", always)
+    for tries in (1, 3):
+        want = solve_walksat(net, max_flips=20_000, tries=tries, seed=seed)
+        got = solve_walksat(disk, max_flips=20_000, tries=tries, seed=seed, max_memory=1.0)
+        assert np.array_equal(want.state, got.state)
+        assert (want.cost, want.flips, want.hard_violations) == (got.cost, got.flips,
+                                                                 got.hard_violations)
+    assert made and not any(d.exists() for d in made)  # used, and the scratch removed
+
+
+def test_walksat_without_budget_pressure_is_unchanged_by_the_chunking(nets):
+    from mlnlite.inference.map.walksat import solve_walksat
+
+    net, disk = nets
+    want = solve_walksat(net, max_flips=30_000, seed=2, chunk=200_000)
+    got = solve_walksat(disk, max_flips=30_000, seed=2, chunk=7)
+    assert np.array_equal(want.state, got.state) and want.cost == got.cost
+
+
+def test_state_files_release_pages_and_clean_up(tmp_path):
+    from mlnlite.inference.disk_state import StateFiles
+
+    with StateFiles(tmp_path, max_memory=0.0) as store:
+        a = store.alloc((1 << 20,), np.float64)
+        a[:] = 3.0
+        assert store.release()  # above a zero budget: dropped ...
+        assert a.sum() == 3.0 * (1 << 20)  # ... and read back from the page cache
+        store.renew()
+        assert not list(store.dir.glob("a*.bin")) and a[5] == 3.0
+        d = store.dir
+    assert not d.exists()
+
+
+def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch):
+    from mlnlite.inference import ChainOptions, disk_state
+    from mlnlite.inference.marginal import marginals
+
+    net, disk = nets
+    real = disk_state.StateFiles.release
+    made = []
+
+    def always(self, force=False):
+        made.append(self.dir)
+        return real(self, force=True)
+
+    monkeypatch.setattr(disk_state.StateFiles, "release", always)
+    plan = ChainOptions(chains=2, samples=300, burn_in=20)
+    want = marginals(net, "gibbs", chains=plan, seed=4)
+    got = marginals(disk, "gibbs", chains=plan, seed=4)
+    assert made  # the disk network's chains ran on file-backed state
+    assert np.array_equal(want.probabilities, got.probabilities)
