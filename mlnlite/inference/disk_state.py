@@ -149,3 +149,32 @@ class ChunkSizer:
             return
         rate = made / max(elapsed, 1e-6)
         self.n = int(min(self.limit, max(1, min(4 * self.n, rate * self.seconds))))
+
+
+def disk_component_labels(network: object, store: StateFiles | None = None,
+                          chunk_rows: int = 1 << 20) -> tuple[int, np.ndarray]:
+    """Return :func:`mlnlite.grounding.components.component_labels` of a network on disk.
+
+    The same labels (components numbered by their smallest atom, as SciPy's
+    search numbers them), from a union-find over the memory-mapped clauses in
+    chunks of ``chunk_rows``, per-atom memory only (SciPy's graph would take
+    ~40 bytes per literal: 12 GB at 10^8 three-literal clauses); ``store``
+    drops the map's pages between chunks when the budget is near.
+    """
+    from mlnlite.inference.kernels.components import labels_by_smallest_atom, union_rows
+
+    n = int(network.n_atoms)  # type: ignore[attr-defined]
+    if n == 0:
+        return 0, np.zeros(0, dtype=np.int32)
+    parent = np.arange(n, dtype=np.int64)
+    ptr, lits = network.clause_ptr, network.clause_lits  # type: ignore[attr-defined]
+    m = len(ptr) - 1
+    for s in range(0, m, chunk_rows):
+        e = min(s + chunk_rows, m)
+        p = np.asarray(ptr[s:e + 1], dtype=np.int64)
+        union_rows(parent, p, np.asarray(lits[p[0]:p[-1]]), int(p[0]))
+        if store is not None:
+            store.release()
+    bptr = np.asarray(network.block_ptr, dtype=np.int64)  # type: ignore[attr-defined]
+    union_rows(parent, bptr, np.asarray(network.block_atoms, np.int64) + 1, 0)  # type: ignore[attr-defined]
+    return labels_by_smallest_atom(parent)

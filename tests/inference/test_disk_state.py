@@ -110,3 +110,19 @@ def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch):
     got = marginals(disk, "gibbs", chains=plan, seed=4)
     assert made  # the disk network's chains ran on file-backed state
     assert np.array_equal(want.probabilities, got.probabilities)
+
+
+@pytest.mark.parametrize("text", [EVIDENCE, "Friends(A, B)\nFriends(C, D)\n", ""])
+@pytest.mark.parametrize("query", ["Friends,Smokes,Cancer,Likes", "Smokes,Cancer", "Likes"])
+def test_streamed_components_equal_scipys(tmp_path, text, query):
+    from mlnlite.grounding.components import component_labels
+    from mlnlite.grounding.network_file import open_network, write_network
+    from mlnlite.inference.disk_state import disk_component_labels
+
+    mln = parse_mln(MODEL)
+    net = ground(mln, parse_db(text, mln), query)
+    disk = open_network(write_network(net, tmp_path / "c.mlnnet"))
+    want = component_labels(net)
+    for rows in (1, 3, 1 << 20):
+        k, labels = disk_component_labels(disk, chunk_rows=rows)
+        assert k == want[0] and np.array_equal(labels, want[1])

@@ -23,7 +23,12 @@ from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
 from mlnlite.inference.budget import Budget
-from mlnlite.inference.disk_state import ChunkSizer, StateFiles, state_files_for
+from mlnlite.inference.disk_state import (
+    ChunkSizer,
+    StateFiles,
+    disk_component_labels,
+    state_files_for,
+)
 from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk
@@ -145,7 +150,8 @@ def _walk(network: GroundNetwork, net: tuple, store: StateFiles | None, start: n
     alloc = None if store is None else store.alloc
     w = search_weights(network, hard_weight)
     seed_kernels(int(seed) % (2**32))
-    n_comp, labels = component_labels(network)
+    n_comp, labels = (component_labels(network) if store is None
+                      else disk_component_labels(network, store))
     if late():
         return unstarted()
     comp_of = labels.astype(np.int32)
