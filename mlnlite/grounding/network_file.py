@@ -61,6 +61,28 @@ class DiskNetwork(GroundNetwork):
     path: str = ""
     occurrences: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
+    def satisfied(self, state: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:
+        """Return per clause whether ``state`` satisfies it, reading the clauses in chunks.
+
+        The in-memory method's per-literal temporaries (~10 bytes a literal) would
+        hold gigabytes at 10^8 clauses; here they are one chunk's, and the map's
+        pages are dropped from the process after each chunk.
+        """
+        state = np.asarray(state, dtype=bool)
+        n = self.n_clauses
+        out = np.zeros(n, dtype=bool)
+        for s in range(0, n, chunk):
+            e = min(s + chunk, n)
+            p = np.asarray(self.clause_ptr[s:e + 1], dtype=np.int64)
+            lits = np.asarray(self.clause_lits[p[0]:p[-1]])
+            if len(lits) == 0:
+                continue
+            lit_true = state[np.abs(lits) - 1] == (lits > 0)
+            starts = np.minimum(p[:-1] - p[0], len(lits) - 1)
+            out[s:e] = np.logical_or.reduceat(lit_true, starts) & (np.diff(p) > 0)
+            _drop_pages(self.clause_lits, self.clause_ptr)
+        return out
+
     @property
     def disk_bytes(self) -> int:
         """Bytes of the files on disk."""

@@ -126,3 +126,23 @@ def test_streamed_components_equal_scipys(tmp_path, text, query):
     for rows in (1, 3, 1 << 20):
         k, labels = disk_component_labels(disk, chunk_rows=rows)
         assert k == want[0] and np.array_equal(labels, want[1])
+
+
+def test_chunked_satisfied_and_cost_equal_memory(nets):
+    net, disk = nets
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        state = rng.random(net.n_atoms) < 0.5
+        for chunk in (1, 5, 1 << 22):
+            assert np.array_equal(disk.satisfied(state, chunk=chunk), net.satisfied(state))
+        assert disk.cost(state) == net.cost(state)
+        assert np.array_equal(disk.hard_violations(state), net.hard_violations(state))
+
+
+def test_chain_memory_estimate_of_a_disk_network_is_per_atom(nets):
+    from mlnlite.inference.marginal.chains import MAX_BATCHES, chain_memory_estimate
+
+    net, disk = nets
+    assert chain_memory_estimate(disk, 4, 2) < chain_memory_estimate(net, 4, 2)
+    per_chain = chain_memory_estimate(disk, 1, 2) - chain_memory_estimate(disk, 0, 2)
+    assert per_chain == 2 * 40 * net.n_atoms + 4 * net.n_atoms * (MAX_BATCHES + 2)

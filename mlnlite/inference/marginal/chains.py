@@ -158,6 +158,13 @@ def chain_memory_estimate(network: GroundNetwork, chains: int, states_per_chain:
     """
     c, n_lits, a = float(network.n_clauses), float(len(network.clause_lits)), float(
         network.n_atoms)
+    if getattr(network, "occurrences", None) is not None and getattr(network, "path", ""):
+        # A network on disk: its arrays are mapped and the states' per-clause arrays
+        # file-backed (inference/disk_state.py); in RAM stay the per-atom arrays and
+        # the sampler's signed weights (8 bytes a clause).
+        state = _STATE_BYTES[2] * a
+        shared = 8.0 * c + _SHARED_BYTES[2] * a
+        return shared + float(chains) * (states_per_chain * state + 4.0 * a * (MAX_BATCHES + 2))
     state = _STATE_BYTES[0] * c + _STATE_BYTES[1] * n_lits + _STATE_BYTES[2] * a
     shared = _SHARED_BYTES[0] * c + _SHARED_BYTES[1] * n_lits + _SHARED_BYTES[2] * a
     return shared + float(chains) * (states_per_chain * state + 4.0 * a * (MAX_BATCHES + 2))
