@@ -144,5 +144,11 @@ def test_chain_memory_estimate_of_a_disk_network_is_per_atom(nets):
 
     net, disk = nets
     assert chain_memory_estimate(disk, 4, 2) < chain_memory_estimate(net, 4, 2)
+    # Gibbs (one state a chain, file-backed): per-atom memory only.
+    per_chain = chain_memory_estimate(disk, 1, 1) - chain_memory_estimate(disk, 0, 1)
+    assert per_chain == 40 * net.n_atoms + 4 * net.n_atoms * (MAX_BATCHES + 2)
+    # MC-SAT (its SampleSAT state stays in RAM): one per-clause state a chain.
     per_chain = chain_memory_estimate(disk, 1, 2) - chain_memory_estimate(disk, 0, 2)
-    assert per_chain == 2 * 40 * net.n_atoms + 4 * net.n_atoms * (MAX_BATCHES + 2)
+    clause_state = 24 * net.n_clauses + 12 * len(net.clause_lits)
+    assert per_chain == 2 * 40 * net.n_atoms + clause_state + 4 * net.n_atoms * (
+        MAX_BATCHES + 2)

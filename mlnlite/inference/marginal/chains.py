@@ -159,12 +159,16 @@ def chain_memory_estimate(network: GroundNetwork, chains: int, states_per_chain:
     c, n_lits, a = float(network.n_clauses), float(len(network.clause_lits)), float(
         network.n_atoms)
     if getattr(network, "occurrences", None) is not None and getattr(network, "path", ""):
-        # A network on disk: its arrays are mapped and the states' per-clause arrays
-        # file-backed (inference/disk_state.py); in RAM stay the per-atom arrays and
-        # the sampler's signed weights (8 bytes a clause).
-        state = _STATE_BYTES[2] * a
+        # A network on disk: its arrays are mapped and the Gibbs states' per-clause
+        # arrays file-backed (inference/disk_state.py); in RAM stay the per-atom
+        # arrays, the sampler's signed weights (8 bytes a clause) and any further
+        # state per chain (MC-SAT's SampleSAT state is in RAM).
+        atom_state = _STATE_BYTES[2] * a
+        clause_state = _STATE_BYTES[0] * c + _STATE_BYTES[1] * n_lits
         shared = 8.0 * c + _SHARED_BYTES[2] * a
-        return shared + float(chains) * (states_per_chain * state + 4.0 * a * (MAX_BATCHES + 2))
+        per_chain = (states_per_chain * atom_state + (states_per_chain - 1) * clause_state
+                     + 4.0 * a * (MAX_BATCHES + 2))
+        return shared + float(chains) * per_chain
     state = _STATE_BYTES[0] * c + _STATE_BYTES[1] * n_lits + _STATE_BYTES[2] * a
     shared = _SHARED_BYTES[0] * c + _SHARED_BYTES[1] * n_lits + _SHARED_BYTES[2] * a
     return shared + float(chains) * (states_per_chain * state + 4.0 * a * (MAX_BATCHES + 2))
