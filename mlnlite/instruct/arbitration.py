@@ -63,7 +63,7 @@ def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # t
     kn, par = cs
     if par[2] == 0.0:
         return False
-    if q_confidence(var, n, row, first_argmax(q, row)) >= par[1]:
+    if _q_sure(q, n, var, row, par):
         return False
     pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
     return not (pred >= 0 and conf > par[0])
@@ -77,10 +77,9 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
     x = explore(q, eps, rng)
     if x >= 0:
         return x, EXPLORATION
-    cthresh, qthresh = par[0], par[1]
-    if q_confidence(var, n, row, first_argmax(q, row)) < qthresh:
+    if not _q_sure(q, n, var, row, par):
         pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
-        if pred >= 0 and conf > cthresh:
+        if pred >= 0 and conf > par[0]:
             return pred, MODEL
     return greedy(q, row, rng), Q_LEARNER
 
@@ -121,6 +120,43 @@ def q_better_probability(q, n, var, row, a, b, alpha, q_init):  # type: ignore[n
     if se2 <= 0.0:
         return 1.0 if gap > 0 else (0.0 if gap < 0 else 0.5)
     return 0.5 * (1.0 + math.erf(gap / math.sqrt(2.0 * se2)))
+
+
+@numba.njit(cache=True)
+def greedy_margin_probability(q, n, var, row, nmin, alpha, q_init):  # type: ignore[no-untyped-def]
+    """Return the scale-free confidence of the Q-learner in its greedy option at ``row``.
+
+    ``P(g beats h)`` for the greedy option ``g`` (lowest index on ties) and the
+    runner-up ``h`` (:func:`q_better_probability`: the gap in standard errors,
+    each standard error the running variance plus the residue of ``q_init``),
+    and 0 while ``g`` or ``h`` has fewer than ``nmin`` updates. A ratio of two
+    quantities in the units of the return, so it does not change when every
+    reward (and ``q_init``) is multiplied by a constant. Derivation:
+    docs/DOMAINS.md, "Scale-free confidence of the Q-learner".
+    """
+    g = first_argmax(q, row)
+    h = -1
+    for a in range(q.shape[1]):
+        if a != g and (h < 0 or q[row, a] > q[row, h]):
+            h = a
+    if h < 0:
+        return 1.0
+    if n[row, g] < nmin or n[row, h] < nmin:
+        return 0.0
+    return q_better_probability(q, n, var, row, g, h, alpha, q_init)
+
+
+@numba.njit(cache=True)
+def _q_sure(q, n, var, row, par):  # type: ignore[no-untyped-def]
+    """Return whether Algorithm 1's Q-learner is confident (``conf(Q) >= QThresh``) at ``row``.
+
+    ``par[3]`` picks the rule: 0 the thesis's ``1 / variance >= QThresh``
+    (``par[1]``), 1 the scale-free ``P(greedy beats runner-up) >= par[4]`` with
+    the burn-in ``par[5]`` and the learner's ``alpha, q_init`` (``par[6:8]``).
+    """
+    if par[3] == 0.0:
+        return q_confidence(var, n, row, first_argmax(q, row)) >= par[1]
+    return greedy_margin_probability(q, n, var, row, par[5], par[6], par[7]) >= par[4]
 
 
 @numba.njit(cache=True)
@@ -264,14 +300,29 @@ class Algorithm1(_KNNController):
     cthresh : float
         CThresh: the k-NN is trusted above this confidence (thesis: 50).
     qthresh : float
-        QThresh: the Q-learner is unsure below this confidence (thesis: 0.5).
+        QThresh of the thesis's rule (``confidence="variance"``): the Q-learner
+        is unsure below ``1 / variance = qthresh`` (thesis: 0.5, a variance of 2
+        squared time units: it depends on the scale of the values).
     categorical, ranges
         The k-NN metric (:mod:`mlnlite.instruct.knn`).
     ask_for_help : bool
         Request an instruction when both confidences are low.
+    confidence : {"scale-free", "variance"}
+        The Q-learner's confidence. ``"scale-free"`` (the default, ours): Q is
+        confident when it is ``p_best`` sure that its greedy option beats the
+        runner-up, both estimates past the burn-in
+        (:func:`greedy_margin_probability`). ``"variance"``: the thesis's
+        ``1 / variance`` against ``qthresh``.
+    p_best : float
+        The scale-free rule's threshold, a probability (default 0.95: one-sided 95%).
+    residue : float
+        The scale-free rule's burn-in: an estimate counts once at most this share
+        of it is still the initial value, ``(1 - alpha)**n <= residue``, i.e.
+        ``n >= log(residue) / log(1 - alpha)`` updates (29 at alpha 0.1).
     """
 
     name = "algorithm-1"
+    CONFIDENCES = ("scale-free", "variance")
 
     def __init__(
         self,
@@ -281,15 +332,41 @@ class Algorithm1(_KNNController):
         categorical: Sequence[str] = (),
         ranges: Mapping[str, float] | None = None,
         ask_for_help: bool = False,
+        confidence: str = "scale-free",
+        p_best: float = 0.95,
+        residue: float = 0.05,
     ) -> None:
         super().__init__(k, categorical, ranges)
         self.cthresh = cthresh
         self.qthresh = qthresh
         self.ask_for_help = ask_for_help
+        self.confidence = confidence
+        self.p_best = p_best
+        self.residue = residue
+
+    def burn_in(self, alpha: float) -> int:
+        """Return the updates an estimate needs before the scale-free rule reads it."""
+        if alpha >= 1.0:
+            return 1
+        return max(1, math.ceil(math.log(self.residue) / math.log(1.0 - alpha) - 1e-9))
 
     def _params(self, learner: Any) -> np.ndarray:
+        o = type(self).__name__
         self._check_nonnegative(("cthresh", "qthresh"))
-        return np.array([float(self.cthresh), float(self.qthresh), float(self.ask_for_help)])
+        check_param(
+            "confidence", o, self.confidence, self.confidence in self.CONFIDENCES,
+            " or ".join(repr(c) for c in self.CONFIDENCES),
+        )  # fmt: skip
+        for name in ("p_best", "residue"):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v < 1.0
+            check_param(name, o, v, ok, "a float in the range (0, 1)")
+        alpha = float(learner.alpha)
+        return np.array(
+            [float(self.cthresh), float(self.qthresh), float(self.ask_for_help),
+             float(self.confidence == "scale-free"), float(self.p_best),
+             float(self.burn_in(alpha)), alpha, float(learner.q_init)]
+        )  # fmt: skip
 
     def _kernels(self) -> tuple[Any, Any]:
         return _ask_alg1, _decide_alg1
@@ -422,6 +499,7 @@ __all__ = [
     "KNNOnly",
     "ModelCheckedByQ",
     "first_argmax",
+    "greedy_margin_probability",
     "polyak_step",
     "q_better_probability",
     "q_override",

@@ -19,6 +19,7 @@ from mlnlite.instruct.arbitration import (
     CalibratedArbitration,
     KNNOnly,
     ModelCheckedByQ,
+    greedy_margin_probability,
     polyak_step,
     q_better_probability,
     q_override,
@@ -133,54 +134,61 @@ NEAR = [((1, 7, 3, 0), 2)]  # an instruction of option 2 at the state itself: co
 FAR = [((1, 10, 3, 0), 2)]  # 3 lb away: conf 225 / 9 = 25 < CThresh
 Q_PREFERS_0 = [-10.0, -20.0, -30.0]
 SURE, UNSURE, FEW = [0.1, 0.1, 0.1], [5.0, 5.0, 5.0], [1, 1, 1]
+THESIS = {"confidence": "variance"}  # the thesis's conf(Q) = 1 / variance against QThresh
+
+
+def _thesis(**kw):
+    """Algorithm 1 with the thesis's confidence rule and the test metric."""
+    return Algorithm1(**THESIS, categorical=CAT, **kw)
+
 
 
 def test_algorithm1_branch_instruction_wins_over_everything():
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, [9, 9, 9], SURE)
+    decide, _ = _situation(_thesis(), NEAR, Q_PREFERS_0, [9, 9, 9], SURE)
     assert decide(S, instr=1) == (1, INSTRUCTION)
     assert decide(S, instr=1, eps=1.0) == (1, INSTRUCTION)
 
 
 def test_algorithm1_branch_exploration():
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, FEW, UNSURE)
+    decide, _ = _situation(_thesis(), NEAR, Q_PREFERS_0, FEW, UNSURE)
     picks = {decide(S, eps=1.0, seed=s) for s in range(30)}
     assert {src for _, src in picks} == {EXPLORATION} and {a for a, _ in picks} == {0, 1, 2}
 
 
 def test_algorithm1_branch_model_when_q_unsure_and_knn_sure():
     for n_row, var_row in ((FEW, SURE), ([9, 9, 9], UNSURE)):  # < 2 updates, or variance 5
-        decide, ask = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, n_row, var_row)
+        decide, ask = _situation(_thesis(), NEAR, Q_PREFERS_0, n_row, var_row)
         assert decide(S) == (2, MODEL)
         assert not ask(S)  # never asks unless told to
 
 
 def test_algorithm1_branch_q_when_knn_unsure_or_q_sure():
-    decide, _ = _situation(Algorithm1(categorical=CAT), FAR, Q_PREFERS_0, FEW, UNSURE)
+    decide, _ = _situation(_thesis(), FAR, Q_PREFERS_0, FEW, UNSURE)
     assert decide(S) == (0, Q_LEARNER)  # the model is 3 lb away: confidence 25
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, [9, 9, 9], SURE)
+    decide, _ = _situation(_thesis(), NEAR, Q_PREFERS_0, [9, 9, 9], SURE)
     assert decide(S) == (0, Q_LEARNER)  # Q is sure (confidence 10 >= 0.5)
-    decide, _ = _situation(Algorithm1(categorical=CAT), [], Q_PREFERS_0, FEW, UNSURE)
+    decide, _ = _situation(_thesis(), [], Q_PREFERS_0, FEW, UNSURE)
     assert decide(S) == (0, Q_LEARNER)  # no instructions at all
 
 
 def test_algorithm1_thresholds_are_strict_as_written():
     # conf(kNN) exactly CThresh is not "> CThresh"; conf(Q) exactly QThresh is not "< QThresh"
     r = float(np.sqrt(50.0))
-    ctl = Algorithm1(categorical=CAT, ranges={"weight": r})
+    ctl = _thesis(ranges={"weight": r})
     at_50 = [((1, 8, 3, 0), 2)]  # 1 lb at range sqrt(50): distance^2 = 1/50
     decide, _ = _situation(ctl, at_50, Q_PREFERS_0, FEW, UNSURE)
     assert decide(S) == (0, Q_LEARNER)
-    decide, _ = _situation(Algorithm1(categorical=CAT, cthresh=49.9, ranges={"weight": r}),
+    decide, _ = _situation(_thesis(cthresh=49.9, ranges={"weight": r}),
                            at_50, Q_PREFERS_0, FEW, UNSURE)  # fmt: skip
     assert decide(S) == (2, MODEL)
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, [9, 9, 9], [2.0] * 3)
+    decide, _ = _situation(_thesis(), NEAR, Q_PREFERS_0, [9, 9, 9], [2.0] * 3)
     assert decide(S) == (0, Q_LEARNER)  # 1 / 2.0 = 0.5, not < 0.5
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, [9, 9, 9], [2.01] * 3)
+    decide, _ = _situation(_thesis(), NEAR, Q_PREFERS_0, [9, 9, 9], [2.01] * 3)
     assert decide(S) == (2, MODEL)
 
 
 def test_asking_for_help_exactly_when_both_are_unsure():
-    ctl = lambda: Algorithm1(categorical=CAT, ask_for_help=True)  # noqa: E731
+    ctl = lambda: _thesis(ask_for_help=True)  # noqa: E731
     assert _situation(ctl(), FAR, Q_PREFERS_0, FEW, UNSURE)[1](S)  # both unsure
     assert not _situation(ctl(), NEAR, Q_PREFERS_0, FEW, UNSURE)[1](S)  # model sure
     assert not _situation(ctl(), FAR, Q_PREFERS_0, [9, 9, 9], SURE)[1](S)  # Q sure
@@ -192,6 +200,82 @@ def test_asking_for_help_exactly_when_both_are_unsure():
     assert h["instructions"][300:].sum() == 0 and h["requests"][:300].sum() > 0
     # it asks less as it learns
     assert h["requests"][:50].sum() > 3 * h["requests"][250:300].sum()
+
+
+# --------------------------------------- the scale-free confidence (the default)
+def _margin_oracle(q, n, var, alpha, q_init, nmin):
+    """P(greedy beats runner-up) from the closed form, written again with scipy."""
+    g = int(np.argmax(q))
+    h = max((a for a in range(len(q)) if a != g), key=lambda a: (q[a], -a))
+    if n[g] < nmin or n[h] < nmin:
+        return 0.0
+    se2 = 0.0
+    for o in (g, h):
+        r = (1 - alpha) ** n[o]
+        se2 += var[o] + (r / (1 - r) * abs(q[o] - q_init)) ** 2
+    gap = q[g] - q[h]
+    if se2 == 0:
+        return 1.0 if gap > 0 else 0.5
+    return float(stats.norm.cdf(gap / np.sqrt(se2)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    q=st.lists(st.floats(-80, 0), min_size=3, max_size=3),
+    n=st.lists(st.integers(0, 80), min_size=3, max_size=3),
+    var=st.lists(st.floats(0, 50), min_size=3, max_size=3),
+    q_init=st.sampled_from([0.0, -20.0]),
+    scale=st.floats(0.01, 100.0),
+)
+def test_scale_free_confidence_matches_its_closed_form_and_ignores_the_scale(
+    q, n, var, q_init, scale
+):
+    q, n, var = np.array([q]), np.array([n], dtype=np.int64), np.array([var])
+    p = greedy_margin_probability(q, n, var, 0, 29, 0.1, q_init)
+    assert p == pytest.approx(_margin_oracle(q[0], n[0], var[0], 0.1, q_init, 29), abs=1e-9)
+    # rewards (so Q, q_init) times c, variances times c^2: the same confidence
+    ps = greedy_margin_probability(q * scale, n, var * scale**2, 0, 29, 0.1, q_init * scale)
+    assert ps == pytest.approx(p, abs=1e-7)
+
+
+def test_scale_free_rule_decides_like_its_definition():
+    ctl = Algorithm1(categorical=CAT)
+    assert ctl.burn_in(0.1) == 29 and ctl.burn_in(0.5) == 5  # 0.9^29 <= 0.05 < 0.9^28
+    many, sure, few = [60, 60, 60], [0.01] * 3, [28, 60, 60]
+    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, many, sure)
+    assert decide(S) == (0, Q_LEARNER)  # 10 ahead at a standard error of ~0.2: Q is sure
+    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, few, sure)
+    assert decide(S) == (2, MODEL)  # the greedy option has 28 < 29 updates: not yet
+    close = [-10.0, -10.5, -30.0]
+    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, close, many, [4.0] * 3)
+    assert decide(S) == (2, MODEL)  # 0.5 ahead at a standard error of ~3: unsure
+    # the same values and variances a hundred times larger: the same choices
+    for q_row, var_row, want in (([-1000.0, -2000.0, -3000.0], [100.0] * 3, (0, Q_LEARNER)),
+                                 ([-1000.0, -1050.0, -3000.0], [4e4] * 3, (2, MODEL))):  # fmt: skip
+        decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, q_row, many, var_row)
+        assert decide(S) == want
+    # where the thesis's 1 / variance rule flips with the scale
+    big = _situation(_thesis(), NEAR, [-1000.0, -2000.0, -3000.0],
+                     many, [100.0] * 3)[0]  # fmt: skip
+    assert big(S) == (2, MODEL)  # 1 / 100 < 0.5: the thesis's rule calls a 10-sd lead unsure
+    with pytest.raises(MLNValueError, match="'confidence' parameter"):
+        Algorithm1(confidence="gap").start(SMDPQLearner(), ENV)
+    with pytest.raises(MLNValueError, match="'p_best' parameter"):
+        Algorithm1(p_best=1.0).start(SMDPQLearner(), ENV)
+
+
+def test_scale_free_if_needs_no_rescaling_on_a_smaller_world():
+    # The thesis's rule needed QThresh 10 on this world (its variances are ~5x
+    # smaller than the full Transporter's); the scale-free rule runs as shipped.
+    pr = TransporterParams(**SMALL)
+    sol = transporter_value_iteration(pr)
+    ctl = Algorithm1(categorical=CAT, ranges={"weight": 15, "position": 15})
+    ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=300, n_options=3)
+    L = SMDPQLearner(seed=0).fit(TransporterEnv(**SMALL), 1500, controller=ctl, instructor=ins)
+    pol = np.zeros_like(sol.policy)
+    for s in itertools.product(*(range(k) for k in sol.policy.shape)):
+        pol[s] = L.act(np.array(s))
+    assert transporter_policy_value(pr, pol)[1] >= sol.start_value * 1.01
 
 
 def test_knn_only_follows_the_model_wherever_it_has_instructions():
@@ -286,7 +370,9 @@ def test_short_seeded_if_run_reaches_the_value_iteration_policy():
     # The full Transporter's scales: its metric ranges (15 lb, 15 ft), so that a
     # neighbour 1 lb or 1 ft away is trusted as there, and QThresh scaled with the
     # variance, which goes with the square of the values (about 5x smaller here).
-    ctl = Algorithm1(categorical=CAT, ranges={"weight": 15, "position": 15}, qthresh=10.0)
+    ctl = Algorithm1(
+        **THESIS, categorical=CAT, ranges={"weight": 15, "position": 15}, qthresh=10.0
+    )
     ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=300, n_options=3)
     L = SMDPQLearner(seed=0).fit(env, 1500, controller=ctl, instructor=ins)
     pol = np.zeros_like(sol.policy)
