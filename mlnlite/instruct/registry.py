@@ -39,6 +39,7 @@ INSTRUCTORS: dict[str, str] = {
     "transporter-optimal": "mlnlite.instruct.experiments.teachers:transporter_optimal",
     "transporter-noisy": "mlnlite.instruct.experiments.teachers:transporter_noisy",
     "transporter-oblivious": "mlnlite.instruct.experiments.teachers:transporter_oblivious",
+    "transporter-human": "mlnlite.instruct.experiments.teachers:transporter_human",
 }
 
 

@@ -41,6 +41,11 @@ def _instructed(
 
 
 NOISE = 0.2  # the noisy instructor's error rate (issue 8)
+INSTRUCTOR_KINDS = (
+    ("clean", "transporter-optimal"),
+    ("noisy", "transporter-noisy"),
+    ("slope-blind", "transporter-oblivious"),
+)
 
 # The model checked by Q (beyond the thesis): Q overrules the k-NN with tail
 # averages of Q after 30 updates (chosen on 10-run trials of 3, 10 and 30).
@@ -53,6 +58,39 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
 
 def _if(zeta: float, instructor: str = "transporter-optimal", label: str = "IF") -> LearnerSpec:
     return _instructed(f"{label} z={zeta:g}", "algorithm-1", zeta, instructor, **TRANSPORTER_METRIC)
+
+
+# Instructors that behave like people (beyond the thesis, issue 24): the optimal
+# instructor wrapped (mlnlite.instruct.human_instructors). Tag, wrapper keyword
+# arguments, and the consistency Policy Shaping is told (Griffith et al.'s C: the
+# true one where there is one; 0.99 as for the clean instructor otherwise).
+HUMAN_KINDS: tuple[tuple[str, dict[str, object], float], ...] = (
+    ("clean", {"kind": "none"}, 0.99),
+    ("silent", {"kind": "silent", "p_answer": 0.7}, 0.99),
+    ("C=0.9", {"kind": "inconsistent", "consistency": 0.9}, 0.9),
+    ("C=0.8", {"kind": "inconsistent", "consistency": 0.8}, 0.8),
+    ("late", {"kind": "late"}, 0.99),
+)
+
+
+def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[LearnerSpec, ...]:
+    """Return IF, Policy Shaping and TAMER+RL with one human-like instructor (zeta 0.1)."""
+    ikw = {"zeta": 0.1, "cutoff": CUTOFF, **wrap}
+
+    def spec(label: str, controller: str, **kw: object) -> LearnerSpec:
+        return LearnerSpec(
+            f"{label} {tag}",
+            controller=controller,
+            controller_kwargs=dict(kw),
+            instructor="transporter-human",
+            instructor_kwargs=dict(ikw),
+        )
+
+    return (
+        spec("IF", "algorithm-1", **TRANSPORTER_METRIC),
+        spec("PolicyShaping", "policy-shaping", consistency=consistency),
+        spec("TAMER+RL", "tamer-rl", **TRANSPORTER_METRIC),
+    )
 
 
 def _peers(instructor: str, consistency: float) -> tuple[LearnerSpec, ...]:
@@ -207,6 +245,44 @@ EXPERIMENTS: dict[str, Experiment] = {
             smooth=100,
             title="Transporter: asking for help when both confidences are low",
             description="Beyond the thesis: instructions on request instead of at random.",
+        ),
+        Experiment(
+            name="transporter-confidence",
+            domain="transporter",
+            learners=(
+                SMDPQ,
+                *(
+                    _instructed(
+                        f"IF {rule} {tag} z=0.1",
+                        "algorithm-1",
+                        0.1,
+                        ins,
+                        **TRANSPORTER_METRIC,
+                        confidence=conf,
+                    )
+                    for rule, conf in (("QThresh=0.5", "variance"), ("scale-free", "scale-free"))
+                    for tag, ins in INSTRUCTOR_KINDS
+                ),
+            ),
+            n_episodes=15000,
+            n_runs=50,
+            metric="return",
+            smooth=100,
+            title="Transporter: Algorithm 1 with the thesis's QThresh vs a scale-free conf(Q)",
+            description="Scale-free conf(Q) (gap in standard errors) vs QThresh = 0.5, "
+            "3 instructors.",
+        ),
+        Experiment(
+            name="transporter-human",
+            domain="transporter",
+            learners=(SMDPQ, *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind))),
+            n_episodes=15000,
+            n_runs=50,
+            metric="return",
+            smooth=100,
+            title="Transporter, instructors that behave like people (zeta 0.1): IF vs peers",
+            description="Beyond the thesis: silent (0.7), inconsistent (C 0.9/0.8), "
+            "late instructors.",
         ),
         Experiment(
             name="game-dos-training",

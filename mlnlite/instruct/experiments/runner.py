@@ -54,6 +54,12 @@ def run_one(exp_data: dict[str, Any], learner: int, run: int) -> dict[str, Any]:
         if spec.instructor is None
         else make_instructor(spec.instructor, env, spec.instructor_kwargs)
     )
+    reseed = getattr(instructor, "reseed", None)
+    if reseed is not None:
+        # An instructor with a generator of its own (mlnlite.instruct.human_instructors)
+        # gets one stream per run and learner, independent of the learner's two
+        # (children 0 and 1 of the same seed).
+        reseed(np.random.SeedSequence(seed, spawn_key=(2,)))
     q.fit(
         env,
         exp.n_episodes,

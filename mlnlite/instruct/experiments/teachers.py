@@ -50,3 +50,22 @@ def transporter_oblivious(env: Any, *, zeta: float, cutoff: int | None = None) -
         return int(pol[s, w, p, a])
 
     return PolicyInstructor(policy, zeta=zeta, cutoff=cutoff, n_options=3, name="oblivious(slope)")
+
+
+def transporter_human(
+    env: Any,
+    *,
+    kind: str,
+    zeta: float,
+    cutoff: int | None = None,
+    **kwargs: Any,
+) -> Any:
+    """Return the VI policy's instructor behaving like a person: silent, inconsistent or late.
+
+    ``kind`` and ``kwargs`` (``p_answer``, ``consistency``) as
+    :func:`mlnlite.instruct.human_instructors.human_like`; the wrapper's own
+    generator is seeded per run by the runner (``reseed``).
+    """
+    from mlnlite.instruct.human_instructors import human_like
+
+    return human_like(transporter_optimal(env, zeta=zeta, cutoff=cutoff), kind, **kwargs)
