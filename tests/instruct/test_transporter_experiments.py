@@ -24,6 +24,8 @@ def test_every_curve_family_is_shipped():
         "transporter-calibrated",
         "transporter-checked",
         "transporter-ask",
+        "transporter-confidence",
+        "transporter-human",
     }
 
 

@@ -1,0 +1,127 @@
+"""Why Algorithm 1 cannot correct a wrong instructor on the Transporter: the exploration budget.
+
+For one seeded run per instructor (clean, noisy p = 0.2, slope-blind; zeta 0.1,
+15,000 episodes, the learners of ``transporter-confidence``), prints the exact
+value of the learned (arbitrated, greedy) policy, the share of decisions made
+in states where it differs from the optimal policy, and, in those states, how
+many updates the optimal option has had against the scale-free rule's burn-in
+(29): the Q-learner can only take a state over from the k-NN once both its
+greedy option and the runner-up are past it.
+
+    PYTHONPATH=. python bench/bench_transporter_confidence.py [--episodes N] [--rule scale-free]
+
+``--budget DIR`` instead prints the feedback budget of a finished
+``transporter-human`` (or any Transporter) experiment directory: per learner
+the instructions per run, the area under the curve and the instructions per
+point of return gained over SMDP-Q, and writes ``DIR/budget.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from domains.solvers import transporter_policy_value, transporter_value_iteration
+from mlnlite.instruct import SMDPQLearner
+from mlnlite.instruct.experiments import get_experiment
+from mlnlite.instruct.registry import make_controller, make_instructor
+
+
+def diagnose(episodes: int, rule: str) -> None:
+    """Print the wrong-state statistics of one run per instructor."""
+    exp = get_experiment("transporter-confidence")
+    env0 = exp.make_env()
+    sol = transporter_value_iteration(env0.params)
+    burn = 29
+    print(f"rule {rule}, {episodes} episodes, one run (run 0) per instructor")
+    print("instructor   policy value (greedy / eps)  decisions in wrong states  "
+          "median updates of the optimal option there  share past the burn-in")  # fmt: skip
+    for j, spec in enumerate(exp.learners):
+        if spec.instructor is None or spec.controller_kwargs.get("confidence") != rule:
+            continue
+        env_seed, seed = exp.seeds(0, j)
+        env = exp.make_env()
+        L = SMDPQLearner(alpha=spec.alpha, epsilon=spec.epsilon, q_init=spec.q_init, seed=seed)
+        ctl = make_controller(spec.controller, spec.controller_kwargs)
+        ins = make_instructor(spec.instructor, env, spec.instructor_kwargs)
+        t0 = time.perf_counter()
+        L.fit(env, episodes, env_seed=env_seed, controller=ctl, instructor=ins)
+        pol = np.zeros_like(sol.policy)
+        wrong_visits = visits = 0
+        n_opt = []
+        for s in itertools.product(*(range(k) for k in sol.policy.shape)):
+            obs = np.array(s)
+            a = L.act(obs)
+            pol[s] = a
+            _, _, counts = L.value_stats(obs)
+            v = int(counts.sum())
+            visits += v
+            best = int(sol.policy[s])
+            if v and a != best:
+                wrong_visits += v
+                n_opt.append(int(counts[best]))
+        g = transporter_policy_value(env0.params, pol)[1]
+        e = transporter_policy_value(env0.params, pol, spec.epsilon)[1]
+        past = float(np.mean(np.array(n_opt) >= burn)) if n_opt else float("nan")
+        tag = spec.label.split()[2]
+        print(f"{tag:12s} {g:8.2f} / {e:8.2f}              {wrong_visits / visits:6.1%}"
+              f"                      {np.median(n_opt) if n_opt else 0:6.1f}"
+              f"                               {past:6.1%}   ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    print(f"optimum {sol.start_value:.2f} greedy, "
+          f"{transporter_policy_value(env0.params, sol.policy, 0.07)[1]:.2f} with eps 0.07")
+
+
+def budget(out: Path) -> None:
+    """Print the feedback budget of an experiment directory and plot it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mlnlite.instruct.experiments import summarize
+
+    rows = summarize(out)
+    base = next(r for r in rows if r["instructions"] == 0)
+    print(f"{'learner':24s} {'instr/run':>9s} {'AUC':>8s} {'gain':>7s} {'instr per point':>15s}")
+    pts = []
+    for r in rows:
+        gain = r["auc"] - base["auc"]
+        per = r["instructions"] / gain if r["instructions"] and gain > 0 else float("nan")
+        print(f"{r['learner']:24s} {r['instructions']:9.0f} {r['auc']:8.2f} {gain:7.2f} {per:15.1f}")
+        if r["instructions"]:
+            pts.append((r["learner"], r["instructions"], gain))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for family, marker in (("IF", "o"), ("PolicyShaping", "s"), ("TAMER+RL", "^")):
+        mine = [p for p in pts if p[0].split()[0] == family]
+        ax.scatter([p[1] for p in mine], [p[2] for p in mine], marker=marker, label=family)
+        for lab, x, y in mine:
+            ax.annotate(lab.split(maxsplit=1)[1] if " " in lab else lab, (x, y), fontsize=7,
+                        xytext=(3, 3), textcoords="offset points")  # fmt: skip
+    ax.set_xlabel("instructions per run")
+    ax.set_ylabel("mean return over all episodes, minus SMDP-Q's")
+    ax.set_title("Feedback budget: return gained for the instructions used")
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(out / "budget.png", dpi=120)
+    print(f"plot: {out / 'budget.png'}")
+
+
+def main() -> None:
+    """Parse the command line and run."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=15000)
+    ap.add_argument("--rule", default="scale-free", choices=("scale-free", "variance"))
+    ap.add_argument("--budget", type=Path, help="an experiment directory to summarise")
+    a = ap.parse_args()
+    if a.budget is not None:
+        budget(a.budget)
+    else:
+        diagnose(a.episodes, a.rule)
+
+
+if __name__ == "__main__":
+    main()
