@@ -68,9 +68,11 @@ def diagnose(episodes: int, rule: str) -> None:
         e = transporter_policy_value(env0.params, pol, spec.epsilon)[1]
         past = float(np.mean(np.array(n_opt) >= burn)) if n_opt else float("nan")
         tag = spec.label.split()[2]
+        med = np.median(n_opt) if n_opt else 0.0
+        secs = time.perf_counter() - t0
         print(f"{tag:12s} {g:8.2f} / {e:8.2f}              {wrong_visits / visits:6.1%}"
-              f"                      {np.median(n_opt) if n_opt else 0:6.1f}"
-              f"                               {past:6.1%}   ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+              f"                      {med:6.1f}"
+              f"                               {past:6.1%}   ({secs:.1f} s)")  # fmt: skip
     print(f"optimum {sol.start_value:.2f} greedy, "
           f"{transporter_policy_value(env0.params, sol.policy, 0.07)[1]:.2f} with eps 0.07")
 
@@ -91,7 +93,8 @@ def budget(out: Path) -> None:
     for r in rows:
         gain = r["auc"] - base["auc"]
         per = r["instructions"] / gain if r["instructions"] and gain > 0 else float("nan")
-        print(f"{r['learner']:24s} {r['instructions']:9.0f} {r['auc']:8.2f} {gain:7.2f} {per:15.1f}")
+        n_i = r["instructions"]
+        print(f"{r['learner']:24s} {n_i:9.0f} {r['auc']:8.2f} {gain:7.2f} {per:15.1f}")
         if r["instructions"]:
             pts.append((r["learner"], r["instructions"], gain))
     fig, ax = plt.subplots(figsize=(7, 4.5))
