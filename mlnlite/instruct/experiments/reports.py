@@ -74,4 +74,37 @@ def _convergence(rows: list[dict[str, Any]]) -> str:
         "5% of opt at: first episode whose moving average (the plot's) is within 5% of the "
         "greedy optimum"
     )
+    lines.extend(_against_thesis(rows))
     return "\n".join(lines)
+
+
+THESIS_IF_CONVERGED = 2000  # thesis 3.5.3: IF "converges at around 2000 episodes" (Fig 3.3)
+
+
+def _against_thesis(rows: list[dict[str, Any]]) -> list[str]:
+    """Return one sentence per IF learner of a Transporter table: as the thesis, or why not."""
+    out = []
+    for r in rows:
+        if not r["learner"].startswith("IF"):
+            continue
+        at, gap = r["converged_at"], r["target"] - r["final"]
+        if at is not None and at <= THESIS_IF_CONVERGED:
+            out.append(f"{r['learner']}: converged at {at}, as the thesis's IF (~2,000 episodes).")
+            continue
+        when = "never converged" if at is None else f"converged only at {at}"
+        if gap <= r["band"]:
+            why = (
+                "its last 10% is inside the band, but the moving average leaves it now and "
+                "then and this definition counts only a stay to the end"
+            )
+        else:
+            why = (
+                "the learned policy is wrong in some states (the k-NN's generalisation or the "
+                "instructor's errors) and the Q-learner can rarely overrule it there, since the "
+                "options the model does not pick are tried only by exploration"
+            )
+        out.append(
+            f"{r['learner']}: differs from the thesis (IF converged at ~2,000 episodes): "
+            f"{when}, {gap:.2f} below the exploring optimum at the end, because {why}."
+        )
+    return out
