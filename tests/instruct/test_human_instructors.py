@@ -158,3 +158,31 @@ def test_wrapper_parameters_and_schedule_are_checked_and_delegated():
     late = LateInstructor(_base(cutoff=10))
     assert late.cutoff == 10 and late.exhausted(10) and not late.exhausted(9)
     assert late.name == "late(optimal)" and human_like(late, "none") is late
+
+
+@pytest.mark.parametrize("kind", ["silent", "late"])
+def test_the_wrappers_run_on_the_sorter_in_both_loops_alike(kind):
+    from domains.sorter import SorterEnv
+    from mlnlite.instruct.sorter.controller import Algorithm2
+    from mlnlite.instruct.sorter.instructors import OptimalInstructor as SorterOptimal
+    from mlnlite.instruct.sorter.instructors import ScheduledPointing
+    from mlnlite.instruct.sorter.learner import start_patterns
+
+    def fit(compiled):
+        env = SorterEnv()
+        pointing = ScheduledPointing(SorterOptimal(env), start_patterns(env, None), cutoff=3)
+        ins = human_like(pointing, kind, seed=11)
+        return SMDPQLearner(seed=2).fit(env, 6, controller=Algorithm2(n_train=3),
+                                        instructor=ins, compiled=compiled)  # fmt: skip
+
+    fast, slow = fit(True), fit(False)
+    for k in ("steps", "return", "src_instruction", "instructions"):
+        np.testing.assert_array_equal(fast.history_[k], slow.history_[k], err_msg=k)
+    assert [i.option for i in fast.instructions_] == [i.option for i in slow.instructions_]
+    h = fast.history_
+    given, decisions = h["instructions"][:3], h["steps"][:3]
+    if kind == "late":  # the pointing at every decision, each one decision late: one lost
+        np.testing.assert_array_equal(given, decisions - 1)
+    else:
+        assert 0 < given.sum() < decisions.sum()
+    assert h["instructions"][3:].sum() == 0
