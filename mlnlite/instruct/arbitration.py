@@ -16,11 +16,15 @@ model never picks would never be tried where the model rules, and with an
 optimistic ``q_init`` the Q-learner could never become confident there.
 
 Q is updated after every executed option (the loop does it; see
-:mod:`mlnlite.instruct.control`). ``conf(Q)`` is ``1 / variance`` of the running
-variance of the estimate (:func:`~mlnlite.instruct.control.q_confidence`),
-``argmax`` the lowest index among equal values; ``conf(kNN)`` is the inverse
-squared distance of :mod:`mlnlite.instruct.knn`. Defaults are the thesis's
-footnote: k = 3, CThresh = 50, QThresh = 0.5.
+:mod:`mlnlite.instruct.control`). ``conf(Q)`` is, by default, scale-free (ours):
+the probability that Q's greedy option beats the runner-up, from the gap in
+standard errors once both estimates are past a burn-in
+(:func:`greedy_margin_probability`), against 0.95. With
+``confidence="variance"`` it is the thesis's ``1 / variance`` of the running
+variance of the estimate (:func:`~mlnlite.instruct.control.q_confidence`)
+against QThresh. ``argmax`` is the lowest index among equal values;
+``conf(kNN)`` is the inverse squared distance of :mod:`mlnlite.instruct.knn`.
+The other defaults are the thesis's footnote: k = 3, CThresh = 50, QThresh = 0.5.
 
 ``ask_for_help=True`` (beyond the thesis): the learner requests an instruction
 exactly when both confidences are low (``conf(Q) < QThresh`` and
