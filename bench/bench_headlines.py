@@ -83,21 +83,29 @@ LAST_BLOCK = (0.8, 1.0)  # the Sorter's episodes 801-1000
 LAST100 = (0.9, 1.0)  # the Sorter's last 100 of 1000
 ALL = (0.0, 1.0)
 TR = "Instruction framework on the Transporter"
+S6 = "Session 6: scale-free confidence and human-like instructors"
 GAME = "Game: Fig 3.5a with 50 runs / Fig 3.5b"
 SORTER = "Sorter: multiple interpretations"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
-    Headline("transporter-if", "IF z=0.1", "return", LAST10, -61.40, f"{TR}, Fig 3.3"),
+    Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
     Headline("transporter-if", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "kNN-only z=0.1", "return", LAST10, -60.30, f"{TR}, Fig 3.3"),
     Headline("transporter-peers", "PolicyShaping z=0.1", "return", LAST10, -64.35, f"{TR}, peers"),
     Headline("transporter-peers", "TAMER+RL z=0.1", "return", LAST10, -66.14, f"{TR}, peers"),
-    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -63.93, f"{TR}, peers"),
-    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -66.54, f"{TR}, peers"),
+    # The default IF is scale-free since session 6: the recorded figure is the same
+    # learner's in transporter-confidence (other learner seeds).
+    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -63.45, f"{S6} (confidence)"),
+    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -65.57, f"{S6} (confidence)"),
     Headline("transporter-calibrated", "calibrated z=0.1", "return", LAST10, -65.31, f"{TR}"),
     Headline("transporter-checked", "checked clean z=0.1", "return", LAST10, -60.24, f"{TR}"),
     Headline("transporter-ask", "IF asks for help", "return", LAST10, -61.39, f"{TR}"),
     Headline("transporter-ask", "IF asks for help", "instructions per run", ALL, 156, f"{TR}"),
+    Headline("transporter-confidence", "IF QThresh=0.5 clean z=0.1", "return", LAST10, -61.37, S6),
+    Headline("transporter-confidence", "IF scale-free clean z=0.1", "return", LAST10, -60.28, S6),
+    Headline("transporter-human", "IF silent", "return", ALL, -60.70, S6),
+    Headline("transporter-human", "IF late", "return", LAST10, -66.45, S6),
+    Headline("transporter-human", "PolicyShaping C=0.8", "return", ALL, -71.16, S6),
     Headline("game-if", "DOS", "steps", LAST10, 61.8, GAME),
     Headline("game-if", "IF", "steps", LAST10, 64.2, GAME),
     Headline("game-if", "IF", "greedy steps", LAST10, 59.9, GAME),

@@ -19,6 +19,7 @@ from matplotlib.colors import to_hex, to_rgb
 # A rule is a prefix, or "*text" for labels containing text.
 FAMILIES: tuple[tuple[str, str], ...] = (
     ("*calibrated", "#e377c2"),  # calibrated confidences (pink)
+    ("*QThresh", "#8c6d31"),  # Algorithm 1 with the thesis's conf(Q) (ochre)
     ("checked", "#bcbd22"),  # the model checked by Q (olive)
     ("chase", "#8c564b"),  # the Game's CHASE classifier (brown)
     ("SMDP-Q", "#1f77b4"),  # the baseline (blue)
@@ -35,10 +36,20 @@ FAMILIES: tuple[tuple[str, str], ...] = (
 OTHER = "#7f7f7f"
 # The instruction framework at each domain's default setting: one learner, drawn alike
 # (the family's first colour and a solid line) in every domain's figures.
-ALIASES = {"IF (Pi+Phi+Q)": "IF", "Pi+Phi+Q": "IF", "IF z=0.1": "IF"}
+ALIASES = {
+    "IF (Pi+Phi+Q)": "IF",
+    "Pi+Phi+Q": "IF",
+    "IF z=0.1": "IF",
+    # The same learner (the default IF, zeta 0.1) under the names of other experiments.
+    "IF clean": "IF",
+    "IF scale-free clean z=0.1": "IF",
+    "IF scale-free noisy z=0.1": "IF noisy z=0.1",
+}
 # Shades (mixed towards black < 0, white > 0) and line styles of a family's members.
 SHADES = (0.0, -0.35, 0.4, -0.6)
 STYLES = ("-", "--", "-.", ":")
+# Two more dash patterns for a family's members 16-23 (the first 16 keep their looks).
+EXTRA_STYLES = ((0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
 # Who chose an option (Fig 4.5 and the Transporter's sources), in every figure.
 SOURCE_COLORS = {
     "instruction": "#d62728",
@@ -96,9 +107,17 @@ def style(label: str) -> dict[str, object]:
     mixed = tuple(c + abs(shade) * (target - c) for c in rgb)
     return {
         "color": to_hex(mixed),
-        "ls": STYLES[(k // len(SHADES) + k) % len(STYLES)],
+        "ls": _line_style(k),
         "zorder": CURVE_ZORDER,
     }
+
+
+def _line_style(k: int) -> object:
+    """Return member ``k``'s line style: with its shade, distinct for k < 24 in a family."""
+    n = len(SHADES) * len(STYLES)
+    if k < n:
+        return STYLES[(k // len(SHADES) + k) % len(STYLES)]
+    return EXTRA_STYLES[((k - n) // len(SHADES)) % len(EXTRA_STYLES)]
 
 
 def color(label: str) -> str:
