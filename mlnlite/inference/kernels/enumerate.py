@@ -95,3 +95,95 @@ def enumerate_worlds(
     if n_valid == 0:
         return -np.inf, sums, best_lw, best_state, 0
     return m + np.log(z), sums / z, best_lw, best_state, n_valid
+
+
+@njit(cache=True)
+def enumerate_components(
+    clause_ptr: np.ndarray,
+    clause_lits: np.ndarray,
+    weights: np.ndarray,
+    hard: np.ndarray,
+    block_ptr: np.ndarray,
+    block_atoms: np.ndarray,
+    atom_block: np.ndarray,
+    atom_order: np.ndarray,
+    atom_bounds: np.ndarray,
+    clause_order: np.ndarray,
+    clause_bounds: np.ndarray,
+    block_order: np.ndarray,
+    block_bounds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Enumerate every connected component of one network in one call.
+
+    Component ``c`` owns the atoms ``atom_order[atom_bounds[c]:atom_bounds[c+1]]``
+    (ascending), the clauses and blocks given the same way (ascending ids).
+    Each is renumbered exactly as :func:`mlnlite.grounding.components.subnetwork`
+    renumbers it and passed to :func:`enumerate_worlds`, so the results are
+    those of one call per component, without building a sub-network object
+    per component (a network of many small components, e.g. one per state of
+    a batch, spent most of its time there). Returns ``(marginal per atom,
+    log Z per component, valid worlds per component)``.
+    """
+    n_atoms = len(atom_block)
+    k = len(atom_bounds) - 1
+    probs = np.full(n_atoms, 0.5)
+    log_z = np.zeros(k)
+    n_valid = np.zeros(k, dtype=np.int64)
+    remap = np.full(n_atoms, -1, dtype=np.int64)
+    for c in range(k):
+        a0, a1 = atom_bounds[c], atom_bounds[c + 1]
+        na = a1 - a0
+        n_free = 0
+        for i in range(a0, a1):
+            remap[atom_order[i]] = i - a0
+            if atom_block[atom_order[i]] < 0:
+                n_free += 1
+        free = np.empty(n_free, dtype=np.int64)
+        j = 0
+        for i in range(a0, a1):
+            if atom_block[atom_order[i]] < 0:
+                free[j] = i - a0
+                j += 1
+        c0, c1 = clause_bounds[c], clause_bounds[c + 1]
+        n_lits = 0
+        for i in range(c0, c1):
+            cl = clause_order[i]
+            n_lits += clause_ptr[cl + 1] - clause_ptr[cl]
+        ptr = np.empty(c1 - c0 + 1, dtype=np.int64)
+        lits = np.empty(n_lits, dtype=np.int32)
+        w = np.empty(c1 - c0)
+        h = np.empty(c1 - c0, dtype=np.bool_)
+        ptr[0] = 0
+        m = 0
+        for i in range(c0, c1):
+            cl = clause_order[i]
+            for q in range(clause_ptr[cl], clause_ptr[cl + 1]):
+                lit = clause_lits[q]
+                local = remap[abs(lit) - 1] + 1
+                lits[m] = local if lit > 0 else -local
+                m += 1
+            ptr[i - c0 + 1] = m
+            w[i - c0] = weights[cl]
+            h[i - c0] = hard[cl]
+        b0, b1 = block_bounds[c], block_bounds[c + 1]
+        n_batoms = 0
+        for i in range(b0, b1):
+            b = block_order[i]
+            n_batoms += block_ptr[b + 1] - block_ptr[b]
+        bptr = np.empty(b1 - b0 + 1, dtype=np.int64)
+        batoms = np.empty(n_batoms, dtype=np.int64)
+        bptr[0] = 0
+        m = 0
+        for i in range(b0, b1):
+            b = block_order[i]
+            for q in range(block_ptr[b], block_ptr[b + 1]):
+                batoms[m] = remap[block_atoms[q]]
+                m += 1
+            bptr[i - b0 + 1] = m
+        lz, p, _, _, nv = enumerate_worlds(na, ptr, lits, w, h, free, bptr, batoms)
+        for i in range(a0, a1):
+            probs[atom_order[i]] = p[i - a0]
+            remap[atom_order[i]] = -1
+        log_z[c] = lz
+        n_valid[c] = nv
+    return probs, log_z, n_valid

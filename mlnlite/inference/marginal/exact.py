@@ -11,9 +11,9 @@ import time
 import numpy as np
 
 from mlnlite.errors import MLNError
-from mlnlite.grounding.components import Component, components
+from mlnlite.grounding.components import Component, component_labels, components
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.inference.kernels.enumerate import enumerate_worlds
+from mlnlite.inference.kernels.enumerate import enumerate_components, enumerate_worlds
 from mlnlite.inference.results import Marginals
 from mlnlite.inference.sat import hard_model
 
@@ -53,6 +53,51 @@ def _run(comp: Component, max_worlds: int) -> tuple[float, np.ndarray, np.ndarra
     return float(log_z), probs, best
 
 
+def _all_components(network: GroundNetwork, max_worlds: int):
+    """Return ``(marginals, log Z, components)`` from one compiled call, or None.
+
+    None when a component has too many worlds or none valid: the caller then
+    goes component by component and raises the located error.
+    """
+    k, labels = component_labels(network)
+    if k == 0:
+        return np.full(0, 0.5), 0.0, 0
+    ab = network.atom_block()
+    lab = labels.astype(np.int64)
+    n_free = np.bincount(lab[ab < 0], minlength=k).astype(float)
+    bsize = np.diff(network.block_ptr).astype(float)
+    block_label = lab[network.block_atoms[network.block_ptr[:-1]]] if network.n_blocks else lab[:0]
+    log2 = n_free + np.bincount(block_label, np.log2(np.maximum(bsize, 1)), minlength=k)
+    if log2.max() > np.log2(max_worlds):
+        return None
+    first_atom = np.abs(network.clause_lits[network.clause_ptr[:-1]]) - 1
+    clause_label = lab[first_atom] if network.n_clauses else lab[:0]
+
+    def order(labs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        o = np.argsort(labs, kind="stable").astype(np.int64)
+        return o, np.searchsorted(labs[o], np.arange(k + 1)).astype(np.int64)
+
+    ao, abound = order(lab)
+    co, cbound = order(clause_label)
+    bo, bbound = order(block_label)
+    probs, log_z, n_valid = enumerate_components(
+        np.ascontiguousarray(network.clause_ptr, dtype=np.int64),
+        np.ascontiguousarray(network.clause_lits, dtype=np.int32),
+        np.ascontiguousarray(network.weights, dtype=np.float64),
+        np.ascontiguousarray(network.hard, dtype=np.bool_),
+        np.ascontiguousarray(network.block_ptr, dtype=np.int64),
+        np.ascontiguousarray(network.block_atoms, dtype=np.int64),
+        ab.astype(np.int64),
+        ao, abound, co, cbound, bo, bbound,
+    )  # fmt: skip
+    if (n_valid == 0).any():
+        return None
+    # Summed in the order of each component's smallest atom, as the per-component loop.
+    first = np.full(k, network.n_atoms, dtype=np.int64)
+    np.minimum.at(first, lab, np.arange(network.n_atoms))
+    return probs, float(sum(log_z[np.argsort(first, kind="stable")].tolist())), k
+
+
 def exact_marginals(network: GroundNetwork, max_worlds: int = DEFAULT_MAX_WORLDS) -> Marginals:
     """Return exact marginals (and ``log_z`` in the stats) by enumeration per component.
 
@@ -64,16 +109,21 @@ def exact_marginals(network: GroundNetwork, max_worlds: int = DEFAULT_MAX_WORLDS
         No world satisfies the hard clauses and blocks.
     """
     t0 = time.perf_counter()
-    probs = np.full(network.n_atoms, 0.5)
-    log_z = 0.0
-    comps = components(network)
-    for comp in comps:
-        lz, p, _ = _run(comp, max_worlds)
-        probs[comp.atoms] = p
-        log_z += lz
+    batched = _all_components(network, max_worlds)
+    if batched is not None:
+        probs, log_z, n_comps = batched
+    else:  # a component too large or without a valid world: the located error
+        probs = np.full(network.n_atoms, 0.5)
+        log_z = 0.0
+        comps = components(network)
+        for comp in comps:
+            lz, p, _ = _run(comp, max_worlds)
+            probs[comp.atoms] = p
+            log_z += lz
+        n_comps = len(comps)
     stats: dict[str, object] = {
         "sampler": "exact",
-        "components": len(comps),
+        "components": n_comps,
         "log_z": log_z,
         "seconds": time.perf_counter() - t0,
     }
