@@ -34,6 +34,7 @@ already in a basket").
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -398,8 +399,14 @@ def reachable_states(colors: tuple[int, ...]) -> list[np.ndarray]:
 
     Starts have empty hands, no object in a basket and the robot at any entity;
     the colours never change within an episode, so this is the whole state
-    space an episode with this colouring can visit (93 states).
+    space an episode with this colouring can visit (93 states). Searched once
+    per colouring and process (the caller gets its own copies).
     """
+    return [s.copy() for s in _reachable(tuple(int(c) for c in colors))]
+
+
+@functools.lru_cache(maxsize=4096)
+def _reachable(colors: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     params = SorterEnv().kernels.params  # reachability does not depend on the rewards
     rng = np.random.default_rng(0)  # the task is deterministic: the kernel never draws
     seen: dict[tuple[int, ...], np.ndarray] = {}
@@ -415,7 +422,7 @@ def reachable_states(colors: tuple[int, ...]) -> list[np.ndarray]:
             _r, _tau, done = step_kernel(t, a, params, rng)
             if not done and tuple(int(v) for v in t) not in seen:
                 stack.append(t)
-    return [seen[k] for k in sorted(seen)]
+    return tuple(seen[k] for k in sorted(seen))
 
 
 def atoms_to_db(atoms: list[tuple[str, tuple[str, ...], bool]]) -> list[str]:

@@ -76,15 +76,40 @@ class SorterInstructor:
         opts: list[int] = []
         ents: list[int] = []
         for p in patterns:
-            for s in reachable_states(tuple(int(c) for c in p)):
-                k = int(relational_key(s))
+            for k, a, x in self._pattern_rule(tuple(int(c) for c in p)):
                 if k in index:
                     continue
                 index[k] = len(opts)
-                a = self.option(s)
                 opts.append(a)
-                ents.append(gesture_for_option(s, a))
+                ents.append(x)
         return index, np.array(opts, dtype=np.int64), np.array(ents, dtype=np.int64)
+
+    def _pattern_rule(self, pattern: tuple[int, ...]) -> list[tuple[int, int, int]]:
+        """Return ``(relational key, option, entity)`` per reachable state of one colouring.
+
+        Kept per process (``_RULES``): the rule is a function of the instructor's
+        kind and the env's rewards and discount, and tabulating it costs one
+        exact solve per state (experiment 2: 4,836 states, about 10 s), which
+        every run of a worker would otherwise repeat.
+        """
+        env = self.env
+        key = (type(self).__qualname__, env.kernels.params.tobytes(), float(env.gamma), pattern)
+        # Only rules known to be functions of the key: a subclass may keep parameters.
+        rule = _RULES.get(key) if type(self) in _CACHED_RULES else None
+        if rule is None:
+            rule = []
+            for s in reachable_states(pattern):
+                a = self.option(s)
+                rule.append((int(relational_key(s)), int(a), int(gesture_for_option(s, a))))
+            if len(_RULES) > 4096:
+                _RULES.clear()
+            if type(self) in _CACHED_RULES:
+                _RULES[key] = rule
+        return rule
+
+
+# The noise-free rules per (instructor kind, env, colouring): see _pattern_rule.
+_RULES: dict[tuple[Any, ...], list[tuple[int, int, int]]] = {}
 
 
 class OptimalInstructor(SorterInstructor):
@@ -106,6 +131,7 @@ class ObliviousInstructor(SorterInstructor):
 
 
 INSTRUCTORS = {"optimal": OptimalInstructor, "oblivious": ObliviousInstructor}
+_CACHED_RULES = (OptimalInstructor, ObliviousInstructor)
 
 
 # ------------------------------------------- the core protocol, with a schedule
