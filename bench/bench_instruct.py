@@ -131,14 +131,20 @@ def _sorter_rates() -> dict[str, float]:
     from mlnlite.instruct.sorter import SorterIFLearner
 
     out = {}
-    for name, kw, starts, models in (
-        ("experiment 2, IF", {"random_start": True}, None, ("pi", "phi")),
-        ("experiment 1, IF", {}, color_change_schedule(1000, 200), ("pi", "phi")),
-        ("experiment 1, SMDP-Q", {}, color_change_schedule(1000, 200), ()),
+    # Learned structure is the default (session 6); "templates" the hand-written clauses.
+    for name, kw, starts, models, structure in (
+        ("experiment 2, IF", {"random_start": True}, None, ("pi", "phi"), "learned"),
+        ("experiment 2, IF, templates", {"random_start": True}, None, ("pi", "phi"), "templates"),
+        ("experiment 1, IF", {}, color_change_schedule(1000, 200), ("pi", "phi"), "learned"),
+        ("experiment 1, SMDP-Q", {}, color_change_schedule(1000, 200), (), "learned"),
     ):
-        SorterIFLearner(seed=99, models=models).fit(SorterEnv(**kw), 20, starts=starts)
+        SorterIFLearner(seed=99, models=models, structure=structure).fit(
+            SorterEnv(**kw), 20, starts=starts
+        )
         t0 = time.perf_counter()
-        run = SorterIFLearner(seed=1, models=models).fit(SorterEnv(**kw), 1000, starts=starts)
+        run = SorterIFLearner(seed=1, models=models, structure=structure).fit(
+            SorterEnv(**kw), 1000, starts=starts
+        )
         out[name] = run.history_["steps"].sum() / (time.perf_counter() - t0)
     return out
 

@@ -306,7 +306,7 @@ def run(
     train_episodes: int = 1,
     confidence: str = "egreedy",
     ties: str = "models",
-    structure: str = "templates",
+    structure: str = "learned",
     person: Callable[[np.ndarray], int | None] | None = None,
     frame_every: float | None = None,
 ) -> dict[str, Any]:

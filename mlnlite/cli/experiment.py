@@ -54,6 +54,11 @@ def register(subparsers: Any) -> None:
     r.add_argument("--no-plot", action="store_true", help="do not write the figures")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
+        "--models", choices=("learned", "templates"), default=None,
+        help="Sorter: where every learner's MLN clauses come from, structure learning on the "
+        "instructions or the hand-written templates [the definition's: learned]",
+    )  # fmt: skip
+    r.add_argument(
         "--train",
         type=positive_int,
         default=None,
@@ -92,7 +97,15 @@ def _run(args: argparse.Namespace) -> int:
     from mlnlite.instruct.experiments import plot, report, run_experiment
 
     exp = get_experiment(args.name).with_overrides(n_runs=args.runs, n_episodes=args.episodes)
-    out = Path(args.out) if args.out else Path("out") / exp.name
+    name = exp.name
+    if args.models is not None:
+        if not is_sorter_if(exp):
+            print(f"error: --models is for the Sorter's MLN experiments; {exp.name!r} has no "
+                  "MLN models", file=sys.stderr)  # fmt: skip
+            return 1
+        exp = exp.with_models(args.models)
+        name = f"{exp.name}-{args.models}"
+    out = Path(args.out) if args.out else Path("out") / name
     t0 = time.perf_counter()
     run_experiment(
         exp,

@@ -82,9 +82,9 @@ def register(subparsers: Any) -> None:
         "Phi) or the Q-learner (then pi; the compiled Sorter learner's rule) [models]",
     )
     r.add_argument(
-        "--structure", choices=("templates", "learned"), default="templates",
+        "--structure", choices=("templates", "learned"), default="learned",
         help="Algorithm 2's MLN clauses: the hand-written templates, or found by structure "
-        "learning from the gestures read (thesis 4.2.2) [templates]",
+        "learning from the gestures read (thesis 4.2.2) [learned]",
     )
     r.add_argument("--fixed-start", action="store_true",
                    help="every episode starts with O1..B3 coloured red, yellow, green, yellow, "

@@ -84,7 +84,8 @@ PINNED = {
 def test_the_one_algorithm_2_reproduces_the_former_compiled_learner(name):
     lk, ek, n, cc = CASES[name]
     starts = color_change_schedule(n, 20) if cc else None
-    learner = SorterIFLearner(**lk).fit(SorterEnv(**ek), n, starts=starts)
+    # Pinned with the hand-written templates (the default before learned structure).
+    learner = SorterIFLearner(structure="templates", **lk).fit(SorterEnv(**ek), n, starts=starts)
     h = learner.history_
     rle, rest = PINNED[name]
     steps = []

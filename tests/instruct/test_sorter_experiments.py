@@ -81,7 +81,9 @@ def test_interactive_session_learns_from_what_the_person_points_at():
 
 
 def test_a_directory_of_the_earlier_layout_resumes(tmp_path):
-    exp = get_experiment("sorter-main").with_overrides(n_runs=2, n_episodes=12)
+    # The earlier layout was written by template-model experiments.
+    exp = get_experiment("sorter-main").with_models("templates")
+    exp = exp.with_overrides(n_runs=2, n_episodes=12)
     out = run_experiment(exp, tmp_path / "old", workers=1, progress=False)
     want = dict(np.load(out / "curves.npz"))
     for i in range(2):  # what an earlier version wrote: one file per run, every learner

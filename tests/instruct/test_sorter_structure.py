@@ -85,11 +85,28 @@ def test_a_zero_arity_model_learns_a_rule_about_an_entity():
     assert any(re.search(r"\(a\d\)", c) for c in found), found
 
 
-def test_templates_stay_the_default_and_bad_structure_is_refused():
+def test_learned_drop_model_holds_the_colour_check(learned):
+    # Drop(x) is read from the gesture: the basket pointed at while carrying is where
+    # the object goes. The model must tie a drop to the carried object's colour,
+    # a rule the zero-arity Drop could not learn from optimal instructions.
+    soft = [c for c in learned.learned_clauses() if c.model == "Drop" and not c.hard]
+    assert any("colorequal" in c.clause and "Carrying" in c.clause for c in soft), soft
+    # Oracle: the domain. Carrying O1 at a basket of O1's colour, a drop is more
+    # probable than at a basket of another colour.
+    env = SorterEnv(random_start=False)
+    cols = env.start_colors  # (0, 1, 2, 1, 2, 0): O1 matches B3, not B1 or B2
+    right = np.array([5, 1, 0, 0, 0, *cols])
+    wrong = np.array([3, 1, 0, 0, 0, *cols])
+    pi, _ = learned.query([right, wrong])
+    assert pi[0, 1] > 0.5 > pi[1, 1], np.round(pi[:, 1], 3)
+
+
+def test_learned_is_the_default_and_bad_structure_is_refused():
     data = optimal_instructions(1)
     a = SorterMLN().fit(*data)
-    b = SorterMLN(structure="templates").fit(*data)
+    b = SorterMLN(structure="learned").fit(*data)
     assert a.fingerprint_ == b.fingerprint_
+    assert a.learned_clauses() == b.learned_clauses()
     with pytest.raises(MLNValueError, match="structure"):
         SorterMLN(structure="alchemy")
     from mlnlite.instruct.sorter.learner import SorterIFLearner
@@ -100,8 +117,13 @@ def test_templates_stay_the_default_and_bad_structure_is_refused():
 
 def test_learnstruct_experiment_short_and_its_clause_report(tmp_path):
     exp = get_experiment("sorter-if-learnstruct").with_overrides(n_runs=2, n_episodes=40)
-    # The existing experiments' saved form (and so their fingerprints) has no structure field.
-    assert all("structure" not in s for s in get_experiment("sorter-main").to_dict()["learners"])
+    # Template learners are saved without a structure field (their fingerprints from before
+    # the option); learned ones, the default, with it.
+    assert all(s["structure"] == "learned"
+               for s in get_experiment("sorter-main").to_dict()["learners"])  # fmt: skip
+    tmpl = get_experiment("sorter-main").with_models("templates")
+    assert all("structure" not in s for s in tmpl.to_dict()["learners"])
+    assert IFExperiment.from_dict(tmpl.to_dict()) == tmpl
     again = IFExperiment.from_dict(json.loads(json.dumps(exp.to_dict())))
     assert again == exp and again.fingerprint() == exp.fingerprint()
     out = run_experiment(exp, tmp_path / "ls", workers=1, progress=False)

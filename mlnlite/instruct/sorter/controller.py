@@ -152,7 +152,7 @@ class Algorithm2(KernelController):
         temperature: float = 5.0,
         scale: float = 10.0,
         prior_stddev: float = 100.0,
-        structure: str = "templates",
+        structure: str = "learned",
         ties: str = "q",
         ask_threshold: float | None = None,
         ask_budget: int = 0,

@@ -75,7 +75,7 @@ class IFLearnerSpec:
     noise: float = 0.0
     ask_threshold: float | None = None
     ask_budget: int = 0
-    structure: str = "templates"
+    structure: str = "learned"
 
 
 @dataclass(frozen=True)
@@ -131,6 +131,20 @@ class IFExperiment:
         """The domain: always the Sorter (as :attr:`Experiment.domain`)."""
         return "sorter"
 
+    def with_models(self, structure: str) -> IFExperiment:
+        """Return a copy whose learners take their MLN clauses from ``structure``.
+
+        ``"templates"``: the hand-written clause templates (weights learned), the
+        comparison of ``mlnlite experiment run NAME --models templates``;
+        ``"learned"``: structure learning on the instructions (the default).
+        """
+        from mlnlite.errors import check_param
+        from mlnlite.instruct.sorter.mln_models import STRUCTURES
+
+        ok = structure in STRUCTURES
+        check_param("models", f"Experiment {self.name!r}", structure, ok, f"one of {STRUCTURES}")
+        return replace(self, learners=tuple(replace(s, structure=structure) for s in self.learners))
+
     def with_overrides(self, n_runs: int | None = None, n_episodes: int | None = None):
         """Return a copy with another number of runs and/or episodes."""
         return replace(
@@ -144,8 +158,9 @@ class IFExperiment:
         d = asdict(self)
         d["learners"] = [asdict(s) for s in self.learners]
         for s in d["learners"]:
-            # Written only when not the default, so the experiments that came before
-            # the option keep their fingerprints (and their saved runs resume).
+            # Templates are written only as they were before the option existed (no
+            # key), so template experiments keep their fingerprints and saved runs
+            # resume; learned structure, the default since session 6, is written.
             if s["structure"] == "templates":
                 del s["structure"]
         return d
@@ -158,6 +173,7 @@ class IFExperiment:
         for s in d.pop("learners"):
             s = dict(s)
             s["models"] = tuple(s["models"])
+            s.setdefault("structure", "templates")  # see to_dict
             learners.append(IFLearnerSpec(**s))
         kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("env_kwargs").items()}
         return cls(learners=tuple(learners), env_kwargs=kw, **d)
@@ -205,6 +221,8 @@ def _opt(env_kwargs: dict[str, Any]) -> dict[str, Any]:
 THESIS = "egreedy"
 _IF = IFLearnerSpec("IF (Pi+Phi+Q)")
 _SMDPQ = IFLearnerSpec("SMDP-Q", models=())
+# The comparison row: the hand-written clause templates, weights learned.
+_IF_TEMPLATES = IFLearnerSpec("IF, templates", structure="templates")
 
 EXPERIMENTS: dict[str, IFExperiment] = {
     e.name: e
@@ -219,7 +237,12 @@ EXPERIMENTS: dict[str, IFExperiment] = {
         IFExperiment(
             name="sorter-if-exp1",
             setting="exp1",
-            learners=(_IF, _SMDPQ, IFLearnerSpec("IF, calibrated", confidence="calibrated")),
+            learners=(
+                _IF,
+                _SMDPQ,
+                IFLearnerSpec("IF, calibrated", confidence="calibrated"),
+                _IF_TEMPLATES,
+            ),
             title="Sorter experiment 1: a colour replaced every 200 episodes (thesis Fig 4.3)",
             description="Fig 4.3: IF (MLN models) vs SMDP-Q, new colour every 200 episodes.",
         ),
@@ -233,6 +256,7 @@ EXPERIMENTS: dict[str, IFExperiment] = {
                 _SMDPQ,
                 IFLearnerSpec("Pi+Phi+Q, softmax", confidence="softmax"),
                 IFLearnerSpec("Pi+Phi+Q, calibrated", confidence="calibrated"),
+                IFLearnerSpec("Pi+Phi+Q, templates", structure="templates"),
             ),
             smooth=25,
             title="Sorter experiment 2: random starts (thesis Figs 4.4, 4.5)",
@@ -241,9 +265,9 @@ EXPERIMENTS: dict[str, IFExperiment] = {
         IFExperiment(
             name="sorter-if-learnstruct",
             setting="exp1",
-            learners=(_IF, IFLearnerSpec("IF, learned structure", structure="learned"), _SMDPQ),
+            learners=(_IF_TEMPLATES, IFLearnerSpec("IF, learned structure"), _SMDPQ),
             title="Sorter experiment 1: MLN structure learned from the instructions (thesis 4.2.2)",
-            description="Fig 4.3 with every MLN's clauses found by learnstruct, not templates.",
+            description="Fig 4.3: clauses found by learnstruct (the default) beside templates.",
         ),
         IFExperiment(
             name="sorter-if-robust",
@@ -549,10 +573,84 @@ def block_table(out: str | Path) -> str:
 
 
 def clause_table(out: str | Path) -> str:
-    """Return the learned Goto(basket) clauses beside thesis table 4.2."""
-    path = Path(out) / "clauses.tsv"
-    if not path.exists():
-        return "(no learned clauses: no learner with MLN models)"
+    """Return the Goto(basket) model beside thesis table 4.2 (learned models first).
+
+    With learned structure (the default) every row of table 4.2 is accounted
+    for: the background clause is hard in every model, the clauses over
+    evidence atoms only are not searched (they cancel in ``P(Goto | state)``),
+    and the colour-match clause and ``Goto(a1)`` are looked up among the
+    clauses found; the Drop model's colour check is shown after it.
+    """
+    out = Path(out)
+    exp, _cfg = _load(out)
+    lines: list[str] = []
+    learned = [
+        (j, spec) for j, spec in enumerate(exp.learners)
+        if spec.structure == "learned" and spec.models and (out / f"clauses-L{j}.tsv").exists()
+    ]  # fmt: skip
+    if learned:
+        j, spec = learned[0]
+        lines += _learned_table(out / f"clauses-L{j}.tsv", spec.label)
+    path = out / "clauses.tsv"
+    if path.exists():
+        if lines:
+            lines.append("")
+        lines += _template_table(path)
+    return "\n".join(lines) if lines else "(no learned clauses: no learner with MLN models)"
+
+
+def _learned_rows(path: Path) -> list[tuple[str, str, str, float, float, bool]]:
+    rows = []
+    for row in path.read_text().splitlines()[1:]:
+        k, c, runs, m, sd, h = row.split("\t")
+        rows.append((k, c, runs, float(m), float(sd), h == "True"))
+    return rows
+
+
+def _learned_table(path: Path, label: str) -> list[str]:
+    rows = _learned_rows(path)
+    goto = [r for r in rows if r[0] == "Goto(basket)"]
+
+    def wt(r: tuple[str, str, str, float, float, bool]) -> str:
+        return "hard" if r[5] else f"{r[3]:9.3f} +- {r[4]:6.3f} ({r[2]} runs)"
+
+    def colour_match(c: str) -> bool:
+        return "colorequal" in c and "Carrying" in c and "Goto" in c
+
+    lines = [
+        f"Goto(basket) model of {label!r}, clauses found by structure learning on the "
+        "instructions, beside thesis table 4.2:",
+        f"{'thesis weight':>14s}  {'thesis clause':48s} ours",
+    ]
+    evidence_only = "not searched: a clause over evidence atoms only cancels in P(Goto | state)"
+    used: set[str] = set()
+    for text, w, _ourname in THESIS_TABLE_4_2:
+        if text.startswith("!isBasket"):
+            mine = "hard background knowledge in every model (thesis 4.2.2)"
+        elif text == "Goto(a1)":
+            hits = [r for r in goto if r[1] == "Goto(a1)"]
+            mine = f"Goto(a1) {wt(hits[0])}" if hits else "not found"
+            used.update(r[1] for r in hits)
+        elif "colorequal" in text and "Goto" in text:
+            hits = [r for r in goto if colour_match(r[1])]
+            mine = "; ".join(f"{r[1]} {wt(r)}" for r in hits) if hits else "NOT FOUND"
+            used.update(r[1] for r in hits)
+        else:
+            mine = evidence_only
+        lines.append(f"{w:14.4f}  {text:48s} {mine}")
+    lines.append("our other Goto(basket) clauses:")
+    for r in goto:
+        if r[1] not in used and not r[1].startswith("!isBasket"):
+            lines.append(f"{'':14s}  {r[1]:48s} {wt(r)}")
+    lines.append("the Drop model (Drop(x): the carried object goes into x; asked at the robot):")
+    for r in rows:
+        if r[0] == "Drop" and not r[5]:
+            lines.append(f"{'':14s}  {r[1]:48s} {wt(r)}")
+    lines.append("(weights: mean +- std over the runs that found the clause)")
+    return lines
+
+
+def _template_table(path: Path) -> list[str]:
     rows = [ln.split("\t") for ln in path.read_text().splitlines()[1:]]
     ours = {c: (float(m), float(s), h == "True") for k, c, m, s, h in rows if k == "Goto(basket)"}
     lines = [
@@ -572,26 +670,5 @@ def clause_table(out: str | Path) -> str:
     for c, (m, s, h) in ours.items():
         if c not in shown:
             lines.append(f"{'':14s}  {c:48s} {('hard' if h else f'{m:9.3f} +- {s:6.3f}')}")
-    lines.append("(+- is the standard deviation over runs.")
-    if any(not h and s < 5e-4 for m, s, h in ours.values()):
-        lines.append(
-            " +- 0.000: every run fitted the same weight, because every run learned from the"
-        )
-        lines.append(
-            " same instructions (the same first start and a deterministic instructor).)"
-        )
-    else:
-        lines[-1] += ")"
-    exp, _cfg = _load(Path(out))
-    for j, spec in enumerate(exp.learners):
-        learned = Path(out) / f"clauses-L{j}.tsv"
-        if spec.structure != "learned" or not learned.exists():
-            continue
-        lines.append(f"Goto(basket) model of {spec.label!r}: clauses found by structure "
-                     "learning on the instructions (runs that found each, weight mean +- std):")
-        for row in learned.read_text().splitlines()[1:]:
-            k, c, runs, m, s, h = row.split("\t")
-            if k == "Goto(basket)":
-                wt = "hard" if h == "True" else f"{float(m):9.3f} +- {float(s):6.3f}"
-                lines.append(f"{runs:>14s}  {c:48s} {wt}")
-    return "\n".join(lines)
+    lines.append("(+- is the standard deviation over runs)")
+    return lines

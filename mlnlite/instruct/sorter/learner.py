@@ -143,7 +143,7 @@ class SorterIFLearner:
         ask_threshold: float | None = None,
         ask_budget: int = 0,
         prior_stddev: float = 100.0,
-        structure: str = "templates",
+        structure: str = "learned",
         refit_every: int = 10,
         ties: str = "q",
         seed: int | None = None,
@@ -364,7 +364,7 @@ class SorterIFLearner:
 _FIT_CACHE: dict[tuple[Any, ...], SorterMLN] = {}
 
 
-def cached_fit(states, opts, ents, prior_stddev, structure="templates") -> SorterMLN:
+def cached_fit(states, opts, ents, prior_stddev, structure="learned") -> SorterMLN:
     """Fit (or reuse, within a process) the MLNs for one set of instructions.
 
     Experiment 1's runs all see the same six instructed episodes (one start, a

@@ -134,7 +134,18 @@ _QUERY = {
     "Goto(object)": ("Goto", "Goto(st, ent)"),
     "Attend": ("Attend", "Attend(st, ent!)"),
 }
+# With learned structure the Drop model reads the gesture's entity (see ``_labels``):
+# ``Drop(x)``, "the carried object goes into x", queried at the entity the robot is at.
+_LEARNED_QUERY = {**_QUERY, "Drop": ("Drop", "Drop(st, ent)")}
 PI_MODELS = ("Pickup", "Drop", "Goto(basket)", "Goto(object)")
+# Query predicate of each model in the joint query MLN (SorterMLN._joint_text).
+_JOINT_NAME = {
+    "Pickup": "pickupModel",
+    "Drop": "dropModel",
+    "Goto(basket)": "gotoBasketModel",
+    "Goto(object)": "gotoObjectModel",
+    "Attend": "attendModel",
+}
 STRUCTURES = ("templates", "learned")
 
 _ATOM_RE = re.compile(r"\b([A-Za-z]\w*)\(")
@@ -153,13 +164,19 @@ def without_state_argument(clause: str) -> str:
     return re.sub(r"\((s|st), ", "(", text)
 
 
-def model_text(kind: str, templates: Sequence[str] | None = None) -> str:
+def _queries(structure: str) -> dict[str, tuple[str, str]]:
+    return _LEARNED_QUERY if structure == "learned" else _QUERY
+
+
+def model_text(
+    kind: str, templates: Sequence[str] | None = None, structure: str = "templates"
+) -> str:
     """Return the ``.mln`` text of one model (declarations, background, templates)."""
     if kind not in _QUERY:
         raise MLNValueError(f"Unknown Sorter MLN {kind!r}; the models are {', '.join(_QUERY)}.")
     body = list(BACKGROUND) + list(TEMPLATES[kind] if templates is None else templates)
     lines = [f"// Sorter {kind} model: predicates of thesis table 4.1 with a state argument"]
-    lines.append(_STATE_DECLARATIONS + _QUERY[kind][1])
+    lines.append(_STATE_DECLARATIONS + _queries(structure)[kind][1])
     lines.extend(with_state_argument(f) for f in body)
     return "\n".join(lines) + "\n"
 
@@ -170,16 +187,31 @@ def state_database_lines(obs: np.ndarray, name: str) -> list[tuple[str, tuple[st
 
 
 def _labels(
-    kind: str, option: int, entity: int, carrying: bool = False
+    kind: str, option: int, entity: int, carrying: bool = False, structure: str = "templates"
 ) -> list[tuple[str, tuple[str, ...], bool]]:
     """Return the query atoms of one instruction for one model (all of them, true or false).
 
     A ``Pickup`` instruction while carrying (a noisy instructor gives them)
     contradicts the hard background ``isCarrying => !Pickup``; the learner knows
     better, so it is recorded as ``!Pickup`` (the other models see their atoms false).
+
+    With ``structure="learned"`` the Drop model reads the gesture's entity:
+    ``Drop(x)`` is true when the robot carries an object and the instructor
+    points at basket ``x`` -- to send the robot there (``Goto(x)``) or to drop
+    where it stands at ``x`` (``Drop``): both gestures say "the carried object
+    goes into x". Every other entity, and every state without a load, is a
+    ``!Drop(x)`` example. This is where the examples of a colour check come
+    from: the optimal instructor never takes the robot to a basket of another
+    colour, so a zero-arity ``Drop`` sees no state where a drop would be wrong,
+    and the shortest rule that fits its examples (carrying, away from where the
+    object was: drop) needs no colour; the baskets not pointed at, while the
+    robot carries, are such states.
     """
     if kind == "Pickup":
         return [("Pickup", (), option == 0 and not carrying)]
+    if kind == "Drop" and structure == "learned":
+        goal = carrying and entity >= 3 and option in (1, 5, 6, 7)
+        return [("Drop", (e,), goal and i == entity) for i, e in enumerate(ENTITIES)]
     if kind == "Drop":
         return [("Drop", (), option == 1)]
     if kind == "Attend":
@@ -200,7 +232,7 @@ def structure_model_text(kind: str) -> str:
     if kind not in _QUERY:
         raise MLNValueError(f"Unknown Sorter MLN {kind!r}; the models are {', '.join(_QUERY)}.")
     decl = without_state_argument(_STATE_DECLARATIONS.replace("(st)", "()"))
-    query = without_state_argument(_QUERY[kind][1].replace("(st)", "()"))
+    query = without_state_argument(_LEARNED_QUERY[kind][1].replace("(st)", "()"))
     background = [b for b in (*BACKGROUND, *TEMPLATES[kind]) if b.endswith(".")]
     return "\n".join([decl.rstrip(), query, *dict.fromkeys(background)]) + "\n"
 
@@ -216,7 +248,7 @@ def structure_databases(
     for s, o, e in zip(states, options, entities, strict=True):
         obs = np.asarray(s)
         atoms = list(sorter_atoms(obs))
-        atoms.extend(_labels(kind, int(o), int(e), bool(obs[1] > 0)))
+        atoms.extend(_labels(kind, int(o), int(e), bool(obs[1] > 0), "learned"))
         out.append(atoms)
     return out
 
@@ -284,7 +316,7 @@ class SorterMLN:
         separate the data, so only the prior keeps the weights finite.
     templates : dict, optional
         Clause templates per model (``TEMPLATES`` by default).
-    structure : {"templates", "learned"}, default "templates"
+    structure : {"templates", "learned"}, default "learned"
         Where each model's clauses come from: the templates, or structure
         learning on the instructions (see the module docstring).
     structure_options : dict, optional
@@ -304,7 +336,7 @@ class SorterMLN:
         *,
         prior_stddev: float = 100.0,
         templates: dict[str, Sequence[str]] | None = None,
-        structure: str = "templates",
+        structure: str = "learned",
         structure_options: dict | None = None,
     ) -> None:
         if structure not in STRUCTURES:
@@ -316,7 +348,11 @@ class SorterMLN:
         self.structure = structure
         self.structure_options = dict(structure_options or {})
         self.templates = dict(TEMPLATES if templates is None else templates)
-        self._models = {k: _Model(k, model_text(k, self.templates[k])) for k in _QUERY}
+        self._query = _queries(structure)
+        self._models = {
+            k: _Model(k, model_text(k, self.templates[k], structure)) for k in _QUERY
+        }
+        self._joint: str | None = None
         self._table_index: dict[int, int] = {}
         self._pi_rows: list[np.ndarray] = []
         self._phi_rows: list[np.ndarray] = []
@@ -347,18 +383,19 @@ class SorterMLN:
                 # The model's own hard templates stay (Pickup's background); the rest is learned.
                 hard = [t for t in self.templates[kind] if t.endswith(".")]
                 found = learn_templates(kind, states, options, entities, **self.structure_options)
-                m.text = model_text(kind, hard + found)
+                m.text = model_text(kind, hard + found, "learned")
         for kind, m in self._models.items():
             db = Database(source="<instructions>")
             for k, (s, o, e) in enumerate(zip(states, options, entities, strict=True)):
                 name = f"S{k}"
                 for p, a, v in state_database_lines(np.asarray(s), name):
                     db.set(p, a, 1.0 if v else 0.0)
-                for p, a, v in _labels(kind, int(o), int(e), bool(np.asarray(s)[1] > 0)):
+                carrying = bool(np.asarray(s)[1] > 0)
+                for p, a, v in _labels(kind, int(o), int(e), carrying, self.structure):
                     db.set(p, (name, *a), 1.0 if v else 0.0)
             mln = parse_mln(m.text, filename=f"<Sorter {kind} model>")
             learner = GenerativeLearner(
-                query_predicates=[_QUERY[kind][0]],
+                query_predicates=[self._query[kind][0]],
                 add_unit_clauses=False,
                 equal_predicate_weight=False,
                 prior_stddev=self.prior_stddev,
@@ -372,6 +409,7 @@ class SorterMLN:
                 LearnedClause(kind, without_state_argument(c), float(w), bool(h))
                 for c, w, h in zip(learner.clauses_, learner.weights_, learner.hard_, strict=True)
             ]
+        self._joint = None
         self.n_instructions_ = len(states)
         digest = hashlib.sha256()
         for m in self._models.values():
@@ -406,7 +444,7 @@ class SorterMLN:
 
         self._check_fitted()
         n = len(states)
-        raw = {k: np.zeros((n, 6 if _QUERY[k][0] in ("Goto", "Attend") else 1)) for k in _QUERY}
+        raw = {k: np.zeros((n, 6 if "ent" in q[1] else 1)) for k, q in self._query.items()}
         if n == 0:
             return np.zeros((0, 8)), np.zeros((0, 6))
         # Inference reads evidence predicates closed-world, so the true atoms are the
@@ -416,37 +454,63 @@ class SorterMLN:
             for p, a, v in state_database_lines(np.asarray(s), f"S{k}"):
                 if v:
                     db.set(p, a, 1.0)
+        # One grounding and one inference for all five models: each model's query
+        # predicate is renamed apart (_joint_text), every clause mentions one of
+        # them, so the network splits into the same components as five groundings.
+        joint = parse_mln(self._joint_text(), filename="<learned Sorter models>")
+        names = {_JOINT_NAME[k]: k for k in self._models}
+        net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES)
+        probs = marginals(net, sampler="exact").probabilities
         ent_index = {e: i for i, e in enumerate(ENTITIES)}
-        for kind, m in self._models.items():
-            learned = parse_mln(m.learned_text, filename=f"<learned Sorter {kind} model>")
-            pred = _QUERY[kind][0]
-            # Closed world stated, not inferred: a predicate without a true atom in this
-            # batch (no state carrying anything) would otherwise be read open-world.
-            net = ground(learned, db, query=[pred], closed_world=_STATE_PREDICATES)
-            probs = marginals(net, sampler="exact").probabilities
-            out = raw[kind]
-            for atom in range(net.n_atoms):
-                args = net.atom_args[atom]
-                st = int(net.constant_names[args[0]][1:])
-                col = ent_index[net.constant_names[args[1]]] if out.shape[1] == 6 else 0
-                out[st, col] = probs[atom]
-            # Atoms that evidence fixed (unit propagation of the hard clauses) are
-            # not atoms of the network; they are in fixed_atoms.
-            fixed = net.fixed_query
-            if fixed is not None:
-                for j in range(len(fixed.value)):
-                    args = fixed.args[j]
-                    st = int(net.constant_names[args[0]][1:])
-                    col = ent_index[net.constant_names[args[1]]] if out.shape[1] == 6 else 0
-                    out[st, col] = float(fixed.value[j])
+        state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
+        col_of = {c: ent_index[c] for c in net.constant_names if c in ent_index}
+
+        def put(pred: int, args: np.ndarray, value: float) -> None:
+            out = raw[names[net.predicate_names[pred]]]
+            st = state_of[net.constant_names[args[0]]]
+            col = col_of[net.constant_names[args[1]]] if out.shape[1] == 6 else 0
+            out[st, col] = value
+
+        for atom in range(net.n_atoms):
+            put(int(net.atom_predicate[atom]), net.atom_args[atom], probs[atom])
+        # Atoms that evidence fixed (unit propagation of the hard clauses) are
+        # not atoms of the network; they are in fixed_query.
+        fixed = net.fixed_query
+        if fixed is not None:
+            for j in range(len(fixed.value)):
+                put(int(fixed.predicate[j]), fixed.args[j], float(fixed.value[j]))
         pi = np.zeros((n, 8))
         pi[:, 0] = raw["Pickup"][:, 0]
-        pi[:, 1] = raw["Drop"][:, 0]
+        if raw["Drop"].shape[1] == 6:
+            # Drop(x) at the entity the robot is at (see _labels).
+            here = np.array([int(np.asarray(s)[0]) for s in states], dtype=np.int64)
+            pi[:, 1] = raw["Drop"][np.arange(n), here]
+        else:
+            pi[:, 1] = raw["Drop"][:, 0]
         pi[:, 2:5] = raw["Goto(object)"][:, :3]
         pi[:, 5:8] = raw["Goto(basket)"][:, 3:]
         total = pi.sum(axis=1, keepdims=True)
         pi = np.where(total > 0, pi / np.where(total > 0, total, 1.0), 1.0 / 8)
         return pi, raw["Attend"]
+
+    def _joint_text(self) -> str:
+        """Return the five learned models as one ``.mln``, their query predicates renamed apart."""
+        if self._joint is None:
+            decls: dict[str, None] = {}
+            body: dict[str, None] = {}
+            for kind, m in self._models.items():
+                pred = re.compile(r"\b" + self._query[kind][0] + r"\(")
+                ren = _JOINT_NAME[kind] + "("
+                lines = (m.learned_text or "").splitlines()
+                for ln in lines:
+                    t = ln.strip()
+                    if not t or t.startswith("//"):
+                        continue
+                    t = pred.sub(ren, t)
+                    is_decl = re.fullmatch(r"[A-Za-z]\w*\([^()]*\)", t) is not None
+                    (decls if is_decl else body).setdefault(t, None)
+            self._joint = "\n".join([*decls, *body]) + "\n"
+        return self._joint
 
     def compile(self, patterns: Iterable[Sequence[int]]) -> None:
         """Answer every reachable state of the colour patterns in one batch and keep a table.
@@ -459,7 +523,7 @@ class SorterMLN:
 
         self._check_fitted()
         todo: list[np.ndarray] = []
-        keys: list[int] = []
+        keys: dict[int, None] = {}  # insertion-ordered; a list made this quadratic
         for p in patterns:
             canon = _canonical(tuple(int(c) for c in p))
             if canon in self._patterns:
@@ -468,7 +532,7 @@ class SorterMLN:
             for s in reachable_states(canon):
                 k = int(relational_key(s))
                 if k not in self._table_index and k not in keys:
-                    keys.append(k)
+                    keys[k] = None
                     todo.append(s)
         if not todo:
             return
