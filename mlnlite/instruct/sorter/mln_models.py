@@ -33,16 +33,24 @@ Compiled lookup
     compiled learners index by that key; a test checks table against the direct
     query.
 
-Formula templates or learned structure
-    By default (``structure="templates"``) the clauses are hand-written
-    templates (below; ours) whose weights are learned; they include the
-    colour-match clause of thesis table 4.2 in its printed form. With
-    ``structure="learned"`` each model's clauses are found from the
-    instructions as the thesis did ("the techniques of Domingos et al. 2006"):
-    :class:`mlnlite.learning.structure.StructureLearner` (beam search from the
-    unit clauses, one database per instructed state without the state
-    argument, the background knowledge hard, ``Attend``'s ``!`` block kept) and
-    then weighted as the templates are.
+Learned structure or formula templates
+    By default (``structure="learned"``) each model's clauses are found from
+    the instructions as the thesis did ("the techniques of Domingos et al.
+    2006"): :class:`mlnlite.learning.structure.StructureLearner` (beam search
+    from the unit clauses, one database per instructed state without the state
+    argument, the background knowledge hard, ``Attend``'s ``!`` block kept),
+    then weighted. The learned Drop model reads the gesture's entity,
+    ``Drop(x)`` ("the carried object goes into x", see ``_labels``): with a
+    zero-arity ``Drop`` no instructed state shows a wrong drop, so no colour
+    check can be learned. With ``structure="templates"`` the clauses are
+    hand-written templates (below; ours) whose weights are learned; they
+    include the colour-match clause of thesis table 4.2 in its printed form.
+
+One query for five models
+    :meth:`SorterMLN.query` renames each model's query predicate apart and
+    grounds the five models as one MLN over one database: every clause
+    mentions one query predicate, so the network falls apart into the same
+    components as five groundings would give, for one grounding's cost.
 """
 
 from __future__ import annotations
