@@ -569,7 +569,32 @@ def block_table(out: str | Path) -> str:
         lines.append(
             f"  {spec.label:{width}s} " + ", ".join(parts) + f"  [{asked:.0f} instructions per run]"
         )
+    lines.extend(_against_the_thesis(exp))
     return "\n".join(lines)
+
+
+def _against_the_thesis(exp: IFExperiment) -> list[str]:
+    """Return where the figures of this experiment differ from the thesis's, and why."""
+    labels = {s.label for s in exp.learners}
+    out = ["", "against the thesis:"]
+    if labels & {"IF (Pi+Phi+Q)", "Pi+Phi+Q", "IF, learned structure"}:
+        out += [
+            "- control does not shift to the Q-learner over time (thesis 4.3.1): eq. 4.1 gives",
+            "  an epsilon-greedy Q-learner at most 1 - epsilon, less than a model sure of one",
+            "  option, so it wins only where the models tie or are unsure.",
+        ]
+    if exp.setting == "exp2" and "Pi+Q" in labels:
+        out += [
+            "- Pi+Q ends above Pi+Phi+Q (thesis Fig 4.4: about as good): a pi-model tie has",
+            "  eq. 4.1 confidence 0 and goes to the Q-learner (ties='q'), which cannot learn",
+            "  with random starts; in Pi+Phi+Q the Phi-model settles those ties.",
+        ]
+    if exp.setting == "exp2" and "Phi+Q" in labels:
+        out += [
+            "- Phi+Q is not stuck near 40 steps: our reduced space keeps the robot's location",
+            "  and load besides the pointed entity's features.",
+        ]
+    return out if len(out) > 2 else []
 
 
 def clause_table(out: str | Path) -> str:
