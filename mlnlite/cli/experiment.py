@@ -126,7 +126,8 @@ def _run(args: argparse.Namespace) -> int:
     print(report(out))
     if sorter:
         print()
-    extra = f"; learned clauses: {out / 'clauses.tsv'}" if (out / "clauses.tsv").exists() else ""
+    tsv = sorted(out.glob("clauses*.tsv"))
+    extra = f"; learned clauses: {', '.join(str(p) for p in tsv)}" if tsv else ""
     print(f"curves: {out / 'curves.csv'} and {out / 'curves.npz'}{extra}")
     if not args.no_plot:
         _print_plots(plot(out))

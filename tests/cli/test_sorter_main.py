@@ -26,3 +26,20 @@ def test_experiment_list_names_the_sorter_experiments(capsys):
     text = capsys.readouterr().out
     for name in ("sorter-main", "sorter-if-exp1", "sorter-if-exp2", "sorter-interactive"):
         assert name in text
+
+
+def test_models_templates_runs_the_hand_written_clauses(tmp_path, capsys):
+    out = tmp_path / "tmpl"
+    code = main(["experiment", "run", "sorter-main", "--runs", "1", "--episodes", "8",
+                 "--workers", "1", "--out", str(out), "--quiet", "--no-plot",
+                 "--models", "templates"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "hand-written templates" in text and "structure learning" not in text
+    assert (out / "clauses.tsv").exists() and not list(out.glob("clauses-L*.tsv"))
+
+
+def test_models_is_refused_for_an_experiment_without_mlns(capsys):
+    code = main(["experiment", "run", "transporter-if", "--models", "templates"])
+    assert code == 1
+    assert "--models is for the Sorter" in capsys.readouterr().err
