@@ -54,7 +54,9 @@ def _instructed(env, n_episodes, seed):
 @pytest.fixture(scope="module")
 def exp2_models():
     env = SorterEnv(random_start=True)
-    return SorterMLN().fit(*_instructed(env, 6, seed=3))
+    # The hand-written templates: these tests check the query path and table 4.2's clause
+    # in its printed form (learned structure: test_sorter_structure.py).
+    return SorterMLN(structure="templates").fit(*_instructed(env, 6, seed=3))
 
 
 # ------------------------------------------------------------------ gestures
@@ -126,7 +128,10 @@ def test_hard_background_holds_in_every_query(exp2_models):
 def test_pi_mln_reproduces_the_optimal_option_on_states_with_new_colours():
     # learned from 6 optimal episodes of experiment 1's start (colours C1..C3) ...
     env = SorterEnv()
-    mln = SorterMLN().fit(*_instructed(env, 6, seed=0))
+    # The templates: every colouring. (Learned structure from this one start, where no
+    # two objects share a colour, gets 371 of these 440 decisions: its colour match also
+    # sends the robot to an object of the carried one's colour; see the next test.)
+    mln = SorterMLN(structure="templates").fit(*_instructed(env, 6, seed=0))
     # ... asked on states whose colours it never saw (C4..C8) and other colourings
     new = SorterEnv(random_start=True, n_colors=8, draw_colors=8)
     pol = SorterPolicy(new)
@@ -141,6 +146,27 @@ def test_pi_mln_reproduces_the_optimal_option_on_states_with_new_colours():
             if done:
                 break
     assert n > 400 and ok == n
+
+
+def test_learned_structure_reproduces_the_optimal_option_when_a_colour_is_replaced():
+    # Experiment 1's claim: learned from 6 optimal episodes of the first start, the
+    # structure-learned models choose an optimal option on the starts whose colours
+    # are replaced by colours never seen (the same colour pattern).
+    from domains.sorter import color_change_schedule
+
+    env = SorterEnv(n_colors=8, draw_colors=8)
+    mln = SorterMLN().fit(*_instructed(SorterEnv(), 6, seed=0))
+    pol = SorterPolicy(env)
+    n = ok = 0
+    for row in np.unique(color_change_schedule(1000, 200, n_colors=8), axis=0):
+        obs, _ = env.reset(options={"robot": int(row[0]), "colors": tuple(int(c) for c in row[1:])})
+        while True:
+            ok += mln.predict(obs) in pol.optimal_actions(obs)
+            n += 1
+            obs, _, done, _, _ = env.step(pol.policy(obs))
+            if done:
+                break
+    assert n >= 50 and ok == n, (ok, n)
 
 
 def test_learned_colour_match_clause_has_the_thesis_sign(exp2_models):
