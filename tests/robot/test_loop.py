@@ -236,8 +236,8 @@ def test_the_robot_cli_passes_the_clause_source_to_algorithm_2(monkeypatch, tmp_
 
     monkeypatch.setattr(controller, "Algorithm2", spy)
     with pytest.raises(BuiltError):
-        robot.loop.run(episodes=1, seed=0, out_dir=None, learner="if", structure="learned")
-    assert seen["structure"] == "learned"
+        robot.loop.run(episodes=1, seed=0, out_dir=None, learner="if", structure="templates")
+    assert seen["structure"] == "templates"
 
     def no_episodes(**kw):
         seen["cli"] = kw["structure"]
@@ -245,6 +245,5 @@ def test_the_robot_cli_passes_the_clause_source_to_algorithm_2(monkeypatch, tmp_
 
     monkeypatch.setattr(robot.loop, "run", no_episodes)
     with pytest.raises(BuiltError):
-        main(["robot", "run", "--learner", "if", "--structure", "learned",
-              "--out", str(tmp_path)])  # fmt: skip
-    assert seen["cli"] == "learned"
+        main(["robot", "run", "--learner", "if", "--out", str(tmp_path)])
+    assert seen["cli"] == "learned"  # the default: clauses found by structure learning
