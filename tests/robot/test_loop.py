@@ -139,6 +139,11 @@ def test_algorithm2_runs_on_the_robot_and_its_models_choose_after_training():
         train_episodes=1,
         confidence="calibrated",
         max_steps=20,
+        # Templates: clauses learned from this one episode (no two objects share a
+        # colour) keep "no drop into a basket matching an object not carried", which
+        # blocks every drop in episode 1, where two objects share a colour
+        # (bench/RESULTS.md, session 6).
+        structure="templates",
     )
     first, second = res["episodes"]
     assert first.solved and second.solved
@@ -198,6 +203,7 @@ def test_eq_4_1_on_the_robot_is_optimal_after_one_instructed_episode_when_models
     calls = []
     res = run(
         episodes=2, seed=2, out_dir=None, learner="if", train_episodes=1,
+        structure="templates",  # see the test above
         confidence="egreedy", ties="models", instructor="person",
         person=_optimal_person(calls), cutoff=1, max_steps=20,
     )  # fmt: skip
