@@ -7,6 +7,14 @@ import numpy as np
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.kernels.engine import build_occurrences, init_block_true
 
+# The seconds of the kernels' set-up passes, which no deadline can cut once started, as
+# multiples of the union-find pass of component_labels over the same literals (measured
+# in each run, so the figures follow the machine's load): kernel_net's occurrence lists
+# and one engine state (make_state). Measured 2.4x and 4.0x on 24 M literals (trans200,
+# bench/RESULTS.md session 6); rounded up, so a pass that cannot fit in the time left is
+# not started.
+SETUP_PASSES = {"occurrences": 3.0, "state": 5.0}
+
 
 def kernel_net(network: GroundNetwork) -> tuple:
     """Return the fixed ``net`` tuple: clause CSR and atom-to-clause CSR."""

@@ -185,6 +185,7 @@ def map_state(
         "tries": ws.tries,
         "flips_per_second": ws.flips / max(ws.seconds, 1e-9),
         "search_seconds": ws.seconds,
+        **({"walksat_skipped": ws.skipped} if ws.skipped else {}),
         "timed_out": budget.timed_out,
         "interrupted": budget.interrupted,
         "break_hard": break_hard,

@@ -31,6 +31,7 @@ from mlnlite.inference.arrays import default_state, soft_total
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.options import ExactOptions, WalksatOptions
 from mlnlite.inference.results import MapResult
+from mlnlite.inference.scores import Scorer, score
 
 # Components smaller than this are solved together in one RC2 call (they remain
 # independent; batching saves per-call overhead on networks with many tiny ones).
@@ -58,7 +59,7 @@ def default_time_budget(network: GroundNetwork) -> float:
 
 def broken_groundings(network: GroundNetwork, state: np.ndarray) -> float:
     """Return how many hard *groundings* ``state`` breaks (merged rows count multiply)."""
-    return float(network.multiplicity[network.hard_violations(state)].sum())
+    return score(network, state).hard_groundings
 
 
 def finish(
@@ -67,16 +68,21 @@ def finish(
     lower: float,
     optimal: bool,
     stats: dict[str, object],
+    scorer: Scorer | None = None,
 ) -> MapResult:
-    """Return the MapResult of ``state``: cost recomputed on ``network``, claims checked."""
+    """Return the MapResult of ``state``: cost recomputed on ``network``, claims checked.
+
+    ``scorer`` (a :class:`~mlnlite.inference.scores.Scorer` of ``network``) saves
+    the pass when it scored ``state`` last.
+    """
     state = np.asarray(state, dtype=bool)
-    cost = network.cost(state)
-    broken = network.hard_violations(state)
-    hv = len(broken)
+    checked = (scorer or Scorer(network))(state)  # one compiled pass over the clauses
+    cost = checked.cost
+    hv = checked.hard_rows
     stats["hard_violations"] = hv
     # Groundings, not merged rows: the count Alchemy and Tuffy report.
-    stats["hard_groundings_broken"] = int(network.multiplicity[broken].sum())
-    stats["blocks_respected"] = network.blocks_respected(state)
+    stats["hard_groundings_broken"] = int(checked.hard_groundings)
+    stats["blocks_respected"] = checked.blocks_respected
     if hv or not stats["blocks_respected"]:
         optimal = optimal and bool(stats.get("break_hard", False)) and bool(
             stats["blocks_respected"]
@@ -91,17 +97,8 @@ def finish(
     return MapResult(state, cost, cost if optimal else lower, gap, optimal, stats)
 
 
-def _zero_cost(network: GroundNetwork, state: np.ndarray) -> bool:
-    """Whether ``state`` loses no soft weight and respects every hard clause and block."""
-    return (
-        network.cost(state) <= 0.0
-        and broken_groundings(network, state) == 0
-        and network.blocks_respected(state)
-    )
-
-
 def _key(network: GroundNetwork, state: np.ndarray) -> tuple[float, float]:
-    return broken_groundings(network, state), network.cost(state)
+    return score(network, state).key
 
 
 def solve_anytime(
@@ -137,10 +134,12 @@ def solve_anytime(
         stats.update(seconds=time.perf_counter() - t0, timed_out=False, interrupted=False)
         return finish(network, start, 0.0, True, stats)
 
+    scored = Scorer(network)  # the best state is checked several times: one pass each
+
     def say(phase: str, state: np.ndarray, bound: float) -> None:
         if report is not None:
-            report(Progress(phase, network.cost(state), bound, broken_groundings(network, state),
-                            budget.elapsed()))
+            got = scored(state)
+            report(Progress(phase, got.cost, bound, got.hard_groundings, budget.elapsed()))
 
     # Phase 1: MaxWalkSAT for a good state fast (skipped when the caller has one).
     best = start
@@ -157,29 +156,39 @@ def solve_anytime(
             budget=budget,
         )
         best = ws.state.copy()
-        stats["walksat_cost"] = network.cost(best)
-        if stats["walksat_cost"] <= 0.0 and _zero_cost(network, best):
+        stats["walksat_cost"] = scored(best).cost
+        if scored(best).zero:
             # No soft weight lost, no hard clause broken: cost 0 meets the bound 0,
             # so the state is optimal and the exact phase has nothing to prove.
             stats["exact_skipped"] = "MaxWalkSAT reached cost 0, the lower bound"
         stats["walksat_flips"] = ws.flips
         stats["walksat_seconds"] = ws.seconds
+        if ws.skipped:
+            stats["walksat_skipped"] = ws.skipped
         say("maxwalksat", best, 0.0)
     lower = 0.0
     hard_lower = 0.0
     optimal = False
     if "exact_skipped" not in stats and exact in ("auto", "mip"):
-        from mlnlite.inference.map.mip import mip_memory_estimate
+        from mlnlite.inference.map.mip import mip_build_seconds, mip_memory_estimate
 
         need = mip_memory_estimate(network)
         room = memory_headroom(budget.max_memory)
-        if need > room:
+        build = mip_build_seconds(network)
+        if 2.0 * build > budget.remaining():
+            # Building is scipy and Python passes no deadline cuts: not started late.
+            stats["exact_skipped"] = (
+                f"the time left ({budget.remaining():.1f} s) could not cover building the "
+                f"integer program and searching it (about {build:.1f} s to build for "
+                f"{network.n_clauses:,} clauses, as long again to search): "
+                "MaxWalkSAT's state is not proved optimal (raise --time-limit)")
+        elif need > room:
             _, source = memory_limit(budget.max_memory)
             stats["exact_skipped"] = (
                 f"the integer program would need about {format_bytes(need)}, more than "
                 f"{source} leaves ({format_bytes(max(room, 0.0))}): MaxWalkSAT's state "
                 "is not proved optimal (raise --max-memory, or --solver rc2)")
-    if "exact_skipped" in stats and _zero_cost(network, best):
+    if "exact_skipped" in stats and scored(best).zero:
         lower, optimal = 0.0, True
         say(exact, best, lower)
     elif "exact_skipped" not in stats and not budget.expired():
@@ -198,7 +207,7 @@ def solve_anytime(
             stats["clique_rows_replaced"] = out.clique_rows_replaced
             if out.status == "Infeasible" and not break_hard:
                 hard_model(network)  # raises UnsatisfiableError naming a clause
-            if out.state is not None and _key(network, out.state) <= _key(network, best):
+            if out.state is not None and scored(out.state).key <= scored(best).key:
                 best = out.state.copy()
             lower = out.lower_bound if np.isfinite(out.lower_bound) else 0.0
             hard_lower = out.hard_lower_bound
@@ -208,15 +217,15 @@ def solve_anytime(
                 network, best, budget, break_hard, stats
             )
         say(exact, best, lower)
-    if not break_hard and broken_groundings(network, best) > 0 and not optimal:
+    if not break_hard and scored(best).hard_groundings > 0 and not optimal:
         hard_model(network)  # raises when truly unsatisfiable
     stats["hard_lower_bound"] = hard_lower
     stats["timed_out"] = budget.timed_out
     stats["interrupted"] = budget.interrupted
     stats["seconds"] = time.perf_counter() - t0
-    if break_hard and broken_groundings(network, best) > hard_lower:
+    if break_hard and scored(best).hard_groundings > hard_lower:
         optimal = False
-    return finish(network, best, lower, optimal, stats)
+    return finish(network, best, lower, optimal, stats, scored)
 
 
 def _rc2_components(

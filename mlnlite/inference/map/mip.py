@@ -84,14 +84,43 @@ def mip_memory_estimate(network: GroundNetwork) -> float:
     return MIP_BYTES_FIXED + MIP_BYTES_PER_NONZERO * float(nonzeros)
 
 
-def build_model(network: GroundNetwork, break_hard: bool = False) -> MipModel:
-    """Return the integer program of ``network`` (see the module docstring)."""
+# Seconds of building the integer program and handing it to HiGHS per nonzero (scipy,
+# Python and pybind copies, no deadline inside): measured 1.3 us at 4 M nonzeros under
+# load 10 (trans100 frustrated, bench/RESULTS.md session 6), rounded up; the exact
+# phase does not start when the time left is less than twice this (HiGHS then has at
+# least as long again to search).
+MIP_BUILD_SECONDS_PER_NONZERO = 1.5e-6
+
+
+def mip_build_seconds(network: GroundNetwork) -> float:
+    """Return the estimated seconds of building and passing the integer program of ``network``."""
+    return MIP_BUILD_SECONDS_PER_NONZERO * float(len(network.clause_lits) + network.n_clauses)
+
+
+class _StoppedError(Exception):
+    """The budget ran out between two steps of building the integer program."""
+
+
+def build_model(network: GroundNetwork, break_hard: bool = False,
+                stop: Callable[[], bool] | None = None) -> MipModel:
+    """Return the integer program of ``network`` (see the module docstring).
+
+    ``stop`` is asked between the building steps (each a pass over the network);
+    when it says yes, :class:`_StoppedError` is raised.
+    """
+    def check() -> None:
+        if stop is not None and stop():
+            raise _StoppedError
+
     cliques = find_cliques(network)
+    check()
     keep = np.ones(network.n_clauses, bool)
     keep[cliques.covered] = False
     rest = _with_rows(network, rows_of(network, np.flatnonzero(keep)))
     rest = replace(rest, multiplicity=network.multiplicity[keep])
+    check()
     c, const, A, b, E = _problem(rest)
+    check()
     n_var = len(c) if len(c) else network.n_atoms
     if not len(c):
         c = np.zeros(n_var)
@@ -350,7 +379,11 @@ def solve_mip(
         ``status == "Infeasible"``).
     """
     t0 = time.perf_counter()
-    model = build_model(network, break_hard)
+    try:
+        model = build_model(network, break_hard, None if budget is None else budget.expired)
+    except _StoppedError:
+        return MipResult(None, -np.inf, 0.0, False, "time limit reached while building",
+                         time.perf_counter() - t0, 0, 0)
     user = on_improve
 
     def shifted(obj: float, bound: float) -> None:

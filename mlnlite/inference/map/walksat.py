@@ -19,13 +19,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
+from mlnlite.inference.arrays import (
+    SETUP_PASSES,
+    default_state,
+    kernel_blocks,
+    kernel_net,
+    search_weights,
+)
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.kernels.components import atom_components
+from mlnlite.inference.kernels.components import warm_up as warm_up_labels
 from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk
+from mlnlite.inference.scores import score
+
+# Flips of the first kernel call of a try, and the seconds each later call aims at
+# (the clock is read between calls; a flip's cost varies with the atom's clauses).
+FIRST_CHUNK = 1_000
+CHUNK_SECONDS = 0.05
 
 
 @dataclass(frozen=True)
@@ -40,6 +53,7 @@ class WalksatOutcome:
     timed_out: bool
     seconds: float
     descent_moves: int = 0
+    skipped: str = ""  # why the walk did not start, when a set-up pass could not fit
 
 
 def solve_walksat(
@@ -106,23 +120,48 @@ def solve_walksat(
             return budget.expired()
         return deadline is not None and time.perf_counter() > deadline
 
+    def left() -> float:
+        if budget is not None:
+            return budget.remaining()
+        return float("inf") if deadline is None else deadline - time.perf_counter()
+
     start = default_state(network) if init is None else np.asarray(init, np.bool_).copy()
+    why: list[str] = []
 
     def unstarted() -> WalksatOutcome:
-        # The time ran out while setting up (each set-up pass is linear in the
-        # clauses, seconds on millions): the start state is the answer, unwalked.
+        # The time ran out, or could not cover a set-up pass (each linear in the
+        # literals, seconds on millions under load): the start state, unwalked.
         state = start.astype(bool)
-        return WalksatOutcome(state, len(network.hard_violations(state)), network.cost(state),
-                              0, 0, True, time.perf_counter() - t0, 0)
+        got = score(network, state)
+        return WalksatOutcome(state, got.hard_rows, got.cost, 0, 0, True,
+                              time.perf_counter() - t0, 0, why[0] if why else "")
 
+    def cannot_cover(what: str, seconds: float) -> bool:
+        # A set-up pass is not cut once started: start it only if the time left covers it.
+        if seconds <= left():
+            return False
+        why.append(f"the time left ({max(left(), 0.0):.1f} s) could not cover {what} "
+                   f"(about {seconds:.1f} s on {len(network.clause_lits):,} literals)")
+        return True
+
+    warm_up_labels()  # loading the kernels is not the pass the clock measures
+    t_lab = time.perf_counter()
+    labelled = atom_components(network, stop=late)  # compiled, in chunks between clock checks
+    if labelled is None or late():
+        return unstarted()
+    per_literal = (time.perf_counter() - t_lab) / max(len(network.clause_lits), 1)
+    n_comp, labels = labelled
+    if cannot_cover("MaxWalkSAT's occurrence lists", SETUP_PASSES["occurrences"] * per_literal
+                    * len(network.clause_lits)):
+        return unstarted()
+    t_net = time.perf_counter()
     net = kernel_net(network)
-    if late():
+    t_net = time.perf_counter() - t_net
+    state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
+    if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
         return unstarted()
     w = search_weights(network, hard_weight)
     seed_kernels(int(seed) % (2**32))
-    n_comp, labels = component_labels(network)
-    if late():
-        return unstarted()
     comp_of = labels.astype(np.int32)
     order = np.argsort(comp_of, kind="stable").astype(np.int32)
     comp_ptr = np.concatenate([[0], np.cumsum(np.bincount(comp_of, minlength=n_comp))])
@@ -133,19 +172,27 @@ def solve_walksat(
     timed_out = False
     done_tries = 0
     for t in range(max(1, tries)):
+        if t > 0 and (late() or cannot_cover("another try's state", state_seconds)):
+            break
         blk = kernel_blocks(network)
         truth = start.copy() if t == 0 else random_state(network.n_atoms, blk)
         init_block_true(truth, blk)
+        t_state = time.perf_counter()
         st = make_state(truth, w, net)
+        state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
         if descent:
-            descents += descend(net, st, blk, network.n_atoms)
+            made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
+            descents += made
+            timed_out = timed_out or stopped
         best_truth = st[0].copy()
         cc = component_costs(st, net, comp_of, n_comp)
         comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
         last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
         step = 0
-        while step < max_flips:
-            n = min(chunk, max_flips - step)
+        piece = min(chunk, FIRST_CHUNK)  # flips per call, grown to ~CHUNK_SECONDS each
+        while step < max_flips and not timed_out:
+            n = min(piece, max_flips - step)
+            t_chunk = time.perf_counter()
             made = mws_chunk(
                 net, st, blk, comp, n, noise, tabu_length, last_flip, step, best_truth
             )
@@ -155,26 +202,56 @@ def solve_walksat(
                 progress(made)
             if made < n:  # cost 0 reached
                 break
-            if (deadline is not None and time.perf_counter() > deadline) or (
-                budget is not None and budget.expired()
-            ):
-                timed_out = True
+            if (deadline is not None and time.perf_counter() > deadline) or late():
+                timed_out = True  # this phase's share of the time, or the whole budget
                 break
+            took = time.perf_counter() - t_chunk
+            piece = int(min(chunk, max(1, piece * min(4.0, CHUNK_SECONDS / max(took, 1e-6)))))
         done_tries += 1
-        if descent:  # polish: the walk's best state, then down to a local minimum
+        if descent and not late() and not cannot_cover("the polishing descent's state",
+                                                        state_seconds):
+            # polish: the walk's best state, then down to a local minimum
             init_block_true(best_truth, blk)
+            st = None  # one state at a time (its arrays are as long as the literals)
             st = make_state(best_truth, w, net)
-            descents += descend(net, st, blk, network.n_atoms)
+            made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
+            descents += made
+            timed_out = timed_out or stopped
             best_truth = st[0]
         state = best_truth.astype(bool)
-        key = (len(network.hard_violations(state)), network.cost(state))
+        got = score(network, state)
+        key = (got.hard_rows, got.cost)
         if best is None or key < best[:2]:
             best = (key[0], key[1], state)
         if timed_out or (key[0] == 0 and key[1] == 0.0):
             break
-    assert best is not None
+    if best is None:
+        return unstarted()
     return WalksatOutcome(
         best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0,
-        descents,
+        descents, why[0] if why else "",
     )
+
+
+def _descend_in_time(net: tuple, st: tuple, blk: tuple, n_atoms: int,
+                     late: Callable[[], bool]) -> tuple[int, bool]:
+    """Steepest descent (at most ``n_atoms`` moves) in calls of ~CHUNK_SECONDS; (moves, timed out).
+
+    Each move scans every atom, so one uncut descent on a large frustrated
+    network ran for minutes past any deadline.
+    """
+    made = 0
+    piece = 1
+    while made < n_atoms:
+        t = time.perf_counter()
+        want = min(piece, n_atoms - made)
+        got = descend(net, st, blk, want)
+        made += got
+        if got < want:
+            return made, False
+        if late():
+            return made, True
+        took = time.perf_counter() - t
+        piece = int(max(1, piece * min(4.0, CHUNK_SECONDS / max(took, 1e-6))))
+    return made, False
 
