@@ -333,6 +333,11 @@ def force_units(net: tuple, st: tuple, block_of: np.ndarray, movable: np.ndarray
     return m
 
 
+# Passes over all the clauses one MC-SAT step makes besides its SampleSAT moves
+# (mcsat_chunk: selection, restart's units and reset, two syncs, a Gibbs sweep).
+STEP_PASSES = 8
+
+
 @njit(cache=True)
 def mcsat_chunk(
     net: tuple,
@@ -361,11 +366,12 @@ def mcsat_chunk(
     """Run ``n_steps`` MC-SAT steps; when ``record``, add each sample's truth to ``counts``.
 
     Returns the steps completed and the work spent. ``work_budget >= 0`` caps the work of the call
-    (SampleSAT moves, plus ``n_atoms + 1`` per step for the selection and
-    restart): the caller derives it from the time left (the kernel cannot read
-    a clock), and a step it would overrun is abandoned with the previous state
-    kept, so one call ends near the deadline even when one SampleSAT walk of a
-    large network takes minutes. ``-1``: no cap.
+    (SampleSAT moves, plus ``STEP_PASSES * n_atoms + 1`` per step for its passes
+    over the clauses: selection, restart, resets, Gibbs sweep; a step that would
+    overrun the cap is not started): the caller derives it from the time left
+    (the kernel cannot read a clock), and a step it would overrun is abandoned
+    with the previous state kept, so one call ends near the deadline even when
+    one SampleSAT walk of a large network takes minutes. ``-1``: no cap.
 
     ``model`` comes from :func:`selection_model`. With ``restart`` each
     SampleSAT call starts from a uniformly random (block-respecting) state,
@@ -396,10 +402,14 @@ def mcsat_chunk(
     capped = work_budget >= 0
     spent = 0
     done = 0
+    # A step's passes over every clause (selection, restart, resets, the Gibbs sweep)
+    # in units of moves: one move reads an atom's clauses, so one pass over all the
+    # literals costs about n_atoms moves.
+    step_work = STEP_PASSES * n_atoms + 1
     for _ in range(n_steps):
-        if capped and spent >= work_budget:
+        if capped and spent + step_work > work_budget:
             break
-        spent += n_atoms + 1
+        spent += step_work
         if restart:
             select_constraints(net, st, model, False)
             fallback[:] = truth

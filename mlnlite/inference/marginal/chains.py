@@ -36,6 +36,7 @@ finite R-hat; an atom constant and equal in every chain has no diagnostics
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -186,17 +187,26 @@ def run_chains(
     new_chain: Callable[[int], object],
     advance: Callable[[object, int, np.ndarray | None], int | None],
     progress: Callable[[int], None] | None = None,
+    first_chain_seconds: float = 0.0,
 ) -> ChainRun:
     """Run the chains as the module docstring says; return what they recorded.
+
+    ``first_chain_seconds`` estimates the set-up of the first chain (later ones
+    are timed): a chain whose set-up the time left cannot cover is not started.
 
     ``advance`` may return the number of steps it made when the budget cut a
     batch short (None: all ``k``); the batch then records that many samples.
     """
     chains = []
+    per_chain = first_chain_seconds  # a chain's set-up: estimated, then as measured
     for i in range(plan.chains):  # a million chains take minutes to set up: watch the clock
-        if budget.expired():
+        # A chain's states are set up in passes as long as the literals, which no
+        # deadline cuts: a chain is not started when the time left cannot cover it.
+        if budget.expired() or per_chain > budget.remaining():
             break
+        t_chain = time.perf_counter()
         chains.append(new_chain(i))
+        per_chain = time.perf_counter() - t_chain
     m = max(len(chains), 1)
     burn_chunk = max(1, min(plan.check_every, plan.burn_in))
     for ch in chains:

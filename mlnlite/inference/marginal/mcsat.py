@@ -32,12 +32,20 @@ from mlnlite.inference.arrays import kernel_blocks, kernel_net
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
-from mlnlite.inference.kernels.samplesat import mcsat_chunk, selection_model
+from mlnlite.inference.kernels.samplesat import STEP_PASSES, mcsat_chunk, selection_model
 from mlnlite.inference.marginal.chains import check_chain_memory, run_chains, summarize_precision
 from mlnlite.inference.marginal.common import engine_cliques, hard_start, sampling_network
 from mlnlite.inference.marginal.gibbs import GibbsKernel
 from mlnlite.inference.options import ChainOptions, GibbsOptions, McsatOptions
 from mlnlite.inference.results import Marginals
+
+# A chain's set-up (its SampleSAT and Gibbs states, each a pass over the literals and the
+# occurrences) as a multiple of building the occurrence lists: measured 4.5-5.3x per
+# chain on 10 M literals (trans150, bench/RESULTS.md session 6), rounded up.
+CHAIN_SETUP_PER_NET = 8.0
+# Passes over the clauses of setting up one engine state (make_state: the other
+# atoms, then reset's two).
+CHAIN_PASSES = 3
 
 
 class McsatKernel:
@@ -57,7 +65,11 @@ class McsatKernel:
             net = None
         network, self.cliques = factored
         self.network = network
+        t_net = time.perf_counter()
         self.net = kernel_net(network) if net is None else net
+        # The occurrence lists' pass, timed (0 when given): a chain's set-up is estimated
+        # from it before the first chain starts (CHAIN_SETUP_PER_NET).
+        self.net_seconds = time.perf_counter() - t_net if net is None else 0.0
         n = network.n_atoms
         # -1: per step, max(100, atoms the selection leaves free) (see mcsat_chunk).
         self.moves = -1 if self.opts.moves is None else int(self.opts.moves)
@@ -90,11 +102,20 @@ class McsatKernel:
 
         ``truth`` must satisfy every hard clause and block.
         """
+        t0 = time.perf_counter()
         truth = np.ascontiguousarray(truth, dtype=np.bool_)
         blk = kernel_blocks(self.network, truth)
         cq = engine_cliques(self.network, self.cliques, soft=False)
         st = make_state(truth, np.zeros(self.network.n_clauses), self.net, cq)
         g = self.gibbs.chain(truth) if self.gibbs is not None else None
+        if self._rate is None:
+            # The first kernel call's work cap comes from this set-up's speed (its
+            # states' passes over the clauses, about n_atoms moves each), so even the
+            # first call ends near the deadline: one whole step of a large network
+            # took seconds past it.
+            passes = CHAIN_PASSES * (2 if g is not None else 1)
+            self._rate = passes * (self.network.n_atoms + 1) / max(time.perf_counter() - t0,
+                                                                   1e-6)
         return st, blk, np.zeros(len(truth), dtype=np.bool_), g
 
     def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
@@ -147,8 +168,8 @@ class McsatKernel:
             return -1
         left = budget.remaining()
         if self._rate is None:
-            return int(self.network.n_atoms + 1 + self.max_walk + max(self.moves, 100,
-                                                                      self.network.n_atoms))
+            return int(STEP_PASSES * self.network.n_atoms + 1 + self.max_walk
+                       + max(self.moves, 100, self.network.n_atoms))
         return int(max(1.0, self._rate * left))
 
     @property
@@ -202,7 +223,7 @@ def mcsat(
     run = run_chains(
         network.n_atoms, plan, budget,
         lambda i: kernel.chain(hard_start(kernel.network, kernel.net)),
-        kernel.advance, progress,
+        kernel.advance, progress, first_chain_seconds=CHAIN_SETUP_PER_NET * kernel.net_seconds,
     )
     probs = run.indicator_means() if network.n_atoms else np.zeros(0)
     stats: dict[str, object] = {
