@@ -350,6 +350,9 @@ def _map_status(res: Any) -> str:
         status += "; interrupted (Ctrl-C): the best state so far was written"
     elif res.stats.get("timed_out") and not res.optimal:
         status += "; the time limit ended the search"
+    walk = res.stats.get("walksat_skipped")
+    if walk and not res.optimal:  # the start state, unsearched: say why
+        status += f"; no MaxWalkSAT search: {walk}"
     skipped = res.stats.get("exact_skipped")
     if skipped and not res.optimal:
         status += f"; no exact phase: {skipped}"

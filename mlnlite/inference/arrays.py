@@ -61,3 +61,55 @@ def default_state(network: GroundNetwork) -> np.ndarray:
     state = np.zeros(network.n_atoms, dtype=bool)
     state[network.block_atoms[network.block_ptr[:-1]]] = True
     return state
+
+
+def kernel_memory_estimate(network: GroundNetwork, states: int = 1) -> float:
+    """Return the bytes :func:`kernel_net` and ``states`` engine states allocate on ``network``.
+
+    Read from the arrays themselves: the two are built once on a small probe
+    network whose atoms, clauses and literals number differently, and each array
+    the probe's kernels allocate (not the network's own, which they view) is
+    priced per atom, clause or literal by its length and dtype. So the estimate
+    follows any change of the kernels' arrays. A network that keeps its
+    occurrence lists (on disk) is not charged for them. (Clique factors, which
+    only the samplers use, are not counted: see ``chains.chain_memory_estimate``.)
+    """
+    net_units, state_units = _probe_units()
+    units = np.array([1.0, network.n_atoms, network.n_clauses, len(network.clause_lits)])
+    need = float(states) * float(state_units @ units)
+    if getattr(network, "occurrences", None) is None:
+        need += float(net_units @ units)
+    return need
+
+
+_PROBE: list[tuple[np.ndarray, np.ndarray]] = []
+
+
+def _probe_units() -> tuple[np.ndarray, np.ndarray]:
+    """Bytes (fixed, per atom, per clause, per literal) of kernel_net's and make_state's arrays."""
+    if _PROBE:
+        return _PROBE[0]
+    from mlnlite.inference.kernels.engine import make_state
+
+    # 7 atoms, 5 clauses, 13 literals: every length (and length + 1) is distinct.
+    probe = GroundNetwork.from_clauses(
+        7, [([1, 2, 3], 1.0), ([-2, 4], 1.0), ([3, -5, 6], -1.0), ([6, 7], 1.0),
+            ([1, -7, 4], 2.0)])
+    sizes = {1: 0, 7: 1, 8: 1, 5: 2, 6: 2, 13: 3}
+    own = (probe.clause_ptr, probe.clause_lits)
+
+    def price(arrays: tuple) -> np.ndarray:
+        # Bytes per unit of each array's first dimension's unit (or fixed bytes).
+        out = np.zeros(4)
+        for a in arrays:
+            if not isinstance(a, np.ndarray) or any(np.shares_memory(a, b) for b in own):
+                continue
+            unit = sizes.get(a.shape[0] if a.ndim else 1, 0)
+            out[unit] += a.nbytes / (1, 7, 5, 13)[unit]
+        return out
+
+    net = kernel_net(probe)
+    st = make_state(default_state(probe), search_weights(probe), net)
+    state = price(st) + price((search_weights(probe),))  # the weights it is given, too
+    _PROBE.append((price(net), state))
+    return _PROBE[0]

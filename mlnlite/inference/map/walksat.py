@@ -24,6 +24,7 @@ from mlnlite.inference.arrays import (
     SETUP_PASSES,
     default_state,
     kernel_blocks,
+    kernel_memory_estimate,
     kernel_net,
     search_weights,
 )
@@ -34,6 +35,11 @@ from mlnlite.inference.kernels.engine import init_block_true, make_state, random
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk
 from mlnlite.inference.scores import score
+
+# Bytes per atom of the driver's own arrays (labels, component order, blocks, tabu
+# clock, best and start states) and per clause of a score's masks (scores.score).
+WALKSAT_BYTES_PER_ATOM = 48
+SCORE_BYTES_PER_CLAUSE = 6
 
 # Flips of the first kernel call of a try, and the seconds each later call aims at
 # (the clock is read between calls; a flip's cost varies with the atom's clauses).
@@ -54,6 +60,38 @@ class WalksatOutcome:
     seconds: float
     descent_moves: int = 0
     skipped: str = ""  # why the walk did not start, when a set-up pass could not fit
+
+
+def walksat_memory_estimate(network: GroundNetwork) -> float:
+    """Return the bytes :func:`solve_walksat` allocates on ``network``, before allocating.
+
+    The kernels' occurrence lists and one engine state (priced from their arrays'
+    dtypes, :func:`~mlnlite.inference.arrays.kernel_memory_estimate`: the
+    polishing descent's state replaces the walk's), the per-atom bookkeeping
+    (components, blocks, tabu clock, best state) and the masks of a state's score.
+    """
+    return (kernel_memory_estimate(network, states=1) + WALKSAT_BYTES_PER_ATOM * network.n_atoms
+            + SCORE_BYTES_PER_CLAUSE * network.n_clauses)
+
+
+def check_walksat_memory(network: GroundNetwork, max_memory: float | None) -> None:
+    """Refuse MaxWalkSAT, before it allocates, when its estimate is above the memory budget."""
+    from mlnlite.grounding.memory import check_memory
+
+    origin = ""
+    if network.n_clauses and len(network.origin_text):
+        counts = np.bincount(network.clause_origin, minlength=len(network.origin_text))
+        top = int(counts.argmax())
+        if top < len(network.origin_text):
+            origin = (f"; {counts[top]:,} of them ground from `{network.origin_text[top]}`")
+    check_memory(
+        walksat_memory_estimate(network), max_memory,
+        f"MaxWalkSAT over {network.n_clauses:,} ground clauses ({len(network.clause_lits):,} "
+        f"literals{origin})",
+        "add evidence or make predicates closed-world (-cw) so fewer groundings remain, use "
+        "--lazy (cutting-plane inference grounds only the clauses the state needs), or raise "
+        "--max-memory if the machine has the memory",
+    )
 
 
 def solve_walksat(
@@ -144,6 +182,7 @@ def solve_walksat(
                    f"(about {seconds:.1f} s on {len(network.clause_lits):,} literals)")
         return True
 
+    check_walksat_memory(network, None if budget is None else budget.max_memory)
     warm_up_labels()  # loading the kernels is not the pass the clock measures
     t_lab = time.perf_counter()
     labelled = atom_components(network, stop=late)  # compiled, in chunks between clock checks
