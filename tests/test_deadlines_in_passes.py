@@ -166,3 +166,30 @@ def test_the_estimate_prices_the_arrays_the_kernels_allocate():
                and not any(np.shares_memory(a, b) for b in own))
     est = kernel_memory_estimate(net, states=1)
     assert abs(est - real) <= 64, (est, real)
+
+
+def test_discriminative_learning_past_its_deadline_draws_no_sample(monkeypatch):
+    # The limit ran out before the optimiser started (grounding took it): no MC-SAT
+    # sample is drawn for a gradient no iteration could use, and nothing is learned.
+    import warnings
+
+    import numpy as np
+
+    from mlnlite.grounding.network import GroundNetwork
+    from mlnlite.learning import DiscriminativeLearner, oracles
+
+    def no_sampling(*args: object, **kwargs: object) -> None:
+        raise AssertionError("sampled past the deadline")
+
+    monkeypatch.setitem(oracles._SAMPLERS, "mcsat", no_sampling)
+    base = GroundNetwork.from_clauses(2, [([1, 2], 1.0), ([-1], 1.0)])
+    net = GroundNetwork(**{**{f: getattr(base, f) for f in (
+        "atom_predicate", "atom_args", "is_query", "clause_ptr", "clause_lits", "weights",
+        "hard", "clause_origin", "block_ptr", "block_atoms")},
+        "truth": np.array([1, 0], dtype=np.int8)})
+    learner = DiscriminativeLearner(time_limit=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        learner.fit_networks([net], 1)
+    assert learner.n_iter_ == 0 and not learner.converged_
+    assert learner.message_.startswith("time limit")

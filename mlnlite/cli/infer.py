@@ -251,6 +251,12 @@ def run(args: argparse.Namespace) -> int:
         options = None
         if solver == "walksat":
             options = WalksatOptions(max_flips=args.mwsMaxSteps, tries=args.tries)
+        if args.time_limit is not None and not args.lazy:
+            # Loading the solvers (numba's cached kernels, HiGHS) is start-up, not work
+            # the limit bounds: seconds under load, after grounding, past the deadline.
+            from mlnlite.inference.map import warm_up as warm_up_map
+
+            warm_up_map(solver)
         # Without --time-limit the front door fills in its default (scaled to the network).
         budget = Budget(args.time_limit, default_later=args.time_limit is None)
         with budget.catch_sigint():
@@ -290,6 +296,11 @@ def run(args: argparse.Namespace) -> int:
         plan = ChainOptions(
             chains=args.numChains or 4, samples=args.maxSteps, burn_in=args.burnIn,
         )
+        warm = sampler in ("auto", "mcsat", "gibbs") and args.lifted not in ("bp", "on")
+        if args.time_limit is not None and warm:
+            from mlnlite.inference.marginal import warm_up  # start-up, as for MAP above
+
+            warm_up("mcsat" if sampler == "auto" else sampler)
         budget = Budget(args.time_limit, default_later=args.time_limit is None)
         with budget.catch_sigint(), _LazyBar(
             args.maxSteps if sampler != "exact" else None, "sample"

@@ -597,6 +597,14 @@ class DiscriminativeLearner(_Learner):
         learn: np.ndarray,
         moves: Sequence[Any] = (),
     ) -> None:
+        if time.perf_counter() >= getattr(self, "_deadline_at", np.inf):
+            # The limit ran out while grounding: sampling for a first gradient would run
+            # seconds past it (MC-SAT steps over the whole network) and no iteration
+            # could follow, so stop here with nothing learned.
+            self.exact_counts_ = False
+            self._finish(OptimizeResult(np.asarray(init, dtype=np.float64).copy(), 0, [],
+                                        False, "time limit reached"))
+            return
         oracle = self._oracle(networks, n)
         self.exact_counts_ = oracle.exact
         prior = self._prior(n)

@@ -197,6 +197,23 @@ def map_state(
     return res
 
 
+_WARM: set[str] = set()
+
+
+def warm_up(solver: str = "auto") -> None:
+    """Load ``solver``'s compiled kernels (numba's disk cache) and libraries, once per process.
+
+    On a tiny frustrated network, so MaxWalkSAT, the score pass and (for ``auto``,
+    ``mip``) HiGHS all run once: a caller that does this before its time limit's
+    clock starts keeps seconds of loading under load out of the limit.
+    """
+    if solver in _WARM or solver not in ("auto", "mip", "rc2", "walksat"):
+        return
+    _WARM.add(solver)
+    tiny = GroundNetwork.from_clauses(3, [([1], 1.0), ([-1], 0.5), ([-2, 3], 1.0)])
+    map_state(tiny, solver, budget=Budget(None))
+
+
 def _with_lp(network: GroundNetwork, res: MapResult, budget: Budget) -> MapResult:
     """Add the clique-LP bound (valid for the soft cost when the state breaks nothing hard)."""
     from mlnlite.inference.map.mip import clique_lp_bound
@@ -221,4 +238,5 @@ __all__ = [
     "NetworkClauseSource",
     "default_time_budget",
     "map_state",
+    "warm_up",
 ]
