@@ -6,7 +6,10 @@ and reports its wall time, its peak resident memory (``wait4``'s
 ``ru_maxrss``), the start-up time measured
 in the same run (a whole ``infer`` on a one-atom model: imports and kernels
 loaded from numba's cache), and for time-limited cases the overrun ``wall -
-limit - start-up``. The models are generated: transitive closures over ``n``
+limit - start-up`` (with ``--time-limit``, ``infer`` loads its solvers' compiled
+kernels before the limit's clock starts, which the one-atom start-up does not
+include: that overrun is an upper bound). Cases "just past grounding" set the limit
+from a ``ground`` run of the model (1.1 x its grounding time + 2 s). The models are generated: transitive closures over ``n``
 constants (``1 R(x,y) ^ R(y,z) => R(x,z)``, ``n^3`` groundings), the issue's
 2-atom model, and (when ``../shared/benchdata`` is present) Tuffy's cse and
 UW-CSE.
@@ -31,6 +34,8 @@ DATA = ROOT.parent / "shared" / "benchdata"
 CSE = DATA / "tuffy-samples" / "samples" / "cse"
 UWCSE = DATA / "uw-cse" / "data" / "uw_cse"
 AS_LIMIT = 4_000_000_000
+# A case's time limit to set at run time: 1.1 x the model's grounding time + 2 s.
+AFTER_GROUNDING = "after-grounding"
 
 
 def run(args: list[str], timeout: float) -> tuple[int, float, float, str]:
@@ -71,7 +76,18 @@ def uwcse_inputs(tmp: Path) -> tuple[str, str]:
     return str(model), ",".join(dbs)
 
 
-def cases(tmp: Path, scale: str) -> list[tuple[str, list[str], float | None, float]]:
+def grounding_seconds(model: str) -> float:
+    """Return the grounding seconds `mlnlite ground` reports for ``model``."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-m", "mlnlite", "ground", "-i", model, "-q", "R"],
+                         capture_output=True, text=True, env=env, timeout=600).stdout
+    for line in out.splitlines():
+        if line.startswith("seconds:"):
+            return float(line.rsplit("ground", 1)[1])
+    raise RuntimeError(f"no grounding time in: {out}")
+
+
+def cases(tmp: Path, scale: str) -> list[tuple[str, list[str], object, float]]:
     """Return (name, argv, time limit or None, timeout) per case."""
     big = 200 if scale == "full" else 80
     out = str(tmp / "o.result")
@@ -93,6 +109,14 @@ def cases(tmp: Path, scale: str) -> list[tuple[str, list[str], float | None, flo
          None, 300),
         (f"infer -a trans{big} --time-limit 20", ["infer", "-i", t, "-q", "R", "-a", "-r", out,
                                                   "--time-limit", "20"], 20.0, 300),
+        # The limit just past grounding (set from a `ground` run of the same model, see
+        # main): the passes after grounding are what must not over-run (session 6).
+        (f"infer -a trans{big} --time-limit just past grounding",
+         ["infer", "-i", t, "-q", "R", "-a", "-r", out, "--time-limit", AFTER_GROUNDING],
+         AFTER_GROUNDING, 600),
+        (f"infer -ms trans{big} --time-limit just past grounding",
+         ["infer", "-i", t, "-q", "R", "-ms", "-r", out, "--time-limit", AFTER_GROUNDING],
+         AFTER_GROUNDING, 600),
         (f"infer (MC-SAT) trans{big} --time-limit 5",
          ["infer", "-i", t, "-q", "R", "-r", out, "--time-limit", "5"], 5.0, 300),
         ("infer -a trans40 frustrated --max-memory 250000000",
@@ -140,6 +164,10 @@ def main() -> int:
         for name, argv, limit, timeout in cases(tmp, a.scale):
             if wanted and not any(w in name for w in wanted):
                 continue
+            if limit == AFTER_GROUNDING:
+                limit = round(1.1 * grounding_seconds(argv[argv.index("-i") + 1]) + 2.0, 1)
+                argv = [str(limit) if a == AFTER_GROUNDING else a for a in argv]
+                name = name.replace("just past grounding", f"{limit}")
             code, wall, peak, tail = run(argv, timeout)
             over = "" if limit is None else f", overrun {wall - limit - startup:+.2f} s"
             print(f"{name}: exit {code}, wall {wall:.2f} s{over}, peak {peak:.0f} MB\n    {tail}")
