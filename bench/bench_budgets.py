@@ -8,8 +8,9 @@ in the same run (a whole ``infer`` on a one-atom model: imports and kernels
 loaded from numba's cache), and for time-limited cases the overrun ``wall -
 limit - start-up`` (with ``--time-limit``, ``infer`` loads its solvers' compiled
 kernels before the limit's clock starts, which the one-atom start-up does not
-include: that overrun is an upper bound). Cases "just past grounding" set the limit
-from a ``ground`` run of the model (1.1 x its grounding time + 2 s). The models are generated: transitive closures over ``n``
+include: that overrun is an upper bound). Cases "just past grounding" set the
+limit from a ``ground`` run of the model (1.1 x its grounding time + 2 s). The
+models are generated: transitive closures over ``n``
 constants (``1 R(x,y) ^ R(y,z) => R(x,z)``, ``n^3`` groundings), the issue's
 2-atom model, and (when ``../shared/benchdata`` is present) Tuffy's cse and
 UW-CSE.
