@@ -26,6 +26,7 @@ import os
 import shutil
 import tempfile
 import weakref
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -152,29 +153,36 @@ class ChunkSizer:
 
 
 def disk_component_labels(network: object, store: StateFiles | None = None,
-                          chunk_rows: int = 1 << 20) -> tuple[int, np.ndarray]:
+                          chunk_rows: int = 1 << 20,
+                          stop: Callable[[], bool] | None = None) -> tuple[int, np.ndarray] | None:
     """Return :func:`mlnlite.grounding.components.component_labels` of a network on disk.
 
     The same labels (components numbered by their smallest atom, as SciPy's
     search numbers them), from a union-find over the memory-mapped clauses in
     chunks of ``chunk_rows``, per-atom memory only (SciPy's graph would take
     ~40 bytes per literal: 12 GB at 10^8 three-literal clauses); ``store``
-    drops the map's pages between chunks when the budget is near.
+    drops the map's pages between chunks when the budget is near. With
+    ``stop`` (a deadline), None as soon as ``stop()`` is true between chunks.
     """
-    from mlnlite.inference.kernels.components import labels_by_smallest_atom, union_rows
+    from mlnlite.inference.kernels.components import labels_from_parents, union_rows
 
     n = int(network.n_atoms)  # type: ignore[attr-defined]
     if n == 0:
         return 0, np.zeros(0, dtype=np.int32)
-    parent = np.arange(n, dtype=np.int64)
+    parent = np.arange(n, dtype=np.int32)
     ptr, lits = network.clause_ptr, network.clause_lits  # type: ignore[attr-defined]
     m = len(ptr) - 1
     for s in range(0, m, chunk_rows):
+        if stop is not None and stop():
+            return None
         e = min(s + chunk_rows, m)
         p = np.asarray(ptr[s:e + 1], dtype=np.int64)
-        union_rows(parent, p, np.asarray(lits[p[0]:p[-1]]), int(p[0]))
+        chunk = np.ascontiguousarray(lits[p[0]:p[-1]], dtype=np.int32)
+        union_rows(parent, p - p[0], chunk, 0, e - s, True)  # offsets rebased to the chunk
         if store is not None:
             store.release()
     bptr = np.asarray(network.block_ptr, dtype=np.int64)  # type: ignore[attr-defined]
-    union_rows(parent, bptr, np.asarray(network.block_atoms, np.int64) + 1, 0)  # type: ignore[attr-defined]
-    return labels_by_smallest_atom(parent)
+    batoms = np.ascontiguousarray(network.block_atoms, dtype=np.int32)  # type: ignore[attr-defined]
+    union_rows(parent, bptr, batoms, 0, len(bptr) - 1, False)
+    k, labels = labels_from_parents(parent)
+    return int(k), labels

@@ -185,6 +185,7 @@ def map_state(
         "tries": ws.tries,
         "flips_per_second": ws.flips / max(ws.seconds, 1e-9),
         "search_seconds": ws.seconds,
+        **({"walksat_skipped": ws.skipped} if ws.skipped else {}),
         "timed_out": budget.timed_out,
         "interrupted": budget.interrupted,
         "break_hard": break_hard,
@@ -194,6 +195,23 @@ def map_state(
         res = _with_lp(network, res, budget)
     res.stats["seconds"] = time.perf_counter() - t0
     return res
+
+
+_WARM: set[str] = set()
+
+
+def warm_up(solver: str = "auto") -> None:
+    """Load ``solver``'s compiled kernels (numba's disk cache) and libraries, once per process.
+
+    On a tiny frustrated network, so MaxWalkSAT, the score pass and (for ``auto``,
+    ``mip``) HiGHS all run once: a caller that does this before its time limit's
+    clock starts keeps seconds of loading under load out of the limit.
+    """
+    if solver in _WARM or solver not in ("auto", "mip", "rc2", "walksat"):
+        return
+    _WARM.add(solver)
+    tiny = GroundNetwork.from_clauses(3, [([1], 1.0), ([-1], 0.5), ([-2, 3], 1.0)])
+    map_state(tiny, solver, budget=Budget(None))
 
 
 def _with_lp(network: GroundNetwork, res: MapResult, budget: Budget) -> MapResult:
@@ -220,4 +238,5 @@ __all__ = [
     "NetworkClauseSource",
     "default_time_budget",
     "map_state",
+    "warm_up",
 ]

@@ -19,19 +19,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
-from mlnlite.inference.arrays import default_state, kernel_blocks, kernel_net, search_weights
-from mlnlite.inference.budget import Budget
-from mlnlite.inference.disk_state import (
-    ChunkSizer,
-    StateFiles,
-    disk_component_labels,
-    state_files_for,
+from mlnlite.inference.arrays import (
+    SETUP_PASSES,
+    default_state,
+    kernel_blocks,
+    kernel_memory_estimate,
+    kernel_net,
+    search_weights,
 )
+from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_state import ChunkSizer, disk_component_labels, state_files_for
+from mlnlite.inference.kernels.components import atom_components
+from mlnlite.inference.kernels.components import warm_up as warm_up_labels
 from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
 from mlnlite.inference.kernels.walksat import component_costs, descend, mws_chunk
+from mlnlite.inference.scores import score
+
+# Bytes per atom of the driver's own arrays (labels, component order, blocks, tabu
+# clock, best and start states) and per clause of a score's masks (scores.score).
+WALKSAT_BYTES_PER_ATOM = 48
+SCORE_BYTES_PER_CLAUSE = 6
+
+# Flips of the first kernel call of a try, and the seconds each later call aims at
+# (the clock is read between calls; a flip's cost varies with the atom's clauses).
+FIRST_CHUNK = 1_000
+CHUNK_SECONDS = 0.05
 
 
 @dataclass(frozen=True)
@@ -46,6 +60,39 @@ class WalksatOutcome:
     timed_out: bool
     seconds: float
     descent_moves: int = 0
+    skipped: str = ""  # why the walk did not start, when a set-up pass could not fit
+
+
+def walksat_memory_estimate(network: GroundNetwork) -> float:
+    """Return the bytes :func:`solve_walksat` allocates on ``network``, before allocating.
+
+    The kernels' occurrence lists and one engine state (priced from their arrays'
+    dtypes, :func:`~mlnlite.inference.arrays.kernel_memory_estimate`: the
+    polishing descent's state replaces the walk's), the per-atom bookkeeping
+    (components, blocks, tabu clock, best state) and the masks of a state's score.
+    """
+    return (kernel_memory_estimate(network, states=1) + WALKSAT_BYTES_PER_ATOM * network.n_atoms
+            + SCORE_BYTES_PER_CLAUSE * network.n_clauses)
+
+
+def check_walksat_memory(network: GroundNetwork, max_memory: float | None) -> None:
+    """Refuse MaxWalkSAT, before it allocates, when its estimate is above the memory budget."""
+    from mlnlite.grounding.memory import check_memory
+
+    origin = ""
+    if network.n_clauses and len(network.origin_text):
+        counts = np.bincount(network.clause_origin, minlength=len(network.origin_text))
+        top = int(counts.argmax())
+        if top < len(network.origin_text):
+            origin = (f"; {counts[top]:,} of them ground from `{network.origin_text[top]}`")
+    check_memory(
+        walksat_memory_estimate(network), max_memory,
+        f"MaxWalkSAT over {network.n_clauses:,} ground clauses ({len(network.clause_lits):,} "
+        f"literals{origin})",
+        "add evidence or make predicates closed-world (-cw) so fewer groundings remain, use "
+        "--lazy (cutting-plane inference grounds only the clauses the state needs), or raise "
+        "--max-memory if the machine has the memory",
+    )
 
 
 def solve_walksat(
@@ -117,104 +164,157 @@ def solve_walksat(
             return budget.expired()
         return deadline is not None and time.perf_counter() > deadline
 
+    def left() -> float:
+        if budget is not None:
+            return budget.remaining()
+        return float("inf") if deadline is None else deadline - time.perf_counter()
+
     start = default_state(network) if init is None else np.asarray(init, np.bool_).copy()
+    why: list[str] = []
 
     def unstarted() -> WalksatOutcome:
-        # The time ran out while setting up (each set-up pass is linear in the
-        # clauses, seconds on millions): the start state is the answer, unwalked.
+        # The time ran out, or could not cover a set-up pass (each linear in the
+        # literals, seconds on millions under load): the start state, unwalked.
         state = start.astype(bool)
-        return WalksatOutcome(state, len(network.hard_violations(state)), network.cost(state),
-                              0, 0, True, time.perf_counter() - t0, 0)
+        got = score(network, state)
+        return WalksatOutcome(state, got.hard_rows, got.cost, 0, 0, True,
+                              time.perf_counter() - t0, 0, why[0] if why else "")
 
-    net = kernel_net(network)
-    if late():
-        return unstarted()
+    def cannot_cover(what: str, seconds: float) -> bool:
+        # A set-up pass is not cut once started: start it only if the time left covers it.
+        if seconds <= left():
+            return False
+        why.append(f"the time left ({max(left(), 0.0):.1f} s) could not cover {what} "
+                   f"(about {seconds:.1f} s on {len(network.clause_lits):,} literals)")
+        return True
+
+    check_walksat_memory(network, None if budget is None else budget.max_memory)
     # A network on disk: the state's big arrays on disk too, resident pages
     # dropped between short chunks once the process nears ``max_memory``.
     store = state_files_for(network, max_memory)
+    alloc = None if store is None else store.alloc
     try:
-        return _walk(network, net, store, start, late, unstarted, t0, deadline, max_flips,
-                     tries, noise, tabu_length, seed, hard_weight, chunk, progress, descent,
-                     budget)
+        warm_up_labels()  # loading the kernels is not the pass the clock measures
+        t_lab = time.perf_counter()
+        # compiled, in chunks between clock checks (a disk network's pages dropped between them)
+        labelled = (atom_components(network, stop=late) if store is None
+                    else disk_component_labels(network, store, stop=late))
+        if labelled is None or late():
+            return unstarted()
+        per_literal = (time.perf_counter() - t_lab) / max(len(network.clause_lits), 1)
+        n_comp, labels = labelled
+        if cannot_cover("MaxWalkSAT's occurrence lists", SETUP_PASSES["occurrences"] * per_literal
+                        * len(network.clause_lits)):
+            return unstarted()
+        t_net = time.perf_counter()
+        net = kernel_net(network)
+        t_net = time.perf_counter() - t_net
+        state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
+        if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
+            return unstarted()
+        w = search_weights(network, hard_weight)
+        seed_kernels(int(seed) % (2**32))
+        comp_of = labels.astype(np.int32)
+        order = np.argsort(comp_of, kind="stable").astype(np.int32)
+        comp_ptr = np.concatenate([[0], np.cumsum(np.bincount(comp_of, minlength=n_comp))])
+        comp_atoms = order
+        best: tuple[int, float, np.ndarray] | None = None
+        flips = 0
+        descents = 0
+        timed_out = False
+        done_tries = 0
+        for t in range(max(1, tries)):
+            if t > 0 and (late() or cannot_cover("another try's state", state_seconds)):
+                break
+            blk = kernel_blocks(network)
+            truth = start.copy() if t == 0 else random_state(network.n_atoms, blk)
+            init_block_true(truth, blk)
+            t_state = time.perf_counter()
+            if store is not None:
+                store.renew()
+            st = make_state(truth, w, net, alloc=alloc)
+            state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
+            if descent:
+                made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
+                descents += made
+                timed_out = timed_out or stopped
+            best_truth = st[0].copy()
+            cc = component_costs(st, net, comp_of, n_comp)
+            comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
+            last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
+            step = 0
+            piece = min(chunk, FIRST_CHUNK)  # flips per call, grown to ~CHUNK_SECONDS each
+            sizer = None if store is None else ChunkSizer(chunk)
+            while step < max_flips and not timed_out:
+                n = min(piece if sizer is None else sizer.next(), max_flips - step)
+                t_chunk = time.perf_counter()
+                made = mws_chunk(
+                    net, st, blk, comp, n, noise, tabu_length, last_flip, step, best_truth
+                )
+                if sizer is not None and store is not None:
+                    sizer.done(made, time.perf_counter() - t_chunk)
+                    store.release()
+                step += made
+                flips += made
+                if progress is not None:
+                    progress(made)
+                if made < n:  # cost 0 reached
+                    break
+                if (deadline is not None and time.perf_counter() > deadline) or late():
+                    timed_out = True  # this phase's share of the time, or the whole budget
+                    break
+                took = time.perf_counter() - t_chunk
+                piece = int(min(chunk, max(1, piece * min(4.0, CHUNK_SECONDS / max(took, 1e-6)))))
+            done_tries += 1
+            if descent and not late() and not cannot_cover("the polishing descent's state",
+                                                            state_seconds):
+                # polish: the walk's best state, then down to a local minimum
+                init_block_true(best_truth, blk)
+                st = None  # one state at a time (its arrays are as long as the literals)
+                if store is not None:
+                    store.renew()
+                st = make_state(best_truth, w, net, alloc=alloc)
+                made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
+                descents += made
+                timed_out = timed_out or stopped
+                best_truth = st[0]
+            state = best_truth.astype(bool)
+            got = score(network, state)
+            key = (got.hard_rows, got.cost)
+            if best is None or key < best[:2]:
+                best = (key[0], key[1], state)
+            if timed_out or (key[0] == 0 and key[1] == 0.0):
+                break
+        if best is None:
+            return unstarted()
+        return WalksatOutcome(
+            best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0,
+            descents, why[0] if why else "",
+        )
     finally:
         if store is not None:
             store.close()
 
 
-def _walk(network: GroundNetwork, net: tuple, store: StateFiles | None, start: np.ndarray,
-          late: Callable[[], bool], unstarted: Callable[[], WalksatOutcome], t0: float,
-          deadline: float | None, max_flips: int, tries: int, noise: float, tabu_length: int,
-          seed: int, hard_weight: float | None, chunk: int,
-          progress: Callable[[int], None] | None, descent: bool,
-          budget: Budget | None) -> WalksatOutcome:
-    alloc = None if store is None else store.alloc
-    w = search_weights(network, hard_weight)
-    seed_kernels(int(seed) % (2**32))
-    n_comp, labels = (component_labels(network) if store is None
-                      else disk_component_labels(network, store))
-    if late():
-        return unstarted()
-    comp_of = labels.astype(np.int32)
-    order = np.argsort(comp_of, kind="stable").astype(np.int32)
-    comp_ptr = np.concatenate([[0], np.cumsum(np.bincount(comp_of, minlength=n_comp))])
-    comp_atoms = order
-    best: tuple[int, float, np.ndarray] | None = None
-    flips = 0
-    descents = 0
-    timed_out = False
-    done_tries = 0
-    for t in range(max(1, tries)):
-        blk = kernel_blocks(network)
-        truth = start.copy() if t == 0 else random_state(network.n_atoms, blk)
-        init_block_true(truth, blk)
-        if store is not None:
-            store.renew()
-        st = make_state(truth, w, net, alloc=alloc)
-        if descent:
-            descents += descend(net, st, blk, network.n_atoms)
-        best_truth = st[0].copy()
-        cc = component_costs(st, net, comp_of, n_comp)
-        comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
-        last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
-        step = 0
-        sizer = None if store is None else ChunkSizer(chunk)
-        while step < max_flips:
-            n = min(chunk if sizer is None else sizer.next(), max_flips - step)
-            t_chunk = time.perf_counter()
-            made = mws_chunk(
-                net, st, blk, comp, n, noise, tabu_length, last_flip, step, best_truth
-            )
-            if sizer is not None and store is not None:
-                sizer.done(made, time.perf_counter() - t_chunk)
-                store.release()
-            step += made
-            flips += made
-            if progress is not None:
-                progress(made)
-            if made < n:  # cost 0 reached
-                break
-            if (deadline is not None and time.perf_counter() > deadline) or (
-                budget is not None and budget.expired()
-            ):
-                timed_out = True
-                break
-        done_tries += 1
-        if descent:  # polish: the walk's best state, then down to a local minimum
-            init_block_true(best_truth, blk)
-            if store is not None:
-                store.renew()
-            st = make_state(best_truth, w, net, alloc=alloc)
-            descents += descend(net, st, blk, network.n_atoms)
-            best_truth = st[0]
-        state = best_truth.astype(bool)
-        key = (len(network.hard_violations(state)), network.cost(state))
-        if best is None or key < best[:2]:
-            best = (key[0], key[1], state)
-        if timed_out or (key[0] == 0 and key[1] == 0.0):
-            break
-    assert best is not None
-    return WalksatOutcome(
-        best[2], best[0], best[1], flips, done_tries, timed_out, time.perf_counter() - t0,
-        descents,
-    )
+def _descend_in_time(net: tuple, st: tuple, blk: tuple, n_atoms: int,
+                     late: Callable[[], bool]) -> tuple[int, bool]:
+    """Steepest descent (at most ``n_atoms`` moves) in calls of ~CHUNK_SECONDS; (moves, timed out).
+
+    Each move scans every atom, so one uncut descent on a large frustrated
+    network ran for minutes past any deadline.
+    """
+    made = 0
+    piece = 1
+    while made < n_atoms:
+        t = time.perf_counter()
+        want = min(piece, n_atoms - made)
+        got = descend(net, st, blk, want)
+        made += got
+        if got < want:
+            return made, False
+        if late():
+            return made, True
+        took = time.perf_counter() - t
+        piece = int(max(1, piece * min(4.0, CHUNK_SECONDS / max(took, 1e-6))))
+    return made, False
 
