@@ -34,7 +34,15 @@ from typing import Any
 import numba
 import numpy as np
 
-from domains.game import ADV, GameEnv, option_mdp_kwargs, reset_kernel, step_kernel
+from domains.game import (
+    _RDEL,
+    _RRET,
+    ADV,
+    GameEnv,
+    option_mdp_kwargs,
+    reset_kernel,
+    step_kernel,
+)
 from domains.solvers.game import OptionModel
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
@@ -222,6 +230,23 @@ def run_game_episodes(
                 se[i] = gw.chase_std_error(stats[0, i], stats[1, i])
             gw.classify_roles(chase, se, stats[4], stats[5], conf_z, allow_del, allow_ret)
     return ep1
+
+
+INITIAL_VALUES = ("lifted", "fixed")
+
+
+def world_kwargs(game: GameEnv) -> dict[str, Any]:
+    """Return the keyword arguments of a new Game with ``game``'s room, rules and world."""
+    p = game.kernels.params
+    roles = None if p[_RDEL] < 0 else (int(p[_RDEL]), int(p[_RRET]))
+    return {
+        **game.option_mdp_kwargs(),
+        "n_adversaries": game.n_adversaries,
+        "chase": tuple(float(c) for c in game.chase),
+        "hold": tuple(float(h) for h in game.hold),
+        "delayer_chase_max": game.delayer_chase_max,
+        "roles": roles,
+    }
 
 
 def _option_multipliers(size: int) -> np.ndarray:
@@ -546,8 +571,20 @@ class IFGameLearner(_GameWorldActor):
     confidence_z : float
         With the classifier: rule out only adversaries whose CHASE estimate is
         more than this many standard errors from the threshold (0: always trust).
-    alpha, epsilon, q_init : float
+    alpha, epsilon : float
         Q-learning in the reduced space.
+    initial_values : {"lifted", "fixed"}
+        Where ``Q0`` comes from. ``"lifted"`` (the default, ours): the mean
+        discounted return that the option MDP's policy, lifted by eq. 3.2 (DOS,
+        trained ``lift_train_episodes`` episodes), earns in ``lift_episodes``
+        episodes of a copy of this game world (its own seeds: no stream of the
+        learner moves), i.e. what the option MDP's values are worth once the
+        obstacles and the run's CHASE/HOLD are met. ``"fixed"``: ``q_init``
+        (the thesis's setting, -20, about the option MDP's own values).
+    q_init : float
+        ``Q0`` with ``initial_values="fixed"``; also the lifted policy's training ``Q0``.
+    lift_train_episodes, lift_episodes : int
+        Of the ``"lifted"`` estimate.
     nu : float
         Floor of eq. 3.2.
     contrast : bool
@@ -562,6 +599,8 @@ class IFGameLearner(_GameWorldActor):
     greedy_history_ : dict of numpy.ndarray
         Per IF-greedy evaluation episode; ``greedy_episode_`` gives after how many
         learning episodes each ran.
+    q0_ : float
+        The ``Q0`` the fit used.
     """
 
     def __init__(
@@ -574,11 +613,16 @@ class IFGameLearner(_GameWorldActor):
         alpha: float = 0.1,
         epsilon: float = 0.07,
         q_init: float = -20.0,
+        initial_values: str = "lifted",
+        lift_train_episodes: int = 60000,
+        lift_episodes: int = 1000,
         nu: float = 0.01,
         contrast: bool = False,
         seed: int | None = None,
     ) -> None:
         self.contrast = contrast
+        self.initial_values = initial_values
+        self.lift_train_episodes, self.lift_episodes = lift_train_episodes, lift_episodes
         self.instructed_fraction, self.eval_every = instructed_fraction, eval_every
         self.chase_classifier, self.confidence_z = chase_classifier, confidence_z
         self.alpha, self.epsilon, self.q_init, self.nu, self.seed = (
@@ -599,6 +643,33 @@ class IFGameLearner(_GameWorldActor):
         check_param("eval_every", o, self.eval_every, ok, "an int in the range [0, inf)")
         ok = isinstance(self.confidence_z, (int, float)) and self.confidence_z >= 0
         check_param("confidence_z", o, self.confidence_z, ok, "a float in the range [0, inf)")
+        ok = self.initial_values in INITIAL_VALUES
+        check_param("initial_values", o, self.initial_values, ok, f"one of {INITIAL_VALUES}")
+        for name in ("lift_train_episodes", "lift_episodes"):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, np.integer)) and v >= (0 if name[5] == "t" else 1)
+            check_param(name, o, v, ok, "an int >= 0" if name[5] == "t" else "an int >= 1")
+
+    def lifted_q0(self, base: GameEnv) -> float:
+        """Return the mean discounted return of the lifted option-MDP policy in ``base``'s world.
+
+        DOS (trained ``lift_train_episodes`` in the option MDP of the room) plays
+        ``lift_episodes`` episodes in a copy of the world (the same CHASE, HOLD
+        and rules), seeded from the learner's seed apart from its other streams.
+        """
+        apart = np.random.SeedSequence(self.seed).spawn(1)[0]
+        s_dos, s_env = (int(x) for x in apart.generate_state(2))
+        world = GameEnv(**world_kwargs(base))
+        dos = DOSLearner(
+            train_episodes=int(self.lift_train_episodes),
+            alpha=self.alpha,
+            epsilon=self.epsilon,
+            q_init=self.q_init,
+            nu=self.nu,
+            contrast=self.contrast,
+            seed=s_dos,
+        ).fit(world, int(self.lift_episodes), env_seed=s_env)
+        return float(np.mean(dos.history_["disc_return"]))
 
     def schedule(
         self, n_episodes: int, rng: np.random.Generator, instructor: Any = None
@@ -648,18 +719,21 @@ class IFGameLearner(_GameWorldActor):
         self._env = base
         ss = np.random.SeedSequence(self.seed)
         s_sched, s_act, s_env = (int(x) for x in ss.generate_state(3))
-        self._init_table(base.size, self.q_init)
         self._forget_roles()
         self._rng = np.random.default_rng(s_act)
         modes = self.schedule(int(n_episodes), np.random.default_rng(s_sched), instructor)
-        base.reset(seed=s_env if env_seed is None else env_seed)
+        base.reset(seed=s_env if env_seed is None else env_seed)  # draws the run's world
+        self.q0_ = float(self.q_init)
+        if self.initial_values == "lifted":
+            self.q0_ = self.lifted_q0(base)
+        self._init_table(base.size, self.q0_)
         out = self._play(
             base,
             modes,
             learn=True,
             eps=self.epsilon,
             alpha=self.alpha,
-            q_init=self.q_init,
+            q_init=self.q0_,
             use_clf=bool(self.chase_classifier),
             conf_z=float(self.confidence_z),
             progress=progress,

@@ -254,7 +254,10 @@ EXPERIMENTS: dict[str, Experiment] = {
 
 # Thesis 3.6: DOS and IF on the Game (Fig 3.5). The Q-learners' settings are the
 # game-dos-training ones (alpha 0.1, epsilon 0.07, Q0 = -20, ours); nu = 0.01 (ours,
-# see docs/DOMAINS.md); IF-greedy evaluations every 100 episodes.
+# see docs/DOMAINS.md); IF-greedy evaluations every 100 episodes. IF's Q0 is by
+# default the lifted option-MDP policy's return in the run's world (issue 24 item 3,
+# docs/DOMAINS.md); "IF, Q0 -20" keeps the fixed setting as a row. The CHASE
+# experiments measure weight updates and keep the fixed Q0 of their figures.
 _DOS = LearnerSpec(
     "DOS", q_init=-20.0, controller="game-dos", controller_kwargs={"train_episodes": 60000}
 )
@@ -262,7 +265,15 @@ _IF = LearnerSpec(
     "IF",
     q_init=-20.0,
     controller="game-if",
-    controller_kwargs={"eval_every": 100},
+    controller_kwargs={"eval_every": 100, "initial_values": "lifted"},
+    instructor="game-roles",
+    instructor_kwargs={"fraction": 0.5},
+)
+_IF_FIXED = LearnerSpec(
+    "IF, Q0 -20",
+    q_init=-20.0,
+    controller="game-if",
+    controller_kwargs={"eval_every": 100, "initial_values": "fixed"},
     instructor="game-roles",
     instructor_kwargs={"fraction": 0.5},
 )
@@ -273,7 +284,7 @@ def _chase_if(label: str, fraction: float, **kw: object) -> LearnerSpec:
         label,
         q_init=-20.0,
         controller="game-if",
-        controller_kwargs={"eval_every": 100, **kw},
+        controller_kwargs={"eval_every": 100, "initial_values": "fixed", **kw},
         instructor="game-roles",
         instructor_kwargs={"fraction": fraction},
     )
@@ -294,13 +305,14 @@ for _e in (
     Experiment(
         name="game-if",
         domain="game",
-        learners=(_DOS, _IF),
+        learners=(_DOS, _IF, _IF_FIXED),
         n_episodes=120000,
         n_runs=50,
         metric="steps",
         smooth=1000,
         title="Game: DOS, IF and IF-greedy (thesis Fig 3.5a)",
-        description="Fig 3.5a: DOS vs IF (instructions in 60,000 of 120,000) and IF-greedy.",
+        description="Fig 3.5a: DOS vs IF (instructions in 60,000 of 120,000) and IF-greedy;"
+        " IF's Q0 lifted from the option MDP, and -20.",
     ),
     Experiment(
         name="game-if-chase",
