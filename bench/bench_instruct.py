@@ -13,8 +13,8 @@ Run: ``.venv/bin/python bench/bench_instruct.py`` (about a minute on 2 cores).
 ``python bench/bench_instruct.py loop [--compile-only]`` measures only the one
 loop (issue 23): the numba compile time of a worker (a fresh process with an
 empty numba cache, then a second one with the cache the first left: the first
-small fit of Algorithm 1 on the Transporter and of Algorithm 2 on
-the Sorter), the per-decision time on the Transporter, and Algorithm 2's
+small fit of Algorithm 1 on the Transporter, of Algorithm 2 on
+the Sorter and of IF on the Game), the per-decision time on the Transporter, and Algorithm 2's
 decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
 MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
 compiled loop alone (the decisions after the models are compiled).
@@ -101,12 +101,21 @@ from mlnlite.instruct.sorter import SorterIFLearner
 t3 = time.perf_counter()
 SorterIFLearner(seed=0, n_train=1).fit(SorterEnv(), 2)
 t4 = time.perf_counter()
-print(t1 - t0, t2 - t1, t4 - t3)
+from domains.game import GameEnv
+from mlnlite.instruct.game_learners import IFGameLearner
+t5 = time.perf_counter()
+try:  # the fixed Q0: no lifted policy to train (absent before session 6)
+    game = IFGameLearner(eval_every=1, seed=0, initial_values="fixed")
+except TypeError:
+    game = IFGameLearner(eval_every=1, seed=0)
+game.fit(GameEnv(world_seed=0), 2)
+t6 = time.perf_counter()
+print(t1 - t0, t2 - t1, t4 - t3, t6 - t5)
 """
 
 
-def _compile_times() -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """Return (imports, Transporter fit, Sorter fit) seconds of a fresh worker, twice.
+def _compile_times() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Return (imports, Transporter fit, Sorter fit, Game fit) seconds of a fresh worker, twice.
 
     First with an empty numba cache, then with the cache the first one left (a
     pool's later workers).
@@ -122,7 +131,7 @@ def _compile_times() -> tuple[tuple[float, float, float], tuple[float, float, fl
         for _ in range(2):
             res = subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
                                  capture_output=True, text=True)  # fmt: skip
-            out.append(tuple(float(v) for v in res.stdout.split()[-3:]))
+            out.append(tuple(float(v) for v in res.stdout.split()[-4:]))
     return out[0], out[1]
 
 
@@ -150,10 +159,11 @@ def loop_main() -> None:
 
     cold, warm = _compile_times()
     print(f"load average {os.getloadavg()[0]:.2f}")
-    for label, (imp, tr, so) in (("empty numba cache", cold), ("warm numba cache", warm)):
+    for label, (imp, tr, so, ga) in (("empty numba cache", cold), ("warm numba cache", warm)):
         print(
             f"fresh worker, {label}: imports + value iteration {imp:.2f} s; first Transporter "
-            f"Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s"
+            f"Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s; first Game "
+            f"IF fit {ga:.2f} s"
         )
     if "--compile-only" in sys.argv:
         return

@@ -237,10 +237,27 @@ class Outputs(NamedTuple):
     ctl: np.ndarray
 
 
+@numba.njit(cache=True)
+def row_carry(cs, tab, state, carried, rng):  # type: ignore[no-untyped-def]
+    """Return the row of a decision: the next-state row the last step found (the default)."""
+    return carried
+
+
+@numba.njit(cache=True)
+def row_projected(cs, tab, proj, state, q_init):  # type: ignore[no-untyped-def]
+    """Return the row of ``state``'s projection, added on first visit (the default)."""
+    r0 = tab.meta[0]
+    row = row_of(tab.index, tab.keys, tab.meta, state_key(state, proj.cols, proj.mult))
+    if row == r0:
+        _init_row(tab.q, row, q_init)
+    return row
+
+
 # Not cached: numba cannot match a cache entry for functions taking dispatchers
-# (the domain's, controller's and instructor's kernels) as arguments, so caching
-# would only pile up files. It compiles once per process and (domain, controller,
-# instructor) combination.
+# (the domain's, controller's and instructor's kernels) as arguments. This is the
+# loop's one source: :func:`run_loop` compiles it, with the hooks named as
+# globals, into a generated module that numba caches (mlnlite.instruct._loopgen),
+# and calls it here only for hooks that cannot be imported by name.
 @numba.njit(cache=False)
 def run_controlled(
     reset_k,
@@ -250,8 +267,10 @@ def run_controlled(
     observe_k,
     start_k,
     end_k,
-    cs,
+    row_k,
+    next_row_k,
     instruct_k,
+    cs,
     ins,
     env: EnvArrays,
     tab: QTable,
@@ -265,8 +284,11 @@ def run_controlled(
     """Run episodes ``cfg.ep0 .. cfg.ep1 - 1`` with per-decision control; return the first not run.
 
     The loop of :mod:`mlnlite.instruct.control`: at an episode's start the
-    controller's ``start`` hook; at each decision ask, instruct (record in
-    ``D_I``), decide, execute (an instruction overrides), update Q on every
+    controller's ``start`` hook, which may make it an evaluation episode
+    (greedy, no instructor, no Q update); at each decision the controller's
+    ``row`` hook gives the Q row (by default the row of the projected state),
+    then ask, instruct (record in ``D_I``), decide, execute (an instruction
+    overrides), find the next state's row (``next_row``), update Q on every
     executed option, observe; at the episode's end the controller's ``end``
     hook, which writes its per-episode columns and may return True to hand
     control back to Python before the next episode (e.g. to refit a model).
@@ -287,12 +309,10 @@ def run_controlled(
         if ep > cfg.ep0 or cfg.first_reset:
             reset_k(state, env.params, env.rng, env.starts[ep % env.starts.shape[0]])
         e = ep + cfg.ep_off
-        start_k(cs, state[:n_obs], e)
-        index, keys, meta = tab.index, tab.keys, tab.meta
-        r0 = meta[0]
-        row = row_of(index, keys, meta, state_key(state, proj.cols, proj.mult))
-        if row == r0:
-            _init_row(q, row, cfg.q_init)
+        frozen = start_k(cs, state[:n_obs], e)
+        eps = 0.0 if frozen else cfg.eps
+        consult = cfg.instruct and not frozen
+        nxt = next_row_k(cs, tab, proj, state, cfg.q_init)
         total = 0.0
         disc = 0.0
         g_acc = 1.0
@@ -300,13 +320,14 @@ def run_controlled(
         k = 0
         term = False
         while True:
+            row = row_k(cs, tab, state, nxt, rng)
             obs = state[:n_obs]
             fkey = state_key(state, proj.fcols, proj.fmult)
             m = ds.meta[0]
             asked = ask_k(cs, obs, fkey, row, q, n, mean, var, ds.states, ds.options, m, e, k)
             if asked:
                 out.req[ep] += 1
-            instr = instruct_k(ins, obs, fkey, e, k, asked, irng) if cfg.instruct else -1
+            instr = instruct_k(ins, obs, fkey, e, k, asked, irng) if consult else -1
             if instr >= 0:
                 ds.episodes[m] = e
                 ds.decisions[m] = k
@@ -316,7 +337,7 @@ def run_controlled(
                 ds.meta[0] = m
             a, src = decide_k(
                 cs, obs, fkey, row, q, n, mean, var, instr, ds.states, ds.options, m, e, k,
-                cfg.eps, rng,
+                eps, rng,
             )  # fmt: skip
             if instr >= 0:
                 a, src = instr, 0
@@ -329,13 +350,10 @@ def run_controlled(
             disc += g_acc * reward
             g = cfg.gamma**tau
             g_acc *= g
-            r0 = meta[0]
-            nxt = row_of(index, keys, meta, state_key(state, proj.cols, proj.mult))
-            if nxt == r0:
-                _init_row(q, nxt, cfg.q_init)
-            update(q, n, mean, var, row, a, reward, g, nxt, term, cfg.alpha, cfg.beta)
+            nxt = next_row_k(cs, tab, proj, state, cfg.q_init)
+            if not frozen:
+                update(q, n, mean, var, row, a, reward, g, nxt, term, cfg.alpha, cfg.beta)
             observe_k(cs, prev, a, src, reward, tau, state[:n_obs], term, e, k - 1)
-            row = nxt
             if term or k >= max_steps:
                 break
         out.ret[ep] = total
@@ -345,3 +363,43 @@ def run_controlled(
         if end_k(cs, state[:n_obs], term, e, k, out.ctl[ep]):
             return ep + 1
     return cfg.ep1
+
+
+class LoopHooks(NamedTuple):
+    """The kernels the loop calls: the domain's, the controller's and the instructor's."""
+
+    reset: Any
+    step: Any
+    ask: Any
+    decide: Any
+    observe: Any
+    start: Any
+    end: Any
+    row: Any
+    next_row: Any
+    instruct: Any
+
+
+def run_loop(
+    hooks: LoopHooks,
+    cs: Any,
+    ins: Any,
+    env: EnvArrays,
+    tab: QTable,
+    proj: Projections,
+    cfg: LoopConfig,
+    rng: np.random.Generator,
+    irng: np.random.Generator,
+    ds: Dataset,
+    out: Outputs,
+) -> int:
+    """Run :func:`run_controlled` with ``hooks``: the cached specialised loop where there is one.
+
+    Returns the first episode not run (see :func:`run_controlled`).
+    """
+    from mlnlite.instruct._loopgen import specialised
+
+    loop = specialised(hooks)
+    if loop is None:
+        return run_controlled(*hooks, cs, ins, env, tab, proj, cfg, rng, irng, ds, out)
+    return loop(cs, ins, env, tab, proj, cfg, rng, irng, ds, out)

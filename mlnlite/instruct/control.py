@@ -64,15 +64,31 @@ or -1, ``ds_states[:ds_n], ds_options[:ds_n]`` the instruction dataset ``D_I``
 (``ask_noop`` and ``observe_noop`` are ready-made no-ops). Two optional hooks
 frame each episode::
 
-    start(cs, obs, ep) -> None
+    start(cs, obs, ep) -> bool
     end(cs, obs, terminal, ep, n_decisions, out) -> bool
 
-``end`` writes the controller's per-episode columns (``out[j]`` for
-``outputs[j]``) and returns True to hand control back to Python before the next
-episode, where ``between_episodes`` runs (a model refit, say) and the loop
-resumes with the arrays ``compiled()`` then gives. The same functions also serve
-the Python loop (``choose`` calls ``decide``), so both loops give the same
-results. Examples: :class:`FollowInstructions` here (the default),
+``start`` returns True to make the episode an evaluation: greedy (epsilon 0),
+no instructor, no Q update (e.g. the Game's IF-greedy episodes). ``end`` writes
+the controller's per-episode columns (``out[j]`` for ``outputs[j]``) and returns
+True to hand control back to Python before the next episode, where
+``between_episodes`` runs (a model refit, say) and the loop resumes with the
+arrays ``compiled()`` then gives. The same functions also serve the Python loop
+(``choose`` calls ``decide``), so both loops give the same results.
+
+Two more optional hooks pick the Q rows, for a controller that projects the
+state itself (the Game's per-step projection onto the instructed features)::
+
+    row(cs, tab, state, carried, rng) -> int
+    next_row(cs, tab, proj, state, q_init) -> int
+
+``next_row`` gives the row of the state reached (the update's target; also
+called at an episode's start), ``row`` the row of each decision given the one
+``next_row`` found (``carried``); ``tab`` is the :class:`QTable`, ``proj`` the
+:class:`Projections` and ``state`` the env's whole state vector. The defaults,
+``qk.row_projected`` and ``qk.row_carry``, key the learner's projection into
+rows added on first visit. Such a controller runs in the compiled loop only.
+
+Examples: :class:`FollowInstructions` here (the default),
 :class:`mlnlite.instruct.arbitration.Algorithm1`, and thesis Algorithm 2,
 :class:`mlnlite.instruct.sorter.controller.Algorithm2` (a second Q table, its
 own sources and outputs, and a model refit between episodes).
@@ -86,6 +102,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numba
 import numpy as np
 
+from mlnlite.errors import MLNValueError
 from mlnlite.instruct import _qkernels as qk
 from mlnlite.instruct.instructions import Instruction
 
@@ -151,8 +168,12 @@ class Controller:
         True. A controller refits its models here (e.g. Algorithm 2's MLNs).
         """
 
-    def episode_start(self, obs: np.ndarray, episode: int) -> None:
-        """Start an episode of the Python loop (the compiled loop calls ``start``)."""
+    def episode_start(self, obs: np.ndarray, episode: int) -> bool:
+        """Start an episode of the Python loop (the compiled loop calls ``start``).
+
+        Return True for an evaluation episode (greedy, no instructor, no Q update).
+        """
+        return False
 
     def episode_end(
         self, obs: np.ndarray, terminal: bool, episode: int, n_decisions: int, out: np.ndarray
@@ -186,8 +207,8 @@ class Controller:
 
 @numba.njit(cache=True)
 def start_noop(cs, obs, ep):  # type: ignore[no-untyped-def]
-    """Do nothing at an episode's start."""
-    return None
+    """Do nothing at an episode's start: a learning episode."""
+    return False
 
 
 @numba.njit(cache=True)
@@ -205,6 +226,13 @@ class CompiledControl(NamedTuple):
     state: tuple[Any, ...]
     start: Any = start_noop
     end: Any = end_noop
+    row: Any = qk.row_carry
+    next_row: Any = qk.row_projected
+
+    @property
+    def own_rows(self) -> bool:
+        """True when the controller picks the Q rows itself (the compiled loop only)."""
+        return self.row is not qk.row_carry or self.next_row is not qk.row_projected
 
 
 @numba.njit(cache=True)
@@ -297,10 +325,15 @@ class KernelController(Controller):
             d.episode, d.index,
         )  # fmt: skip
 
-    def episode_start(self, obs: np.ndarray, episode: int) -> None:
+    def episode_start(self, obs: np.ndarray, episode: int) -> bool:
         """Call the ``start`` kernel."""
         c = self.compiled()
-        c.start(c.state, np.asarray(obs, dtype=np.int64), int(episode))
+        if c.own_rows:
+            raise MLNValueError(
+                f"The controller {self.name!r} picks its Q rows itself: it runs in the "
+                "compiled loop only (a domain env of domains/, a compiled instructor)."
+            )
+        return bool(c.start(c.state, np.asarray(obs, dtype=np.int64), int(episode)))
 
     def episode_end(
         self, obs: np.ndarray, terminal: bool, episode: int, n_decisions: int, out: np.ndarray

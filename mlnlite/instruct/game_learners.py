@@ -22,8 +22,15 @@ observation), chosen at every step:
   estimate is that many standard errors from the threshold (the scarce-
   instruction variant, thesis end of 3.6.5).
 
-Whole episodes, the Bayesian update over all candidates included, run in one
-numba kernel; the Q-table machinery is :mod:`mlnlite.instruct._qkernels`'.
+All of them run in the framework's one compiled episode loop
+(:func:`mlnlite.instruct._qkernels.run_controlled`) as the controller
+:class:`GameProjection`: its ``row`` hook projects each step onto the instructed
+features (the true roles in an instructed episode, the weights' argmax pair
+otherwise), ``observe`` applies eq. 3.2 (or, instructed, counts CHASE/HOLD
+evidence), ``start`` makes DOS's and the IF-greedy episodes frozen (greedy, no
+update) and ``end`` writes the identification columns and runs the CHASE
+classifier after an instructed episode. The Bayesian update over all
+candidates runs inside that compiled loop.
 """
 
 from __future__ import annotations
@@ -34,19 +41,18 @@ from typing import Any
 import numba
 import numpy as np
 
-from domains.game import (
-    _RDEL,
-    _RRET,
-    ADV,
-    GameEnv,
-    option_mdp_kwargs,
-    reset_kernel,
-    step_kernel,
-)
+from domains.game import _RDEL, _RRET, ADV, GameEnv, option_mdp_kwargs
 from domains.solvers.game import OptionModel
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
 from mlnlite.instruct import game_weights as gw
+from mlnlite.instruct.control import (
+    EXPLORATION,
+    CompiledControl,
+    KernelController,
+    ask_noop,
+    epsilon_greedy,
+)
 from mlnlite.instruct.game_instructor import GameRoleInstructor
 from mlnlite.instruct.qlearning import SMDPQLearner
 
@@ -77,159 +83,159 @@ def pair_key(state: np.ndarray, k: int, r: int, mult: np.ndarray) -> int:
     )
 
 
-# Cached: it calls the Game's kernels by name (not as arguments), so numba can
-# cache it. After editing domains/game.py or game_weights.py, clear
-# mlnlite/instruct/__pycache__/*.nb* (numba does not see a callee change).
-@numba.njit(cache=True)
-def run_game_episodes(
-    params: np.ndarray,
-    state: np.ndarray,
-    env_rng: np.random.Generator,
-    rng: np.random.Generator,
-    seen: np.ndarray,
-    q: np.ndarray,
-    n: np.ndarray,
-    mean: np.ndarray,
-    var: np.ndarray,
-    mult: np.ndarray,
-    modes: np.ndarray,
-    learn: bool,
-    alpha: float,
-    eps: float,
-    beta: float,
-    gamma: float,
-    q_init: float,
-    max_steps: int,
-    m: np.ndarray,
-    nu: float,
-    contrast: bool,
-    use_clf: bool,
-    conf_z: float,
-    stats: np.ndarray,
-    allow_del: np.ndarray,
-    allow_ret: np.ndarray,
-    ep0: int,
-    ep1: int,
-    out: np.ndarray,
-) -> int:
-    """Run game-world episodes ``ep0 .. ep1 - 1``.
+# ------------------------------------------------- the controller's hooks
+# The Game's learners are controllers of the core loop
+# (:func:`mlnlite.instruct._qkernels.run_controlled`): a per-step projection
+# picks the Q row, the Bayesian weights learn from each step, the CHASE
+# classifier from each instructed episode. Their shared arrays:
+# cs = (sc, seen, mult, modes, w1, w2, held, calm, allow_del, allow_ret, all_true,
+#       stats, chase, se, m, par, game_state)
+# sc: the scratch integers below; par: nu, contrast, confidence z.
+(G_K, G_L, G_TK, G_TL, G_MODE, G_UPD, G_UPD_STEPS, G_WRONG, G_WRONG_STEPS) = range(9)
+G_LEARN, G_CLF = 9, 10
+G_SCRATCH = 11
 
-    The Q table is dense over the option MDP's keys (``2 * size**6`` rows, 31,250
-    at size 5), so a step costs no hashing; ``seen[key]`` marks the rows a
-    learner has visited (a lifted policy acts at random in the others).
-    ``modes[ep]`` is PLAIN, INSTRUCTED or EVALUATION. ``stats`` rows are the
-    CHASE hits, CHASE trials, held steps, hold ends, delayer and retriever
-    instruction counts per adversary. ``out[ep]`` receives the columns of
-    :data:`OUTPUTS`.
+
+@numba.njit(cache=True)
+def _start(cs, obs, ep):  # type: ignore[no-untyped-def]
+    """Read the episode's mode and the true roles; reset the weights; frozen unless learning."""
+    sc, _seen, _mult, modes, w1, w2, held, calm, allow_del, allow_ret, all_true = cs[:11]
+    state = cs[16]
+    h = ADV + 2 * w1.shape[0]
+    mode = modes[ep]
+    sc[G_MODE] = mode
+    # The Phi-instructor's roles (what GameRoleInstructor tells in its episodes).
+    sc[G_TK], sc[G_TL] = state[h + 2], state[h + 3]
+    if sc[G_CLF] and mode != INSTRUCTED:
+        gw.reset_weights(w1, w2, held, calm, allow_del, allow_ret)
+    else:
+        gw.reset_weights(w1, w2, held, calm, all_true, all_true)
+    for j in range(G_UPD, G_WRONG_STEPS + 1):
+        sc[j] = 0
+    return sc[G_LEARN] == 0 or mode == EVALUATION
+
+
+@numba.njit(cache=True)
+def _row(cs, tab, state, carried, rng):  # type: ignore[no-untyped-def]
+    """Project onto the instructed features (the true roles) or the weights' argmax pair."""
+    sc, seen, mult, _modes, w1, w2 = cs[:6]
+    if sc[G_MODE] == INSTRUCTED:
+        k, r = sc[G_TK], sc[G_TL]
+    else:
+        k, r = gw.best_pair(w1, w2, rng)
+    sc[G_K], sc[G_L] = k, r
+    row = pair_key(state, k, r, mult)
+    if sc[G_LEARN] and sc[G_MODE] != EVALUATION:
+        seen[row] = True
+    return row
+
+
+@numba.njit(cache=True)
+def _next_row(cs, tab, proj, state, q_init):  # type: ignore[no-untyped-def]
+    """Return the row of the state reached under this step's projection (the target's)."""
+    sc, mult = cs[0], cs[2]
+    return pair_key(state, sc[G_K], sc[G_L], mult)
+
+
+@numba.njit(cache=True)
+def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
+    """Epsilon-greedy in Q; at random in a row never learned (a lifted policy's unseen state)."""
+    if not cs[1][row]:
+        return min(int(rng.random() * q.shape[1]), q.shape[1] - 1), EXPLORATION
+    return epsilon_greedy(q, row, eps, rng)
+
+
+@numba.njit(cache=True)
+def _observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no-untyped-def]
+    """Eq. 3.2 on an uninstructed step, CHASE/HOLD evidence on an instructed one; the flags."""
+    sc, _seen, _mult, _modes, w1, w2, held, calm, allow_del, allow_ret, all_true = cs[:11]
+    stats, m, par = cs[11], cs[14], cs[15]
+    if term:
+        return None
+    tk = sc[G_TK]
+    if sc[G_MODE] == INSTRUCTED:
+        if sc[G_CLF]:
+            gw.record_roles(prev, obs, tk, sc[G_TL], held[tk], calm[tk], stats[0], stats[1],
+                            stats[2], stats[3], m)  # fmt: skip
+    else:
+        ad, ar = (allow_del, allow_ret) if sc[G_CLF] else (all_true, all_true)
+        sc[G_UPD] += gw.update_weights(prev, obs, w1, w2, held, calm, ad, ar, m, par[0],
+                                       par[1] > 0)  # fmt: skip
+        sc[G_UPD_STEPS] += 1
+        if gw.best_delayer(w1) != tk:
+            sc[G_WRONG], sc[G_WRONG_STEPS] = sc[G_UPD], sc[G_UPD_STEPS]
+    gw.track_flags(prev, obs, held, calm, m)
+    return None
+
+
+@numba.njit(cache=True)
+def _end(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
+    """Write :data:`OUTPUTS`' own columns; after an instructed episode, the CHASE classifier."""
+    sc, w1, allow_del, allow_ret = cs[0], cs[4], cs[8], cs[9]
+    stats, chase, se, par = cs[11], cs[12], cs[13], cs[15]
+    instructed = sc[G_MODE] == INSTRUCTED
+    out[0] = 1.0 if instructed else 0.0
+    if instructed:
+        out[1] = np.nan
+        out[2] = np.nan
+        out[3] = np.nan
+    else:
+        ok = gw.best_delayer(w1) == sc[G_TK]
+        out[1] = sc[G_WRONG] if ok else sc[G_UPD]
+        out[2] = sc[G_WRONG_STEPS] if ok else sc[G_UPD_STEPS]
+        out[3] = 1.0 if ok else 0.0
+    if instructed and sc[G_CLF]:
+        stats[4, sc[G_TK]] += 1
+        stats[5, sc[G_TL]] += 1
+        for i in range(w1.shape[0]):
+            chase[i] = gw.chase_estimate(stats[0, i], stats[1, i])
+            se[i] = gw.chase_std_error(stats[0, i], stats[1, i])
+        gw.classify_roles(chase, se, stats[4], stats[5], par[2], allow_del, allow_ret)
+    return False
+
+
+class GameProjection(KernelController):
+    """The Game's controller of the core loop: per-step projection, eq. 3.2, the CHASE classifier.
+
+    What DOS (``learn=False``: the lifted policy, frozen), IF and IF-greedy
+    (``modes``: plain, instructed or evaluation episodes) run. The Q table is
+    dense over the option MDP's keys; ``seen`` marks the rows learned.
     """
-    na = allow_del.shape[0]
-    h = ADV + 2 * na
-    n_obs = h
-    start = np.full(1, -1, dtype=np.int64)
-    prev = np.zeros(n_obs, dtype=np.int64)
-    w1 = np.zeros(na)
-    w2 = np.zeros((na, na))
-    held = np.zeros(na, dtype=np.bool_)
-    calm = np.zeros(na, dtype=np.bool_)
-    all_true = np.ones(na, dtype=np.bool_)
-    chase = np.zeros(na)
-    se = np.zeros(na)
-    for ep in range(ep0, ep1):
-        reset_kernel(state, params, env_rng, start)
-        mode = modes[ep]
-        instructed = mode == INSTRUCTED
-        evaluation = mode == EVALUATION
-        tk, tl = state[h + 2], state[h + 3]
-        if use_clf and not instructed:
-            gw.reset_weights(w1, w2, held, calm, allow_del, allow_ret)
-        else:
-            gw.reset_weights(w1, w2, held, calm, all_true, all_true)
-        eps_ep = 0.0 if evaluation else eps
-        learn_ep = learn and not evaluation
-        total = 0.0
-        disc = 0.0
-        g_acc = 1.0
-        steps = 0
-        upd = 0
-        upd_steps = 0
-        last_wrong = 0
-        last_wrong_steps = 0
-        while True:
-            if instructed:
-                k, r = tk, tl
-            else:
-                k, r = gw.best_pair(w1, w2, rng)
-            row = pair_key(state, k, r, mult)
-            if learn_ep:
-                seen[row] = True
-            if not seen[row]:  # a lifted policy that never met this state acts at random
-                a = min(int(rng.random() * q.shape[1]), q.shape[1] - 1)
-            else:
-                a = qk.select(q, row, eps_ep, rng)
-            for c in range(n_obs):
-                prev[c] = state[c]
-            reward, tau, term = step_kernel(state, a, params, env_rng)
-            steps += 1
-            total += reward
-            disc += g_acc * reward
-            g = gamma**tau
-            g_acc *= g
-            if not term:
-                if instructed:
-                    if use_clf:
-                        gw.record_roles(
-                            prev,
-                            state,
-                            tk,
-                            tl,
-                            held[tk],
-                            calm[tk],
-                            stats[0],
-                            stats[1],
-                            stats[2],
-                            stats[3],
-                            m,
-                        )
-                else:
-                    if use_clf:
-                        upd += gw.update_weights(
-                            prev, state, w1, w2, held, calm, allow_del, allow_ret, m, nu, contrast
-                        )
-                    else:
-                        upd += gw.update_weights(
-                            prev, state, w1, w2, held, calm, all_true, all_true, m, nu, contrast
-                        )
-                    upd_steps += 1
-                    if gw.best_delayer(w1) != tk:
-                        last_wrong, last_wrong_steps = upd, upd_steps
-                gw.track_flags(prev, state, held, calm, m)
-            if learn_ep:
-                nxt = row if term else pair_key(state, k, r, mult)
-                qk.update(q, n, mean, var, row, a, reward, g, nxt, term, alpha, beta)
-            if term or steps >= max_steps:
-                break
-        out[ep, 0] = total
-        out[ep, 1] = disc
-        out[ep, 2] = steps
-        out[ep, 3] = steps
-        out[ep, 4] = 1.0 if instructed else 0.0
-        if instructed:
-            out[ep, 5] = np.nan
-            out[ep, 6] = np.nan
-            out[ep, 7] = np.nan
-        else:
-            ok = gw.best_delayer(w1) == tk
-            out[ep, 5] = last_wrong if ok else upd
-            out[ep, 6] = last_wrong_steps if ok else upd_steps
-            out[ep, 7] = 1.0 if ok else 0.0
-        if instructed and use_clf:
-            stats[4, tk] += 1
-            stats[5, tl] += 1
-            for i in range(na):
-                chase[i] = gw.chase_estimate(stats[0, i], stats[1, i])
-                se[i] = gw.chase_std_error(stats[0, i], stats[1, i])
-            gw.classify_roles(chase, se, stats[4], stats[5], conf_z, allow_del, allow_ret)
-    return ep1
+
+    name = "game-projection"
+    outputs = OUTPUTS[4:]
+
+    def __init__(
+        self,
+        base: GameEnv,
+        seen: np.ndarray,
+        mult: np.ndarray,
+        modes: np.ndarray,
+        roles: tuple[np.ndarray, np.ndarray, np.ndarray],
+        *,
+        learn: bool,
+        use_clf: bool,
+        nu: float,
+        contrast: bool,
+        conf_z: float,
+    ) -> None:
+        na = base.n_adversaries
+        stats, allow_del, allow_ret = roles
+        sc = np.zeros(G_SCRATCH, dtype=np.int64)
+        sc[G_LEARN], sc[G_CLF] = int(learn), int(use_clf)
+        par = np.array([nu, float(contrast), conf_z])
+        self._state = (
+            sc, seen, mult, np.asarray(modes, dtype=np.int64), np.zeros(na), np.zeros((na, na)),
+            np.zeros(na, dtype=np.bool_), np.zeros(na, dtype=np.bool_), allow_del, allow_ret,
+            np.ones(na, dtype=np.bool_), stats, np.zeros(na), np.zeros(na),
+            OptionModel.of(base).packed(), par, base._state,
+        )  # fmt: skip
+
+    def compiled(self) -> CompiledControl:
+        """Return the hooks and the arrays they share."""
+        return CompiledControl(
+            ask_noop, _decide, _observe, self._state, _start, _end, _row, _next_row
+        )
 
 
 INITIAL_VALUES = ("lifted", "fixed")
@@ -309,7 +315,6 @@ class _GameWorldActor:
         n_ep = len(modes)
         na = base.n_adversaries
         out = np.zeros((n_ep, len(OUTPUTS)))
-        model = OptionModel.of(base).packed()
         if roles is None:
             if not hasattr(self, "stats_"):
                 self.stats_ = np.zeros((6, na))
@@ -324,41 +329,35 @@ class _GameWorldActor:
             )
         rng = self._rng if rng is None else rng
         kern = base.kernels
+        ctl = GameProjection(
+            base, self.seen_, self._mult, modes, roles, learn=learn, use_clf=use_clf,
+            nu=float(self.nu), contrast=bool(self.contrast), conf_z=float(conf_z),
+        ).compiled()  # fmt: skip
+        n_obs = ADV + 2 * na
+        none = np.zeros(0, dtype=np.int64)
+        envs = qk.EnvArrays(kern.params, np.full((1, 1), -1, dtype=np.int64), base._state,
+                            base.np_random)  # fmt: skip
+        # Dense rows: no key -> row map (``meta[0]`` stays 0), no projection of the loop's own.
+        tab = qk.QTable(qk.new_index(), none, np.zeros(1, dtype=np.int64), self.q_,
+                        self.counts_, self.q_mean_, self.q_var_)  # fmt: skip
+        proj = qk.Projections(none, none, none, none)
+        cap = int(kern.max_steps) + 1  # no instruction is recorded: D_I stays empty
+        ds = qk.Dataset(np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
+                        np.zeros(cap, dtype=np.int64), np.zeros((cap, n_obs), dtype=np.int64),
+                        np.zeros(1, dtype=np.int64))  # fmt: skip
+        outs = qk.Outputs(out[:, 0], out[:, 1], out[:, 2], out[:, 3],
+                          np.zeros((n_ep, 4), dtype=np.int64), np.zeros(n_ep, dtype=np.int64),
+                          out[:, 4:])  # fmt: skip
+        no_ins = (np.zeros(1, dtype=np.int64),)
+        hooks = qk.LoopHooks(kern.reset, kern.step, ctl.ask, ctl.decide, ctl.observe, ctl.start,
+                             ctl.end, ctl.row, ctl.next_row, qk.no_instruct)  # fmt: skip
         chunk = max(1, min(n_ep, 2000))
         ep = 0
         while ep < n_ep:
             stop = min(n_ep, ep + chunk)
-            run_game_episodes(
-                kern.params,
-                base._state,
-                base.np_random,
-                rng,
-                self.seen_,
-                self.q_,
-                self.counts_,
-                self.q_mean_,
-                self.q_var_,
-                self._mult,
-                modes,
-                learn,
-                float(alpha),
-                float(eps),
-                0.1,
-                base.gamma,
-                float(q_init),
-                int(kern.max_steps),
-                model,
-                float(self.nu),
-                bool(self.contrast),
-                use_clf,
-                float(conf_z),
-                stats,
-                allow_del,
-                allow_ret,
-                ep,
-                stop,
-                out,
-            )
+            cfg = qk.LoopConfig(float(alpha), float(eps), 0.1, base.gamma, float(q_init),
+                                int(kern.max_steps), True, False, ep, stop, 0)  # fmt: skip
+            qk.run_loop(hooks, ctl.state, no_ins, envs, tab, proj, cfg, rng, rng, ds, outs)
             if progress is not None:
                 progress(stop - ep)
             ep = stop

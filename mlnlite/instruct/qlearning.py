@@ -354,11 +354,11 @@ class SMDPQLearner:
                 self._ep_off,
             )  # fmt: skip
             dsa = qk.Dataset(ds.episodes, ds.decisions, ds.options, ds.states, ds.meta)
-            nxt = qk.run_controlled(
-                kern.reset, kern.step, ctl.ask, ctl.decide, ctl.observe, ctl.start, ctl.end,
-                ctl.state, ins_k[0], ins_k[1], envs, tab, proj, cfg, self._rng, self._irng,
-                dsa, outs,
-            )  # fmt: skip
+            hooks = qk.LoopHooks(kern.reset, kern.step, ctl.ask, ctl.decide, ctl.observe,
+                                 ctl.start, ctl.end, ctl.row, ctl.next_row, ins_k[0])  # fmt: skip
+            nxt = qk.run_loop(
+                hooks, ctl.state, ins_k[1], envs, tab, proj, cfg, self._rng, self._irng, dsa, outs
+            )
             if nxt == ep:
                 if self._meta[0] + kern.max_steps + 1 > self.q_.shape[0]:
                     self._alloc(2 * self.q_.shape[0] + kern.max_steps)
@@ -441,7 +441,9 @@ class SMDPQLearner:
                 ctl.between_episodes(self, e)
             ins = None if self._instructor_done(e) else self.instructor_
             obs, _ = env.reset(seed=env_seed) if (ep == 0 and env_seed is not None) else env.reset()
-            ctl.episode_start(obs, e)
+            frozen = bool(ctl.episode_start(obs, e))  # an evaluation: greedy, told nothing
+            if frozen:
+                ins, eps_kept, self.epsilon = None, self.epsilon, 0.0
             row = self._row(obs)
             total = disc = 0.0
             g_acc, k, t = 1.0, 0, 0
@@ -465,13 +467,16 @@ class SMDPQLearner:
                 disc += g_acc * float(r)
                 g_acc *= g**tau
                 nxt = self._row(obs)
-                qk.update(self.q_, self.counts_, self.q_mean_, self.q_var_, row, int(a),
-                          float(r), g**tau, nxt, bool(term), float(self.alpha),
-                          float(self.var_decay))  # fmt: skip
+                if not frozen:
+                    qk.update(self.q_, self.counts_, self.q_mean_, self.q_var_, row, int(a),
+                              float(r), g**tau, nxt, bool(term), float(self.alpha),
+                              float(self.var_decay))  # fmt: skip
                 ctl.observe(d, int(a), int(source), float(r), tau, obs, bool(term))
                 row = nxt
                 if term or trunc or k >= max_steps:
                     break
+            if frozen:
+                self.epsilon = eps_kept
             out["return"][ep], out["disc_return"][ep], out["steps"][ep], out["time"][ep] = (
                 total,
                 disc,

@@ -7,7 +7,9 @@ from domains.game import GameEnv, option_mdp_kwargs
 from mlnlite.errors import MLNValueError
 from mlnlite.instruct.experiments import get_experiment, run_experiment, run_one
 from mlnlite.instruct.game_instructor import GameRoleInstructor, role_projection
-from mlnlite.instruct.game_learners import DOSLearner, IFGameLearner, pair_key
+from mlnlite.instruct.game_learners import DOSLearner, IFGameLearner, pair_key, world_kwargs
+
+FIXED = {"initial_values": "fixed"}  # Q0 = q_init, the thesis's setting (no lifted policy)
 
 
 def test_pair_key_is_the_option_mdp_key():
@@ -26,7 +28,7 @@ def test_pair_key_is_the_option_mdp_key():
 def test_identification_counts():
     """Without instructions every episode counts its delayer weight updates (8 per step)."""
     env = GameEnv(world_seed=5)
-    lrn = IFGameLearner(instructed_fraction=0.0, eval_every=0, seed=3)
+    lrn = IFGameLearner(instructed_fraction=0.0, eval_every=0, seed=3, **FIXED)
     lrn.fit(env, 30, env_seed=8)
     h = lrn.history_
     assert np.isfinite(h["id_updates"]).all()
@@ -52,7 +54,9 @@ def test_dos_lifts_its_option_mdp_policy_and_beats_a_random_walk():
 
 def test_if_schedule_instructions_and_greedy_evaluations():
     env = GameEnv(world_seed=1)
-    lrn = IFGameLearner(instructed_fraction=0.5, eval_every=50, seed=7).fit(env, 1000, env_seed=3)
+    lrn = IFGameLearner(instructed_fraction=0.5, eval_every=50, seed=7, **FIXED).fit(
+        env, 1000, env_seed=3
+    )
     h, g = lrn.history_, lrn.greedy_history_
     assert len(h["steps"]) == 1000 and h["instructed"].sum() == 500
     assert len(g["steps"]) == 20 and (lrn.greedy_episode_ == np.arange(50, 1001, 50)).all()
@@ -61,7 +65,9 @@ def test_if_schedule_instructions_and_greedy_evaluations():
     assert np.isnan(h["id_updates"][ins]).all() and np.isfinite(h["id_updates"][~ins]).all()
     chase = env.chase.copy()
     assert (env.chase == chase).all(), "the run kept its adversaries' parameters"
-    none = IFGameLearner(eval_every=0, seed=7).fit(env, 200, instructor=GameRoleInstructor(env, 0))
+    none = IFGameLearner(eval_every=0, seed=7, **FIXED).fit(
+        env, 200, instructor=GameRoleInstructor(env, 0)
+    )
     assert none.history_["instructed"].sum() == 0
     with pytest.raises(MLNValueError, match="'instructed_fraction'"):
         IFGameLearner(instructed_fraction=1.5).fit(env, 10)
@@ -69,14 +75,15 @@ def test_if_schedule_instructions_and_greedy_evaluations():
 
 def test_if_learns_in_the_game_world():
     env = GameEnv(world_seed=3)
-    lrn = IFGameLearner(eval_every=0, seed=1).fit(env, 6000, env_seed=2)
+    lrn = IFGameLearner(eval_every=0, seed=1, **FIXED).fit(env, 6000, env_seed=2)
     s = lrn.history_["steps"]
     assert s[-1000:].mean() < s[:500].mean() - 10
 
 
 def test_chase_classifier_estimates_chase_and_prunes_candidates():
     env = GameEnv(delayer_chase_max=0.7, world_seed=6)
-    lrn = IFGameLearner(chase_classifier=True, eval_every=0, seed=2).fit(env, 3000, env_seed=1)
+    lrn = IFGameLearner(chase_classifier=True, eval_every=0, seed=2, **FIXED)
+    lrn.fit(env, 3000, env_seed=1)
     est = lrn.chase_estimates_
     assert np.isfinite(est).all()
     assert np.abs(est - env.chase).max() < 0.08
@@ -85,7 +92,7 @@ def test_chase_classifier_estimates_chase_and_prunes_candidates():
     assert (lrn.allow_retriever_ == retrievers).all()
     hold = lrn.hold_estimates_
     assert np.nanmax(np.abs(hold - env.hold)) < 0.15  # a rougher estimate (see docs)
-    plain = IFGameLearner(eval_every=0, seed=2).fit(
+    plain = IFGameLearner(eval_every=0, seed=2, **FIXED).fit(
         GameEnv(delayer_chase_max=0.7, world_seed=6), 3000, env_seed=1
     )
     late = slice(1000, None)
@@ -115,6 +122,7 @@ def test_game_experiments_run_resume_and_plot(tmp_path):
     exp = get_experiment("game-if").with_overrides(n_runs=2, n_episodes=400)
     data = exp.to_dict()
     data["learners"][0]["controller_kwargs"] = {"train_episodes": 3000}
+    data["learners"][1]["controller_kwargs"]["lift_train_episodes"] = 3000
     data["env_kwargs"] = {"size": 4, "n_adversaries": 6}  # a small room: quick value iteration
     from mlnlite.instruct.experiments.spec import Experiment
 
@@ -145,6 +153,8 @@ def _small_game(name, runs=2, episodes=300, **env):
     for ls in data["learners"]:
         if ls["controller"] == "game-dos":
             ls["controller_kwargs"] = {"train_episodes": 2000}
+        if ls["controller_kwargs"].get("initial_values") == "lifted":
+            ls["controller_kwargs"]["lift_train_episodes"] = 2000
     data["env_kwargs"] = {**data["env_kwargs"], "size": 4, "n_adversaries": 6, **env}
     return Experiment.from_dict(data)
 
@@ -256,8 +266,33 @@ def test_refit_and_evaluate_on_another_number_of_adversaries():
     assert dos.stats_.shape == (6, 2) and len(dos.history_["steps"]) == 20
     h = dos.evaluate(GameEnv(size=3, n_adversaries=4, world_seed=0), 10, env_seed=0)
     assert len(h["steps"]) == 10 and dos.stats_.shape == (6, 2)
-    ifl = IFGameLearner(eval_every=0, seed=0).fit(GameEnv(size=3, n_adversaries=5), 20)
+    ifl = IFGameLearner(eval_every=0, seed=0, **FIXED).fit(GameEnv(size=3, n_adversaries=5), 20)
     ifl.fit(GameEnv(size=3, n_adversaries=3), 20)
     assert ifl.stats_.shape == (6, 3)
     with pytest.raises(MLNValueError, match="Fit the learner"):
         IFGameLearner().evaluate(GameEnv(), 1)
+
+
+def test_lifted_q0_is_the_lifted_policys_return_and_moves_no_stream():
+    """IF's default Q0: DOS's mean discounted return in a copy of the run's world.
+
+    The copy has the run's CHASE and HOLD; the estimate draws from its own
+    seeds, so IF with that Q0 given as a fixed value learns exactly the same.
+    """
+    env = GameEnv(size=4, n_adversaries=5, world_seed=2)
+    lifted = IFGameLearner(eval_every=20, seed=3, lift_train_episodes=1500, lift_episodes=50)
+    lifted.fit(env, 100, env_seed=5)
+    copy = GameEnv(**world_kwargs(env))
+    assert (copy.chase == env.chase).all() and (copy.hold == env.hold).all()
+    assert (copy.kernels.params == env.kernels.params).all()
+    s_dos, s_env = np.random.SeedSequence(3).spawn(1)[0].generate_state(2)
+    dos = DOSLearner(train_episodes=1500, seed=int(s_dos)).fit(copy, 50, env_seed=int(s_env))
+    assert lifted.q0_ == pytest.approx(dos.history_["disc_return"].mean())
+    assert -100 < lifted.q0_ < -1
+    fixed = IFGameLearner(eval_every=20, seed=3, q_init=lifted.q0_, **FIXED)
+    fixed.fit(GameEnv(size=4, n_adversaries=5, world_seed=2), 100, env_seed=5)
+    for key in ("steps", "id_updates", "instructed"):
+        np.testing.assert_array_equal(lifted.history_[key], fixed.history_[key])
+    np.testing.assert_array_equal(lifted.greedy_history_["steps"], fixed.greedy_history_["steps"])
+    with pytest.raises(MLNValueError, match="'initial_values'"):
+        IFGameLearner(initial_values="optimistic").fit(env, 1)

@@ -256,7 +256,7 @@ EXPERIMENTS: dict[str, Experiment] = {
 # game-dos-training ones (alpha 0.1, epsilon 0.07, Q0 = -20, ours); nu = 0.01 (ours,
 # see docs/DOMAINS.md); IF-greedy evaluations every 100 episodes. IF's Q0 is by
 # default the lifted option-MDP policy's return in the run's world (issue 24 item 3,
-# docs/DOMAINS.md); "IF, Q0 -20" keeps the fixed setting as a row. The CHASE
+# docs/DOMAINS.md); "IF (Q0 -20)" keeps the fixed setting as a row. The CHASE
 # experiments measure weight updates and keep the fixed Q0 of their figures.
 _DOS = LearnerSpec(
     "DOS", q_init=-20.0, controller="game-dos", controller_kwargs={"train_episodes": 60000}
@@ -270,7 +270,7 @@ _IF = LearnerSpec(
     instructor_kwargs={"fraction": 0.5},
 )
 _IF_FIXED = LearnerSpec(
-    "IF, Q0 -20",
+    "IF (Q0 -20)",
     q_init=-20.0,
     controller="game-if",
     controller_kwargs={"eval_every": 100, "initial_values": "fixed"},

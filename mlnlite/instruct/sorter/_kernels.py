@@ -286,12 +286,13 @@ def observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no
 
 @numba.njit(cache=True)
 def start(cs, obs, ep):  # type: ignore[no-untyped-def]
-    """Reset the episode's counts."""
+    """Reset the episode's counts (a learning episode, never an evaluation)."""
     sc = cs[9]
     for m in range(S_CONF_SUM, S_ASKED_EP + 1):
         sc[m] = 0.0
     sc[S_CACHED] = 0.0
     sc[S_PEND] = -1.0
+    return False
 
 
 @numba.njit(cache=True)

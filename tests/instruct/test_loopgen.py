@@ -1,0 +1,90 @@
+"""The one loop specialised per set of hooks: generated source, numba's cache, the fallback."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numba
+import numpy as np
+
+from domains.transporter import TransporterEnv
+from mlnlite.instruct import SMDPQLearner
+from mlnlite.instruct import _loopgen as lg
+from mlnlite.instruct import _qkernels as qk
+from mlnlite.instruct.control import (
+    Q_LEARNER,
+    CompiledControl,
+    FollowInstructions,
+    KernelController,
+    ask_noop,
+    observe_noop,
+)
+
+
+def _hooks(ctl: CompiledControl) -> qk.LoopHooks:
+    k = TransporterEnv().kernels
+    return qk.LoopHooks(k.reset, k.step, ctl.ask, ctl.decide, ctl.observe, ctl.start, ctl.end,
+                        ctl.row, ctl.next_row, qk.no_instruct)  # fmt: skip
+
+
+def test_generated_source_names_the_hooks_and_is_the_loops_body():
+    text = lg.source(_hooks(FollowInstructions().compiled()))
+    assert "from domains.transporter import step_kernel as step_k" in text
+    assert "from mlnlite.instruct.control import _decide_follow as decide_k" in text
+    assert "@numba.njit(cache=True)\ndef run(cs, ins, env, tab, proj, cfg" in text
+    # The body is run_controlled's (copied by ast, not written twice).
+    assert "update(q, n, mean, var, row, a, reward, g, nxt, term, cfg.alpha, cfg.beta)" in text
+
+
+def test_fingerprint_follows_a_hooks_file(tmp_path, monkeypatch):
+    mod = tmp_path / "lg_probe_mod.py"
+    mod.write_text("import numba\n\n@numba.njit\ndef f(x):\n    return x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import lg_probe_mod  # noqa: F401
+
+    before = lg._fingerprint({"lg_probe_mod"})
+    mod.write_text("import numba\n\n@numba.njit\ndef f(x):\n    return x + 1\n")
+    lg._FILES.pop(str(mod), None)
+    assert lg._fingerprint({"lg_probe_mod"}) != before
+
+
+def test_a_hook_without_an_import_name_runs_the_uncached_loop_with_the_same_results():
+    @numba.njit
+    def local_decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):
+        a = qk.explore(q, eps, rng)
+        return (a, 3) if a >= 0 else (qk.greedy(q, row, rng), Q_LEARNER)
+
+    class Local(KernelController):
+        def compiled(self):
+            return CompiledControl(ask_noop, local_decide, observe_noop, (np.zeros(1),))
+
+    assert lg.specialised(_hooks(Local().compiled())) is None
+    a = SMDPQLearner(seed=4).fit(TransporterEnv(), 200, controller=Local())
+    b = SMDPQLearner(seed=4).fit(TransporterEnv(), 200)  # FollowInstructions, cached loop
+    assert lg.specialised(_hooks(FollowInstructions().compiled())) is not None
+    for key in ("steps", "return", "src_q", "src_explore"):
+        assert (a.history_[key] == b.history_[key]).all(), key
+
+
+def test_a_second_process_loads_the_loop_from_numbas_cache(tmp_path):
+    child = textwrap.dedent(
+        """
+        from domains.transporter import TransporterEnv
+        from mlnlite.instruct import SMDPQLearner
+        from mlnlite.instruct import _loopgen as lg
+        SMDPQLearner(seed=0).fit(TransporterEnv(), 3)
+        (loop,) = [f for f in lg._LOOPS.values() if f is not None]
+        print(sum(loop.stats.cache_hits.values()), sum(loop.stats.cache_misses.values()))
+        """
+    )
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
+    env.pop("NUMBA_CACHE_DIR", None)
+    runs = []
+    for _ in range(2):
+        res = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
+                             text=True, check=True, timeout=600)  # fmt: skip
+        runs.append(tuple(int(v) for v in res.stdout.split()[-2:]))
+    assert runs[0] == (0, 1), "the first process compiles the loop"
+    assert runs[1] == (1, 0), "the second loads it"
+    assert list((tmp_path / "mlnlite" / "loops").glob("mlnlite_loop_*.py"))
