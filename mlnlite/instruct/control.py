@@ -38,7 +38,8 @@ optional::
 
 ``d`` is a :class:`Decision`: the observation, episode, decision index, the Q row
 of the learner and the learner itself (``d.q``, ``d.counts``, ``d.q_var``,
-``d.learner.instructions_``), and ``d.rng``, the learner's exploration generator.
+``d.learner.instructions_``), ``d.rng``, the learner's exploration generator, and
+``d.evaluation``, True in an evaluation episode (choose greedily: epsilon 0).
 ``start(learner, env)`` is called at the start of ``fit`` (reset the models
 there), ``observe(d, option, source, reward, tau, next_obs, terminal)`` after
 each option. A Python controller runs in the Python loop (``env.step`` per
@@ -124,6 +125,7 @@ class Decision:
     key: int
     learner: SMDPQLearner
     rng: np.random.Generator
+    evaluation: bool = False  # an evaluation episode: choose greedily (epsilon 0)
 
     @property
     def q(self) -> np.ndarray:
@@ -302,7 +304,7 @@ class KernelController(Controller):
         c = self.compiled()
         head, (s, o, m) = self._call_args(d)
         instr = -1 if instruction is None or instruction.option is None else instruction.option
-        eps = float(d.learner.epsilon)
+        eps = 0.0 if d.evaluation else float(d.learner.epsilon)
         a, src = c.decide(c.state, *head, instr, s, o, m, d.episode, d.index, eps, d.rng)
         return int(a), int(src)
 

@@ -443,14 +443,14 @@ class SMDPQLearner:
             obs, _ = env.reset(seed=env_seed) if (ep == 0 and env_seed is not None) else env.reset()
             frozen = bool(ctl.episode_start(obs, e))  # an evaluation: greedy, told nothing
             if frozen:
-                ins, eps_kept, self.epsilon = None, self.epsilon, 0.0
+                ins = None
             row = self._row(obs)
             total = disc = 0.0
             g_acc, k, t = 1.0, 0, 0
             term = False
             while True:
                 key = full.key(obs) if full is not None else 0
-                d = Decision(obs, e, k, row, key, self, self._rng)
+                d = Decision(obs, e, k, row, key, self, self._rng, frozen)
                 asked = bool(ctl.wants_instruction(d))
                 out["requests"][ep] += asked
                 given = None if ins is None else ins.instruct(obs, e, k, self._irng, asked=asked)
@@ -475,8 +475,6 @@ class SMDPQLearner:
                 row = nxt
                 if term or trunc or k >= max_steps:
                     break
-            if frozen:
-                self.epsilon = eps_kept
             out["return"][ep], out["disc_return"][ep], out["steps"][ep], out["time"][ep] = (
                 total,
                 disc,

@@ -88,3 +88,33 @@ def test_a_second_process_loads_the_loop_from_numbas_cache(tmp_path):
     assert runs[0] == (0, 1), "the first process compiles the loop"
     assert runs[1] == (1, 0), "the second loads it"
     assert list((tmp_path / "mlnlite" / "loops").glob("mlnlite_loop_*.py"))
+
+
+@numba.njit
+def _every_third_frozen(cs, obs, ep):
+    return ep % 3 == 2
+
+
+class _EveryThirdEvaluated(KernelController):
+    """FollowInstructions whose every third episode is an evaluation."""
+
+    def compiled(self):
+        follow = FollowInstructions().compiled()
+        return CompiledControl(ask_noop, follow.decide, observe_noop, follow.state,
+                               _every_third_frozen)  # fmt: skip
+
+
+def test_evaluation_episodes_are_greedy_and_learn_nothing_in_both_loops():
+    fits = [
+        SMDPQLearner(seed=2).fit(TransporterEnv(), 45, controller=_EveryThirdEvaluated(),
+                                 compiled=compiled)  # fmt: skip
+        for compiled in (True, False)
+    ]
+    a, b = fits
+    for key in ("steps", "return", "src_q", "src_explore"):
+        np.testing.assert_array_equal(a.history_[key], b.history_[key], err_msg=key)
+    np.testing.assert_array_equal(a.q_[: a.n_states_], b.q_[: b.n_states_])
+    frozen = np.arange(45) % 3 == 2
+    assert (a.history_["src_explore"][frozen] == 0).all()
+    assert a.history_["src_explore"][~frozen].sum() > 0
+    assert a.counts_.sum() == a.history_["steps"][~frozen].sum(), "no update when frozen"
