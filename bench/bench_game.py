@@ -60,15 +60,31 @@ def cpu_per_run(cases: list[str], episodes: int | None) -> None:
     print(f"one run of everything: {total:.1f} s CPU; 50 runs on 2 cores: ~{25 * total:.0f} s")
 
 
+def _files(out: Path, learner: int) -> list[Path]:
+    return sorted((out / "runs").glob(f"L{learner}_R*.npz"))
+
+
 def _runs(out: Path, learner: int) -> list[dict[str, np.ndarray]]:
-    files = sorted((out / "runs").glob(f"L{learner}_R*.npz"))
-    return [dict(np.load(f)) for f in files]
+    return [dict(np.load(f)) for f in _files(out, learner)]
 
 
 def _blocks(x: np.ndarray, edges: list[int]) -> str:
     return " / ".join(
         f"{np.nanmean(x[a:b]):.1f}" for a, b in zip(edges[:-1], edges[1:], strict=True)
     )
+
+
+def _blocks_ci(per_run: np.ndarray, edges: list[int]) -> str:
+    """Block means over runs with the 95% confidence half-width across runs (Student t)."""
+    from scipy import stats
+
+    n = per_run.shape[0]
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        m = np.nanmean(per_run[:, a:b], axis=1)
+        half = stats.t.ppf(0.975, n - 1) * m.std(ddof=1) / np.sqrt(n) if n > 1 else np.nan
+        out.append(f"{m.mean():.1f} +- {half:.1f}")
+    return " / ".join(out)
 
 
 def summarize_dir(out: Path) -> None:
@@ -83,6 +99,7 @@ def summarize_dir(out: Path) -> None:
     early = [0, 200, 1000, 3000]
     print(f"{out}: {exp['name']}, episodes {n}")
     dos_world = None
+    dos_runs: dict[str, float] = {}
     for j, spec in enumerate(exp["learners"]):
         runs = _runs(out, j)
         if not runs:
@@ -97,12 +114,28 @@ def summarize_dir(out: Path) -> None:
             print(f"    training, last 10%: {t[-len(t) // 10 :].mean():.1f} steps")
         blocks = ", ".join(f"{a + 1}-{b}" for a, b in zip(edges[:-1], edges[1:], strict=True))
         print(f"    steps in episodes {blocks}: {_blocks(steps, edges)}")
+        per_run = np.array([r["steps"] for r in runs], dtype=np.float64)
+        print(f"    the same, 95% CI over runs: {_blocks_ci(per_run, edges)}")
         if spec["controller"] == "game-dos":
             dos_world = steps.mean()
+            dos_runs = {f.name[3:]: np.load(f)["steps"].mean() for f in _files(out, j)}
+        elif dos_world is not None:
+            # Paired by run (the same seeds: the same worlds), minus DOS's mean there.
+            mine = {f.name[3:]: f for f in _files(out, j)}
+            both = sorted(set(mine) & set(dos_runs))
+            diff = np.array([np.load(mine[k])["steps"] - dos_runs[k] for k in both])
+            print(f"    minus DOS, paired ({len(both)} runs), 95% CI: {_blocks_ci(diff, edges)}")
         if "greedy_steps" in runs[0]:
             g = np.mean([r["greedy_steps"] for r in runs], axis=0)
             ge = [e * len(g) // n for e in edges]
             print(f"    IF-greedy, same episodes: {_blocks(g, ge)}")
+            g_runs = np.array([r["greedy_steps"] for r in runs], dtype=np.float64)
+            print(f"    the same, 95% CI over runs: {_blocks_ci(g_runs, ge)}")
+            if dos_world is not None:
+                mine = {f.name[3:]: f for f in _files(out, j)}
+                both = sorted(set(mine) & set(dos_runs))
+                gd = np.array([np.load(mine[k])["greedy_steps"] - dos_runs[k] for k in both])
+                print(f"    IF-greedy minus DOS, paired, 95% CI: {_blocks_ci(gd, ge)}")
             if dos_world is not None:
                 w = max(1, len(g) // 100)  # a moving mean over 1% of the evaluations
                 sm = np.convolve(g, np.ones(w) / w, mode="valid")
