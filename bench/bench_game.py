@@ -125,6 +125,14 @@ def summarize_dir(out: Path) -> None:
             both = sorted(set(mine) & set(dos_runs))
             diff = np.array([np.load(mine[k])["steps"] - dos_runs[k] for k in both])
             print(f"    minus DOS, paired ({len(both)} runs), 95% CI: {_blocks_ci(diff, edges)}")
+            for w in (n // 100, n // 20):  # moving means over 1% and 5% of the episodes
+                sm = np.convolve(diff.mean(0), np.ones(w) / w, mode="valid")
+                up = np.flatnonzero(sm >= 0)
+                first = up[-1] + w + 1 if up.size else w
+                print(
+                    f"    minus DOS, paired, moving mean of {w:,} episodes: "
+                    + (f"below 0 from episode {first:,}" if first < n else "never below 0")
+                )
         if "greedy_steps" in runs[0]:
             g = np.mean([r["greedy_steps"] for r in runs], axis=0)
             ge = [e * len(g) // n for e in edges]
@@ -136,6 +144,15 @@ def summarize_dir(out: Path) -> None:
                 both = sorted(set(mine) & set(dos_runs))
                 gd = np.array([np.load(mine[k])["greedy_steps"] - dos_runs[k] for k in both])
                 print(f"    IF-greedy minus DOS, paired, 95% CI: {_blocks_ci(gd, ge)}")
+                for share in (0.01, 0.05):  # moving means over 1% and 5% of the evaluations
+                    w = max(1, int(len(g) * share))
+                    sm = np.convolve(gd.mean(0), np.ones(w) / w, mode="valid")
+                    up = np.flatnonzero(sm >= 0)
+                    first = (up[-1] + w + 1) * n // len(g) if up.size else w * n // len(g)
+                    print(
+                        f"    IF-greedy minus DOS, paired, moving mean of {w} evaluations: "
+                        + (f"below 0 from episode {first:,}" if first < n else "never below 0")
+                    )
             if dos_world is not None:
                 w = max(1, len(g) // 100)  # a moving mean over 1% of the evaluations
                 sm = np.convolve(g, np.ones(w) / w, mode="valid")
