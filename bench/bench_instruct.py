@@ -77,10 +77,30 @@ def _per_decision(checked: bool = False) -> tuple[float, float]:
     out = []
     for compiled, n in ((True, 20_000), (False, 1_000)):
         fit(5, compiled)  # compile
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         learner = fit(n, compiled)
-        out.append((time.perf_counter() - t0) / learner.history_["steps"].sum())
+        steps = learner.history_["steps"].sum()
+        out.append((time.perf_counter() - t0) / steps)
+        if compiled:  # CPU time: what a loaded machine's wall time hides
+            print(f"per decision, Transporter, compiled loop, CPU: "
+                  f"{(time.process_time() - c0) / steps * 1e6:.2f} us")  # fmt: skip
     return out[0], out[1]
+
+
+def _game_per_step() -> float:
+    """Return the CPU seconds per step of the Game's IF (4,000 episodes, IF-greedy included)."""
+    from domains.game import GameEnv
+    from mlnlite.instruct.game_learners import IFGameLearner
+
+    def fit(n: int) -> IFGameLearner:
+        lrn = IFGameLearner(eval_every=100, seed=0, initial_values="fixed")
+        return lrn.fit(GameEnv(world_seed=0), n, env_seed=1)
+
+    fit(5)  # compile
+    c0 = time.process_time()
+    lrn = fit(4000)
+    steps = lrn.history_["steps"].sum() + lrn.greedy_history_["steps"].sum()
+    return (time.process_time() - c0) / steps
 
 
 _COMPILE = """
@@ -169,6 +189,7 @@ def loop_main() -> None:
         return
     fast, _ = _per_decision()
     print(f"per decision, Transporter, Algorithm 1, compiled loop: {fast * 1e6:.2f} us")
+    print(f"per step, Game IF, CPU: {_game_per_step() * 1e6:.2f} us")
     for name, rate in _sorter_rates().items():
         print(
             f"Sorter {name}, one run of 1000 episodes: {rate:,.0f} decisions/s amortised "
