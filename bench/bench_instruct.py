@@ -13,8 +13,8 @@ Run: ``.venv/bin/python bench/bench_instruct.py`` (about a minute on 2 cores).
 ``python bench/bench_instruct.py loop [--compile-only]`` measures only the one
 loop (issue 23): the numba compile time of a worker (a fresh process with an
 empty numba cache, then a second one with the cache the first left: the first
-small fit of Algorithm 1 on the Transporter and of Algorithm 2 on
-the Sorter), the per-decision time on the Transporter, and Algorithm 2's
+small fit of Algorithm 1 on the Transporter, of Algorithm 2 on
+the Sorter and of IF on the Game), the per-decision time on the Transporter, and Algorithm 2's
 decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
 MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
 compiled loop alone (the decisions after the models are compiled).
@@ -77,10 +77,30 @@ def _per_decision(checked: bool = False) -> tuple[float, float]:
     out = []
     for compiled, n in ((True, 20_000), (False, 1_000)):
         fit(5, compiled)  # compile
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         learner = fit(n, compiled)
-        out.append((time.perf_counter() - t0) / learner.history_["steps"].sum())
+        steps = learner.history_["steps"].sum()
+        out.append((time.perf_counter() - t0) / steps)
+        if compiled:  # CPU time: what a loaded machine's wall time hides
+            print(f"per decision, Transporter, compiled loop, CPU: "
+                  f"{(time.process_time() - c0) / steps * 1e6:.2f} us")  # fmt: skip
     return out[0], out[1]
+
+
+def _game_per_step() -> float:
+    """Return the CPU seconds per step of the Game's IF (4,000 episodes, IF-greedy included)."""
+    from domains.game import GameEnv
+    from mlnlite.instruct.game_learners import IFGameLearner
+
+    def fit(n: int) -> IFGameLearner:
+        lrn = IFGameLearner(eval_every=100, seed=0, initial_values="fixed")
+        return lrn.fit(GameEnv(world_seed=0), n, env_seed=1)
+
+    fit(5)  # compile
+    c0 = time.process_time()
+    lrn = fit(4000)
+    steps = lrn.history_["steps"].sum() + lrn.greedy_history_["steps"].sum()
+    return (time.process_time() - c0) / steps
 
 
 _COMPILE = """
@@ -101,12 +121,21 @@ from mlnlite.instruct.sorter import SorterIFLearner
 t3 = time.perf_counter()
 SorterIFLearner(seed=0, n_train=1).fit(SorterEnv(), 2)
 t4 = time.perf_counter()
-print(t1 - t0, t2 - t1, t4 - t3)
+from domains.game import GameEnv
+from mlnlite.instruct.game_learners import IFGameLearner
+t5 = time.perf_counter()
+try:  # the fixed Q0: no lifted policy to train (absent before session 6)
+    game = IFGameLearner(eval_every=1, seed=0, initial_values="fixed")
+except TypeError:
+    game = IFGameLearner(eval_every=1, seed=0)
+game.fit(GameEnv(world_seed=0), 2)
+t6 = time.perf_counter()
+print(t1 - t0, t2 - t1, t4 - t3, t6 - t5)
 """
 
 
-def _compile_times() -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """Return (imports, Transporter fit, Sorter fit) seconds of a fresh worker, twice.
+def _compile_times() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Return (imports, Transporter fit, Sorter fit, Game fit) seconds of a fresh worker, twice.
 
     First with an empty numba cache, then with the cache the first one left (a
     pool's later workers).
@@ -122,7 +151,7 @@ def _compile_times() -> tuple[tuple[float, float, float], tuple[float, float, fl
         for _ in range(2):
             res = subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
                                  capture_output=True, text=True)  # fmt: skip
-            out.append(tuple(float(v) for v in res.stdout.split()[-3:]))
+            out.append(tuple(float(v) for v in res.stdout.split()[-4:]))
     return out[0], out[1]
 
 
@@ -156,15 +185,17 @@ def loop_main() -> None:
 
     cold, warm = _compile_times()
     print(f"load average {os.getloadavg()[0]:.2f}")
-    for label, (imp, tr, so) in (("empty numba cache", cold), ("warm numba cache", warm)):
+    for label, (imp, tr, so, ga) in (("empty numba cache", cold), ("warm numba cache", warm)):
         print(
             f"fresh worker, {label}: imports + value iteration {imp:.2f} s; first Transporter "
-            f"Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s"
+            f"Algorithm 1 fit {tr:.2f} s; first Sorter Algorithm 2 fit {so:.2f} s; first Game "
+            f"IF fit {ga:.2f} s"
         )
     if "--compile-only" in sys.argv:
         return
     fast, _ = _per_decision()
     print(f"per decision, Transporter, Algorithm 1, compiled loop: {fast * 1e6:.2f} us")
+    print(f"per step, Game IF, CPU: {_game_per_step() * 1e6:.2f} us")
     for name, rate in _sorter_rates().items():
         print(
             f"Sorter {name}, one run of 1000 episodes: {rate:,.0f} decisions/s amortised "
