@@ -51,7 +51,8 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--out", metavar="NET.mlnnet",
         help="write the network to disk, memory-mapped (read by `infer --network`); with "
-        "--grounder duckdb it streams there, never whole in memory (no unit propagation)",
+        "--grounder duckdb it streams there, never whole in memory (hard units and blocks "
+        "propagated as in memory)",
     )
     add_grounder_argument(p)
     p.add_argument("--temp-dir", metavar="DIR", help="where DuckDB spills [system temp]")
