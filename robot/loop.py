@@ -383,6 +383,10 @@ def run(
                       env_seed=seed, progress=progress)
         saved = recorder.save(out_dir) if recorder is not None and out_dir else None
         reads = pointing.log
+        warning = None
+        if learner == "if" and structure == "learned":
+            ds = q_learner.instructions_
+            warning = learned_drop_warning(ds.states[: len(ds)])
         return {
             "episodes": stats,
             "history": q_learner.history_,
@@ -391,9 +395,36 @@ def run(
             "pointing": reads,
             "pointing_errors": sum(r["meant"] != r["read"] for r in reads),
             "saved": saved,
+            # A known limitation of learned structure, or None (learned_drop_warning).
+            "model_warning": warning,
         }
     finally:
         env.close()
+
+
+def learned_drop_warning(states: Any) -> str | None:
+    """Return a warning when learned structure cannot have found the Drop model's colour rule.
+
+    The learned Drop model (``Drop(x)``, see ``mlnlite.instruct.sorter.mln_models``)
+    is decided by the instructions only if some instructed state has two objects
+    of one colour. Without one, "drop into the basket matching the carried
+    object" and "no drop into a basket matching an object not carried" fit every
+    instruction equally, and the structure search takes the second (bench/RESULTS.md,
+    session 6: in 5/5 such samples of one or two random-start episodes of the
+    abstract Sorter, and the first in 9/9 samples with a shared colour). The
+    second forbids every drop in a colouring where two objects share a colour,
+    so such an episode is not solved.
+    """
+    for s in states:
+        objects = np.asarray(s)[COL : COL + 3]
+        if len(set(objects.tolist())) < 3:
+            return None
+    return (
+        "warning: the learned models were trained on instructions in which no two objects "
+        "share a colour; the learned Drop model then forbids every drop in a colouring where "
+        "two do (known limitation). More --train-episodes (6 of 10 random colourings "
+        "measured had a shared object colour) or --structure templates avoid it."
+    )
 
 
 def mean_seconds(stats: list[EpisodeStats]) -> dict[str, tuple[float, float, float, int]]:
@@ -414,6 +445,7 @@ __all__ = [
     "PointingInstructor",
     "Recorder",
     "SorterPolicy",
+    "learned_drop_warning",
     "make_instructor",
     "mean_seconds",
     "phi_reading",

@@ -159,6 +159,8 @@ def _run(args: argparse.Namespace) -> int:
         for k, counts in enumerate(res["model_sources"]):
             chosen = ", ".join(f"{name} {n}" for name, n in zip(SOURCES, counts, strict=True))
             print(f"episode {k} decisions: {chosen}")
+    if res.get("model_warning"):
+        print(res["model_warning"])
     n_point = len(res["pointing"])
     print(f"gestures read: {n_point}, read as another thing than meant: {res['pointing_errors']}")
     saved = res["saved"]

@@ -253,3 +253,46 @@ def test_the_robot_cli_passes_the_clause_source_to_algorithm_2(monkeypatch, tmp_
     with pytest.raises(BuiltError):
         main(["robot", "run", "--learner", "if", "--out", str(tmp_path)])
     assert seen["cli"] == "learned"  # the default: clauses found by structure learning
+
+
+def test_known_limitation_learned_models_from_one_episode_without_a_shared_colour():
+    """Pinned known limitation (bench/RESULTS.md, session 6), not a goal.
+
+    Seed 2's first episode has no two objects of one colour, so the learned Drop
+    model becomes "no drop into a basket matching an object not carried"; the
+    second episode has two objects of one colour and every drop there is
+    forbidden. The run says so in ``model_warning`` (the CLI prints it).
+    """
+    from mlnlite.instruct.sorter import _kernels as kn
+    from robot.loop import run
+
+    res = run(
+        episodes=2, seed=2, out_dir=None, learner="if", train_episodes=1,
+        confidence="calibrated", max_steps=20,
+    )  # fmt: skip
+    first, second = res["episodes"]
+    assert first.solved and not second.solved and second.options == 20
+    assert res["model_sources"][1][kn.PI] == 20  # the learned pi-model chose, and never dropped
+    assert "no two objects share a colour" in res["model_warning"]
+
+
+def test_learned_drop_warning_reads_the_instructed_states():
+    from robot.loop import learned_drop_warning
+
+    distinct = np.array([0, 0, 0, 0, 0, 1, 2, 3, 1, 2, 3])
+    shared = np.array([0, 0, 0, 0, 0, 1, 1, 3, 1, 2, 3])
+    assert "known limitation" in learned_drop_warning([distinct, distinct])
+    assert learned_drop_warning([distinct, shared]) is None
+    assert learned_drop_warning([]) is not None  # no instruction shows a shared colour
+
+
+def test_the_robot_cli_prints_the_model_warning(monkeypatch, capsys, tmp_path):
+    import robot.loop
+
+    def fake_run(**kw):
+        return {"episodes": [], "model_sources": None, "pointing": [], "pointing_errors": 0,
+                "saved": None, "model_warning": "warning: known limitation"}
+
+    monkeypatch.setattr(robot.loop, "run", fake_run)
+    assert main(["robot", "run", "--learner", "if", "--out", str(tmp_path)]) == 0
+    assert "warning: known limitation" in capsys.readouterr().out
