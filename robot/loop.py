@@ -344,6 +344,7 @@ def run(
         controller: Any = Algorithm2(
             n_train=train_episodes, confidence=confidence, ties=ties, structure=structure
         )
+        _apply_learned_structure_rule(controller)
         if cutoff is None:
             cutoff = train_episodes  # Algorithm 2: instructions in the training episodes
     else:
@@ -383,10 +384,7 @@ def run(
                       env_seed=seed, progress=progress)
         saved = recorder.save(out_dir) if recorder is not None and out_dir else None
         reads = pointing.log
-        warning = None
-        if learner == "if" and structure == "learned":
-            ds = q_learner.instructions_
-            warning = learned_drop_warning(ds.states[: len(ds)])
+        used = getattr(controller, "models_used_", None) or None
         return {
             "episodes": stats,
             "history": q_learner.history_,
@@ -395,35 +393,65 @@ def run(
             "pointing": reads,
             "pointing_errors": sum(r["meant"] != r["read"] for r in reads),
             "saved": saved,
-            # A known limitation of learned structure, or None (learned_drop_warning).
-            "model_warning": warning,
+            # Algorithm 2 only: the clause source of each fit of the models, or None;
+            # "templates" where learned structure was asked for but the instructions
+            # did not decide it (learned_drop_warning).
+            "models_used": used,
+            "model_warning": (
+                learned_drop_warning([]) if structure == "learned" and used
+                and "templates" in used else None
+            ),
         }
     finally:
         env.close()
 
 
-def learned_drop_warning(states: Any) -> str | None:
-    """Return a warning when learned structure cannot have found the Drop model's colour rule.
+def _apply_learned_structure_rule(controller: Any) -> None:
+    """Make Algorithm 2 fit the templates where learned structure is undecided.
 
-    The learned Drop model (``Drop(x)``, see ``mlnlite.instruct.sorter.mln_models``)
-    is decided by the instructions only if some instructed state has two objects
-    of one colour. Without one, "drop into the basket matching the carried
-    object" and "no drop into a basket matching an object not carried" fit every
-    instruction equally, and the structure search takes the second (bench/RESULTS.md,
-    session 6: in 5/5 such samples of one or two random-start episodes of the
-    abstract Sorter, and the first in 9/9 samples with a shared colour). The
-    second forbids every drop in a colouring where two objects share a colour,
-    so such an episode is not solved.
+    Each fit's clause source is appended to ``controller.models_used_``
+    (``learned_drop_warning`` states the rule).
+    """
+    fit = controller.fit_models
+    controller.models_used_ = []
+
+    def fit_models(learner: Any) -> None:
+        ds = learner.instructions_
+        wanted = controller.structure
+        undecided = learned_drop_warning(ds.states[: len(ds)]) is not None
+        controller.structure = "templates" if wanted == "learned" and undecided else wanted
+        try:
+            fit(learner)
+        finally:
+            controller.models_used_.append(controller.structure)
+            controller.structure = wanted
+
+    controller.fit_models = fit_models
+
+
+def learned_drop_warning(states: Any) -> str | None:
+    """Return why learned structure is not used on these instructions, or None.
+
+    The robot's rule: Algorithm 2 learns its clauses (``structure="learned"``)
+    only from instructions that decide the Drop model's colour rule, that is
+    where some instructed state has two objects of one colour; otherwise it
+    uses the templates, and the run says so (``model_warning``). Without such a
+    state, "drop into the basket matching the carried object" and "no drop into
+    a basket matching an object not carried" fit every instruction equally
+    (``Drop(x)``, see ``mlnlite.instruct.sorter.mln_models``), and the structure
+    search took the second in 5/5 samples of one or two random-start episodes of
+    the abstract Sorter, the first in 9/9 samples with a shared colour
+    (bench/RESULTS.md, session 6). The second forbids every drop in a colouring
+    where two objects share a colour, so such an episode was not solved.
     """
     for s in states:
         objects = np.asarray(s)[COL : COL + 3]
         if len(set(objects.tolist())) < 3:
             return None
     return (
-        "warning: the learned models were trained on instructions in which no two objects "
-        "share a colour; the learned Drop model then forbids every drop in a colouring where "
-        "two do (known limitation). More --train-episodes (6 of 10 random colourings "
-        "measured had a shared object colour) or --structure templates avoid it."
+        "models: the hand-written templates, not learned structure: no two objects share "
+        "a colour in the instructions, which then do not decide the learned Drop model's "
+        "colour rule (bench/RESULTS.md, session 6)."
     )
 
 

@@ -136,3 +136,29 @@ def test_learnstruct_experiment_short_and_its_clause_report(tmp_path):
     assert {r.split("\t")[0] for r in rows[1:]} >= set(PI_MODELS)
     text = clause_table(out)
     assert "'IF, learned structure'" in text and "2/2" in text
+
+
+def test_known_limitation_one_episode_without_a_shared_colour_leaves_the_drop_rule_undecided():
+    """Pinned known limitation (bench/RESULTS.md, session 6), not a goal.
+
+    Random-start episode 0 has no two objects of one colour: "drop where the
+    basket matches the carried object" and "no drop where it matches an object
+    not carried" fit its instructions equally, and the search takes the second,
+    which forbids the right drop once two objects share a colour. Episode 2 has
+    a shared colour and decides it. (The robot therefore takes the templates
+    from instructions without a shared colour: robot.loop.learned_drop_warning.)
+    """
+    shared = (0, 0, 1, 0, 1, 2)  # O1, O2 red; B1 red
+    right = np.array([3, 1, 0, 0, 0, *shared])  # carrying O1 at B1
+    wrong = np.array([4, 1, 0, 0, 0, *shared])  # carrying O1 at B2
+    p_drop = {}
+    for ep in (0, 2):
+        # Only episode ep: drop the instructions of the episodes before it.
+        n0 = len(optimal_instructions(ep, random_start=True)[0]) if ep else 0
+        data = [x[n0:] for x in optimal_instructions(ep + 1, random_start=True)]
+        objects = {tuple(s[5:8]) for s in data[0]}
+        assert all((len(set(o)) < 3) == (ep == 2) for o in objects), objects
+        pi, _ = SorterMLN(structure="learned").fit(*data).query([right, wrong])
+        p_drop[ep] = pi[:, 1]
+    assert p_drop[2][0] > 0.5 > p_drop[2][1]
+    assert p_drop[0][0] < 0.5 and p_drop[0][1] < 0.5  # no basket is a drop: the limitation

@@ -139,14 +139,14 @@ def test_algorithm2_runs_on_the_robot_and_its_models_choose_after_training():
         train_episodes=1,
         confidence="calibrated",
         max_steps=20,
-        # Templates: clauses learned from this one episode (no two objects share a
-        # colour) keep "no drop into a basket matching an object not carried", which
-        # blocks every drop in episode 1, where two objects share a colour
-        # (bench/RESULTS.md, session 6).
-        structure="templates",
     )
     first, second = res["episodes"]
     assert first.solved and second.solved
+    # Learned structure is the default, but no two objects share a colour in this
+    # one training episode, so the robot's rule takes the templates, and says so
+    # (robot.loop.learned_drop_warning; bench/RESULTS.md, session 6).
+    assert res["models_used"] == ["templates"]
+    assert "no two objects share a colour" in res["model_warning"]
     src = res["model_sources"]
     assert src[0][kn.INSTRUCTION] == first.options  # training: every option was pointed at
     assert len(res["pointing"]) == first.options  # ... and no gesture after training
@@ -203,7 +203,6 @@ def test_eq_4_1_on_the_robot_is_optimal_after_one_instructed_episode_when_models
     calls = []
     res = run(
         episodes=2, seed=2, out_dir=None, learner="if", train_episodes=1,
-        structure="templates",  # see the test above
         confidence="egreedy", ties="models", instructor="person",
         person=_optimal_person(calls), cutoff=1, max_steps=20,
     )  # fmt: skip
@@ -255,33 +254,12 @@ def test_the_robot_cli_passes_the_clause_source_to_algorithm_2(monkeypatch, tmp_
     assert seen["cli"] == "learned"  # the default: clauses found by structure learning
 
 
-def test_known_limitation_learned_models_from_one_episode_without_a_shared_colour():
-    """Pinned known limitation (bench/RESULTS.md, session 6), not a goal.
-
-    Seed 2's first episode has no two objects of one colour, so the learned Drop
-    model becomes "no drop into a basket matching an object not carried"; the
-    second episode has two objects of one colour and every drop there is
-    forbidden. The run says so in ``model_warning`` (the CLI prints it).
-    """
-    from mlnlite.instruct.sorter import _kernels as kn
-    from robot.loop import run
-
-    res = run(
-        episodes=2, seed=2, out_dir=None, learner="if", train_episodes=1,
-        confidence="calibrated", max_steps=20,
-    )  # fmt: skip
-    first, second = res["episodes"]
-    assert first.solved and not second.solved and second.options == 20
-    assert res["model_sources"][1][kn.PI] == 20  # the learned pi-model chose, and never dropped
-    assert "no two objects share a colour" in res["model_warning"]
-
-
 def test_learned_drop_warning_reads_the_instructed_states():
     from robot.loop import learned_drop_warning
 
     distinct = np.array([0, 0, 0, 0, 0, 1, 2, 3, 1, 2, 3])
     shared = np.array([0, 0, 0, 0, 0, 1, 1, 3, 1, 2, 3])
-    assert "known limitation" in learned_drop_warning([distinct, distinct])
+    assert "templates" in learned_drop_warning([distinct, distinct])
     assert learned_drop_warning([distinct, shared]) is None
     assert learned_drop_warning([]) is not None  # no instruction shows a shared colour
 
@@ -296,3 +274,21 @@ def test_the_robot_cli_prints_the_model_warning(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(robot.loop, "run", fake_run)
     assert main(["robot", "run", "--learner", "if", "--out", str(tmp_path)]) == 0
     assert "warning: known limitation" in capsys.readouterr().out
+
+
+def test_learned_structure_on_the_robot_from_one_episode_with_a_shared_colour():
+    """Seed 0's first episode has two objects of one colour (O2, O3): the clauses are learned.
+
+    Measured: the second episode is then solved in 11 options, every decision the pi-model's.
+    """
+    from mlnlite.instruct.sorter import _kernels as kn
+    from robot.loop import run
+
+    res = run(
+        episodes=2, seed=0, out_dir=None, learner="if", train_episodes=1,
+        confidence="calibrated", max_steps=20,
+    )  # fmt: skip
+    first, second = res["episodes"]
+    assert res["models_used"] == ["learned"] and res["model_warning"] is None
+    assert first.solved and second.solved and second.options <= 12
+    assert res["model_sources"][1][kn.INSTRUCTION] == 0
