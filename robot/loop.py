@@ -324,7 +324,9 @@ def run(
     from what the robot read, and from then on the person points only when
     ``cutoff`` allows it -- by default never again; ``confidence``, ``ties``
     and ``structure`` (the MLNs' clauses: templates, or structure learning on
-    what the robot read) as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s).
+    what the robot read) as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s;
+    learned structure falls back to the templates where the instructions do not
+    decide it, see :func:`learned_drop_warning`).
     """
     import gymnasium as gym
 

@@ -84,7 +84,8 @@ def register(subparsers: Any) -> None:
     r.add_argument(
         "--structure", choices=("templates", "learned"), default="learned",
         help="Algorithm 2's MLN clauses: the hand-written templates, or found by structure "
-        "learning from the gestures read (thesis 4.2.2) [learned]",
+        "learning from the gestures read (thesis 4.2.2); learned falls back to the templates, "
+        "and says so, when no two objects share a colour in the instructions [learned]",
     )
     r.add_argument("--fixed-start", action="store_true",
                    help="every episode starts with O1..B3 coloured red, yellow, green, yellow, "
