@@ -324,7 +324,9 @@ def run(
     from what the robot read, and from then on the person points only when
     ``cutoff`` allows it -- by default never again; ``confidence``, ``ties``
     and ``structure`` (the MLNs' clauses: templates, or structure learning on
-    what the robot read) as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s).
+    what the robot read) as :class:`mlnlite.instruct.sorter.controller.Algorithm2`'s;
+    learned structure falls back to the templates where the instructions do not
+    decide it, see :func:`learned_drop_warning`).
     """
     import gymnasium as gym
 
@@ -344,6 +346,7 @@ def run(
         controller: Any = Algorithm2(
             n_train=train_episodes, confidence=confidence, ties=ties, structure=structure
         )
+        _apply_learned_structure_rule(controller)
         if cutoff is None:
             cutoff = train_episodes  # Algorithm 2: instructions in the training episodes
     else:
@@ -383,6 +386,7 @@ def run(
                       env_seed=seed, progress=progress)
         saved = recorder.save(out_dir) if recorder is not None and out_dir else None
         reads = pointing.log
+        used = getattr(controller, "models_used_", None) or None
         return {
             "episodes": stats,
             "history": q_learner.history_,
@@ -391,9 +395,66 @@ def run(
             "pointing": reads,
             "pointing_errors": sum(r["meant"] != r["read"] for r in reads),
             "saved": saved,
+            # Algorithm 2 only: the clause source of each fit of the models, or None;
+            # "templates" where learned structure was asked for but the instructions
+            # did not decide it (learned_drop_warning).
+            "models_used": used,
+            "model_warning": (
+                learned_drop_warning([]) if structure == "learned" and used
+                and "templates" in used else None
+            ),
         }
     finally:
         env.close()
+
+
+def _apply_learned_structure_rule(controller: Any) -> None:
+    """Make Algorithm 2 fit the templates where learned structure is undecided.
+
+    Each fit's clause source is appended to ``controller.models_used_``
+    (``learned_drop_warning`` states the rule).
+    """
+    fit = controller.fit_models
+    controller.models_used_ = []
+
+    def fit_models(learner: Any) -> None:
+        ds = learner.instructions_
+        wanted = controller.structure
+        undecided = learned_drop_warning(ds.states[: len(ds)]) is not None
+        controller.structure = "templates" if wanted == "learned" and undecided else wanted
+        try:
+            fit(learner)
+        finally:
+            controller.models_used_.append(controller.structure)
+            controller.structure = wanted
+
+    controller.fit_models = fit_models
+
+
+def learned_drop_warning(states: Any) -> str | None:
+    """Return why learned structure is not used on these instructions, or None.
+
+    The robot's rule: Algorithm 2 learns its clauses (``structure="learned"``)
+    only from instructions that decide the Drop model's colour rule, that is
+    where some instructed state has two objects of one colour; otherwise it
+    uses the templates, and the run says so (``model_warning``). Without such a
+    state, "drop into the basket matching the carried object" and "no drop into
+    a basket matching an object not carried" fit every instruction equally
+    (``Drop(x)``, see ``mlnlite.instruct.sorter.mln_models``), and the structure
+    search took the second in 5/5 samples of one or two random-start episodes of
+    the abstract Sorter, the first in 9/9 samples with a shared colour
+    (bench/RESULTS.md, session 6). The second forbids every drop in a colouring
+    where two objects share a colour, so such an episode was not solved.
+    """
+    for s in states:
+        objects = np.asarray(s)[COL : COL + 3]
+        if len(set(objects.tolist())) < 3:
+            return None
+    return (
+        "models: the hand-written templates, not learned structure: no two objects share "
+        "a colour in the instructions, which then do not decide the learned Drop model's "
+        "colour rule (bench/RESULTS.md, session 6)."
+    )
 
 
 def mean_seconds(stats: list[EpisodeStats]) -> dict[str, tuple[float, float, float, int]]:
@@ -414,6 +475,7 @@ __all__ = [
     "PointingInstructor",
     "Recorder",
     "SorterPolicy",
+    "learned_drop_warning",
     "make_instructor",
     "mean_seconds",
     "phi_reading",
