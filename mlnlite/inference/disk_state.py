@@ -106,6 +106,12 @@ class StateFiles:
         self.close()
 
 
+def on_disk(network: object) -> bool:
+    """Whether ``network`` is a network on disk whose kernel state is file-backed here."""
+    has_file = bool(getattr(network, "path", None))
+    return has_file and getattr(network, "occurrences", None) is not None
+
+
 def state_files_for(network: object, max_memory: float | None = None,
                     directory: str | os.PathLike[str] | None = None) -> StateFiles | None:
     """Return file-backed state for a network on disk, or None for one in memory.
@@ -114,9 +120,9 @@ def state_files_for(network: object, max_memory: float | None = None,
     file, so there is room) unless ``directory`` is given; ``max_memory``
     defaults to :func:`set_memory_budget`'s, else the grounder's memory budget.
     """
-    path = getattr(network, "path", None)
-    if not path or getattr(network, "occurrences", None) is None:
+    if not on_disk(network):
         return None
+    path = network.path  # type: ignore[attr-defined]
     from mlnlite.grounding.grounder import default_memory_budget
     from mlnlite.grounding.network_file import network_maps
 

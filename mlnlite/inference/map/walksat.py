@@ -29,7 +29,12 @@ from mlnlite.inference.arrays import (
     search_weights,
 )
 from mlnlite.inference.budget import Budget
-from mlnlite.inference.disk_state import ChunkSizer, disk_component_labels, state_files_for
+from mlnlite.inference.disk_state import (
+    ChunkSizer,
+    disk_component_labels,
+    on_disk,
+    state_files_for,
+)
 from mlnlite.inference.kernels.components import atom_components
 from mlnlite.inference.kernels.components import warm_up as warm_up_labels
 from mlnlite.inference.kernels.engine import init_block_true, make_state, random_state
@@ -71,14 +76,23 @@ def walksat_memory_estimate(network: GroundNetwork) -> float:
     polishing descent's state replaces the walk's), the per-atom bookkeeping
     (components, blocks, tabu clock, best state) and the masks of a state's score.
     """
-    return (kernel_memory_estimate(network, states=1) + WALKSAT_BYTES_PER_ATOM * network.n_atoms
-            + SCORE_BYTES_PER_CLAUSE * network.n_clauses)
+    in_ram = WALKSAT_BYTES_PER_ATOM * network.n_atoms + SCORE_BYTES_PER_CLAUSE * network.n_clauses
+    if on_disk(network):
+        # The occurrence lists are the file's and the state's per-clause arrays are
+        # file-backed (mlnlite.inference.disk_state): only the per-atom part stays in RAM.
+        return in_ram
+    return kernel_memory_estimate(network, states=1) + in_ram
 
 
 def check_walksat_memory(network: GroundNetwork, max_memory: float | None) -> None:
     """Refuse MaxWalkSAT, before it allocates, when its estimate is above the memory budget."""
-    from mlnlite.grounding.memory import check_memory
+    from mlnlite.grounding.memory import check_memory, memory_limit
 
+    # Over a network on disk the process's resident set is mostly the file's pages,
+    # which disk_state drops as the process nears the budget; what the walk adds
+    # for good is its per-atom state, so that alone must fit.
+    if on_disk(network) and walksat_memory_estimate(network) <= memory_limit(max_memory)[0]:
+        return
     origin = ""
     if network.n_clauses and len(network.origin_text):
         counts = np.bincount(network.clause_origin, minlength=len(network.origin_text))
