@@ -187,9 +187,77 @@ def test_discriminative_learning_past_its_deadline_draws_no_sample(monkeypatch):
         "atom_predicate", "atom_args", "is_query", "clause_ptr", "clause_lits", "weights",
         "hard", "clause_origin", "block_ptr", "block_atoms")},
         "truth": np.array([1, 0], dtype=np.int8)})
-    learner = DiscriminativeLearner(time_limit=1e-9)
+    learner = DiscriminativeLearner(time_limit=1e-9, counts="mcsat")  # not enumeration
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         learner.fit_networks([net], 1)
+    assert learner.n_iter_ == 0 and not learner.converged_
+    assert learner.message_.startswith("time limit")
+
+
+def _random_3sat_network(n_atoms: int, n_clauses: int, seed: int):
+    import numpy as np
+
+    from mlnlite.grounding.network import GroundNetwork
+
+    rng = np.random.default_rng(seed)
+    atoms = rng.integers(1, n_atoms + 1, size=(n_clauses, 3))
+    signs = rng.choice([-1, 1], size=(n_clauses, 3))
+    clauses = [(list(map(int, a * s)), 1.5) for a, s in zip(atoms, signs, strict=True)]
+    return GroundNetwork.from_clauses(n_atoms, clauses)
+
+
+def test_sampling_stops_at_a_deadline_inside_the_burn_in():
+    # One MC-SAT burn-in over this network runs for seconds; a deadline 0.2 s away
+    # stops it, and the worlds returned are only those drawn by then (none here).
+    import time
+
+    import numpy as np
+
+    from mlnlite.inference import sample_worlds
+
+    net = _random_3sat_network(20_000, 80_000, 0)
+    start = np.zeros(net.n_atoms, dtype=bool)
+    sample_worlds(_random_3sat_network(50, 100, 1), 2, np.zeros(50, bool))  # compile first
+    t = time.perf_counter()
+    full = sample_worlds(net, 2, start, burn_in=10)
+    whole = time.perf_counter() - t
+    assert full.shape == (2, net.n_atoms)
+    t = time.perf_counter()
+    cut = sample_worlds(net, 2, start, burn_in=10, deadline=t + whole / 10)
+    took = time.perf_counter() - t
+    assert len(cut) < 2
+    assert took <= whole / 10 + max(0.5, whole / 4), (took, whole)
+
+
+def test_discriminative_learning_keeps_nothing_when_the_time_ends_in_the_first_samples(
+        monkeypatch):
+    # The deadline falls while the first gradient's worlds are drawn: fewer than two
+    # worlds give no moments, so the learner stops with no iterate (nothing learned;
+    # the command line writes nothing and exits 1) instead of sampling on.
+    import warnings
+
+    import numpy as np
+
+    from mlnlite.grounding.network import GroundNetwork
+    from mlnlite.learning import DiscriminativeLearner, oracles
+
+    calls = []
+
+    def one_world_then_late(net, n, start, seed, deadline=None, **kwargs):
+        calls.append(deadline)
+        return np.asarray(start, dtype=bool)[None, :][:0]  # the deadline came first
+
+    monkeypatch.setitem(oracles._SAMPLERS, "mcsat", one_world_then_late)
+    base = GroundNetwork.from_clauses(2, [([1, 2], 1.0), ([-1], 1.0)])
+    net = GroundNetwork(**{**{f: getattr(base, f) for f in (
+        "atom_predicate", "atom_args", "is_query", "clause_ptr", "clause_lits", "weights",
+        "hard", "clause_origin", "block_ptr", "block_atoms")},
+        "truth": np.array([1, 0], dtype=np.int8)})
+    learner = DiscriminativeLearner(time_limit=0.5, counts="mcsat")  # not enumeration
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        learner.fit_networks([net], 1)
+    assert calls and all(d is not None and np.isfinite(d) for d in calls)
     assert learner.n_iter_ == 0 and not learner.converged_
     assert learner.message_.startswith("time limit")

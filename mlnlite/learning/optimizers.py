@@ -29,7 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mlnlite.learning.oracles import Moments
+from mlnlite.learning.oracles import Moments, SamplingDeadlineError
 
 __all__ = [
     "GaussianPrior",
@@ -261,6 +261,11 @@ def scaled_conjugate_gradient(
                 break
         else:
             out.message = f"iteration limit of {max_iter} reached"
+    except SamplingDeadlineError:
+        # The time ran out before this iteration's samples: no gradient to step on, so
+        # the last accepted weights stand (before the first gradient: none, n_iter 0).
+        out.message = f"time limit of {time_limit:g} s reached"
+        out.n_iter = max(out.n_iter - 1, 0)
     except KeyboardInterrupt:
         # Ctrl-C: stop and keep the last accepted (best) weights; the caller writes them.
         out.message = "interrupted (Ctrl-C)"

@@ -20,6 +20,7 @@ import hashlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -132,6 +133,10 @@ class ExactOracle:
         return out
 
 
+class SamplingDeadlineError(Exception):
+    """The time limit came before a sampled oracle drew the two worlds moments need."""
+
+
 # A sampler draws ``n`` worlds of a weighted network, warm-started from ``start``.
 StateSampler = Callable[[GroundNetwork, int, np.ndarray, int], np.ndarray]
 
@@ -230,19 +235,31 @@ class SamplingOracle:
         pieces: list[np.ndarray] = []
         got = 0
         start = self._starts[i]
+        timed = np.isfinite(self.deadline) and self._sampler_name in ("mcsat", "gibbs")
         piece = max(2, n // 10) if np.isfinite(self.deadline) else n
-        if time.perf_counter() > self.deadline:
-            piece = n = 2  # past the deadline already: the fewest samples that give moments
         while got < n:
+            if time.perf_counter() > self.deadline and got < 2:
+                # Fewer than two worlds give no moments: this call has no gradient, and
+                # the optimiser keeps its last accepted weights (none yet: nothing learned).
+                raise SamplingDeadlineError(
+                    f"the time limit came before two samples of training database {i + 1}"
+                )
             self.seed += 1
             take = min(piece, n - got)
             if kwargs and pieces:
                 kwargs["burn_in"] = 0  # the chain continues where the last piece ended
-            part = self.sampler(net, take, start, self.seed, **kwargs)
-            pieces.append(part)
-            got += len(part)
-            start = part[-1]
-            if got >= 2 and time.perf_counter() > self.deadline:
+            if timed:  # the kernels stop at the deadline, inside a step's passes too
+                part = self.sampler(net, take, start, self.seed, deadline=self.deadline,
+                                    **kwargs)
+            else:
+                part = self.sampler(net, take, start, self.seed, **kwargs)
+            if len(part):
+                pieces.append(part)
+                got += len(part)
+                start = part[-1]
+            if time.perf_counter() > self.deadline:
+                if got < 2:
+                    continue  # raises above
                 break
         return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
@@ -257,16 +274,16 @@ class SamplingOracle:
         return out
 
 
-def _mcsat(net: GroundNetwork, n: int, start: np.ndarray, seed: int, **kw: int) -> np.ndarray:
+def _mcsat(net: GroundNetwork, n: int, start: np.ndarray, seed: int, **kw: Any) -> np.ndarray:
     from mlnlite.learning._mcsat_adapter import mcsat_states
 
     return mcsat_states(net, n, start, seed, **kw)
 
 
-def _gibbs(net: GroundNetwork, n: int, start: np.ndarray, seed: int) -> np.ndarray:
+def _gibbs(net: GroundNetwork, n: int, start: np.ndarray, seed: int, **kw: Any) -> np.ndarray:
     from mlnlite.learning._mcsat_adapter import gibbs_states
 
-    return gibbs_states(net, n, start, seed)
+    return gibbs_states(net, n, start, seed, **kw)
 
 
 _SAMPLERS: dict[str, StateSampler] = {"mcsat": _mcsat, "gibbs": _gibbs}

@@ -186,16 +186,20 @@ def sample_worlds(
     seed: int = 0,
     burn_in: int = 10,
     options: McsatOptions | GibbsOptions | None = None,
+    deadline: float | None = None,
 ) -> np.ndarray:
     """Return ``n`` worlds of one chain (MC-SAT steps or Gibbs sweeps apart), after ``burn_in``.
 
     The chain starts at ``start``, which must satisfy every hard clause and block
     (weight learning passes the training world, as Alchemy does). The step is
-    the one :func:`marginals` uses.
+    the one :func:`marginals` uses. With ``deadline`` (a ``time.perf_counter()``
+    value) the kernels stop at it, inside a step's passes too, and the worlds
+    drawn by then are returned: fewer than ``n`` rows, none if the burn-in was
+    not finished.
 
     Returns
     -------
-    numpy.ndarray of bool, shape (n, n_atoms)
+    numpy.ndarray of bool, shape (n, n_atoms), or fewer rows after ``deadline``
     """
     from mlnlite.inference.kernels.engine import seed as seed_kernels
 
@@ -208,12 +212,17 @@ def sample_worlds(
         kernel = McsatKernel(network, options, kn)  # type: ignore[arg-type]
     else:
         kernel = GibbsKernel(network, options, kn)  # type: ignore[arg-type]
+    if deadline is not None:
+        budget = Budget(None)
+        budget.deadline = float(deadline)
+        kernel.budget = budget
     chain = kernel.chain(np.asarray(start, dtype=bool).copy())
-    if burn_in > 0:
-        kernel.advance(chain, burn_in, None)
     out = np.empty((n, network.n_atoms), dtype=bool)
+    if burn_in > 0 and kernel.advance(chain, burn_in, None) < burn_in:
+        return out[:0]  # the deadline came first: no world of the chain's distribution yet
     for i in range(n):
-        kernel.advance(chain, 1, None)
+        if kernel.advance(chain, 1, None) < 1:
+            return out[:i]
         out[i] = chain[0][0]
     return out
 
