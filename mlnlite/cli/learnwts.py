@@ -154,10 +154,6 @@ def run(args: argparse.Namespace) -> int:
             max_iter=args.gMaxIter, conv_thresh=args.gConvThresh,
             equal_predicate_weight=not args.gNoEqualPredWt, **common,
         )
-    elif args.backend == "ray":
-        raise MLNValueError(
-            "--backend ray learns generatively (-g) only: discriminative learning runs in "
-            "one process", suggestion="add -g, or drop --backend ray")
     elif args.g:
         learner = GenerativeLearner(
             max_iter=args.gMaxIter,
@@ -171,7 +167,16 @@ def run(args: argparse.Namespace) -> int:
                 "discriminative learning (-d) needs the non-evidence predicates: -ne Pred,..."
             )
         method = "newton" if args.dNewton else "vp" if args.dVP else "cg"
-        learner = DiscriminativeLearner(
+        # With --backend ray each training database's expected counts come from a worker.
+        disc: Any = DiscriminativeLearner
+        extra: dict[str, Any] = {}
+        if args.backend == "ray":
+            from mlnlite.distributed.discriminative import DistributedDiscriminativeLearner
+
+            disc = DistributedDiscriminativeLearner
+            extra = dict(backend="ray", address=args.address, workers=args.workers)
+        learner = disc(
+            **extra,
             method=method,
             max_iter=args.dNumIter,
             counts=args.counts,

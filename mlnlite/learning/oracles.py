@@ -218,21 +218,36 @@ class SamplingOracle:
         self.sample_seconds += time.perf_counter() - t0
         return Moments(mean, cov, ll, exact=False)
 
-    def _sample(self, i: int, net: GroundNetwork) -> np.ndarray:
-        """Draw this call's samples of network ``i``: bounded steps, stopping at the deadline."""
+    def _plan(self, n_atoms: int) -> tuple[int, dict[str, int], int]:
+        """Return a call's samples, the sampler's keyword arguments and the piece size."""
         n = self.n_samples
         kwargs: dict[str, int] = {}
         if self._sampler_name == "mcsat":
-            moves = max(100, net.n_atoms)
+            moves = max(100, n_atoms)
             kwargs["moves"] = max(10, min(moves, self.max_steps // max(n, 1)))
         elif self._sampler_name == "gibbs":
-            n = max(2, min(n, self.max_steps // max(net.n_atoms, 1)))
-        pieces: list[np.ndarray] = []
-        got = 0
-        start = self._starts[i]
+            n = max(2, min(n, self.max_steps // max(n_atoms, 1)))
         piece = max(2, n // 10) if np.isfinite(self.deadline) else n
         if time.perf_counter() > self.deadline:
             piece = n = 2  # past the deadline already: the fewest samples that give moments
+        return n, kwargs, piece
+
+    def draws(self, i: int) -> int:
+        """Return the seeds network ``i`` takes in a call the deadline does not cut short.
+
+        A call samples the networks in order, each piece of samples with the next
+        seed, so network ``i``'s first seed is ``seed + 1 + sum(draws(j), j < i)``;
+        a distributed oracle uses this to give every network the seeds it gets here.
+        """
+        n, _, piece = self._plan(self.networks[i].n_atoms)
+        return -(-n // piece)
+
+    def _sample(self, i: int, net: GroundNetwork) -> np.ndarray:
+        """Draw this call's samples of network ``i``: bounded steps, stopping at the deadline."""
+        n, kwargs, piece = self._plan(net.n_atoms)
+        pieces: list[np.ndarray] = []
+        got = 0
+        start = self._starts[i]
         while got < n:
             self.seed += 1
             take = min(piece, n - got)

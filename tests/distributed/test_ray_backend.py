@@ -135,9 +135,13 @@ def test_cli_infer_and_learnwts_on_ray(local_ray, tmp_path, capsys) -> None:
         return [ln for ln in text.splitlines() if not ln.startswith("//")]
 
     assert body(learned.read_text()) == body(one.to_mln())
-    assert main(["learnwts", "-i", mln, "-t", db, "-o", str(tmp_path / "d.mln"), "-d", "-ne",
-                 "Smokes", "--backend", "ray"]) == 1
-    assert "generatively (-g) only" in capsys.readouterr().err
+    # learnwts -d on Ray writes the single-process file too (each database on a worker).
+    disc = ["learnwts", "-i", mln, "-t", f"{db},{db}", "-multipleDatabases", "-d", "-ne",
+            "Smokes", "-dNumIter", "5"]
+    assert main([*disc, "-o", str(tmp_path / "d1.mln")]) == 0
+    assert main([*disc, "-o", str(tmp_path / "d2.mln"), "--backend", "ray", "--workers",
+                 "2"]) == 0
+    assert body((tmp_path / "d2.mln").read_text()) == body((tmp_path / "d1.mln").read_text())
 
 
 def test_a_time_limit_writes_a_partial_state(local_ray, tmp_path, capsys) -> None:
