@@ -18,6 +18,10 @@ Three parts, each printing what it measured:
 * ``learning``: UW-CSE generative learning on four areas (graphics, language,
   systems, theory), single process against 2 Ray workers: largest weight
   difference and wall times.
+* ``learning-d``: UW-CSE discriminative learning (SCG, MC-SAT counts, a fixed
+  number of iterations ``--d-iter``) on the same four areas, single process
+  against 2 Ray workers (one database's moments per task): largest weight
+  difference and wall times.
 
 Usage::
 
@@ -30,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -274,12 +279,56 @@ def learning(tmp: Path) -> None:
           f"(target 1e-6)")
 
 
+def learning_discriminative(tmp: Path, n_iter: int) -> None:
+    from mlnlite.distributed.discriminative import DistributedDiscriminativeLearner
+    from mlnlite.io import read_db, read_mln
+    from mlnlite.learning.learner import DiscriminativeLearner
+
+    model = tmp / "uwcse.mln"
+    model.write_text((UWCSE / "ai" / "predicates").read_text() + "\n"
+                     + (UWCSE / "ai" / "rules").read_text())
+    mln = read_mln(model)
+    dbs = []
+    for a in AREAS[1:]:
+        p = tmp / f"{a}.train.db"
+        p.write_text((UWCSE / a / "facts").read_text() + "\n" + (UWCSE / a / "queries").read_text())
+        dbs.append(read_db(p, mln))
+    common = dict(query_predicates=["advisedBy"], multiple_databases=True, counts="mcsat",
+                  max_iter=n_iter, seed=1)
+    load0 = os.getloadavg()[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the iteration limit is the protocol here
+        t0 = time.perf_counter()
+        one = DiscriminativeLearner(**common).fit(mln, dbs)
+        t_one = time.perf_counter() - t0
+        from mlnlite.distributed.workers import warm_workers
+
+        warm_workers("learning", 2)
+        t0 = time.perf_counter()
+        two = DistributedDiscriminativeLearner(backend="ray", workers=2, **common).fit(mln, dbs)
+        t_two = time.perf_counter() - t0
+    diff = float(np.abs(one.weights_ - two.weights_).max())
+    print("== learning-d: UW-CSE discriminative (SCG, MC-SAT counts, 100 samples per database "
+          f"and call, {n_iter} iterations), areas graphics, language, systems, theory, "
+          f"query advisedBy (load average {load0:.1f} -> {os.getloadavg()[0]:.1f})")
+    print(f"  single process: {t_one:.2f} s ({one.n_iter_} iterations; grounding "
+          f"{one.ground_seconds_:.2f} s)")
+    print(f"  2 Ray workers:  {t_two:.2f} s ({two.n_iter_} iterations, {two.n_parts_} databases, "
+          f"{two.traffic_.tasks} tasks; grounding {two.ground_seconds_:.2f} s on the driver; "
+          f"worker compute {two.traffic_.compute_seconds:.2f} s in all)")
+    sizes = ", ".join(f"{n.n_atoms}" for n in one.training_.networks)
+    print(f"  atoms per database: {sizes}; largest weight difference {diff:.2e} over "
+          f"{len(one.weights_)} weights")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", default="correctness,efficiency,learning")
     ap.add_argument("--cases", default="smokers,uwcse-language,uwcse-theory,cse,class")
     ap.add_argument("--grid", type=int, default=300, help="grid side of the efficiency network")
     ap.add_argument("--rounds", type=int, default=10, help="timed rounds in the efficiency part")
+    ap.add_argument("--d-iter", type=int, default=10,
+                    help="SCG iterations of the learning-d part")
     ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
     args = ap.parse_args()
     import tempfile
@@ -294,6 +343,8 @@ def main() -> int:
         tmp = Path(d)
         if "learning" in parts:
             learning(tmp)
+        if "learning-d" in parts:
+            learning_discriminative(tmp, args.d_iter)
         if "efficiency" in parts:
             efficiency(args.grid, args.rounds)
         if "correctness" in parts:
