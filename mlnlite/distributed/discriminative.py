@@ -21,6 +21,7 @@ samples drawn depend on timing, in one process as here.
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -226,11 +227,6 @@ class DistributedDiscriminativeLearner(DiscriminativeLearner):
         self.address = address
         self.max_restarts = max_restarts
 
-    @classmethod
-    def _get_param_names(cls) -> list[str]:
-        names = DiscriminativeLearner._get_param_names()
-        return sorted(["backend", "workers", "address", "max_restarts", *names])
-
     def _oracle(self, networks: list[GroundNetwork], n: int) -> DistributedOracle:
         from mlnlite.distributed.workers import make_executor
 
@@ -262,6 +258,17 @@ class DistributedDiscriminativeLearner(DiscriminativeLearner):
                 self.traffic_ = executor.traffic
                 executor.close()
                 self.executor_ = None  # actor handles are not part of a fitted learner
+
+
+def _full_signature() -> inspect.Signature:
+    """Return the keyword arguments of both constructors (read by get_params and repr)."""
+    base = inspect.signature(DiscriminativeLearner.__init__)
+    own = [p for p in inspect.signature(DistributedDiscriminativeLearner.__init__)
+           .parameters.values() if p.kind is p.KEYWORD_ONLY]
+    return base.replace(parameters=[*base.parameters.values(), *own])
+
+
+DistributedDiscriminativeLearner.__init__.__signature__ = _full_signature()  # type: ignore[attr-defined]
 
 
 __all__ = ["DatabasePart", "DistributedDiscriminativeLearner", "DistributedOracle",

@@ -159,3 +159,11 @@ def test_a_worker_lost_beyond_its_restarts_stops_the_fit(local_ray, monkeypatch)
     with pytest.raises(WorkerLostError, match="died and was restarted 0 times"):
         DistributedDiscriminativeLearner(backend="ray", workers=2, counts="exact",
                                          max_iter=20, max_restarts=0).fit_networks(nets, k)
+
+
+def test_parameters_of_both_constructors_are_estimator_parameters():
+    d = DistributedDiscriminativeLearner(backend="local", counts="gibbs", workers=3)
+    assert repr(d) == "DistributedDiscriminativeLearner(backend='local', counts='gibbs', workers=3)"
+    params = d.get_params()
+    assert {"backend", "workers", "address", "max_restarts", "method", "seed"} <= set(params)
+    assert DistributedDiscriminativeLearner(**params).get_params() == params
