@@ -210,6 +210,12 @@ class SamplingOracle:
         t0 = time.perf_counter()
         for i, net in enumerate(self.networks):
             states = self._sample(i, net.with_origin_weights(w))
+            if i + 1 < len(self.networks) and time.perf_counter() > self.deadline:
+                # The next database would raise before sampling: counting this one's
+                # worlds (a pass over every clause per world) would only add to the overrun.
+                raise SamplingDeadlineError(
+                    f"the time limit came before training database {i + 2} was sampled"
+                )
             self._starts[i] = states[-1].copy()
             counts = true_counts(net, states, self.n_origins)
             mu = counts.mean(axis=0)
