@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from mlnlite.distributed.workers import ExecutorLearner
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.counts import check_labels, true_counts
 from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, log2_worlds
@@ -199,7 +200,7 @@ class DistributedOracle:
         return sum(res, np.zeros(self.n_origins))
 
 
-class DistributedDiscriminativeLearner(DiscriminativeLearner):
+class DistributedDiscriminativeLearner(ExecutorLearner, DiscriminativeLearner):
     """:class:`~mlnlite.learning.learner.DiscriminativeLearner` with its oracle on workers.
 
     Parameters
@@ -247,17 +248,6 @@ class DistributedDiscriminativeLearner(DiscriminativeLearner):
             seed=self.seed)
         self.n_parts_ = len(oracle.parts)
         return oracle
-
-    def _fit(self, networks: list[GroundNetwork], n: int, init: np.ndarray,
-             learn: np.ndarray, moves: Sequence[Any] = ()) -> None:
-        try:
-            super()._fit(networks, n, init, learn, moves)
-        finally:
-            executor = getattr(self, "executor_", None)
-            if executor is not None:
-                self.traffic_ = executor.traffic
-                executor.close()
-                self.executor_ = None  # actor handles are not part of a fitted learner
 
 
 def _full_signature() -> inspect.Signature:

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mlnlite.distributed.workers import ExecutorLearner
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.learner import GenerativeLearner
 from mlnlite.learning.pll import PseudoLikelihood
@@ -103,7 +104,7 @@ class ShardedPseudoLikelihood:
         return self.value_and_grad(w)[0]
 
 
-class DistributedGenerativeLearner(GenerativeLearner):
+class DistributedGenerativeLearner(ExecutorLearner, GenerativeLearner):
     """:class:`~mlnlite.learning.learner.GenerativeLearner` with its objective on workers.
 
     Parameters
@@ -177,17 +178,6 @@ class DistributedGenerativeLearner(GenerativeLearner):
         self.executor_ = executor
         self.n_shards_ = len(shards)
         return ShardedPseudoLikelihood(shards, executor, n)
-
-    def _fit(self, networks: list[GroundNetwork], n: int, init: np.ndarray,
-             learn: np.ndarray, moves: Sequence[Any] = ()) -> None:
-        try:
-            super()._fit(networks, n, init, learn, moves)
-        finally:
-            executor = getattr(self, "executor_", None)
-            if executor is not None:
-                self.traffic_ = executor.traffic
-                executor.close()
-                self.executor_ = None  # actor handles are not part of a fitted learner
 
 
 __all__ = ["DistributedGenerativeLearner", "Shard", "ShardedPseudoLikelihood",

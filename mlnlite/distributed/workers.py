@@ -131,6 +131,24 @@ class LocalExecutor:
         """Nothing to release."""
 
 
+class ExecutorLearner:
+    """Mixin of the learners whose objective or oracle runs on an executor (``executor_``).
+
+    After a fit, successful or not, the executor is closed and its traffic kept in
+    ``traffic_``: actor handles are not part of a fitted learner.
+    """
+
+    def _fit(self, *args: Any, **kwargs: Any) -> None:
+        try:
+            super()._fit(*args, **kwargs)  # type: ignore[misc]
+        finally:
+            executor = getattr(self, "executor_", None)
+            if executor is not None:
+                self.traffic_ = executor.traffic
+                executor.close()
+                self.executor_ = None
+
+
 def start_ray(address: str | None = None, workers: int | None = None) -> Any:
     """Return the ``ray`` module, initialised: the cluster at ``address`` or a local Ray.
 
