@@ -61,6 +61,31 @@ def _fallback(err: NotLiftableError, mode: str, notes: list[str]) -> tuple[None,
     return None, notes
 
 
+def _solve_lifted(
+    mln: object, db: object, query: object, closed_world: Iterable[str],
+    open_world: Iterable[str], mode: str, solve: object,
+) -> tuple[object | None, float, float, list[str]]:
+    """Lift, then run ``solve(theory)``; ``(None, ..)`` when the ground path must run.
+
+    Returns the solver's answer, the seconds spent lifting and solving, and the
+    notes (the "liftable" line, or the reason the ground path runs instead).
+    """
+    import time
+
+    notes: list[str] = []
+    t0 = time.perf_counter()
+    theory = try_lift(mln, db, query, closed_world, open_world, mode, notes)
+    if theory is None:
+        return None, 0.0, 0.0, notes
+    t1 = time.perf_counter()
+    try:
+        answer = solve(theory)  # type: ignore[operator]
+    except NotLiftableError as err:
+        _fallback(err, mode, notes)
+        return None, 0.0, 0.0, notes
+    return answer, t1 - t0, time.perf_counter() - t1, notes
+
+
 def lifted_marginal_answer(
     mln: object, db: object, query: object, closed_world: Iterable[str],
     open_world: Iterable[str], mode: str,
@@ -70,28 +95,23 @@ def lifted_marginal_answer(
     None: the ground path must run (``off``, ``bp``, or ``auto`` on a
     non-liftable model, with the reason in ``notes``).
     """
-    import time
-
     import numpy as np
 
     from mlnlite.inference.front import MarginalAnswer
     from mlnlite.inference.results import Marginals
 
-    notes: list[str] = []
-    t0 = time.perf_counter()
-    theory = try_lift(mln, db, query, closed_world, open_world, mode, notes)
-    if theory is None:
-        return None, notes
-    # SciPy (the decomposition) is imported only once the model lifts: start-up.
-    from mlnlite.inference.lifted.marginals import lifted_marginals
+    def solve(theory: LiftedTheory) -> object:
+        # SciPy (the decomposition) is imported only once the model lifts: start-up.
+        from mlnlite.inference.lifted.marginals import lifted_marginals
 
-    t1 = time.perf_counter()
-    try:
-        lm = lifted_marginals(theory)
-    except NotLiftableError as err:
-        return _fallback(err, mode, notes)
-    marg = Marginals(np.zeros(0), dict(lm.stats))
-    return MarginalAnswer(marg, None, t1 - t0, time.perf_counter() - t1,  # type: ignore[arg-type]
+        return lifted_marginals(theory)
+
+    lm, t_lift, t_solve, notes = _solve_lifted(mln, db, query, closed_world, open_world,
+                                               mode, solve)
+    if lm is None:
+        return None, notes
+    marg = Marginals(np.zeros(0), dict(lm.stats))  # type: ignore[attr-defined]
+    return MarginalAnswer(marg, None, t_lift, t_solve,  # type: ignore[arg-type]
                           notes, lifted=lm), notes
 
 
@@ -100,8 +120,6 @@ def lifted_map_answer(
     open_world: Iterable[str], mode: str,
 ) -> object:
     """Return ``(MapAnswer, notes)`` from the lifted path, or ``(None, notes)``."""
-    import time
-
     import numpy as np
 
     from mlnlite.inference.front import MapAnswer
@@ -109,19 +127,17 @@ def lifted_map_answer(
 
     if mode == "bp":
         raise MLNValueError("lifted='bp' (lifted belief propagation) gives marginals, not MAP")
-    notes: list[str] = []
-    t0 = time.perf_counter()
-    theory = try_lift(mln, db, query, closed_world, open_world, mode, notes)
-    if theory is None:
-        return None, notes
-    # SciPy (the decomposition) is imported only once the model lifts: start-up.
-    from mlnlite.inference.lifted.map import lifted_map
 
-    t1 = time.perf_counter()
-    try:
-        lm = lifted_map(theory)
-    except NotLiftableError as err:
-        return _fallback(err, mode, notes)
-    res = MapResult(np.zeros(0, dtype=bool), lm.cost, lm.cost, 0.0, True, dict(lm.stats))
-    return MapAnswer(res, None, None, False, t1 - t0, time.perf_counter() - t1,  # type: ignore[arg-type]
+    def solve(theory: LiftedTheory) -> object:
+        from mlnlite.inference.lifted.map import lifted_map
+
+        return lifted_map(theory)
+
+    lm, t_lift, t_solve, notes = _solve_lifted(mln, db, query, closed_world, open_world,
+                                               mode, solve)
+    if lm is None:
+        return None, notes
+    res = MapResult(np.zeros(0, dtype=bool), lm.cost, lm.cost, 0.0, True,  # type: ignore[attr-defined]
+                    dict(lm.stats))  # type: ignore[attr-defined]
+    return MapAnswer(res, None, None, False, t_lift, t_solve,  # type: ignore[arg-type]
                      0.0, notes, lifted=lm), notes
