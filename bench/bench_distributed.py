@@ -194,6 +194,7 @@ def efficiency(n: int, rounds: int) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.partition import partition_network
     from mlnlite.distributed.parts import build_parts
+    from mlnlite.distributed.workers import CHECKPOINT_ROUNDS
 
     net = grid_network(n)
     part = partition_network(net, -(-net.n_atoms // 8), min_parts=8, seed=0)
@@ -207,12 +208,15 @@ def efficiency(n: int, rounds: int) -> None:
     for workers in (1, 2, 1, 2):
         partitioned_gibbs(net, backend="ray", workers=workers, **{**kw, "min_rounds": 1,
                                                                   "max_rounds": 1})
+        load = os.getloadavg()[0]
         m = partitioned_gibbs(net, backend="ray", workers=workers, **kw)
         st = m.stats
+        st["load"] = (load, os.getloadavg()[0])
         print(f"  {workers} worker(s): fastest round {st['min_wall_seconds_per_round']:.3f} s, "
               f"mean {st['wall_seconds_per_round']:.3f} s (wall); worker compute "
-              f"{st['compute_seconds_per_round']:.3f} s per round; "
-              f"{st['bytes_per_round'] / 1e6:.2f} MB per round", flush=True)
+              f"{st['compute_seconds_per_round']:.3f} s per round (summed over workers); "
+              f"{st['bytes_per_round']:,.0f} bytes per round; load {load:.1f} -> "
+              f"{os.getloadavg()[0]:.1f}", flush=True)
         if workers not in best or (st["min_wall_seconds_per_round"]
                                    < best[workers]["min_wall_seconds_per_round"]):
             best[workers] = st
@@ -220,14 +224,24 @@ def efficiency(n: int, rounds: int) -> None:
     t2 = best[2]["min_wall_seconds_per_round"]
     eff = t1 / (2 * t2)
     print(f"  parallel efficiency T1 / (2 T2) = {t1:.3f} / (2 x {t2:.3f}) = {100 * eff:.0f}% "
-          f"(fastest rounds)")
+          f"(fastest rounds, wall)")
+    c1 = best[1]["compute_seconds_per_round"]
+    c2 = best[2]["compute_seconds_per_round"]
+    w2 = best[2]["wall_seconds_per_round"]
+    print(f"  split: compute per round C1 = {c1:.3f} s (1 worker), C2 = {c2:.3f} s summed over "
+          f"2 workers (C1 / C2 = {100 * c1 / c2:.0f}%: what sharing the cores cost the "
+          f"kernels); 2 workers' mean round {w2:.3f} s against C2 / 2 = {c2 / 2:.3f} s of "
+          f"compute per worker ({100 * c2 / 2 / w2:.0f}%: what waiting, the colours' "
+          f"imbalance and messages cost)")
     b = best[2]
     boundary_bytes = 2 * int(part.boundary_atoms.sum())  # one byte per boundary atom and chain
-    print(f"  per round: {b['bytes_per_round'] / 1e6:.2f} MB in all ({boundary_bytes:,} bytes of "
-          f"boundary values; the rest is each part's state out and its states and count sums "
-          f"back); the parts themselves, {b['bytes_of_parts'] / 1e6:.1f} MB, once")
+    print(f"  per round: {b['bytes_per_round']:,.0f} bytes in all ({boundary_bytes:,} bytes of "
+          f"boundary values out, the exported values and one R-hat per part back, and "
+          f"the calls' arguments); the parts, {b['bytes_of_parts'] / 1e6:.1f} MB, and the "
+          f"start states once; a checkpoint (every {CHECKPOINT_ROUNDS} rounds) fetches "
+          f"{2 * net.n_atoms * 17 / 1e6:.2f} MB of states and sums")
     o_task = task_latency(build_parts(net, part), 2)
-    comp = t1  # one worker: the whole round is compute (plus its own few tasks)
+    comp = c1  # one worker's compute per round
     colours = part.n_colours
     print(f"  measured: C = {comp:.3f} s of compute per round (1 worker), o = "
           f"{1e3 * o_task:.2f} ms per task (an empty task, 2 workers), {colours} colours")
@@ -235,13 +249,24 @@ def efficiency(n: int, rounds: int) -> None:
           "k P / c parts, run ceil(k / c) at a time on each worker, so "
           "T(P) = c ceil(k / c) C / (k P) + o k P + bytes(P) / B, "
           "bytes(P) = bytes(2) sqrt(P / 2) (a grid's boundary grows as the square root of the "
-          "parts), B = 1 GB/s (assumed)")
+          "parts), B = 1 GB/s (assumed); for the network needed to keep P workers at 70%, "
+          "C scales with the atoms")
     for k in (2, 8):
         for p in (8, 32):
             t = colours * -(-k // colours) * comp / (k * p) + o_task * k * p \
                 + b["bytes_per_round"] * np.sqrt(p / 2) / 1e9
+            # The network size (in grid atoms) at which the model gives 70%.
+            scale = 1.0
+            while scale < 1e6:
+                c = comp * scale
+                tt = colours * -(-k // colours) * c / (k * p) + o_task * k * p \
+                    + b["bytes_per_round"] * np.sqrt(scale) * np.sqrt(p / 2) / 1e9
+                if c / p / tt >= 0.7:
+                    break
+                scale *= 1.25
             print(f"    k = {k}, P = {p}: projected efficiency {100 * comp / p / t:.0f}% "
-                  f"(T = {t:.3f} s per round)")
+                  f"(T = {t:.3f} s per round); 70% from about {scale * net.n_atoms:,.0f} "
+                  f"atoms")
 
 
 def learning(tmp: Path) -> None:

@@ -9,7 +9,12 @@ jointly) over the part's clauses conditioned on its boundary
 distribution conditioned on the fixed atoms invariant, so their composition,
 the round, leaves the whole network's distribution invariant: the chain
 targets the same marginals as single-process Gibbs sampling. Between
-colours, only the boundary values travel.
+colours, only the boundary values travel: each part's chains, count sums and
+R-hat stay on its worker (its slot, :func:`chain_start`, :func:`chain_step`,
+:func:`chain_sums`); a call receives the values of the atoms the part reads
+from others and returns the values of its atoms that others read, and the
+part's largest R-hat. The sums come to the driver once, at the end (and at
+each checkpoint, :data:`CHECKPOINT_ROUNDS`).
 
 Several chains run side by side (each part advances all of them in one call);
 marginals are Rao-Blackwellised (the average of each atom's conditional
@@ -35,8 +40,8 @@ import numpy as np
 
 from mlnlite.distributed.map import part_seed
 from mlnlite.distributed.partition import Partition, partition_network
-from mlnlite.distributed.parts import PartNetwork, build_parts
-from mlnlite.distributed.workers import default_workers, make_executor
+from mlnlite.distributed.parts import PartNetwork, build_parts, export_atoms
+from mlnlite.distributed.workers import CHECKPOINT_ROUNDS, default_workers, make_executor
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.results import Marginals
@@ -158,6 +163,63 @@ def sample_part_mcsat(part: PartNetwork, boundary_values: np.ndarray, states: np
     return out, values, values
 
 
+def _commit(slot: dict, upto: int) -> None:
+    """Add the pending round's counts to the sums if that round is before ``upto``."""
+    pend = slot.get("pending")
+    if pend is None:
+        return
+    r, prb, pval = pend
+    if r < upto:
+        slot["rb"] += prb
+        slot["values"] += pval
+        slot["counted"] += 1
+    slot["pending"] = None
+
+
+def chain_start(part: PartNetwork, slot: dict, states: np.ndarray, export: np.ndarray) -> int:
+    """Keep a part's start states and which of its atoms others read, in its slot (worker)."""
+    chains, n = states.shape
+    slot.update(states=np.array(states, dtype=bool), export=np.asarray(export, np.int64),
+                rb=np.zeros((chains, n)), values=np.zeros((chains, n)), counted=0,
+                pending=None)
+    return n
+
+
+def chain_step(part: PartNetwork, slot: dict, boundary_values: np.ndarray, round_: int,
+               sweeps: int, seed: int, hard_weight: float, count: bool,
+               sampler: str) -> tuple[np.ndarray, float]:
+    """Advance a part's chains one round given its boundary; runs on the part's worker.
+
+    Counts of round ``round_`` wait in the slot until a call of a later round
+    shows that the driver finished this one (a round cut short by the deadline is
+    not counted). Returns the values of the atoms other parts read and, when
+    counting, the part's largest R-hat over its atoms (nan when none is defined).
+    """
+    from mlnlite.inference.marginal.diagnostics import r_hat
+
+    _commit(slot, round_)
+    fn = sample_part if sampler == "gibbs" else sample_part_mcsat
+    out, prb, pval = fn(part, boundary_values, slot["states"], sweeps, seed, hard_weight, count)
+    slot["states"] = out
+    rmax = float("nan")
+    if count:
+        slot["pending"] = (round_, prb, pval)
+        chains = out.shape[0]
+        samples = (slot["counted"] + 1) * sweeps
+        if chains >= 2 and out.shape[1]:
+            rh = r_hat((slot["values"] + pval) / samples, np.full(chains, samples))
+            defined = rh[np.isfinite(rh) | np.isinf(rh)]
+            rmax = float(defined.max()) if len(defined) else float("nan")
+    return out[:, slot["export"]], rmax
+
+
+def chain_sums(part: PartNetwork, slot: dict,
+               rounds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Return a part's states, summed probabilities and values over its finished rounds."""
+    _commit(slot, rounds)
+    return slot["states"], slot["rb"], slot["values"], slot["counted"]
+
+
 def _start_states(network: GroundNetwork, chains: int, seed: int) -> np.ndarray:
     """Return ``[chains, n_atoms]`` random start states satisfying the hard clauses."""
     from mlnlite.inference.arrays import kernel_blocks, kernel_net
@@ -238,7 +300,6 @@ def partitioned_gibbs(
         from mlnlite.errors import MLNValueError
 
         raise MLNValueError(f"unknown partitioned sampler {sampler!r}: expected gibbs or mcsat")
-    step = sample_part if sampler == "gibbs" else sample_part_mcsat
     budget = budget or Budget(None)
     chains = max(1, int(chains))
     n_workers = default_workers(backend, workers, address)
@@ -249,11 +310,13 @@ def partitioned_gibbs(
     parts = build_parts(network, partition)
     hard_weight = 1000.0 + 2.0 * soft_total(network)
     states = _start_states(network, chains, seed)
+    exports = export_atoms(parts, network.n_atoms)
     n = network.n_atoms
     rb = np.zeros((chains, n))
     values = np.zeros((chains, n))
     counted = 0
     rh = np.full(n, np.nan)
+    rmax_round = float("nan")
     executor = make_executor(backend, parts, workers=workers, address=address,
                              colour=partition.colour, max_restarts=max_restarts)
     colours = [np.flatnonzero(partition.colour == c) for c in range(partition.n_colours)]
@@ -261,6 +324,9 @@ def partitioned_gibbs(
     converged = False
     rounds = 0
     try:
+        executor.map(chain_start, [(p.part, (states[:, p.atoms], exports[p.part]))
+                                   for p in parts], stateful=True)
+        executor.traffic.begin_rounds()
         for r in range(burn_in_rounds + max_rounds):
             if budget.expired():
                 partial = True
@@ -269,51 +335,59 @@ def partitioned_gibbs(
                 on_round(r, executor)
             t_round = time.perf_counter()
             count = r >= burn_in_rounds
-            # A round's counts are used only when every colour finished it.
-            round_rb = np.zeros_like(rb)
-            round_values = np.zeros_like(values)
-            new_states = states.copy()
+            round_rh: list[float] = []
+            # ``states`` holds every part's current values of the atoms others read
+            # (the rest of it is stale until the end); the round's counts stay on the
+            # workers and are used only when every colour finished the round.
             for members in colours:
                 if budget.expired():  # the round is not finished: its counts are dropped
                     partial = True
                     break
-                calls = [(int(p), (new_states[:, parts[p].boundary], new_states[:, parts[p].atoms],
-                                   int(sweeps_per_round), part_seed(seed, r, int(p)),
-                                   hard_weight, count)) for p in members]
-                results = executor.map(step, calls, poll=budget.expired)
+                calls = [(int(p), (states[:, parts[p].boundary], r, int(sweeps_per_round),
+                                   part_seed(seed, r, int(p)), hard_weight, count, sampler))
+                         for p in members]
+                results = executor.map(chain_step, calls, poll=budget.expired, stateful=True)
                 if any(res is None for res in results):
                     partial = True
                     break
-                for p, (st, prb, pval) in zip(members, results, strict=True):
-                    a = parts[p].atoms
-                    new_states[:, a] = st
-                    round_rb[:, a] = prb
-                    round_values[:, a] = pval
+                for p, (exported, prh) in zip(members, results, strict=True):
+                    states[:, parts[p].atoms[exports[p]]] = exported
+                    round_rh.append(prh)
             executor.traffic.close_round(time.perf_counter() - t_round)
             if partial:
                 break
-            states = new_states
             rounds = r + 1
             if count:
-                rb += round_rb
-                values += round_values
                 counted += 1
                 samples = counted * sweeps_per_round
-                if chains >= 2:
-                    rh = r_hat(values / samples, np.full(chains, samples))
-                rmax = float(np.nanmax(rh)) if np.isfinite(rh).any() or np.isinf(rh).any() \
-                    else float("nan")
+                defined = [x for x in round_rh if not np.isnan(x)]
+                rmax_round = max(defined) if defined and chains >= 2 else float("nan")
                 if progress is not None:
-                    progress(SampleReport(counted, samples, rmax, time.perf_counter() - t0))
+                    progress(SampleReport(counted, samples, rmax_round,
+                                          time.perf_counter() - t0))
                 if (chains >= 2 and counted >= min_rounds
-                        and not (rmax > r_hat_target)):
+                        and not (rmax_round > r_hat_target)):
                     converged = True
                     break
+            if rounds % CHECKPOINT_ROUNDS == 0:
+                executor.checkpoint()
     except KeyboardInterrupt:
         partial = True
         budget.stop()
+    try:
+        # The sums of the finished rounds, once; a round cut short is dropped on the workers.
+        sums = executor.map(chain_sums, [(p.part, (rounds,)) for p in parts], stateful=True)
+        for p, (st, prb, pval, c) in zip(parts, sums, strict=True):
+            states[:, p.atoms] = st
+            rb[:, p.atoms] = prb
+            values[:, p.atoms] = pval
+            if c != counted:
+                raise RuntimeError(f"part {p.part} counted {c} rounds, the driver {counted}")
     finally:
         executor.close()
+    if counted and chains >= 2:
+        rh = r_hat(values / (counted * sweeps_per_round),
+                   np.full(chains, counted * sweeps_per_round))
     samples = counted * sweeps_per_round
     probs = rb.sum(axis=0) / max(samples * chains, 1) if samples else np.full(n, 0.5)
     rmax = float(np.nanmax(rh)) if (np.isfinite(rh) | np.isinf(rh)).any() else float("nan")
@@ -329,10 +403,13 @@ def partitioned_gibbs(
         "workers": executor.n_workers, "seconds": time.perf_counter() - t0,
         "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
         "bytes_of_parts": executor.traffic.setup_sent,
+        "checkpoints": executor.traffic.checkpoints,
+        "checkpoint_bytes": executor.traffic.checkpoint_received,
         "worker_compute_seconds": executor.traffic.compute_seconds,
         **executor.traffic.rounds_summary(),
     }
     return Marginals(probs, stats, rh)
 
 
-__all__ = ["SampleReport", "partitioned_gibbs", "sample_part", "sample_part_mcsat"]
+__all__ = ["SampleReport", "chain_start", "chain_step", "chain_sums", "partitioned_gibbs",
+           "sample_part", "sample_part_mcsat"]

@@ -13,6 +13,13 @@ cost never rises from one colour to the next. Rounds stop when a round no
 longer lowers the whole network's cost, at the round limit, or at the time
 limit / Ctrl-C (then the best state so far is returned marked partial).
 
+Each part's state stays on its worker (its slot: :func:`state_start`,
+:func:`state_step`): a call receives the part's boundary values and returns
+the values of its atoms other parts read and the change of its conditioned
+cost, which is the whole network's change (the clauses the boundary decides
+cost the same either way), so the driver follows the cost without the states.
+The states come to the driver at the end.
+
 The answer is re-scored on the whole network. Block coordinate descent stops
 at a state no single part can improve given its neighbours, which need not be
 the optimum: the result never claims optimality (``optimal`` False, lower
@@ -29,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mlnlite.distributed.partition import Partition, partition_network
-from mlnlite.distributed.parts import PartNetwork, build_parts, condition
-from mlnlite.distributed.workers import default_workers, make_executor
+from mlnlite.distributed.parts import PartNetwork, build_parts, condition, export_atoms
+from mlnlite.distributed.workers import CHECKPOINT_ROUNDS, default_workers, make_executor
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.results import MapResult
@@ -59,13 +66,10 @@ def part_seed(seed: int, round_: int, part: int) -> int:
     return zlib.crc32(f"{seed}:{round_}:{part}".encode()) & 0x7FFFFFFF
 
 
-def solve_part(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
-               max_flips: int, seed: int, time_limit: float | None,
-               exact: bool) -> tuple[np.ndarray, bool]:
-    """Return ``(the part's new state, whether it improved)`` given its boundary.
-
-    Runs on a worker: a pure function of its arguments.
-    """
+def _solve(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
+           max_flips: int, seed: int, time_limit: float | None,
+           exact: bool) -> tuple[np.ndarray, bool, tuple[int, float], tuple[int, float]]:
+    """Return the part's new state, whether it improved, and its old and new scores."""
     from mlnlite.inference.map.walksat import solve_walksat
     from mlnlite.inference.small import is_small, small_map
 
@@ -79,10 +83,48 @@ def solve_part(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarr
         out = solve_walksat(net, max_flips=max_flips, seed=seed, init=current,
                             time_limit=time_limit)
         cand = out.state
-    old = (len(net.hard_violations(current)), net.cost(current))
-    new = (len(net.hard_violations(cand)), net.cost(cand))
+    old = (len(net.hard_violations(current)), float(net.cost(current)))
+    new = (len(net.hard_violations(cand)), float(net.cost(cand)))
     better = new[0] < old[0] or (new[0] == old[0] and new[1] < old[1] - 1e-9)
-    return (np.asarray(cand, bool) if better else current), better
+    return (np.asarray(cand, bool) if better else current), better, old, new
+
+
+def solve_part(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
+               max_flips: int, seed: int, time_limit: float | None,
+               exact: bool) -> tuple[np.ndarray, bool]:
+    """Return ``(the part's new state, whether it improved)`` given its boundary.
+
+    A pure function of its arguments (the stateless form of :func:`state_step`).
+    """
+    state, better, _, _ = _solve(part, boundary_values, current, max_flips, seed,
+                                 time_limit, exact)
+    return state, better
+
+
+def state_start(part: PartNetwork, slot: dict, state: np.ndarray, export: np.ndarray) -> int:
+    """Keep a part's start state and which of its atoms others read, in its slot (worker)."""
+    slot.update(state=np.array(state, dtype=bool), export=np.asarray(export, np.int64))
+    return len(state)
+
+
+def state_step(part: PartNetwork, slot: dict, boundary_values: np.ndarray, max_flips: int,
+               seed: int, time_limit: float | None,
+               exact: bool) -> tuple[np.ndarray, bool, int, float]:
+    """Solve a part from its kept state given its boundary; runs on the part's worker.
+
+    Returns the values of the atoms other parts read, whether the part improved,
+    and the change of hard clauses broken and of cost (zero when it did not).
+    """
+    state, better, old, new = _solve(part, boundary_values, slot["state"], max_flips, seed,
+                                     time_limit, exact)
+    slot["state"] = state
+    dh, dc = (new[0] - old[0], new[1] - old[1]) if better else (0, 0.0)
+    return state[slot["export"]], better, int(dh), float(dc)
+
+
+def state_of(part: PartNetwork, slot: dict) -> np.ndarray:
+    """Return a part's kept state (the end of a run)."""
+    return slot["state"]
 
 
 def _score(network: GroundNetwork, state: np.ndarray) -> tuple[int, float]:
@@ -163,6 +205,7 @@ def partitioned_map(
     from mlnlite.inference.arrays import default_state
 
     state = default_state(network) if init is None else np.asarray(init, bool).copy()
+    exports = export_atoms(parts, network.n_atoms)
     executor = make_executor(backend, parts, workers=workers, address=address,
                              colour=partition.colour, max_restarts=max_restarts)
     colours = [np.flatnonzero(partition.colour == c) for c in range(partition.n_colours)]
@@ -172,6 +215,13 @@ def partitioned_map(
     partial = False
     improved_parts = 0
     try:
+        executor.map(state_start, [(p.part, (state[p.atoms], exports[p.part])) for p in parts],
+                     stateful=True)
+        executor.traffic.begin_rounds()
+        # ``state`` holds every part's current values of the atoms others read (the
+        # rest is stale until the end); ``now`` follows the whole network's score by
+        # the parts' changes, exact since the parts of a colour share no clause.
+        now = list(score)
         for r in range(max_rounds):
             if budget.expired():
                 partial = True
@@ -186,27 +236,28 @@ def partitioned_map(
                     break
                 left = budget.remaining()
                 tl = None if left == float("inf") else max(left, 1e-3)
-                calls = [(int(p), (state[parts[p].boundary], state[parts[p].atoms],
-                                   int(max_flips), part_seed(seed, r, int(p)), tl,
-                                   bool(exact_parts))) for p in members]
-                results = executor.map(solve_part, calls, poll=budget.expired)
+                calls = [(int(p), (state[parts[p].boundary], int(max_flips),
+                                   part_seed(seed, r, int(p)), tl, bool(exact_parts)))
+                         for p in members]
+                results = executor.map(state_step, calls, poll=budget.expired, stateful=True)
                 for p, res in zip(members, results, strict=True):
                     if res is None:  # given up at the deadline: the part keeps its state
                         partial = True
                         continue
-                    new, better = res
-                    state[parts[p].atoms] = new
+                    exported, better, dh, dc = res
+                    state[parts[p].atoms[exports[p]]] = exported
                     improved_parts += int(better)
+                    now[0] += dh
+                    now[1] += dc
                     done += 1
                 if progress is not None:
-                    hv, cost = _score(network, state)
-                    progress(RoundReport(r + 1, done, partition.n_parts, cost, hv,
+                    progress(RoundReport(r + 1, done, partition.n_parts, now[1], now[0],
                                          time.perf_counter() - t0))
                 if partial:
                     break
             executor.traffic.close_round(time.perf_counter() - t_round)
             rounds = r + 1
-            new_score = _score(network, state)
+            new_score = (now[0], now[1])
             history.append(new_score[1])
             if partial:
                 break
@@ -215,9 +266,16 @@ def partitioned_map(
                 score = new_score
                 break
             score = new_score
+            if rounds % CHECKPOINT_ROUNDS == 0:
+                executor.checkpoint()
     except KeyboardInterrupt:
         partial = True
         budget.stop()
+    try:
+        # The parts' states, once, for the answer and its re-scoring on the whole network.
+        for p, st in zip(parts, executor.map(state_of, [(p.part, ()) for p in parts],
+                                             stateful=True), strict=True):
+            state[p.atoms] = st
     finally:
         executor.close()
     hv, cost = _score(network, state)
@@ -236,10 +294,13 @@ def partitioned_map(
         "seconds": time.perf_counter() - t0,
         "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
         "bytes_of_parts": executor.traffic.setup_sent,
+        "checkpoints": executor.traffic.checkpoints,
+        "checkpoint_bytes": executor.traffic.checkpoint_received,
         "worker_compute_seconds": executor.traffic.compute_seconds,
         **executor.traffic.rounds_summary(),
     }
     return MapResult(state, cost, 0.0, cost, False, stats)
 
 
-__all__ = ["RoundReport", "part_seed", "partitioned_map", "solve_part"]
+__all__ = ["RoundReport", "part_seed", "partitioned_map", "solve_part", "state_of",
+           "state_start", "state_step"]

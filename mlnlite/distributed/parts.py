@@ -64,6 +64,11 @@ class PartNetwork:
         return int(len(self.atoms))
 
     @property
+    def cost(self) -> int:
+        """Estimated work of a call on the part: its literals plus its atoms (for dealing)."""
+        return int(len(self.clause_lits) + self.n_inner)
+
+    @property
     def nbytes(self) -> int:
         """Bytes of the arrays (what sending the part to a worker costs)."""
         return int(sum(a.nbytes for a in (self.atoms, self.boundary, self.clause_ptr,
@@ -161,4 +166,12 @@ def condition(part: PartNetwork, boundary_values: np.ndarray) -> tuple[GroundNet
     return net, constant, constant_hard
 
 
-__all__ = ["PartNetwork", "build_parts", "condition"]
+def export_atoms(parts: list[PartNetwork], n_atoms: int) -> list[np.ndarray]:
+    """Return, per part, the local ids of its atoms that another part's clauses read."""
+    read = np.zeros(n_atoms, bool)
+    for p in parts:
+        read[p.boundary] = True
+    return [np.flatnonzero(read[p.atoms]) for p in parts]
+
+
+__all__ = ["PartNetwork", "build_parts", "condition", "export_atoms"]

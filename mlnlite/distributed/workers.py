@@ -1,13 +1,24 @@
 """Where parts run: in this process, or on Ray actors (a local Ray or a cluster).
 
 Each worker receives its parts once (:class:`~mlnlite.distributed.parts.PartNetwork`)
-and afterwards only the small per-round inputs (boundary values, the part's
-current state); a task is a pure function of what it receives, so a worker
-that dies is restarted by Ray (its parts are re-sent from the driver's object
-store by re-running the actor's constructor) and the task retried with the
-same inputs and seed, giving the same answer. When the retries are used up,
-:class:`WorkerLostError` says so and the caller stops with a partial result rather
-than presenting one as complete.
+and keeps, beside each part, the part's *state* (a "slot": its chains' values,
+count sums, a MAP state) for the whole run, so that a round sends only the
+boundary values a part reads and receives only the values of its atoms that
+other parts read (:meth:`RayExecutor.map` with ``stateful=True``). Learning's
+objective shards and oracles use stateless calls (``stateful=False``).
+
+A worker that dies is replaced: the new actor gets its parts again (from the
+driver's object store), its slots from the last checkpoint (:meth:`RayExecutor.checkpoint`,
+every few rounds: the slots fetched to the driver) and then every stateful call
+it had completed since, in order, with the same inputs and seeds; the lost
+calls are sent again. Calls are pure functions of a slot and their inputs, so
+the replaced worker's state and answers are those of an undisturbed run. When
+the restarts are used up, :class:`WorkerLostError` says so and the caller stops
+with a partial result rather than presenting one as complete.
+
+Parts are dealt to workers by their estimated cost (``cost``: literals plus
+atoms; the longest first to the least loaded worker, colour by colour, so that
+every colour of a round is shared out evenly), not by their number of atoms.
 
 Actors are pooled: the next run in the same process (a notebook, the tests)
 reuses them instead of starting processes again. A pooled actor keeps its CPU
@@ -20,6 +31,7 @@ answer does not depend on where its parts ran.
 
 from __future__ import annotations
 
+import copy
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -33,6 +45,10 @@ from mlnlite.errors import MLNError
 #: Bytes of the object store of a local Ray started here (small: parts are sent once).
 LOCAL_OBJECT_STORE = 300 * 1024 * 1024
 
+#: Rounds between checkpoints of the workers' slots (what a replaced worker restarts from;
+#: the stateful calls since are replayed).
+CHECKPOINT_ROUNDS = 50
+
 
 class WorkerLostError(MLNError):
     """A Ray worker died more often than it may be restarted."""
@@ -45,13 +61,21 @@ class Traffic:
     sent: int = 0
     received: int = 0
     setup_sent: int = 0  # the parts, sent once when the run starts
+    checkpoint_received: int = 0  # slots fetched for checkpoints (part of ``received``)
+    checkpoints: int = 0
     compute_seconds: float = 0.0
     tasks: int = 0
     per_round: list[dict[str, float]] = field(default_factory=list)
 
+    def begin_rounds(self) -> None:
+        """Count what was sent so far (a run's start states) as setup, not as round 1's."""
+        self.setup_sent += self.sent
+        self._start = (self.sent, self.received, self.compute_seconds)
+
     def close_round(self, wall: float) -> None:
         """Record this round's totals (since the previous call) and its wall time."""
-        before = self.per_round[-1]["cum"] if self.per_round else (0, 0, 0.0)
+        before = self.per_round[-1]["cum"] if self.per_round else \
+            getattr(self, "_start", (0, 0, 0.0))
         sent0, recv0, comp0 = before  # type: ignore[misc]
         self.per_round.append({
             "sent": self.sent - sent0, "received": self.received - recv0,
@@ -83,15 +107,16 @@ def _nbytes(obj: Any) -> int:
 
 
 class PartWorker:
-    """The parts of one worker and the task functions it runs on them."""
+    """The parts of one worker, their slots (per-part state) and the task functions on them."""
 
     def __init__(self, parts: Sequence[Any] = ()) -> None:
         """Keep ``parts`` (a list of :class:`~mlnlite.distributed.parts.PartNetwork`)."""
-        self.parts = {p.part: p for p in parts}
+        self.load(parts)
 
     def load(self, parts: Sequence[Any]) -> int:
         """Replace the parts held (a pooled actor starting a new run); return their number."""
         self.parts = {p.part: p for p in parts}
+        self.slots: dict[int, dict[str, Any]] = {}
         return len(self.parts)
 
     def run(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
@@ -100,9 +125,54 @@ class PartWorker:
         out = fn(self.parts.get(part), *args)
         return out, time.perf_counter() - t0
 
+    def step(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
+        """Return ``(fn(part network, its slot, *args), seconds)``; ``fn`` may change the slot."""
+        t0 = time.perf_counter()
+        out = fn(self.parts.get(part), self.slots.setdefault(part, {}), *args)
+        return out, time.perf_counter() - t0
+
+    def replay(self, slots: dict[int, dict[str, Any]] | None,
+               calls: Sequence[tuple[Callable[..., Any], int, tuple]]) -> int:
+        """Set the slots to a checkpoint's and re-run stateful calls in order (a replacement)."""
+        # A deep copy: arrays read from Ray's object store are read-only views.
+        self.slots = copy.deepcopy(slots or {})
+        for fn, part, args in calls:
+            self.step(fn, part, *args)
+        return len(calls)
+
+    def get_slots(self) -> dict[int, dict[str, Any]]:
+        """Return the slots (a checkpoint)."""
+        return self.slots
+
     def pid(self) -> int:
         """Return the worker's process id (tests kill it)."""
         return os.getpid()
+
+
+def deal(parts: Sequence[Any], n_workers: int, colour: np.ndarray | None = None) -> np.ndarray:
+    """Return the worker of every part: by cost, longest first to the least loaded, per colour.
+
+    A part's cost is its ``cost`` attribute (estimated work per call: literals plus
+    atoms of a part, nonzeros of a shard), else its ``n_inner``. Within a colour
+    (the parts that run at the same time) each part goes to the worker with the
+    least cost of that colour so far, ties to the one with the least cost overall:
+    the greedy longest-processing-time rule, within 4/3 of the best split.
+    """
+    n = len(parts)
+    col = np.zeros(n, np.int64) if colour is None else np.asarray(colour, np.int64)
+    cost = np.array([float(getattr(p, "cost", p.n_inner)) for p in parts])
+    owner = np.zeros(n, np.int64)
+    total = np.zeros(n_workers)
+    for c in np.unique(col):
+        members = np.flatnonzero(col == c)
+        members = members[np.argsort(-cost[members], kind="stable")]
+        load = np.zeros(n_workers)
+        for p in members:
+            w = int(np.lexsort((np.arange(n_workers), total, load))[0])
+            owner[p] = w
+            load[w] += cost[p]
+            total[w] += cost[p]
+    return owner
 
 
 class LocalExecutor:
@@ -117,15 +187,20 @@ class LocalExecutor:
         self.traffic = Traffic()
 
     def map(self, fn: Callable[..., Any], calls: Sequence[tuple[int, tuple]],
-            poll: Callable[[], bool] | None = None) -> list[Any]:
-        """Return ``fn(part, *args)`` for every ``(part, args)`` (in order)."""
+            poll: Callable[[], bool] | None = None, stateful: bool = False) -> list[Any]:
+        """Return ``fn(part, *args)`` per call in order; ``stateful``: ``fn(part, slot, *args)``."""
         out = []
+        run = self.worker.step if stateful else self.worker.run
         for part, args in calls:
-            res, sec = self.worker.run(fn, part, *args)
+            res, sec = run(fn, part, *args)
             self.traffic.compute_seconds += sec
             self.traffic.tasks += 1
             out.append(res)
         return out
+
+    def checkpoint(self) -> None:
+        """Count the checkpoint; nothing to keep: this process does not lose its slots."""
+        self.traffic.checkpoints += 1
 
     def close(self) -> None:
         """Nothing to release."""
@@ -188,11 +263,10 @@ class RayExecutor:
     def __init__(self, parts: Sequence[Any], workers: int | None = None,
                  address: str | None = None, colour: np.ndarray | None = None,
                  max_restarts: int = 2) -> None:
-        """Start (or join) Ray and place ``parts`` on ``workers`` actors.
+        """Start (or join) Ray and place ``parts`` on ``workers`` actors (see :func:`deal`).
 
-        Parts are dealt out colour by colour, largest first, so that every colour
-        of a round gives each worker a share. ``max_restarts``: how often a dead
-        actor is restarted and its task retried before :class:`WorkerLostError`.
+        ``max_restarts``: how often a dead actor is replaced and its calls sent
+        again before :class:`WorkerLostError`.
         """
         ray = start_ray(address, workers)
         self.ray = ray
@@ -201,18 +275,15 @@ class RayExecutor:
         n = max(1, min(int(workers), len(parts)))
         self.n_workers = n
         self.max_restarts = int(max_restarts)
-        col = np.zeros(len(parts), np.int64) if colour is None else np.asarray(colour)
-        sizes = np.array([p.n_inner for p in parts])
-        order = np.lexsort((-sizes, col))
-        owner = np.empty(len(parts), np.int64)
-        for k, p in enumerate(order):
-            owner[p] = k % n
-        self.owner = owner
+        self.owner = deal(parts, n, colour)
         # Restarts are done here, not by Ray's max_restarts: a new actor gets the
-        # parts again from the references kept below and the lost calls are re-sent.
+        # parts again from the references kept below, its slots from the last
+        # checkpoint and the stateful calls completed since (``_log``), in order.
         self._remote = _remote_worker(ray)
         self.traffic = Traffic()
         self.restarts = [0] * n
+        self._checkpoint: list[dict[int, dict[str, Any]] | None] = [None] * n
+        self._log: list[list[tuple[Callable[..., Any], int, tuple]]] = [[] for _ in range(n)]
         # Actors outlive a run (starting one costs seconds: a process importing numba and
         # the kernels): the next run in this process loads its parts into the same ones.
         pool = _POOL.setdefault("actors", [])
@@ -222,7 +293,7 @@ class RayExecutor:
         # The parts stay referenced here for the run: a replacement actor reads them again.
         self._part_refs = []
         for w in range(n):
-            mine = [parts[p] for p in np.flatnonzero(owner == w)]
+            mine = [parts[p] for p in np.flatnonzero(self.owner == w)]
             self.traffic.setup_sent += sum(p.nbytes for p in mine)
             self._part_refs.append(ray.put(mine))
         try:
@@ -234,61 +305,108 @@ class RayExecutor:
                 self.actors[w] = self._remote.remote(self._part_refs[w])
             pool[:n] = self.actors
 
+    def _replace(self, w: int, err: BaseException) -> None:
+        """Start a new actor for worker ``w``: its parts, last checkpoint and calls since."""
+        ray = self.ray
+        while True:
+            if self.restarts[w] >= self.max_restarts:
+                raise WorkerLostError(
+                    f"Ray worker {w + 1} of {self.n_workers} died and was "
+                    f"restarted {self.restarts[w]} times already "
+                    f"({type(err).__name__}); the run stops",
+                    suggestion="look at the worker's log (ray logs) for an "
+                    "out-of-memory kill; give the workers more memory or "
+                    "use smaller parts",
+                )
+            self.restarts[w] += 1
+            self.actors[w] = self._remote.remote(self._part_refs[w])
+            _POOL["actors"][w] = self.actors[w]
+            if self._checkpoint[w] is None and not self._log[w]:
+                return
+            try:
+                ray.get(self.actors[w].replay.remote(self._checkpoint[w], self._log[w]))
+                return
+            except ray.exceptions.RayActorError as again:
+                err = again
+
     def map(self, fn: Callable[..., Any], calls: Sequence[tuple[int, tuple]],
-            poll: Callable[[], bool] | None = None) -> list[Any]:
+            poll: Callable[[], bool] | None = None, stateful: bool = False) -> list[Any]:
         """Return ``fn(part, *args)`` for every ``(part, args)``, run on the parts' actors.
 
-        ``poll`` is called while waiting; when it returns True the results not yet
-        in are given up (``None`` in their place). A call whose actor died is sent
-        again to a new actor (at most ``max_restarts`` new actors per worker).
+        ``stateful``: call ``fn(part, slot, *args)`` where ``slot`` is the part's
+        state kept on its worker (calls on one part must not share a map). ``poll``
+        is called while waiting; when it returns True the results not yet in are
+        given up (``None`` in their place). A call whose actor died is sent again
+        to a replacement (at most ``max_restarts`` per worker).
         """
         ray = self.ray
-        generation = list(self.restarts)
-        # ref -> (call index, worker, the worker's generation when sent)
+        # ref -> (call index, worker, the worker's restarts when sent)
         info: dict[Any, tuple[int, int, int]] = {}
+        out: list[Any] = [None] * len(calls)
 
         def submit(i: int) -> None:
             part, args = calls[i]
             w = int(self.owner[part])
             self.traffic.sent += _nbytes(args)
-            ref = self.actors[w].run.remote(fn, part, *args)
-            info[ref] = (i, w, generation[w])
+            actor = self.actors[w]
+            ref = (actor.step if stateful else actor.run).remote(fn, part, *args)
+            info[ref] = (i, w, self.restarts[w])
+
+        def accept(ref: Any) -> BaseException | None:
+            """Take a finished call's result; return the error instead if its actor died."""
+            i, w, _ = info[ref]
+            try:
+                res, sec = ray.get(ref)
+            except ray.exceptions.RayActorError as err:
+                return err
+            del info[ref]
+            if stateful:
+                self._log[w].append((fn, calls[i][0], calls[i][1]))
+            self.traffic.received += _nbytes(res)
+            self.traffic.compute_seconds += sec
+            self.traffic.tasks += 1
+            out[i] = res
+            return None
 
         for i in range(len(calls)):
             submit(i)
-        out: list[Any] = [None] * len(calls)
         pending = list(info)
         while pending:
             done, pending = ray.wait(pending, num_returns=len(pending), timeout=0.05)
             for ref in done:
-                i, w, gen = info.pop(ref)
-                try:
-                    res, sec = ray.get(ref)
-                except ray.exceptions.RayActorError as err:
-                    if gen == generation[w]:  # the first loss seen on this actor
-                        if self.restarts[w] >= self.max_restarts:
-                            raise WorkerLostError(
-                                f"Ray worker {w + 1} of {self.n_workers} died and was "
-                                f"restarted {self.restarts[w]} times already "
-                                f"({type(err).__name__}); the run stops",
-                                suggestion="look at the worker's log (ray logs) for an "
-                                "out-of-memory kill; give the workers more memory or "
-                                "use smaller parts",
-                            ) from None
-                        self.restarts[w] += 1
-                        generation[w] += 1
-                        self.actors[w] = self._remote.remote(self._part_refs[w])
-                        _POOL["actors"][w] = self.actors[w]
-                    submit(i)
-                    pending = list(info)
+                err = accept(ref) if ref in info else None
+                if err is None:
                     continue
-                self.traffic.received += _nbytes(res)
-                self.traffic.compute_seconds += sec
-                self.traffic.tasks += 1
-                out[i] = res
+                # The actor died. Its calls that finished before are kept (and logged,
+                # so that the replacement replays them), the others sent again.
+                _, w, gen = info[ref]
+                lost = [r for r, (_, ww, g) in info.items() if ww == w and g == gen]
+                failed = [info.pop(r)[0] for r in lost if accept(r) is not None]
+                if gen == self.restarts[w]:
+                    self._replace(w, err)
+                for i in sorted(failed):
+                    submit(i)
+                pending = list(info)
             if pending and poll is not None and poll():
                 break
         return out
+
+    def checkpoint(self) -> None:
+        """Fetch every worker's slots to the driver (a replacement starts from them)."""
+        ray = self.ray
+        for w in range(self.n_workers):
+            while True:
+                try:
+                    slots = ray.get(self.actors[w].get_slots.remote())
+                    break
+                except ray.exceptions.RayActorError as err:
+                    self._replace(w, err)
+            size = _nbytes(slots)
+            self.traffic.received += size
+            self.traffic.checkpoint_received += size
+            self._checkpoint[w] = slots
+            self._log[w] = []
+        self.traffic.checkpoints += 1
 
     def pids(self) -> list[int]:
         """Return the actors' process ids."""
@@ -302,6 +420,8 @@ class RayExecutor:
             _POOL.pop("actors", None)
         self.actors = []
         self._part_refs = []
+        self._checkpoint = []
+        self._log = []
 
 
 # The pooled actors of this process, valid while the Ray instance they run on lives.
@@ -375,5 +495,6 @@ def make_executor(backend: str, parts: Sequence[Any], *, workers: int | None = N
     raise MLNError(f"unknown backend {backend!r}: expected 'local' or 'ray'")
 
 
-__all__ = ["LOCAL_OBJECT_STORE", "LocalExecutor", "PartWorker", "RayExecutor", "Traffic",
-           "WorkerLostError", "default_workers", "make_executor", "start_ray", "warm_workers"]
+__all__ = ["CHECKPOINT_ROUNDS", "LOCAL_OBJECT_STORE", "LocalExecutor", "PartWorker",
+           "RayExecutor", "Traffic", "WorkerLostError", "deal", "default_workers",
+           "make_executor", "start_ray", "warm_workers"]

@@ -153,3 +153,59 @@ def test_a_time_limit_writes_a_partial_state(local_ray, tmp_path, capsys) -> Non
                           budget=Budget(1e-9))
     assert res.stats["partial"] and res.stats["timed_out"] and not res.optimal
     assert res.cost == net.cost(res.state)
+
+
+def test_a_round_sends_only_boundary_values_not_the_states(local_ray) -> None:
+    """Chains stay on the workers: a round's bytes follow the cut, not the network's size."""
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+
+    net = grid(16)
+    chains = 2
+    res = partitioned_gibbs(net, backend="ray", workers=2, max_part_atoms=64, seed=0,
+                            chains=chains, min_rounds=4, max_rounds=4, burn_in_rounds=1,
+                            r_hat_target=0.0)
+    st = res.stats
+    calls = st["parts"]
+    # Out: the boundary values (a byte per atom and chain) and a few numbers per call;
+    # back: at most as many exported values and one R-hat per call.
+    bound = 2 * chains * st["boundary_atoms"] + 200 * calls
+    assert st["bytes_per_round"] <= bound
+    states = chains * net.n_atoms * 17  # what shipping states and count sums used to cost
+    assert st["bytes_per_round"] < states / 4
+
+
+@pytest.mark.parametrize("kill_round", [1, 5])
+def test_a_killed_worker_resumes_from_its_checkpoint_with_the_same_chains(
+        local_ray, monkeypatch, kill_round: int) -> None:
+    """A replacement restarts from the last checkpoint and replays the calls since."""
+    import mlnlite.distributed.gibbs as gibbs
+
+    monkeypatch.setattr(gibbs, "CHECKPOINT_ROUNDS", 3)
+    net = grid(6, seed=3)
+    kw = dict(max_part_atoms=9, seed=5, chains=2, min_rounds=6, max_rounds=6, burn_in_rounds=2,
+              r_hat_target=0.0)
+    ref = gibbs.partitioned_gibbs(net, backend="local", **kw)
+
+    def kill(r: int, executor: object) -> None:
+        if r == kill_round:
+            local_ray.kill(executor.actors[1], no_restart=True)  # type: ignore[attr-defined]
+
+    res = gibbs.partitioned_gibbs(net, backend="ray", workers=2, on_round=kill, **kw)
+    np.testing.assert_array_equal(ref.probabilities, res.probabilities)
+    np.testing.assert_array_equal(ref.r_hat, res.r_hat)
+    assert not res.stats["partial"] and res.stats["checkpoints"] == 2  # after rounds 3 and 6
+
+
+def test_parts_are_dealt_by_cost_longest_first_per_colour() -> None:
+    from types import SimpleNamespace
+
+    from mlnlite.distributed.workers import deal
+
+    parts = [SimpleNamespace(cost=c, n_inner=1) for c in (5184, 3721, 784, 2401)]
+    owner = deal(parts, 2)
+    loads = [sum(p.cost for p, o in zip(parts, owner, strict=True) if o == w) for w in (0, 1)]
+    assert sorted(loads) == [5968, 6122]  # the round-robin deal gave 4505 / 7585
+    # Within each colour the parts are spread: two colours of two equal parts each.
+    parts = [SimpleNamespace(cost=c, n_inner=1) for c in (10, 10, 1, 1)]
+    owner = deal(parts, 2, colour=np.array([0, 1, 0, 1]))
+    assert owner[0] != owner[2] and owner[1] != owner[3]
