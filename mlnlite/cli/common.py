@@ -233,6 +233,23 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --backend ray: workers [the CPUs of the Ray cluster]")
 
 
+def check_backend_arguments(args: Any) -> None:
+    """Refuse ``--address`` / ``--workers`` without ``--backend ray`` (they would do nothing)."""
+    if getattr(args, "backend", "single") == "ray":
+        return
+    given = [f for f, v in (("--address", getattr(args, "address", None)),
+                            ("--workers", getattr(args, "workers", None))) if v is not None]
+    if given:
+        from mlnlite.errors import MLNValueError
+
+        raise MLNValueError(
+            f"{' and '.join(given)} {'is' if len(given) == 1 else 'are'} for the Ray "
+            "backend, and this run is in one process",
+            suggestion="add --backend ray to run on Ray workers, or leave "
+            f"{' and '.join(given)} out",
+        )
+
+
 def backend_from_args(args: Any) -> object | None:
     """Return the front door's ``backend=`` for ``--backend`` (None: this process)."""
     if getattr(args, "backend", "single") != "ray":

@@ -35,6 +35,7 @@ from mlnlite.cli.common import (
     add_grounder_argument,
     add_memory_argument,
     backend_from_args,
+    check_backend_arguments,
     check_not_included,
     check_output_path,
     input_files,
@@ -223,6 +224,7 @@ def _on_grounded(net: Any, lazy: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     """Read, ground, infer and write; return the exit status (130 when interrupted)."""
     _check_flags(args)
+    check_backend_arguments(args)
     check_output_path(args.r, "-r", input_files(args, ("-i", "-e", "-f")))
     from mlnlite.grounding.network import query_values
     from mlnlite.inference import Budget, ChainOptions, WalksatOptions, infer_map, infer_marginals

@@ -20,7 +20,11 @@ import time
 import warnings
 from typing import Any
 
-from mlnlite.cli.common import add_backend_arguments, add_memory_argument
+from mlnlite.cli.common import (
+    add_backend_arguments,
+    add_memory_argument,
+    check_backend_arguments,
+)
 from mlnlite.errors import MLNValueError
 
 
@@ -121,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     from mlnlite.learning.learner import DiscriminativeLearner, GenerativeLearner
 
     _check_flags(args)
+    check_backend_arguments(args)
     check_output_path(args.o, "-o", input_files(args, ("-i", "-t")))
     started = time.perf_counter()
     mln = read_mln(args.i)
