@@ -6,15 +6,18 @@ Three parts, each printing what it measured:
   hand-built rules, query ``advisedBy``) and a generated smokers-friends model,
   partitioned MAP on a local 2-worker Ray re-scored on the whole network
   against single-process MaxWalkSAT with the same flips per atom (relative
-  cost difference; target within 1%), and partitioned Gibbs marginals against a
-  long single-process chain (mean absolute difference over the atoms; target
-  0.01). The issue names MC-SAT for the partitioned sampler; the partitioned
-  sampler here is Gibbs, compared with single-process Gibbs *and* MC-SAT.
+  cost difference; target within 1%), and partitioned MC-SAT marginals against a
+  long single-process MC-SAT chain (mean absolute difference over the atoms;
+  target 0.01), with a second single-process chain's difference beside it (the
+  comparison's noise floor). Cases whose data is absent are skipped with a message.
 * ``efficiency``: partitioned Gibbs rounds on a generated grid network big
   enough that a round's compute dwarfs its messages, with 1 and with 2 workers
   on the same parts; parallel efficiency ``T1 / (2 T2)`` of the seconds per
-  round, the bytes per round, and a projection to 8 and 32 workers from the
-  measured compute and per-task overhead (a model, stated in the output).
+  round, split into the workers' compute (how much sharing the cores slowed the
+  kernels) and the rest (waiting, the colours' imbalance, messages); the bytes
+  per round (the chains stay on the workers: boundary values only), and a
+  projection to 8 and 32 workers from the measured compute and per-task overhead
+  (a model, stated in the output).
 * ``learning``: UW-CSE generative learning on four areas (graphics, language,
   systems, theory), single process against 2 Ray workers: largest weight
   difference and wall times.
@@ -95,7 +98,8 @@ def smokers_network(tmp: Path, n: int, seed: int) -> object:
                   closed_world=["Friends"])
 
 
-def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
+def correctness(cases: list[str], seconds: float, tmp: Path,
+                part_seconds: float | None = None) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.map import partitioned_map
     from mlnlite.distributed.workers import warm_workers
@@ -103,13 +107,21 @@ def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
     from mlnlite.inference.map.walksat import solve_walksat
     from mlnlite.inference.marginal import marginals
 
+    part_seconds = part_seconds or seconds
     print("== correctness: partitioned (local Ray, 2 workers) vs single process")
+    print(f"   MAP: {seconds:g} s limit each; marginals: two single-process MC-SAT runs "
+          f"(4 chains, up to 20,000 samples, {seconds:g} s each: the reference and its "
+          f"noise floor) against partitioned MC-SAT (4 chains, {part_seconds:g} s)")
     print("| case | atoms / clauses | parts (cut clauses) | MAP single (MaxWalkSAT) | "
-          "MAP partitioned (re-scored) | rel. diff | MAD Gibbs vs single Gibbs | "
-          "MAD vs single MC-SAT |")
-    print("|---|---|---|---|---|---|---|---|")
+          "MAP partitioned (re-scored) | rel. diff | MAD part. MC-SAT vs single MC-SAT | "
+          "MAD single vs single (noise floor) | load |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in cases:
+        if name != "smokers" and not SHARED.exists():
+            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
+            continue
         net = load_case(name, tmp)
+        load0 = os.getloadavg()[0]
         flips = max(100_000, 50 * net.n_atoms)
         t0 = time.perf_counter()
         single = solve_walksat(net, max_flips=flips, seed=1, time_limit=seconds)
@@ -122,21 +134,25 @@ def correctness(cases: list[str], seconds: float, tmp: Path) -> None:
         rel = (part.cost - single.cost) / max(abs(single.cost), 1e-9)
         hv = f", {part.stats['hard_violations']} hard broken" if part.stats[
             "hard_violations"] else ""
-        # Marginals: a long single-process chain against the partitioned sampler.
-        ref_g = marginals(net, "gibbs", chains=4, n_samples=20_000, burn_in=500,
-                          time_limit=seconds, seed=2).probabilities
-        ref_m = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
-                          time_limit=seconds, seed=3).probabilities
+        # Marginals: a long single-process MC-SAT chain (and a second one: the noise floor
+        # of the comparison) against partitioned MC-SAT.
+        ref = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
+                        time_limit=seconds, seed=3)
+        ref2 = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
+                         time_limit=seconds, seed=5)
         warm_workers("marginal", 2)
-        pg = partitioned_gibbs(net, backend="ray", workers=2, chains=4, budget=Budget(seconds),
-                               max_rounds=500, min_rounds=500, r_hat_target=0.0, seed=4)
-        mad_g = float(np.abs(pg.probabilities - ref_g).mean())
-        mad_m = float(np.abs(pg.probabilities - ref_m).mean())
+        pm = partitioned_gibbs(net, backend="ray", workers=2, chains=4, sampler="mcsat",
+                               budget=Budget(part_seconds), max_rounds=2000,
+                               min_rounds=2000, r_hat_target=0.0, seed=4)
+        mad = float(np.abs(pm.probabilities - ref.probabilities).mean())
+        floor = float(np.abs(ref2.probabilities - ref.probabilities).mean())
+        n_ref = ref.stats.get("samples_per_chain", ref.stats.get("samples"))
         print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {part.stats['parts']} "
               f"({part.stats['cut_clauses']:,}) | {single.cost:,.2f} ({t_single:.1f} s) | "
               f"{part.cost:,.2f} ({t_part:.1f} s, {part.stats['rounds']} rounds{hv}) | "
-              f"{100 * rel:+.2f}% | {mad_g:.4f} ({pg.stats['samples']} samples/chain) | "
-              f"{mad_m:.4f} |", flush=True)
+              f"{100 * rel:+.2f}% | {mad:.4f} ({pm.stats['samples']} samples/chain; "
+              f"reference {n_ref} per chain) | {floor:.4f} | {load0:.1f}-"
+              f"{os.getloadavg()[0]:.1f} |", flush=True)
 
 
 def grid_network(n: int, seed: int = 0) -> object:
@@ -190,19 +206,25 @@ def task_latency(parts: list, workers: int, repeats: int = 20) -> float:
     return out
 
 
-def efficiency(n: int, rounds: int) -> None:
+def efficiency(n: int, rounds: int, n_parts: int = 8) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.partition import partition_network
     from mlnlite.distributed.parts import build_parts
     from mlnlite.distributed.workers import CHECKPOINT_ROUNDS
 
     net = grid_network(n)
-    part = partition_network(net, -(-net.n_atoms // 8), min_parts=8, seed=0)
+    part = partition_network(net, -(-net.n_atoms // n_parts), min_parts=n_parts, seed=0)
+    per_colour = np.bincount(part.colour)
+    # Parts of one colour run together; with 2 workers a colour of m equal parts takes
+    # ceil(m / 2) part-times, so the colouring alone caps the efficiency at this.
+    cap2 = per_colour.sum() / (2 * np.ceil(per_colour / 2).sum())
     print(f"== efficiency: {n}x{n} grid, {net.n_atoms:,} atoms, {net.n_clauses:,} clauses; "
-          f"{part.summary()}")
+          f"{part.summary()}; parts per colour {per_colour.tolist()}: the colouring caps 2 "
+          f"workers at {100 * cap2:.0f}% (equal parts)")
     kw = dict(partition=part, chains=2, sweeps_per_round=10, burn_in_rounds=1,
               min_rounds=rounds, max_rounds=rounds, r_hat_target=0.0, seed=0)
     best: dict[int, dict] = {}
+    runs: list[tuple[int, dict]] = []
     # Alternate 1 and 2 workers twice and keep each one's fastest round: the machine is
     # shared, and the fastest round is the one least disturbed by the other jobs.
     for workers in (1, 2, 1, 2):
@@ -213,10 +235,14 @@ def efficiency(n: int, rounds: int) -> None:
         st = m.stats
         st["load"] = (load, os.getloadavg()[0])
         print(f"  {workers} worker(s): fastest round {st['min_wall_seconds_per_round']:.3f} s, "
-              f"mean {st['wall_seconds_per_round']:.3f} s (wall); worker compute "
-              f"{st['compute_seconds_per_round']:.3f} s per round (summed over workers); "
-              f"{st['bytes_per_round']:,.0f} bytes per round; load {load:.1f} -> "
+              f"mean {st['wall_seconds_per_round']:.3f} s (wall); per round: worker compute "
+              f"{st['compute_seconds_per_round']:.3f} s wall / {st['cpu_seconds_per_round']:.3f}"
+              f" s CPU summed over workers, busiest worker per colour "
+              f"{st['critical_seconds_per_round']:.3f} s wall / "
+              f"{st['critical_cpu_seconds_per_round']:.3f} s CPU; "
+              f"{st['bytes_per_round']:,.0f} bytes; load {load:.1f} -> "
               f"{os.getloadavg()[0]:.1f}", flush=True)
+        runs.append((workers, st))
         if workers not in best or (st["min_wall_seconds_per_round"]
                                    < best[workers]["min_wall_seconds_per_round"]):
             best[workers] = st
@@ -225,14 +251,19 @@ def efficiency(n: int, rounds: int) -> None:
     eff = t1 / (2 * t2)
     print(f"  parallel efficiency T1 / (2 T2) = {t1:.3f} / (2 x {t2:.3f}) = {100 * eff:.0f}% "
           f"(fastest rounds, wall)")
-    c1 = best[1]["compute_seconds_per_round"]
-    c2 = best[2]["compute_seconds_per_round"]
-    w2 = best[2]["wall_seconds_per_round"]
-    print(f"  split: compute per round C1 = {c1:.3f} s (1 worker), C2 = {c2:.3f} s summed over "
-          f"2 workers (C1 / C2 = {100 * c1 / c2:.0f}%: what sharing the cores cost the "
-          f"kernels); 2 workers' mean round {w2:.3f} s against C2 / 2 = {c2 / 2:.3f} s of "
-          f"compute per worker ({100 * c2 / 2 / w2:.0f}%: what waiting, the colours' "
-          f"imbalance and messages cost)")
+    # CPU time does not grow when other jobs share the cores: the work, not the machine.
+    cpu1 = min(st["cpu_seconds_per_round"] for w, st in runs if w == 1)
+    crit2 = min(st["critical_cpu_seconds_per_round"] for w, st in runs if w == 2)
+    cpu2 = min(st["cpu_seconds_per_round"] for w, st in runs if w == 2)
+    print(f"  CPU efficiency (compute only, load-independent): C1 / (2 x busiest worker) = "
+          f"{cpu1:.3f} / (2 x {crit2:.3f}) = {100 * cpu1 / (2 * crit2):.0f}% (CPU per round "
+          f"summed over 2 workers {cpu2:.3f} s: {100 * cpu1 / cpu2:.0f}% of one worker's, "
+          f"the rest is work partitioning adds)")
+    for w in (1, 2):
+        over = [st["wall_seconds_per_round"] - st["critical_seconds_per_round"]
+                for ww, st in runs if ww == w]
+        print(f"  {w} worker(s): driver and messages per round (wall round minus the busiest "
+              f"worker's wall compute per colour) {1e3 * min(over):.1f} ms (best run)")
     b = best[2]
     boundary_bytes = 2 * int(part.boundary_atoms.sum())  # one byte per boundary atom and chain
     print(f"  per round: {b['bytes_per_round']:,.0f} bytes in all ({boundary_bytes:,} bytes of "
@@ -241,9 +272,9 @@ def efficiency(n: int, rounds: int) -> None:
           f"start states once; a checkpoint (every {CHECKPOINT_ROUNDS} rounds) fetches "
           f"{2 * net.n_atoms * 17 / 1e6:.2f} MB of states and sums")
     o_task = task_latency(build_parts(net, part), 2)
-    comp = c1  # one worker's compute per round
+    comp = cpu1  # one worker's CPU per round
     colours = part.n_colours
-    print(f"  measured: C = {comp:.3f} s of compute per round (1 worker), o = "
+    print(f"  measured: C = {comp:.3f} s of CPU per round (1 worker), o = "
           f"{1e3 * o_task:.2f} ms per task (an empty task, 2 workers), {colours} colours")
     print("  model (not a measurement): with k parts per worker, a colour holds about "
           "k P / c parts, run ceil(k / c) at a time on each worker, so "
@@ -255,6 +286,12 @@ def efficiency(n: int, rounds: int) -> None:
         for p in (8, 32):
             t = colours * -(-k // colours) * comp / (k * p) + o_task * k * p \
                 + b["bytes_per_round"] * np.sqrt(p / 2) / 1e9
+            cap = k / (colours * -(-k // colours))
+            if cap < 0.7:
+                print(f"    k = {k}, P = {p}: projected efficiency {100 * comp / p / t:.0f}% "
+                      f"(T = {t:.3f} s per round); never 70%: the colours cap it at "
+                      f"{100 * cap:.0f}%")
+                continue
             # The network size (in grid atoms) at which the model gives 70%.
             scale = 1.0
             while scale < 1e6:
@@ -270,6 +307,9 @@ def efficiency(n: int, rounds: int) -> None:
 
 
 def learning(tmp: Path) -> None:
+    if not SHARED.exists():
+        print(f"== learning: skipped, benchmark data absent ({SHARED})")
+        return
     from mlnlite.distributed.learning import DistributedGenerativeLearner
     from mlnlite.io import read_db, read_mln
     from mlnlite.learning.learner import GenerativeLearner
@@ -305,6 +345,9 @@ def learning(tmp: Path) -> None:
 
 
 def learning_discriminative(tmp: Path, n_iter: int) -> None:
+    if not SHARED.exists():
+        print(f"== learning-d: skipped, benchmark data absent ({SHARED})")
+        return
     from mlnlite.distributed.discriminative import DistributedDiscriminativeLearner
     from mlnlite.io import read_db, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner
@@ -344,17 +387,32 @@ def learning_discriminative(tmp: Path, n_iter: int) -> None:
     sizes = ", ".join(f"{n.n_atoms}" for n in one.training_.networks)
     print(f"  atoms per database: {sizes}; largest weight difference {diff:.2e} over "
           f"{len(one.weights_)} weights")
+    from mlnlite.distributed.discriminative import DatabasePart
+    from mlnlite.distributed.workers import deal
+
+    parts = [DatabasePart(i, n) for i, n in enumerate(one.training_.networks)]
+    owner = deal(parts, 2)
+    cost = np.array([p.cost for p in parts], float)
+    atoms = np.array([p.n_inner for p in parts], float)
+    big = owner == np.argmax(np.bincount(owner, cost))
+    print(f"  deal by cost (literals + atoms {cost.astype(int).tolist()}): workers "
+          f"{owner.tolist()}, the larger worker holds {cost[big].sum() / cost.sum():.0%} "
+          f"of the estimated cost and {atoms[big].sum() / atoms.sum():.0%} of the atoms")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", default="correctness,efficiency,learning")
-    ap.add_argument("--cases", default="smokers,uwcse-language,uwcse-theory,cse,class")
+    ap.add_argument("--cases", default="smokers,uwcse-ai,uwcse-graphics,uwcse-language,"
+                    "uwcse-systems,uwcse-theory,cse,class")
     ap.add_argument("--grid", type=int, default=300, help="grid side of the efficiency network")
     ap.add_argument("--rounds", type=int, default=10, help="timed rounds in the efficiency part")
+    ap.add_argument("--n-parts", type=int, default=8, help="parts of the efficiency network")
     ap.add_argument("--d-iter", type=int, default=10,
                     help="SCG iterations of the learning-d part")
     ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
+    ap.add_argument("--part-time", type=float, default=None,
+                    help="seconds of the partitioned MC-SAT run [--time]")
     args = ap.parse_args()
     import tempfile
 
@@ -371,9 +429,9 @@ def main() -> int:
         if "learning-d" in parts:
             learning_discriminative(tmp, args.d_iter)
         if "efficiency" in parts:
-            efficiency(args.grid, args.rounds)
+            efficiency(args.grid, args.rounds, args.n_parts)
         if "correctness" in parts:
-            correctness(args.cases.split(","), args.time, tmp)
+            correctness(args.cases.split(","), args.time, tmp, args.part_time)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
     return 0
 

@@ -51,6 +51,14 @@ class DatabasePart:
         return int(self.net.n_atoms)
 
     @property
+    def cost(self) -> int:
+        """Estimated work of a call: the network's literals plus atoms (for dealing).
+
+        A sampler's sweep visits every literal, and so does counting the worlds.
+        """
+        return int(len(self.net.clause_lits) + self.net.n_atoms)
+
+    @property
     def nbytes(self) -> int:
         """Bytes of the network's arrays."""
         return int(sum(v.nbytes for v in vars(self.net).values() if isinstance(v, np.ndarray)))

@@ -43,6 +43,11 @@ class Shard:
         return int(len(self.pll.move_term))
 
     @property
+    def cost(self) -> int:
+        """Estimated work of an evaluation: the move matrix's nonzeros (for dealing)."""
+        return int(self.pll.D.nnz)
+
+    @property
     def nbytes(self) -> int:
         """Bytes of the shard's arrays."""
         d = self.pll.D

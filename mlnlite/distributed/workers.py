@@ -54,9 +54,20 @@ class WorkerLostError(MLNError):
     """A Ray worker died more often than it may be restarted."""
 
 
+_ROUND_FIELDS = ("sent", "received", "compute_seconds", "cpu_seconds", "critical_seconds",
+                 "critical_cpu_seconds")
+
+
 @dataclass
 class Traffic:
-    """Bytes sent to and received from workers, and the seconds workers computed."""
+    """Bytes sent to and received from workers, and the seconds workers computed.
+
+    ``compute_seconds`` / ``cpu_seconds``: the tasks' wall and CPU (thread) time
+    summed over workers. ``critical_seconds`` / ``critical_cpu_seconds``: per map
+    (one colour of a round) the busiest worker's, summed over the maps: the time
+    a round would take with free cores and free messages. CPU time does not grow
+    when other jobs share the cores, so it measures the work, not the machine.
+    """
 
     sent: int = 0
     received: int = 0
@@ -64,35 +75,55 @@ class Traffic:
     checkpoint_received: int = 0  # slots fetched for checkpoints (part of ``received``)
     checkpoints: int = 0
     compute_seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    critical_seconds: float = 0.0
+    critical_cpu_seconds: float = 0.0
     tasks: int = 0
     per_round: list[dict[str, float]] = field(default_factory=list)
+
+    def _now(self) -> tuple[float, ...]:
+        return tuple(float(getattr(self, f)) for f in _ROUND_FIELDS)
+
+    def add_map(self, per_worker: dict[int, tuple[float, float]]) -> None:
+        """Add one map's per-worker ``(wall, cpu)`` seconds to the totals."""
+        if not per_worker:
+            return
+        self.compute_seconds += sum(v[0] for v in per_worker.values())
+        self.cpu_seconds += sum(v[1] for v in per_worker.values())
+        self.critical_seconds += max(v[0] for v in per_worker.values())
+        self.critical_cpu_seconds += max(v[1] for v in per_worker.values())
 
     def begin_rounds(self) -> None:
         """Count what was sent so far (a run's start states) as setup, not as round 1's."""
         self.setup_sent += self.sent
-        self._start = (self.sent, self.received, self.compute_seconds)
+        self._start = self._now()
 
     def close_round(self, wall: float) -> None:
         """Record this round's totals (since the previous call) and its wall time."""
         before = self.per_round[-1]["cum"] if self.per_round else \
-            getattr(self, "_start", (0, 0, 0.0))
-        sent0, recv0, comp0 = before  # type: ignore[misc]
-        self.per_round.append({
-            "sent": self.sent - sent0, "received": self.received - recv0,
-            "compute_seconds": self.compute_seconds - comp0, "wall_seconds": wall,
-            "cum": (self.sent, self.received, self.compute_seconds),  # type: ignore[dict-item]
-        })
+            getattr(self, "_start", (0.0,) * len(_ROUND_FIELDS))
+        now = self._now()
+        row: dict = {f: n - b for f, n, b in zip(_ROUND_FIELDS, now, before, strict=True)}
+        row.update(wall_seconds=wall, cum=now)
+        self.per_round.append(row)
 
     def rounds_summary(self) -> dict[str, float]:
         """Return mean bytes and seconds per round."""
         if not self.per_round:
             return {}
         k = len(self.per_round)
+
+        def mean(f: str) -> float:
+            return sum(r[f] for r in self.per_round) / k
+
         return {
             "min_wall_seconds_per_round": min(r["wall_seconds"] for r in self.per_round),
             "bytes_per_round": sum(r["sent"] + r["received"] for r in self.per_round) / k,
-            "compute_seconds_per_round": sum(r["compute_seconds"] for r in self.per_round) / k,
-            "wall_seconds_per_round": sum(r["wall_seconds"] for r in self.per_round) / k,
+            "compute_seconds_per_round": mean("compute_seconds"),
+            "cpu_seconds_per_round": mean("cpu_seconds"),
+            "critical_seconds_per_round": mean("critical_seconds"),
+            "critical_cpu_seconds_per_round": mean("critical_cpu_seconds"),
+            "wall_seconds_per_round": mean("wall_seconds"),
         }
 
 
@@ -119,17 +150,20 @@ class PartWorker:
         self.slots: dict[int, dict[str, Any]] = {}
         return len(self.parts)
 
-    def run(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
-        """Return ``(fn(part network, *args), seconds)``."""
-        t0 = time.perf_counter()
+    def run(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, tuple]:
+        """Return ``(fn(part network, *args), (wall seconds, CPU seconds))``."""
+        t0, c0 = time.perf_counter(), time.thread_time()
         out = fn(self.parts.get(part), *args)
-        return out, time.perf_counter() - t0
+        return out, (time.perf_counter() - t0, time.thread_time() - c0)
 
-    def step(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, float]:
-        """Return ``(fn(part network, its slot, *args), seconds)``; ``fn`` may change the slot."""
-        t0 = time.perf_counter()
+    def step(self, fn: Callable[..., Any], part: int, *args: Any) -> tuple[Any, tuple]:
+        """Return ``(fn(part network, its slot, *args), (wall, CPU seconds))``.
+
+        ``fn`` may change the slot (the part's state kept here between calls).
+        """
+        t0, c0 = time.perf_counter(), time.thread_time()
         out = fn(self.parts.get(part), self.slots.setdefault(part, {}), *args)
-        return out, time.perf_counter() - t0
+        return out, (time.perf_counter() - t0, time.thread_time() - c0)
 
     def replay(self, slots: dict[int, dict[str, Any]] | None,
                calls: Sequence[tuple[Callable[..., Any], int, tuple]]) -> int:
@@ -191,11 +225,14 @@ class LocalExecutor:
         """Return ``fn(part, *args)`` per call in order; ``stateful``: ``fn(part, slot, *args)``."""
         out = []
         run = self.worker.step if stateful else self.worker.run
+        busy = [0.0, 0.0]
         for part, args in calls:
-            res, sec = run(fn, part, *args)
-            self.traffic.compute_seconds += sec
+            res, (sec, cpu) = run(fn, part, *args)
+            busy[0] += sec
+            busy[1] += cpu
             self.traffic.tasks += 1
             out.append(res)
+        self.traffic.add_map({0: (busy[0], busy[1])} if calls else {})
         return out
 
     def checkpoint(self) -> None:
@@ -343,6 +380,7 @@ class RayExecutor:
         # ref -> (call index, worker, the worker's restarts when sent)
         info: dict[Any, tuple[int, int, int]] = {}
         out: list[Any] = [None] * len(calls)
+        busy: dict[int, tuple[float, float]] = {}  # worker -> (wall, CPU) seconds of this map
 
         def submit(i: int) -> None:
             part, args = calls[i]
@@ -356,14 +394,15 @@ class RayExecutor:
             """Take a finished call's result; return the error instead if its actor died."""
             i, w, _ = info[ref]
             try:
-                res, sec = ray.get(ref)
+                res, (sec, cpu) = ray.get(ref)
             except ray.exceptions.RayActorError as err:
                 return err
             del info[ref]
             if stateful:
                 self._log[w].append((fn, calls[i][0], calls[i][1]))
             self.traffic.received += _nbytes(res)
-            self.traffic.compute_seconds += sec
+            b = busy.get(w, (0.0, 0.0))
+            busy[w] = (b[0] + sec, b[1] + cpu)
             self.traffic.tasks += 1
             out[i] = res
             return None
@@ -389,6 +428,7 @@ class RayExecutor:
                 pending = list(info)
             if pending and poll is not None and poll():
                 break
+        self.traffic.add_map(busy)
         return out
 
     def checkpoint(self) -> None:
