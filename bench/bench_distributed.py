@@ -191,17 +191,23 @@ def _noop(part: object) -> int:
     return 0
 
 
-def task_latency(parts: list, workers: int, repeats: int = 20) -> float:
-    """Return the seconds one empty task costs the driver (submit, wait, fetch) per task."""
+def task_latency(parts: list, workers: int, repeats: int = 20) -> tuple[float, float]:
+    """Return the seconds one empty task costs the driver per task: wall, and the driver's CPU.
+
+    The wall figure includes waiting for a core on a loaded machine; the CPU figure
+    (the driver process's, all its threads) is the serial work a task costs the
+    driver, which on a cluster bounds how many tasks a round can have.
+    """
     from mlnlite.distributed.workers import RayExecutor
 
     ex = RayExecutor(parts, workers)
     calls = [(p.part, ()) for p in parts]
     ex.map(_noop, calls)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(repeats):
         ex.map(_noop, calls)
-    out = (time.perf_counter() - t0) / (repeats * len(calls))
+    k = repeats * len(calls)
+    out = ((time.perf_counter() - t0) / k, (time.process_time() - c0) / k)
     ex.close()
     return out
 
@@ -271,11 +277,12 @@ def efficiency(n: int, rounds: int, n_parts: int = 8) -> None:
           f"the calls' arguments); the parts, {b['bytes_of_parts'] / 1e6:.1f} MB, and the "
           f"start states once; a checkpoint (every {CHECKPOINT_ROUNDS} rounds) fetches "
           f"{2 * net.n_atoms * 17 / 1e6:.2f} MB of states and sums")
-    o_task = task_latency(build_parts(net, part), 2)
+    o_wall, o_task = task_latency(build_parts(net, part), 2)
     comp = cpu1  # one worker's CPU per round
     colours = part.n_colours
     print(f"  measured: C = {comp:.3f} s of CPU per round (1 worker), o = "
-          f"{1e3 * o_task:.2f} ms per task (an empty task, 2 workers), {colours} colours")
+          f"{1e3 * o_task:.2f} ms of the driver's CPU per task (an empty task, 2 workers; "
+          f"{1e3 * o_wall:.2f} ms wall at this load), {colours} colours")
     print("  model (not a measurement): with k parts per worker, a colour holds about "
           "k P / c parts, run ceil(k / c) at a time on each worker, so "
           "T(P) = c ceil(k / c) C / (k P) + o k P + bytes(P) / B, "

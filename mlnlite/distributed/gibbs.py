@@ -374,6 +374,9 @@ def partitioned_gibbs(
     except KeyboardInterrupt:
         partial = True
         budget.stop()
+    except BaseException:  # a lost worker: nothing to fetch
+        executor.close()
+        raise
     try:
         # The sums of the finished rounds, once; a round cut short is dropped on the workers.
         sums = executor.map(chain_sums, [(p.part, (rounds,)) for p in parts], stateful=True)

@@ -271,6 +271,9 @@ def partitioned_map(
     except KeyboardInterrupt:
         partial = True
         budget.stop()
+    except BaseException:  # a lost worker: nothing to fetch
+        executor.close()
+        raise
     try:
         # The parts' states, once, for the answer and its re-scoring on the whole network.
         for p, st in zip(parts, executor.map(state_of, [(p.part, ()) for p in parts],
