@@ -24,7 +24,9 @@ from __future__ import annotations
 import mmap
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import weakref
 from collections.abc import Callable
 from pathlib import Path
@@ -45,6 +47,93 @@ def set_memory_budget(max_memory: float | None) -> None:
     _budget[0] = None if max_memory is None else float(max_memory)
 
 
+OWNER_FILE = "owner"
+
+
+def _start_time(pid: int) -> str | None:
+    """Return process ``pid``'s start time (clock ticks since boot), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    # Field 22, counted after the command name (which may hold spaces) closes.
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def _owner_tag() -> str:
+    pid = os.getpid()
+    return f"{pid} {_start_time(pid) or '?'}\n"
+
+
+def remove_stale(directory: str | os.PathLike[str] | None) -> list[Path]:
+    """Remove the ``mlnlite-state-*`` folders in ``directory`` whose owner process is gone.
+
+    A process killed by SIGKILL (or the OOM killer) cannot remove its scratch
+    folder, which can hold gigabytes of state; the next store made in the same
+    directory removes it. The owner is the pid and start time written in the
+    folder's ``owner`` file (a pid reused by another process has another start
+    time); a folder without one (being made this instant, or written by an
+    older version) is left alone. Returns the folders removed.
+    """
+    where = Path(tempfile.gettempdir() if directory is None else directory)
+    removed = []
+    for d in where.glob("mlnlite-state-*"):
+        try:
+            pid_text, start = (d / OWNER_FILE).read_text().split()
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            continue
+        alive = _start_time(pid)
+        if alive is not None and (start == "?" or alive == start):
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        removed.append(d)
+    return removed
+
+
+# Live stores' folders, removed by a SIGTERM that would otherwise end the process
+# without running exit handlers; the handler the process had is restored after.
+_live: dict[int, weakref.finalize] = {}
+_previous_sigterm: list[object] = []
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    for fin in list(_live.values()):
+        fin()
+    _live.clear()
+    previous = _previous_sigterm.pop() if _previous_sigterm else signal.SIG_DFL
+    signal.signal(signal.SIGTERM, previous)  # type: ignore[arg-type]
+    if callable(previous):
+        previous(signum, frame)
+    else:
+        os.kill(os.getpid(), signal.SIGTERM)  # die of the signal, as without us
+
+
+def _watch_sigterm() -> None:
+    # Only where the process has no handler of its own, and from the main thread
+    # (Python accepts handlers there only).
+    if _previous_sigterm or threading.current_thread() is not threading.main_thread():
+        return
+    current = signal.getsignal(signal.SIGTERM)
+    if current is not signal.SIG_DFL:
+        return
+    _previous_sigterm.append(current)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _unwatch_sigterm() -> None:
+    if _live or not _previous_sigterm:
+        return
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is _on_sigterm:
+        signal.signal(signal.SIGTERM, _previous_sigterm.pop())  # type: ignore[arg-type]
+
+
+def _remove(path: str, key: int) -> None:
+    _live.pop(key, None)
+    shutil.rmtree(path, ignore_errors=True)
+
+
 class StateFiles:
     """File-backed arrays for a kernel state, and the release of resident pages.
 
@@ -57,9 +146,16 @@ class StateFiles:
 
     def __init__(self, directory: str | os.PathLike[str] | None, max_memory: float,
                  others: tuple[np.ndarray, ...] = ()) -> None:
+        remove_stale(directory)
         self.dir = Path(tempfile.mkdtemp(prefix="mlnlite-state-", dir=directory))
-        # Removed when the store is collected or the process exits, if close() is not called.
-        self._cleanup = weakref.finalize(self, shutil.rmtree, str(self.dir), True)
+        (self.dir / OWNER_FILE).write_text(_owner_tag())
+        # Removed by close(), else when the store is collected, the process exits
+        # (normally or by an exception) or gets SIGTERM; after a SIGKILL, by the
+        # next store made in the same directory (remove_stale).
+        key = id(self)
+        self._cleanup = weakref.finalize(self, _remove, str(self.dir), key)
+        _live[key] = self._cleanup
+        _watch_sigterm()
         self.max_memory = float(max_memory)
         self.others: list[np.memmap] = [m for m in others if isinstance(m, np.memmap)]
         self.maps: list[np.memmap] = []
@@ -98,6 +194,7 @@ class StateFiles:
         self.maps.clear()
         self.others.clear()
         self._cleanup()
+        _unwatch_sigterm()
 
     def __enter__(self) -> StateFiles:
         return self

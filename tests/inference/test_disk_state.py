@@ -152,3 +152,70 @@ def test_chain_memory_estimate_of_a_disk_network_is_per_atom(nets):
     clause_state = 24 * net.n_clauses + 12 * len(net.clause_lits)
     assert per_chain == 2 * 40 * net.n_atoms + clause_state + 4 * net.n_atoms * (
         MAX_BATCHES + 2)
+
+
+HOLD_STATE = """
+import sys, time
+import numpy as np
+from mlnlite.inference.disk_state import StateFiles
+store = StateFiles(sys.argv[1], 1e9)
+store.alloc(1000, np.float64)[:] = 1.0
+print(store.dir, flush=True)
+time.sleep(60)
+"""
+
+
+def _holding_process(where):
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", HOLD_STATE, str(where)],
+                         stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline().strip()
+    assert line, "the child did not start"
+    from pathlib import Path
+
+    return p, Path(line)
+
+
+def test_a_killed_process_scratch_is_removed_by_the_next_store(tmp_path):
+    import signal
+
+    from mlnlite.inference.disk_state import StateFiles
+
+    p, folder = _holding_process(tmp_path)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    assert folder.is_dir()  # SIGKILL runs no clean-up: left behind
+    # A live owner's folder (this process's) is never taken for stale.
+    with StateFiles(tmp_path, 1e9) as mine:
+        assert mine.dir.is_dir()
+        assert not folder.exists()  # the second run removed the dead owner's
+        with StateFiles(tmp_path, 1e9) as other:
+            assert mine.dir.is_dir() and other.dir.is_dir()
+    assert not mine.dir.exists()
+    (tmp_path / "mlnlite-state-old").mkdir()  # no owner file (an older version's): kept
+    with StateFiles(tmp_path, 1e9):
+        pass
+    assert (tmp_path / "mlnlite-state-old").is_dir()
+
+
+def test_sigterm_removes_the_scratch_and_still_ends_the_process(tmp_path):
+    import signal
+
+    p, folder = _holding_process(tmp_path)
+    assert folder.is_dir()
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=30) == -signal.SIGTERM  # the process dies of the signal, as before
+    assert not folder.exists()
+
+
+def test_an_exception_removes_the_scratch(tmp_path):
+    import subprocess
+    import sys
+
+    code = HOLD_STATE.replace("time.sleep(60)", "raise RuntimeError('boom')")
+    p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 1 and "boom" in p.stderr
+    assert not list(tmp_path.glob("mlnlite-state-*"))
