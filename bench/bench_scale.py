@@ -11,6 +11,10 @@ Models (written to ``DIR/<model>-<size>/``: ``model.mln`` and ``evidence/*.parqu
   clauses ~ N * degree (``Friends(x,y) ^ Smokes(x) => Smokes(y)``) + 2N.
   ``--transitive`` adds ``Friends(x,y) ^ Friends(y,z) => Friends(x,z)`` with
   Friends a query (N^3 groundings).
+* ``clubs``: smokers-friends with friendships as clubs: N people in clubs of
+  ``--degree`` consecutive people (``Member`` evidence, N rows), every two
+  members friends: ~N (degree - 1) ground clauses ``!Smokes(x) v Smokes(y)``
+  from N evidence rows; a flip touches ~2 degree clauses of one club.
 * ``er``: entity resolution over N records: ``Similar`` evidence (``--degree``
   similar records each), query ``SameAs`` with symmetry and transitivity:
   ~N^3 ground clauses (N = 465 gives 10^8).
@@ -55,6 +59,18 @@ Cancer(person)
 0.4 Friends(x, y) ^ Smokes(x) => Smokes(y)
 -0.2 Smokes(x)
 {transitive}"""
+# Smokers-friends whose friendships are clubs: Friends(x, y) for every two members
+# of one club (``Member`` evidence, one row per person), so N people in clubs of
+# s give ~N (s - 1) ground clauses from N evidence rows (random friends would need
+# one evidence row per ground clause, and 10^8 rows do not fit the table reader's
+# memory), and a flip of Smokes(x) touches ~2 s clauses, all of x's club.
+CLUBS = """Member(person, club)
+Smokes(person)
+Cancer(person)
+0.5 Smokes(x) => Cancer(x)
+0.4 Member(x, g) ^ Member(y, g) ^ Smokes(x) => Smokes(y)
+-0.2 Smokes(x)
+"""
 ER = """Similar(rec, rec)
 SameAs(rec, rec)
 1.5 Similar(x, y) => SameAs(x, y)
@@ -76,6 +92,17 @@ def generate(model: str, n: int, degree: int, transitive: bool, out: Path, seed:
     if ev.exists():
         shutil.rmtree(ev)
     ev.mkdir()
+    if model == "clubs":  # clubs of ``degree`` consecutive people, listed in order
+        col = np.asarray(names, dtype=object)
+        club = np.asarray([f"C{i}" for i in range(-(-n // degree))], dtype=object)
+        pq.write_table(pa.table({"x": pa.array(col, pa.string()),
+                                 "g": pa.array(club[np.arange(n) // degree], pa.string())}),
+                       ev / "Member.parquet")
+        smokers = np.sort(rng.choice(n, size=max(n // 10, 1), replace=False))
+        pq.write_table(pa.table({"x": pa.array(col[smokers], pa.string())}),
+                       ev / "Smokes.parquet")
+        (out / "model.mln").write_text(CLUBS)
+        return "Smokes,Cancer"
     a = np.repeat(np.arange(n), degree)
     b = rng.integers(0, n, size=len(a))
     keep = a != b
@@ -206,7 +233,7 @@ def uwcse_tables(areas: list[str], tmp: Path, samples: int, seed: int = 1) -> in
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
+    ap.add_argument("--model", choices=("smokers", "clubs", "er"), default="smokers")
     ap.add_argument("--size", type=int, default=10_000, help="people / records")
     ap.add_argument("--degree", type=int, default=10, help="evidence pairs per person")
     ap.add_argument("--transitive", action="store_true", help="smokers: transitive Friends")
@@ -260,7 +287,7 @@ def main() -> None:
     wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps),
                             disk_budget], env)
     r = json.loads(out.strip().splitlines()[-1])
-    line = (f"disk network (budget {int(disk_budget) / 2**20:,.0f} MB): "
+    line = (f"disk network (budget {float(disk_budget) / 2**20:,.0f} MB): "
             f"open {r['load_seconds']:.2f} s")
     if args.flips:
         line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "

@@ -159,6 +159,7 @@ class StateFiles:
         self.max_memory = float(max_memory)
         self.others: list[np.memmap] = [m for m in others if isinstance(m, np.memmap)]
         self.maps: list[np.memmap] = []
+        self.kept: list[np.memmap] = []
         self.releases = 0
         self._n = 0
 
@@ -172,11 +173,35 @@ class StateFiles:
         self.maps.append(m)
         return m.view(np.ndarray)
 
+    def alloc_kept(self, shape: int | tuple[int, ...], dtype: object) -> np.ndarray:
+        """Return a zeroed file-backed array that :meth:`renew` keeps (e.g. the weights)."""
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        if int(np.prod(shape)) == 0:
+            return np.zeros(shape, dtype=dtype)
+        self._n += 1
+        m = np.memmap(self.dir / f"k{self._n}.bin", dtype=dtype, mode="w+", shape=shape)
+        self.kept.append(m)
+        return m.view(np.ndarray)
+
+    def per_clause(self, n: int, fill: Callable[[int, int], np.ndarray],
+                   chunk: int = 1 << 22) -> np.ndarray:
+        """Return a kept float64 array of ``n`` values, ``fill(lo, hi)`` giving each piece.
+
+        Pieces of ``chunk`` with :meth:`release` between them: a per-clause
+        array (the search weights) made without holding it, or one pass's
+        pages, in RAM.
+        """
+        out = self.alloc_kept(n, np.float64)
+        for lo in range(0, n, chunk):
+            out[lo:lo + chunk] = fill(lo, min(lo + chunk, n))
+            self.release()
+        return out
+
     def release(self, force: bool = False) -> bool:
         """Drop the maps' resident pages if the resident set is near the budget."""
         if not force and process_rss() < self.max_memory - HEADROOM_BYTES:
             return False
-        for m in (*self.others, *self.maps):
+        for m in (*self.others, *self.kept, *self.maps):
             mm = getattr(m, "_mmap", None)
             if mm is not None and hasattr(mm, "madvise"):
                 mm.madvise(mmap.MADV_DONTNEED)
@@ -192,6 +217,7 @@ class StateFiles:
     def close(self) -> None:
         """Unmap the files and remove the scratch directory."""
         self.maps.clear()
+        self.kept.clear()
         self.others.clear()
         self._cleanup()
         _unwatch_sigterm()

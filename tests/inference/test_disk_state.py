@@ -92,11 +92,19 @@ def test_state_files_release_pages_and_clean_up(tmp_path):
     assert not d.exists()
 
 
-def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch):
+@pytest.mark.parametrize("piece", [1 << 18, 3, 1])
+def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch, piece):
     from mlnlite.inference import ChainOptions, disk_state
+    from mlnlite.inference.kernels import engine
     from mlnlite.inference.marginal import marginals
+    from mlnlite.inference.marginal.gibbs import GibbsKernel
 
     net, disk = nets
+    # Sweeps cut into pieces of ``piece`` free atoms, set-up passes into pieces of 2-5:
+    # the same draws in the same order.
+    monkeypatch.setattr(GibbsKernel, "SWEEP_PIECE", piece)
+    monkeypatch.setattr(engine, "SETUP_CHUNK", 5)
+    monkeypatch.setattr(engine, "OTHER_CHUNK", 2)
     real = disk_state.StateFiles.release
     made = []
 
@@ -219,3 +227,49 @@ def test_an_exception_removes_the_scratch(tmp_path):
                        text=True, timeout=60)
     assert p.returncode == 1 and "boom" in p.stderr
     assert not list(tmp_path.glob("mlnlite-state-*"))
+
+
+@pytest.mark.parametrize("piece", [1, 2, 7, 1 << 22])
+def test_set_up_in_pieces_makes_the_same_state(piece, monkeypatch):
+    """make_state with ``between`` (pieces, a callback after each) equals one pass, array for array."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as hs
+
+    from mlnlite.inference.arrays import kernel_net, search_weights
+    from mlnlite.inference.kernels import engine
+
+    monkeypatch.setattr(engine, "SETUP_CHUNK", piece)
+    monkeypatch.setattr(engine, "OTHER_CHUNK", piece)
+    mln = parse_mln(MODEL)
+
+    @settings(max_examples=15, deadline=None)
+    @given(hs.sets(hs.sampled_from(EVIDENCE.splitlines() + ["Friends(B, C)", "!Cancer(A)",
+                                                        "Smokes(D)", "Likes(E, Red)"])),
+           hs.integers(0, 2**31))
+    def check(facts, seed):
+        net = ground(mln, parse_db("\n".join(sorted(facts)) + "\n", mln),
+                     "Friends,Smokes,Cancer,Likes")
+        knet = kernel_net(net)
+        w = search_weights(net)
+        truth = np.random.default_rng(seed).random(net.n_atoms) < 0.5
+        calls = []
+        want = engine.make_state(truth, w, knet)
+        got = engine.make_state(truth, w, knet, alloc=np.zeros,
+                                between=lambda: calls.append(1))
+        assert calls or net.n_clauses == 0
+        for x, y in zip(want, got):
+            assert np.array_equal(np.asarray(x), np.asarray(y))
+
+    check()
+
+
+def test_atom_pieces_cover_the_atoms_in_order():
+    from mlnlite.inference.kernels.engine import _atom_pieces
+
+    ptr = np.array([0, 0, 5, 5, 6, 20, 21, 21], dtype=np.int64)
+    for per in (1, 2, 4, 100):
+        pieces = _atom_pieces(ptr, per)
+        assert pieces[0][0] == 0 and pieces[-1][1] == len(ptr) - 1
+        assert all(a[1] == b[0] for a, b in zip(pieces, pieces[1:]))
+        assert all(hi > lo for lo, hi in pieces)
+    assert _atom_pieces(np.zeros(1, np.int64), 4) == []

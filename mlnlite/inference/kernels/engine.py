@@ -104,25 +104,40 @@ def cliques_tuple(n_atoms: int, ptr: np.ndarray, atoms: np.ndarray, w: np.ndarra
 
 
 def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = None,
-               alloc: object | None = None) -> tuple:
+               alloc: object | None = None, between: object | None = None) -> tuple:
     """Return a state for ``truth`` and signed weights ``w`` (both copied), filled by :func:`reset`.
 
     ``cq`` (default: none) is taken over, not copied; without it the state has
     no clique part (10 arrays) and compiles to clique-free code. ``alloc(shape,
     dtype)``, when given, makes the per-clause and per-occurrence arrays
     (zeroed; e.g. file-backed, :mod:`mlnlite.inference.disk_state`); their
-    contents, and so every result, are the same as without it.
+    contents, and so every result, are the same as without it. ``between()``,
+    when given, is called between chunks of the set-up passes, which then run
+    in pieces of about ``SETUP_CHUNK`` clauses or occurrences (a network on
+    disk drops its resident pages there; the same arrays either way).
     """
     clause_ptr, clause_lits, occ_ptr, occ_clause, _ = net
     n_clauses = len(clause_ptr) - 1
     n_atoms = len(truth)
     make = alloc if alloc is not None else np.zeros
     w_st = make(len(w), np.float64)
-    w_st[:] = w
     costly_pos = make(n_clauses, np.int32)
-    costly_pos[:] = -1
     other = make(len(occ_clause), np.int32)
-    _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause, other)
+    if between is None:
+        w_st[:] = w
+        costly_pos[:] = -1
+        _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause, other, 0, n_atoms)
+    else:
+        for s in range(0, len(w), SETUP_CHUNK):
+            w_st[s:s + SETUP_CHUNK] = w[s:s + SETUP_CHUNK]
+            costly_pos[s:s + SETUP_CHUNK] = -1
+            between()
+        # Atom ranges of about OTHER_CHUNK occurrences: each occurrence reads its
+        # clause's literals, pages anywhere in the file when clauses are not in
+        # atom order, so a piece must be small to stay in the headroom.
+        for lo, hi in _atom_pieces(occ_ptr, OTHER_CHUNK):
+            _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause, other, lo, hi)
+            between()
     st = (
         np.array(truth, dtype=np.bool_),
         w_st,
@@ -137,15 +152,50 @@ def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = 
     )
     if cq is not None:
         st = (*st, cq)
-    reset(net, st)
+    if between is None:
+        reset(net, st)
+    else:
+        reset_in_pieces(net, st, between)
     return st
+
+
+# Clauses (or occurrences) per piece of a set-up pass cut by ``between``: ~100 MB
+# of state pages at most; occurrences per piece of the partner pass.
+SETUP_CHUNK = 1 << 22
+OTHER_CHUNK = 1 << 16
+
+
+def _atom_pieces(occ_ptr: np.ndarray, per_piece: int) -> list[tuple[int, int]]:
+    """Return atom ranges of about ``per_piece`` occurrences each (at least one atom)."""
+    n = len(occ_ptr) - 1
+    if n == 0:
+        return []
+    ends = np.searchsorted(occ_ptr, np.arange(per_piece, int(occ_ptr[-1]) + per_piece,
+                                             per_piece), side="left")
+    cuts = np.unique(np.clip(np.concatenate([[0], ends, [n]]), 0, n))
+    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def reset_in_pieces(net: tuple, st: tuple, between: object) -> None:
+    """:func:`reset` in pieces of ``SETUP_CHUNK`` with ``between()`` after each (same result)."""
+    _reset_begin(st)
+    n_occ = len(net[3])
+    for s in range(0, n_occ, SETUP_CHUNK):
+        _reset_occurrences(net, st, s, min(s + SETUP_CHUNK, n_occ))
+        between()  # type: ignore[operator]
+    n_clauses = len(net[0]) - 1
+    for s in range(0, n_clauses, SETUP_CHUNK):
+        _reset_clauses(net, st, s, min(s + SETUP_CHUNK, n_clauses))
+        between()  # type: ignore[operator]
+    _reset_end(st)
 
 
 @njit(cache=True)
 def _other_atoms(clause_ptr: np.ndarray, clause_lits: np.ndarray, occ_ptr: np.ndarray,
-                 occ_clause: np.ndarray, out: np.ndarray) -> None:
-    # Per occurrence of an atom in a two-literal clause, the clause's other atom (else -1).
-    for a in range(len(occ_ptr) - 1):
+                 occ_clause: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    # Per occurrence of an atom (of lo..hi-1) in a two-literal clause, the clause's other atom
+    # (else -1).
+    for a in range(lo, hi):
         for k in range(occ_ptr[a], occ_ptr[a + 1]):
             c = occ_clause[k]
             out[k] = -1
@@ -305,16 +355,35 @@ def n_costly(st: tuple) -> int:
 @njit(cache=True)
 def reset(net: tuple, st: tuple) -> None:
     """Recompute every derived array of ``st`` from ``truth``, ``w`` and the caps (O(literals))."""
-    clause_ptr, clause_lits, occ_ptr, occ_clause, _ = net
-    truth, w, rec, delta, costly, costly_pos, counters, cost, occ_w = st[:9]
+    _reset_begin(st)
+    _reset_occurrences(net, st, 0, len(net[3]))
+    _reset_clauses(net, st, 0, len(net[0]) - 1)
+    _reset_end(st)
+
+
+@njit(cache=True)
+def _reset_begin(st: tuple) -> None:
+    delta, counters, cost = st[3], st[6], st[7]
     delta[:] = 0.0
     counters[0] = 0
     counters[1] = 0
     cost[0] = 0.0
-    for k in range(len(occ_clause)):
+
+
+@njit(cache=True)
+def _reset_occurrences(net: tuple, st: tuple, lo: int, hi: int) -> None:
+    occ_clause = net[3]
+    w, occ_w = st[1], st[8]
+    for k in range(lo, hi):
         occ_w[k] = w[occ_clause[k]]
-    n_clauses = len(clause_ptr) - 1
-    for c in range(n_clauses):
+
+
+@njit(cache=True)
+def _reset_clauses(net: tuple, st: tuple, lo: int, hi: int) -> None:
+    # Clauses lo..hi-1, in order: the sums into delta and cost are those of one pass.
+    clause_ptr, clause_lits = net[0], net[1]
+    truth, w, rec, delta, costly, costly_pos, counters, cost = st[:8]
+    for c in range(lo, hi):
         n = 0
         x = 0
         for k in range(clause_ptr[c], clause_ptr[c + 1]):
@@ -337,7 +406,11 @@ def reset(net: tuple, st: tuple) -> None:
         if (wc > 0.0 and n == 0) or (wc < 0.0 and n > 0):
             _add(c, costly, costly_pos, counters, 0)
             cost[0] += abs(wc)
-    cost[0] += _clique_part_reset(st)
+
+
+@njit(cache=True)
+def _reset_end(st: tuple) -> None:
+    st[7][0] += _clique_part_reset(st)
 
 
 @njit(cache=True)

@@ -120,95 +120,121 @@ def gibbs_chunk(
     values given the rest: two atoms tied by a strong clause (``!a v !b`` of
     weight 1.4 on UW-CSE's ``advisedBy(a, b)``, ``advisedBy(b, a)``) can swap
     their values only through a low-probability state one atom at a time.
+    A sweep is :func:`free_moves` over ``free_atoms`` then :func:`joint_moves`
+    (which a network on disk calls in pieces, the same draws in the same order).
     """
-    truth, delta = st[0], st[3]
-    _, block_ptr, block_atoms, block_true = blk
-    cq = st[10]
-    cq_ptr, cq_atoms, cq_t = cq[1], cq[2], cq[5]
+    probs = np.empty(joint_buffer_size(blk, st))
+    for _ in range(n_sweeps):
+        free_moves(net, st, free_atoms, record, rb_sum)
+        joint_moves(net, st, blk, record, rb_sum, ind_sum, pairs, links, probs)
+
+
+@njit(cache=True)
+def joint_buffer_size(blk: tuple, st: tuple) -> int:
+    """Return the length of :func:`joint_moves`'s scratch buffer (largest block or clique + 1)."""
+    block_ptr = blk[1]
+    cq_ptr = st[10][1]
     size = 1
     for b in range(len(block_ptr) - 1):
         size = max(size, block_ptr[b + 1] - block_ptr[b])
     for s in range(len(cq_ptr) - 1):
         size = max(size, cq_ptr[s + 1] - cq_ptr[s] + 1)
-    probs = np.empty(size)
-    for _ in range(n_sweeps):
-        for a in free_atoms:
-            p_flip = 1.0 / (1.0 + np.exp(move_cost(a, st)))
-            if record:
-                rb_sum[a] += (1.0 - p_flip) if truth[a] else p_flip
-            if np.random.random() < p_flip:
-                flip(a, net, st)
-        for b in range(len(block_ptr) - 1):
-            lo = block_ptr[b]
-            hi = block_ptr[b + 1]
-            flip(block_true[b], net, st)
-            m = np.inf
+    return size
+
+
+@njit(cache=True)
+def free_moves(net: tuple, st: tuple, atoms: np.ndarray, record: bool,
+               rb_sum: np.ndarray) -> None:
+    """Resample each of ``atoms`` (free atoms, in order) given the rest: a sweep's first part."""
+    truth = st[0]
+    for a in atoms:
+        p_flip = 1.0 / (1.0 + np.exp(move_cost(a, st)))
+        if record:
+            rb_sum[a] += (1.0 - p_flip) if truth[a] else p_flip
+        if np.random.random() < p_flip:
+            flip(a, net, st)
+
+
+@njit(cache=True)
+def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndarray,
+                ind_sum: np.ndarray, pairs: np.ndarray, links: tuple,
+                probs: np.ndarray) -> None:
+    """Resample the blocks, coupled pairs and cliques, then record values: a sweep's rest."""
+    truth, delta = st[0], st[3]
+    _, block_ptr, block_atoms, block_true = blk
+    cq = st[10]
+    cq_ptr, cq_atoms, cq_t = cq[1], cq[2], cq[5]
+    for b in range(len(block_ptr) - 1):
+        lo = block_ptr[b]
+        hi = block_ptr[b + 1]
+        flip(block_true[b], net, st)
+        m = np.inf
+        for k in range(lo, hi):
+            m = min(m, move_cost(block_atoms[k], st))
+        total = 0.0
+        for k in range(lo, hi):
+            probs[k - lo] = np.exp(-(move_cost(block_atoms[k], st) - m))
+            total += probs[k - lo]
+        r = np.random.random() * total
+        chosen = block_atoms[hi - 1]
+        for k in range(lo, hi):
+            r -= probs[k - lo]
+            if r < 0.0:
+                chosen = block_atoms[k]
+                break
+        if record:
             for k in range(lo, hi):
-                m = min(m, move_cost(block_atoms[k], st))
-            total = 0.0
-            for k in range(lo, hi):
-                probs[k - lo] = np.exp(-(move_cost(block_atoms[k], st) - m))
-                total += probs[k - lo]
-            r = np.random.random() * total
-            chosen = block_atoms[hi - 1]
+                rb_sum[block_atoms[k]] += probs[k - lo] / total
+        flip(chosen, net, st)
+        block_true[b] = chosen
+    for k in range(len(pairs)):
+        a = pairs[k, 0]
+        b = pairs[k, 1]
+        da = move_cost(a, st)
+        db = move_cost(b, st)
+        dab = pair_cost(k, a, b, da, db, st, links)
+        m = min(0.0, da, db, dab)
+        p0 = np.exp(m)
+        p1 = np.exp(m - da)
+        p2 = np.exp(m - db)
+        p3 = np.exp(m - dab)
+        r = np.random.random() * (p0 + p1 + p2 + p3)
+        if r < p0:
+            continue
+        if r < p0 + p1:
+            flip(a, net, st)
+        elif r < p0 + p1 + p2:
+            flip(b, net, st)
+        else:
+            flip(a, net, st)
+            flip(b, net, st)
+    for s in range(len(cq_ptr) - 1):
+        if cq_t[s] > 1:
+            continue
+        lo = cq_ptr[s]
+        hi = cq_ptr[s + 1]
+        for k in range(lo, hi):
+            if truth[cq_atoms[k]]:
+                flip(cq_atoms[k], net, st)
+                break
+        # From "none true" each member's cost of being the one true atom;
+        # probs[hi - lo] is "none" (cost 0).
+        m = 0.0
+        for k in range(lo, hi):
+            m = min(m, delta[cq_atoms[k]])  # (t = 0: the clique adds nothing)
+        total = np.exp(m)
+        probs[hi - lo] = total
+        for k in range(lo, hi):
+            probs[k - lo] = np.exp(-(delta[cq_atoms[k]] - m))
+            total += probs[k - lo]
+        r = np.random.random() * total - probs[hi - lo]
+        if r >= 0.0:
             for k in range(lo, hi):
                 r -= probs[k - lo]
-                if r < 0.0:
-                    chosen = block_atoms[k]
-                    break
-            if record:
-                for k in range(lo, hi):
-                    rb_sum[block_atoms[k]] += probs[k - lo] / total
-            flip(chosen, net, st)
-            block_true[b] = chosen
-        for k in range(len(pairs)):
-            a = pairs[k, 0]
-            b = pairs[k, 1]
-            da = move_cost(a, st)
-            db = move_cost(b, st)
-            dab = pair_cost(k, a, b, da, db, st, links)
-            m = min(0.0, da, db, dab)
-            p0 = np.exp(m)
-            p1 = np.exp(m - da)
-            p2 = np.exp(m - db)
-            p3 = np.exp(m - dab)
-            r = np.random.random() * (p0 + p1 + p2 + p3)
-            if r < p0:
-                continue
-            if r < p0 + p1:
-                flip(a, net, st)
-            elif r < p0 + p1 + p2:
-                flip(b, net, st)
-            else:
-                flip(a, net, st)
-                flip(b, net, st)
-        for s in range(len(cq_ptr) - 1):
-            if cq_t[s] > 1:
-                continue
-            lo = cq_ptr[s]
-            hi = cq_ptr[s + 1]
-            for k in range(lo, hi):
-                if truth[cq_atoms[k]]:
+                if r < 0.0 or k == hi - 1:
                     flip(cq_atoms[k], net, st)
                     break
-            # From "none true" each member's cost of being the one true atom;
-            # probs[hi - lo] is "none" (cost 0).
-            m = 0.0
-            for k in range(lo, hi):
-                m = min(m, delta[cq_atoms[k]])  # (t = 0: the clique adds nothing)
-            total = np.exp(m)
-            probs[hi - lo] = total
-            for k in range(lo, hi):
-                probs[k - lo] = np.exp(-(delta[cq_atoms[k]] - m))
-                total += probs[k - lo]
-            r = np.random.random() * total - probs[hi - lo]
-            if r >= 0.0:
-                for k in range(lo, hi):
-                    r -= probs[k - lo]
-                    if r < 0.0 or k == hi - 1:
-                        flip(cq_atoms[k], net, st)
-                        break
-        if record:
-            for a in range(len(truth)):
-                if truth[a]:
-                    ind_sum[a] += 1.0
+    if record:
+        for a in range(len(truth)):
+            if truth[a]:
+                ind_sum[a] += 1.0

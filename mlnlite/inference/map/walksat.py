@@ -27,6 +27,7 @@ from mlnlite.inference.arrays import (
     kernel_memory_estimate,
     kernel_net,
     search_weights,
+    soft_total,
 )
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.disk_state import (
@@ -207,6 +208,7 @@ def solve_walksat(
     # dropped between short chunks once the process nears ``max_memory``.
     store = state_files_for(network, max_memory)
     alloc = None if store is None else store.alloc
+    between = None if store is None else store.release
     try:
         warm_up_labels()  # loading the kernels is not the pass the clock measures
         t_lab = time.perf_counter()
@@ -226,7 +228,13 @@ def solve_walksat(
         state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
         if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
             return unstarted()
-        w = search_weights(network, hard_weight)
+        if store is None:
+            w = search_weights(network, hard_weight)
+        else:  # the same values, in pieces into a file (10^8 clauses: 0.8 GB not in RAM)
+            hw = soft_total(network) + 10.0 if hard_weight is None else float(hard_weight)
+            w = store.per_clause(network.n_clauses, lambda lo, hi: np.where(
+                network.hard[lo:hi], hw * network.multiplicity[lo:hi],
+                network.weights[lo:hi]).astype(np.float64))
         seed_kernels(int(seed) % (2**32))
         comp_of = labels.astype(np.int32)
         order = np.argsort(comp_of, kind="stable").astype(np.int32)
@@ -246,7 +254,7 @@ def solve_walksat(
             t_state = time.perf_counter()
             if store is not None:
                 store.renew()
-            st = make_state(truth, w, net, alloc=alloc)
+            st = make_state(truth, w, net, alloc=alloc, between=between)
             state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
             if descent:
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
@@ -287,7 +295,7 @@ def solve_walksat(
                 st = None  # one state at a time (its arrays are as long as the literals)
                 if store is not None:
                     store.renew()
-                st = make_state(best_truth, w, net, alloc=alloc)
+                st = make_state(best_truth, w, net, alloc=alloc, between=between)
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
                 descents += made
                 timed_out = timed_out or stopped

@@ -23,7 +23,13 @@ from mlnlite.inference.budget import Budget
 from mlnlite.inference.disk_state import state_files_for
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
-from mlnlite.inference.kernels.gibbs import gibbs_chunk, pair_links
+from mlnlite.inference.kernels.gibbs import (
+    free_moves,
+    gibbs_chunk,
+    joint_buffer_size,
+    joint_moves,
+    pair_links,
+)
 from mlnlite.inference.marginal.chains import check_chain_memory, run_chains, summarize_precision
 from mlnlite.inference.marginal.common import engine_cliques, hard_start, sampling_network
 from mlnlite.inference.options import ChainOptions, GibbsOptions
@@ -50,15 +56,19 @@ class GibbsKernel:
         network, self.cliques = factored
         self.network = network
         self.net = kernel_net(network) if net is None else net
-        self.w = np.where(network.hard, hw, network.weights).astype(np.float64)
+        # A network on disk: chain states file-backed, pages dropped between pieces
+        # of a sweep once the process nears the memory budget (same results).
+        self.store = state_files_for(network)
+        if self.store is None:
+            self.w = np.where(network.hard, hw, network.weights).astype(np.float64)
+        else:  # the same values, made in pieces into a file
+            self.w = self.store.per_clause(network.n_clauses, lambda lo, hi: np.where(
+                network.hard[lo:hi], hw, network.weights[lo:hi]).astype(np.float64))
         self.free = np.flatnonzero(network.atom_block() < 0).astype(np.int64)
         self.pairs = coupled_pairs(network, opts.pair_weight) if opts.pair_moves else np.zeros(
             (0, 2), np.int64)
         self.links = pair_links(self.net, self.pairs)
         self.rb = np.zeros(network.n_atoms)
-        # A network on disk: chain states file-backed, pages dropped between sweeps
-        # once the process nears the memory budget (same results).
-        self.store = state_files_for(network)
         # The deadline sweeps are cut to (set by :func:`gibbs`), and the measured
         # seconds per sweep.
         self.budget: Budget | None = None
@@ -69,8 +79,10 @@ class GibbsKernel:
         truth = np.ascontiguousarray(truth, dtype=np.bool_)
         blk = kernel_blocks(self.network, truth)
         cq = engine_cliques(self.network, self.cliques, soft=True)
-        alloc = None if self.store is None else self.store.alloc
-        return make_state(truth, self.w, self.net, cq, alloc=alloc), blk
+        if self.store is None:
+            return make_state(truth, self.w, self.net, cq), blk
+        return make_state(truth, self.w, self.net, cq, alloc=self.store.alloc,
+                          between=self.store.release), blk
 
     def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
         """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``.
@@ -97,15 +109,31 @@ class GibbsKernel:
                 else:
                     piece = 1
             t0 = time.perf_counter()
-            if self.store is not None:
-                piece = 1  # one sweep per call: the resident set is checked between sweeps
-            gibbs_chunk(self.net, st, blk, self.free, piece, not dummy, rb, out, self.pairs,
-                        self.links)
-            if self.store is not None:
-                self.store.release()
+            if self.store is None:
+                gibbs_chunk(self.net, st, blk, self.free, piece, not dummy, rb, out,
+                            self.pairs, self.links)
+            else:
+                piece = 1
+                self._sweep_in_pieces(st, blk, not dummy, rb, out)
             self._sweep_seconds = (time.perf_counter() - t0) / piece
             done += piece
         return done
+
+
+    # Free atoms per kernel call of a sweep over a network on disk: the resident set is
+    # checked between pieces, so one sweep's pages need not fit in the budget.
+    SWEEP_PIECE = 1 << 18
+
+    def _sweep_in_pieces(self, st: tuple, blk: tuple, record: bool, rb: np.ndarray,
+                         out: np.ndarray) -> None:
+        """One sweep as :func:`gibbs_chunk` makes it, its free moves in pieces (the same draws)."""
+        free, step = self.free, self.SWEEP_PIECE
+        for lo in range(0, len(free), step):
+            free_moves(self.net, st, free[lo:lo + step], record, rb)
+            self.store.release()  # type: ignore[union-attr]
+        probs = np.empty(joint_buffer_size(blk, st))
+        joint_moves(self.net, st, blk, record, rb, out, self.pairs, self.links, probs)
+        self.store.release()  # type: ignore[union-attr]
 
 
 def coupled_pairs(network: GroundNetwork, min_weight: float) -> np.ndarray:
