@@ -173,7 +173,7 @@ def _atom_pieces(occ_ptr: np.ndarray, per_piece: int) -> list[tuple[int, int]]:
     ends = np.searchsorted(occ_ptr, np.arange(per_piece, int(occ_ptr[-1]) + per_piece,
                                              per_piece), side="left")
     cuts = np.unique(np.clip(np.concatenate([[0], ends, [n]]), 0, n))
-    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
 def reset_in_pieces(net: tuple, st: tuple, between: object) -> None:
