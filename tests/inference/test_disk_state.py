@@ -231,7 +231,7 @@ def test_an_exception_removes_the_scratch(tmp_path):
 
 @pytest.mark.parametrize("piece", [1, 2, 7, 1 << 22])
 def test_set_up_in_pieces_makes_the_same_state(piece, monkeypatch):
-    """make_state with ``between`` (a callback after each piece) equals one pass, array for array."""
+    """make_state with ``between`` (called after each piece) equals one pass, array for array."""
     from hypothesis import given, settings
     from hypothesis import strategies as hs
 
