@@ -163,8 +163,8 @@ else:
 load = time.perf_counter() - t
 out = {"atoms": net.n_atoms, "clauses": net.n_clauses, "load_seconds": load}
 from mlnlite.inference.map.walksat import solve_walksat
-solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
 if flips:
+    solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
     t = time.perf_counter()
     r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000)
     out["walk_seconds"] = time.perf_counter() - t
@@ -231,6 +231,18 @@ def uwcse_tables(areas: list[str], tmp: Path, samples: int, seed: int = 1) -> in
     return bad
 
 
+def report_grounding(out: str, net: Path, wall: float, rss: float) -> None:
+    """Print the grounding phase's line from ``mlnlite ground``'s output."""
+    clauses = int(re.search(r"ground clauses:\s+([\d,]+)", out).group(1).replace(",", ""))
+    read_s, ground_s = (float(x) for x in re.search(
+        r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
+    disk = sum(f.stat().st_size for f in net.iterdir())
+    print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
+          f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
+          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
+          f"load {uptime()}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--model", choices=("smokers", "clubs", "er"), default="smokers")
@@ -246,6 +258,9 @@ def main() -> None:
     ap.add_argument("--memory-path", action="store_true",
                     help="also ground and infer in memory (where it fits)")
     ap.add_argument("--keep", action="store_true", help="keep the network on disk")
+    ap.add_argument("--reuse", action="store_true",
+                    help="infer over DIR/<model>-<size>/net.mlnnet kept by an earlier --keep run "
+                         "(no generating, no grounding; implies --keep)")
     ap.add_argument("--uwcse-tables", action="store_true",
                     help="check UW-CSE marginals from table evidence against the .db files")
     ap.add_argument("--areas", default="ai,graphics,language,systems,theory")
@@ -259,23 +274,24 @@ def main() -> None:
             bad = uwcse_tables(args.areas.split(","), Path(tmp), args.samples)
         raise SystemExit(1 if bad else 0)
     base = Path(args.dir) / f"{args.model}-{args.size}"
-    query = generate(args.model, args.size, args.degree, args.transitive, base)
     py = [sys.executable]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     net = base / "net.mlnnet"
     print(f"# {args.model} N={args.size} degree={args.degree} load {uptime()}", flush=True)
-    wall, rss, out = timed([*py, "-m", "mlnlite", "ground", "-i", str(base / "model.mln"),
-                            "-e", str(base / "evidence"), "-q", query, "--grounder", "duckdb",
-                            "--out", str(net), "--max-memory", args.max_memory,
-                            "--temp-dir", str(base / "tmp")], env)
-    clauses = int(re.search(r"ground clauses:\s+([\d,]+)", out).group(1).replace(",", ""))
-    read_s, ground_s = (float(x) for x in re.search(
-        r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
-    disk = sum(f.stat().st_size for f in net.iterdir())
-    print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
-          f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
-          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
-          f"load {uptime()}", flush=True)
+    if args.reuse:
+        args.keep = True
+        query = {"clubs": "Smokes,Cancer", "er": "SameAs"}.get(args.model, "Smokes,Cancer" + (
+            ",Friends" if args.transitive else ""))
+        disk = sum(f.stat().st_size for f in net.iterdir())
+        print(f"reusing {net}: disk {disk / 1e9:.2f} GB", flush=True)
+    else:
+        query = generate(args.model, args.size, args.degree, args.transitive, base)
+    if not args.reuse:
+        wall, rss, out = timed([*py, "-m", "mlnlite", "ground", "-i", str(base / "model.mln"),
+                                "-e", str(base / "evidence"), "-q", query, "--grounder",
+                                "duckdb", "--out", str(net), "--max-memory", args.max_memory,
+                                "--temp-dir", str(base / "tmp")], env)
+        report_grounding(out, net, wall, rss)
     from mlnlite.cli.common import parse_size
 
     budget = str(parse_size(args.max_memory))
