@@ -17,6 +17,24 @@ of every mapping (the network's and the state's) are dropped from the process
 included (a shared mapping's pages are the page cache's; the kernel writes
 them back), so the next touch is a minor fault, not a disk read, while the
 machine has memory to spare; per-atom arrays stay anonymous and resident.
+A pass over every clause would touch all its pages before the next check, so
+over a disk network the state's set-up runs in pieces
+(``kernels.engine.make_state(between=release)``: weight copy, partner array,
+``reset``) and a Gibbs sweep in pieces of free atoms
+(``GibbsKernel.SWEEP_PIECE``), the same arrays and the same draws as one call.
+
+MC-SAT's SampleSAT state is not file-backed: one MC-SAT step is a single
+kernel call that redraws every clause's selection, resets the state and walks,
+so all of the state's pages are touched inside the step whether they are
+anonymous or file pages; file-backing would not lower the step's peak, only
+cutting the step into pieces would (not done). Its chain memory check counts
+that state as RAM.
+
+A store's folder holds an ``owner`` file (pid and start time). It is removed
+by :meth:`StateFiles.close`, by exit handlers (normal exit or an exception),
+and on SIGTERM (a handler installed while stores are live, where the process
+had none; the process then still dies of the signal); after a SIGKILL the
+next store made in the same directory removes it (:func:`remove_stale`).
 """
 
 from __future__ import annotations
