@@ -162,11 +162,30 @@ else:
     net = ground(mln, db, sys.argv[4], max_memory=float(sys.argv[5]), max_clauses=2e9)
 load = time.perf_counter() - t
 out = {"atoms": net.n_atoms, "clauses": net.n_clauses, "load_seconds": load}
+
+
+def reporter(what):
+    # A progress line on stderr every ~60 s (units done, seconds, resident set), so a
+    # long run that is stopped still says how far it got and at what rate.
+    from mlnlite.grounding.memory import process_rss
+    state = {"done": 0, "t0": time.perf_counter(), "last": time.perf_counter()}
+
+    def progress(n):
+        state["done"] += n
+        now = time.perf_counter()
+        if now - state["last"] >= 60:
+            state["last"] = now
+            print(f"progress {what} {state['done']} {now - state['t0']:.1f} s "
+                  f"rss {process_rss() / 2**20:.0f} MB", file=sys.stderr, flush=True)
+    return progress
+
+
 from mlnlite.inference.map.walksat import solve_walksat
 if flips:
     solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
     t = time.perf_counter()
-    r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000)
+    r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000,
+                      progress=reporter("flips"))
     out["walk_seconds"] = time.perf_counter() - t
     out["flips"] = r.flips
     out["flip_seconds"] = time.perf_counter() - t
@@ -176,7 +195,8 @@ if sweeps:
     from mlnlite.inference.marginal import marginals, warm_up
     warm_up("gibbs")
     t = time.perf_counter()
-    m = marginals(net, "gibbs", chains=ChainOptions(chains=1, samples=sweeps, burn_in=0))
+    m = marginals(net, "gibbs", chains=ChainOptions(chains=1, samples=sweeps, burn_in=0),
+                  progress=reporter("sweeps"))
     out["sweeps"] = int(m.stats["samples"])
     out["sweep_seconds"] = time.perf_counter() - t
 print(json.dumps(out))
