@@ -48,8 +48,11 @@ def find_cliques(network: GroundNetwork, min_size: int = 3) -> Cliques:
     cliques whose every pair has a clause are returned, so pricing a clique by
     ``w k (k - 1) / 2`` is exact.
     """
-    sizes = np.diff(network.clause_ptr)
-    two = np.flatnonzero(~network.hard & (sizes == 2) & (network.weights > 0))
+    from mlnlite.inference.disk_state import select_rows
+
+    # (over a network on disk, in pieces: one pass's temporaries and pages not in RAM)
+    two = select_rows(network, lambda lo, hi, sizes: ~network.hard[lo:hi] & (sizes == 2) & (
+        network.weights[lo:hi] > 0))
     starts = network.clause_ptr[two]
     a = network.clause_lits[starts].astype(np.int64)
     b = network.clause_lits[starts + 1].astype(np.int64)

@@ -333,3 +333,33 @@ def disk_component_labels(network: object, store: StateFiles | None = None,
     union_rows(parent, bptr, batoms, 0, len(bptr) - 1, False)
     k, labels = labels_from_parents(parent)
     return int(k), labels
+
+
+def select_rows(network: object, keep: Callable[[int, int, np.ndarray], np.ndarray],
+                chunk: int = 1 << 22, max_memory: float | None = None) -> np.ndarray:
+    """Return the clauses ``c`` (int64, ascending) that ``keep(lo, hi, sizes)`` selects.
+
+    ``keep`` gets a clause range and its clauses' lengths and returns a boolean
+    mask over the range. For a network on disk the range is a piece of
+    ``chunk`` clauses, with the network's resident pages dropped between pieces
+    once the process nears the budget; in memory one piece covers every clause.
+    Element-wise masks select the same rows either way.
+    """
+    ptr = network.clause_ptr  # type: ignore[attr-defined]
+    m = len(ptr) - 1
+    if not on_disk(network):
+        return np.flatnonzero(keep(0, m, np.diff(ptr))).astype(np.int64)
+    from mlnlite.grounding.network_file import _drop_pages, network_maps
+
+    budget = _budget[0] if max_memory is None else float(max_memory)
+    if budget is None:
+        from mlnlite.grounding.grounder import default_memory_budget
+
+        budget = default_memory_budget()
+    out = [np.zeros(0, np.int64)]
+    for lo in range(0, m, chunk):
+        hi = min(lo + chunk, m)
+        out.append(np.flatnonzero(keep(lo, hi, np.diff(np.asarray(ptr[lo:hi + 1])))) + lo)
+        if process_rss() >= budget - HEADROOM_BYTES:
+            _drop_pages(*network_maps(network))  # type: ignore[arg-type]
+    return np.concatenate(out).astype(np.int64)

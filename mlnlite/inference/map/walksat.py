@@ -231,7 +231,8 @@ def solve_walksat(
         if store is None:
             w = search_weights(network, hard_weight)
         else:  # the same values, in pieces into a file (10^8 clauses: 0.8 GB not in RAM)
-            hw = soft_total(network) + 10.0 if hard_weight is None else float(hard_weight)
+            hw = float(hard_weight) if hard_weight is not None else (
+                10.0 if network.n_hard == 0 else soft_total(network) + 10.0)  # (no pass unneeded)
             w = store.per_clause(network.n_clauses, lambda lo, hi: np.where(
                 network.hard[lo:hi], hw * network.multiplicity[lo:hi],
                 network.weights[lo:hi]).astype(np.float64))

@@ -48,7 +48,12 @@ class GibbsKernel:
         ``options.cliques``. ``net`` is the kernel net of the network sampled.
         """
         opts = options or GibbsOptions()
-        hw = 1000.0 + 2.0 * soft_total(network) if opts.hard_weight is None else opts.hard_weight
+        if opts.hard_weight is not None:
+            hw = opts.hard_weight
+        elif network.n_hard == 0:  # no hard clause to weigh: skip a pass over every weight
+            hw = 1000.0
+        else:
+            hw = 1000.0 + 2.0 * soft_total(network)
         if factored is None:
             factored = sampling_network(network, opts.cliques)
         if factored[0] is not network:
@@ -138,8 +143,11 @@ class GibbsKernel:
 
 def coupled_pairs(network: GroundNetwork, min_weight: float) -> np.ndarray:
     """Return the pairs of free atoms sharing a soft two-literal clause of ``|w| >= min_weight``."""
-    sizes = np.diff(network.clause_ptr)
-    two = np.flatnonzero(~network.hard & (sizes == 2) & (np.abs(network.weights) >= min_weight))
+    from mlnlite.inference.disk_state import select_rows
+
+    # (over a network on disk, in pieces: one pass's temporaries and pages not in RAM)
+    two = select_rows(network, lambda lo, hi, sizes: ~network.hard[lo:hi] & (sizes == 2) & (
+        np.abs(network.weights[lo:hi]) >= min_weight))
     if len(two) == 0:
         return np.zeros((0, 2), np.int64)
     starts = network.clause_ptr[two]
