@@ -11,6 +11,10 @@ Models (written to ``DIR/<model>-<size>/``: ``model.mln`` and ``evidence/*.parqu
   clauses ~ N * degree (``Friends(x,y) ^ Smokes(x) => Smokes(y)``) + 2N.
   ``--transitive`` adds ``Friends(x,y) ^ Friends(y,z) => Friends(x,z)`` with
   Friends a query (N^3 groundings).
+* ``clubs``: smokers-friends with friendships as clubs: N people in clubs of
+  ``--degree`` consecutive people (``Member`` evidence, N rows), every two
+  members friends: ~N (degree - 1) ground clauses ``!Smokes(x) v Smokes(y)``
+  from N evidence rows; a flip touches ~2 degree clauses of one club.
 * ``er``: entity resolution over N records: ``Similar`` evidence (``--degree``
   similar records each), query ``SameAs`` with symmetry and transitivity:
   ~N^3 ground clauses (N = 465 gives 10^8).
@@ -55,6 +59,18 @@ Cancer(person)
 0.4 Friends(x, y) ^ Smokes(x) => Smokes(y)
 -0.2 Smokes(x)
 {transitive}"""
+# Smokers-friends whose friendships are clubs: Friends(x, y) for every two members
+# of one club (``Member`` evidence, one row per person), so N people in clubs of
+# s give ~N (s - 1) ground clauses from N evidence rows (random friends would need
+# one evidence row per ground clause, and 10^8 rows do not fit the table reader's
+# memory), and a flip of Smokes(x) touches ~2 s clauses, all of x's club.
+CLUBS = """Member(person, club)
+Smokes(person)
+Cancer(person)
+0.5 Smokes(x) => Cancer(x)
+0.4 Member(x, g) ^ Member(y, g) ^ Smokes(x) => Smokes(y)
+-0.2 Smokes(x)
+"""
 ER = """Similar(rec, rec)
 SameAs(rec, rec)
 1.5 Similar(x, y) => SameAs(x, y)
@@ -76,6 +92,17 @@ def generate(model: str, n: int, degree: int, transitive: bool, out: Path, seed:
     if ev.exists():
         shutil.rmtree(ev)
     ev.mkdir()
+    if model == "clubs":  # clubs of ``degree`` consecutive people, listed in order
+        col = np.asarray(names, dtype=object)
+        club = np.asarray([f"C{i}" for i in range(-(-n // degree))], dtype=object)
+        pq.write_table(pa.table({"x": pa.array(col, pa.string()),
+                                 "g": pa.array(club[np.arange(n) // degree], pa.string())}),
+                       ev / "Member.parquet")
+        smokers = np.sort(rng.choice(n, size=max(n // 10, 1), replace=False))
+        pq.write_table(pa.table({"x": pa.array(col[smokers], pa.string())}),
+                       ev / "Smokes.parquet")
+        (out / "model.mln").write_text(CLUBS)
+        return "Smokes,Cancer"
     a = np.repeat(np.arange(n), degree)
     b = rng.integers(0, n, size=len(a))
     keep = a != b
@@ -135,11 +162,30 @@ else:
     net = ground(mln, db, sys.argv[4], max_memory=float(sys.argv[5]), max_clauses=2e9)
 load = time.perf_counter() - t
 out = {"atoms": net.n_atoms, "clauses": net.n_clauses, "load_seconds": load}
+
+
+def reporter(what):
+    # A progress line on stderr every ~60 s (units done, seconds, resident set), so a
+    # long run that is stopped still says how far it got and at what rate.
+    from mlnlite.grounding.memory import process_rss
+    state = {"done": 0, "t0": time.perf_counter(), "last": time.perf_counter()}
+
+    def progress(n):
+        state["done"] += n
+        now = time.perf_counter()
+        if now - state["last"] >= 60:
+            state["last"] = now
+            print(f"progress {what} {state['done']} {now - state['t0']:.1f} s "
+                  f"rss {process_rss() / 2**20:.0f} MB", file=sys.stderr, flush=True)
+    return progress
+
+
 from mlnlite.inference.map.walksat import solve_walksat
-solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
 if flips:
+    solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
     t = time.perf_counter()
-    r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000)
+    r = solve_walksat(net, max_flips=flips, descent=False, chunk=1_000_000,
+                      progress=reporter("flips"))
     out["walk_seconds"] = time.perf_counter() - t
     out["flips"] = r.flips
     out["flip_seconds"] = time.perf_counter() - t
@@ -149,7 +195,8 @@ if sweeps:
     from mlnlite.inference.marginal import marginals, warm_up
     warm_up("gibbs")
     t = time.perf_counter()
-    m = marginals(net, "gibbs", chains=ChainOptions(chains=1, samples=sweeps, burn_in=0))
+    m = marginals(net, "gibbs", chains=ChainOptions(chains=1, samples=sweeps, burn_in=0),
+                  progress=reporter("sweeps"))
     out["sweeps"] = int(m.stats["samples"])
     out["sweep_seconds"] = time.perf_counter() - t
 print(json.dumps(out))
@@ -204,9 +251,21 @@ def uwcse_tables(areas: list[str], tmp: Path, samples: int, seed: int = 1) -> in
     return bad
 
 
+def report_grounding(out: str, net: Path, wall: float, rss: float) -> None:
+    """Print the grounding phase's line from ``mlnlite ground``'s output."""
+    clauses = int(re.search(r"ground clauses:\s+([\d,]+)", out).group(1).replace(",", ""))
+    read_s, ground_s = (float(x) for x in re.search(
+        r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
+    disk = sum(f.stat().st_size for f in net.iterdir())
+    print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
+          f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
+          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
+          f"load {uptime()}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
+    ap.add_argument("--model", choices=("smokers", "clubs", "er"), default="smokers")
     ap.add_argument("--size", type=int, default=10_000, help="people / records")
     ap.add_argument("--degree", type=int, default=10, help="evidence pairs per person")
     ap.add_argument("--transitive", action="store_true", help="smokers: transitive Friends")
@@ -219,6 +278,9 @@ def main() -> None:
     ap.add_argument("--memory-path", action="store_true",
                     help="also ground and infer in memory (where it fits)")
     ap.add_argument("--keep", action="store_true", help="keep the network on disk")
+    ap.add_argument("--reuse", action="store_true",
+                    help="infer over DIR/<model>-<size>/net.mlnnet kept by an earlier --keep run "
+                         "(no generating, no grounding; implies --keep)")
     ap.add_argument("--uwcse-tables", action="store_true",
                     help="check UW-CSE marginals from table evidence against the .db files")
     ap.add_argument("--areas", default="ai,graphics,language,systems,theory")
@@ -232,23 +294,24 @@ def main() -> None:
             bad = uwcse_tables(args.areas.split(","), Path(tmp), args.samples)
         raise SystemExit(1 if bad else 0)
     base = Path(args.dir) / f"{args.model}-{args.size}"
-    query = generate(args.model, args.size, args.degree, args.transitive, base)
     py = [sys.executable]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     net = base / "net.mlnnet"
     print(f"# {args.model} N={args.size} degree={args.degree} load {uptime()}", flush=True)
-    wall, rss, out = timed([*py, "-m", "mlnlite", "ground", "-i", str(base / "model.mln"),
-                            "-e", str(base / "evidence"), "-q", query, "--grounder", "duckdb",
-                            "--out", str(net), "--max-memory", args.max_memory,
-                            "--temp-dir", str(base / "tmp")], env)
-    clauses = int(re.search(r"ground clauses:\s+([\d,]+)", out).group(1).replace(",", ""))
-    read_s, ground_s = (float(x) for x in re.search(
-        r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
-    disk = sum(f.stat().st_size for f in net.iterdir())
-    print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
-          f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
-          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
-          f"load {uptime()}", flush=True)
+    if args.reuse:
+        args.keep = True
+        query = {"clubs": "Smokes,Cancer", "er": "SameAs"}.get(args.model, "Smokes,Cancer" + (
+            ",Friends" if args.transitive else ""))
+        disk = sum(f.stat().st_size for f in net.iterdir())
+        print(f"reusing {net}: disk {disk / 1e9:.2f} GB", flush=True)
+    else:
+        query = generate(args.model, args.size, args.degree, args.transitive, base)
+    if not args.reuse:
+        wall, rss, out = timed([*py, "-m", "mlnlite", "ground", "-i", str(base / "model.mln"),
+                                "-e", str(base / "evidence"), "-q", query, "--grounder",
+                                "duckdb", "--out", str(net), "--max-memory", args.max_memory,
+                                "--temp-dir", str(base / "tmp")], env)
+        report_grounding(out, net, wall, rss)
     from mlnlite.cli.common import parse_size
 
     budget = str(parse_size(args.max_memory))
@@ -260,7 +323,7 @@ def main() -> None:
     wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps),
                             disk_budget], env)
     r = json.loads(out.strip().splitlines()[-1])
-    line = (f"disk network (budget {int(disk_budget) / 2**20:,.0f} MB): "
+    line = (f"disk network (budget {float(disk_budget) / 2**20:,.0f} MB): "
             f"open {r['load_seconds']:.2f} s")
     if args.flips:
         line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "

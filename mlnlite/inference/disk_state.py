@@ -17,6 +17,24 @@ of every mapping (the network's and the state's) are dropped from the process
 included (a shared mapping's pages are the page cache's; the kernel writes
 them back), so the next touch is a minor fault, not a disk read, while the
 machine has memory to spare; per-atom arrays stay anonymous and resident.
+A pass over every clause would touch all its pages before the next check, so
+over a disk network the state's set-up runs in pieces
+(``kernels.engine.make_state(between=release)``: weight copy, partner array,
+``reset``) and a Gibbs sweep in pieces of free atoms
+(``GibbsKernel.SWEEP_PIECE``), the same arrays and the same draws as one call.
+
+MC-SAT's SampleSAT state is not file-backed: one MC-SAT step is a single
+kernel call that redraws every clause's selection, resets the state and walks,
+so all of the state's pages are touched inside the step whether they are
+anonymous or file pages; file-backing would not lower the step's peak, only
+cutting the step into pieces would (not done). Its chain memory check counts
+that state as RAM.
+
+A store's folder holds an ``owner`` file (pid and start time). It is removed
+by :meth:`StateFiles.close`, by exit handlers (normal exit or an exception),
+and on SIGTERM (a handler installed while stores are live, where the process
+had none; the process then still dies of the signal); after a SIGKILL the
+next store made in the same directory removes it (:func:`remove_stale`).
 """
 
 from __future__ import annotations
@@ -24,7 +42,9 @@ from __future__ import annotations
 import mmap
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import weakref
 from collections.abc import Callable
 from pathlib import Path
@@ -45,6 +65,93 @@ def set_memory_budget(max_memory: float | None) -> None:
     _budget[0] = None if max_memory is None else float(max_memory)
 
 
+OWNER_FILE = "owner"
+
+
+def _start_time(pid: int) -> str | None:
+    """Return process ``pid``'s start time (clock ticks since boot), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    # Field 22, counted after the command name (which may hold spaces) closes.
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def _owner_tag() -> str:
+    pid = os.getpid()
+    return f"{pid} {_start_time(pid) or '?'}\n"
+
+
+def remove_stale(directory: str | os.PathLike[str] | None) -> list[Path]:
+    """Remove the ``mlnlite-state-*`` folders in ``directory`` whose owner process is gone.
+
+    A process killed by SIGKILL (or the OOM killer) cannot remove its scratch
+    folder, which can hold gigabytes of state; the next store made in the same
+    directory removes it. The owner is the pid and start time written in the
+    folder's ``owner`` file (a pid reused by another process has another start
+    time); a folder without one (being made this instant, or written by an
+    older version) is left alone. Returns the folders removed.
+    """
+    where = Path(tempfile.gettempdir() if directory is None else directory)
+    removed = []
+    for d in where.glob("mlnlite-state-*"):
+        try:
+            pid_text, start = (d / OWNER_FILE).read_text().split()
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            continue
+        alive = _start_time(pid)
+        if alive is not None and (start == "?" or alive == start):
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        removed.append(d)
+    return removed
+
+
+# Live stores' folders, removed by a SIGTERM that would otherwise end the process
+# without running exit handlers; the handler the process had is restored after.
+_live: dict[int, weakref.finalize] = {}
+_previous_sigterm: list[object] = []
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    for fin in list(_live.values()):
+        fin()
+    _live.clear()
+    previous = _previous_sigterm.pop() if _previous_sigterm else signal.SIG_DFL
+    signal.signal(signal.SIGTERM, previous)  # type: ignore[arg-type]
+    if callable(previous):
+        previous(signum, frame)
+    else:
+        os.kill(os.getpid(), signal.SIGTERM)  # die of the signal, as without us
+
+
+def _watch_sigterm() -> None:
+    # Only where the process has no handler of its own, and from the main thread
+    # (Python accepts handlers there only).
+    if _previous_sigterm or threading.current_thread() is not threading.main_thread():
+        return
+    current = signal.getsignal(signal.SIGTERM)
+    if current is not signal.SIG_DFL:
+        return
+    _previous_sigterm.append(current)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _unwatch_sigterm() -> None:
+    if _live or not _previous_sigterm:
+        return
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is _on_sigterm:
+        signal.signal(signal.SIGTERM, _previous_sigterm.pop())  # type: ignore[arg-type]
+
+
+def _remove(path: str, key: int) -> None:
+    _live.pop(key, None)
+    shutil.rmtree(path, ignore_errors=True)
+
+
 class StateFiles:
     """File-backed arrays for a kernel state, and the release of resident pages.
 
@@ -57,12 +164,20 @@ class StateFiles:
 
     def __init__(self, directory: str | os.PathLike[str] | None, max_memory: float,
                  others: tuple[np.ndarray, ...] = ()) -> None:
+        remove_stale(directory)
         self.dir = Path(tempfile.mkdtemp(prefix="mlnlite-state-", dir=directory))
-        # Removed when the store is collected or the process exits, if close() is not called.
-        self._cleanup = weakref.finalize(self, shutil.rmtree, str(self.dir), True)
+        (self.dir / OWNER_FILE).write_text(_owner_tag())
+        # Removed by close(), else when the store is collected, the process exits
+        # (normally or by an exception) or gets SIGTERM; after a SIGKILL, by the
+        # next store made in the same directory (remove_stale).
+        key = id(self)
+        self._cleanup = weakref.finalize(self, _remove, str(self.dir), key)
+        _live[key] = self._cleanup
+        _watch_sigterm()
         self.max_memory = float(max_memory)
         self.others: list[np.memmap] = [m for m in others if isinstance(m, np.memmap)]
         self.maps: list[np.memmap] = []
+        self.kept: list[np.memmap] = []
         self.releases = 0
         self._n = 0
 
@@ -76,11 +191,35 @@ class StateFiles:
         self.maps.append(m)
         return m.view(np.ndarray)
 
+    def alloc_kept(self, shape: int | tuple[int, ...], dtype: object) -> np.ndarray:
+        """Return a zeroed file-backed array that :meth:`renew` keeps (e.g. the weights)."""
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        if int(np.prod(shape)) == 0:
+            return np.zeros(shape, dtype=dtype)
+        self._n += 1
+        m = np.memmap(self.dir / f"k{self._n}.bin", dtype=dtype, mode="w+", shape=shape)
+        self.kept.append(m)
+        return m.view(np.ndarray)
+
+    def per_clause(self, n: int, fill: Callable[[int, int], np.ndarray],
+                   chunk: int = 1 << 22) -> np.ndarray:
+        """Return a kept float64 array of ``n`` values, ``fill(lo, hi)`` giving each piece.
+
+        Pieces of ``chunk`` with :meth:`release` between them: a per-clause
+        array (the search weights) made without holding it, or one pass's
+        pages, in RAM.
+        """
+        out = self.alloc_kept(n, np.float64)
+        for lo in range(0, n, chunk):
+            out[lo:lo + chunk] = fill(lo, min(lo + chunk, n))
+            self.release()
+        return out
+
     def release(self, force: bool = False) -> bool:
         """Drop the maps' resident pages if the resident set is near the budget."""
         if not force and process_rss() < self.max_memory - HEADROOM_BYTES:
             return False
-        for m in (*self.others, *self.maps):
+        for m in (*self.others, *self.kept, *self.maps):
             mm = getattr(m, "_mmap", None)
             if mm is not None and hasattr(mm, "madvise"):
                 mm.madvise(mmap.MADV_DONTNEED)
@@ -96,8 +235,10 @@ class StateFiles:
     def close(self) -> None:
         """Unmap the files and remove the scratch directory."""
         self.maps.clear()
+        self.kept.clear()
         self.others.clear()
         self._cleanup()
+        _unwatch_sigterm()
 
     def __enter__(self) -> StateFiles:
         return self
@@ -192,3 +333,33 @@ def disk_component_labels(network: object, store: StateFiles | None = None,
     union_rows(parent, bptr, batoms, 0, len(bptr) - 1, False)
     k, labels = labels_from_parents(parent)
     return int(k), labels
+
+
+def select_rows(network: object, keep: Callable[[int, int, np.ndarray], np.ndarray],
+                chunk: int = 1 << 22, max_memory: float | None = None) -> np.ndarray:
+    """Return the clauses ``c`` (int64, ascending) that ``keep(lo, hi, sizes)`` selects.
+
+    ``keep`` gets a clause range and its clauses' lengths and returns a boolean
+    mask over the range. For a network on disk the range is a piece of
+    ``chunk`` clauses, with the network's resident pages dropped between pieces
+    once the process nears the budget; in memory one piece covers every clause.
+    Element-wise masks select the same rows either way.
+    """
+    ptr = network.clause_ptr  # type: ignore[attr-defined]
+    m = len(ptr) - 1
+    if not on_disk(network):
+        return np.flatnonzero(keep(0, m, np.diff(ptr))).astype(np.int64)
+    from mlnlite.grounding.network_file import _drop_pages, network_maps
+
+    budget = _budget[0] if max_memory is None else float(max_memory)
+    if budget is None:
+        from mlnlite.grounding.grounder import default_memory_budget
+
+        budget = default_memory_budget()
+    out = [np.zeros(0, np.int64)]
+    for lo in range(0, m, chunk):
+        hi = min(lo + chunk, m)
+        out.append(np.flatnonzero(keep(lo, hi, np.diff(np.asarray(ptr[lo:hi + 1])))) + lo)
+        if process_rss() >= budget - HEADROOM_BYTES:
+            _drop_pages(*network_maps(network))  # type: ignore[arg-type]
+    return np.concatenate(out).astype(np.int64)

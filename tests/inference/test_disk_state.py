@@ -92,11 +92,19 @@ def test_state_files_release_pages_and_clean_up(tmp_path):
     assert not d.exists()
 
 
-def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch):
+@pytest.mark.parametrize("piece", [1 << 18, 3, 1])
+def test_gibbs_with_state_on_disk_equals_memory(nets, monkeypatch, piece):
     from mlnlite.inference import ChainOptions, disk_state
+    from mlnlite.inference.kernels import engine
     from mlnlite.inference.marginal import marginals
+    from mlnlite.inference.marginal.gibbs import GibbsKernel
 
     net, disk = nets
+    # Sweeps cut into pieces of ``piece`` free atoms, set-up passes into pieces of 2-5:
+    # the same draws in the same order.
+    monkeypatch.setattr(GibbsKernel, "SWEEP_PIECE", piece)
+    monkeypatch.setattr(engine, "SETUP_CHUNK", 5)
+    monkeypatch.setattr(engine, "OTHER_CHUNK", 2)
     real = disk_state.StateFiles.release
     made = []
 
@@ -152,3 +160,116 @@ def test_chain_memory_estimate_of_a_disk_network_is_per_atom(nets):
     clause_state = 24 * net.n_clauses + 12 * len(net.clause_lits)
     assert per_chain == 2 * 40 * net.n_atoms + clause_state + 4 * net.n_atoms * (
         MAX_BATCHES + 2)
+
+
+HOLD_STATE = """
+import sys, time
+import numpy as np
+from mlnlite.inference.disk_state import StateFiles
+store = StateFiles(sys.argv[1], 1e9)
+store.alloc(1000, np.float64)[:] = 1.0
+print(store.dir, flush=True)
+time.sleep(60)
+"""
+
+
+def _holding_process(where):
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", HOLD_STATE, str(where)],
+                         stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline().strip()
+    assert line, "the child did not start"
+    from pathlib import Path
+
+    return p, Path(line)
+
+
+def test_a_killed_process_scratch_is_removed_by_the_next_store(tmp_path):
+    import signal
+
+    from mlnlite.inference.disk_state import StateFiles
+
+    p, folder = _holding_process(tmp_path)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    assert folder.is_dir()  # SIGKILL runs no clean-up: left behind
+    # A live owner's folder (this process's) is never taken for stale.
+    with StateFiles(tmp_path, 1e9) as mine:
+        assert mine.dir.is_dir()
+        assert not folder.exists()  # the second run removed the dead owner's
+        with StateFiles(tmp_path, 1e9) as other:
+            assert mine.dir.is_dir() and other.dir.is_dir()
+    assert not mine.dir.exists()
+    (tmp_path / "mlnlite-state-old").mkdir()  # no owner file (an older version's): kept
+    with StateFiles(tmp_path, 1e9):
+        pass
+    assert (tmp_path / "mlnlite-state-old").is_dir()
+
+
+def test_sigterm_removes_the_scratch_and_still_ends_the_process(tmp_path):
+    import signal
+
+    p, folder = _holding_process(tmp_path)
+    assert folder.is_dir()
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=30) == -signal.SIGTERM  # the process dies of the signal, as before
+    assert not folder.exists()
+
+
+def test_an_exception_removes_the_scratch(tmp_path):
+    import subprocess
+    import sys
+
+    code = HOLD_STATE.replace("time.sleep(60)", "raise RuntimeError('boom')")
+    p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 1 and "boom" in p.stderr
+    assert not list(tmp_path.glob("mlnlite-state-*"))
+
+
+@pytest.mark.parametrize("piece", [1, 2, 7, 1 << 22])
+def test_set_up_in_pieces_makes_the_same_state(piece, monkeypatch):
+    """make_state with ``between`` (called after each piece) equals one pass, array for array."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as hs
+
+    from mlnlite.inference.arrays import kernel_net, search_weights
+    from mlnlite.inference.kernels import engine
+
+    monkeypatch.setattr(engine, "SETUP_CHUNK", piece)
+    monkeypatch.setattr(engine, "OTHER_CHUNK", piece)
+    mln = parse_mln(MODEL)
+
+    @settings(max_examples=15, deadline=None)
+    @given(hs.sets(hs.sampled_from(EVIDENCE.splitlines() + ["Friends(B, C)", "!Cancer(A)",
+                                                        "Smokes(D)", "Likes(E, Red)"])),
+           hs.integers(0, 2**31))
+    def check(facts, seed):
+        net = ground(mln, parse_db("\n".join(sorted(facts)) + "\n", mln),
+                     "Friends,Smokes,Cancer,Likes")
+        knet = kernel_net(net)
+        w = search_weights(net)
+        truth = np.random.default_rng(seed).random(net.n_atoms) < 0.5
+        calls = []
+        want = engine.make_state(truth, w, knet)
+        got = engine.make_state(truth, w, knet, alloc=np.zeros,
+                                between=lambda: calls.append(1))
+        assert calls or net.n_clauses == 0
+        for x, y in zip(want, got):
+            assert np.array_equal(np.asarray(x), np.asarray(y))
+
+    check()
+
+
+def test_atom_pieces_cover_the_atoms_in_order():
+    from mlnlite.inference.kernels.engine import _atom_pieces
+
+    ptr = np.array([0, 0, 5, 5, 6, 20, 21, 21], dtype=np.int64)
+    for per in (1, 2, 4, 100):
+        pieces = _atom_pieces(ptr, per)
+        assert pieces[0][0] == 0 and pieces[-1][1] == len(ptr) - 1
+        assert all(a[1] == b[0] for a, b in zip(pieces, pieces[1:]))
+        assert all(hi > lo for lo, hi in pieces)
+    assert _atom_pieces(np.zeros(1, np.int64), 4) == []
