@@ -23,6 +23,7 @@ from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN
 from mlnlite.logic.tables import (
     ORDER_NAME,
+    TRUTH_COLUMN,
     add_table,
     atom_columns,
     database_to_frames,
@@ -106,13 +107,27 @@ def _read_file(f: Path) -> object:
             import pyarrow.parquet as pq
 
             return pq.read_table(f)
+        import pyarrow as pa
         import pyarrow.csv as pcsv
 
-        return pcsv.read_csv(f)
+        # Argument columns are read as text: a constant is a name, so `007`, `1e3`,
+        # `true` or `NaN` must stay what the file says (type inference would read
+        # 7, 1000.0, True, null). Only the truth column is inferred (0/1/probability).
+        header = _csv_header(f)
+        strings = {c: pa.string() for c in header if c.lower() != TRUTH_COLUMN}
+        return pcsv.read_csv(f, convert_options=pcsv.ConvertOptions(
+            column_types=strings, strings_can_be_null=False))
     except OSError as err:
         raise MLNFileError(f"cannot read {f}: {err}") from None
     except Exception as err:  # noqa: BLE001 - pyarrow's parse errors name the line
         raise MLNEvidenceError(f"{f}: not a readable table ({err})") from None
+
+
+def _csv_header(f: Path) -> list[str]:
+    import csv
+
+    with open(f, newline="", encoding="utf-8", errors="replace") as fh:
+        return next(csv.reader(fh), [])
 
 
 def read_table_evidence(path: str | Path, mln: MLN) -> Database:

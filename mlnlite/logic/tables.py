@@ -5,9 +5,11 @@ predicate's arguments, in order (any names), and an optional column named
 ``truth`` gives each atom's value: 1 (or true) true, 0 (or false) false, a
 probability strictly between 0 and 1 soft evidence, null unknown (``?``).
 Without a ``truth`` column every row is a true atom, as a ``.db`` line is.
-Constants are strings or integers. Tables are pandas DataFrames, Arrow tables
-or anything ``pyarrow.table()`` accepts; pandas and pyarrow are imported only
-here, when a table is read, so ``import mlnlite`` does not need them.
+Constants are strings or integers (a CSV file's argument columns are read as
+text, so ``007``, ``1e3``, ``true`` or ``NaN`` stay those constants). Tables
+are pandas DataFrames, Arrow tables or anything ``pyarrow.table()`` accepts;
+pandas and pyarrow are imported only here, when a table is read, so ``import
+mlnlite`` does not need them.
 
 Atoms (and so constants) are numbered in the order the evidence lists them,
 as for a ``.db`` file: predicates in the order of their first line, rows in
@@ -125,6 +127,27 @@ def _truths(col: Any, source: str, table: str) -> list[float | None]:
     import pyarrow.types as pt
 
     typ = col.type
+    if pt.is_string(typ) or pt.is_large_string(typ):
+        # A CSV truth column that type inference left as text: parse each row, so the
+        # error names the first row that is not a truth value.
+        parsed: list[object] = []
+        for i, v in enumerate(col.to_pylist()):
+            text = (v or "").strip().lower()
+            if text in ("", "?", "null", "na", "nan"):
+                parsed.append(None)
+            elif text in ("true", "false"):
+                parsed.append(1.0 if text == "true" else 0.0)
+            else:
+                try:
+                    parsed.append(float(text))
+                except ValueError:
+                    raise MLNEvidenceError(
+                        f"{_where(source, table, TRUTH_COLUMN, i + 1)}: truth value {v!r} is "
+                        "not 0, 1, a probability in (0, 1), or empty for unknown",
+                    ) from None
+        import pyarrow as pa
+
+        col, typ = pa.array(parsed, pa.float64()), pa.float64()
     if not (pt.is_boolean(typ) or pt.is_integer(typ) or pt.is_floating(typ) or pt.is_null(typ)):
         raise MLNEvidenceError(
             f"{_where(source, table, TRUTH_COLUMN, 1)}: truth values of type {typ}; "

@@ -92,8 +92,8 @@ def test_frames_give_what_db_text_gives(mln):
          "enumerated type 'person'"),
         ({"Smokes": {"x": ["Anna", "Bob"], "truth": [1, 2]}}, r"column 'truth', row 2: truth "
          "value 2 is not 0, 1"),
-        ({"Smokes": {"x": ["Anna"], "truth": ["yes"]}}, r"column 'truth', row 1: truth values "
-         "of type string"),
+        ({"Smokes": {"x": ["Anna"], "truth": ["yes"]}}, r"column 'truth', row 1: truth value "
+         "'yes' is not 0, 1"),
         ({"Smokes": {"x": ["Anna", "Bob", "Anna"], "truth": [1, 1, 0]}}, r"column 'truth', row 3:"
          r" atom Smokes\(Anna\) is given again with a different value \(0; row 1 gives 1\)"),
         ({"Smokes": {"x": ["Anna", None]}}, r"column 'x', row 2: missing constant"),
@@ -259,3 +259,68 @@ def test_a_folder_with_two_tables_for_one_predicate_is_an_error(tmp_path):
     pd.DataFrame({"x": ["Bob"]}).to_csv(tmp_path / "smokes.csv", index=False)
     with pytest.raises(MLNEvidenceError, match="a second table for predicate Smokes"):
         read_table_folder(tmp_path, m)
+
+
+TEXT_MODEL = """
+Code(thing, thing)
+Flag(thing)
+1.0 Code(x, y) => Flag(x)
+"""
+TEXT_CONSTANTS = ["007", "1e3", "true", "NaN", "0x1F", "-0", " 5", "null"]
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet", "duckdb"])
+def test_constants_keep_their_text_through_tables(tmp_path, fmt):
+    """`007` is not 7, `1e3` not 1000, `true` not a boolean, `NaN` not missing."""
+    from mlnlite.io.tables import read_table_evidence, write_table_folder
+
+    tmln = parse_mln(TEXT_MODEL)
+    db = Database()
+    for i, c in enumerate(TEXT_CONSTANTS):
+        db.set("Code", (c, TEXT_CONSTANTS[-1 - i]), [1.0, 0.0, None, 0.5][i % 4])
+        db.set("Flag", (c,), 1.0)
+    if fmt == "duckdb":
+        path = tmp_path / "ev.duckdb"
+        db.to_duckdb(str(path), tmln)
+    else:
+        path = tmp_path / "ev"
+        write_table_folder(db, path, tmln, fmt=fmt)
+    back = read_table_evidence(path, tmln)
+    assert back.atoms == db.atoms
+    assert set(back.atoms["Flag"]) == {(c,) for c in TEXT_CONSTANTS}
+    for i, c in enumerate(TEXT_CONSTANTS):  # alone in its column: nothing to infer a type from
+        one = Database()
+        one.set("Flag", (c,), 1.0)
+        one.set("Code", (c, c), 0.0)
+        where = tmp_path / f"one{i}"
+        if fmt == "duckdb":
+            one.to_duckdb(str(where), tmln)
+        else:
+            write_table_folder(one, where, tmln, fmt=fmt)
+        assert read_table_evidence(where, tmln).atoms == one.atoms, c
+
+
+def test_csv_written_by_hand_keeps_constants_and_locates_bad_truth(tmp_path):
+    from mlnlite.io.tables import read_table_evidence
+
+    tmln = parse_mln(TEXT_MODEL)
+    folder = tmp_path / "ev"
+    folder.mkdir()
+    (folder / "Code.csv").write_text("a,b,truth\n007,1e3,1\ntrue,NaN,0\n7,1000,\n")
+    db = read_table_evidence(folder, tmln)
+    assert db.atoms["Code"] == {("007", "1e3"): 1.0, ("true", "NaN"): 0.0, ("7", "1000"): None}
+    (folder / "Code.csv").write_text("a,b,truth\n007,1e3,1\ntrue,NaN,maybe\n")
+    with pytest.raises(MLNEvidenceError,
+                       match=r"Code.csv\), column 'truth', row 2: truth value 'maybe' is not"):
+        read_table_evidence(folder, tmln)
+    (folder / "Code.csv").write_text("a,b\n007,\n")
+    with pytest.raises(MLNEvidenceError, match=r"column 'b', row 1: missing constant"):
+        read_table_evidence(folder, tmln)
+
+
+def test_a_table_constant_of_a_really_wrong_type_is_located():
+    tmln = parse_mln(TEXT_MODEL)
+    with pytest.raises(MLNEvidenceError, match=r"column 'a', row 2: constant 2.5 is a fraction"):
+        Database.from_frames({"Flag": pa.table({"a": [1.0, 2.5]})}, tmln)
+    with pytest.raises(MLNEvidenceError, match=r"column 'a', row 1: constants of type bool"):
+        Database.from_frames({"Flag": pa.table({"a": [True]})}, tmln)
