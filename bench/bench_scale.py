@@ -204,6 +204,61 @@ def uwcse_tables(areas: list[str], tmp: Path, samples: int, seed: int = 1) -> in
     return bad
 
 
+CSE = ROOT.parent / "shared" / "benchdata" / "tuffy-samples" / "samples" / "cse"
+
+
+def compare_grounders(areas: list[str], tmp: Path, repeats: int = 2) -> None:
+    """Grounding time of the DuckDB grounder beside the in-memory one (best of ``repeats``).
+
+    Tuffy ``cse`` (query: the predicates without evidence) and the UW-CSE areas
+    (query ``advisedBy``); the networks are checked equal (atoms, clauses).
+    """
+    from mlnlite.grounding import ground
+    from mlnlite.io import read_mln
+    from mlnlite.io.db_reader import read_db
+
+    cases = []
+    if CSE.is_dir():
+        mln = read_mln(CSE / "prog.mln")
+        db = read_db(CSE / "evidence.db", mln)
+        in_db = {k for k, v in db.atoms.items() if v}
+        cases.append(("Tuffy cse", mln, db, [q for q in mln.predicates if q not in in_db]))
+    else:
+        print(f"skipped cse: not found at {CSE}")
+    for area in areas if UWCSE.is_dir() else []:
+        d = UWCSE / area
+        model = tmp / f"uwcse-{area}.mln"
+        model.write_text((d / "predicates").read_text() + "\n" + (d / "rules").read_text())
+        mln = read_mln(model)
+        cases.append((f"UW-CSE {area}", mln, read_db(d / "facts", mln), ["advisedBy"]))
+    from mlnlite.grounding import sql
+
+    default_bound = sql.MIN_SQL_BOUND
+    for name, mln, db, query in cases:
+        best = {}
+        for label, grounder, bound in (("memory", "memory", default_bound),
+                                       ("duckdb", "duckdb", default_bound),
+                                       ("all-sql", "duckdb", 0)):
+            sql.MIN_SQL_BOUND = bound
+            times = []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                net = ground(mln, db, query, grounder=grounder)
+                times.append(time.perf_counter() - t)
+            best[label] = (min(times), net)
+        sql.MIN_SQL_BOUND = default_bound
+        (tm, a), (td, b), (ta, c) = best["memory"], best["duckdb"], best["all-sql"]
+        same = all(x.n_atoms == a.n_atoms and x.n_clauses == a.n_clauses for x in (b, c))
+        n_first = len(a.origin_text)
+        in_sql = n_first - int(b.stats.get("small_join_clauses", 0)
+                               + b.stats.get("sql_fallback_clauses", 0))
+        print(f"{name}: {a.n_clauses:,} ground clauses; memory {tm:.2f} s; duckdb {td:.2f} s "
+              f"= {td / tm:.2f}x ({in_sql} of {n_first} clauses in SQL, the others' joins "
+              f"below {default_bound:,} rows in numpy); every join in SQL {ta:.2f} s = "
+              f"{ta / tm:.2f}x (best of {repeats}); "
+              f"{'same size' if same else 'DIFFERENT networks'}; load {uptime()}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
@@ -224,7 +279,15 @@ def main() -> None:
     ap.add_argument("--areas", default="ai,graphics,language,systems,theory")
     ap.add_argument("--samples", type=int, default=2000,
                     help="--uwcse-tables: MC-SAT samples")
+    ap.add_argument("--compare-grounders", action="store_true",
+                    help="DuckDB vs in-memory grounding time on Tuffy cse and UW-CSE")
     args = ap.parse_args()
+    if args.compare_grounders:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            compare_grounders(args.areas.split(","), Path(tmp))
+        return
     if args.uwcse_tables:
         import tempfile
 

@@ -44,6 +44,11 @@ from mlnlite.logic.model import MLN, Domains
 # DuckDB's planner slows down with the number of joins (an expanded existential of 300
 # literals took seconds to plan for 43 rows): wider clauses are ground in memory.
 MAX_SQL_LITERALS = 16
+# A DuckDB query costs ~10-20 ms to bind and plan whatever it returns; a join whose
+# plan bound (rows the in-memory joins can hold at once) is below this many rows is
+# cheaper in numpy and its memory is negligible (a few MB), so ground_in_duckdb runs
+# it there (same rows). Tests set it to 0 to run every clause in SQL.
+MIN_SQL_BOUND = 200_000
 FETCH_ROWS = 1 << 18  # groundings fetched from DuckDB at a time (a few MB per chunk)
 
 
@@ -83,6 +88,7 @@ class SqlEvidence:
 
         self.ev = ev
         self.con = con
+        self._pending: dict[str, object] = {}
         self.type_index = {t: i for i, t in enumerate(ev.mln.types)}
         for ty, i in self.type_index.items():
             ids = np.asarray(ev.domains.of_type.get(ty, []), dtype=np.int64)
@@ -114,14 +120,41 @@ class SqlEvidence:
             self._load(f"e{t.index}", pa.table(cols))
 
     def _load(self, name: str, table: object) -> None:
-        # A view over the Arrow table (no copy); the table is kept alive with this object.
-        self._tables = getattr(self, "_tables", [])
-        self._tables.append(table)
-        self.con.register(name, table)  # type: ignore[attr-defined]
+        self._pending[name] = table  # loaded when a query first names it (see _need)
+
+    def _need(self, name: str) -> str:
+        """Return ``name`` after loading its table into DuckDB if no query has named it yet."""
+        table = self._pending.pop(name, None)
+        if table is not None:
+            self._copy(name, table)
+        return name
+
+    def load_all(self) -> None:
+        """Load every table now (for a caller that keeps results open between queries)."""
+        for name in list(self._pending):
+            self._need(name)
+
+    def _copy(self, name: str, table: object) -> None:
+        # Copied into a DuckDB temporary table, not a view over the Arrow table:
+        # binding a query over registered Arrow views costs twice as long (each
+        # reference re-reads the Arrow schema), and the per-query planning cost is
+        # what DuckDB grounding pays most for on small networks.
+        self.con.register("_mlnlite_load", table)  # type: ignore[attr-defined]
+        self.con.execute(  # type: ignore[attr-defined]
+            f"CREATE OR REPLACE TEMP TABLE {name} AS SELECT * FROM _mlnlite_load")
+        self.con.unregister("_mlnlite_load")  # type: ignore[attr-defined]
 
     # ------------------------------------------------------------ compile
-    def compile(self, plan: ClausePlan) -> str | None:
-        """Return the clause's SQL (columns ``k0 ..``), or None where it has no SQL form."""
+    def compile(self, plan: ClausePlan, violated: bool = False) -> str | None:
+        """Return the clause's SQL (columns ``k0 ..``), or None where it has no SQL form.
+
+        With ``violated`` (``plan`` made in ``mode="violated"``) the query is the
+        cutting-plane separation: over tables ``t<predicate>`` of the atoms a
+        state makes true (key and ``a0 ..``; see
+        :mod:`mlnlite.inference.map.sql_cpi`) it returns the groundings whose every
+        literal the state makes false, each literal's atom key in ``k<j>`` (``-1``
+        where the atom does not exist).
+        """
         if plan.funcs or not plan.pred_lits or len(plan.pred_lits) > MAX_SQL_LITERALS:
             return None
         if any(c.op == "substr" for c in plan.compares):
@@ -136,7 +169,8 @@ class SqlEvidence:
                 p: _PredLit = obj  # type: ignore[assignment]
                 alias = f"g{p.index}"
                 gen_alias[p.index] = alias
-                froms.append(f"e{p.table.index} AS {alias}")
+                froms.append((f"t{p.table.index}" if violated else
+                              self._need(f"e{p.table.index}")) + f" AS {alias}")
                 for j, a in enumerate(p.args):
                     col = f"{alias}.a{j}"
                     ty = p.table.decl.arg_types[j]
@@ -154,7 +188,7 @@ class SqlEvidence:
                 ty = var_type.get(v, "")
                 if ty not in self.type_index:
                     return None
-                froms.append(f"d{self.type_index[ty]} AS x_{_ident(v)}")
+                froms.append(f"{self._need(f'd{self.type_index[ty]}')} AS x_{_ident(v)}")
                 var_sql[v] = f"x_{_ident(v)}.pos"
         # Type tables for the variables an ordering comparison needs.
         joins: list[str] = []
@@ -165,7 +199,7 @@ class SqlEvidence:
             ty = var_type.get(v, "")
             if ty not in self.type_index:
                 return None
-            joins.append(f"JOIN d{self.type_index[ty]} AS c_{_ident(v)} ON "
+            joins.append(f"JOIN {self._need(f'd{self.type_index[ty]}')} AS c_{_ident(v)} ON "
                          f"c_{_ident(v)}.pos = {var_sql[v]}")
         for c in plan.compares:
             cond = self._compare(c, var_sql, var_type)
@@ -178,7 +212,8 @@ class SqlEvidence:
             t = p.table
             if p.index in gen_alias:
                 alias = gen_alias[p.index]
-                outs.append(f"CASE WHEN {alias}.val = -1 THEN {alias}.key ELSE -1 END")
+                outs.append(f"{alias}.key" if violated else
+                            f"CASE WHEN {alias}.val = -1 THEN {alias}.key ELSE -1 END")
                 continue
             terms = []
             for j, a in enumerate(p.args):
@@ -202,7 +237,13 @@ class SqlEvidence:
                      for x, s in zip(terms, t.strides, strict=True) if x.sql is not None]
             key = " + ".join(parts + ([str(const)] if const or not parts else []))
             alias = f"l{p.index}"
-            joins.append(f"LEFT JOIN e{t.index} AS {alias} ON {alias}.key = {key}")
+            if violated:
+                # The state decides every atom: true when in t<i>; the literal must be false.
+                joins.append(f"LEFT JOIN t{t.index} AS {alias} ON {alias}.key = {key}")
+                where.append(f"{alias}.key IS {'' if p.positive else 'NOT '}NULL")
+                outs.append(key)
+                continue
+            joins.append(f"LEFT JOIN {self._need(f'e{t.index}')} AS {alias} ON {alias}.key = {key}")
             default = 0 if t.closed_world else -1
             val = f"COALESCE({alias}.val, {default})"
             true_when = 1 if p.positive else 0
@@ -347,7 +388,10 @@ def ground_in_duckdb(
     The result is the in-memory grounder's network (same atoms, clauses, weights).
     The join-plan bound is not a limit here (DuckDB spills); what is limited is
     what the network holds: ``max_clauses`` groundings kept, and ``max_memory``
-    (DuckDB gets half of it, the groundings held the other half).
+    (DuckDB gets half of it, the groundings held the other half). Clauses whose
+    join bound is below :data:`MIN_SQL_BOUND` rows are joined in numpy
+    (``stats["small_join_clauses"]``): DuckDB's fixed planning cost per query
+    is larger than their whole join, and they hold a few MB at most.
     """
     from mlnlite.grounding.grounder import (
         PEAK_BYTES_PER_CLAUSE,
@@ -395,10 +439,14 @@ def ground_in_duckdb(
 
             return on_rows
 
+        small = 0
         for origin, plan in enumerate(prep.plans):
-            sql = evidence.compile(plan)
+            sql = None if plan.estimate < MIN_SQL_BOUND else evidence.compile(plan)
             if sql is None:
-                fallback += 1
+                if plan.estimate < MIN_SQL_BOUND:
+                    small += 1
+                else:
+                    fallback += 1
                 builder.add(origin, plan)
             else:
                 builder.add(origin, _SqlPlan(plan, sql, evidence, count(plan)))  # type: ignore[arg-type]
@@ -417,6 +465,7 @@ def ground_in_duckdb(
         "estimate": total_bound,
         "first_order_clauses": float(len(prep.clauses)),
         "sql_fallback_clauses": float(fallback),
+        "small_join_clauses": float(small),
     })
     return net
 
@@ -477,7 +526,6 @@ def ground_to_disk(
 
     from mlnlite.errors import UnsatisfiableError
     from mlnlite.grounding.grounder import (
-        _canonical_codes,
         _decode,
         _NetworkBuilder,
         _prepare,
@@ -497,6 +545,7 @@ def ground_to_disk(
     stats: dict[str, float] = {"estimate": float(sum(p.estimate for p in prep.plans))}
     try:
         evidence = SqlEvidence(prep.ev, con)
+        evidence.load_all()  # its counts leave results open, which a later load refuses
         builder = _NetworkBuilder(prep, False, break_hard)
         # 1. Every clause's groundings, as a table; violated ones counted and dropped.
         tables: list[tuple[int, str, list[_PredLit]]] = []
@@ -563,14 +612,30 @@ def ground_to_disk(
             offsets[t.index] = total
             total += len(pred_keys[t.index])
         lit_dtype = np.int32 if 2 * total + 2 < 2**31 else np.int64
+        # Key -> atom id as a direct table where the keys are dense (a binary search per
+        # literal is the encoding's largest cost): at most 4 bytes a key, 1/16 of the budget.
+        lookup: dict[int, np.ndarray] = {}
+        lut_bytes = 0.0
+        for p, keys in pred_keys.items():
+            span = int(keys[-1]) + 1 if len(keys) else 0
+            if 0 < span <= 4 * len(keys) + (1 << 16) and \
+                    lut_bytes + span * 4 <= budget / 16:
+                table = np.zeros(span, dtype=lit_dtype)
+                table[keys] = np.arange(len(keys), dtype=lit_dtype) + (offsets[p] + 1)
+                lookup[p] = table
+                lut_bytes += span * 4
         sql_int = "INTEGER" if lit_dtype == np.int32 else "BIGINT"
         stats["seconds_atoms"] = time.perf_counter() - t0 - stats["seconds_joins"]
         # 3. Encoded, canonical rows per length, with their signed weight contributions.
         lengths_made: set[int] = set()
 
+        radix = 2 * total + 2  # every code is below it
+        codecs: dict[int, _RowCodec] = {}
+
         def put(length: int, mat: np.ndarray, origin: int, counts: np.ndarray) -> None:
             if length not in lengths_made:
-                cols = ", ".join(f"c{j} {sql_int}" for j in range(length))
+                codecs[length] = _RowCodec(radix, length, lit_dtype)
+                cols = codecs[length].declare(sql_int)
                 con.execute(f"CREATE TABLE r{length} ({cols}, origin INTEGER, hard BOOLEAN, "  # type: ignore[attr-defined]
                             "cnt DOUBLE, wc DOUBLE)")
                 lengths_made.add(length)
@@ -581,7 +646,7 @@ def ground_to_disk(
                 mat = mat.copy()
                 mat[flip, 0] -= 1
                 sign[flip] = -1.0
-            cols = {f"c{j}": mat[:, j] for j in range(length)}
+            cols = codecs[length].columns(mat)
             cols["origin"] = np.full(len(mat), origin, np.int32)
             cols["hard"] = np.full(len(mat), hard)
             cols["cnt"] = counts.astype(np.float64)
@@ -595,10 +660,14 @@ def ground_to_disk(
             for j, p in enumerate(preds):
                 col = keys[:, j]
                 ok = col >= 0
-                ids = np.searchsorted(pred_keys[p], col[ok]).astype(lit_dtype)
-                ids += offsets[p] + 1
+                table = lookup.get(p)
+                if table is not None:
+                    ids = table[col[ok]]
+                else:
+                    ids = np.searchsorted(pred_keys[p], col[ok]).astype(lit_dtype)
+                    ids += offsets[p] + 1
                 enc[ok, j] = 2 * ids + (0 if signs[j] else 1)
-            mat, counts = _canonical_codes(enc)
+            mat, counts = _merge_rows(_canonical_rows(enc))
             if len(mat) == 0:
                 return
             lengths = np.count_nonzero(mat, axis=1)
@@ -624,7 +693,7 @@ def ground_to_disk(
         atoms = builder.build(propagate=False)  # no rows left: the atom table and blocks
         value = None
         if propagate and not break_hard:
-            value = _forced_by_hard_rows(con, atoms, sorted(lengths_made), lit_dtype,
+            value = _forced_by_hard_rows(con, atoms, [codecs[n] for n in sorted(lengths_made)],
                                          budget / 4, stats)
         lost = 0.0
         if value is not None:
@@ -635,7 +704,8 @@ def ground_to_disk(
             stats["propagated_atoms"] = float((value >= 0).sum())
         with NetworkWriter(path) as writer:
             for length in sorted(lengths_made):
-                cs = ", ".join(f"c{j}" for j in range(length))
+                codec = codecs[length]
+                cs, nc = codec.sql, len(codec.names)
                 group = cs + (", hard" if break_hard else "")
                 q = (f"SELECT {cs}, bool_or(hard) AS h, "
                      "coalesce(sum(wc) FILTER (WHERE NOT hard), 0) AS w, min(origin) AS o, "
@@ -645,15 +715,13 @@ def ground_to_disk(
                     n = batch.num_rows
                     if n == 0:
                         continue
-                    codes = np.empty((n, length), dtype=lit_dtype)
-                    for j in range(length):
-                        codes[:, j] = batch.column(j).to_numpy()
-                    hard = batch.column(length).to_numpy(zero_copy_only=False).astype(bool)
-                    w = batch.column(length + 1).to_numpy(zero_copy_only=False).astype(float)
+                    codes = codec.codes(lambda i, b=batch: b.column(i).to_numpy(), n)
+                    hard = batch.column(nc).to_numpy(zero_copy_only=False).astype(bool)
+                    w = batch.column(nc + 1).to_numpy(zero_copy_only=False).astype(float)
                     w[hard] = np.inf
                     lits = _decode(codes.ravel())
-                    origin = batch.column(length + 2).to_numpy(zero_copy_only=False)
-                    mult = batch.column(length + 3).to_numpy(zero_copy_only=False)
+                    origin = batch.column(nc + 2).to_numpy(zero_copy_only=False)
+                    mult = batch.column(nc + 3).to_numpy(zero_copy_only=False)
                     lengths = np.full(n, length)
                     if value is not None:
                         from mlnlite.grounding.propagate import simplify_rows
@@ -683,9 +751,106 @@ def ground_to_disk(
     return stats
 
 
-def _forced_by_hard_rows(con: object, atoms: GroundNetwork, lengths: list[int],
-                         lit_dtype: type, limit: float,
-                         stats: dict[str, float]) -> np.ndarray | None:
+# Compare-exchange pairs that sort rows of 2, 3 or 4 codes (optimal sorting networks):
+# a column-wise minimum/maximum per pair is several times faster than a per-row sort.
+_NETWORKS = {2: [(0, 1)], 3: [(0, 1), (1, 2), (0, 1)],
+             4: [(0, 1), (2, 3), (0, 2), (1, 3), (1, 2)]}
+
+
+def _sort_rows(enc: np.ndarray) -> None:
+    """Sort each row of ``enc`` in place."""
+    pairs = _NETWORKS.get(enc.shape[1])
+    if pairs is None:
+        enc.sort(axis=1)
+        return
+    for i, j in pairs:
+        lo = np.minimum(enc[:, i], enc[:, j])
+        np.maximum(enc[:, i], enc[:, j], out=enc[:, j])
+        enc[:, i] = lo
+
+
+def _canonical_rows(enc: np.ndarray) -> np.ndarray:
+    """Canonical rows of encoded ground clauses, as ``grounder._canonical_codes`` makes them.
+
+    Each row sorted with zeros first, duplicate literals merged, tautologies and
+    empty rows dropped; equal rows are not merged here (:func:`_merge_rows`).
+    """
+    if enc.shape[1] == 0:
+        return enc
+    _sort_rows(enc)
+    taut = np.zeros(len(enc), dtype=bool)
+    for j in range(enc.shape[1] - 1):
+        a, b = enc[:, j], enc[:, j + 1]
+        same_atom = (a != 0) & ((a >> 1) == (b >> 1))
+        taut |= same_atom & (a != b)
+        enc[same_atom & (a == b), j] = 0
+    enc[taut] = 0
+    _sort_rows(enc)
+    return enc[enc[:, -1] != 0]
+
+
+def _merge_rows(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Equal rows of one chunk merged: ``(distinct rows, counts)``.
+
+    Merged per chunk before DuckDB's ``GROUP BY`` merges across chunks, so a
+    row's weight is summed as the in-memory grounder sums it (``w * count``
+    per clause), to the last bit.
+    """
+    from mlnlite.grounding.grounder import _pack_rows, unique_rows
+
+    if len(mat) == 0:
+        return mat, np.zeros(0)
+    key = _pack_rows(mat)
+    if key is None:
+        uniq, inverse = unique_rows(mat)
+        return uniq.astype(mat.dtype, copy=False), np.bincount(inverse, minlength=len(uniq))
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    return mat[first], np.bincount(inverse.ravel(), minlength=len(first))
+
+
+class _RowCodec:
+    """How the rows of one clause length are stored in DuckDB: one packed BIGINT or k columns.
+
+    Codes are below ``radix``; where ``radix ** length`` fits in 62 bits a row is
+    stored as the number whose base-``radix`` digits are its codes, so the merge
+    groups and sorts one integer column (the same order: digits compare
+    lexicographically), else as columns ``c0 ..``.
+    """
+
+    def __init__(self, radix: int, length: int, lit_dtype: type) -> None:
+        self.radix, self.length, self.lit_dtype = radix, length, lit_dtype
+        self.packed = length * float(np.log2(max(radix, 2))) < 62.0
+        self.names = ["p"] if self.packed else [f"c{j}" for j in range(length)]
+        self.sql = ", ".join(self.names)
+
+    def declare(self, sql_int: str) -> str:
+        return "p BIGINT" if self.packed else ", ".join(f"{c} {sql_int}" for c in self.names)
+
+    def columns(self, mat: np.ndarray) -> dict[str, np.ndarray]:
+        if not self.packed:
+            return {f"c{j}": mat[:, j] for j in range(self.length)}
+        key = mat[:, 0].astype(np.int64)
+        for j in range(1, self.length):
+            key *= self.radix
+            key += mat[:, j]
+        return {"p": key}
+
+    def codes(self, column: Callable[[int], np.ndarray], n: int) -> np.ndarray:
+        """Rows from the stored columns (``column(i)`` is the i-th as numpy)."""
+        out = np.empty((n, self.length), dtype=self.lit_dtype)
+        if not self.packed:
+            for j in range(self.length):
+                out[:, j] = column(j)
+            return out
+        key = np.asarray(column(0), dtype=np.int64).copy()
+        for j in range(self.length - 1, -1, -1):
+            out[:, j] = key % self.radix
+            key //= self.radix
+        return out
+
+
+def _forced_by_hard_rows(con: object, atoms: GroundNetwork, codecs: list[_RowCodec],
+                         limit: float, stats: dict[str, float]) -> np.ndarray | None:
     """Return the values hard units and blocks force (None if none), from the hard rows alone.
 
     The merged hard rows of every length (the ``r<length>`` tables) are read
@@ -700,8 +865,8 @@ def _forced_by_hard_rows(con: object, atoms: GroundNetwork, lengths: list[int],
     from mlnlite.grounding.propagate import forced_values
 
     n_lits = 0
-    for length in lengths:
-        cs = ", ".join(f"c{j}" for j in range(length))
+    for codec in codecs:
+        length, cs = codec.length, codec.sql
         n = con.execute(  # type: ignore[attr-defined]
             f"SELECT count(*) FROM (SELECT DISTINCT {cs} FROM r{length} WHERE hard)"
         ).fetchall()[0][0]
@@ -714,17 +879,15 @@ def _forced_by_hard_rows(con: object, atoms: GroundNetwork, lengths: list[int],
     if n_lits == 0 and atoms.n_blocks == 0:
         return None
     parts, origins, sizes = [], [], []
-    for length in lengths:
-        cs = ", ".join(f"c{j}" for j in range(length))
+    for codec in codecs:
+        length, cs = codec.length, codec.sql
         res = con.execute(  # type: ignore[attr-defined]  # the main merge's groups
             f"SELECT {cs}, min(origin) AS o FROM r{length} GROUP BY {cs} "
             f"HAVING bool_or(hard) ORDER BY {cs}").fetchnumpy()
         n = len(res["o"])
         if n == 0:
             continue
-        codes = np.empty((n, length), dtype=lit_dtype)
-        for j in range(length):
-            codes[:, j] = res[f"c{j}"]
+        codes = codec.codes(lambda i, r=res, c=codec: r[c.names[i]], n)
         parts.append(_decode(codes.ravel()))
         origins.append(np.asarray(res["o"], np.int32))
         sizes.append(np.full(n, length, np.int64))

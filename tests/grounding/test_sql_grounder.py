@@ -41,6 +41,14 @@ CLAUSE_LIMIT = 10**9 if ALL else 400
 MODEL_BYTES_LIMIT = 500_000
 
 
+@pytest.fixture(autouse=True)
+def every_join_in_sql(monkeypatch):
+    """Run every clause in SQL: by default small joins go to numpy (MIN_SQL_BOUND)."""
+    from mlnlite.grounding import sql
+
+    monkeypatch.setattr(sql, "MIN_SQL_BOUND", 0)
+
+
 def canonical(net):
     atoms = [net.atom_name(i) for i in range(net.n_atoms)]
     rows = sorted(
@@ -172,3 +180,21 @@ def test_duckdb_grounder_equals_memory_on_random_models(formulas, lines, query, 
     assert _same_outcome(want, disk)
     if not isinstance(want[0], str):
         assert np.isfinite(len(want[1]))
+
+
+@pytest.mark.skipif(not ROOT.is_dir(), reason=f"benchmark data not present at {ROOT}")
+def test_default_routing_of_small_joins_gives_the_same_network(monkeypatch):
+    """With the default MIN_SQL_BOUND, big joins in SQL and small ones in numpy: same network."""
+    from mlnlite.grounding import sql
+
+    monkeypatch.setattr(sql, "MIN_SQL_BOUND", 200_000)
+    cse = ROOT / "tuffy-samples" / "samples" / "cse"
+    mln = read_mln(cse / "prog.mln")
+    db = read_dbs(cse / "evidence.db", mln, split=False)[0]
+    in_db = {k for k, v in db.atoms.items() if v}
+    query = [q for q in mln.predicates if q not in in_db]
+    net = ground(mln, db, query, grounder="duckdb")
+    n_sql = len(net.origin_text) - net.stats["small_join_clauses"] - \
+        net.stats["sql_fallback_clauses"]
+    assert 0 < n_sql < len(net.origin_text)  # both paths ran
+    assert canonical(net) == canonical(ground(mln, db, query))
