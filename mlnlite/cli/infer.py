@@ -114,6 +114,12 @@ def register(subparsers: Any) -> None:
         "used automatically with --solver cpi when the full grounding is too big",
     )
     p.add_argument(
+        "--separation", choices=("auto", "memory", "duckdb"), default="auto",
+        help="where lazy cutting-plane MAP finds the clauses a state violates [auto: "
+        "SQL in DuckDB when --grounder is duckdb/auto or the evidence is tables (-e "
+        "x.duckdb or a Parquet/CSV folder), else numpy]",
+    )
+    p.add_argument(
         "--lifted", choices=("auto", "on", "off", "bp"), default="auto",
         help="exact lifted inference for liftable models [auto: when liftable and no "
         "solver/sampler was chosen; on: fail if not liftable; off: ground; bp: lifted "
@@ -243,6 +249,9 @@ def run(args: argparse.Namespace) -> int:
     cw, ow = split_list(args.cw), split_list(args.ow)
     if args.lazy and not (args.m or args.a):
         raise MLNValueError("--lazy is for MAP inference: add -m or -a")
+    if args.separation != "auto" and not (args.m or args.a):
+        raise MLNValueError(f"--separation {args.separation} is for lazy MAP inference: "
+                            "add -m or -a (with --lazy)")
     lifted = _lifted_mode(args)
     common = dict(
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
@@ -266,6 +275,7 @@ def run(args: argparse.Namespace) -> int:
         with budget.catch_sigint():
             ans = infer_map(
                 mln, db, queries, solver=solver, lazy=True if args.lazy else None,
+                separation=args.separation,
                 options=options, budget=budget, break_hard=args.break_hard,
                 report=_report, lifted=lifted, **common,  # type: ignore[arg-type]
             )

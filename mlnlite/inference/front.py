@@ -111,6 +111,7 @@ def infer_map(
     network: GroundNetwork | str | None = None,
     grounder: str = "memory",
     backend: object | None = None,
+    separation: str = "auto",
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -163,11 +164,21 @@ def infer_map(
         :class:`mlnlite.distributed.RayBackend` (a Ray cluster's address or a local
         Ray, workers): partitioned MaxWalkSAT on Ray workers (never proved
         optimal), progress lines to ``on_note``.
+    separation : {"auto", "memory", "duckdb"}, default "auto"
+        Where lazy cutting-plane MAP finds the clauses a state violates:
+        ``"memory"``, joins in numpy (:class:`~mlnlite.inference.map.lazy.LazyClauseSource`);
+        ``"duckdb"``, SQL over the state kept in DuckDB
+        (:class:`~mlnlite.inference.map.sql_cpi.SqlClauseSource`); ``"auto"``, DuckDB
+        when the grounder is ``"duckdb"``/``"auto"`` or the evidence came from
+        tables (a DuckDB file, a Parquet/CSV folder, frames), else numpy.
 
     Returns
     -------
     MapAnswer
     """
+    if separation not in ("auto", "memory", "duckdb"):
+        raise MLNValueError(f"separation {separation!r}: expected 'auto', 'memory' or 'duckdb'",
+                            suggestion="--separation auto|memory|duckdb")
     notes: list[str] = []
     # Lifting breaks no hard clause; a network given is answered as ground.
     if network is None and not (break_hard and lifted == "auto"):
@@ -195,11 +206,18 @@ def infer_map(
             )
     source = None
     if network is None:
-        from mlnlite.inference.map.lazy import LazyClauseSource
+        if _separate_in_duckdb(separation, grounder, db):
+            from mlnlite.inference.map.sql_cpi import SqlClauseSource
 
-        source = LazyClauseSource(
-            mln, db, query, closed_world, open_world, break_hard=break_hard
-        )
+            source = SqlClauseSource(mln, db, query, closed_world, open_world,
+                                     break_hard=break_hard, max_memory=max_memory)
+            notes.append("cutting planes: violated clauses found by SQL in DuckDB")
+        else:
+            from mlnlite.inference.map.lazy import LazyClauseSource
+
+            source = LazyClauseSource(
+                mln, db, query, closed_world, open_world, break_hard=break_hard
+            )
         atoms = source.template()
     else:
         atoms = network
@@ -254,6 +272,25 @@ def infer_map(
     )
 
 
+
+
+def _separate_in_duckdb(separation: str, grounder: str, db: object) -> bool:
+    """Whether lazy MAP's separation runs in DuckDB (see ``infer_map``'s ``separation``)."""
+    import importlib.util
+
+    installed = all(importlib.util.find_spec(m) is not None for m in ("duckdb", "pyarrow"))
+    if separation == "duckdb" and not installed:
+        raise MLNValueError("separation 'duckdb' needs duckdb and pyarrow, not installed",
+                            suggestion="pip install 'mlnlite[tables]', or --separation memory")
+    if separation != "auto" or not installed:
+        return separation == "duckdb"
+    if grounder in ("duckdb", "auto"):
+        return True
+    source = str(getattr(db, "source", ""))
+    from pathlib import Path
+
+    return source == "<tables>" or source.lower().endswith((".duckdb", ".ddb")) or \
+        Path(source).is_dir()
 
 
 MARGINALS_TOO_LARGE = (
