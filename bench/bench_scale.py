@@ -259,6 +259,92 @@ def compare_grounders(areas: list[str], tmp: Path, repeats: int = 2) -> None:
               f"{'same size' if same else 'DIFFERENT networks'}; load {uptime()}", flush=True)
 
 
+# Entity resolution for cutting planes: the prior as a positive-weight clause (violated
+# only by a true SameAs; a negative-weight unit would be ground eagerly, N^2 rows).
+ER_CPI = """Similar(rec, rec)
+SameAs(rec, rec)
+1.5 Similar(x, y) => SameAs(x, y)
+1.0 !SameAs(x, y)
+2.0 SameAs(x, y) => SameAs(y, x)
+1.0 SameAs(x, y) ^ SameAs(y, z) => SameAs(x, z)
+"""
+CPI_RUN = r"""
+import json, sys, time
+from mlnlite.io import read_mln
+from mlnlite.io.tables import read_table_evidence
+where, mode = sys.argv[1], sys.argv[2]
+mln = read_mln(where + "/model.mln")
+db = read_table_evidence(where + "/evidence", mln)
+t = time.perf_counter()
+if mode == "ground":
+    from mlnlite.grounding import ground
+    net = ground(mln, db, "SameAs", max_memory=float(sys.argv[3]), max_clauses=2e9)
+    print(json.dumps({"clauses": net.n_clauses, "seconds": time.perf_counter() - t}))
+else:
+    from mlnlite.inference.front import infer_map
+    ans = infer_map(mln, db, "SameAs", lazy=True, separation=mode, time_limit=float(sys.argv[3]))
+    r = ans.result
+    print(json.dumps({"cost": r.cost, "optimal": bool(r.optimal), "rounds": r.stats["rounds"],
+                      "active": r.stats["active_clauses"], "true": int(r.state.sum()),
+                      "atoms": int(len(r.state)), "seconds": time.perf_counter() - t}))
+"""
+
+
+def cpi_scale(sizes: list[int], cluster: int, tmp: Path, time_limit: float,
+              full_limit: int = 12_000_000) -> None:
+    """Lazy cutting-plane MAP with SQL separation on entity resolution, beside full grounding.
+
+    N records in planted clusters of ``cluster`` (``Similar`` between members of a
+    cluster, both ways), query ``SameAs`` with symmetry and transitivity: the full
+    network has ~N^3 ground clauses, the clauses any state near the answer violates
+    ~N * cluster^2. Per size, one process each under /usr/bin/time -v: CPI with the
+    separation in DuckDB, CPI with it in numpy (same answer), and where N^3 is at most
+    ``full_limit``, full grounding in memory (grounding only, no solve).
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for n in sizes:
+        base = tmp / f"er-cpi-{n}"
+        (base / "evidence").mkdir(parents=True, exist_ok=True)
+        (base / "model.mln").write_text(ER_CPI)
+        ids = np.arange(n)
+        group = ids // cluster
+        a, b = np.meshgrid(ids, ids, indexing="ij")
+        same = (group[a] == group[b]) & (a != b) if n <= 4000 else None
+        if same is None:
+            raise SystemExit("--cpi-scale: at most 4,000 records")
+        names = np.asarray([f"R{i}" for i in range(n)], dtype=object)
+        pq.write_table(pa.table({"a": pa.array(names[a[same]], pa.string()),
+                                 "b": pa.array(names[b[same]], pa.string())}),
+                       base / "evidence" / "Similar.parquet")
+        head = f"ER-CPI N={n} (cluster {cluster}, {int(same.sum()):,} Similar pairs, " \
+               f"full network ~{n ** 3:,} ground clauses)"
+        results = {}
+        for mode in ("duckdb", "memory"):
+            wall, rss, out = timed([sys.executable, "-c", CPI_RUN, str(base), mode,
+                                    str(time_limit)], env)
+            r = json.loads(out.strip().splitlines()[-1])
+            results[mode] = r
+            print(f"{head}: CPI, separation {mode}: {r['rounds']} rounds, "
+                  f"{r['active']:,} active clauses, cost {r['cost']:,.3f}, "
+                  f"{'optimal (proved)' if r['optimal'] else 'not proved'}, "
+                  f"{r['true']:,} of {r['atoms']:,} atoms true; {r['seconds']:.1f} s "
+                  f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; load {uptime()}",
+                  flush=True)
+        if abs(results["duckdb"]["cost"] - results["memory"]["cost"]) > 1e-6:
+            print(f"{head}: DIFFERENT costs of the two separations", flush=True)
+        if n ** 3 <= full_limit:
+            wall, rss, out = timed([sys.executable, "-c", CPI_RUN, str(base), "ground",
+                                    str(3e9)], env)
+            r = json.loads(out.strip().splitlines()[-1])
+            print(f"{head}: full grounding in memory: {r['clauses']:,} clauses in "
+                  f"{r['seconds']:.1f} s (no solve); peak RSS {rss:,.0f} MB; "
+                  f"load {uptime()}", flush=True)
+        shutil.rmtree(base, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--model", choices=("smokers", "er"), default="smokers")
@@ -281,7 +367,15 @@ def main() -> None:
                     help="--uwcse-tables: MC-SAT samples")
     ap.add_argument("--compare-grounders", action="store_true",
                     help="DuckDB vs in-memory grounding time on Tuffy cse and UW-CSE")
+    ap.add_argument("--cpi-scale", default=None, metavar="N,N..",
+                    help="lazy cutting-plane MAP with SQL separation on ER of N records")
+    ap.add_argument("--cluster", type=int, default=4, help="--cpi-scale: records per entity")
+    ap.add_argument("--time-limit", type=float, default=600.0, help="--cpi-scale: per solve")
     args = ap.parse_args()
+    if args.cpi_scale:
+        cpi_scale([int(x) for x in args.cpi_scale.split(",")], args.cluster,
+                  Path(args.dir), args.time_limit)
+        return
     if args.compare_grounders:
         import tempfile
 
