@@ -364,6 +364,20 @@ class _SqlPlan:
         return GroundedClause(self.plan.pred_lits, keys, violated, self.plan.estimate, None)
 
 
+class _CountedPlan:
+    """A :class:`ClausePlan` run in numpy whose kept rows count towards the held limit."""
+
+    def __init__(self, plan: ClausePlan, on_rows: Callable[[int], None]) -> None:
+        self.plan, self.clause, self.on_rows = plan, plan.clause, on_rows
+        self.pred_lits, self.estimate = plan.pred_lits, plan.estimate
+
+    def run(self, key_dtype: type = np.int64,
+            check: Callable[[], None] | None = None) -> GroundedClause:
+        g = self.plan.run(key_dtype, check)
+        self.on_rows(int((~(g.keys < 0).all(axis=1)).sum()) if g.keys.size else 0)
+        return g
+
+
 def ground_in_duckdb(
     mln: MLN,
     db: Database | None = None,
@@ -447,7 +461,7 @@ def ground_in_duckdb(
                     small += 1
                 else:
                     fallback += 1
-                builder.add(origin, plan)
+                builder.add(origin, _CountedPlan(plan, count(plan)))  # type: ignore[arg-type]
             else:
                 builder.add(origin, _SqlPlan(plan, sql, evidence, count(plan)))  # type: ignore[arg-type]
             bar(origin + 1, len(prep.plans), plan.clause.text)

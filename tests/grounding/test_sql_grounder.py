@@ -198,3 +198,17 @@ def test_default_routing_of_small_joins_gives_the_same_network(monkeypatch):
         net.stats["sql_fallback_clauses"]
     assert 0 < n_sql < len(net.origin_text)  # both paths ran
     assert canonical(net) == canonical(ground(mln, db, query))
+
+
+@pytest.mark.parametrize("bound", [0, 10**9])
+def test_held_rows_are_limited_whether_joined_in_sql_or_numpy(monkeypatch, bound):
+    """max_clauses bounds the rows held, for joins in SQL (bound 0) and in numpy (10^9)."""
+    from mlnlite.errors import GroundingTooLargeError
+    from mlnlite.grounding import sql
+
+    monkeypatch.setattr(sql, "MIN_SQL_BOUND", bound)
+    mln = parse_mln("t = {A, B, C, D, E}\nP(t)\nR(t, t)\n1.0 R(x, y) => P(x)\n")
+    db = parse_db("", mln)
+    assert ground(mln, db, "P,R", grounder="duckdb", max_clauses=25).n_clauses == 25
+    with pytest.raises(GroundingTooLargeError, match="passed 25 ground clauses"):
+        ground(mln, db, "P,R", grounder="duckdb", max_clauses=24)
