@@ -261,6 +261,8 @@ def report_grounding(out: str, net: Path, wall: float, rss: float) -> None:
           f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
           f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
           f"load {uptime()}", flush=True)
+
+
 CSE = ROOT.parent / "shared" / "benchdata" / "tuffy-samples" / "samples" / "cse"
 
 
