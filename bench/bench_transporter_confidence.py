@@ -53,17 +53,25 @@ def diagnose(episodes: int, rule: str) -> None:
         pol = np.zeros_like(sol.policy)
         wrong_visits = visits = 0
         n_opt = []
+        ev = []  # per wrong state: visits, the gap in optimal values, the best reachable z
+        shrink = spec.alpha / (2.0 - spec.alpha)  # a constant-step estimate's variance / target's
         for s in itertools.product(*(range(k) for k in sol.policy.shape)):
             obs = np.array(s)
             a = L.act(obs)
             pol[s] = a
-            _, _, counts = L.value_stats(obs)
+            _, var, counts = L.value_stats(obs)
             v = int(counts.sum())
             visits += v
             best = int(sol.policy[s])
             if v and a != best:
                 wrong_visits += v
                 n_opt.append(int(counts[best]))
+                gap = float(sol.q[s][best] - sol.q[s][a])
+                # the targets' variance, from the running variance of the most-updated option
+                top = int(np.argmax(counts))
+                sigma2 = float(var[top]) / shrink if counts[top] >= burn else float("nan")
+                z_inf = gap / np.sqrt(2.0 * shrink * sigma2) if sigma2 > 0 else float("inf")
+                ev.append((v, gap, z_inf))
         g = transporter_policy_value(env0.params, pol)[1]
         e = transporter_policy_value(env0.params, pol, spec.epsilon)[1]
         past = float(np.mean(np.array(n_opt) >= burn)) if n_opt else float("nan")
@@ -73,8 +81,44 @@ def diagnose(episodes: int, rule: str) -> None:
         print(f"{tag:12s} {g:8.2f} / {e:8.2f}              {wrong_visits / visits:6.1%}"
               f"                      {med:6.1f}"
               f"                               {past:6.1%}   ({secs:.1f} s)")  # fmt: skip
+        _evidence(tag, ev, episodes, spec.epsilon, burn)
     print(f"optimum {sol.start_value:.2f} greedy, "
           f"{transporter_policy_value(env0.params, sol.policy, 0.07)[1]:.2f} with eps 0.07")
+
+
+def _evidence(tag: str, ev: list[tuple[int, float, float]], episodes: int, eps: float,
+              burn: int) -> None:
+    """Print what evidence Q could have in the wrong states, weighted by their visits.
+
+    Per wrong state: the tries of the optimal option that uniform exploration gives
+    (``visits * eps / 3``) against the burn-in; the exploration share that would be
+    needed to reach it in these ``episodes`` (``burn / visits``); and ``z_inf``, the
+    gap in optimal values over the standard error a constant-step estimate keeps
+    forever (``sqrt(2 alpha / (2 - alpha)) sigma``, sigma from the most-updated
+    option's running variance): below 1.645 no number of updates makes the
+    scale-free rule 95% sure at that alpha.
+    """
+    if not ev:
+        return
+    v = np.array([e[0] for e in ev], dtype=float)
+    gap = np.array([e[1] for e in ev])
+    z = np.array([e[2] for e in ev])
+    w = v / v.sum()
+    tries = v * eps / 3.0
+    need = np.minimum(burn / v, 1.0)
+    ok = np.isfinite(z)
+    print(f"  {tag}: {len(ev)} wrong states; visits median {np.median(v):.0f} "
+          f"(max {v.max():.0f}); optimal option's exploration tries, visit-weighted median "
+          f"{_wmedian(tries, w):.1f}; exploration share needed for {burn} tries, "
+          f"visit-weighted median {_wmedian(need, w):.0%}; gap, visit-weighted median "
+          f"{_wmedian(gap, w):.2f}; z_inf >= 1.645 in {np.sum(w[ok] * (z[ok] >= 1.645)):.0%} "
+          f"of the wrong visits (sigma known in {np.sum(w[ok]):.0%})")
+
+
+def _wmedian(x: np.ndarray, w: np.ndarray) -> float:
+    o = np.argsort(x)
+    c = np.cumsum(w[o])
+    return float(x[o][np.searchsorted(c, 0.5 * c[-1])])
 
 
 def budget(out: Path) -> None:

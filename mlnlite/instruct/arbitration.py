@@ -40,6 +40,8 @@ the model's option worse than another (see its docstring).
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -63,8 +65,135 @@ from mlnlite.instruct.knn import KNNInstructionModel, knn_cached
 
 
 @numba.njit(cache=True)
+def attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n):  # type: ignore[no-untyped-def]
+    """Remember this decision's state; file a new instruction under the state it was meant for.
+
+    ``lag = (par, ring, tag)`` from :func:`late_attribution`, ``par[0]`` the
+    number of decisions ``d`` by which the learner takes its instructor to be
+    late. At every decision the state (and its key) goes into a ring of ``d``
+    slots. When an instruction arrives (``instr >= 0``, already appended to
+    ``D_I`` as row ``ds_n - 1`` in the state it arrived in), its state is
+    replaced by the one of decision ``k - d`` of the same episode, or, when
+    there is none (``k < d``), its option is cleared (``-1``: the k-NN skips
+    it). Returns the key of the state the instruction is filed under (-1:
+    none; ``key`` itself when ``d`` is 0, which leaves everything as it is).
+    """
+    par, ring, tag = lag
+    d = int(par[0])
+    if d <= 0:
+        return key
+    i = k % d
+    tgt = key
+    if instr >= 0:
+        if tag[i, 0] == ep and tag[i, 1] == k - d:
+            ds_s[ds_n - 1, :] = ring[i]
+            tgt = tag[i, 2]
+        else:
+            ds_o[ds_n - 1] = -1
+            tgt = -1
+    ring[i, :] = obs
+    tag[i, 0], tag[i, 1], tag[i, 2] = ep, k, key
+    return tgt
+
+
+def late_attribution(lag: Any, owner: str, env: Any) -> tuple[np.ndarray, ...]:
+    """Return the state :func:`attribute_late` reads, for ``env``'s observations and ``lag``."""
+    ok = isinstance(lag, (int, np.integer)) and not isinstance(lag, bool) and lag >= 0
+    check_param("instruction_lag", owner, lag, ok, "an int in the range [0, inf)")
+    shape = getattr(env.unwrapped.observation_space, "shape", None)
+    n_obs = int(shape[0]) if shape else 1
+    slots = max(1, int(lag))
+    return (
+        np.array([float(lag)]),
+        np.zeros((slots, n_obs), dtype=np.int64),
+        np.full((slots, 3), -1, dtype=np.int64),
+    )
+
+
+def majority_error(k: int, p: float, n_options: int) -> float:
+    """Return the probability that a plurality vote of ``k`` labels misses the right option.
+
+    Each label is right with probability ``1 - p`` and else a uniformly drawn
+    wrong option (the noise model of :class:`~mlnlite.instruct.instructors.NoisyInstructor`
+    and Griffith et al.'s consistency ``C = 1 - p``). A tie that includes the
+    right option is lost with probability ``(t - 1) / t`` for ``t`` tied options.
+    Exact, by enumerating the label counts.
+    """
+    from scipy.stats import multinomial
+
+    probs = [1.0 - p] + [p / (n_options - 1)] * (n_options - 1)
+    err = 0.0
+    for counts in itertools.product(range(k + 1), repeat=n_options):
+        if sum(counts) != k:
+            continue
+        top = max(counts)
+        if counts[0] < top:
+            lost = 1.0
+        else:
+            t = sum(c == top for c in counts)
+            lost = (t - 1) / t
+        if lost:
+            err += lost * float(multinomial.pmf(counts, k, probs))
+    return err
+
+
+def k_for_noise(
+    k_min: int, k_max: int, n_options: int, delta: float, grid: int = 100
+) -> np.ndarray:
+    """Return per noise level ``p = i / grid`` the least odd ``k >= k_min`` erring <= ``delta``.
+
+    ``k_max`` where none does. The table :func:`self_agreement_k` reads.
+    """
+    out = np.full(grid + 1, k_max, dtype=np.int64)
+    ks = list(range(k_min, k_max + 1, 2))
+    for i in range(grid + 1):
+        p = min(i / grid, (n_options - 1) / n_options)
+        for k in ks:
+            if majority_error(k, p, n_options) <= delta:
+                out[i] = k
+                break
+    return out
+
+
+@numba.njit(cache=True)
+def self_agreement_k(agr, kn, obs, instr, ds_s, ds_o, ds_n):  # type: ignore[no-untyped-def]
+    """Count how often the instructor contradicts itself at a state; set the k-NN's k from it.
+
+    ``agr = (pairs, table)``: ``pairs[0]`` pairs of instructions at one and the
+    same state, ``pairs[1]`` those naming different options; ``table`` from
+    :func:`k_for_noise`. The new instruction (row ``ds_n - 1``, option
+    ``instr``, state ``obs``) is paired with every earlier one at its state. For a
+    teacher wrong with probability p (uniformly among the other K - 1 options),
+    two labels differ with probability ``d = 2p - K/(K-1) p^2``; inverting the
+    measured ``d`` gives ``p``, and the k-NN votes over ``table[p]`` neighbours.
+    """
+    pairs, table = agr
+    for i in range(ds_n - 1):
+        if ds_o[i] < 0:
+            continue
+        same = True
+        for j in range(obs.shape[0]):
+            if ds_s[i, j] != obs[j]:
+                same = False
+                break
+        if same:
+            pairs[0] += 1
+            if ds_o[i] != instr:
+                pairs[1] += 1
+    if pairs[0] == 0:
+        return
+    d = pairs[1] / pairs[0]
+    n_opt = kn[5].shape[1]
+    a = n_opt / (n_opt - 1.0)
+    disc = max(0.0, 1.0 - a * d)
+    p = (1.0 - math.sqrt(disc)) / a
+    grid = table.shape[0] - 1
+    kn[2][0] = float(table[min(grid, int(p * grid + 0.5))])
+
+
+@numba.njit(cache=True)
 def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
-    kn, par = cs
+    kn, par, _, _ = cs
     if par[2] == 0.0:
         return False
     if _q_sure(q, n, var, row, par):
@@ -75,15 +204,20 @@ def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # t
 
 @numba.njit(cache=True)
 def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
-    kn, par = cs
+    kn, par, lag, agr = cs
+    attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     if instr >= 0:
+        if par[9] > 0.0 and ds_o[ds_n - 1] >= 0:
+            self_agreement_k(agr, kn, ds_s[ds_n - 1], instr, ds_s, ds_o, ds_n)
         return instr, INSTRUCTION
     x = explore(q, eps, rng)
     if x >= 0:
         return x, EXPLORATION
     if not _q_sure(q, n, var, row, par):
-        pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
-        if pred >= 0 and conf > par[0]:
+        pred, conf, post = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
+        # par[8] = 1: follow the model with the probability that it is right (its
+        # calibrated posterior), else Q's greedy option; one draw, only here.
+        if pred >= 0 and conf > par[0] and (par[8] == 0.0 or rng.random() < post[pred]):
             return pred, MODEL
     return greedy(q, row, rng), Q_LEARNER
 
@@ -294,6 +428,11 @@ class _KNNController(KernelController):
             check_param(name, type(self).__name__, v, ok, "a float in the range [0, inf)")
 
 
+@functools.cache
+def _k_table(k_min: int, k_max: int, n_options: int, delta: float) -> np.ndarray:
+    return k_for_noise(k_min, k_max, n_options, delta)
+
+
 class Algorithm1(_KNNController):
     """Thesis Algorithm 1 with a k-NN instruction model (see the module docstring).
 
@@ -327,6 +466,10 @@ class Algorithm1(_KNNController):
 
     name = "algorithm-1"
     CONFIDENCES = ("scale-free", "variance")
+    TRUSTS = ("certain", "posterior")
+    NEIGHBOURS = ("fixed", "agreement")
+    K_MAX = 15  # the most neighbours the "agreement" rule votes over
+    VOTE_ERROR = 0.05  # ... chosen so that a vote errs at most this often
 
     def __init__(
         self,
@@ -339,6 +482,9 @@ class Algorithm1(_KNNController):
         confidence: str = "scale-free",
         p_best: float = 0.95,
         residue: float = 0.05,
+        model_trust: str = "certain",
+        instruction_lag: int = 0,
+        neighbours: str = "agreement",
     ) -> None:
         super().__init__(k, categorical, ranges)
         self.cthresh = cthresh
@@ -347,6 +493,9 @@ class Algorithm1(_KNNController):
         self.confidence = confidence
         self.p_best = p_best
         self.residue = residue
+        self.model_trust = model_trust
+        self.instruction_lag = instruction_lag
+        self.neighbours = neighbours
 
     def burn_in(self, alpha: float) -> int:
         """Return the updates an estimate needs before the scale-free rule reads it."""
@@ -361,6 +510,10 @@ class Algorithm1(_KNNController):
             "confidence", o, self.confidence, self.confidence in self.CONFIDENCES,
             " or ".join(repr(c) for c in self.CONFIDENCES),
         )  # fmt: skip
+        check_param(
+            "model_trust", o, self.model_trust, self.model_trust in self.TRUSTS,
+            " or ".join(repr(c) for c in self.TRUSTS),
+        )  # fmt: skip
         for name in ("p_best", "residue"):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v < 1.0
@@ -369,8 +522,36 @@ class Algorithm1(_KNNController):
         return np.array(
             [float(self.cthresh), float(self.qthresh), float(self.ask_for_help),
              float(self.confidence == "scale-free"), float(self.p_best),
-             float(self.burn_in(alpha)), alpha, float(learner.q_init)]
+             float(self.burn_in(alpha)), alpha, float(learner.q_init),
+             float(self.model_trust == "posterior"), float(self.neighbours == "agreement")]
         )  # fmt: skip
+
+    def start(self, learner: Any, env: Any) -> None:
+        """Build the k-NN model and the memory of recent states for late instructions."""
+        o = type(self).__name__
+        check_param(
+            "neighbours", o, self.neighbours, self.neighbours in self.NEIGHBOURS,
+            " or ".join(repr(c) for c in self.NEIGHBOURS),
+        )  # fmt: skip
+        adaptive = self.neighbours == "agreement"
+        k = self.k
+        if adaptive:  # room for K_MAX neighbours; the kernel sets k from the teacher's agreement
+            self.k = max(int(k), self.K_MAX)
+        try:
+            super().start(learner, env)
+        finally:
+            self.k = k
+        n_opt = int(env.unwrapped.action_space.n)
+        if adaptive:
+            self.model_.kernel_state()[2][0] = float(k)
+            table = _k_table(int(k), self.K_MAX, n_opt, self.VOTE_ERROR)
+        else:
+            table = np.full(1, int(k), dtype=np.int64)
+        self._agr = (np.zeros(2, dtype=np.int64), table)
+        self._lag = late_attribution(self.instruction_lag, o, env)
+
+    def _kernel_state(self) -> tuple[Any, ...]:
+        return (*super()._kernel_state(), self._lag, self._agr)
 
     def _kernels(self) -> tuple[Any, Any]:
         return _ask_alg1, _decide_alg1
@@ -502,8 +683,10 @@ __all__ = [
     "CalibratedArbitration",
     "KNNOnly",
     "ModelCheckedByQ",
+    "attribute_late",
     "first_argmax",
     "greedy_margin_probability",
+    "late_attribution",
     "polyak_step",
     "q_better_probability",
     "q_override",

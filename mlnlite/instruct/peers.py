@@ -39,7 +39,12 @@ import numba
 import numpy as np
 
 from mlnlite.errors import MLNValueError, check_param
-from mlnlite.instruct.arbitration import _KNNController, first_argmax
+from mlnlite.instruct.arbitration import (
+    _KNNController,
+    attribute_late,
+    first_argmax,
+    late_attribution,
+)
 from mlnlite.instruct.control import (
     EXPLORATION,
     INSTRUCTION,
@@ -69,11 +74,13 @@ def shaping_probability(d: float, c: float) -> float:
 
 @numba.njit(cache=True)
 def _decide_ps(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
-    delta, par = cs
+    delta, par, lag = cs
     n_a = q.shape[1]
+    tgt = attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     if instr >= 0:
-        for a in range(n_a):
-            delta[key, a] += 1.0 if a == instr else -1.0
+        if tgt >= 0:
+            for a in range(n_a):
+                delta[tgt, a] += 1.0 if a == instr else -1.0
         return instr, INSTRUCTION
     c, temp = par[0], par[1]
     qmax = q[row, 0]
@@ -105,7 +112,8 @@ def _decide_ps(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, 
 
 @numba.njit(cache=True)
 def _decide_tamer(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
-    kn, par = cs
+    kn, par, lag = cs
+    attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     if instr >= 0:
         return instr, INSTRUCTION
     n_a = q.shape[1]
@@ -143,13 +151,21 @@ class PolicyShaping(KernelController):
         ``C`` in (0, 1]: the probability that an instruction is right.
     temperature : float
         Boltzmann temperature of the Q-learner's policy (time units).
+    instruction_lag : int
+        Decisions by which the learner takes its instructor to be late: each
+        instruction counts for the state that many decisions earlier
+        (:func:`~mlnlite.instruct.arbitration.attribute_late`; 0: the state it
+        arrives in).
     """
 
     name = "policy-shaping"
 
-    def __init__(self, consistency: float = 0.99, temperature: float = 1.0) -> None:
+    def __init__(
+        self, consistency: float = 0.99, temperature: float = 1.0, instruction_lag: int = 0
+    ) -> None:
         self.consistency = consistency
         self.temperature = temperature
+        self.instruction_lag = instruction_lag
 
     def start(self, learner: Any, env: Any) -> None:
         """Reset the per-state feedback counts."""
@@ -166,10 +182,12 @@ class PolicyShaping(KernelController):
             )
         self.delta_ = np.zeros((size, int(env.unwrapped.action_space.n)))
         self._par = np.array([float(c), float(t)])
+        self._lag = late_attribution(self.instruction_lag, o, env)
 
     def compiled(self) -> CompiledControl:
         """Return the kernels and the counts."""
-        return CompiledControl(ask_noop, _decide_ps, observe_noop, (self.delta_, self._par))
+        state = (self.delta_, self._par, self._lag)
+        return CompiledControl(ask_noop, _decide_ps, observe_noop, state)
 
 
 class TamerRL(_KNNController):
@@ -183,6 +201,9 @@ class TamerRL(_KNNController):
         Per-episode factor of the weight, in (0, 1].
     k, categorical, ranges
         The k-NN model (:mod:`mlnlite.instruct.knn`).
+    instruction_lag : int
+        As :class:`PolicyShaping`'s (the k-NN learns each instruction in the
+        state it was meant for).
     """
 
     name = "tamer-rl"
@@ -194,10 +215,17 @@ class TamerRL(_KNNController):
         k: int = 3,
         categorical: Sequence[str] = (),
         ranges: Mapping[str, float] | None = None,
+        instruction_lag: int = 0,
     ) -> None:
         super().__init__(k, categorical, ranges)
         self.beta0 = beta0
         self.decay = decay
+        self.instruction_lag = instruction_lag
+
+    def start(self, learner: Any, env: Any) -> None:
+        """Build the k-NN model and the memory of recent states for late instructions."""
+        super().start(learner, env)
+        self._lag = late_attribution(self.instruction_lag, "TamerRL", env)
 
     def _params(self, learner: Any) -> np.ndarray:
         ok = isinstance(self.beta0, (int, float)) and self.beta0 >= 0
@@ -208,9 +236,8 @@ class TamerRL(_KNNController):
 
     def compiled(self) -> CompiledControl:
         """Return the kernels and state."""
-        return CompiledControl(
-            ask_noop, _decide_tamer, observe_noop, (self.model_.kernel_state(), self._par)
-        )
+        state = (self.model_.kernel_state(), self._par, self._lag)
+        return CompiledControl(ask_noop, _decide_tamer, observe_noop, state)
 
 
 __all__ = ["PolicyShaping", "TamerRL", "shaping_probability"]

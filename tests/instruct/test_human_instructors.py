@@ -186,3 +186,60 @@ def test_the_wrappers_run_on_the_sorter_in_both_loops_alike(kind):
     else:
         assert 0 < given.sum() < decisions.sum()
     assert h["instructions"][3:].sum() == 0
+
+
+def _late_learners():
+    from mlnlite.instruct.arbitration import Algorithm1
+    from mlnlite.instruct.peers import PolicyShaping, TamerRL
+
+    cat = ("shape", "in_arm")
+    return {
+        "IF": lambda lag: Algorithm1(categorical=cat, instruction_lag=lag),
+        "PS": lambda lag: PolicyShaping(instruction_lag=lag),
+        "TAMER": lambda lag: TamerRL(categorical=cat, instruction_lag=lag),
+    }
+
+
+@pytest.mark.parametrize("who", ["IF", "PS", "TAMER"])
+def test_a_learner_that_knows_its_teacher_is_late_files_each_instruction_where_it_was_meant(who):
+    # Oracle: the optimal instructor's option is a function of the state it was asked in,
+    # so an instruction filed under the right state names that state's optimal option.
+    make = _late_learners()[who]
+
+    def fit(lag, compiled=True):
+        return SMDPQLearner(seed=4).fit(TransporterEnv(), 400, controller=make(lag),
+                                        instructor=LateInstructor(_base(zeta=0.3, cutoff=300)),
+                                        compiled=compiled)  # fmt: skip
+
+    taken, filed = fit(0), fit(1)
+    for L, lag in ((taken, 0), (filed, 1)):
+        ds = L.instructions_
+        n = len(ds)
+        assert n > 100 and (ds.decisions[:n] >= 1).all()  # a late word never comes at k = 0
+        right = [ds.options[i] == SOL.best_option(ds.states[i]) for i in range(n)]
+        if lag:
+            assert all(right)
+        else:
+            assert np.mean(right) < 0.9  # recorded where the learner then was: often wrong
+    slow = fit(1, compiled=False)
+    for k in filed.history_:
+        np.testing.assert_array_equal(filed.history_[k], slow.history_[k], err_msg=k)
+    np.testing.assert_array_equal(filed.instructions_.states[: len(filed.instructions_)],
+                                  slow.instructions_.states[: len(slow.instructions_)])  # fmt: skip
+
+
+def test_an_instruction_with_no_earlier_state_in_its_episode_is_left_out_of_the_model():
+    from mlnlite.instruct.arbitration import attribute_late, late_attribution
+
+    env = TransporterEnv()
+    lag = late_attribution(1, "test", env)
+    ds_s = np.zeros((3, 4), dtype=np.int64)
+    ds_o = np.array([2, 1, 0])
+    s0, s1 = np.array([0, 3, 0, 0]), np.array([0, 3, 2, 1])
+    assert attribute_late(lag, s0, 10, 0, 0, 2, ds_s, ds_o, 1) == -1  # k = 0: nothing before
+    assert ds_o[0] == -1
+    assert attribute_late(lag, s1, 11, 0, 1, 1, ds_s, ds_o, 2) == 10  # filed under s0
+    np.testing.assert_array_equal(ds_s[1], s0)
+    assert attribute_late(lag, s0, 10, 1, 1, 0, ds_s, ds_o, 3) == -1  # s1 was episode 0's
+    with pytest.raises(MLNValueError, match="'instruction_lag' parameter"):
+        late_attribution(-1, "Algorithm1", env)

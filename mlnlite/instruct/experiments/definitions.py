@@ -6,6 +6,8 @@ episodes, runs and seeds stay, so curves remain comparable.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from domains.game_option import option_mdp_kwargs
 from mlnlite.errors import MLNValueError
 from mlnlite.instruct.experiments.spec import Experiment, LearnerSpec
@@ -74,8 +76,14 @@ HUMAN_KINDS: tuple[tuple[str, dict[str, object], float], ...] = (
 
 
 def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[LearnerSpec, ...]:
-    """Return IF, Policy Shaping and TAMER+RL with one human-like instructor (zeta 0.1)."""
+    """Return IF, Policy Shaping and TAMER+RL with one human-like instructor (zeta 0.1).
+
+    With the late instructor every learner knows its teacher speaks one decision
+    late (``instruction_lag=1``: each instruction is filed under the state it was
+    meant for); the row "IF late, as given" is IF taking it where it arrives.
+    """
     ikw = {"zeta": 0.1, "cutoff": CUTOFF, **wrap}
+    lag = {"instruction_lag": 1} if wrap.get("kind") == "late" else {}
 
     def spec(label: str, controller: str, **kw: object) -> LearnerSpec:
         return LearnerSpec(
@@ -86,11 +94,15 @@ def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[
             instructor_kwargs=dict(ikw),
         )
 
-    return (
-        spec("IF", "algorithm-1", **TRANSPORTER_METRIC),
-        spec("PolicyShaping", "policy-shaping", consistency=consistency),
-        spec("TAMER+RL", "tamer-rl", **TRANSPORTER_METRIC),
+    trio = (
+        spec("IF", "algorithm-1", **TRANSPORTER_METRIC, **lag),
+        spec("PolicyShaping", "policy-shaping", consistency=consistency, **lag),
+        spec("TAMER+RL", "tamer-rl", **TRANSPORTER_METRIC, **lag),
     )
+    if lag:
+        trio += (spec("IF", "algorithm-1", **TRANSPORTER_METRIC),)
+        trio = (*trio[:3], replace(trio[3], label=f"IF {tag}, as given"))
+    return trio
 
 
 def _peers(instructor: str, consistency: float) -> tuple[LearnerSpec, ...]:
@@ -259,8 +271,22 @@ EXPERIMENTS: dict[str, Experiment] = {
                         ins,
                         **TRANSPORTER_METRIC,
                         confidence=conf,
+                        neighbours="fixed",
                     )
                     for rule, conf in (("QThresh=0.5", "variance"), ("scale-free", "scale-free"))
+                    for tag, ins in INSTRUCTOR_KINDS
+                ),
+                # Session 7 (issue 24): the k-NN's k from the instructor's self-agreement,
+                # the default; the rows above keep the thesis's fixed k = 3.
+                *(
+                    _instructed(
+                        f"IF scale-free+agreement {tag} z=0.1",
+                        "algorithm-1",
+                        0.1,
+                        ins,
+                        **TRANSPORTER_METRIC,
+                        neighbours="agreement",
+                    )
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
             ),
@@ -270,7 +296,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             smooth=100,
             title="Transporter: Algorithm 1 with the thesis's QThresh vs a scale-free conf(Q)",
             description="Scale-free conf(Q) (gap in standard errors) vs QThresh = 0.5, "
-            "3 instructors.",
+            "and k from the instructor's self-agreement; 3 instructors.",
         ),
         Experiment(
             name="transporter-human",
