@@ -457,3 +457,69 @@ def test_model_checked_with_tail_averages_reads_the_averages_not_q():
     assert np.all(ctl.avg_[visited] < 0) and np.all(ctl.avg_[~visited] == 0)
     # one value per update after the first (the last decision's update is still pending)
     assert 0 <= (learner.counts_ - 1).clip(0).sum() - ctl.cnt_.sum() <= 1
+
+
+# ------------------------------------- k from the instructor's self-agreement (issue 24)
+def _vote_error_by_sequences(k, p, n_options):
+    """Oracle: enumerate every sequence of k labels (not counts) and vote as documented."""
+    probs = [1.0 - p] + [p / (n_options - 1)] * (n_options - 1)
+    err = 0.0
+    for seq in itertools.product(range(n_options), repeat=k):
+        counts = np.bincount(seq, minlength=n_options)
+        top = counts.max()
+        w = float(np.prod([probs[c] for c in seq]))
+        if counts[0] < top:
+            err += w
+        else:
+            t = int((counts == top).sum())
+            err += w * (t - 1) / t
+    return err
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.sampled_from([1, 3, 5, 7]), st.floats(0.0, 0.6), st.sampled_from([2, 3, 4]))
+def test_majority_error_matches_an_enumeration_of_label_sequences(k, p, n_options):
+    from mlnlite.instruct.arbitration import majority_error
+
+    assert majority_error(k, p, n_options) == pytest.approx(
+        _vote_error_by_sequences(k, p, n_options), abs=1e-12
+    )
+
+
+def test_majority_error_closed_forms_and_the_k_table():
+    from mlnlite.instruct.arbitration import k_for_noise, majority_error
+
+    p = 0.2
+    assert majority_error(1, p, 3) == pytest.approx(p)
+    right = (1 - p) ** 3 + 3 * (1 - p) ** 2 * p + 2 * (1 - p) * (p / 2) ** 2  # 3 votes, 3 options
+    assert majority_error(3, p, 3) == pytest.approx(1 - right)
+    t = k_for_noise(3, 15, 3, 0.05)
+    assert t[0] == 3 and t[20] == 5  # a consistent teacher: the thesis's k; p = 0.2: 5
+    assert majority_error(5, p, 3) <= 0.05 < majority_error(3, p, 3)
+    assert all(np.diff(t) >= 0) and t[-1] == 15
+
+
+def test_agreement_rule_measures_the_teachers_noise_and_leaves_a_consistent_teacher_alone():
+    from mlnlite.instruct.instructors import NoisyInstructor
+
+    sol = transporter_value_iteration()
+
+    def fit(neighbours, noisy):
+        kind = NoisyInstructor if noisy else OptimalInstructor
+        kw = {"p": 0.2} if noisy else {}
+        ins = kind(sol.best_option, zeta=0.5, cutoff=600, n_options=3, **kw)
+        ctl = Algorithm1(categorical=CAT, neighbours=neighbours)
+        return SMDPQLearner(seed=3).fit(ENV, 800, controller=ctl, instructor=ins), ctl
+
+    (fixed, _), (agree, ctl) = fit("fixed", False), fit("agreement", False)
+    for k in fixed.history_:  # a teacher who never contradicts itself: k stays 3, same run
+        np.testing.assert_array_equal(fixed.history_[k], agree.history_[k], err_msg=k)
+    pairs, _ = ctl._agr
+    assert pairs[0] > 1000 and pairs[1] == 0 and ctl.model_.kernel_state()[2][0] == 3.0
+    noisy, ctl = fit("agreement", True)
+    pairs, _ = ctl._agr
+    d = pairs[1] / pairs[0]  # labels differ with probability 2p - 1.5 p^2 = 0.34 at p = 0.2
+    assert abs(d - 0.34) < 5 * np.sqrt(0.34 * 0.66 / pairs[0]) + 0.02
+    assert ctl.model_.kernel_state()[2][0] == 5.0
+    with pytest.raises(MLNValueError, match="'neighbours' parameter of Algorithm1"):
+        SMDPQLearner().fit(ENV, 1, controller=Algorithm1(neighbours="many"))
