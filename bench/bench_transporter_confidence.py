@@ -9,6 +9,7 @@ many updates the optimal option has had against the scale-free rule's burn-in
 greedy option and the runner-up are past it.
 
     PYTHONPATH=. python bench/bench_transporter_confidence.py [--episodes N] [--rule scale-free]
+        [--neighbours agreement|fixed]
 
 ``--budget DIR`` instead prints the feedback budget of a finished
 ``transporter-human`` (or any Transporter) experiment directory: per learner
@@ -31,17 +32,20 @@ from mlnlite.instruct.experiments import get_experiment
 from mlnlite.instruct.registry import make_controller, make_instructor
 
 
-def diagnose(episodes: int, rule: str) -> None:
+def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
     """Print the wrong-state statistics of one run per instructor."""
     exp = get_experiment("transporter-confidence")
     env0 = exp.make_env()
     sol = transporter_value_iteration(env0.params)
     burn = 29
-    print(f"rule {rule}, {episodes} episodes, one run (run 0) per instructor")
+    print(f"rule {rule}, k {neighbours}, {episodes} episodes, one run (run 0) per instructor")
     print("instructor   policy value (greedy / eps)  decisions in wrong states  "
           "median updates of the optimal option there  share past the burn-in")  # fmt: skip
     for j, spec in enumerate(exp.learners):
-        if spec.instructor is None or spec.controller_kwargs.get("confidence") != rule:
+        kw = spec.controller_kwargs
+        if spec.instructor is None or kw.get("confidence", "scale-free") != rule:
+            continue
+        if kw.get("neighbours", "agreement") != neighbours:
             continue
         env_seed, seed = exp.seeds(0, j)
         env = exp.make_env()
@@ -75,7 +79,7 @@ def diagnose(episodes: int, rule: str) -> None:
         g = transporter_policy_value(env0.params, pol)[1]
         e = transporter_policy_value(env0.params, pol, spec.epsilon)[1]
         past = float(np.mean(np.array(n_opt) >= burn)) if n_opt else float("nan")
-        tag = spec.label.split()[2]
+        tag = spec.label.split()[-2]
         med = np.median(n_opt) if n_opt else 0.0
         secs = time.perf_counter() - t0
         print(f"{tag:12s} {g:8.2f} / {e:8.2f}              {wrong_visits / visits:6.1%}"
@@ -162,12 +166,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=15000)
     ap.add_argument("--rule", default="scale-free", choices=("scale-free", "variance"))
+    ap.add_argument("--neighbours", default="agreement", choices=("agreement", "fixed"),
+                    help="the k-NN's k: from the instructor's self-agreement, or the thesis's 3")
     ap.add_argument("--budget", type=Path, help="an experiment directory to summarise")
     a = ap.parse_args()
     if a.budget is not None:
         budget(a.budget)
     else:
-        diagnose(a.episodes, a.rule)
+        diagnose(a.episodes, a.rule, a.neighbours)
 
 
 if __name__ == "__main__":
