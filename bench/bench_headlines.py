@@ -124,7 +124,11 @@ HEADLINES = (
     Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.08, f"{SORTER}, exp. 2"),
     Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
     Headline(
-        "sorter-if-learnstruct", "IF, learned structure", "steps", LAST_BLOCK, 11.41,
+        "sorter-if-learnstruct",
+        "IF, learned structure",
+        "steps",
+        LAST_BLOCK,
+        11.41,
         "Structure learning, session 4",
     ),  # fmt: skip
     Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
@@ -161,9 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the experiments at the stated scale and print the comparison table."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", type=int, default=50, help="runs per experiment [50, as recorded]")
-    p.add_argument(
-        "--episodes-scale", type=float, default=1.0, help="fraction of the episodes [1]"
-    )
+    p.add_argument("--episodes-scale", type=float, default=1.0, help="fraction of the episodes [1]")
     p.add_argument("--only", default=None, help="comma-separated experiment names [all]")
     p.add_argument("--workers", type=int, default=None, help="local processes [all cores]")
     p.add_argument("--out", default=str(ROOT / "bench" / "out" / "headlines"))

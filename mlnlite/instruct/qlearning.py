@@ -195,8 +195,8 @@ class SMDPQLearner:
             env_seed = int(ss.generate_state(1)[0])
         self.controller_ = controller if controller is not None else FollowInstructions()
         self.instructor_ = instructor
-        self._instructor_name = None if instructor is None else getattr(
-            instructor, "name", "instructor"
+        self._instructor_name = (
+            None if instructor is None else getattr(instructor, "name", "instructor")
         )
         self.controller_.start(self, env)
         return self._run(env, n_episodes, starts, progress, compiled, env_seed)

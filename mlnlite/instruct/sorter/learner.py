@@ -260,9 +260,11 @@ class SorterIFLearner:
         h = core.history_
         self.history_ = {k: h[k].copy() for k in ("return", "disc_return", "steps", "time")}
         self.history_["wrong"] = h["wrong"].copy()
-        self.history_["sources"] = np.column_stack(
-            [h[f"src_{s}"] for s in SOURCES]
-        ).astype(np.int64).reshape(-1, len(SOURCES))
+        self.history_["sources"] = (
+            np.column_stack([h[f"src_{s}"] for s in SOURCES])
+            .astype(np.int64)
+            .reshape(-1, len(SOURCES))
+        )
         self.history_["confidence"] = np.column_stack(
             [h[f"conf_{m}"] for m in ("pi", "phi", "q")]
         ).reshape(-1, 3)
@@ -280,7 +282,11 @@ class SorterIFLearner:
         ds = core.instructions_
         self.instructions_ = [
             Instruction(
-                ins.source, ins.episode, ins.decision, ins.state, option=ins.option,
+                ins.source,
+                ins.episode,
+                ins.decision,
+                ins.state,
+                option=ins.option,
                 projection=phi_reading(gesture_for_option(np.asarray(ins.state), ins.option)),
             )  # fmt: skip
             for ins in ds
