@@ -14,8 +14,9 @@ Where the files go: ``$NUMBA_CACHE_DIR/mlnlite-loops`` when numba's cache
 folder is set, else ``$XDG_CACHE_HOME/mlnlite/loops`` (``~/.cache/...``). A file
 is rewritten only when its text changes, since numba keys its cache on the
 source file's time stamp. The text carries a fingerprint of the files the hooks
-come from (and of the files of the numba functions those modules import), so
-editing a hook recompiles the loop: numba alone would not see a callee change.
+come from and of every project module they reach (numba functions' modules and
+imported modules, transitively), so editing a hook or any of its callees
+recompiles the loop: numba alone would not see a callee change.
 Hooks that cannot be imported by name (a function made inside another), or a
 cache folder that cannot be written, fall back to the uncached loop.
 """
@@ -29,6 +30,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import sysconfig
 import types
 from pathlib import Path
 from typing import Any
@@ -39,6 +41,11 @@ from mlnlite.instruct import _qkernels as qk
 
 _LOOPS: dict[tuple[int, ...], Any] = {}
 _FILES: dict[str, str] = {}  # path -> sha256 of its bytes, once per process
+# Installed libraries and the standard library: not followed by the fingerprint.
+_LIBRARY_DIRS = tuple(
+    str(Path(p).resolve())
+    for p in {sysconfig.get_paths()[k] for k in ("stdlib", "platstdlib", "purelib", "platlib")}
+)
 
 
 def loop_dir() -> Path:
@@ -71,19 +78,35 @@ def _file_hash(path: str) -> str:
     return _FILES[path]
 
 
+def _own_module(mod: types.ModuleType) -> bool:
+    """Return whether ``mod`` is project code (a source file outside the installed libraries)."""
+    f = getattr(mod, "__file__", None)
+    return bool(f) and not str(Path(f).resolve()).startswith(_LIBRARY_DIRS)
+
+
 def _fingerprint(modules: set[str]) -> str:
-    """Hash the files of ``modules`` and of the numba functions they import."""
+    """Hash the files of ``modules`` and of every project module they reach, transitively.
+
+    From each module: its numba functions' modules and the project modules it
+    imports, and so on (numba's ``cache=True`` would not see a callee's change in
+    another file, at any depth). Installed libraries (numba, numpy, ...) are
+    left out: their files do not change under a worker.
+    """
+    seen: set[str] = set()
+    todo = [sys.modules[n] for n in modules]
     files: set[str] = set()
-    for name in modules:
-        mod = sys.modules[name]
+    while todo:
+        mod = todo.pop()
+        if mod.__name__ in seen:
+            continue
+        seen.add(mod.__name__)
         files.add(inspect.getfile(mod))
-        for value in vars(mod).values():
+        for value in list(vars(mod).values()):
             if isinstance(value, CPUDispatcher):
-                files.add(inspect.getfile(value.py_func))
-            elif isinstance(value, types.ModuleType) and value.__name__.startswith(
-                ("mlnlite.", "domains.")
-            ):
-                files.add(inspect.getfile(value))
+                value = sys.modules.get(value.py_func.__module__)
+            is_new = isinstance(value, types.ModuleType) and value.__name__ not in seen
+            if is_new and _own_module(value):
+                todo.append(value)
     h = hashlib.sha256()
     for f in sorted(files):
         h.update(f.encode())
