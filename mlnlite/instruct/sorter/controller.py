@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from domains.sorter import COL, SorterEnv, relational_key
 from mlnlite.errors import MLNValueError, check_param
@@ -274,9 +275,17 @@ class Algorithm2(KernelController):
         states = [ds.states[i].copy() for i in range(n)]
         opts = [int(ds.options[i]) for i in range(n)]
         ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
-        self.mln_ = cached_fit(states, opts, ents, self.prior_stddev, self.structure)
-        if self._patterns:
-            self.mln_.compile(self._patterns)
+        # One BLAS thread: the fits are thousands of tiny L-BFGS problems, and with
+        # two OpenBLAS threads each iteration waits on the other thread (measured on
+        # 2 busy cores: 2.8 ms per iteration, 11 of the structure search's 35 s; the
+        # results are the same). The limit reaches only loaded libraries: load
+        # scipy's BLAS first.
+        import scipy.optimize  # noqa: F401
+
+        with threadpool_limits(1):
+            self.mln_ = cached_fit(states, opts, ents, self.prior_stddev, self.structure)
+            if self._patterns:
+                self.mln_.compile(self._patterns)
         self._fitted_on = n
         self._refresh_tables()
 

@@ -448,26 +448,22 @@ class SorterMLN:
         """
         from mlnlite.grounding import ground
         from mlnlite.inference import marginals
-        from mlnlite.io import Database, parse_mln
+        from mlnlite.io import parse_mln
 
         self._check_fitted()
         n = len(states)
         raw = {k: np.zeros((n, 6 if "ent" in q[1] else 1)) for k, q in self._query.items()}
         if n == 0:
             return np.zeros((0, 8)), np.zeros((0, 6))
-        # Inference reads evidence predicates closed-world, so the true atoms are the
-        # whole state (a third of the lines, and grounding time scales with them).
-        db = Database(source="<states>")
-        for k, s in enumerate(states):
-            for p, a, v in state_database_lines(np.asarray(s), f"S{k}"):
-                if v:
-                    db.set(p, a, 1.0)
         # One grounding and one inference for all five models: each model's query
         # predicate is renamed apart (_joint_text), every clause mentions one of
         # them, so the network splits into the same components as five groundings.
         joint = parse_mln(self._joint_text(), filename="<learned Sorter models>")
         names = {_JOINT_NAME[k]: k for k in self._models}
-        net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES)
+        db, domains = _state_evidence(states, joint)
+        net = ground(
+            joint, db, query=list(names), closed_world=_STATE_PREDICATES, domains=domains
+        )
         probs = marginals(net, sampler="exact").probabilities
         ent_index = {e: i for i, e in enumerate(ENTITIES)}
         state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
@@ -587,6 +583,53 @@ class SorterMLN:
         """Return one learned model as ``.mln`` text (what ``mlnlite infer`` reads)."""
         self._check_fitted()
         return self._models[kind].learned_text  # type: ignore[return-value]
+
+
+# The states' evidence and its constants per process: every fit of every run of an
+# experiment queries the same reachable states (its colour patterns'), and building
+# them (the atoms, then interning every constant of every atom) was most of a query.
+_EVIDENCE: dict[bytes, tuple[object, object]] = {}
+
+
+def _state_evidence(states: Sequence[np.ndarray], mln: object) -> tuple[object, object]:
+    """Return the database of ``states`` (true atoms) and a fresh copy of its domains.
+
+    The domains depend on the model only through its types (every Sorter model
+    declares the same evidence predicates, types ``st``, ``ent``, ``color`` and
+    no constants), which are part of the key, so a cached copy is the one
+    ``ground`` would build: the same constants in the same order.
+    """
+    from mlnlite.io import Database
+    from mlnlite.logic.model import Domains
+
+    arr = np.stack([np.asarray(s, dtype=np.int64) for s in states])
+    types = tuple((t, tuple(e or ())) for t, e in mln.types.items())  # type: ignore[attr-defined]
+    tconsts = tuple((t, tuple(c)) for t, c in mln.type_constants.items())  # type: ignore[attr-defined]
+    decls = tuple(
+        (p, tuple(mln.predicates[p].arg_types))  # type: ignore[attr-defined]
+        for p in _STATE_PREDICATES
+    )
+    key = arr.tobytes() + repr((arr.shape, types, tconsts, decls)).encode()
+    hit = _EVIDENCE.get(key)
+    if hit is None:
+        # Inference reads evidence predicates closed-world, so the true atoms are the
+        # whole state (a third of the lines, and grounding time scales with them).
+        db = Database(source="<states>")
+        for k, s in enumerate(arr):
+            for p, a, v in state_database_lines(s, f"S{k}"):
+                if v:
+                    db.set(p, a, 1.0)
+        if len(_EVIDENCE) >= 8:
+            _EVIDENCE.clear()
+        hit = (db, Domains.build(mln, [db]))  # type: ignore[arg-type]
+        _EVIDENCE[key] = hit
+    db, d = hit
+    copy = Domains(
+        constant_names=list(d.constant_names),  # type: ignore[attr-defined]
+        constant_ids=dict(d.constant_ids),  # type: ignore[attr-defined]
+        of_type={t: list(v) for t, v in d.of_type.items()},  # type: ignore[attr-defined]
+    )
+    return db, copy
 
 
 def _canonical(colors: tuple[int, ...]) -> tuple[int, ...]:

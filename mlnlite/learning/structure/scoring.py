@@ -186,7 +186,7 @@ class Scorer:
         finally:
             self.grounder.row_cap = np.inf
         plus, minus = self.parts(gs)
-        return gs, sp.csc_matrix((plus - minus).reshape(-1, 1))
+        return gs, _column(plus - minus)
 
     def add_hard(self, clause: Clause) -> None:
         """Make moves that break the hard ``clause`` impossible (term weight zero).
@@ -302,3 +302,16 @@ class Scorer:
             z[moves], cc, ptr, self.term_weight[terms],
             self.prior_precision, max_iter,
         )  # fmt: skip
+
+
+def _column(v: np.ndarray) -> sp.csc_matrix:
+    """Return the dense vector ``v`` as an ``n x 1`` CSC column: ``csc_matrix(v[:, None])``.
+
+    The same matrix (its non-zeros in row order, no explicit zeros), built from
+    its parts: going through scipy's dense-to-COO-to-CSC path cost more than
+    the grounding of a short clause (thousands of candidate columns per search).
+    """
+    v = np.asarray(v, dtype=np.float64)
+    rows = np.flatnonzero(v).astype(np.int32)
+    ptr = np.array([0, len(rows)], dtype=np.int32)
+    return sp.csc_matrix((v[rows], rows, ptr), shape=(len(v), 1))

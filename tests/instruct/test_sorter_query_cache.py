@@ -1,0 +1,48 @@
+"""The Sorter models' query with the states' evidence kept per process answers as without it."""
+
+import numpy as np
+
+from domains.sorter import SorterEnv, reachable_states
+from mlnlite.instruct.sorter import SorterIFLearner
+from mlnlite.instruct.sorter import mln_models as mm
+from mlnlite.instruct.sorter.gestures import gesture_for_option
+
+
+def _fitted() -> mm.SorterMLN:
+    run = SorterIFLearner(seed=3, models=(), structure="templates").fit(
+        SorterEnv(random_start=True), 2
+    )
+    ds = run.learner_.instructions_
+    states = [ds.states[i].copy() for i in range(len(ds))]
+    opts = [int(ds.options[i]) for i in range(len(ds))]
+    ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
+    return mm.SorterMLN(structure="templates").fit(states, opts, ents)
+
+
+def test_cached_evidence_gives_the_same_answers_bit_for_bit():
+    mln = _fitted()
+    states = reachable_states((0, 1, 2, 0, 1, 2))[:40] + reachable_states((0, 0, 1, 0, 1, 2))[:40]
+    mm._EVIDENCE.clear()
+    cold = mln.query(states)
+    assert len(mm._EVIDENCE) == 1
+    warm = mln.query(states)  # the database and domains from the cache
+    for a, b in zip(cold, warm, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # Independent of the cache: each state queried alone (its own database and domains).
+    for k in (0, 17, 39, 40, 79):
+        pi, att = mln.query([states[k]])
+        np.testing.assert_allclose(pi[0], cold[0][k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(att[0], cold[1][k], rtol=0, atol=1e-12)
+
+
+def test_a_second_model_on_the_cached_evidence_answers_as_on_fresh_evidence():
+    states = reachable_states((0, 1, 1, 0, 1, 2))[:30]
+    first = _fitted()
+    first.query(states)  # fills the cache
+    other = mm.SorterMLN(structure="templates", prior_stddev=3.0)
+    other.fit(states[:4], [0, 2, 5, 1], [0, 0, 3, 0])
+    warm = other.query(states)
+    mm._EVIDENCE.clear()
+    cold = other.query(states)
+    for a, b in zip(warm, cold, strict=True):
+        np.testing.assert_array_equal(a, b)
