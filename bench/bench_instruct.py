@@ -10,7 +10,7 @@ Run: ``.venv/bin/python bench/bench_instruct.py`` (about a minute on 2 cores).
   controller through ``env.step``), in one process, and of the compiled loop
   with the model checked by Q (``ModelCheckedByQ``).
 
-``python bench/bench_instruct.py loop [--compile-only]`` measures only the one
+``python bench/bench_instruct.py loop [--compile-only | --sorter-only]`` measures only the one
 loop (issue 23): the numba compile time of a worker (a fresh process with an
 empty numba cache, then a second one with the cache the first left: the first
 small fit of Algorithm 1 on the Transporter, of Algorithm 2 on
@@ -18,6 +18,7 @@ the Sorter and of IF on the Game), the per-decision time on the Transporter, and
 decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
 MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
 compiled loop alone (the decisions after the models are compiled).
+``--sorter-only`` prints only the Sorter's decisions per second.
 
 Each experiment starts from an empty directory under ``bench/out/`` and includes
 process start-up, compilation (the controlled loop compiles once per worker
@@ -183,6 +184,9 @@ def loop_main() -> None:
     import os
     import sys
 
+    if "--sorter-only" in sys.argv:  # experiment 2's and 1's decisions/s only
+        _print_sorter_rates()
+        return
     cold, warm = _compile_times()
     print(f"load average {os.getloadavg()[0]:.2f}")
     for label, (imp, tr, so, ga) in (("empty numba cache", cold), ("warm numba cache", warm)):
@@ -196,10 +200,17 @@ def loop_main() -> None:
     fast, _ = _per_decision()
     print(f"per decision, Transporter, Algorithm 1, compiled loop: {fast * 1e6:.2f} us")
     print(f"per step, Game IF, CPU: {_game_per_step() * 1e6:.2f} us")
+    _print_sorter_rates()
+
+
+def _print_sorter_rates() -> None:
+    import os
+
     for name, rate in _sorter_rates().items():
         print(
             f"Sorter {name}, one run of 1000 episodes: {rate:,.0f} decisions/s amortised "
-            f"(instructor table, MLN learning and compilation included)"
+            f"(instructor table, MLN learning and compilation included; load average "
+            f"{os.getloadavg()[0]:.1f})"
         )
 
 
