@@ -1,7 +1,7 @@
 """Re-measure every shipped experiment's headline figure and print it beside bench/RESULTS.md's.
 
     python bench/bench_headlines.py [--runs N] [--episodes-scale F] [--only NAME,...]
-        [--workers N] [--out DIR]
+        [--workers N] [--out DIR] [--headline-learners]
 
 For each figure below (an experiment, a learner, a statistic over a window of
 episodes, and the value RESULTS.md records for it) the script runs the
@@ -161,6 +161,27 @@ def measure(h: Headline, out: Path, n_runs: int) -> np.ndarray:
     return np.array(vals)
 
 
+def run_learners(exp, out: Path, labels: list[str], workers: int | None) -> None:
+    """Run the missing runs of the learners ``labels`` of ``exp`` only (same seeds, same files).
+
+    A run's seeds depend on its learner and run index only, so these files are
+    the ones the whole experiment would write; ``curves.npz`` is not written
+    (it needs every learner), the headline figures are read from the run files.
+    """
+    from mlnlite.instruct.experiments.runner import execute, prepare, reference_line, run_one
+
+    prepare(out, exp, reference_line)
+    order = [s.label for s in exp.learners]
+    tasks = [
+        (j, i)
+        for j in sorted({order.index(lab) for lab in labels})
+        for i in range(exp.n_runs)
+        if not run_path(out, j, i).exists()
+    ]
+    execute(exp, out, run_one, tasks, per_run=False, backend="local", workers=workers,
+            address=None, progress=False)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the experiments at the stated scale and print the comparison table."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -169,6 +190,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", default=None, help="comma-separated experiment names [all]")
     p.add_argument("--workers", type=int, default=None, help="local processes [all cores]")
     p.add_argument("--out", default=str(ROOT / "bench" / "out" / "headlines"))
+    p.add_argument(
+        "--headline-learners",
+        action="store_true",
+        help="run only the learners that have a headline figure (no curves file written)",
+    )
     args = p.parse_args(argv)
     names = list(dict.fromkeys(h.experiment for h in HEADLINES))
     if args.only:
@@ -184,7 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         exp = base.with_overrides(n_runs=args.runs, n_episodes=episodes)
         out = Path(args.out) / f"{name}-e{episodes}"
         t0 = time.perf_counter()
-        run_experiment(exp, out, workers=args.workers, progress=False)
+        if args.headline_learners:
+            run_learners(exp, out, [h.learner for h in HEADLINES if h.experiment == name],
+                         args.workers)  # fmt: skip
+        else:
+            run_experiment(exp, out, workers=args.workers, progress=False)
         wall = time.perf_counter() - t0
         print(f"{name}: {args.runs} runs x {episodes} episodes, {wall:.1f} s", file=sys.stderr)
         for h in (h for h in HEADLINES if h.experiment == name):
