@@ -86,6 +86,7 @@ TR = "Instruction framework on the Transporter"
 S6 = "Session 6: scale-free confidence and human-like instructors"
 GAME = "Game: Fig 3.5a with 50 runs / Fig 3.5b"
 SORTER = "Sorter: multiple interpretations"
+S6L = "Session 6: learned Sorter models by default"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
@@ -114,14 +115,17 @@ HEADLINES = (
     Headline("game-if-chase", "chase", "weight updates", ALL, 19.2, GAME),
     Headline("game-if-scarce", "chase", "weight updates", ALL, 20.7, GAME),
     Headline("game-if-scarce", "chase+confidence", "weight updates", ALL, 21.1, GAME),
-    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
+    # Learned structure is the Sorter's default since session 6: its figures are that
+    # section's (50 runs for experiment 1, 10 for experiment 2); templates as rows of their own.
+    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L}, exp. 1"),
+    Headline("sorter-if-exp1", "IF, templates", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "IF, calibrated", "steps", LAST_BLOCK, 13.12, f"{SORTER}, exp. 1"),
-    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER} (= exp. 1)"),
+    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L} (= exp. 1)"),
     Headline("sorter-main", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER} (= exp. 1)"),
-    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 14.17, f"{SORTER}, exp. 2"),
-    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.65, f"{SORTER}, exp. 2"),
-    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.08, f"{SORTER}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 16.14, f"{S6L}, exp. 2"),
+    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.59, f"{S6L}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.05, f"{S6L}, exp. 2"),
     Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
     Headline(
         "sorter-if-learnstruct",

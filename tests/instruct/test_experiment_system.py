@@ -210,3 +210,20 @@ def test_the_headline_harness_covers_every_experiment_and_its_interval():
     mean, half = h.interval(v)
     lo, hi = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
     assert mean == pytest.approx(v.mean()) and half == pytest.approx((hi - lo) / 2)
+
+
+def test_the_harness_runs_only_the_headline_learners_into_the_same_files(tmp_path):
+    h = _headlines_module()
+    exp = get_experiment("transporter-if").with_overrides(n_runs=2, n_episodes=30)
+    labels = [s.label for s in exp.learners]
+    part, full = tmp_path / "part", tmp_path / "full"
+    h.run_learners(exp, part, ["IF z=0.1", "SMDP-Q"], workers=1)
+    saved = sorted(p.name for p in (part / "runs").glob("*.npz"))
+    want = [labels.index("SMDP-Q"), labels.index("IF z=0.1")]
+    assert saved == [f"L{j}_R{i:03d}.npz" for j in sorted(want) for i in range(2)]
+    h.run_experiment(exp, full, workers=1, progress=False)
+    for name in saved:
+        with np.load(part / "runs" / name) as a, np.load(full / "runs" / name) as b:
+            assert set(a.files) == set(b.files)
+            for k in a.files:
+                np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name} {k}")
