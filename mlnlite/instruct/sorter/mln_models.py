@@ -461,9 +461,7 @@ class SorterMLN:
         joint = parse_mln(self._joint_text(), filename="<learned Sorter models>")
         names = {_JOINT_NAME[k]: k for k in self._models}
         db, domains = _state_evidence(states, joint)
-        net = ground(
-            joint, db, query=list(names), closed_world=_STATE_PREDICATES, domains=domains
-        )
+        net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES, domains=domains)
         probs = marginals(net, sampler="exact").probabilities
         ent_index = {e: i for i, e in enumerate(ENTITIES)}
         state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
