@@ -172,8 +172,12 @@ def run_learners(exp, out: Path, labels: list[str], workers: int | None) -> None
     the ones the whole experiment would write; ``curves.npz`` is not written
     (it needs every learner), the headline figures are read from the run files.
     """
+    from mlnlite.instruct.experiments.catalog import is_sorter_if
     from mlnlite.instruct.experiments.runner import execute, prepare, reference_line, run_one
 
+    if is_sorter_if(exp):  # the Sorter's runner goes run by run over all learners
+        run_experiment(exp, out, workers=workers, progress=False)
+        return
     prepare(out, exp, reference_line)
     order = [s.label for s in exp.learners]
     tasks = [
