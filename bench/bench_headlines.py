@@ -1,7 +1,7 @@
 """Re-measure every shipped experiment's headline figure and print it beside bench/RESULTS.md's.
 
     python bench/bench_headlines.py [--runs N] [--episodes-scale F] [--only NAME,...]
-        [--workers N] [--out DIR]
+        [--workers N] [--out DIR] [--headline-learners]
 
 For each figure below (an experiment, a learner, a statistic over a window of
 episodes, and the value RESULTS.md records for it) the script runs the
@@ -86,6 +86,7 @@ TR = "Instruction framework on the Transporter"
 S6 = "Session 6: scale-free confidence and human-like instructors"
 GAME = "Game: Fig 3.5a with 50 runs / Fig 3.5b"
 SORTER = "Sorter: multiple interpretations"
+S6L = "Session 6: learned Sorter models by default"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
@@ -114,17 +115,24 @@ HEADLINES = (
     Headline("game-if-chase", "chase", "weight updates", ALL, 19.2, GAME),
     Headline("game-if-scarce", "chase", "weight updates", ALL, 20.7, GAME),
     Headline("game-if-scarce", "chase+confidence", "weight updates", ALL, 21.1, GAME),
-    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
+    # Learned structure is the Sorter's default since session 6: its figures are that
+    # section's (50 runs for experiment 1, 10 for experiment 2); templates as rows of their own.
+    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L}, exp. 1"),
+    Headline("sorter-if-exp1", "IF, templates", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "IF, calibrated", "steps", LAST_BLOCK, 13.12, f"{SORTER}, exp. 1"),
-    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{SORTER} (= exp. 1)"),
+    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L} (= exp. 1)"),
     Headline("sorter-main", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER} (= exp. 1)"),
-    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 14.17, f"{SORTER}, exp. 2"),
-    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.65, f"{SORTER}, exp. 2"),
-    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.08, f"{SORTER}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 16.14, f"{S6L}, exp. 2"),
+    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.59, f"{S6L}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.05, f"{S6L}, exp. 2"),
     Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
     Headline(
-        "sorter-if-learnstruct", "IF, learned structure", "steps", LAST_BLOCK, 11.41,
+        "sorter-if-learnstruct",
+        "IF, learned structure",
+        "steps",
+        LAST_BLOCK,
+        11.41,
         "Structure learning, session 4",
     ),  # fmt: skip
     Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
@@ -157,16 +165,44 @@ def measure(h: Headline, out: Path, n_runs: int) -> np.ndarray:
     return np.array(vals)
 
 
+def run_learners(exp, out: Path, labels: list[str], workers: int | None) -> None:
+    """Run the missing runs of the learners ``labels`` of ``exp`` only (same seeds, same files).
+
+    A run's seeds depend on its learner and run index only, so these files are
+    the ones the whole experiment would write; ``curves.npz`` is not written
+    (it needs every learner), the headline figures are read from the run files.
+    """
+    from mlnlite.instruct.experiments.catalog import is_sorter_if
+    from mlnlite.instruct.experiments.runner import execute, prepare, reference_line, run_one
+
+    if is_sorter_if(exp):  # the Sorter's runner goes run by run over all learners
+        run_experiment(exp, out, workers=workers, progress=False)
+        return
+    prepare(out, exp, reference_line)
+    order = [s.label for s in exp.learners]
+    tasks = [
+        (j, i)
+        for j in sorted({order.index(lab) for lab in labels})
+        for i in range(exp.n_runs)
+        if not run_path(out, j, i).exists()
+    ]
+    execute(exp, out, run_one, tasks, per_run=False, backend="local", workers=workers,
+            address=None, progress=False)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the experiments at the stated scale and print the comparison table."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", type=int, default=50, help="runs per experiment [50, as recorded]")
-    p.add_argument(
-        "--episodes-scale", type=float, default=1.0, help="fraction of the episodes [1]"
-    )
+    p.add_argument("--episodes-scale", type=float, default=1.0, help="fraction of the episodes [1]")
     p.add_argument("--only", default=None, help="comma-separated experiment names [all]")
     p.add_argument("--workers", type=int, default=None, help="local processes [all cores]")
     p.add_argument("--out", default=str(ROOT / "bench" / "out" / "headlines"))
+    p.add_argument(
+        "--headline-learners",
+        action="store_true",
+        help="run only the learners that have a headline figure (no curves file written)",
+    )
     args = p.parse_args(argv)
     names = list(dict.fromkeys(h.experiment for h in HEADLINES))
     if args.only:
@@ -182,7 +218,11 @@ def main(argv: list[str] | None = None) -> int:
         exp = base.with_overrides(n_runs=args.runs, n_episodes=episodes)
         out = Path(args.out) / f"{name}-e{episodes}"
         t0 = time.perf_counter()
-        run_experiment(exp, out, workers=args.workers, progress=False)
+        if args.headline_learners:
+            run_learners(exp, out, [h.learner for h in HEADLINES if h.experiment == name],
+                         args.workers)  # fmt: skip
+        else:
+            run_experiment(exp, out, workers=args.workers, progress=False)
         wall = time.perf_counter() - t0
         print(f"{name}: {args.runs} runs x {episodes} episodes, {wall:.1f} s", file=sys.stderr)
         for h in (h for h in HEADLINES if h.experiment == name):
