@@ -79,6 +79,22 @@ def test_learned_goto_basket_model_holds_the_colour_match_condition(learned):
     ), [(c.clause, c.weight) for c in soft]
 
 
+def test_learned_goto_object_model_says_at_an_object_go_nowhere(learned):
+    # The state condition "the robot is at an object" shares no variable with Goto(a1);
+    # the search finds it through unlinked pairs (session 7). Oracle: the exact solver's
+    # instructions: at every pick-up state the pi-policy is sure of Pickup (without the
+    # clause it was 0.6-0.75 there, and the Q-learner chose instead).
+    soft = [c for c in learned.learned_clauses() if c.model == "Goto(object)" and not c.hard]
+    assert any(
+        _literals(c.clause) == {"Goto(a1)", "!Botat(a2)", "!isObject(a2)"} and c.weight < 0
+        for c in soft
+    ), [(c.clause, c.weight) for c in soft]
+    states, options, _ = optimal_instructions(6)
+    pi, _ = learned.query(states)
+    picks = pi[np.asarray(options) == 0, 0]
+    assert len(picks) and picks.min() > 0.95, np.round(picks, 3)
+
+
 def test_a_zero_arity_model_learns_a_rule_about_an_entity():
     # Pickup has no variables; the search must still reach "at an object: pick it up".
     found = learn_templates("Pickup", *optimal_instructions(6))

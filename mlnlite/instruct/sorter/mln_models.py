@@ -155,6 +155,12 @@ _JOINT_NAME = {
     "Attend": "attendModel",
 }
 STRUCTURES = ("templates", "learned")
+# The structure search's settings for every model (StructureLearner's defaults otherwise).
+# ``unlinked_pairs``: a state is one database, so a condition on the state need not share
+# a variable with the action atom: ``!Goto(a1) v !Botat(a2) v !isObject(a2)`` (at an
+# object: go nowhere) is linked to the state through Botat's one true atom, and without
+# it the Goto(object) model cannot say that the pick-up states want no Goto (session 7).
+SEARCH_DEFAULTS = {"seed": 0, "unlinked_pairs": True}
 
 _ATOM_RE = re.compile(r"\b([A-Za-z]\w*)\(")
 _ZERO_RE = re.compile(r"\b(" + "|".join(_ZERO_ARY) + r")\b(?!\()")
@@ -286,7 +292,7 @@ def learn_templates(
         for p, a, v in atoms:
             db.set(p, a, 1.0 if v else 0.0)
         dbs.append(db)
-    opts = {"seed": 0, **structure_options}
+    opts = {**SEARCH_DEFAULTS, **structure_options}
     learner = StructureLearner(query_predicates=[_QUERY[kind][0]], multiple_databases=True, **opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)

@@ -149,6 +149,13 @@ class StructureLearner:
         Fraction of each predicate's atoms in the pseudo-likelihood.
     lookahead : bool, default True
         Also add linked pairs of literals in one step (see the module docstring).
+    unlinked_pairs : bool, default False
+        With ``lookahead``, a linked pair may also start with a negative evidence
+        literal that shares no variable with the clause (the pair's second literal
+        links back to its new variables): a condition on the world, such as the
+        Sorter's ``!Goto(a1) v !Botat(a2) v !isObject(a2)``, which the
+        connected-clause rule never builds
+        (:func:`~mlnlite.learning.structure.operators.add_linked_pair`).
     max_candidate_rows : int, default 4000000
         A candidate whose grounding needs a binding table of more rows (checked
         before the table is built) is not scored, and counted in ``n_too_large_``.
@@ -228,6 +235,7 @@ class StructureLearner:
         max_expansion_rows: int = 2_000_000,
         fract_atoms: float = 1.0,
         lookahead: bool = True,
+        unlinked_pairs: bool = False,
         max_candidate_rows: int = 4_000_000,
         max_rounds: int | None = None,
         time_limit: float | None = None,
@@ -257,6 +265,7 @@ class StructureLearner:
         self.max_expansion_rows = max_expansion_rows
         self.fract_atoms = fract_atoms
         self.lookahead = lookahead
+        self.unlinked_pairs = unlinked_pairs
         self.max_candidate_rows = max_candidate_rows
         self.max_rounds = max_rounds
         self.time_limit = time_limit
@@ -392,6 +401,7 @@ class StructureLearner:
             tight_conv_thresh=float(self.tight_conv_thresh),
             max_rounds=self.max_rounds,
             lookahead=bool(self.lookahead),
+            unlinked_pairs=bool(self.unlinked_pairs),
             blocks=blocks,
         )
         deadline = np.inf if self.time_limit is None else t0 + float(self.time_limit)

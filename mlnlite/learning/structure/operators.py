@@ -13,6 +13,10 @@ clause when the clause has any (a zero-arity literal, which has none, may always
 be added, and a clause of zero-arity literals only, such as ``Pickup``, takes any
 literal); removing a literal must leave a clause whose literals stay linked by
 shared variables (:func:`~mlnlite.learning.structure.clauses.is_connected`).
+One exception, off by default: with ``unlinked=True`` a linked pair may start
+with a negative evidence literal that shares no variable with the clause (its
+second literal links back to the pair's own new variables), a condition on the
+world rather than on the clause's bindings (see :func:`add_linked_pair`).
 
 ``blocks`` names the non-evidence predicates with a ``!`` block and their block
 argument positions. A literal of such a predicate is not added when another
@@ -109,6 +113,7 @@ def add_linked_pair(
     max_vars: int,
     max_literals: int,
     blocks: Blocks | None = None,
+    unlinked: bool = False,
 ) -> Iterator[Clause]:
     """Yield ``clause`` plus two literals: one with new variables, one that links them back.
 
@@ -125,13 +130,27 @@ def add_linked_pair(
     its new variables bound by the true atoms of ``R`` only, so the pair is
     cheap to count), and adding both literals at once is a one-step lookahead of
     the add operator.
+
+    With ``unlinked=True`` the first literal may also share no variable with the
+    clause (all its arguments new): the pair is then a condition on the world,
+    linked to it through the evidence atoms of the first literal rather than to
+    the clause's variables. ``!Goto(a1) v !Botat(a2) v !isObject(a2)`` ("at an
+    object: go nowhere") is such a clause; the connected-clause rule of Kok and
+    Domingos never builds it. Its groundings are the clause's bindings crossed
+    with the true atoms of the first literal (cheap when they are few, as a
+    robot's position is).
     """
     if len(clause) + 2 > max_literals:
         return
     first = set(first_predicates)
     before = {v for lit in clause for v in lit.variables()}
-    for c1 in add_literal(clause, mln, [p for p in predicates if p in first], max_vars,
-                          max_literals, blocks):  # fmt: skip
+    firsts = add_literal(clause, mln, [p for p in predicates if p in first], max_vars,
+                         max_literals, blocks)  # fmt: skip
+    if unlinked and before:
+        firsts = itertools.chain(
+            firsts, _add_unlinked(clause, mln, [p for p in predicates if p in first], max_vars)
+        )
+    for c1 in firsts:
         new = set(c1[-1].variables()) - before
         if not new or c1[-1].positive:
             continue
@@ -140,6 +159,22 @@ def add_linked_pair(
             vs = set(c2[-1].variables())
             if vs & new and len(vs | before | new) == n1:
                 yield c2
+
+
+def _add_unlinked(
+    clause: Clause, mln: MLN, predicates: Sequence[str], max_vars: int
+) -> Iterator[Clause]:
+    """Yield ``clause`` plus one negative literal with new variables only (one per argument)."""
+    n_now = len(variable_types(clause, mln) or {})
+    fresh0 = _next_var(clause)
+    used = set(clause)
+    for pred in predicates:
+        arity = len(mln.predicates[pred].arg_types)
+        if arity == 0 or n_now + arity > max_vars:
+            continue
+        lit = Lit(pred, False, tuple(range(fresh0, fresh0 + arity)))
+        if lit not in used and lit.negated() not in used:
+            yield clause + (lit,)
 
 
 def remove_literal(clause: Clause) -> Iterator[Clause]:
@@ -169,18 +204,20 @@ def refinements(
     removals: bool = True,
     pair_predicates: Sequence[str] = (),
     blocks: Blocks | None = None,
+    unlinked_pairs: bool = False,
 ) -> Iterator[tuple[str, Clause]]:
     """Yield ``(operator, candidate)`` for every operator applied to ``clause``.
 
     With ``pair_predicates`` (the evidence predicates) the linked pairs of
-    :func:`add_linked_pair` are yielded too, as operator ``"add2"``. ``blocks``:
-    see the module docstring.
+    :func:`add_linked_pair` are yielded too, as operator ``"add2"``; with
+    ``unlinked_pairs`` also those whose first literal shares no variable with
+    the clause. ``blocks``: see the module docstring.
     """
     for c in add_literal(clause, mln, predicates, max_vars, max_literals, blocks):
         yield "add", c
     if pair_predicates:
         for c in add_linked_pair(clause, mln, predicates, pair_predicates, max_vars,
-                                 max_literals, blocks):  # fmt: skip
+                                 max_literals, blocks, unlinked_pairs):  # fmt: skip
             yield "add2", c
     if removals:
         for c in remove_literal(clause):

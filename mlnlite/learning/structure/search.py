@@ -70,6 +70,7 @@ class SearchSettings:
     flips: bool = True
     removals: bool = True
     lookahead: bool = True
+    unlinked_pairs: bool = False  # see operators.add_linked_pair
     blocks: dict[str, tuple[int, ...]] = field(default_factory=dict)  # see operators.py
 
 
@@ -219,6 +220,7 @@ def beam_search(
                         removals=s.removals,
                         pair_predicates=pair_predicates,
                         blocks=s.blocks,
+                        unlinked_pairs=s.unlinked_pairs,
                     ):
                         if not any(lit.pred in query_set for lit in child):
                             continue  # no move changes its count: weight 0

@@ -213,3 +213,31 @@ def test_row_cap_refuses_a_candidate_before_building_its_table():
     assert scorer.grounder.row_cap == np.inf  # the cap holds only while scoring a candidate
     exact = Scorer(world, mln).column(clause).toarray()
     np.testing.assert_array_equal(scorer.grounded_column(clause)[1].toarray(), exact)
+
+
+@st.composite
+def unlinked_cases(draw):
+    """Clauses with a condition that shares no variable with the rest (unlinked_pairs)."""
+    from mlnlite.learning.structure.operators import add_linked_pair
+
+    mln, dbs, query, _ = draw(cases())
+    clause: tuple = ()
+    for _ in range(draw(st.integers(1, 2))):
+        clause = draw(st.sampled_from(list(add_literal(clause, mln, PREDS, 4, 4))))
+    evidence = [p for p in PREDS if p not in query] or PREDS[:1]
+    pairs = [c for c in add_linked_pair(clause, mln, PREDS, evidence, 5, 4, unlinked=True)
+             if not set(c[-2].variables()) & {v for lit in clause for v in lit.variables()}]
+    if not pairs:
+        return mln, dbs, query, clause
+    return mln, dbs, query, draw(st.sampled_from(pairs))
+
+
+@settings(max_examples=60, deadline=None)
+@given(unlinked_cases())
+def test_columns_of_unlinked_conditions_equal_the_grounders_move_deltas(case):
+    mln, dbs, query, clause = case
+    ours = our_column(mln, dbs, query, clause)
+    theirs = oracle_column(DECL, dbs, query, clause)
+    for mine, ref in zip(ours, theirs, strict=True):
+        for name, v in mine.items():
+            assert v == ref.get(name, 0.0), (clause_text(clause), name, v, ref.get(name))

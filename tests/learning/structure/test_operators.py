@@ -141,3 +141,48 @@ def test_linked_pairs_are_a_negative_path_step_and_a_closing_literal(seed, max_v
         if len(clause) + 2 > max_lits:
             assert not pairs
         clause = rng.choice(out)[1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.integers(2, 5), st.integers(3, 5))
+def test_unlinked_pairs_add_world_conditions_and_nothing_else(seed, max_vars, max_lits):
+    # unlinked_pairs=True yields the default pairs plus those whose first literal is a
+    # negative evidence literal of new variables only, closed by a literal over them.
+    rng = random.Random(seed)
+    clause = (Lit("Q", rng.random() < 0.5, (0, 1)),)
+    evidence = ["R", "S", "P"]
+    for _ in range(3):
+        kw = dict(max_vars=max_vars, max_literals=max_lits, pair_predicates=evidence)
+        default = {c for op, c in refinements(clause, MLN, PREDS, **kw) if op == "add2"}
+        out = list(refinements(clause, MLN, PREDS, unlinked_pairs=True, **kw))
+        pairs = {c for op, c in out if op == "add2"}
+        assert default <= pairs
+        before = {v for lit in clause for v in lit.variables()}
+        for child in pairs - default:
+            first, second = child[-2], child[-1]
+            assert child[:-2] == clause
+            assert first.pred in evidence and not first.positive
+            assert not set(first.variables()) & before  # shares nothing with the clause
+            assert len(set(first.args)) == len(first.args)  # one new variable per argument
+            new = set(first.variables())
+            assert set(second.variables()) & new and set(second.variables()) <= before | new
+            assert variable_types(child, MLN) is not None and len(child) <= max_lits
+            assert n_vars(child) <= max_vars and not is_tautology(child)
+            assert is_connected(child[-2:])  # the pair itself is linked
+        assert {c for op, c in out if op != "add2"} == {
+            c for op, c in refinements(clause, MLN, PREDS, **kw) if op != "add2"
+        }
+        clause = rng.choice(sorted(pairs | default, key=str) or [clause])
+        if len(clause) + 2 > max_lits:
+            break
+
+
+def test_unlinked_pair_reaches_the_sorter_at_an_object_rule():
+    mln = parse_mln("Goto(e)\nBotat(e)\nisObject(e)\n")
+    preds = ["Goto", "Botat", "isObject"]
+    kw = dict(max_vars=3, max_literals=3, pair_predicates=["Botat", "isObject"])
+    start = (Lit("Goto", True, (0,)),)
+    on = {c for op, c in refinements(start, mln, preds, unlinked_pairs=True, **kw) if op == "add2"}
+    off = {c for op, c in refinements(start, mln, preds, **kw) if op == "add2"}
+    rule = (Lit("Goto", True, (0,)), Lit("Botat", False, (1,)), Lit("isObject", False, (1,)))
+    assert rule in on and rule not in off
