@@ -76,6 +76,13 @@ class IFLearnerSpec:
     ask_threshold: float | None = None
     ask_budget: int = 0
     structure: str = "learned"
+    # Beyond the thesis (sorter-human): a peer on the core loop instead of IF
+    # ("policy-shaping", "tamer-rl"; mlnlite.instruct.sorter.peers) and its keyword
+    # arguments, and a human-like wrapper of the scheduled instructor (the keyword
+    # arguments of human_instructors.human_like), as (name, value) pairs.
+    peer: str = ""
+    peer_kwargs: tuple[tuple[str, Any], ...] = ()
+    human: tuple[tuple[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -163,6 +170,9 @@ class IFExperiment:
             # resume; learned structure, the default since session 6, is written.
             if s["structure"] == "templates":
                 del s["structure"]
+            for k in ("peer", "peer_kwargs", "human"):  # written only when set (fingerprints)
+                if not s[k]:
+                    del s[k]
         return d
 
     @classmethod
@@ -174,6 +184,8 @@ class IFExperiment:
             s = dict(s)
             s["models"] = tuple(s["models"])
             s.setdefault("structure", "templates")  # see to_dict
+            for k in ("peer_kwargs", "human"):
+                s[k] = tuple(tuple(kv) for kv in s.get(k, ()))
             learners.append(IFLearnerSpec(**s))
         kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("env_kwargs").items()}
         return cls(learners=tuple(learners), env_kwargs=kw, **d)
@@ -223,6 +235,31 @@ _IF = IFLearnerSpec("IF (Pi+Phi+Q)")
 _SMDPQ = IFLearnerSpec("SMDP-Q", models=())
 # The comparison row: the hand-written clause templates, weights learned.
 _IF_TEMPLATES = IFLearnerSpec("IF, templates", structure="templates")
+
+
+
+def _human_trio(tag: str, wrap: dict[str, Any], consistency: float) -> tuple[IFLearnerSpec, ...]:
+    """Return IF, Policy Shaping and TAMER+RL with one human-like instructor (sorter-human).
+
+    The instructor kinds and the consistency Policy Shaping is told are the
+    Transporter's (``definitions.HUMAN_KINDS``): the true C where there is one.
+    """
+    human = tuple(wrap.items()) if wrap.get("kind") != "none" else ()
+    if wrap.get("kind") == "inconsistent":
+        human += (("n_options", 8),)  # the Sorter's eight options (ScheduledPointing has none)
+    return (
+        IFLearnerSpec(f"IF {tag}", human=human),
+        IFLearnerSpec(f"PolicyShaping {tag}", models=(), peer="policy-shaping",
+                      peer_kwargs=(("consistency", consistency),), human=human),  # fmt: skip
+        IFLearnerSpec(f"TAMER+RL {tag}", models=(), peer="tamer-rl", human=human),
+    )
+
+
+def _human_learners() -> tuple[IFLearnerSpec, ...]:
+    from mlnlite.instruct.experiments.definitions import HUMAN_KINDS
+
+    return (_SMDPQ, *(s for kind in HUMAN_KINDS for s in _human_trio(*kind)))
+
 
 EXPERIMENTS: dict[str, IFExperiment] = {
     e.name: e
@@ -300,6 +337,17 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             title="Sorter experiment 1: asking for an instruction when every model is unsure",
             description="Beyond the thesis: instructions asked for instead of 6 given episodes.",
         ),
+        IFExperiment(
+            name="sorter-human",
+            setting="exp1",
+            learners=_human_learners(),
+            # 10 runs (not 50): every silent or inconsistent run's instructions differ,
+            # so IF learns its MLNs' structure once per run and instructor.
+            n_runs=10,
+            title="Sorter experiment 1, instructors that behave like people: IF vs peers",
+            description="Beyond the thesis: silent, inconsistent (C 0.9/0.8), late "
+            "instructors; IF vs Policy Shaping, TAMER+RL.",
+        ),
     )
 }
 
@@ -327,6 +375,10 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
     clauses_done = False
     for j, spec in enumerate(exp.learners):
         env = exp.make_env()
+        wrap = _human_wrapper(spec, exp, run)
+        if spec.peer:
+            _run_peer(out, j, spec, exp, env, INSTRUCTORS[spec.instructor](env), wrap, run)
+            continue
         learner = SorterIFLearner(
             models=spec.models,
             confidence=spec.confidence,
@@ -344,6 +396,7 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             noise=spec.noise,
             starts=starts,
             env_seed=env_seed,
+            wrap_instructor=wrap,
         )
         h = learner.history_
         for m in METRICS:
@@ -366,6 +419,45 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             out[f"L{j}/clauses/hard"] = np.array([c.hard for c in cl])
             clauses_done = True
     return out
+
+
+def _human_wrapper(spec: IFLearnerSpec, exp: IFExperiment, run: int) -> Any:
+    """Return the spec's human-like wrapper of the scheduled instructor (None: none).
+
+    Its own generator is seeded from the run, the same for every learner of a run.
+    """
+    if not spec.human:
+        return None
+    from mlnlite.instruct.human_instructors import human_like
+
+    kw = dict(spec.human)
+    kind = kw.pop("kind")
+    seed = np.random.SeedSequence([exp.seed, run, 2])
+    return lambda scheduled: human_like(scheduled, kind, seed=seed, **kw)
+
+
+def _run_peer(out: dict[str, Any], j: int, spec: IFLearnerSpec, exp: IFExperiment, env: Any,
+              instructor: Any, wrap: Any, run: int) -> None:  # fmt: skip
+    """Run a Sorter peer (Policy Shaping, TAMER+RL) into ``out`` as learner ``j``."""
+    from mlnlite.instruct.control import SOURCES as CORE_SOURCES
+    from mlnlite.instruct.sorter.peers import fit_peer, make_peer
+
+    env_seed, seed = exp.seeds(run)
+    core = fit_peer(env, exp.n_episodes, make_peer(spec.peer, **dict(spec.peer_kwargs)),
+                    instructor=instructor, n_train=spec.n_train, wrap_instructor=wrap,
+                    starts=exp.starts(), env_seed=env_seed, seed=seed)  # fmt: skip
+    h = core.history_
+    for m in METRICS:
+        out[f"L{j}/{m}"] = h[m].astype(np.float32)
+    # The Sorter's five source columns; the peer's feedback model goes in the second.
+    col = {"instruction": 0, "model": 1, "q": 3, "explore": 4}
+    src = np.zeros((len(h["steps"]), 5), dtype=np.int32)
+    for name in CORE_SOURCES:
+        src[:, col[name]] = h[f"src_{name}"]
+    out[f"L{j}/sources"] = src
+    out[f"L{j}/n_instructions"] = np.int64(len(core.instructions_))
+    out[f"L{j}/n_asked"] = np.int64(0)
+    out[f"L{j}/n_states"] = np.int64(core._meta[0])
 
 
 def optimum(exp: IFExperiment) -> float:
@@ -561,16 +653,47 @@ def block_table(out: str | Path) -> str:
     lines.append("")
     lines.append("who chose the options after the instructed episodes (all runs):")
     names = ("instruction", "pi-MLN", "Phi-MLN", "Q-learner", "exploration")
+    peer_names = ("instruction", "feedback model", "-", "Q-learner", "exploration")
     for spec in exp.learners:
         m = curves[f"{spec.label}/sources/mean"]
         tot = m[spec.n_train :].mean(0) if m.shape[0] > spec.n_train else m.mean(0)
-        parts = [f"{n} {100 * v:5.1f}%" for n, v in zip(names, tot, strict=True) if v > 0]
+        who = peer_names if spec.peer else names
+        parts = [f"{n} {100 * v:5.1f}%" for n, v in zip(who, tot, strict=True) if v > 0]
         asked = curves[f"{spec.label}/n_instructions"].mean()
         lines.append(
             f"  {spec.label:{width}s} " + ", ".join(parts) + f"  [{asked:.0f} instructions per run]"
         )
+    if any(spec.peer for spec in exp.learners):
+        lines.extend(human_table(out))
     lines.extend(_against_the_thesis(exp))
     return "\n".join(lines)
+
+
+def human_table(out: str | Path) -> list[str]:
+    """Return IF against the peers per instructor: last block, AUC, instructions, budget.
+
+    AUC is the mean steps per episode over the whole run (the area under the
+    steps curve divided by the episodes: lower is better). The feedback budget
+    is the instructions per run divided by the steps saved over SMDP-Q in the
+    run (its AUC times the episodes minus the learner's): instructions per step saved.
+    """
+    out = Path(out)
+    exp, _cfg = _load(out)
+    curves = load_curves(out)
+    n = exp.n_episodes
+    last = slice(max(0, n - exp.block), n)
+    base = curves["SMDP-Q/steps/mean"].mean() if "SMDP-Q/steps/mean" in curves else None
+    lines = ["", "IF against the peers, per instructor (steps; AUC = mean steps per episode):",
+             f"  {'learner':28s} {'last block':>10s} {'AUC':>8s} {'instructions':>12s}"
+             f" {'instr. per step saved':>22s}"]  # fmt: skip
+    for spec in exp.learners:
+        m = curves[f"{spec.label}/steps/mean"]
+        auc = float(m.mean())
+        k = float(curves[f"{spec.label}/n_instructions"].mean())
+        saved = (base - auc) * n if base is not None else float("nan")
+        budget = f"{k / saved:22.4f}" if saved > 0 and k > 0 else f"{'-':>22s}"
+        lines.append(f"  {spec.label:28s} {m[last].mean():10.2f} {auc:8.2f} {k:12.1f} {budget}")
+    return lines
 
 
 def _against_the_thesis(exp: IFExperiment) -> list[str]:

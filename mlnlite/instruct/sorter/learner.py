@@ -194,6 +194,7 @@ class SorterIFLearner:
         starts: np.ndarray | None = None,
         env_seed: int | None = None,
         progress: Any = None,
+        wrap_instructor: Any = None,
     ) -> SorterIFLearner:
         """Learn for ``n_episodes`` episodes of a Sorter env; return ``self``.
 
@@ -214,6 +215,9 @@ class SorterIFLearner:
             Seed of the env's ``reset``; derived from ``seed`` when None.
         progress : callable, optional
             Called with the number of episodes just finished.
+        wrap_instructor : callable, optional
+            Applied to the scheduled instructor before the loop, e.g. a human-like
+            wrapper of :mod:`mlnlite.instruct.human_instructors` (``sorter-human``).
         """
         self._validate()
         base = env.unwrapped
@@ -247,6 +251,8 @@ class SorterIFLearner:
         # it once its schedule (the training period, the asked budget) is over.
         scheduled = ScheduledPointing(inner, patterns, cutoff=self.n_train, ask_budget=budget,
                                       noise=p)  # fmt: skip
+        if wrap_instructor is not None:
+            scheduled = wrap_instructor(scheduled)
         ctl = self._controller(patterns)
         core = SMDPQLearner(
             alpha=self.alpha, epsilon=self.epsilon, q_init=self.q_init,
