@@ -377,9 +377,12 @@ def cached_fit(states, opts, ents, prior_stddev, structure="learned") -> SorterM
     deterministic instructor), so their models are identical: fitting and
     compiling them once per worker is the "cache by distinct ground state".
     """
+    from mlnlite.instruct.sorter.mln_models import SEARCH_DEFAULTS
+
     key = (
         prior_stddev,
         structure,
+        tuple(sorted(SEARCH_DEFAULTS.items())),
         np.asarray(states, dtype=np.int64)[:, :COL].tobytes(),
         tuple(_canonical_colors(tuple(int(c) for c in s[COL:])) for s in states),
         tuple(opts),
