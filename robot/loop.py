@@ -418,8 +418,6 @@ def _apply_learned_structure_rule(controller: Any) -> None:
     controller.models_used_ = []
 
     def fit_models(learner: Any) -> None:
-        from mlnlite.instruct.sorter import mln_models
-
         ds = learner.instructions_
         wanted = controller.structure
         undecided = learned_drop_warning(ds.states[: len(ds)]) is not None
@@ -428,13 +426,10 @@ def _apply_learned_structure_rule(controller: Any) -> None:
         # (seed 0 learns "at a basket, go to no object of its colour", wrong when two
         # objects share one; bench/RESULTS.md session 7): the robot keeps session 6's
         # connected-clause search.
-        search = dict(mln_models.SEARCH_DEFAULTS)
-        mln_models.SEARCH_DEFAULTS["unlinked_pairs"] = False
+        controller.structure_options = {"unlinked_pairs": False}
         try:
             fit(learner)
         finally:
-            mln_models.SEARCH_DEFAULTS.clear()
-            mln_models.SEARCH_DEFAULTS.update(search)
             controller.models_used_.append(controller.structure)
             controller.structure = wanted
 

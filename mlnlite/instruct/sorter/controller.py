@@ -172,6 +172,9 @@ class Algorithm2(KernelController):
         self.ask_budget = ask_budget
         self.refit_every = refit_every
         self.patterns = patterns
+        # Extra options of the structure search over the instructions, beside
+        # mln_models.SEARCH_DEFAULTS (the robot turns the unlinked pairs off).
+        self.structure_options: dict[str, Any] = {}
         self.validate()
 
     def validate(self, owner: str = "Algorithm2") -> None:
@@ -283,7 +286,9 @@ class Algorithm2(KernelController):
         import scipy.optimize  # noqa: F401
 
         with threadpool_limits(1):
-            self.mln_ = cached_fit(states, opts, ents, self.prior_stddev, self.structure)
+            self.mln_ = cached_fit(
+                states, opts, ents, self.prior_stddev, self.structure, self.structure_options
+            )
             if self._patterns:
                 self.mln_.compile(self._patterns)
         self._fitted_on = n

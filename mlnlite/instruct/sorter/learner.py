@@ -376,7 +376,9 @@ class SorterIFLearner:
 _FIT_CACHE: dict[tuple[Any, ...], SorterMLN] = {}
 
 
-def cached_fit(states, opts, ents, prior_stddev, structure="learned") -> SorterMLN:
+def cached_fit(
+    states, opts, ents, prior_stddev, structure="learned", structure_options=None
+) -> SorterMLN:
     """Fit (or reuse, within a process) the MLNs for one set of instructions.
 
     Experiment 1's runs all see the same six instructed episodes (one start, a
@@ -385,10 +387,11 @@ def cached_fit(states, opts, ents, prior_stddev, structure="learned") -> SorterM
     """
     from mlnlite.instruct.sorter.mln_models import SEARCH_DEFAULTS
 
+    structure_options = dict(structure_options or {})
     key = (
         prior_stddev,
         structure,
-        tuple(sorted(SEARCH_DEFAULTS.items())),
+        tuple(sorted({**SEARCH_DEFAULTS, **structure_options}.items())),
         np.asarray(states, dtype=np.int64)[:, :COL].tobytes(),
         tuple(_canonical_colors(tuple(int(c) for c in s[COL:])) for s in states),
         tuple(opts),
@@ -398,6 +401,8 @@ def cached_fit(states, opts, ents, prior_stddev, structure="learned") -> SorterM
     if mln is None:
         if len(_FIT_CACHE) > 64:
             _FIT_CACHE.clear()
-        mln = SorterMLN(prior_stddev=prior_stddev, structure=structure).fit(states, opts, ents)
+        mln = SorterMLN(
+            prior_stddev=prior_stddev, structure=structure, structure_options=structure_options
+        ).fit(states, opts, ents)
         _FIT_CACHE[key] = mln
     return mln
