@@ -99,7 +99,7 @@ def smokers_network(tmp: Path, n: int, seed: int) -> object:
 
 
 def correctness(cases: list[str], seconds: float, tmp: Path,
-                part_seconds: float | None = None) -> None:
+                part_seconds: float | None = None, map_only: bool = False) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
     from mlnlite.distributed.map import partitioned_map
     from mlnlite.distributed.workers import warm_workers
@@ -109,13 +109,19 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
 
     part_seconds = part_seconds or seconds
     print("== correctness: partitioned (local Ray, 2 workers) vs single process")
-    print(f"   MAP: {seconds:g} s limit each; marginals: two single-process MC-SAT runs "
-          f"(4 chains, up to 20,000 samples, {seconds:g} s each: the reference and its "
-          f"noise floor) against partitioned MC-SAT (4 chains, {part_seconds:g} s)")
-    print("| case | atoms / clauses | parts (cut clauses) | MAP single (MaxWalkSAT) | "
-          "MAP partitioned (re-scored) | rel. diff | MAD part. MC-SAT vs single MC-SAT | "
-          "MAD single vs single (noise floor) | load |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    if map_only:
+        print("| case | atoms / clauses | parts (cut clauses: first / second partition) | "
+              "MAP single (MaxWalkSAT) | one partition, stop at no gain (old rule) | "
+              "alternating partitions (re-scored) | rel. diff | load |")
+        print("|---|---|---|---|---|---|---|---|")
+    else:
+        print(f"   MAP: {seconds:g} s limit each; marginals: two single-process MC-SAT runs "
+              f"(4 chains, up to 20,000 samples, {seconds:g} s each: the reference and its "
+              f"noise floor) against partitioned MC-SAT (4 chains, {part_seconds:g} s)")
+        print("| case | atoms / clauses | parts (cut clauses) | MAP single (MaxWalkSAT) | "
+              "MAP partitioned (re-scored) | rel. diff | MAD part. MC-SAT vs single MC-SAT | "
+              "MAD single vs single (noise floor) | load |")
+        print("|---|---|---|---|---|---|---|---|---|")
     for name in cases:
         if name != "smokers" and not SHARED.exists():
             print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
@@ -134,6 +140,20 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
         rel = (part.cost - single.cost) / max(abs(single.cost), 1e-9)
         hv = f", {part.stats['hard_violations']} hard broken" if part.stats[
             "hard_violations"] else ""
+        # The rule before Session 7's fix: one partition, stop after a round without gain.
+        one = partitioned_map(net, backend="ray", workers=2, seed=1, budget=Budget(seconds),
+                              max_flips=max(10_000, 50 * net.n_atoms // 4), alternate=False)
+        rel1 = (one.cost - single.cost) / max(abs(single.cost), 1e-9)
+        map_line = (f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {part.stats['parts']} "
+                    f"({' / '.join(f'{c:,}' for c in part.stats['cut_clauses_per_partition'])})"
+                    f" | {single.cost:,.2f} ({t_single:.1f} s) | {one.cost:,.2f} "
+                    f"({100 * rel1:+.2f}%"
+                    f", {one.stats['rounds']} rounds) | {part.cost:,.2f} ({t_part:.1f} s, "
+                    f"{part.stats['rounds']} rounds, {part.stats['phases']} phases{hv}) | "
+                    f"{100 * rel:+.2f}% | {load0:.1f}-{os.getloadavg()[0]:.1f} |")
+        if map_only:
+            print(map_line, flush=True)
+            continue
         # Marginals: a long single-process MC-SAT chain (and a second one: the noise floor
         # of the comparison) against partitioned MC-SAT.
         ref = marginals(net, "mcsat", chains=4, n_samples=20_000, burn_in=500,
@@ -418,6 +438,8 @@ def main() -> int:
     ap.add_argument("--d-iter", type=int, default=10,
                     help="SCG iterations of the learning-d part")
     ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
+    ap.add_argument("--map-only", action="store_true",
+                    help="correctness: MAP only (single, one partition, alternating)")
     ap.add_argument("--part-time", type=float, default=None,
                     help="seconds of the partitioned MC-SAT run [--time]")
     args = ap.parse_args()
@@ -438,7 +460,7 @@ def main() -> int:
         if "efficiency" in parts:
             efficiency(args.grid, args.rounds, args.n_parts)
         if "correctness" in parts:
-            correctness(args.cases.split(","), args.time, tmp, args.part_time)
+            correctness(args.cases.split(","), args.time, tmp, args.part_time, args.map_only)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
     return 0
 

@@ -31,13 +31,18 @@ from __future__ import annotations
 import time
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from mlnlite.distributed.partition import Partition, partition_network
+from mlnlite.distributed.partition import Partition, partition_network, shifted_partition
 from mlnlite.distributed.parts import PartNetwork, build_parts, condition, export_atoms
-from mlnlite.distributed.workers import CHECKPOINT_ROUNDS, default_workers, make_executor
+from mlnlite.distributed.workers import (
+    CHECKPOINT_ROUNDS,
+    Traffic,
+    default_workers,
+    make_executor,
+)
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
 from mlnlite.inference.results import MapResult
@@ -131,6 +136,129 @@ def _score(network: GroundNetwork, state: np.ndarray) -> tuple[int, float]:
     return int(len(network.hard_violations(state))), float(network.cost(state))
 
 
+@dataclass
+class _Run:
+    """A partitioned MAP run's state across its phases (one partition each)."""
+
+    state: np.ndarray
+    now: list  # [hard clauses broken, cost] of the whole network, followed by the parts
+    history: list
+    rounds: int = 0
+    phases: int = 0
+    partial: bool = False
+    improved_parts: int = 0
+    executor_name: str = "local"
+    n_workers: int = 0
+    traffic: Traffic = field(default_factory=Traffic)
+
+    @property
+    def traffic_stats(self) -> dict[str, object]:
+        t = self.traffic
+        return {"bytes_sent": t.sent, "bytes_received": t.received,
+                "bytes_of_parts": t.setup_sent, "checkpoints": t.checkpoints,
+                "checkpoint_bytes": t.checkpoint_received,
+                "worker_compute_seconds": t.compute_seconds, **t.rounds_summary()}
+
+
+def _better(new: tuple[int, float], old: tuple[int, float]) -> bool:
+    return new[0] < old[0] or (new[0] == old[0] and new[1] < old[1] - 1e-9)
+
+
+def _phase(network: GroundNetwork, partition: Partition, run: _Run, *, backend: str,
+           workers: int | None, address: str | None, max_restarts: int, max_rounds: int,
+           max_flips: int, exact_parts: bool, seed: int, budget: Budget,
+           progress: Callable[[RoundReport], None] | None,
+           on_round: Callable[[int, object], None] | None, t0: float) -> bool:
+    """Run Gauss-Seidel rounds on one partition until a round improves nothing.
+
+    Updates ``run`` (the whole state at the end, rounds, cost); returns whether
+    any round of the phase lowered the whole network's cost.
+    """
+    parts = build_parts(network, partition)
+    exports = export_atoms(parts, network.n_atoms)
+    executor = make_executor(backend, parts, workers=workers, address=address,
+                             colour=partition.colour, max_restarts=max_restarts)
+    run.traffic.setup_sent += executor.traffic.setup_sent
+    executor.traffic = run.traffic  # one account over the phases
+    run.executor_name, run.n_workers = executor.name, max(run.n_workers, executor.n_workers)
+    colours = [np.flatnonzero(partition.colour == c) for c in range(partition.n_colours)]
+    state = run.state
+    improved = False
+    interrupted = False
+    try:
+        executor.map(state_start, [(p.part, (state[p.atoms], exports[p.part])) for p in parts],
+                     stateful=True)
+        executor.traffic.begin_rounds()
+        # ``state`` holds every part's current values of the atoms others read (the
+        # rest is stale until the end); ``now`` follows the whole network's score by
+        # the parts' changes, exact since the parts of a colour share no clause.
+        now = run.now
+        score = (now[0], now[1])
+        while run.rounds < max_rounds:
+            r = run.rounds
+            if budget.expired():
+                run.partial = True
+                break
+            if on_round is not None:
+                on_round(r, executor)
+            t_round = time.perf_counter()
+            done = 0
+            for members in colours:
+                if budget.expired():  # a stop (Ctrl-C) or the deadline between colours
+                    run.partial = True
+                    break
+                left = budget.remaining()
+                tl = None if left == float("inf") else max(left, 1e-3)
+                calls = [(int(p), (state[parts[p].boundary], int(max_flips),
+                                   part_seed(seed, r, int(p)), tl, bool(exact_parts)))
+                         for p in members]
+                results = executor.map(state_step, calls, poll=budget.expired, stateful=True)
+                for p, res in zip(members, results, strict=True):
+                    if res is None:  # given up at the deadline: the part keeps its state
+                        run.partial = True
+                        continue
+                    exported, better, dh, dc = res
+                    state[parts[p].atoms[exports[p]]] = exported
+                    run.improved_parts += int(better)
+                    now[0] += dh
+                    now[1] += dc
+                    done += 1
+                if progress is not None:
+                    progress(RoundReport(r + 1, done, partition.n_parts, now[1], now[0],
+                                         time.perf_counter() - t0))
+                if run.partial:
+                    break
+            executor.traffic.close_round(time.perf_counter() - t_round)
+            run.rounds = r + 1
+            new_score = (now[0], now[1])
+            run.history.append(new_score[1])
+            if run.partial:
+                break
+            gained = _better(new_score, score)
+            score = new_score
+            if not gained:
+                break
+            improved = True
+            if run.rounds % CHECKPOINT_ROUNDS == 0:
+                executor.checkpoint()
+    except KeyboardInterrupt:
+        interrupted = True
+    except BaseException:  # a lost worker: nothing to fetch
+        executor.close()
+        raise
+    try:
+        # The parts' states, once per phase: the next partition starts from them, and
+        # the answer is re-scored on the whole network.
+        for p, st in zip(parts, executor.map(state_of, [(p.part, ()) for p in parts],
+                                             stateful=True), strict=True):
+            state[p.atoms] = st
+    finally:
+        executor.close()
+    if interrupted:
+        raise KeyboardInterrupt
+    return improved
+
+
 def partitioned_map(
     network: GroundNetwork,
     *,
@@ -149,6 +277,7 @@ def partitioned_map(
     progress: Callable[[RoundReport], None] | None = None,
     on_round: Callable[[int, object], None] | None = None,
     max_restarts: int = 2,
+    alternate: bool = True,
 ) -> MapResult:
     """Return a MAP state of ``network`` found part by part on workers.
 
@@ -170,7 +299,7 @@ def partitioned_map(
     partition : Partition, optional
         A partition made before (:func:`~mlnlite.distributed.partition.partition_network`).
     max_rounds : int, default 50
-        Most Gauss-Seidel rounds.
+        Most Gauss-Seidel rounds (over all phases).
     max_flips : int, default 100_000
         MaxWalkSAT flips per part per round.
     exact_parts : bool, default True
@@ -187,6 +316,11 @@ def partitioned_map(
         Called with ``(round, executor)`` before each round (tests kill a worker here).
     max_restarts : int, default 2
         Restarts of a dead Ray worker before the run stops.
+    alternate : bool, default True
+        When the partition cuts clauses, alternate with a second partition that
+        avoids cutting them (:func:`~mlnlite.distributed.partition.shifted_partition`)
+        whenever a phase's rounds stop improving; stop when a phase improves nothing.
+        False: one partition, stopping after the first round without improvement.
 
     Returns
     -------
@@ -197,110 +331,59 @@ def partitioned_map(
     t0 = time.perf_counter()
     budget = budget or Budget(None)
     n_workers = default_workers(backend, workers, address)
+    size = max_part_atoms or max(1, -(-network.n_atoms // (n_workers * parts_per_worker)))
+    min_parts = 1 if max_part_atoms else n_workers * parts_per_worker
     if partition is None:
-        size = max_part_atoms or max(1, -(-network.n_atoms // (n_workers * parts_per_worker)))
-        partition = partition_network(network, size, min_parts=1 if max_part_atoms else
-                                      n_workers * parts_per_worker, seed=seed)
-    parts = build_parts(network, partition)
+        partition = partition_network(network, size, min_parts=min_parts, seed=seed)
+    partitions = [partition]
+    if alternate and partition.n_cut_clauses:
+        partitions.append(shifted_partition(network, partition, max(
+            size, int(partition.part_atoms.max())), min_parts=partition.n_parts, seed=seed))
     from mlnlite.inference.arrays import default_state
 
     state = default_state(network) if init is None else np.asarray(init, bool).copy()
-    exports = export_atoms(parts, network.n_atoms)
-    executor = make_executor(backend, parts, workers=workers, address=address,
-                             colour=partition.colour, max_restarts=max_restarts)
-    colours = [np.flatnonzero(partition.colour == c) for c in range(partition.n_colours)]
     score = _score(network, state)
     history = [score[1]]
-    rounds = 0
-    partial = False
-    improved_parts = 0
+    run = _Run(state=state, now=list(score), history=history)
     try:
-        executor.map(state_start, [(p.part, (state[p.atoms], exports[p.part])) for p in parts],
-                     stateful=True)
-        executor.traffic.begin_rounds()
-        # ``state`` holds every part's current values of the atoms others read (the
-        # rest is stale until the end); ``now`` follows the whole network's score by
-        # the parts' changes, exact since the parts of a colour share no clause.
-        now = list(score)
-        for r in range(max_rounds):
-            if budget.expired():
-                partial = True
+        # Phases alternate between the partitions; each runs Gauss-Seidel rounds until
+        # a round improves nothing. A phase that improves nothing (after the first) leaves
+        # a state no part of either partition can improve: the search stops there.
+        phase = 0
+        while True:
+            p = partitions[phase % len(partitions)]
+            improved = _phase(network, p, run, backend=backend, workers=workers,
+                              address=address, max_restarts=max_restarts,
+                              max_rounds=max_rounds, max_flips=max_flips,
+                              exact_parts=exact_parts, seed=seed, budget=budget,
+                              progress=progress, on_round=on_round, t0=t0)
+            run.phases += 1
+            if run.partial or run.rounds >= max_rounds or len(partitions) == 1:
                 break
-            if on_round is not None:
-                on_round(r, executor)
-            t_round = time.perf_counter()
-            done = 0
-            for members in colours:
-                if budget.expired():  # a stop (Ctrl-C) or the deadline between colours
-                    partial = True
-                    break
-                left = budget.remaining()
-                tl = None if left == float("inf") else max(left, 1e-3)
-                calls = [(int(p), (state[parts[p].boundary], int(max_flips),
-                                   part_seed(seed, r, int(p)), tl, bool(exact_parts)))
-                         for p in members]
-                results = executor.map(state_step, calls, poll=budget.expired, stateful=True)
-                for p, res in zip(members, results, strict=True):
-                    if res is None:  # given up at the deadline: the part keeps its state
-                        partial = True
-                        continue
-                    exported, better, dh, dc = res
-                    state[parts[p].atoms[exports[p]]] = exported
-                    improved_parts += int(better)
-                    now[0] += dh
-                    now[1] += dc
-                    done += 1
-                if progress is not None:
-                    progress(RoundReport(r + 1, done, partition.n_parts, now[1], now[0],
-                                         time.perf_counter() - t0))
-                if partial:
-                    break
-            executor.traffic.close_round(time.perf_counter() - t_round)
-            rounds = r + 1
-            new_score = (now[0], now[1])
-            history.append(new_score[1])
-            if partial:
+            if not improved and phase > 0:
                 break
-            if not (new_score[0] < score[0] or (new_score[0] == score[0]
-                                                and new_score[1] < score[1] - 1e-9)):
-                score = new_score
-                break
-            score = new_score
-            if rounds % CHECKPOINT_ROUNDS == 0:
-                executor.checkpoint()
+            phase += 1
     except KeyboardInterrupt:
-        partial = True
+        run.partial = True
         budget.stop()
-    except BaseException:  # a lost worker: nothing to fetch
-        executor.close()
-        raise
-    try:
-        # The parts' states, once, for the answer and its re-scoring on the whole network.
-        for p, st in zip(parts, executor.map(state_of, [(p.part, ()) for p in parts],
-                                             stateful=True), strict=True):
-            state[p.atoms] = st
-    finally:
-        executor.close()
+    state, rounds, partial = run.state, run.rounds, run.partial
     hv, cost = _score(network, state)
     converged = not partial and rounds < max_rounds
     stats: dict[str, object] = {
-        "solver": f"partitioned-walksat ({executor.name})",
+        "solver": f"partitioned-walksat ({run.executor_name})",
         "optimality": "not proved",
         "rounds": rounds, "converged": converged, "partial": partial,
         "timed_out": partial and budget.timed_out, "interrupted": budget.interrupted,
         "parts": partition.n_parts, "colours": partition.n_colours,
         "cut_clauses": partition.n_cut_clauses,
         "boundary_atoms": int(partition.boundary_atoms.sum()),
-        "workers": executor.n_workers, "hard_violations": hv,
+        "workers": run.n_workers, "hard_violations": hv,
         "hard_groundings_broken": hv, "blocks_respected": network.blocks_respected(state),
-        "cost_per_round": history, "improved_parts": improved_parts,
+        "cost_per_round": history, "improved_parts": run.improved_parts,
+        "phases": run.phases, "partitions": len(partitions),
+        "cut_clauses_per_partition": [q.n_cut_clauses for q in partitions],
         "seconds": time.perf_counter() - t0,
-        "bytes_sent": executor.traffic.sent, "bytes_received": executor.traffic.received,
-        "bytes_of_parts": executor.traffic.setup_sent,
-        "checkpoints": executor.traffic.checkpoints,
-        "checkpoint_bytes": executor.traffic.checkpoint_received,
-        "worker_compute_seconds": executor.traffic.compute_seconds,
-        **executor.traffic.rounds_summary(),
+        **run.traffic_stats,
     }
     return MapResult(state, cost, 0.0, cost, False, stats)
 

@@ -100,8 +100,11 @@ def _atom_units(network: GroundNetwork) -> tuple[np.ndarray, int]:
 
 
 def _unit_graph(network: GroundNetwork, unit: np.ndarray, n_units: int,
-                clauses: np.ndarray) -> sp.csr_matrix:
-    """Return the weighted clique expansion of ``clauses`` over units (symmetric CSR)."""
+                clauses: np.ndarray, clause_weight: np.ndarray | None = None) -> sp.csr_matrix:
+    """Return the weighted clique expansion of ``clauses`` over units (symmetric CSR).
+
+    ``clause_weight`` (one factor per clause of the network) scales a clause's edges.
+    """
     ptr = network.clause_ptr
     sizes = np.diff(ptr)[clauses]
     rows: list[np.ndarray] = []
@@ -121,7 +124,8 @@ def _unit_graph(network: GroundNetwork, unit: np.ndarray, n_units: int,
             w = 1.0
         rows.append(u[:, a].ravel())
         cols.append(u[:, b].ravel())
-        vals.append(np.full(u[:, a].size, w))
+        f = np.ones(len(cs)) if clause_weight is None else clause_weight[cs]
+        vals.append(np.repeat(w * f, len(a)))
     if not rows:
         return sp.csr_matrix((n_units, n_units))
     r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
@@ -181,7 +185,8 @@ def clause_parts(network: GroundNetwork, part_of: np.ndarray) -> tuple[np.ndarra
 
 
 def partition_network(network: GroundNetwork, max_part_atoms: int = 100_000,
-                      min_parts: int = 1, seed: int = 0) -> Partition:
+                      min_parts: int = 1, seed: int = 0,
+                      clause_weight: np.ndarray | None = None) -> Partition:
     """Split ``network`` into parts of at most ``max_part_atoms`` atoms (blocks kept whole).
 
     Parameters
@@ -197,6 +202,9 @@ def partition_network(network: GroundNetwork, max_part_atoms: int = 100_000,
         further when the components alone give fewer.
     seed : int, default 0
         METIS's seed.
+    clause_weight : numpy.ndarray, optional
+        A factor per clause on the cost of cutting it (default 1 each); see
+        :func:`shifted_partition`.
 
     Returns
     -------
@@ -259,7 +267,7 @@ def partition_network(network: GroundNetwork, max_part_atoms: int = 100_000,
         atoms = np.flatnonzero(comp == c)
         units, local = np.unique(unit[atoms], return_inverse=True)
         clauses = np.flatnonzero(clause_comp == c)
-        g = _component_graph(network, unit, units, clauses)
+        g = _component_graph(network, unit, units, clauses, clause_weight)
         member = _metis(g, unit_size[units], int(pieces[c]), seed)
         part_of[atoms] = next_part + member[local]
         next_part += int(pieces[c])
@@ -283,12 +291,34 @@ def partition_network(network: GroundNetwork, max_part_atoms: int = 100_000,
     )
 
 
+SHIFT_WEIGHT = 200.0
+
+
+def shifted_partition(network: GroundNetwork, first: Partition, max_part_atoms: int,
+                      min_parts: int = 1, seed: int = 0) -> Partition:
+    """Return a second partition whose cut avoids the clauses ``first`` cuts.
+
+    Partitioned MAP alternates between the two: a move that needs atoms of two
+    parts of ``first`` at once (on UW-CSE, swapping ``advisedBy(a, b)`` for
+    ``advisedBy(b, a)`` across a cut) is no single part's move there, and
+    block coordinate descent stops short of it; here METIS pays
+    :data:`SHIFT_WEIGHT` times more for cutting those clauses, so their atoms
+    mostly share a part and the move becomes one part's.
+    """
+    clause, _ = clause_parts(network, first.part_of)
+    touches = np.bincount(clause, minlength=network.n_clauses)
+    weight = np.where(touches > 1, SHIFT_WEIGHT, 1.0)
+    return partition_network(network, max_part_atoms, min_parts=min_parts, seed=seed + 1,
+                             clause_weight=weight)
+
+
 def _component_graph(network: GroundNetwork, unit: np.ndarray, units: np.ndarray,
-                     clauses: np.ndarray) -> sp.csr_matrix:
+                     clauses: np.ndarray,
+                     clause_weight: np.ndarray | None = None) -> sp.csr_matrix:
     """Return the unit graph of one component, its units renumbered ``0..len(units)-1``."""
     remap = np.zeros(int(unit.max()) + 1, dtype=np.int64)
     remap[units] = np.arange(len(units))
-    return _unit_graph(network, remap[unit], len(units), clauses)
+    return _unit_graph(network, remap[unit], len(units), clauses, clause_weight)
 
 
 def _part_edges(clause: np.ndarray, part: np.ndarray) -> np.ndarray:
@@ -324,4 +354,5 @@ def boundary_counts(network: GroundNetwork, part_of: np.ndarray, n_parts: int) -
     return np.bincount(key // max(network.n_atoms, 1), minlength=n_parts).astype(np.int64)
 
 
-__all__ = ["CLIQUE_LIMIT", "Partition", "boundary_counts", "clause_parts", "partition_network"]
+__all__ = ["CLIQUE_LIMIT", "SHIFT_WEIGHT", "Partition", "boundary_counts", "clause_parts",
+           "partition_network", "shifted_partition"]

@@ -94,18 +94,23 @@ class Traffic:
         self.critical_cpu_seconds += max(v[1] for v in per_worker.values())
 
     def begin_rounds(self) -> None:
-        """Count what was sent so far (a run's start states) as setup, not as round 1's."""
-        self.setup_sent += self.sent
+        """Count what was sent since the last round (a run's start states) as setup.
+
+        Called again when a run moves its parts to another partition (partitioned
+        MAP's phases): the new parts' start states are setup too, not a round's.
+        """
+        self.setup_sent += self.sent - getattr(self, "_sent_mark", 0)
         self._start = self._now()
 
     def close_round(self, wall: float) -> None:
-        """Record this round's totals (since the previous call) and its wall time."""
-        before = self.per_round[-1]["cum"] if self.per_round else \
-            getattr(self, "_start", (0.0,) * len(_ROUND_FIELDS))
+        """Record this round's totals (since the previous round or setup) and its wall time."""
+        before = getattr(self, "_start", (0.0,) * len(_ROUND_FIELDS))
         now = self._now()
         row: dict = {f: n - b for f, n, b in zip(_ROUND_FIELDS, now, before, strict=True)}
         row.update(wall_seconds=wall, cum=now)
         self.per_round.append(row)
+        self._start = now
+        self._sent_mark = self.sent
 
     def rounds_summary(self) -> dict[str, float]:
         """Return mean bytes and seconds per round."""

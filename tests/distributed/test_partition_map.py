@@ -185,3 +185,38 @@ def test_a_stop_request_returns_the_best_state_so_far_marked_partial() -> None:
                           progress=stop_after_first, exact_parts=False)
     assert res.stats["partial"] and res.stats["interrupted"] and not res.stats["converged"]
     assert res.cost == net.cost(res.state) == seen[-1]
+
+
+def _swap_across_a_cut() -> tuple[GroundNetwork, np.ndarray]:
+    """A network with a boundary local optimum that is known by construction.
+
+    Atoms a=1, b=2 must swap together: exactly one of them true (weight 10 each
+    way), b preferred (weight 1). From a true, b false (cost 1) flipping either
+    alone costs 10 or 11, both together cost 0 (the optimum). c=3 and d=4 are
+    tied to a and b by three clauses each (satisfied with c, d true), so METIS
+    cuts the two a-b clauses rather than the six others: a and b land in
+    different parts, and no part alone can make the swap.
+    """
+    clauses = [([-1, -2], 10.0), ([1, 2], 10.0), ([2], 1.0),
+               ([3, 1], 1.0), ([3, -1], 1.0), ([3], 1.0),
+               ([4, 2], 1.0), ([4, -2], 1.0), ([4], 1.0)]
+    return GroundNetwork.from_clauses(4, clauses), np.array([True, False, True, True])
+
+
+@pytest.mark.parametrize("exact_parts", [True, False])
+def test_a_move_across_the_cut_is_made_by_the_second_partition(exact_parts: bool) -> None:
+    net, init = _swap_across_a_cut()
+    assert net.cost(init) == 1.0 and small_map(net).cost == 0.0
+    p = partition_network(net, 2, min_parts=2)
+    assert p.part_of[0] != p.part_of[1]  # the swap crosses the cut
+    assert _part_optimal(net, init, p)  # the start is a boundary local optimum
+    # One partition (the old rule: stop after a round without improvement) stays there.
+    old = partitioned_map(net, backend="local", partition=p, init=init, alternate=False,
+                          exact_parts=exact_parts)
+    assert old.cost == 1.0 and old.stats["phases"] == 1
+    # Alternating with a partition that avoids the first one's cut finds the optimum.
+    res = partitioned_map(net, backend="local", partition=p, init=init,
+                          exact_parts=exact_parts)
+    assert res.cost == 0.0 and res.stats["partitions"] == 2 and res.stats["phases"] >= 2
+    assert res.stats["converged"] and not res.optimal
+    assert res.stats["optimality"] == "not proved"
