@@ -9,9 +9,21 @@ state; a part small enough to enumerate (at most 4,096 worlds) is solved
 exactly instead. A part keeps its new state only when it is strictly better
 (fewer broken hard clauses, then lower cost) under that boundary; since the
 clauses the boundary decides cost the same either way, the whole network's
-cost never rises from one colour to the next. Rounds stop when a round no
-longer lowers the whole network's cost, at the round limit, or at the time
-limit / Ctrl-C (then the best state so far is returned marked partial).
+cost never rises from one colour to the next.
+
+Rounds on one partition stop when a round no longer lowers the whole
+network's cost: then no part can improve given its boundary, yet a move that
+needs atoms of two parts at once may still lower it (on UW-CSE theory,
+swapping ``advisedBy(a, b)`` for ``advisedBy(b, a)`` across a cut: 40 where
+MaxWalkSAT on the whole network finds 31). So the run alternates *phases*
+between the partition and a second one whose METIS weights make cutting the
+first one's cut clauses expensive
+(:func:`~mlnlite.distributed.partition.shifted_partition`), so that those
+moves are one part's there; it stops when a phase (after the first) improves
+nothing, i.e. no part of either partition improves alone, at the round limit
+(over all phases), or at the time limit / Ctrl-C (then the best state so far
+is returned marked partial). The seeds are per round (over all phases) and
+part, so a run is the same for a seed.
 
 Each part's state stays on its worker (its slot: :func:`state_start`,
 :func:`state_step`): a call receives the part's boundary values and returns

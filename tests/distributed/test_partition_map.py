@@ -220,3 +220,16 @@ def test_a_move_across_the_cut_is_made_by_the_second_partition(exact_parts: bool
     assert res.cost == 0.0 and res.stats["partitions"] == 2 and res.stats["phases"] >= 2
     assert res.stats["converged"] and not res.optimal
     assert res.stats["optimality"] == "not proved"
+
+
+def test_alternating_phases_are_the_same_for_a_seed() -> None:
+    rng = np.random.default_rng(5)
+    clauses = [([int(a) + 1, -(int(b) + 1)], float(rng.uniform(-1, 2)))
+               for a, b in rng.integers(0, 40, (120, 2)) if a != b]
+    clauses += [([a + 1], float(rng.uniform(-1, 1))) for a in range(40)]
+    net = GroundNetwork.from_clauses(40, clauses)
+    runs = [partitioned_map(net, backend="local", max_part_atoms=10, seed=2,
+                            exact_parts=False, max_flips=200) for _ in range(2)]
+    assert runs[0].stats["partitions"] == 2
+    assert np.array_equal(runs[0].state, runs[1].state)
+    assert runs[0].stats["cost_per_round"] == runs[1].stats["cost_per_round"]
