@@ -85,8 +85,18 @@ def part_seed(seed: int, round_: int, part: int) -> int:
 
 def _solve(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
            max_flips: int, seed: int, time_limit: float | None,
-           exact: bool) -> tuple[np.ndarray, bool, tuple[int, float], tuple[int, float]]:
-    """Return the part's new state, whether it improved, and its old and new scores."""
+           exact: bool, restart: bool = False
+           ) -> tuple[np.ndarray, bool, tuple[int, float], tuple[int, float]]:
+    """Return the part's new state, whether it improved, and its old and new scores.
+
+    ``restart``: besides the search from the part's current state, a second one
+    from the part's default state (all false, each block's first atom true), as
+    a single-process MaxWalkSAT starts; the better of the two is the candidate.
+    A search from a deep local optimum often stays in it (UW-CSE systems: from
+    the state the rounds reach, MaxWalkSAT on the whole network with 259,200
+    flips stays at 201, where a part's search from the default state finds the
+    swap worth 5).
+    """
     from mlnlite.inference.map.walksat import solve_walksat
     from mlnlite.inference.small import is_small, small_map
 
@@ -96,25 +106,32 @@ def _solve(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
     if exact and net.n_atoms and is_small(net):
         res = small_map(net)
         cand = None if res is None else res.state
+    new = None
     if cand is None:
-        out = solve_walksat(net, max_flips=max_flips, seed=seed, init=current,
-                            time_limit=time_limit)
-        cand = out.state
+        starts = [current, None] if restart else [current]
+        for k, start in enumerate(starts):
+            out = solve_walksat(net, max_flips=max_flips, seed=seed if k == 0 else
+                                zlib.crc32(f"restart:{seed}".encode()) & 0x7FFFFFFF,
+                                init=start, time_limit=time_limit)
+            score = (len(net.hard_violations(out.state)), float(net.cost(out.state)))
+            if new is None or _better(score, new):
+                cand, new = out.state, score
     old = (len(net.hard_violations(current)), float(net.cost(current)))
-    new = (len(net.hard_violations(cand)), float(net.cost(cand)))
+    if new is None:
+        new = (len(net.hard_violations(cand)), float(net.cost(cand)))
     better = new[0] < old[0] or (new[0] == old[0] and new[1] < old[1] - 1e-9)
     return (np.asarray(cand, bool) if better else current), better, old, new
 
 
 def solve_part(part: PartNetwork, boundary_values: np.ndarray, current: np.ndarray,
                max_flips: int, seed: int, time_limit: float | None,
-               exact: bool) -> tuple[np.ndarray, bool]:
+               exact: bool, restart: bool = False) -> tuple[np.ndarray, bool]:
     """Return ``(the part's new state, whether it improved)`` given its boundary.
 
     A pure function of its arguments (the stateless form of :func:`state_step`).
     """
     state, better, _, _ = _solve(part, boundary_values, current, max_flips, seed,
-                                 time_limit, exact)
+                                 time_limit, exact, restart)
     return state, better
 
 
@@ -126,14 +143,14 @@ def state_start(part: PartNetwork, slot: dict, state: np.ndarray, export: np.nda
 
 def state_step(part: PartNetwork, slot: dict, boundary_values: np.ndarray, max_flips: int,
                seed: int, time_limit: float | None,
-               exact: bool) -> tuple[np.ndarray, bool, int, float]:
+               exact: bool, restart: bool = False) -> tuple[np.ndarray, bool, int, float]:
     """Solve a part from its kept state given its boundary; runs on the part's worker.
 
     Returns the values of the atoms other parts read, whether the part improved,
     and the change of hard clauses broken and of cost (zero when it did not).
     """
     state, better, old, new = _solve(part, boundary_values, slot["state"], max_flips, seed,
-                                     time_limit, exact)
+                                     time_limit, exact, restart)
     slot["state"] = state
     dh, dc = (new[0] - old[0], new[1] - old[1]) if better else (0, 0.0)
     return state[slot["export"]], better, int(dh), float(dc)
@@ -178,7 +195,7 @@ def _better(new: tuple[int, float], old: tuple[int, float]) -> bool:
 
 def _phase(network: GroundNetwork, partition: Partition, run: _Run, *, backend: str,
            workers: int | None, address: str | None, max_restarts: int, max_rounds: int,
-           max_flips: int, exact_parts: bool, seed: int, budget: Budget,
+           max_flips: int, exact_parts: bool, restarts: bool, seed: int, budget: Budget,
            progress: Callable[[RoundReport], None] | None,
            on_round: Callable[[int, object], None] | None, t0: float) -> bool:
     """Run Gauss-Seidel rounds on one partition until a round improves nothing.
@@ -222,7 +239,8 @@ def _phase(network: GroundNetwork, partition: Partition, run: _Run, *, backend: 
                 left = budget.remaining()
                 tl = None if left == float("inf") else max(left, 1e-3)
                 calls = [(int(p), (state[parts[p].boundary], int(max_flips),
-                                   part_seed(seed, r, int(p)), tl, bool(exact_parts)))
+                                   part_seed(seed, r, int(p)), tl, bool(exact_parts),
+                                   bool(restarts)))
                          for p in members]
                 results = executor.map(state_step, calls, poll=budget.expired, stateful=True)
                 for p, res in zip(members, results, strict=True):
@@ -290,6 +308,7 @@ def partitioned_map(
     on_round: Callable[[int, object], None] | None = None,
     max_restarts: int = 2,
     alternate: bool = True,
+    restarts: bool = True,
 ) -> MapResult:
     """Return a MAP state of ``network`` found part by part on workers.
 
@@ -332,7 +351,11 @@ def partitioned_map(
         When the partition cuts clauses, alternate with a second partition that
         avoids cutting them (:func:`~mlnlite.distributed.partition.shifted_partition`)
         whenever a phase's rounds stop improving; stop when a phase improves nothing.
-        False: one partition, stopping after the first round without improvement.
+        False: one partition, stopping after the first round without improvement
+        (and no restarts: the rule before Session 7).
+    restarts : bool, default True
+        Each part's MaxWalkSAT also searches from the part's default state, not
+        only from its current one, and keeps the better (twice the flips per call).
 
     Returns
     -------
@@ -367,7 +390,8 @@ def partitioned_map(
             improved = _phase(network, p, run, backend=backend, workers=workers,
                               address=address, max_restarts=max_restarts,
                               max_rounds=max_rounds, max_flips=max_flips,
-                              exact_parts=exact_parts, seed=seed, budget=budget,
+                              exact_parts=exact_parts, restarts=restarts and alternate,
+                              seed=seed, budget=budget,
                               progress=progress, on_round=on_round, t0=t0)
             run.phases += 1
             if run.partial or run.rounds >= max_rounds or len(partitions) == 1:
