@@ -85,8 +85,12 @@ ALL = (0.0, 1.0)
 TR = "Instruction framework on the Transporter"
 S6 = "Session 6: scale-free confidence and human-like instructors"
 GAME = "Game: Fig 3.5a with 50 runs / Fig 3.5b"
+GAME6 = "Session 6: the Game on the one loop (lifted Q0)"
 SORTER = "Sorter: multiple interpretations"
 S6L = "Session 6: learned Sorter models by default"
+S7L = "Session 7: the Sorter's learned models"
+S7T = "Session 7: robust confidence, late instructions"
+S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
@@ -96,20 +100,21 @@ HEADLINES = (
     Headline("transporter-peers", "TAMER+RL z=0.1", "return", LAST10, -66.14, f"{TR}, peers"),
     # The default IF is scale-free since session 6: the recorded figure is the same
     # learner's in transporter-confidence (other learner seeds).
-    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -63.45, f"{S6} (confidence)"),
+    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -61.17, S7T),
     Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -65.57, f"{S6} (confidence)"),
     Headline("transporter-calibrated", "calibrated z=0.1", "return", LAST10, -65.31, f"{TR}"),
     Headline("transporter-checked", "checked clean z=0.1", "return", LAST10, -60.24, f"{TR}"),
-    Headline("transporter-ask", "IF asks for help", "return", LAST10, -61.39, f"{TR}"),
+    Headline("transporter-ask", "IF asks for help", "return", LAST10, -60.31, S7H),
     Headline("transporter-ask", "IF asks for help", "instructions per run", ALL, 156, f"{TR}"),
     Headline("transporter-confidence", "IF QThresh=0.5 clean z=0.1", "return", LAST10, -61.37, S6),
     Headline("transporter-confidence", "IF scale-free clean z=0.1", "return", LAST10, -60.28, S6),
     Headline("transporter-human", "IF silent", "return", ALL, -60.70, S6),
-    Headline("transporter-human", "IF late", "return", LAST10, -66.45, S6),
+    Headline("transporter-human", "IF late", "return", LAST10, -60.71, S7T),
+    Headline("transporter-human", "IF late, as given", "return", LAST10, -66.85, S7T),
     Headline("transporter-human", "PolicyShaping C=0.8", "return", ALL, -71.16, S6),
-    Headline("game-if", "DOS", "steps", LAST10, 61.8, GAME),
-    Headline("game-if", "IF", "steps", LAST10, 64.2, GAME),
-    Headline("game-if", "IF", "greedy steps", LAST10, 59.9, GAME),
+    Headline("game-if", "DOS", "steps", LAST10, 61.84, GAME6),
+    Headline("game-if", "IF", "steps", LAST10, 58.38, GAME6),
+    Headline("game-if", "IF", "greedy steps", LAST10, 53.8, GAME6),
     Headline("game-dos", "DOS", "steps", LAST10, 61.8, f"{GAME} (game-if's DOS)"),
     Headline("game-if-chase", "IF", "weight updates", ALL, 48.7, GAME),
     Headline("game-if-chase", "chase", "weight updates", ALL, 19.2, GAME),
@@ -117,15 +122,15 @@ HEADLINES = (
     Headline("game-if-scarce", "chase+confidence", "weight updates", ALL, 21.1, GAME),
     # Learned structure is the Sorter's default since session 6: its figures are that
     # section's (50 runs for experiment 1, 10 for experiment 2); templates as rows of their own.
-    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L}, exp. 1"),
+    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{S7L}, exp. 1"),
     Headline("sorter-if-exp1", "IF, templates", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "IF, calibrated", "steps", LAST_BLOCK, 13.12, f"{SORTER}, exp. 1"),
-    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.41, f"{S6L} (= exp. 1)"),
+    Headline("sorter-main", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{S7L} (= exp. 1)"),
     Headline("sorter-main", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER} (= exp. 1)"),
-    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 16.14, f"{S6L}, exp. 2"),
-    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.59, f"{S6L}, exp. 2"),
-    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.05, f"{S6L}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 15.13, f"{S7L}, exp. 2"),
+    Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.59, f"{S7L}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.12, f"{S7L}, exp. 2"),
     Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
     Headline(
         "sorter-if-learnstruct",
