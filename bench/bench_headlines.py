@@ -140,6 +140,9 @@ HEADLINES = (
         11.41,
         "Structure learning, session 4",
     ),  # fmt: skip
+    # Recorded from 4 runs (the experiment ships 10): bench/RESULTS.md session 7.
+    Headline("sorter-human", "IF clean", "steps", LAST_BLOCK, 11.06, f"{S7L} (4 runs)"),
+    Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, f"{S7L} (4 runs)"),
     Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
     Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 11.54, SORTER),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.06, SORTER),
