@@ -333,13 +333,9 @@ def efficiency(n: int, rounds: int, n_parts: int = 8) -> None:
                   f"atoms")
 
 
-def learning(tmp: Path) -> None:
-    if not SHARED.exists():
-        print(f"== learning: skipped, benchmark data absent ({SHARED})")
-        return
-    from mlnlite.distributed.learning import DistributedGenerativeLearner
+def _uwcse_four_areas(tmp: Path) -> tuple[object, list]:
+    """UW-CSE's model and the training databases of its four areas after ``ai``."""
     from mlnlite.io import read_db, read_mln
-    from mlnlite.learning.learner import GenerativeLearner
 
     model = tmp / "uwcse.mln"
     model.write_text((UWCSE / "ai" / "predicates").read_text() + "\n"
@@ -350,6 +346,17 @@ def learning(tmp: Path) -> None:
         p = tmp / f"{a}.train.db"
         p.write_text((UWCSE / a / "facts").read_text() + "\n" + (UWCSE / a / "queries").read_text())
         dbs.append(read_db(p, mln))
+    return mln, dbs
+
+
+def learning(tmp: Path) -> None:
+    if not SHARED.exists():
+        print(f"== learning: skipped, benchmark data absent ({SHARED})")
+        return
+    from mlnlite.distributed.learning import DistributedGenerativeLearner
+    from mlnlite.learning.learner import GenerativeLearner
+
+    mln, dbs = _uwcse_four_areas(tmp)
     common = dict(query_predicates=["advisedBy"], multiple_databases=True)
     t0 = time.perf_counter()
     one = GenerativeLearner(**common).fit(mln, dbs)
@@ -376,18 +383,9 @@ def learning_discriminative(tmp: Path, n_iter: int) -> None:
         print(f"== learning-d: skipped, benchmark data absent ({SHARED})")
         return
     from mlnlite.distributed.discriminative import DistributedDiscriminativeLearner
-    from mlnlite.io import read_db, read_mln
     from mlnlite.learning.learner import DiscriminativeLearner
 
-    model = tmp / "uwcse.mln"
-    model.write_text((UWCSE / "ai" / "predicates").read_text() + "\n"
-                     + (UWCSE / "ai" / "rules").read_text())
-    mln = read_mln(model)
-    dbs = []
-    for a in AREAS[1:]:
-        p = tmp / f"{a}.train.db"
-        p.write_text((UWCSE / a / "facts").read_text() + "\n" + (UWCSE / a / "queries").read_text())
-        dbs.append(read_db(p, mln))
+    mln, dbs = _uwcse_four_areas(tmp)
     common = dict(query_predicates=["advisedBy"], multiple_databases=True, counts="mcsat",
                   max_iter=n_iter, seed=1)
     load0 = os.getloadavg()[0]

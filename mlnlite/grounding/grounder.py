@@ -665,6 +665,21 @@ class _NetworkBuilder:
         return net
 
 
+def clear_repeats_and_tautologies(enc: np.ndarray) -> None:
+    """In rows sorted by code, zero a repeated literal and every literal of a tautology.
+
+    A tautology (an atom and its negation) becomes an empty row, which the
+    callers drop after sorting again: no copy.
+    """
+    taut = np.zeros(len(enc), dtype=bool)
+    for j in range(enc.shape[1] - 1):
+        a, b = enc[:, j], enc[:, j + 1]
+        same_atom = (a != 0) & ((a >> 1) == (b >> 1))
+        taut |= same_atom & (a != b)
+        enc[same_atom & (a == b), j] = 0
+    enc[taut] = 0
+
+
 def _canonical_codes(enc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Canonicalise encoded ground clauses (``2 * atom + negated``, 0 removed); merge equal ones.
 
@@ -675,14 +690,7 @@ def _canonical_codes(enc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if enc.shape[1] == 0:
         return enc, np.zeros(0)
     enc.sort(axis=1)
-    taut = np.zeros(len(enc), dtype=bool)
-    for j in range(enc.shape[1] - 1):
-        a, b = enc[:, j], enc[:, j + 1]
-        same_atom = (a != 0) & ((a >> 1) == (b >> 1))
-        taut |= same_atom & (a != b)
-        enc[same_atom & (a == b), j] = 0
-    enc[taut] = 0  # a tautology becomes an empty row, dropped below: no copy
-    del taut
+    clear_repeats_and_tautologies(enc)
     enc.sort(axis=1)  # zeros lead again after merging duplicates
     keep = np.flatnonzero(enc[:, -1] != 0)
     if len(keep) == 0:

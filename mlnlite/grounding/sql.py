@@ -791,14 +791,10 @@ def _canonical_rows(enc: np.ndarray) -> np.ndarray:
     """
     if enc.shape[1] == 0:
         return enc
+    from mlnlite.grounding.grounder import clear_repeats_and_tautologies
+
     _sort_rows(enc)
-    taut = np.zeros(len(enc), dtype=bool)
-    for j in range(enc.shape[1] - 1):
-        a, b = enc[:, j], enc[:, j + 1]
-        same_atom = (a != 0) & ((a >> 1) == (b >> 1))
-        taut |= same_atom & (a != b)
-        enc[same_atom & (a == b), j] = 0
-    enc[taut] = 0
+    clear_repeats_and_tautologies(enc)
     _sort_rows(enc)
     return enc[enc[:, -1] != 0]
 
