@@ -16,14 +16,20 @@ model never picks would never be tried where the model rules, and with an
 optimistic ``q_init`` the Q-learner could never become confident there.
 
 Q is updated after every executed option (the loop does it; see
-:mod:`mlnlite.instruct.control`). ``conf(Q)`` is, by default, scale-free (ours):
-the probability that Q's greedy option beats the runner-up, from the gap in
-standard errors once both estimates are past a burn-in
-(:func:`greedy_margin_probability`), against 0.95. With
-``confidence="variance"`` it is the thesis's ``1 / variance`` of the running
-variance of the estimate (:func:`~mlnlite.instruct.control.q_confidence`)
-against QThresh. ``argmax`` is the lowest index among equal values;
-``conf(kNN)`` is the inverse squared distance of :mod:`mlnlite.instruct.knn`.
+:mod:`mlnlite.instruct.control`). ``conf(Q)`` is, by default, the evidence of
+realised returns (ours, session 8): a second estimate of every Q(s, o) from the
+same targets with visit-count steps ``max(alpha, 1/n)``, whose Welch t test
+shows an option best at 95% (:func:`evidence_best`); where it does not, the
+k-NN's option is executed where the model is confident unless the returns
+measured so far favour another option (:func:`evidence_lead`). With
+``confidence="scale-free"`` (session 6) it is the probability that Q's greedy
+option beats the runner-up, from the gap in standard errors once both
+estimates are past a burn-in (:func:`greedy_margin_probability`), against 0.95.
+With ``confidence="variance"`` it is the thesis's ``1 / variance`` of the
+running variance of the estimate
+(:func:`~mlnlite.instruct.control.q_confidence`) against QThresh. ``argmax``
+is the lowest index among equal values; ``conf(kNN)`` is the inverse squared
+distance of :mod:`mlnlite.instruct.knn`.
 The other defaults are the thesis's footnote: k = 3, CThresh = 50, QThresh = 0.5.
 
 ``ask_for_help=True`` (beyond the thesis): the learner requests an instruction
@@ -49,7 +55,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from mlnlite.errors import check_param
+from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct._qkernels import explore, first_argmax, greedy
 from mlnlite.instruct.control import (
     EXPLORATION,
@@ -191,12 +197,177 @@ def self_agreement_k(agr, kn, obs, instr, ds_s, ds_o, ds_n):  # type: ignore[no-
     kn[2][0] = float(table[min(grid, int(p * grid + 0.5))])
 
 
+# ----------------------------------------------------- the evidence of realised returns
+# confidence="evidence" (session 8, issue 24 item 2): a second estimate of every
+# Q(s, o), from the same SMDP targets as Q but with visit-count steps
+# alpha_n = max(alpha, 1/n), so its first update forgets q_init entirely and its
+# standard error shrinks as 1/sqrt(n) instead of stopping at the constant step's
+# floor. Derivation: docs/DOMAINS.md, "Evidence of realised returns".
+EV_N, EV_MEAN, EV_SS, EV_W2 = 0, 1, 2, 3
+EV_MIN_TARGETS = 3  # a t statistic with >= 2 degrees of freedom (finite-variance t)
+
+
+def t_quantiles(p: float, nu_max: int = 200) -> np.ndarray:
+    """Return Student's t quantile ``t_p(nu)`` for ``nu = 0 .. nu_max`` (entry 0 unused: inf)."""
+    from scipy.stats import t as student_t
+
+    out = np.empty(nu_max + 1)
+    out[0] = np.inf
+    out[1:] = student_t.ppf(p, np.arange(1, nu_max + 1))
+    return out
+
+
+@numba.njit(cache=True)
+def evidence_fold(ev, key, a, x, alpha):  # type: ignore[no-untyped-def]
+    """Fold the target ``x`` of option ``a`` at state ``key`` into its evidence.
+
+    ``ev[EV_N]`` counts the targets, ``ev[EV_MEAN]`` is their weighted mean with
+    steps ``max(alpha, 1/n)``, ``ev[EV_SS]`` the matching weighted (population)
+    variance and ``ev[EV_W2]`` the sum of the squared weights, so that the mean's
+    squared standard error is ``SS * W2 / (1 - W2)`` (``SS / (n - 1)`` while the
+    steps are 1/n: the sample variance over n).
+    """
+    c = ev[EV_N, key, a] + 1.0
+    ev[EV_N, key, a] = c
+    st = max(alpha, 1.0 / c)
+    d = x - ev[EV_MEAN, key, a]
+    ev[EV_MEAN, key, a] += st * d
+    ev[EV_SS, key, a] = (1.0 - st) * (ev[EV_SS, key, a] + st * d * d)
+    ev[EV_W2, key, a] = (1.0 - st) * (1.0 - st) * ev[EV_W2, key, a] + st * st
+
+
+@numba.njit(cache=True)
+def evidence_value(ev, key):  # type: ignore[no-untyped-def]
+    """Return ``(max over tried options of the evidence mean at key, True)``, or ``(0, False)``."""
+    best = 0.0
+    found = False
+    for a in range(ev.shape[2]):
+        if ev[EV_N, key, a] >= 1.0 and (not found or ev[EV_MEAN, key, a] > best):
+            best = ev[EV_MEAN, key, a]
+            found = True
+    return best, found
+
+
+@numba.njit(cache=True)
+def evidence_best(ev, key, tq):  # type: ignore[no-untyped-def]
+    """Return the option the evidence shows best at ``key`` at level ``p``, or -1.
+
+    ``g`` (highest evidence mean) is shown best when, for every other option
+    ``b``, both have at least ``EV_MIN_TARGETS`` targets and Welch's t statistic
+    of ``mean_g - mean_b`` reaches ``tq[nu]``, the one-sided ``p`` quantile of
+    Student's t at the Welch-Satterthwaite degrees of freedom (rounded down).
+    A ratio of differences of returns, so scale-free; no burn-in is needed
+    because no share of q_init remains after the first target.
+    """
+    n_a = ev.shape[2]
+    g = -1
+    for a in range(n_a):
+        if ev[EV_N, key, a] < EV_MIN_TARGETS:
+            return -1
+        if g < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, g]:
+            g = a
+    w2g = ev[EV_W2, key, g]
+    se2g = ev[EV_SS, key, g] * w2g / (1.0 - w2g)
+    dfg = 1.0 / w2g - 1.0
+    nu_max = tq.shape[0] - 1
+    for b in range(n_a):
+        if b == g:
+            continue
+        w2b = ev[EV_W2, key, b]
+        se2b = ev[EV_SS, key, b] * w2b / (1.0 - w2b)
+        dfb = 1.0 / w2b - 1.0
+        gap = ev[EV_MEAN, key, g] - ev[EV_MEAN, key, b]
+        se2 = se2g + se2b
+        if se2 <= 0.0:
+            if gap <= 0.0:
+                return -1
+            continue
+        nu = se2 * se2 / (se2g * se2g / dfg + se2b * se2b / dfb)
+        i = min(nu_max, max(1, int(nu)))
+        if gap < tq[i] * math.sqrt(se2):
+            return -1
+    return g
+
+
+@numba.njit(cache=True)
+def evidence_lead(ev, key, c):  # type: ignore[no-untyped-def]
+    """Return the option whose realised returns beat the model's option ``c`` at ``key``, or -1.
+
+    Among the options with at least one target and a higher evidence mean than
+    ``c`` (which must have a target itself), the one of highest mean (lowest
+    index on ties): the returns measured so far contradict the model there.
+    """
+    if ev[EV_N, key, c] < 1.0:
+        return -1
+    b = -1
+    for a in range(ev.shape[2]):
+        if a == c or ev[EV_N, key, a] < 1.0 or ev[EV_MEAN, key, a] <= ev[EV_MEAN, key, c]:
+            continue
+        if b < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, b]:
+            b = a
+    return b
+
+
+@numba.njit(cache=True)
+def evidence_settle(evs, obs, key):  # type: ignore[no-untyped-def]
+    """Fold the previous option's target now that its successor (``obs``, ``key``) is known.
+
+    ``evs = (ev, pend, pend_r, pobs, tq, par_e)``: ``pend = [key, option,
+    waiting]`` and ``pend_r = [reward, discount]`` of the previous option and
+    ``pobs`` the state it reached (:func:`evidence_observe` stored them). The
+    target bootstraps from the evidence of the state reached (max over its
+    tried options). A target that would bootstrap from a state without evidence
+    is left out: it would only repeat q_init.
+    """
+    ev, pend, pend_r, pobs, _, par_e = evs
+    if pend[2] == 0:
+        return
+    pend[2] = 0
+    for j in range(obs.shape[0]):
+        if pobs[j] != obs[j]:
+            return  # not this option's successor (a truncated episode)
+    v, found = evidence_value(ev, key)
+    if found:
+        evidence_fold(ev, pend[0], pend[1], pend_r[0] + pend_r[1] * v, par_e[0])
+
+
+@numba.njit(cache=True)
+def evidence_observe(evs, a, reward, tau, obs, term):  # type: ignore[no-untyped-def]
+    """Record the option that ran from the state ``pend[0]`` the last decision stored.
+
+    A terminal option's target is its reward, folded at once; any other waits
+    for the next decision, which knows the successor's key.
+    """
+    ev, pend, pend_r, pobs, _, par_e = evs
+    if pend[0] < 0:
+        return
+    pend[1] = a
+    if term:
+        evidence_fold(ev, pend[0], a, reward, par_e[0])
+        pend[2] = 0
+        return
+    pend_r[0] = reward
+    pend_r[1] = par_e[1] ** tau
+    pobs[:] = obs
+    pend[2] = 1
+
+
+@numba.njit(cache=True)
+def _observe_alg1(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no-untyped-def]
+    if cs[1][3] == 2.0:
+        evidence_observe(cs[4], a, reward, tau, obs, term)
+
+
 @numba.njit(cache=True)
 def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
-    kn, par, _, _ = cs
+    kn, par, _, _, evs = cs
     if par[2] == 0.0:
         return False
-    if _q_sure(q, n, var, row, par):
+    if par[3] == 2.0:
+        evidence_settle(evs, obs, key)
+        if evidence_best(evs[0], key, evs[4]) >= 0:
+            return False
+    elif _q_sure(q, n, var, row, par):
         return False
     pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
     return not (pred >= 0 and conf > par[0])
@@ -204,8 +375,12 @@ def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # t
 
 @numba.njit(cache=True)
 def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
-    kn, par, lag, agr = cs
+    kn, par, lag, agr, evs = cs
     attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
+    evidence = par[3] == 2.0
+    if evidence:
+        evidence_settle(evs, obs, key)
+        evs[1][0] = key  # the state the option chosen now starts from (observe reads it)
     if instr >= 0:
         if par[9] > 0.0 and ds_o[ds_n - 1] >= 0:
             self_agreement_k(agr, kn, ds_s[ds_n - 1], instr, ds_s, ds_o, ds_n)
@@ -213,6 +388,21 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
     x = explore(q, eps, rng)
     if x >= 0:
         return x, EXPLORATION
+    if evidence:
+        # conf(Q) from the evidence of realised returns: the option it shows best
+        # at 95% (Welch's t); else the model where it is confident, unless the
+        # returns measured so far favour another option; else Q's greedy option.
+        ev = evs[0]
+        g = evidence_best(ev, key, evs[4])
+        if g >= 0:
+            return g, Q_LEARNER
+        pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
+        if pred >= 0 and conf > par[0]:
+            b = evidence_lead(ev, key, pred)
+            if b >= 0:
+                return b, Q_LEARNER
+            return pred, MODEL
+        return greedy(q, row, rng), Q_LEARNER
     if not _q_sure(q, n, var, row, par):
         pred, conf, post = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
         # par[8] = 1: follow the model with the probability that it is right (its
@@ -429,6 +619,11 @@ class _KNNController(KernelController):
 
 
 @functools.cache
+def _t_table(p: float) -> np.ndarray:
+    return t_quantiles(p)
+
+
+@functools.cache
 def _k_table(k_min: int, k_max: int, n_options: int, delta: float) -> np.ndarray:
     return k_for_noise(k_min, k_max, n_options, delta)
 
@@ -450,14 +645,20 @@ class Algorithm1(_KNNController):
         The k-NN metric (:mod:`mlnlite.instruct.knn`).
     ask_for_help : bool
         Request an instruction when both confidences are low.
-    confidence : {"scale-free", "variance"}
-        The Q-learner's confidence. ``"scale-free"`` (the default, ours): Q is
-        confident when it is ``p_best`` sure that its greedy option beats the
-        runner-up, both estimates past the burn-in
-        (:func:`greedy_margin_probability`). ``"variance"``: the thesis's
-        ``1 / variance`` against ``qthresh``.
+    confidence : {"evidence", "scale-free", "variance"}
+        The Q-learner's confidence. ``"evidence"`` (the default, ours, session
+        8): a second estimate of each Q(s, o) from the same targets with steps
+        ``max(alpha, 1/n)`` (no q_init left after the first target); the option
+        it shows best at ``p_best`` (Welch's t, :func:`evidence_best`) is
+        executed; else the k-NN's option where it is confident, unless the
+        returns measured so far favour another option (:func:`evidence_lead`);
+        else Q's greedy option. ``"scale-free"`` (session 6): Q is confident
+        when it is ``p_best`` sure that its greedy option beats the runner-up,
+        both estimates past the burn-in (:func:`greedy_margin_probability`).
+        ``"variance"``: the thesis's ``1 / variance`` against ``qthresh``.
     p_best : float
-        The scale-free rule's threshold, a probability (default 0.95: one-sided 95%).
+        The threshold of the evidence and scale-free rules, a probability
+        (default 0.95: one-sided 95%).
     residue : float
         The scale-free rule's burn-in: an estimate counts once at most this share
         of it is still the initial value, ``(1 - alpha)**n <= residue``, i.e.
@@ -465,7 +666,8 @@ class Algorithm1(_KNNController):
     """
 
     name = "algorithm-1"
-    CONFIDENCES = ("scale-free", "variance")
+    CONFIDENCES = ("scale-free", "variance", "evidence")
+    RULE_CODES = {"variance": 0, "scale-free": 1, "evidence": 2}  # par[3] of the kernels
     TRUSTS = ("certain", "posterior")
     NEIGHBOURS = ("fixed", "agreement")
     K_MAX = 15  # the most neighbours the "agreement" rule votes over
@@ -479,7 +681,7 @@ class Algorithm1(_KNNController):
         categorical: Sequence[str] = (),
         ranges: Mapping[str, float] | None = None,
         ask_for_help: bool = False,
-        confidence: str = "scale-free",
+        confidence: str = "evidence",
         p_best: float = 0.95,
         residue: float = 0.05,
         model_trust: str = "certain",
@@ -521,7 +723,7 @@ class Algorithm1(_KNNController):
         alpha = float(learner.alpha)
         return np.array(
             [float(self.cthresh), float(self.qthresh), float(self.ask_for_help),
-             float(self.confidence == "scale-free"), float(self.p_best),
+             float(self.RULE_CODES[self.confidence]), float(self.p_best),
              float(self.burn_in(alpha)), alpha, float(learner.q_init),
              float(self.model_trust == "posterior"), float(self.neighbours == "agreement")]
         )  # fmt: skip
@@ -549,12 +751,42 @@ class Algorithm1(_KNNController):
             table = np.full(1, int(k), dtype=np.int64)
         self._agr = (np.zeros(2, dtype=np.int64), table)
         self._lag = late_attribution(self.instruction_lag, o, env)
+        self._evs = self._evidence_state(learner, env)
+
+    def _evidence_state(self, learner: Any, env: Any) -> tuple[np.ndarray, ...]:
+        """Return the evidence table and its bookkeeping (one row unless the rule is "evidence")."""
+        base = env.unwrapped
+        n_a = int(base.action_space.n)
+        shape = getattr(base.observation_space, "shape", None)
+        n_obs = int(shape[0]) if shape else 1
+        size = 1
+        if self.confidence == "evidence":
+            space = getattr(base, "feature_space", None)
+            if space is None:
+                raise MLNValueError(
+                    "Algorithm1(confidence='evidence') needs a domain env with named "
+                    "features (domains/): its evidence table is indexed by the full state."
+                )
+            size = int(space.projection().size)
+        return (
+            np.zeros((4, size, n_a)),
+            np.array([-1, -1, 0], dtype=np.int64),
+            np.zeros(2),
+            np.zeros(n_obs, dtype=np.int64),
+            _t_table(float(self.p_best)),
+            np.array([float(learner.alpha), float(getattr(learner, "gamma_", 1.0))]),
+        )
 
     def _kernel_state(self) -> tuple[Any, ...]:
-        return (*super()._kernel_state(), self._lag, self._agr)
+        return (*super()._kernel_state(), self._lag, self._agr, self._evs)
 
     def _kernels(self) -> tuple[Any, Any]:
         return _ask_alg1, _decide_alg1
+
+    def compiled(self) -> CompiledControl:
+        """Return the kernels and state (an ``observe`` that feeds the evidence table)."""
+        ask, decide = self._kernels()
+        return CompiledControl(ask, decide, _observe_alg1, self._kernel_state())
 
 
 class KNNOnly(_KNNController):
@@ -684,6 +916,9 @@ __all__ = [
     "KNNOnly",
     "ModelCheckedByQ",
     "attribute_late",
+    "evidence_best",
+    "evidence_fold",
+    "evidence_lead",
     "first_argmax",
     "greedy_margin_probability",
     "late_attribution",

@@ -202,7 +202,7 @@ def test_asking_for_help_exactly_when_both_are_unsure():
     assert h["requests"][:50].sum() > 3 * h["requests"][250:300].sum()
 
 
-# --------------------------------------- the scale-free confidence (the default)
+# -------------------- the scale-free confidence (session 6; the default is session 8's evidence)
 def _margin_oracle(q, n, var, alpha, q_init, nmin):
     """P(greedy beats runner-up) from the closed form, written again with scipy."""
     g = int(np.argmax(q))
@@ -238,21 +238,26 @@ def test_scale_free_confidence_matches_its_closed_form_and_ignores_the_scale(
     assert ps == pytest.approx(p, abs=1e-7)
 
 
+def _sf(**kw):
+    """Algorithm 1 with session 6's scale-free conf(Q) and the test metric."""
+    return Algorithm1(categorical=CAT, confidence="scale-free", **kw)
+
+
 def test_scale_free_rule_decides_like_its_definition():
-    ctl = Algorithm1(categorical=CAT)
+    ctl = _sf()
     assert ctl.burn_in(0.1) == 29 and ctl.burn_in(0.5) == 5  # 0.9^29 <= 0.05 < 0.9^28
     many, sure, few = [60, 60, 60], [0.01] * 3, [28, 60, 60]
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, many, sure)
+    decide, _ = _situation(_sf(), NEAR, Q_PREFERS_0, many, sure)
     assert decide(S) == (0, Q_LEARNER)  # 10 ahead at a standard error of ~0.2: Q is sure
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, Q_PREFERS_0, few, sure)
+    decide, _ = _situation(_sf(), NEAR, Q_PREFERS_0, few, sure)
     assert decide(S) == (2, MODEL)  # the greedy option has 28 < 29 updates: not yet
     close = [-10.0, -10.5, -30.0]
-    decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, close, many, [4.0] * 3)
+    decide, _ = _situation(_sf(), NEAR, close, many, [4.0] * 3)
     assert decide(S) == (2, MODEL)  # 0.5 ahead at a standard error of ~3: unsure
     # the same values and variances a hundred times larger: the same choices
     for q_row, var_row, want in (([-1000.0, -2000.0, -3000.0], [100.0] * 3, (0, Q_LEARNER)),
                                  ([-1000.0, -1050.0, -3000.0], [4e4] * 3, (2, MODEL))):  # fmt: skip
-        decide, _ = _situation(Algorithm1(categorical=CAT), NEAR, q_row, many, var_row)
+        decide, _ = _situation(_sf(), NEAR, q_row, many, var_row)
         assert decide(S) == want
     # where the thesis's 1 / variance rule flips with the scale
     big = _situation(_thesis(), NEAR, [-1000.0, -2000.0, -3000.0],
@@ -269,7 +274,7 @@ def test_scale_free_if_needs_no_rescaling_on_a_smaller_world():
     # smaller than the full Transporter's); the scale-free rule runs as shipped.
     pr = TransporterParams(**SMALL)
     sol = transporter_value_iteration(pr)
-    ctl = Algorithm1(categorical=CAT, ranges={"weight": 15, "position": 15})
+    ctl = _sf(ranges={"weight": 15, "position": 15})
     ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=300, n_options=3)
     L = SMDPQLearner(seed=0).fit(TransporterEnv(**SMALL), 1500, controller=ctl, instructor=ins)
     pol = np.zeros_like(sol.policy)

@@ -58,8 +58,22 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
     return _instructed(f"Q+instr z={zeta:g}", "follow-instructions", zeta, instructor)
 
 
-def _if(zeta: float, instructor: str = "transporter-optimal", label: str = "IF") -> LearnerSpec:
-    return _instructed(f"{label} z={zeta:g}", "algorithm-1", zeta, instructor, **TRANSPORTER_METRIC)
+# Session 8 made Algorithm 1's default conf(Q) the evidence of realised returns.
+# The experiments not re-run since keep the rule their recorded figures were
+# measured with (session 6's scale-free conf(Q); the same streams bit for bit):
+# transporter-if, -peers, -calibrated, -ask, -human. transporter-noisy,
+# -oblivious and -confidence's "IF evidence" rows run the default.
+RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
+
+
+def _if(
+    zeta: float,
+    instructor: str = "transporter-optimal",
+    label: str = "IF",
+    rule: dict[str, object] | None = None,
+) -> LearnerSpec:
+    kw = {**TRANSPORTER_METRIC, **(RECORDED_RULE if rule is None else rule)}
+    return _instructed(f"{label} z={zeta:g}", "algorithm-1", zeta, instructor, **kw)
 
 
 # Instructors that behave like people (beyond the thesis, issue 24): the optimal
@@ -95,22 +109,24 @@ def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[
         )
 
     trio = (
-        spec("IF", "algorithm-1", **TRANSPORTER_METRIC, **lag),
+        spec("IF", "algorithm-1", **TRANSPORTER_METRIC, **RECORDED_RULE, **lag),
         spec("PolicyShaping", "policy-shaping", consistency=consistency, **lag),
         spec("TAMER+RL", "tamer-rl", **TRANSPORTER_METRIC, **lag),
     )
     if lag:
-        trio += (spec("IF", "algorithm-1", **TRANSPORTER_METRIC),)
+        trio += (spec("IF", "algorithm-1", **TRANSPORTER_METRIC, **RECORDED_RULE),)
         trio = (*trio[:3], replace(trio[3], label=f"IF {tag}, as given"))
     return trio
 
 
-def _peers(instructor: str, consistency: float) -> tuple[LearnerSpec, ...]:
+def _peers(
+    instructor: str, consistency: float, rule: dict[str, object] | None = None
+) -> tuple[LearnerSpec, ...]:
     z = 0.1
     return (
         SMDPQ,
         _q_instr(z, instructor),
-        _if(z, instructor),
+        _if(z, instructor, rule=rule),
         _instructed("kNN-only z=0.1", "knn-only", z, instructor, **TRANSPORTER_METRIC),
         _instructed(
             "PolicyShaping z=0.1", "policy-shaping", z, instructor, consistency=consistency
@@ -163,7 +179,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-noisy",
             domain="transporter",
-            learners=_peers("transporter-noisy", 1.0 - NOISE),
+            learners=_peers("transporter-noisy", 1.0 - NOISE, rule={}),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -174,7 +190,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-oblivious",
             domain="transporter",
-            learners=_peers("transporter-oblivious", 0.99),
+            learners=_peers("transporter-oblivious", 0.99, rule={}),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -246,7 +262,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 LearnerSpec(
                     "IF asks for help",
                     controller="algorithm-1",
-                    controller_kwargs={**TRANSPORTER_METRIC, "ask_for_help": True},
+                    controller_kwargs={**TRANSPORTER_METRIC, **RECORDED_RULE, "ask_for_help": True},
                     instructor="transporter-optimal",
                     instructor_kwargs={"zeta": 0.0, "cutoff": CUTOFF},
                 ),
@@ -285,7 +301,21 @@ EXPERIMENTS: dict[str, Experiment] = {
                         0.1,
                         ins,
                         **TRANSPORTER_METRIC,
+                        confidence="scale-free",
                         neighbours="agreement",
+                    )
+                    for tag, ins in INSTRUCTOR_KINDS
+                ),
+                # Session 8 (issue 24 item 2): conf(Q) from the evidence of realised
+                # returns (visit-count steps, Welch's t), the default; k from agreement.
+                *(
+                    _instructed(
+                        f"IF evidence {tag} z=0.1",
+                        "algorithm-1",
+                        0.1,
+                        ins,
+                        **TRANSPORTER_METRIC,
+                        confidence="evidence",
                     )
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
@@ -296,7 +326,8 @@ EXPERIMENTS: dict[str, Experiment] = {
             smooth=100,
             title="Transporter: Algorithm 1 with the thesis's QThresh vs a scale-free conf(Q)",
             description="Scale-free conf(Q) (gap in standard errors) vs QThresh = 0.5, "
-            "and k from the instructor's self-agreement; 3 instructors.",
+            "k from the instructor's self-agreement, and the evidence of realised "
+            "returns; 3 instructors.",
         ),
         Experiment(
             name="transporter-human",
