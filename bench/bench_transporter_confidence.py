@@ -8,8 +8,8 @@ many updates the optimal option has had against the scale-free rule's burn-in
 (29): the Q-learner can only take a state over from the k-NN once both its
 greedy option and the runner-up are past it.
 
-    PYTHONPATH=. python bench/bench_transporter_confidence.py [--episodes N] [--rule scale-free]
-        [--neighbours agreement|fixed]
+    PYTHONPATH=. python bench/bench_transporter_confidence.py [--episodes N]
+        [--rule evidence|scale-free|variance] [--neighbours agreement|fixed]
 
 ``--budget DIR`` instead prints the feedback budget of a finished
 ``transporter-human`` (or any Transporter) experiment directory: per learner
@@ -57,6 +57,9 @@ def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
         pol = np.zeros_like(sol.policy)
         wrong_visits = visits = 0
         n_opt = []
+        n_ev = []  # the evidence rule's targets of the optimal option there (session 8)
+        evidence = getattr(ctl, "_evs", (np.zeros((4, 1, 1)),))[0]
+        proj = env0.projection()
         ev = []  # per wrong state: visits, the gap in optimal values, the best reachable z
         shrink = spec.alpha / (2.0 - spec.alpha)  # a constant-step estimate's variance / target's
         for s in itertools.product(*(range(k) for k in sol.policy.shape)):
@@ -70,6 +73,8 @@ def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
             if v and a != best:
                 wrong_visits += v
                 n_opt.append(int(counts[best]))
+                if evidence.shape[1] > 1:
+                    n_ev.append(int(evidence[0, proj.key(obs), best]))
                 gap = float(sol.q[s][best] - sol.q[s][a])
                 # the targets' variance, from the running variance of the most-updated option
                 top = int(np.argmax(counts))
@@ -86,6 +91,10 @@ def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
               f"                      {med:6.1f}"
               f"                               {past:6.1%}   ({secs:.1f} s)")  # fmt: skip
         _evidence(tag, ev, episodes, spec.epsilon, burn)
+        if n_ev:
+            print(f"  {tag}: evidence targets of the optimal option in the wrong states: "
+                  f"median {np.median(n_ev):.1f}, >= 3 (the t test's minimum) in "
+                  f"{np.mean(np.array(n_ev) >= 3):.0%}")  # fmt: skip
     print(f"optimum {sol.start_value:.2f} greedy, "
           f"{transporter_policy_value(env0.params, sol.policy, 0.07)[1]:.2f} with eps 0.07")
 
@@ -165,7 +174,7 @@ def main() -> None:
     """Parse the command line and run."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=15000)
-    ap.add_argument("--rule", default="scale-free", choices=("scale-free", "variance"))
+    ap.add_argument("--rule", default="evidence", choices=("evidence", "scale-free", "variance"))
     ap.add_argument("--neighbours", default="agreement", choices=("agreement", "fixed"),
                     help="the k-NN's k: from the instructor's self-agreement, or the thesis's 3")
     ap.add_argument("--budget", type=Path, help="an experiment directory to summarise")
