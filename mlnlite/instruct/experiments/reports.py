@@ -100,8 +100,9 @@ def _against_thesis(rows: list[dict[str, Any]]) -> list[str]:
         else:
             why = (
                 "the learned policy is wrong in some states (the k-NN's generalisation or the "
-                "instructor's errors) and the Q-learner can rarely overrule it there, since the "
-                "options the model does not pick are tried only by exploration"
+                "instructor's errors) and the Q-learner can overrule it only where exploration "
+                "has tried the other options often enough to show it, which the rarely visited "
+                "states do not get"
             )
         out.append(
             f"{r['learner']}: differs from the thesis (IF converged at ~2,000 episodes): "
