@@ -192,33 +192,34 @@ class NetworkWriter:
         self.closed = True
         return self.path
 
-    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 18) -> None:
-        # Two passes over the literals on disk: counts per atom, then each literal
-        # placed; chunks keep memory at O(atoms + chunk).
+    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 24) -> None:
+        # A counting sort in two compiled passes over the literals on disk (counts per
+        # atom, then each literal placed at its atom's next slot, clauses in order),
+        # chunk by chunk: memory stays at O(atoms + chunk). See grounding.incidence.
+        from mlnlite.grounding.incidence import count_atoms, place_occurrences
+
         lits = _map(self.tmp / "clause_lits.bin", np.int32, (self.nnz,))
         ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
         counts = np.zeros(n_atoms + 1, dtype=np.int64)
         for s in range(0, self.nnz, chunk):
-            counts += np.bincount(np.abs(lits[s : s + chunk]), minlength=n_atoms + 1)
+            count_atoms(np.asarray(lits[s : s + chunk]), counts)
             _drop_pages(lits)
         occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
         _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
         occ_clause = _map(self.tmp / "occ_clause.bin", np.int32, (self.nnz,), create=True)
         occ_pos = _map(self.tmp / "occ_positive.bin", np.bool_, (self.nnz,), create=True)
         fill = occ_ptr[:-1].copy()
-        for s in range(0, self.nnz, chunk):
-            part = np.asarray(lits[s : s + chunk])
-            at = np.arange(s, s + len(part), dtype=np.int64)
-            clause = np.searchsorted(ptr, at, side="right") - 1
-            atom = np.abs(part).astype(np.int64) - 1
-            order = np.argsort(atom, kind="stable")  # clause order kept within an atom
-            a_sorted = atom[order]
-            first = np.searchsorted(a_sorted, a_sorted, side="left")
-            dest = fill[a_sorted] + (np.arange(len(order)) - first)
-            occ_clause[dest] = clause[order]
-            occ_pos[dest] = part[order] > 0
-            np.add.at(fill, a_sorted, 1)
+        # Clause ranges of about `chunk` literals each (found on the pointer array).
+        c = 0
+        while c < self.n_clauses and self.nnz:
+            lit0 = int(ptr[c])
+            e = int(np.searchsorted(ptr, lit0 + chunk, side="right")) - 1
+            e = min(max(e, c + 1), self.n_clauses)
+            p = np.asarray(ptr[c : e + 1])
+            place_occurrences(p, np.asarray(lits[lit0 : int(p[-1])]), c, lit0, fill,
+                              occ_clause, occ_pos)
             _drop_pages(lits, ptr, occ_clause, occ_pos)
+            c = e
         for m in (occ_clause, occ_pos):
             if isinstance(m, np.memmap):  # not when the network has no literals
                 m.flush()

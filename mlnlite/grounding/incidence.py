@@ -1,0 +1,44 @@
+"""The atom-to-clause incidence of a network on disk, by a compiled counting sort.
+
+The incidence is the CSR ``(occ_ptr, occ_clause, occ_positive)``: for atom ``a``
+(0-based) the clauses it occurs in, in clause order, and the sign of each
+occurrence. It is built from the clause arrays in two compiled passes over
+memory-mapped files, chunk by chunk (counts per atom, then every literal placed
+at its atom's next free slot), so memory stays at the per-atom counters plus one
+chunk's pages. The NumPy version this replaces sorted every chunk and spent most
+of a 10^8-clause network's write time there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def count_atoms(lits: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Add to ``counts[|lit|]`` one per literal of ``lits`` (signed, 1-based atoms)."""
+    for i in range(len(lits)):
+        a = lits[i]
+        counts[a if a > 0 else -a] += 1
+
+
+@njit(cache=True, nogil=True)
+def place_occurrences(ptr: np.ndarray, lits: np.ndarray, first_clause: int, lit0: int,
+                      fill: np.ndarray, occ_clause: np.ndarray,
+                      occ_positive: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Place each literal of a run of clauses at its atom's next slot.
+
+    The clauses are ``first_clause ..`` (``len(ptr) - 1`` of them, ``ptr`` their
+    slice of the pointer array), their literals ``lits`` starting at literal ``lit0``.
+    ``fill[a]`` is atom ``a``'s next free slot and is advanced; clauses are visited
+    in order, so each atom's clauses come out in clause order.
+    """
+    for c in range(len(ptr) - 1):
+        for i in range(ptr[c] - lit0, ptr[c + 1] - lit0):
+            lit = lits[i]
+            a = (lit if lit > 0 else -lit) - 1
+            d = fill[a]
+            occ_clause[d] = first_clause + c
+            occ_positive[d] = lit > 0
+            fill[a] = d + 1
