@@ -131,6 +131,9 @@ def uptime() -> str:
     return open("/proc/loadavg").read().split(" ", 3)[:3].__str__()
 
 
+LAST_CPU = [float("nan")]  # CPU seconds (user + sys) of the last timed() command
+
+
 def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """Run ``cmd`` under /usr/bin/time -v; return (wall seconds, peak RSS MB, stdout)."""
     t0 = time.perf_counter()
@@ -140,6 +143,8 @@ def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, flo
     if p.returncode != 0:
         raise SystemExit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stdout}\n{p.stderr}")
     m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", p.stderr)
+    cpu = [float(x) for x in re.findall(r"(?:User|System) time \(seconds\): ([\d.]+)", p.stderr)]
+    LAST_CPU[0] = sum(cpu) if cpu else float("nan")  # user + sys: wall time under load says little
     return wall, (int(m.group(1)) / 1024 if m else float("nan")), p.stdout
 
 
@@ -257,10 +262,15 @@ def report_grounding(out: str, net: Path, wall: float, rss: float) -> None:
     read_s, ground_s = (float(x) for x in re.search(
         r"read ([\d.]+), ground and write ([\d.]+)", out).groups())
     disk = sum(f.stat().st_size for f in net.iterdir())
+    cpu = LAST_CPU[0]
     print(f"ground (duckdb -> disk): {clauses:,} clauses; read evidence {read_s:.1f} s, "
           f"ground and write {ground_s:.1f} s = {clauses / ground_s / 1e6:.2f} M clauses/s "
-          f"(process {wall:.1f} s); peak RSS {rss:,.0f} MB; disk {disk / 1e9:.2f} GB; "
-          f"load {uptime()}", flush=True)
+          f"(process {wall:.1f} s wall, {cpu:.1f} s CPU user+sys = "
+          f"{clauses / cpu / 1e6:.2f} M clauses per CPU second); peak RSS {rss:,.0f} MB; "
+          f"disk {disk / 1e9:.2f} GB; load {uptime()}", flush=True)
+    stats = json.loads((net / "header.json").read_text())["stats"]
+    phases = ", ".join(f"{k[8:]} {v:.1f} s" for k, v in stats.items() if k.startswith("seconds_"))
+    print(f"  phases (wall): {phases}; one pass: {bool(stats.get('one_pass'))}", flush=True)
 
 
 CSE = ROOT.parent / "shared" / "benchdata" / "tuffy-samples" / "samples" / "cse"

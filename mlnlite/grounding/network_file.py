@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -129,17 +130,20 @@ class NetworkWriter:
         lengths = np.asarray(lengths, np.int64)
         if len(lengths) == 0:
             return
-        ptr = self.nnz + np.cumsum(lengths)
-        self._ptr.write(ptr.astype(np.int64).tobytes())
+        ptr = np.cumsum(lengths)
+        ptr += self.nnz
+        self._ptr.write(memoryview(ptr))
         lits = np.asarray(lits)
         arrays = {"clause_lits": lits, "weights": weights, "hard": hard,
                   "clause_origin": origin, "multiplicity": multiplicity}
         for name, arr in arrays.items():
-            self._files[name].write(np.ascontiguousarray(arr, _CLAUSE_ARRAYS[name]).tobytes())
+            # little-endian, the header's dtype; written from the array's buffer (no copy)
+            arr = np.ascontiguousarray(arr, np.dtype(_CLAUSE_ARRAYS[name]).newbyteorder("<"))
+            self._files[name].write(memoryview(arr).cast("B"))
         self.n_clauses += len(lengths)
         self.nnz = int(ptr[-1])
         if len(lits):
-            self.max_atom = max(self.max_atom, int(np.abs(lits).max()))
+            self.max_atom = max(self.max_atom, int(lits.max()), -int(lits.min()))
 
     def close(self, atoms: GroundNetwork, extra_stats: dict[str, float] | None = None) -> Path:
         """Write the atom table (from ``atoms``), the incidence and the header; rename into place.
@@ -165,9 +169,11 @@ class NetworkWriter:
             shapes["fixed_args"] = list(fixed.args.shape)
         if atoms.truth is not None:
             _write(self.tmp / "truth.bin", atoms.truth.astype(np.int8))
+        started = time.perf_counter()
         self._write_occurrences(n_atoms)
         stats = dict(atoms.stats)
         stats.update(extra_stats or {})
+        stats["seconds_incidence"] = time.perf_counter() - started
         header = {
             "format": FORMAT, "version": VERSION, "complete": True,
             "n_atoms": n_atoms, "n_clauses": self.n_clauses, "nnz": self.nnz,

@@ -561,6 +561,13 @@ def ground_to_disk(
         evidence = SqlEvidence(prep.ev, con)
         evidence.load_all()  # its counts leave results open, which a later load refuses
         builder = _NetworkBuilder(prep, False, break_hard)
+        layout = None if break_hard else _dense_layout(prep, budget)
+        if layout is not None:  # one pass: see _stream_to_disk
+            stats["one_pass"] = 1.0
+            _stream_to_disk(prep, builder, evidence, path, layout, budget, tmp,
+                            propagate, say, t0, stats)
+            return stats
+        stats["one_pass"] = 0.0
         # 1. Every clause's groundings, as a table; violated ones counted and dropped.
         tables: list[tuple[int, str, list[_PredLit]]] = []
         soft_violated, hard_violated, raw = 0.0, 0, 0
@@ -909,5 +916,283 @@ def _forced_by_hard_rows(con: object, atoms: GroundNetwork, codecs: list[_RowCod
         clause_lits=lits, weights=np.full(m, np.inf), hard=np.ones(m, bool),
         clause_origin=np.concatenate(origins) if origins else np.zeros(0, np.int32),
         multiplicity=np.ones(m))
+    value = forced_values(hard_net)
+    return value if (value >= 0).any() else None
+
+
+# ---------------------------------------------------------------- one-pass streaming
+# ground_to_disk's fast path. Atoms are numbered before any grounding is seen, from
+# the domains: a literal's dense atom id is its predicate's offset plus its key (the
+# mixed radix of its constants' positions), in the predicates' order, so the rows
+# come out of the join already numbered, sorted as the network's compact ids will
+# sort them (a compact id is the rank of the dense one among the atoms that occur:
+# a monotone map). Each canonical row is packed with its origin into one int64
+# (mlnlite.grounding.rows) and appended to one of SPILL_BUCKETS files per length by
+# the range of its first code; the buckets are read back in order, sorted and merged
+# by one compiled pass (the in-memory grounder's sums, in its order), renumbered and
+# streamed to the writer. The groundings pass through DuckDB once (the join), the
+# disk once (the spill), and no GROUP BY runs.
+SPILL_BUCKETS = 64  # per clause length; consecutive buckets are read back together
+MIN_MERGE_ROWS = 1 << 16  # rows read back at once at least (tests set 1: a bucket at a time)
+
+
+class _Spill:
+    """Packed rows appended to range buckets on disk, one file per (length, bucket)."""
+
+    def __init__(self, folder: str, radix: int, n_tags: int, widest: int) -> None:
+        self.folder, self.radix = folder, radix
+        self.first_div = np.array([n_tags * radix ** max(n - 1, 0) for n in range(widest + 1)],
+                                  dtype=np.int64)
+        self.counts = np.zeros(widest * SPILL_BUCKETS, dtype=np.int64)
+        self.rows = np.zeros(widest * SPILL_BUCKETS, dtype=np.int64)
+        self.files: dict[int, object] = {}
+
+    def _name(self, b: int) -> str:
+        return os.path.join(self.folder, f"spill-{b}.bin")
+
+    def add(self, keys: np.ndarray, lengths: np.ndarray) -> None:
+        from mlnlite.grounding.rows import bucket_rows
+
+        out = np.empty_like(keys)
+        self.counts[:] = 0
+        bucket_rows(keys, lengths, self.first_div, self.radix, SPILL_BUCKETS, out, self.counts)
+        at = 0
+        for b in np.flatnonzero(self.counts):
+            n = int(self.counts[b])
+            fh = self.files.get(int(b))
+            if fh is None:
+                fh = self.files[int(b)] = open(self._name(int(b)), "wb",  # noqa: SIM115
+                                               buffering=1 << 18)  # closed in finish()
+            fh.write(out[at:at + n].data)  # type: ignore[attr-defined]
+            at += n
+            self.rows[b] += n
+
+    def finish(self) -> None:
+        for fh in self.files.values():
+            fh.close()  # type: ignore[attr-defined]
+
+    def lengths(self) -> list[int]:
+        return sorted({int(b) // SPILL_BUCKETS + 1 for b in np.flatnonzero(self.rows)})
+
+    def groups(self, length: int, max_rows: int) -> Iterator[np.ndarray]:
+        """Yield the rows of ``length`` sorted, in consecutive buckets of <= ``max_rows`` rows."""
+        lo = (length - 1) * SPILL_BUCKETS
+        group: list[int] = []
+        size = 0
+        for b in [*range(lo, lo + SPILL_BUCKETS), None]:
+            n = int(self.rows[b]) if b is not None else 0
+            if group and (b is None or size + n > max_rows):
+                parts = [np.fromfile(self._name(g), dtype=np.int64) for g in group]
+                for g in group:
+                    os.unlink(self._name(g))
+                keys = parts[0] if len(parts) == 1 else np.concatenate(parts)
+                del parts
+                keys.sort()
+                yield keys
+                group, size = [], 0
+            if b is not None and n:
+                group.append(b)
+                size += n
+
+
+def _dense_layout(prep: object, budget: float) -> tuple[np.ndarray, int, int, int] | None:
+    """``(dense offset per predicate index, atoms, origins, widest clause)``, or None.
+
+    A predicate whose literals never stay (closed-world, no unknown atom, not a
+    query) takes no dense ids. None where the fast path cannot run: a packed row of
+    the widest clause with its tag must fit 63 bits, the codes int32, and the
+    per-atom arrays (a flag and a compact id, 5 bytes an atom) 1/8 of the budget.
+    """
+    preds = list(prep.ev.predicates.values())  # type: ignore[attr-defined]
+    offsets = np.zeros(max((t.index for t in preds), default=-1) + 1, dtype=np.int64)
+    total = 0
+    for t in preds:
+        offsets[t.index] = total
+        if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query:
+            continue
+        total += int(t.n_atoms)
+    radix = 2 * total + 2
+    widest = max((len(p.pred_lits) for p in prep.plans), default=1)  # type: ignore[attr-defined]
+    widest = max(widest, 1)
+    n_origins = len(prep.plans) + sum(len(t.soft_keys) for t in preds)  # type: ignore[attr-defined]
+    bits = widest * float(np.log2(radix)) + float(np.log2(2 * n_origins + 2))
+    if radix >= 2**31 or bits >= 62.9 or total * 5 > budget / 8:
+        return None
+    return offsets, total, n_origins, widest
+
+
+def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: object,
+                    layout: tuple[np.ndarray, int, int, int], budget: float, tmp: str,
+                    propagate: bool, say: Callable[[str, float], None], t0: float,
+                    stats: dict[str, float]) -> None:
+    """ground_to_disk's one-pass path (see the comment above :data:`SPILL_BUCKETS`)."""
+    from mlnlite.errors import UnsatisfiableError
+    from mlnlite.grounding.network_file import NetworkWriter
+    from mlnlite.grounding.rows import encode_rows, merge_sorted_rows
+
+    offsets, total, n_origins, widest = layout
+    radix = 2 * total + 2
+    n_tags = 2 * n_origins + 2
+    seen = np.zeros(total + 1, dtype=bool)
+    spill = _Spill(tmp, radix, n_tags, widest)
+    hard_rows: list[np.ndarray] = []  # packed hard rows with their tags (propagation)
+    origin_hard = builder.origin_hard  # type: ignore[attr-defined]
+    sizes = {t.index: (0 if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query
+                       else 1) for t in prep.ev.predicates.values()}  # type: ignore[attr-defined]
+    soft_violated, raw = 0.0, 0
+
+    def put(origin: int, preds: list[int], signs: list[bool], keys: np.ndarray) -> int:
+        for j, p in enumerate(preds):
+            if not sizes[p] and (keys[:, j] >= 0).any():  # the layout's premise
+                raise AssertionError(f"a literal of predicate {p} without dense ids stayed")
+        out_key = np.empty(len(keys), np.int64)
+        out_len = np.empty(len(keys), np.int64)
+        hard = bool(origin_hard[origin])
+        m, dead = encode_rows(keys, offsets[preds], np.array([not s for s in signs], np.int64),
+                              radix, n_tags, 2 * origin, not hard, seen, out_key, out_len)
+        if m:
+            spill.add(out_key[:m], out_len[:m])
+            if hard and propagate:
+                hard_rows.append(out_key[:m].copy())
+        return dead
+
+    try:
+        for origin, plan in enumerate(prep.plans):  # type: ignore[attr-defined]
+            k = len(plan.pred_lits)
+            if k == 0:
+                builder.add(origin, plan)  # type: ignore[attr-defined]  # only comparisons
+                continue
+            sql = evidence.compile(plan)
+            chunks = plan.run_chunks() if sql is None else evidence.chunks(sql, k)
+            preds = [p.table.index for p in plan.pred_lits]
+            signs = [p.positive for p in plan.pred_lits]
+            n_dead = 0
+            for keys in chunks:
+                keys = np.ascontiguousarray(keys, dtype=np.int64)
+                dead = put(origin, preds, signs, keys)
+                n_dead += dead
+                raw += len(keys) - dead
+            if n_dead and plan.clause.hard:
+                raise UnsatisfiableError(
+                    f"the evidence violates hard clause '{plan.clause.text}' "
+                    f"({n_dead} grounding{'s' if n_dead > 1 else ''} false)",
+                    clause=plan.clause.text,
+                    suggestion="check the evidence against this clause",
+                )
+            if n_dead and plan.clause.weight > 0:
+                soft_violated += plan.clause.weight * n_dead
+            say("joins", (origin + 1) / len(prep.plans))  # type: ignore[attr-defined]
+        builder.add_soft_evidence()  # type: ignore[attr-defined]
+        soft_parts, builder.parts = builder.parts, []  # type: ignore[attr-defined]
+        for origin, pr, sg, keys in soft_parts:
+            put(origin, [int(x) for x in pr], [bool(x) for x in sg],
+                np.ascontiguousarray(keys, dtype=np.int64))
+    finally:
+        spill.finish()
+    stats["groundings"] = float(raw)
+    stats["seconds_stream"] = time.perf_counter() - t0
+    # Atoms: the dense ids that occur (or must be there: query atoms, open blocks).
+    for p, extra in builder._required_atoms().items():  # type: ignore[attr-defined]
+        for keys in extra:
+            seen[np.asarray(keys, np.int64) + offsets[p]] = True
+    for t in prep.ev.predicates.values():  # type: ignore[attr-defined]
+        if not sizes[t.index]:
+            builder.seen[t.index] = []  # type: ignore[attr-defined]
+            continue
+        keys = np.flatnonzero(seen[offsets[t.index]:offsets[t.index] + int(t.n_atoms)])
+        builder.seen[t.index] = [keys] if len(keys) else []  # type: ignore[attr-defined]
+    compact = (np.cumsum(seen, dtype=np.int64) - 1).astype(np.int32)  # dense -> compact atom
+    atoms = builder.build(propagate=False)  # type: ignore[attr-defined]  # atom table, blocks
+    ow = np.asarray(builder.origin_weight, dtype=np.float64)  # type: ignore[attr-defined]
+    oh = np.asarray(origin_hard, dtype=bool)
+
+    def merged(keys: np.ndarray, length: int) -> tuple[np.ndarray, ...]:
+        n = len(keys)
+        lits = np.empty(n * length, np.int32)
+        w, hard = np.empty(n), np.empty(n, bool)
+        origin, mult = np.empty(n, np.int32), np.empty(n)
+        u = merge_sorted_rows(keys, length, radix, n_tags, compact, ow, oh, lits, w, hard,
+                              origin, mult)
+        return (np.full(u, length, np.int64), lits[:u * length], w[:u], hard[:u], origin[:u],
+                mult[:u])
+
+    value = None
+    if propagate and (hard_rows or atoms.n_blocks):
+        rows = np.concatenate(hard_rows) if hard_rows else np.zeros(0, np.int64)
+        hard_rows.clear()
+        row_len = np.zeros(len(rows), np.int64)
+        for n in range(1, widest + 1):  # a row's length from its packed value
+            row_len[rows >= spill.first_div[n]] = n
+        n_lits = int(row_len.sum())  # an upper bound (before merging)
+        if n_lits * 40 > budget / 4:
+            stats["propagation_skipped_hard_literals"] = float(n_lits)
+        else:
+            parts = []
+            for n in range(1, widest + 1):
+                sel = np.sort(rows[row_len == n])
+                if len(sel):
+                    lengths, lits, _, _, origin, _ = merged(sel, n)
+                    parts.append((lengths, lits, origin))
+            value = _forced_values(atoms, parts)
+        del rows, row_len
+    stats["seconds_atoms"] = time.perf_counter() - t0 - stats["seconds_stream"]
+    new_id = None
+    if value is not None:
+        from mlnlite.grounding.propagate import _simplify
+
+        new_id = np.cumsum(value < 0) - 1
+        atoms = _simplify(atoms, value)
+        stats["propagated_atoms"] = float((value >= 0).sum())
+    max_rows = max(int(budget / 8 / 40), MIN_MERGE_ROWS)  # ~40 bytes a row while merging
+    lost = 0.0
+    with NetworkWriter(path) as writer:  # type: ignore[arg-type]
+        for length in spill.lengths():
+            for keys in spill.groups(length, max_rows):
+                lengths, lits, w, hard, origin, mult = merged(keys, length)
+                del keys
+                if value is not None:
+                    from mlnlite.grounding.propagate import simplify_rows
+
+                    n = len(lengths)
+                    keep, ptr, lits, gone = simplify_rows(
+                        value, new_id, np.arange(0, n * length + 1, length),
+                        lits.astype(np.int64), w, hard)
+                    lost += gone
+                    lengths, w, hard = np.diff(ptr), w[keep], hard[keep]
+                    origin, mult = origin[keep], mult[keep]
+                writer.add(lengths, lits, w, hard, origin, mult)
+            say("merge", 1.0)
+        stats.update({
+            "evidence_violated_soft_weight":
+                soft_violated + builder.soft_violated + lost,  # type: ignore[attr-defined]
+            "evidence_violated_hard_groundings": 0.0,
+            "clauses": float(writer.n_clauses),
+        })
+        stats["seconds_merge"] = time.perf_counter() - t0 - stats["seconds_stream"] - \
+            stats["seconds_atoms"]
+        stats["seconds"] = time.perf_counter() - t0  # before the incidence (the writer's)
+        writer.close(atoms, stats)
+
+
+def _forced_values(atoms: GroundNetwork, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                   ) -> np.ndarray | None:
+    """Values the blocks and the distinct hard rows force (None if none).
+
+    ``parts``: the hard rows' ``(lengths, signed literals, origins)``.
+    """
+    from dataclasses import replace
+
+    from mlnlite.grounding.propagate import forced_values
+
+    def cat(i: int, dtype: type) -> np.ndarray:
+        return np.concatenate([p[i] for p in parts]).astype(dtype) if parts else \
+            np.zeros(0, dtype)
+
+    size, lits, origin = cat(0, np.int64), cat(1, np.int64), cat(2, np.int32)
+    m = len(size)
+    hard_net = replace(
+        atoms, clause_ptr=np.concatenate([[0], np.cumsum(size)]).astype(np.int64),
+        clause_lits=lits, weights=np.full(m, np.inf), hard=np.ones(m, bool),
+        clause_origin=origin, multiplicity=np.ones(m))
     value = forced_values(hard_net)
     return value if (value >= 0).any() else None
