@@ -6,7 +6,9 @@ occurrence. It is built from the clause arrays in two compiled passes over
 memory-mapped files, chunk by chunk (counts per atom, then every literal placed
 at its atom's next free slot), so memory stays at the per-atom counters plus one
 chunk's pages. The NumPy version this replaces sorted every chunk and spent most
-of a 10^8-clause network's write time there.
+of a 10^8-clause network's write time there; placing into a memory-mapped output
+re-faulted every page per chunk, so the slots are now filled one range of atoms at
+a time in memory and written sequentially.
 """
 
 from __future__ import annotations
@@ -24,21 +26,24 @@ def count_atoms(lits: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cov
 
 
 @njit(cache=True, nogil=True)
-def place_occurrences(ptr: np.ndarray, lits: np.ndarray, first_clause: int, lit0: int,
-                      fill: np.ndarray, occ_clause: np.ndarray,
-                      occ_positive: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Place each literal of a run of clauses at its atom's next slot.
+def place_atom_range(ptr: np.ndarray, lits: np.ndarray, first_clause: int, lit0: int,
+                     a0: int, a1: int, fill: np.ndarray, occ_clause: np.ndarray,
+                     occ_positive: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Place each literal of atoms ``a0 <= a < a1`` of a run of clauses at its atom's next slot.
 
     The clauses are ``first_clause ..`` (``len(ptr) - 1`` of them, ``ptr`` their
-    slice of the pointer array), their literals ``lits`` starting at literal ``lit0``.
-    ``fill[a]`` is atom ``a``'s next free slot and is advanced; clauses are visited
-    in order, so each atom's clauses come out in clause order.
+    slice of the pointer array), their literals ``lits`` starting at literal
+    ``lit0``. ``fill[a - a0]`` is atom ``a``'s next slot within the buffers
+    ``occ_clause``, ``occ_positive`` (just this range's slots, so they fit in
+    memory and go to the file in one sequential write); clauses are visited in
+    order, so each atom's clauses come out in clause order.
     """
     for c in range(len(ptr) - 1):
         for i in range(ptr[c] - lit0, ptr[c + 1] - lit0):
             lit = lits[i]
             a = (lit if lit > 0 else -lit) - 1
-            d = fill[a]
-            occ_clause[d] = first_clause + c
-            occ_positive[d] = lit > 0
-            fill[a] = d + 1
+            if a0 <= a < a1:
+                d = fill[a - a0]
+                occ_clause[d] = first_clause + c
+                occ_positive[d] = lit > 0
+                fill[a - a0] = d + 1

@@ -23,6 +23,7 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -101,8 +102,10 @@ class NetworkWriter:
     directory and leaves any older network at ``path`` untouched.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, incidence_bytes: float = 1 << 29) -> None:
         self.path = Path(path)
+        # RAM for the incidence's slots, filled one range of atoms at a time (5 bytes a slot)
+        self.incidence_bytes = float(incidence_bytes)
         self.tmp = _partial_name(self.path)
         if self.tmp.exists():
             shutil.rmtree(self.tmp)
@@ -199,37 +202,62 @@ class NetworkWriter:
         return self.path
 
     def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 24) -> None:
-        # A counting sort in two compiled passes over the literals on disk (counts per
-        # atom, then each literal placed at its atom's next slot, clauses in order),
-        # chunk by chunk: memory stays at O(atoms + chunk). See grounding.incidence.
-        from mlnlite.grounding.incidence import count_atoms, place_occurrences
+        # A counting sort in compiled passes over the literals on disk (counts per atom,
+        # then each literal placed at its atom's next slot, clauses in order; see
+        # grounding.incidence). The slots are filled one range of atoms at a time in a
+        # buffer of `incidence_bytes` and written sequentially: random writes into a
+        # mapped output file fault in every page again after each chunk's pages are
+        # dropped, which cost more than re-reading the literals once per range.
+        from mlnlite.grounding.incidence import count_atoms, place_atom_range
 
-        lits = _map(self.tmp / "clause_lits.bin", np.int32, (self.nnz,))
-        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
         counts = np.zeros(n_atoms + 1, dtype=np.int64)
-        for s in range(0, self.nnz, chunk):
-            count_atoms(np.asarray(lits[s : s + chunk]), counts)
-            _drop_pages(lits)
+        for lits in self._read_chunks("clause_lits", np.int32, self.nnz, chunk):
+            count_atoms(lits, counts)
         occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
+        del counts
         _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
-        occ_clause = _map(self.tmp / "occ_clause.bin", np.int32, (self.nnz,), create=True)
-        occ_pos = _map(self.tmp / "occ_positive.bin", np.bool_, (self.nnz,), create=True)
-        fill = occ_ptr[:-1].copy()
-        # Clause ranges of about `chunk` literals each (found on the pointer array).
-        c = 0
-        while c < self.n_clauses and self.nnz:
-            lit0 = int(ptr[c])
-            e = int(np.searchsorted(ptr, lit0 + chunk, side="right")) - 1
-            e = min(max(e, c + 1), self.n_clauses)
-            p = np.asarray(ptr[c : e + 1])
-            place_occurrences(p, np.asarray(lits[lit0 : int(p[-1])]), c, lit0, fill,
-                              occ_clause, occ_pos)
-            _drop_pages(lits, ptr, occ_clause, occ_pos)
-            c = e
-        for m in (occ_clause, occ_pos):
-            if isinstance(m, np.memmap):  # not when the network has no literals
-                m.flush()
-        del occ_clause, occ_pos
+        span = max(int(self.incidence_bytes // 5), 1)  # 4 + 1 bytes a slot
+        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
+        with (self.tmp / "occ_clause.bin").open("wb") as fc, \
+                (self.tmp / "occ_positive.bin").open("wb") as fp:
+            a0 = 0
+            while a0 < n_atoms and self.nnz:
+                lo = int(occ_ptr[a0])
+                a1 = int(np.searchsorted(occ_ptr, lo + span, side="right")) - 1
+                a1 = min(max(a1, a0 + 1), n_atoms)
+                hi = int(occ_ptr[a1])
+                occ_clause = np.empty(hi - lo, np.int32)
+                occ_pos = np.empty(hi - lo, np.bool_)
+                fill = occ_ptr[a0:a1] - lo
+                c = 0
+                while c < self.n_clauses:
+                    lit0 = int(ptr[c])
+                    e = int(np.searchsorted(ptr, lit0 + chunk, side="right")) - 1
+                    e = min(max(e, c + 1), self.n_clauses)
+                    p = np.asarray(ptr[c : e + 1])
+                    lits = self._read("clause_lits", np.int32, lit0, int(p[-1]))
+                    place_atom_range(p, lits, c, lit0, a0, a1, fill, occ_clause, occ_pos)
+                    _drop_pages(ptr)
+                    c = e
+                fc.write(memoryview(occ_clause))
+                fp.write(memoryview(occ_pos.view(np.uint8)))
+                del occ_clause, occ_pos
+                a0 = a1
+            for fh in (fc, fp):
+                fh.flush()
+                os.fsync(fh.fileno())
+
+    def _read(self, name: str, dtype: Any, start: int, stop: int) -> np.ndarray:
+        """Elements ``start:stop`` of an array file, read (not mapped: no page faults)."""
+        out = np.empty(stop - start, dtype)
+        with (self.tmp / f"{name}.bin").open("rb") as fh:
+            fh.seek(start * out.itemsize)
+            fh.readinto(memoryview(out.view(np.uint8)))
+        return out
+
+    def _read_chunks(self, name: str, dtype: Any, n: int, chunk: int) -> Iterator[np.ndarray]:
+        for s in range(0, n, chunk):
+            yield self._read(name, dtype, s, min(s + chunk, n))
 
     def abort(self) -> None:
         """Remove the partial directory (an older network at ``path`` stays)."""
@@ -281,9 +309,10 @@ def _map(path: Path, dtype: Any, shape: tuple[int, ...], create: bool = False) -
     return np.memmap(path, dtype=dtype, mode="r", shape=shape)
 
 
-def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22) -> Path:
+def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22,
+                  incidence_bytes: float = 1 << 29) -> Path:
     """Write an in-memory network to ``path`` (a ``.mlnnet`` directory), in chunks."""
-    with NetworkWriter(path) as w:
+    with NetworkWriter(path, incidence_bytes) as w:
         ptr = network.clause_ptr
         for s in range(0, network.n_clauses, chunk):
             e = min(s + chunk, network.n_clauses)

@@ -119,3 +119,23 @@ def test_a_hard_clause_the_evidence_breaks_is_refused_with_its_count(tmp_path):
         ground_to_disk(mln, db, tmp_path / "n.mlnnet", "P,R")
     assert not (tmp_path / "n.mlnnet").exists()
     assert not list(tmp_path.glob("n.mlnnet.partial-*"))
+
+
+@pytest.mark.parametrize("slots", [1, 7, 40, 10**6])
+def test_incidence_filled_by_atom_ranges_equals_the_in_memory_one(tmp_path, slots):
+    """The writer fills the atom-to-clause incidence one range of atoms at a time
+    (``slots`` slots of RAM; 1: an atom per range) and reads clauses in chunks."""
+    from mlnlite.grounding.network_file import NetworkWriter, write_network
+    from mlnlite.inference.arrays import kernel_net
+
+    mln, db = _net(["0.5 Q(x, y) ^ Q(y, z) => Q(x, z)", "1.1 P(x) v R(x)", "-0.2 !P(x)"],
+                   ["Q(A,B)", "!R(A)"])
+    net = ground(mln, db, "P,Q,R")
+    with pytest.MonkeyPatch.context() as mp:
+        orig = NetworkWriter._write_occurrences
+        mp.setattr(NetworkWriter, "_write_occurrences",
+                   lambda self, n: orig(self, n, chunk=13))  # clause chunks of ~13 literals
+        disk = open_network(write_network(net, tmp_path / "n.mlnnet", chunk=5,
+                                          incidence_bytes=5 * slots))
+    for built, stored in zip(kernel_net(net)[2:], disk.occurrences, strict=True):
+        assert np.array_equal(built, stored)
