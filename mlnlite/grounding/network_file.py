@@ -23,7 +23,6 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -118,6 +117,7 @@ class NetworkWriter:
         self.n_clauses = 0
         self.nnz = 0
         self.max_atom = 0
+        self._atom_counts = np.zeros(1, np.int64)  # literals per atom (index |lit|) so far
         self.closed = False
 
     def __enter__(self) -> NetworkWriter:
@@ -147,6 +147,13 @@ class NetworkWriter:
         self.nnz = int(ptr[-1])
         if len(lits):
             self.max_atom = max(self.max_atom, int(lits.max()), -int(lits.min()))
+            if self.max_atom >= len(self._atom_counts):  # the incidence's counts, as we go
+                grown = np.zeros(max(2 * len(self._atom_counts), self.max_atom + 1), np.int64)
+                grown[:len(self._atom_counts)] = self._atom_counts
+                self._atom_counts = grown
+            from mlnlite.grounding.incidence import count_atoms
+
+            count_atoms(lits, self._atom_counts)
 
     def close(self, atoms: GroundNetwork, extra_stats: dict[str, float] | None = None) -> Path:
         """Write the atom table (from ``atoms``), the incidence and the header; rename into place.
@@ -208,16 +215,15 @@ class NetworkWriter:
         # buffer of `incidence_bytes` and written sequentially: random writes into a
         # mapped output file fault in every page again after each chunk's pages are
         # dropped, which cost more than re-reading the literals once per range.
-        from mlnlite.grounding.incidence import count_atoms, place_atom_range
+        from mlnlite.grounding.incidence import place_atom_range
 
-        counts = np.zeros(n_atoms + 1, dtype=np.int64)
-        for lits in self._read_chunks("clause_lits", np.int32, self.nnz, chunk):
-            count_atoms(lits, counts)
+        counts = np.zeros(n_atoms + 1, dtype=np.int64)  # counted as clauses were added
+        counts[:min(len(self._atom_counts), n_atoms + 1)] = self._atom_counts[:n_atoms + 1]
         occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
         del counts
         _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
         span = max(int(self.incidence_bytes // 5), 1)  # 4 + 1 bytes a slot
-        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
+        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))  # searches
         with (self.tmp / "occ_clause.bin").open("wb") as fc, \
                 (self.tmp / "occ_positive.bin").open("wb") as fp:
             a0 = 0
@@ -234,7 +240,7 @@ class NetworkWriter:
                     lit0 = int(ptr[c])
                     e = int(np.searchsorted(ptr, lit0 + chunk, side="right")) - 1
                     e = min(max(e, c + 1), self.n_clauses)
-                    p = np.asarray(ptr[c : e + 1])
+                    p = self._read("clause_ptr", np.int64, c, e + 1)
                     lits = self._read("clause_lits", np.int32, lit0, int(p[-1]))
                     place_atom_range(p, lits, c, lit0, a0, a1, fill, occ_clause, occ_pos)
                     _drop_pages(ptr)
@@ -254,10 +260,6 @@ class NetworkWriter:
             fh.seek(start * out.itemsize)
             fh.readinto(memoryview(out.view(np.uint8)))
         return out
-
-    def _read_chunks(self, name: str, dtype: Any, n: int, chunk: int) -> Iterator[np.ndarray]:
-        for s in range(0, n, chunk):
-            yield self._read(name, dtype, s, min(s + chunk, n))
 
     def abort(self) -> None:
         """Remove the partial directory (an older network at ``path`` stays)."""

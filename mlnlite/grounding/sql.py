@@ -1145,7 +1145,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         stats["propagated_atoms"] = float((value >= 0).sum())
     max_rows = max(int(budget / 8 / 40), MIN_MERGE_ROWS)  # ~40 bytes a row while merging
     lost = 0.0
-    with NetworkWriter(path, incidence_bytes=budget / 8) as writer:  # type: ignore[arg-type]
+    with NetworkWriter(path, incidence_bytes=budget / 4) as writer:  # type: ignore[arg-type]
         for length in spill.lengths():
             for keys in spill.groups(length, max_rows):
                 lengths, lits, w, hard, origin, mult = merged(keys, length)
