@@ -1,9 +1,11 @@
 """Compiled row kernels of the one-pass disk grounder (`sql.ground_to_disk`).
 
 A ground clause travels as one int64: its literal codes (``2 * atom + negated``,
-atoms 1-based in the dense numbering, sorted increasing) as base-``radix``
-digits, times ``n_tags``, plus a tag (``2 * origin + flipped``: a soft unit
-``!a`` stored as ``a``, its weight to be negated). Sorting these numbers sorts
+atoms 1-based in the dense numbering, sorted increasing) as digits of
+``radix_bits`` bits each, shifted left by ``tag_bits`` over a tag (``2 * origin +
+flipped``: a soft unit ``!a`` stored as ``a``, its weight to be negated). Powers
+of two: packing and unpacking are shifts and masks, not divisions (five integer
+divisions a row were a tenth of a 10^8-clause grounding's CPU time). Sorting these numbers sorts
 rows lexicographically, then by origin, then unflipped before flipped: the order
 in which the in-memory grounder sums a merged row's weight, so a sorted run of
 equal rows can be merged in one pass with the same floating-point result.
@@ -16,8 +18,8 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def encode_rows(keys: np.ndarray, offsets: np.ndarray, negated: np.ndarray, radix: int,
-                n_tags: int, tag: int, flip_units: bool, seen: np.ndarray,
+def encode_rows(keys: np.ndarray, offsets: np.ndarray, negated: np.ndarray, radix_bits: int,
+                tag_bits: int, tag: int, flip_units: bool, seen: np.ndarray,
                 out_key: np.ndarray, out_len: np.ndarray) -> tuple[int, int]:  # pragma: no cover
     """Canonical packed rows of a chunk of groundings; return ``(rows written, dead rows)``.
 
@@ -70,20 +72,21 @@ def encode_rows(keys: np.ndarray, offsets: np.ndarray, negated: np.ndarray, radi
             t += 1
         key = 0
         for a in range(w):
-            key = key * radix + buf[a]
-        out_key[m] = key * n_tags + t
+            key = (key << radix_bits) | buf[a]
+        out_key[m] = (key << tag_bits) | t
         out_len[m] = w
         m += 1
     return m, dead
 
 
 @njit(cache=True, nogil=True)
-def bucket_rows(keys: np.ndarray, lengths: np.ndarray, first_div: np.ndarray, radix: int,
-                n_buckets: int, out: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover
+def bucket_rows(keys: np.ndarray, lengths: np.ndarray, first_shift: np.ndarray,
+                radix_bits: int, n_buckets: int, out: np.ndarray,
+                counts: np.ndarray) -> None:  # pragma: no cover
     """Counting-sort packed rows by (length, range of the first code) into ``out``.
 
-    Bucket ``(length - 1) * n_buckets + first * n_buckets // radix``, where
-    ``first = key // first_div[length]`` is the row's smallest code; ``counts``
+    Bucket ``(length - 1) * n_buckets + (first * n_buckets >> radix_bits)``, where
+    ``first = key >> first_shift[length]`` is the row's smallest code; ``counts``
     (zeroed, ``max_length * n_buckets``) receives the bucket sizes; rows keep
     their order within a bucket.
     """
@@ -91,8 +94,8 @@ def bucket_rows(keys: np.ndarray, lengths: np.ndarray, first_div: np.ndarray, ra
     bucket = np.empty(n, np.int64)
     for i in range(n):
         length = lengths[i]
-        first = keys[i] // first_div[length]
-        b = (length - 1) * n_buckets + first * n_buckets // radix
+        first = keys[i] >> first_shift[length]
+        b = (length - 1) * n_buckets + ((first * n_buckets) >> radix_bits)
         bucket[i] = b
         counts[b] += 1
     start = np.empty(len(counts), np.int64)
@@ -107,7 +110,7 @@ def bucket_rows(keys: np.ndarray, lengths: np.ndarray, first_div: np.ndarray, ra
 
 
 @njit(cache=True, nogil=True)
-def merge_sorted_rows(keys: np.ndarray, length: int, radix: int, n_tags: int,
+def merge_sorted_rows(keys: np.ndarray, length: int, radix_bits: int, tag_bits: int,
                       compact: np.ndarray, origin_weight: np.ndarray, origin_hard: np.ndarray,
                       lits: np.ndarray, weights: np.ndarray, hard: np.ndarray,
                       origin: np.ndarray, mult: np.ndarray) -> int:  # pragma: no cover
@@ -123,10 +126,12 @@ def merge_sorted_rows(keys: np.ndarray, length: int, radix: int, n_tags: int,
     n = len(keys)
     u = -1
     prev_row = -1
+    tag_mask = (1 << tag_bits) - 1
+    radix_mask = (1 << radix_bits) - 1
     i = 0
     while i < n:
-        tag = keys[i] % n_tags
-        row = keys[i] // n_tags
+        tag = keys[i] & tag_mask
+        row = keys[i] >> tag_bits
         j = i + 1
         while j < n and keys[j] == keys[i]:
             j += 1
@@ -141,8 +146,8 @@ def merge_sorted_rows(keys: np.ndarray, length: int, radix: int, n_tags: int,
             mult[u] = 0.0
             rest = row
             for a in range(length - 1, -1, -1):
-                code = rest % radix
-                rest //= radix
+                code = rest & radix_mask
+                rest >>= radix_bits
                 atom = compact[(code >> 1) - 1] + 1
                 lits[u * length + a] = -atom if (code & 1) == 1 else atom
         if origin_hard[o]:

@@ -939,10 +939,11 @@ MIN_MERGE_ROWS = 1 << 16  # rows read back at once at least (tests set 1: a buck
 class _Spill:
     """Packed rows appended to range buckets on disk, one file per (length, bucket)."""
 
-    def __init__(self, folder: str, radix: int, n_tags: int, widest: int) -> None:
-        self.folder, self.radix = folder, radix
-        self.first_div = np.array([n_tags * radix ** max(n - 1, 0) for n in range(widest + 1)],
-                                  dtype=np.int64)
+    def __init__(self, folder: str, radix_bits: int, tag_bits: int, widest: int) -> None:
+        self.folder, self.radix_bits = folder, radix_bits
+        # a row of length n is >= 1 << first_shift[n] (its first code is >= 2)
+        self.first_shift = np.array([tag_bits + radix_bits * max(n - 1, 0)
+                                     for n in range(widest + 1)], dtype=np.int64)
         self.counts = np.zeros(widest * SPILL_BUCKETS, dtype=np.int64)
         self.rows = np.zeros(widest * SPILL_BUCKETS, dtype=np.int64)
         self.files: dict[int, object] = {}
@@ -955,7 +956,8 @@ class _Spill:
 
         out = np.empty_like(keys)
         self.counts[:] = 0
-        bucket_rows(keys, lengths, self.first_div, self.radix, SPILL_BUCKETS, out, self.counts)
+        bucket_rows(keys, lengths, self.first_shift, self.radix_bits, SPILL_BUCKETS, out,
+                    self.counts)
         at = 0
         for b in np.flatnonzero(self.counts):
             n = int(self.counts[b])
@@ -1011,14 +1013,18 @@ def _dense_layout(prep: object, budget: float) -> tuple[np.ndarray, int, int, in
         if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query:
             continue
         total += int(t.n_atoms)
-    radix = 2 * total + 2
     widest = max((len(p.pred_lits) for p in prep.plans), default=1)  # type: ignore[attr-defined]
     widest = max(widest, 1)
     n_origins = len(prep.plans) + sum(len(t.soft_keys) for t in preds)  # type: ignore[attr-defined]
-    bits = widest * float(np.log2(radix)) + float(np.log2(2 * n_origins + 2))
-    if radix >= 2**31 or bits >= 62.9 or total * 5 > budget / 8:
+    radix_bits, tag_bits = _bits(2 * total + 2), _bits(2 * n_origins + 2)
+    if radix_bits > 31 or widest * radix_bits + tag_bits > 63 or total * 5 > budget / 8:
         return None
     return offsets, total, n_origins, widest
+
+
+def _bits(n: int) -> int:
+    """Bits that hold the numbers ``0 .. n - 1``."""
+    return max(int(n - 1).bit_length(), 1)
 
 
 def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: object,
@@ -1031,10 +1037,9 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
     from mlnlite.grounding.rows import encode_rows, merge_sorted_rows
 
     offsets, total, n_origins, widest = layout
-    radix = 2 * total + 2
-    n_tags = 2 * n_origins + 2
+    radix_bits, tag_bits = _bits(2 * total + 2), _bits(2 * n_origins + 2)
     seen = np.zeros(total + 1, dtype=bool)
-    spill = _Spill(tmp, radix, n_tags, widest)
+    spill = _Spill(tmp, radix_bits, tag_bits, widest)
     hard_rows: list[np.ndarray] = []  # packed hard rows with their tags (propagation)
     origin_hard = builder.origin_hard  # type: ignore[attr-defined]
     sizes = {t.index: (0 if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query
@@ -1049,7 +1054,8 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         out_len = np.empty(len(keys), np.int64)
         hard = bool(origin_hard[origin])
         m, dead = encode_rows(keys, offsets[preds], np.array([not s for s in signs], np.int64),
-                              radix, n_tags, 2 * origin, not hard, seen, out_key, out_len)
+                              radix_bits, tag_bits, 2 * origin, not hard, seen, out_key,
+                              out_len)
         if m:
             spill.add(out_key[:m], out_len[:m])
             if hard and propagate:
@@ -1111,8 +1117,8 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         lits = np.empty(n * length, np.int32)
         w, hard = np.empty(n), np.empty(n, bool)
         origin, mult = np.empty(n, np.int32), np.empty(n)
-        u = merge_sorted_rows(keys, length, radix, n_tags, compact, ow, oh, lits, w, hard,
-                              origin, mult)
+        u = merge_sorted_rows(keys, length, radix_bits, tag_bits, compact, ow, oh, lits, w,
+                              hard, origin, mult)
         return (np.full(u, length, np.int64), lits[:u * length], w[:u], hard[:u], origin[:u],
                 mult[:u])
 
@@ -1122,7 +1128,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         hard_rows.clear()
         row_len = np.zeros(len(rows), np.int64)
         for n in range(1, widest + 1):  # a row's length from its packed value
-            row_len[rows >= spill.first_div[n]] = n
+            row_len[rows >= (1 << int(spill.first_shift[n]))] = n
         n_lits = int(row_len.sum())  # an upper bound (before merging)
         if n_lits * 40 > budget / 4:
             stats["propagation_skipped_hard_literals"] = float(n_lits)
