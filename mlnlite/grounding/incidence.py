@@ -18,11 +18,22 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def count_atoms(lits: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Add to ``counts[|lit|]`` one per literal of ``lits`` (signed, 1-based atoms)."""
+def count_atoms(lits: np.ndarray, counts: np.ndarray, lo: int) -> int:  # pragma: no cover
+    """Add to ``counts[|lit|]`` one per literal of ``lits`` whose ``lo <= |lit| < len(counts)``.
+
+    Returns the largest ``|lit|`` (a caller grows ``counts`` past it and calls again
+    with ``lo`` = the old length, so each literal is counted once).
+    """
+    top = 0
+    n = len(counts)
     for i in range(len(lits)):
         a = lits[i]
-        counts[a if a > 0 else -a] += 1
+        a = a if a > 0 else -a
+        if a > top:
+            top = a
+        if lo <= a < n:
+            counts[a] += 1
+    return top
 
 
 @njit(cache=True, nogil=True)

@@ -127,13 +127,23 @@ class NetworkWriter:
         if exc_type is not None or not self.closed:
             self.abort()
 
-    def add(self, lengths: np.ndarray, lits: np.ndarray, weights: np.ndarray,
+    def add(self, lengths: np.ndarray | int, lits: np.ndarray, weights: np.ndarray,
             hard: np.ndarray, origin: np.ndarray, multiplicity: np.ndarray) -> None:
-        """Append clauses: ``lengths[i]`` literals each, ``lits`` concatenated (signed, 1-based)."""
-        lengths = np.asarray(lengths, np.int64)
-        if len(lengths) == 0:
+        """Append clauses: ``lengths[i]`` literals each, ``lits`` concatenated (signed, 1-based).
+
+        ``lengths`` may be one int: every clause of the chunk has that many literals.
+        """
+        from mlnlite.grounding.incidence import count_atoms
+
+        if np.ndim(lengths) == 0:
+            n = len(weights)
+            ptr = np.arange(1, n + 1, dtype=np.int64)
+            ptr *= int(lengths)  # type: ignore[arg-type]
+        else:
+            n = len(lengths)  # type: ignore[arg-type]
+            ptr = np.cumsum(np.asarray(lengths, np.int64))
+        if n == 0:
             return
-        ptr = np.cumsum(lengths)
         ptr += self.nnz
         self._ptr.write(memoryview(ptr))
         lits = np.asarray(lits)
@@ -143,17 +153,19 @@ class NetworkWriter:
             # little-endian, the header's dtype; written from the array's buffer (no copy)
             arr = np.ascontiguousarray(arr, np.dtype(_CLAUSE_ARRAYS[name]).newbyteorder("<"))
             self._files[name].write(memoryview(arr).cast("B"))
-        self.n_clauses += len(lengths)
+        self.n_clauses += n
         self.nnz = int(ptr[-1])
         if len(lits):
-            self.max_atom = max(self.max_atom, int(lits.max()), -int(lits.min()))
-            if self.max_atom >= len(self._atom_counts):  # the incidence's counts, as we go
-                grown = np.zeros(max(2 * len(self._atom_counts), self.max_atom + 1), np.int64)
-                grown[:len(self._atom_counts)] = self._atom_counts
+            # The incidence's counts, as we go (one pass that also finds the largest atom);
+            # atoms beyond the counters are counted after they grow.
+            top = int(count_atoms(lits, self._atom_counts, 0))
+            if top >= len(self._atom_counts):
+                old = len(self._atom_counts)
+                grown = np.zeros(max(2 * old, top + 1), np.int64)
+                grown[:old] = self._atom_counts
                 self._atom_counts = grown
-            from mlnlite.grounding.incidence import count_atoms
-
-            count_atoms(lits, self._atom_counts)
+                count_atoms(lits, self._atom_counts, old)
+            self.max_atom = max(self.max_atom, top)
 
     def close(self, atoms: GroundNetwork, extra_stats: dict[str, float] | None = None) -> Path:
         """Write the atom table (from ``atoms``), the incidence and the header; rename into place.

@@ -1119,8 +1119,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         origin, mult = np.empty(n, np.int32), np.empty(n)
         u = merge_sorted_rows(keys, length, radix_bits, tag_bits, compact, ow, oh, lits, w,
                               hard, origin, mult)
-        return (np.full(u, length, np.int64), lits[:u * length], w[:u], hard[:u], origin[:u],
-                mult[:u])
+        return length, lits[:u * length], w[:u], hard[:u], origin[:u], mult[:u]
 
     value = None
     if propagate and (hard_rows or atoms.n_blocks):
@@ -1137,8 +1136,8 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
             for n in range(1, widest + 1):
                 sel = np.sort(rows[row_len == n])
                 if len(sel):
-                    lengths, lits, _, _, origin, _ = merged(sel, n)
-                    parts.append((lengths, lits, origin))
+                    _, lits, _, _, origin, _ = merged(sel, n)
+                    parts.append((np.full(len(origin), n, np.int64), lits, origin))
             value = _forced_values(atoms, parts)
         del rows, row_len
     stats["seconds_atoms"] = time.perf_counter() - t0 - stats["seconds_stream"]
@@ -1159,7 +1158,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
                 if value is not None:
                     from mlnlite.grounding.propagate import simplify_rows
 
-                    n = len(lengths)
+                    n = len(w)
                     keep, ptr, lits, gone = simplify_rows(
                         value, new_id, np.arange(0, n * length + 1, length),
                         lits.astype(np.int64), w, hard)
