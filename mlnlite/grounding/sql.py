@@ -1095,6 +1095,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
                 np.ascontiguousarray(keys, dtype=np.int64))
     finally:
         spill.finish()
+    evidence.con.close()  # type: ignore[attr-defined]  # its buffers go before the merge
     stats["groundings"] = float(raw)
     stats["seconds_stream"] = time.perf_counter() - t0
     # Atoms: the dense ids that occur (or must be there: query atoms, open blocks).
@@ -1150,7 +1151,9 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         stats["propagated_atoms"] = float((value >= 0).sum())
     max_rows = max(int(budget / 8 / 40), MIN_MERGE_ROWS)  # ~40 bytes a row while merging
     lost = 0.0
-    with NetworkWriter(path, incidence_bytes=budget / 4) as writer:  # type: ignore[arg-type]
+    # DuckDB is closed: the incidence's slots may take 40% of the budget (one range of
+    # atoms, one read of the clause files, up to 3 * 10^8 literals in 4 GB).
+    with NetworkWriter(path, incidence_bytes=0.4 * budget) as writer:  # type: ignore[arg-type]
         for length in spill.lengths():
             for keys in spill.groups(length, max_rows):
                 lengths, lits, w, hard, origin, mult = merged(keys, length)
