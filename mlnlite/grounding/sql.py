@@ -519,12 +519,19 @@ def ground_to_disk(
 ) -> dict[str, float]:
     """Ground in DuckDB and stream the network to ``path`` (a ``.mlnnet``), never whole in RAM.
 
-    The groundings of every clause are a DuckDB table (spilled to ``temp_dir``
-    beyond DuckDB's memory limit, ``max_memory`` / 4: it overshoots); atoms are numbered as
-    the in-memory grounder numbers them; each clause's rows are encoded and
-    canonicalised chunk by chunk in numpy, identical rows are merged by one
-    ``GROUP BY`` per clause length (weights summed, hard rows kept hard), and
-    the merged rows stream into a :class:`~mlnlite.grounding.network_file.NetworkWriter`.
+    Where the dense atom layout fits (see :func:`_dense_layout`; ``stats["one_pass"]``),
+    each clause's join streams out of DuckDB (memory limit ``max_memory`` / 4,
+    spilling to ``temp_dir``) into compiled kernels that number, canonicalise and
+    pack its rows and spill them to range buckets on disk; the buckets are then
+    sorted and merged in order (weights summed as in memory, bit for bit, hard
+    rows kept hard) and stream into a
+    :class:`~mlnlite.grounding.network_file.NetworkWriter` (see the comment above
+    :data:`SPILL_BUCKETS`). Otherwise the groundings of every clause are a DuckDB
+    table; atoms are numbered as the in-memory grounder numbers them; each
+    clause's rows are encoded and canonicalised chunk by chunk in numpy,
+    identical rows are merged by one ``GROUP BY`` per clause length, and the
+    merged rows stream into the writer. Either way the file is the in-memory
+    grounder's network, array for array.
     With ``propagate`` (the default, as in memory; never with ``break_hard``)
     hard units and blocks are propagated as :func:`mlnlite.grounding.ground`
     propagates them: the forced values come from the hard clauses and blocks
