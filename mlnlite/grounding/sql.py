@@ -1017,16 +1017,27 @@ def _dense_layout(prep: object, budget: float) -> tuple[np.ndarray, int, int, in
     total = 0
     for t in preds:
         offsets[t.index] = total
-        if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query:
-            continue
-        total += int(t.n_atoms)
-    widest = max((len(p.pred_lits) for p in prep.plans), default=1)  # type: ignore[attr-defined]
+        if _keeps_literals(t):
+            total += int(t.n_atoms)
+    # The most literals a row can keep (evidence-only predicates' literals never stay).
+    widest = max((sum(_keeps_literals(q.table) for q in p.pred_lits)
+                  for p in prep.plans), default=1)  # type: ignore[attr-defined]
     widest = max(widest, 1)
     n_origins = len(prep.plans) + sum(len(t.soft_keys) for t in preds)  # type: ignore[attr-defined]
     radix_bits, tag_bits = _bits(2 * total + 2), _bits(2 * n_origins + 2)
     if radix_bits > 31 or widest * radix_bits + tag_bits > 63 or total * 5 > budget / 8:
         return None
     return offsets, total, n_origins, widest
+
+
+def _keeps_literals(t: object) -> bool:
+    """Whether a literal of predicate table ``t`` can stay in a ground clause.
+
+    Not for a closed-world predicate with no unknown atom that is not a query:
+    evidence decides each of its atoms, so its literals are always removed.
+    """
+    return not (t.closed_world and len(t.unknown_keys) == 0  # type: ignore[attr-defined]
+                and not t.is_query)  # type: ignore[attr-defined]
 
 
 def _bits(n: int) -> int:
@@ -1049,8 +1060,8 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
     spill = _Spill(tmp, radix_bits, tag_bits, widest)
     hard_rows: list[np.ndarray] = []  # packed hard rows with their tags (propagation)
     origin_hard = builder.origin_hard  # type: ignore[attr-defined]
-    sizes = {t.index: (0 if t.closed_world and len(t.unknown_keys) == 0 and not t.is_query
-                       else 1) for t in prep.ev.predicates.values()}  # type: ignore[attr-defined]
+    sizes = {t.index: _keeps_literals(t)
+             for t in prep.ev.predicates.values()}  # type: ignore[attr-defined]
     soft_violated, raw = 0.0, 0
 
     def put(origin: int, preds: list[int], signs: list[bool], keys: np.ndarray) -> int:
