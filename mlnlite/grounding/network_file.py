@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -100,8 +101,10 @@ class NetworkWriter:
     directory and leaves any older network at ``path`` untouched.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, incidence_bytes: float = 1 << 29) -> None:
         self.path = Path(path)
+        # RAM for the incidence's slots, filled one range of atoms at a time (5 bytes a slot)
+        self.incidence_bytes = float(incidence_bytes)
         self.tmp = _partial_name(self.path)
         if self.tmp.exists():
             shutil.rmtree(self.tmp)
@@ -114,6 +117,7 @@ class NetworkWriter:
         self.n_clauses = 0
         self.nnz = 0
         self.max_atom = 0
+        self._atom_counts = np.zeros(1, np.int64)  # literals per atom (index |lit|) so far
         self.closed = False
 
     def __enter__(self) -> NetworkWriter:
@@ -123,23 +127,45 @@ class NetworkWriter:
         if exc_type is not None or not self.closed:
             self.abort()
 
-    def add(self, lengths: np.ndarray, lits: np.ndarray, weights: np.ndarray,
+    def add(self, lengths: np.ndarray | int, lits: np.ndarray, weights: np.ndarray,
             hard: np.ndarray, origin: np.ndarray, multiplicity: np.ndarray) -> None:
-        """Append clauses: ``lengths[i]`` literals each, ``lits`` concatenated (signed, 1-based)."""
-        lengths = np.asarray(lengths, np.int64)
-        if len(lengths) == 0:
+        """Append clauses: ``lengths[i]`` literals each, ``lits`` concatenated (signed, 1-based).
+
+        ``lengths`` may be one int: every clause of the chunk has that many literals.
+        """
+        from mlnlite.grounding.incidence import count_atoms
+
+        if np.ndim(lengths) == 0:
+            n = len(weights)
+            ptr = np.arange(1, n + 1, dtype=np.int64)
+            ptr *= int(lengths)  # type: ignore[arg-type]
+        else:
+            n = len(lengths)  # type: ignore[arg-type]
+            ptr = np.cumsum(np.asarray(lengths, np.int64))
+        if n == 0:
             return
-        ptr = self.nnz + np.cumsum(lengths)
-        self._ptr.write(ptr.astype(np.int64).tobytes())
+        ptr += self.nnz
+        self._ptr.write(memoryview(ptr))
         lits = np.asarray(lits)
         arrays = {"clause_lits": lits, "weights": weights, "hard": hard,
                   "clause_origin": origin, "multiplicity": multiplicity}
         for name, arr in arrays.items():
-            self._files[name].write(np.ascontiguousarray(arr, _CLAUSE_ARRAYS[name]).tobytes())
-        self.n_clauses += len(lengths)
+            # little-endian, the header's dtype; written from the array's buffer (no copy)
+            arr = np.ascontiguousarray(arr, np.dtype(_CLAUSE_ARRAYS[name]).newbyteorder("<"))
+            self._files[name].write(memoryview(arr).cast("B"))
+        self.n_clauses += n
         self.nnz = int(ptr[-1])
         if len(lits):
-            self.max_atom = max(self.max_atom, int(np.abs(lits).max()))
+            # The incidence's counts, as we go (one pass that also finds the largest atom);
+            # atoms beyond the counters are counted after they grow.
+            top = int(count_atoms(lits, self._atom_counts, 0))
+            if top >= len(self._atom_counts):
+                old = len(self._atom_counts)
+                grown = np.zeros(max(2 * old, top + 1), np.int64)
+                grown[:old] = self._atom_counts
+                self._atom_counts = grown
+                count_atoms(lits, self._atom_counts, old)
+            self.max_atom = max(self.max_atom, top)
 
     def close(self, atoms: GroundNetwork, extra_stats: dict[str, float] | None = None) -> Path:
         """Write the atom table (from ``atoms``), the incidence and the header; rename into place.
@@ -165,9 +191,11 @@ class NetworkWriter:
             shapes["fixed_args"] = list(fixed.args.shape)
         if atoms.truth is not None:
             _write(self.tmp / "truth.bin", atoms.truth.astype(np.int8))
+        started = time.perf_counter()
         self._write_occurrences(n_atoms)
         stats = dict(atoms.stats)
         stats.update(extra_stats or {})
+        stats["seconds_incidence"] = time.perf_counter() - started
         header = {
             "format": FORMAT, "version": VERSION, "complete": True,
             "n_atoms": n_atoms, "n_clauses": self.n_clauses, "nnz": self.nnz,
@@ -192,37 +220,58 @@ class NetworkWriter:
         self.closed = True
         return self.path
 
-    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 18) -> None:
-        # Two passes over the literals on disk: counts per atom, then each literal
-        # placed; chunks keep memory at O(atoms + chunk).
-        lits = _map(self.tmp / "clause_lits.bin", np.int32, (self.nnz,))
-        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))
-        counts = np.zeros(n_atoms + 1, dtype=np.int64)
-        for s in range(0, self.nnz, chunk):
-            counts += np.bincount(np.abs(lits[s : s + chunk]), minlength=n_atoms + 1)
-            _drop_pages(lits)
+    def _write_occurrences(self, n_atoms: int, chunk: int = 1 << 24) -> None:
+        # A counting sort in compiled passes over the literals on disk (counts per atom,
+        # then each literal placed at its atom's next slot, clauses in order; see
+        # grounding.incidence). The slots are filled one range of atoms at a time in a
+        # buffer of `incidence_bytes` and written sequentially: random writes into a
+        # mapped output file fault in every page again after each chunk's pages are
+        # dropped, which cost more than re-reading the literals once per range.
+        from mlnlite.grounding.incidence import place_atom_range
+
+        counts = np.zeros(n_atoms + 1, dtype=np.int64)  # counted as clauses were added
+        counts[:min(len(self._atom_counts), n_atoms + 1)] = self._atom_counts[:n_atoms + 1]
         occ_ptr = np.cumsum(counts)  # occ_ptr[a]: literals of atoms before a (a = |lit| - 1)
+        del counts
         _write(self.tmp / "occ_ptr.bin", occ_ptr.astype(np.int64))
-        occ_clause = _map(self.tmp / "occ_clause.bin", np.int32, (self.nnz,), create=True)
-        occ_pos = _map(self.tmp / "occ_positive.bin", np.bool_, (self.nnz,), create=True)
-        fill = occ_ptr[:-1].copy()
-        for s in range(0, self.nnz, chunk):
-            part = np.asarray(lits[s : s + chunk])
-            at = np.arange(s, s + len(part), dtype=np.int64)
-            clause = np.searchsorted(ptr, at, side="right") - 1
-            atom = np.abs(part).astype(np.int64) - 1
-            order = np.argsort(atom, kind="stable")  # clause order kept within an atom
-            a_sorted = atom[order]
-            first = np.searchsorted(a_sorted, a_sorted, side="left")
-            dest = fill[a_sorted] + (np.arange(len(order)) - first)
-            occ_clause[dest] = clause[order]
-            occ_pos[dest] = part[order] > 0
-            np.add.at(fill, a_sorted, 1)
-            _drop_pages(lits, ptr, occ_clause, occ_pos)
-        for m in (occ_clause, occ_pos):
-            if isinstance(m, np.memmap):  # not when the network has no literals
-                m.flush()
-        del occ_clause, occ_pos
+        span = max(int(self.incidence_bytes // 5), 1)  # 4 + 1 bytes a slot
+        ptr = _map(self.tmp / "clause_ptr.bin", np.int64, (self.n_clauses + 1,))  # searches
+        with (self.tmp / "occ_clause.bin").open("wb") as fc, \
+                (self.tmp / "occ_positive.bin").open("wb") as fp:
+            a0 = 0
+            while a0 < n_atoms and self.nnz:
+                lo = int(occ_ptr[a0])
+                a1 = int(np.searchsorted(occ_ptr, lo + span, side="right")) - 1
+                a1 = min(max(a1, a0 + 1), n_atoms)
+                hi = int(occ_ptr[a1])
+                occ_clause = np.empty(hi - lo, np.int32)
+                occ_pos = np.empty(hi - lo, np.bool_)
+                fill = occ_ptr[a0:a1] - lo
+                c = 0
+                while c < self.n_clauses:
+                    lit0 = int(ptr[c])
+                    e = int(np.searchsorted(ptr, lit0 + chunk, side="right")) - 1
+                    e = min(max(e, c + 1), self.n_clauses)
+                    p = self._read("clause_ptr", np.int64, c, e + 1)
+                    lits = self._read("clause_lits", np.int32, lit0, int(p[-1]))
+                    place_atom_range(p, lits, c, lit0, a0, a1, fill, occ_clause, occ_pos)
+                    _drop_pages(ptr)
+                    c = e
+                fc.write(memoryview(occ_clause))
+                fp.write(memoryview(occ_pos.view(np.uint8)))
+                del occ_clause, occ_pos
+                a0 = a1
+            for fh in (fc, fp):
+                fh.flush()
+                os.fsync(fh.fileno())
+
+    def _read(self, name: str, dtype: Any, start: int, stop: int) -> np.ndarray:
+        """Elements ``start:stop`` of an array file, read (not mapped: no page faults)."""
+        out = np.empty(stop - start, dtype)
+        with (self.tmp / f"{name}.bin").open("rb") as fh:
+            fh.seek(start * out.itemsize)
+            fh.readinto(memoryview(out.view(np.uint8)))
+        return out
 
     def abort(self) -> None:
         """Remove the partial directory (an older network at ``path`` stays)."""
@@ -274,9 +323,10 @@ def _map(path: Path, dtype: Any, shape: tuple[int, ...], create: bool = False) -
     return np.memmap(path, dtype=dtype, mode="r", shape=shape)
 
 
-def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22) -> Path:
+def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22,
+                  incidence_bytes: float = 1 << 29) -> Path:
     """Write an in-memory network to ``path`` (a ``.mlnnet`` directory), in chunks."""
-    with NetworkWriter(path) as w:
+    with NetworkWriter(path, incidence_bytes) as w:
         ptr = network.clause_ptr
         for s in range(0, network.n_clauses, chunk):
             e = min(s + chunk, network.n_clauses)
