@@ -141,6 +141,11 @@ class EvidenceTables:
     const_is_int: np.ndarray  # bool
     functions: dict[str, tuple[np.ndarray, np.ndarray]]  # name -> (sorted arg keys, value ids)
     warnings: list[str] = field(default_factory=list)
+    # What the join plans of one grounding share (candidate atoms per literal shape,
+    # their fan-outs): every clause over the same tables asks the same questions.
+    # Not an init field, so ``dataclasses.replace`` (lazy inference's per-state
+    # tables) starts with an empty one; entries also check their table's arrays.
+    plan_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_constants(self) -> int:

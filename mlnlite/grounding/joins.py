@@ -178,7 +178,8 @@ class ClausePlan:
         t = p.table
         if self.mode == "violated":
             return t.true_keys
-        return np.union1d(t.true_keys, t.unknown_keys)
+        return _shared(self.ev, ("keys", t.index), t,
+                       lambda: np.union1d(t.true_keys, t.unknown_keys))  # fmt: skip
 
     # --------------------------------------------------------------- plan
     def _plan(self) -> list[tuple[str, object]]:
@@ -243,19 +244,26 @@ class ClausePlan:
         cached = self._atoms_cache.get(p.index)
         if cached is not None:
             return cached
-        atoms = p.table.decode(self._candidates(p))
-        keep = np.ones(len(atoms), dtype=bool)
+        key = self._atoms_key(p)
+        # Every clause with a literal of this shape on this table has the same atoms.
+        atoms = _shared(self.ev, ("atoms", *key), p.table, lambda: self._select_atoms(p, key[2]))
         first_pos: dict[str, int] = {}
         for j, a in enumerate(p.args):
-            if isinstance(a, int):
-                keep &= atoms[:, j] == a
-            elif a in first_pos:
-                keep &= atoms[:, j] == atoms[:, first_pos[a]]
-            else:
-                first_pos[a] = j
-        out = (atoms[keep], first_pos)
+            if isinstance(a, str):
+                first_pos.setdefault(a, j)
+        out = (atoms, first_pos)
         self._atoms_cache[p.index] = out
         return out
+
+    def _select_atoms(self, p: _PredLit, shape: tuple[int | tuple[int], ...]) -> np.ndarray:
+        atoms = p.table.decode(self._candidates(p))
+        keep = np.ones(len(atoms), dtype=bool)
+        for j, a in enumerate(shape):
+            if isinstance(a, int):
+                keep &= atoms[:, j] == a
+            elif a[0] != j:
+                keep &= atoms[:, j] == atoms[:, a[0]]
+        return atoms[keep]
 
     def _fan_out(self, p: _PredLit, bound: set[str]) -> int:
         """Most candidate atoms any one binding of the already-bound variables can join with."""
@@ -263,8 +271,20 @@ class ClausePlan:
         shared = [first_pos[v] for v in first_pos if v in bound]
         if not shared or len(atoms) == 0:
             return len(atoms)
-        _, counts = np.unique(atoms[:, shared], axis=0, return_counts=True)
-        return int(counts.max())
+        key = ("fan", *self._atoms_key(p), tuple(shared))
+        return _shared(self.ev, key, p.table,
+                       lambda: _most_repeated_row(atoms[:, shared], self.ev.n_constants))  # fmt: skip
+
+    def _atoms_key(self, p: _PredLit) -> tuple[int, str, tuple[int | tuple[int], ...]]:
+        """Return what a literal's candidate atoms depend on: table, mode, and its shape.
+
+        The shape is, per argument, a constant id or ``(first position of its variable,)``.
+        """
+        first: dict[str, int] = {}
+        shape = tuple(
+            a if isinstance(a, int) else (first.setdefault(a, j),) for j, a in enumerate(p.args)
+        )
+        return (p.table.index, self.mode, shape)
 
     def _domain(self, var: str) -> list[int]:
         return self.ev.domains.of_type.get(self.types.get(var, ""), [])
@@ -499,6 +519,48 @@ class ClausePlan:
                 full[:, j] = self.ev.keys_for(p.table, args)
             examples.append(full)
         return keys, violated
+
+
+def _shared(ev: EvidenceTables, key: tuple[object, ...], table: PredicateTable,
+            make: Callable[[], object]) -> object:  # fmt: skip
+    """Return ``make()``, computed once per grounding for ``key`` (see ``plan_cache``).
+
+    An entry is reused only while its table holds the same key arrays, so a
+    table whose evidence was replaced is never answered from a stale entry.
+    """
+    hit = ev.plan_cache.get(key)
+    if (
+        hit is not None
+        and hit[0] is table
+        and hit[1] is table.true_keys
+        and hit[2] is table.unknown_keys
+    ):
+        return hit[3]
+    value = make()
+    ev.plan_cache[key] = (table, table.true_keys, table.unknown_keys, value)
+    return value
+
+
+def _most_repeated_row(rows: np.ndarray, n_constants: int) -> int:
+    """Return how often the most frequent row of ``rows`` (constant ids, n >= 1) occurs.
+
+    Rows are numbered in base ``n_constants + 1`` (as the joins key them) and counted
+    with ``bincount`` where the numbers are dense, else by sorting the numbers;
+    ``np.unique(rows, axis=0)`` (a sort of row views) was most of planning's time.
+    """
+    base = n_constants + 1
+    if base ** rows.shape[1] >= 2**62:
+        _, counts = np.unique(rows, axis=0, return_counts=True)
+        return int(counts.max())
+    key = np.zeros(len(rows), dtype=np.int64)
+    for j in range(rows.shape[1]):
+        key = key * base + rows[:, j]
+    top = int(key.max())
+    if top < 4 * len(key) + 4096:
+        return int(np.bincount(key, minlength=0).max())
+    key.sort()
+    edges = np.flatnonzero(np.diff(key)) + 1
+    return int(np.diff(np.concatenate(([0], edges, [len(key)]))).max())
 
 
 def _name_ranks(ev: EvidenceTables) -> np.ndarray:
