@@ -272,8 +272,8 @@ class ClausePlan:
         if not shared or len(atoms) == 0:
             return len(atoms)
         key = ("fan", *self._atoms_key(p), tuple(shared))
-        return _shared(self.ev, key, p.table,
-                       lambda: _most_repeated_row(atoms[:, shared], self.ev.n_constants))  # fmt: skip
+        n = self.ev.n_constants
+        return _shared(self.ev, key, p.table, lambda: _most_repeated_row(atoms[:, shared], n))
 
     def _atoms_key(self, p: _PredLit) -> tuple[int, str, tuple[int | tuple[int], ...]]:
         """Return what a literal's candidate atoms depend on: table, mode, and its shape.

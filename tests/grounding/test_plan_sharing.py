@@ -18,14 +18,14 @@ from mlnlite.grounding.joins import ClausePlan, _most_repeated_row
 from mlnlite.io import parse_db, parse_mln
 from mlnlite.logic.cnf import model_clauses
 from mlnlite.logic.model import Domains
-
 from tests.grounding.test_grounder_oracle import models
 
 
 @given(
     st.integers(1, 4).flatmap(
-        lambda k: st.lists(st.lists(st.integers(0, 30), min_size=k, max_size=k), min_size=1,
-                           max_size=60)  # fmt: skip
+        lambda k: st.lists(
+            st.lists(st.integers(0, 30), min_size=k, max_size=k), min_size=1, max_size=60
+        )  # fmt: skip
     ),
     st.sampled_from([30, 31, 5000, 2**40]),
 )
@@ -50,7 +50,7 @@ def test_shared_plans_equal_plans_built_alone(case):
     db = parse_db(db_text, mln)
     ev, clauses = _evidence(mln, db, query, cw, ow, ou)
     shared = [ClausePlan(c, ev) for c in clauses + clauses]  # the second round hits the cache
-    for i, c in enumerate(clauses):
+    for i in range(len(clauses)):
         alone_ev, alone_clauses = _evidence(mln, db, query, cw, ow, ou)
         alone = ClausePlan(alone_clauses[i], alone_ev)
         for p in (shared[i], shared[i + len(clauses)]):

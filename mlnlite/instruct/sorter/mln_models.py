@@ -473,20 +473,24 @@ class SorterMLN:
         state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
         col_of = {c: ent_index[c] for c in net.constant_names if c in ent_index}
 
-        def put(pred: int, args: np.ndarray, value: float) -> None:
-            out = raw[names[net.predicate_names[pred]]]
-            st = state_of[net.constant_names[args[0]]]
-            col = col_of[net.constant_names[args[1]]] if out.shape[1] == 6 else 0
-            out[st, col] = value
+        # Per constant its state and entity column: the answers go in by array indexing.
+        state_arr = np.array([state_of.get(c, -1) for c in net.constant_names], dtype=np.int64)
+        col_arr = np.array([col_of.get(c, -1) for c in net.constant_names], dtype=np.int64)
 
-        for atom in range(net.n_atoms):
-            put(int(net.atom_predicate[atom]), net.atom_args[atom], probs[atom])
+        def put(preds: np.ndarray, args: np.ndarray, values: np.ndarray) -> None:
+            for pred, pname in enumerate(net.predicate_names):
+                sel = preds == pred
+                if pname not in names or not sel.any():
+                    continue
+                out, a = raw[names[pname]], args[sel]
+                out[state_arr[a[:, 0]], col_arr[a[:, 1]] if out.shape[1] == 6 else 0] = values[sel]
+
+        put(net.atom_predicate, net.atom_args, probs)
         # Atoms that evidence fixed (unit propagation of the hard clauses) are
         # not atoms of the network; they are in fixed_query.
         fixed = net.fixed_query
         if fixed is not None:
-            for j in range(len(fixed.value)):
-                put(int(fixed.predicate[j]), fixed.args[j], float(fixed.value[j]))
+            put(fixed.predicate, fixed.args, np.asarray(fixed.value, dtype=np.float64))
         pi = np.zeros((n, 8))
         pi[:, 0] = raw["Pickup"][:, 0]
         if raw["Drop"].shape[1] == 6:

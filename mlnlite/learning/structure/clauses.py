@@ -95,8 +95,9 @@ def canonical(clause: Clause) -> Clause:
     ordering is tried and the lexicographically smallest renamed clause is kept.
     Duplicate literals are merged.
     """
-    lits = sorted(set(clause), key=_pattern)
-    groups = [list(g) for _, g in itertools.groupby(lits, key=_pattern)]
+    pattern = {lit: _pattern(lit) for lit in set(clause)}  # once per literal, not per use
+    lits = sorted(pattern, key=pattern.__getitem__)
+    groups = [list(g) for _, g in itertools.groupby(lits, key=pattern.__getitem__)]
     n_orders = math.prod(math.factorial(len(g)) for g in groups)
     if n_orders == 1 or n_orders > _MAX_ORDERINGS:
         return _renamed(tuple(lits))

@@ -53,7 +53,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
-from mlnlite.learning.structure.kernels import scatter_add, scatter_violated
+from mlnlite.learning.structure.kernels import (
+    atom_keys,
+    matched_pairs,
+    scatter_add,
+    scatter_violated,
+)
 from mlnlite.learning.structure.world import World
 
 __all__ = ["Grounded", "Grounder", "Table", "TooManyRowsError", "hideable", "samples_for"]
@@ -175,6 +180,8 @@ class Grounder:
         self.row_cap = math.inf  # most rows of one binding table (TooManyRowsError beyond)
         sizes = [int(s.max()) for s in world.type_size.values() if len(s)]
         self._radix = np.int64(max(sizes + [world.n_db, 1]) + 1)
+        # Per literal shape and bound variables: the true atoms' side of the join.
+        self._matches: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     # ---------------------------------------------------------------- atoms
     def _arg(self, lit: Lit, p: int, t: Table) -> np.ndarray:
@@ -185,15 +192,20 @@ class Grounder:
 
     def keys(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the index of ``lit``'s atom in its truth array per row (``-1``: no such atom)."""
-        st = self.world.strides[lit.pred]
-        key = self.world.base[lit.pred][t.db].copy()
-        bad = np.zeros(t.n, dtype=bool)
-        for p in range(len(lit.args)):
-            col = self._arg(lit, p, t)
-            bad |= col < 0
-            key += col * st[t.db, p]
-        key[bad] = -1
-        return key
+        if not lit.args:
+            return self.world.base[lit.pred][t.db]
+        args, by_db = [], []
+        for p, a in enumerate(lit.args):
+            if isinstance(a, int):
+                args.append(t.cols[a])
+                by_db.append(False)
+            else:  # a constant: its position in each database
+                args.append(self.world.position(self.arg_types[lit.pred][p], a))
+                by_db.append(True)
+        return atom_keys(
+            self.world.base[lit.pred], self.world.strides[lit.pred], t.db,
+            tuple(np.ascontiguousarray(c, dtype=np.int64) for c in args), np.array(by_db),
+        )  # fmt: skip
 
     def _values(self, lit: Lit, t: Table) -> np.ndarray:
         k = self.keys(lit, t)
@@ -230,39 +242,57 @@ class Grounder:
         the range ``lo:hi`` of matching atoms in that order, and the first argument
         position of each variable.
         """
-        atoms = self.world.true_pos[lit.pred]
-        adb = self.world.true_db[lit.pred]
-        keep = np.ones(len(atoms), dtype=bool)
         first: dict[int, int] = {}
+        shape: list[object] = []  # per argument: a constant, or the first position of its variable
         for p, a in enumerate(lit.args):
             if isinstance(a, str):
-                keep &= atoms[:, p] == self.world.position(self.arg_types[lit.pred][p], a)[adb]
-            elif a in first:
-                keep &= atoms[:, p] == atoms[:, first[a]]
+                shape.append(a)
             else:
-                first[a] = p
-        atoms, adb = atoms[keep], adb[keep]
+                shape.append(first.setdefault(a, p))
+        bound = tuple(v in t.cols for v in first)
+        key = (lit.pred, tuple(shape), bound)
+        hit = self._matches.get(key)
+        if hit is None:
+            hit = self._matches[key] = self._match_side(lit, first, bound)
+        atoms, order, rs = hit
         # Join on the database and the bound variables: one integer key per side.
-        left = t.db.copy()
-        right = adb.copy()
-        for v in first:
-            if v in t.cols:
+        left = t.db
+        for v, b in zip(first, bound, strict=True):
+            if b:
                 left = left * self._radix + t.cols[v]
-                right = right * self._radix + atoms[:, first[v]]
-        order = np.argsort(right, kind="stable")
-        rs = right[order]
         lo = np.searchsorted(rs, left, side="left")
         hi = np.searchsorted(rs, left, side="right")
         return atoms, order, lo, hi, first
 
+    def _match_side(
+        self, lit: Lit, first: dict[int, int], bound: tuple[bool, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``lit``'s true atoms fitting its constants and repeats, their key order, keys.
+
+        It depends on the literal's shape and on which of its variables are bound
+        only, not on the rows: every candidate with such a literal shares it.
+        """
+        atoms = self.world.true_pos[lit.pred]
+        adb = self.world.true_db[lit.pred]
+        keep = np.ones(len(atoms), dtype=bool)
+        for p, a in enumerate(lit.args):
+            if isinstance(a, str):
+                keep &= atoms[:, p] == self.world.position(self.arg_types[lit.pred][p], a)[adb]
+            elif first[a] != p:
+                keep &= atoms[:, p] == atoms[:, first[a]]
+        atoms, adb = atoms[keep], adb[keep]
+        right = adb.copy()
+        for v, b in zip(first, bound, strict=True):
+            if b:
+                right = right * self._radix + atoms[:, first[v]]
+        order = np.argsort(right, kind="stable")
+        return atoms, order, right[order]
+
     def _join_true(self, t: Table, lit: Lit, new: list[int]) -> Table:
         atoms, order, lo, hi, first = self._match(t, lit)
-        cnt = hi - lo
-        total = int(cnt.sum())
+        total = int((hi - lo).sum())
         self._check_rows(total, lit)
-        li = np.repeat(np.arange(t.n), cnt)
-        off = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        ri = order[np.repeat(lo, cnt) + off]
+        li, ri = matched_pairs(order, lo, hi, total)
         cols = {v: c[li] for v, c in t.cols.items()}
         for v in new:
             cols[v] = atoms[ri, first[v]]

@@ -43,6 +43,94 @@ def scatter_add(rows: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def atom_keys(
+    base: np.ndarray, strides: np.ndarray, db: np.ndarray, args: tuple, by_db: np.ndarray
+) -> np.ndarray:
+    """Return the truth-array index of one literal's atom per binding row (``-1``: none).
+
+    Row ``i`` lives in database ``db[i]``; argument ``p``'s type position is
+    ``args[p][db[i]]`` for a constant (``by_db[p]``: one position per database)
+    and ``args[p][i]`` for a variable. A negative position (the constant is not
+    in that database's type) leaves no atom.
+    """
+    n = len(db)
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        d = db[i]
+        k = base[d]
+        for p in range(len(args)):
+            col = args[p][d] if by_db[p] else args[p][i]
+            if col < 0:
+                k = -1
+                break
+            k += col * strides[d, p]
+        out[i] = k
+    return out
+
+
+@numba.njit(cache=True)
+def matched_pairs(order: np.ndarray, lo: np.ndarray, hi: np.ndarray, total: int) -> tuple:
+    """Return ``(left, right)``: row ``i`` paired with ``order[lo[i]:hi[i]]``, rows ascending."""
+    left = np.empty(total, dtype=np.int64)
+    right = np.empty(total, dtype=np.int64)
+    k = 0
+    for i in range(len(lo)):
+        for j in range(lo[i], hi[i]):
+            left[k] = i
+            right[k] = order[j]
+            k += 1
+    return left, right
+
+
+@numba.njit(cache=True)
+def touched_terms(
+    rows: np.ndarray,
+    c: np.ndarray,
+    move_term: np.ndarray,
+    term_start: np.ndarray,
+    alive: np.ndarray,
+) -> tuple:
+    """Return the terms a column touches, their live moves, the moves' groups, its values.
+
+    ``rows`` (ascending, live) and ``c`` are the column's non-zeros; ``move_term``
+    ascends, so the touched terms come out ascending, one per run of ``rows``.
+    Returns ``terms``, ``moves`` (every live move of those terms, ascending),
+    ``ptr`` (term ``g``'s moves are ``moves[ptr[g]:ptr[g + 1]]``) and ``cc`` (the
+    column's value per move, zero where unchanged).
+    """
+    n = len(rows)
+    terms = np.empty(n, dtype=np.int64)
+    nt = 0
+    for i in range(n):
+        t = move_term[rows[i]]
+        if nt == 0 or terms[nt - 1] != t:
+            terms[nt] = t
+            nt += 1
+    terms = terms[:nt]
+    total = 0
+    for g in range(nt):
+        total += term_start[terms[g] + 1] - term_start[terms[g]]
+    moves = np.empty(total, dtype=np.int64)
+    ptr = np.empty(nt + 1, dtype=np.int64)
+    k = 0
+    for g in range(nt):
+        ptr[g] = k
+        for m in range(term_start[terms[g]], term_start[terms[g] + 1]):
+            if alive[m]:
+                moves[k] = m
+                k += 1
+    ptr[nt] = k
+    moves = moves[:k]
+    cc = np.zeros(k)
+    j = 0
+    for i in range(n):  # both ascend, and every row is one of the moves
+        while moves[j] != rows[i]:
+            j += 1
+        cc[j] = c[i]
+    return terms, moves, ptr, cc
+
+
+@numba.njit(cache=True)
 def _softplus(x: float) -> float:
     if x > 0:
         return x + np.log1p(np.exp(-x))

@@ -30,7 +30,11 @@ from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure.clauses import Clause, clause_text
 from mlnlite.learning.structure.groundings import Grounded, Grounder
-from mlnlite.learning.structure.kernels import one_weight_gain, one_weight_gain_grouped
+from mlnlite.learning.structure.kernels import (
+    one_weight_gain,
+    one_weight_gain_grouped,
+    touched_terms,
+)
 from mlnlite.learning.structure.world import World
 from mlnlite.logic.model import MLN
 
@@ -179,6 +183,18 @@ class Scorer:
         TooManyRowsError
             When ``capped`` and a table would exceed the cap (checked before it is built).
         """
+        gs, rows, vals = self.grounded_parts(clause, capped=capped)
+        return gs, column_matrix(rows, vals, self.n_moves)
+
+    def grounded_parts(
+        self, clause: Clause, *, capped: bool = False
+    ) -> tuple[Grounded, np.ndarray, np.ndarray]:
+        """Return the clause's groundings and its column's non-zeros: ascending rows, values.
+
+        What :meth:`grounded_column` returns without building the sparse matrix
+        (:func:`column_matrix` builds it): the search scores thousands of
+        candidates by these arrays and needs the matrix of only the few it refits.
+        """
         if capped:
             self.grounder.row_cap = self.candidate_row_cap
         try:
@@ -186,7 +202,9 @@ class Scorer:
         finally:
             self.grounder.row_cap = np.inf
         plus, minus = self.parts(gs)
-        return gs, _column(plus - minus)
+        v = np.asarray(plus - minus, dtype=np.float64)
+        rows = np.flatnonzero(v).astype(np.int32)
+        return gs, rows, v[rows]
 
     def add_hard(self, clause: Clause) -> None:
         """Make moves that break the hard ``clause`` impossible (term weight zero).
@@ -269,10 +287,16 @@ class Scorer:
         self, z: np.ndarray, col: sp.csc_matrix, max_iter: int = 30
     ) -> tuple[float, float]:
         """Return ``(weight, gain)`` of a candidate with the model's log-odds ``z`` fixed."""
-        rows = col.indices
-        c = col.data.astype(np.float64)
+        return self.one_weight_parts(z, col.indices, col.data, max_iter)
+
+    def one_weight_parts(
+        self, z: np.ndarray, rows: np.ndarray, values: np.ndarray, max_iter: int = 30
+    ) -> tuple[float, float]:
+        """:meth:`one_weight` of the column with non-zeros ``values`` at ascending ``rows``."""
+        c = values.astype(np.float64)
         nz = c != 0
-        rows, c = rows[nz], c[nz]
+        if not nz.all():
+            rows, c = rows[nz], c[nz]
         if self.moves is None:
             if len(rows) == 0:
                 return 0.0, 0.0
@@ -284,34 +308,31 @@ class Scorer:
         if len(rows) == 0:
             return 0.0, 0.0
         # Every live move of each term the candidate touches: a block term's
-        # normaliser sums over all its moves, changed or not.
-        terms = np.unique(self.move_term[rows])
-        lo, hi = self._term_start[terms], self._term_start[terms + 1]
-        sizes = hi - lo
-        offsets = np.cumsum(sizes) - sizes
-        moves = np.repeat(lo, sizes) + np.arange(sizes.sum()) - np.repeat(offsets, sizes)
-        group = np.repeat(np.arange(len(terms)), sizes)
-        live = self.alive[moves]
-        moves, group = moves[live], group[live]
-        ptr = np.searchsorted(group, np.arange(len(terms) + 1)).astype(np.int64)
-        # The candidate's count changes on those moves (the changed ones are among them;
-        # both lists ascend), without a dense vector over every move.
-        cc = np.zeros(len(moves))
-        cc[np.searchsorted(moves, rows)] = c
+        # normaliser sums over all its moves, changed or not; and the candidate's
+        # count changes on those moves, without a dense vector over every move.
+        terms, moves, ptr, cc = touched_terms(
+            np.ascontiguousarray(rows, dtype=np.int64), c, self.move_term, self._term_start,
+            self.alive,
+        )  # fmt: skip
         return one_weight_gain_grouped(
             z[moves], cc, ptr, self.term_weight[terms],
             self.prior_precision, max_iter,
         )  # fmt: skip
 
 
-def _column(v: np.ndarray) -> sp.csc_matrix:
-    """Return the dense vector ``v`` as an ``n x 1`` CSC column: ``csc_matrix(v[:, None])``.
+def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix:
+    """Return the ``n x 1`` CSC column with ``values`` at ascending ``rows`` (int32, no zeros).
 
-    The same matrix (its non-zeros in row order, no explicit zeros), built from
-    its parts: going through scipy's dense-to-COO-to-CSC path cost more than
-    the grounding of a short clause (thousands of candidate columns per search).
+    The matrix ``csc_matrix(v[:, None])`` is for the dense vector ``v``, built from its
+    parts: going through scipy's dense-to-COO-to-CSC path cost more than the
+    grounding of a short clause (thousands of candidate columns per search).
     """
+    ptr = np.array([0, len(rows)], dtype=np.int32)
+    return sp.csc_matrix((values, rows, ptr), shape=(n, 1))
+
+
+def _column(v: np.ndarray) -> sp.csc_matrix:
+    """Return the dense vector ``v`` as an ``n x 1`` CSC column: ``csc_matrix(v[:, None])``."""
     v = np.asarray(v, dtype=np.float64)
     rows = np.flatnonzero(v).astype(np.int32)
-    ptr = np.array([0, len(rows)], dtype=np.int32)
-    return sp.csc_matrix((v[rows], rows, ptr), shape=(len(v), 1))
+    return column_matrix(rows, v[rows], len(v))

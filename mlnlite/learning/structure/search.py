@@ -45,7 +45,7 @@ import scipy.sparse as sp
 from mlnlite.learning.structure.clauses import Clause, canonical, clause_text
 from mlnlite.learning.structure.groundings import Grounded, TooManyRowsError
 from mlnlite.learning.structure.operators import refinements
-from mlnlite.learning.structure.scoring import Scorer
+from mlnlite.learning.structure.scoring import Scorer, column_matrix
 from mlnlite.logic.model import MLN
 
 __all__ = ["SearchSettings", "ModelClause", "SearchResult", "beam_search"]
@@ -90,11 +90,18 @@ class _Candidate:
     edits: int
     derived_from: str
     operator: str
-    col: sp.csc_matrix
+    rows: np.ndarray  # the column's non-zero rows (ascending) ...
+    values: np.ndarray  # ... and values; the sparse column only for those refitted
+    n_moves: int
     weight: float
     gain: float
     w_full: np.ndarray | None = None
     value: float = 0.0
+
+    @property
+    def col(self) -> sp.csc_matrix:
+        """The candidate's column of the move matrix."""
+        return column_matrix(self.rows, self.values, self.n_moves)
 
 
 @dataclass
@@ -231,12 +238,12 @@ def beam_search(
                         if time.perf_counter() > deadline:
                             raise _TimeLimitError
                         try:
-                            g_child, col = scorer.grounded_column(child, capped=True)
+                            g_child, rows, vals = scorer.grounded_parts(child, capped=True)
                         except TooManyRowsError:
                             n_too_large += 1
                             continue
                         n_tried += 1
-                        u, g = scorer.one_weight(z, col)
+                        u, g = scorer.one_weight_parts(z, rows, vals)
                         edits = mc.edits + (2 if op == "add2" else 1)
                         gain = g - s.penalty * edits
                         cands.append(
@@ -245,7 +252,9 @@ def beam_search(
                                 edits,
                                 mc.derived_from or clause_text(mc.clause),
                                 op,
-                                col,
+                                rows,
+                                vals,
+                                scorer.n_moves,
                                 u,
                                 gain,
                             )  # fmt: skip
