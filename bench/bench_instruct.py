@@ -18,7 +18,9 @@ the Sorter and of IF on the Game), the per-decision time on the Transporter, and
 decisions per second on the Sorter in experiment 2 (one run of 1000 episodes,
 MLN learning and compilation included, as ``bench_sorter_if.py``) and in its
 compiled loop alone (the decisions after the models are compiled).
-``--sorter-only`` prints only the Sorter's decisions per second.
+``--sorter-only`` prints only the Sorter's decisions per second; with ``--models templates``
+(or ``learned``) only experiment 2's with that structure, its CPU time, model fingerprint
+and load.
 
 Each experiment starts from an empty directory under ``bench/out/`` and includes
 process start-up, compilation (the controlled loop compiles once per worker
@@ -156,26 +158,43 @@ def _compile_times() -> tuple[tuple[float, ...], tuple[float, ...]]:
     return out[0], out[1]
 
 
-def _sorter_rates() -> dict[str, float]:
+def _sorter_rates(only: str | None = None) -> dict[str, tuple[float, str]]:
+    """Return per configuration its decisions/s and what was measured alongside.
+
+    ``only`` ("templates" or "learned"): experiment 2 with that structure only.
+    """
+    import os
+
     from domains.sorter import SorterEnv, color_change_schedule
     from mlnlite.instruct.sorter import SorterIFLearner
 
     out = {}
     # Learned structure is the default (session 6); "templates" the hand-written clauses.
-    for name, kw, starts, models, structure in (
+    configs = [
         ("experiment 2, IF", {"random_start": True}, None, ("pi", "phi"), "learned"),
         ("experiment 2, IF, templates", {"random_start": True}, None, ("pi", "phi"), "templates"),
         ("experiment 1, IF", {}, color_change_schedule(1000, 200), ("pi", "phi"), "learned"),
         ("experiment 1, SMDP-Q", {}, color_change_schedule(1000, 200), (), "learned"),
-    ):
+    ]
+    if only is not None:
+        configs = [c for c in configs[:2] if c[4] == only]
+    for name, kw, starts, models, structure in configs:
         SorterIFLearner(seed=99, models=models, structure=structure).fit(
             SorterEnv(**kw), 20, starts=starts
         )
-        t0 = time.perf_counter()
+        load0 = os.getloadavg()[0]
+        t0, c0 = time.perf_counter(), time.process_time()
         run = SorterIFLearner(seed=1, models=models, structure=structure).fit(
             SorterEnv(**kw), 1000, starts=starts
         )
-        out[name] = run.history_["steps"].sum() / (time.perf_counter() - t0)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        steps = int(run.history_["steps"].sum())
+        fp = getattr(run.mln_, "fingerprint_", "-") if models else "-"
+        out[name] = (
+            steps / wall,
+            f"{steps} decisions in {wall:.2f} s wall, {cpu:.2f} s CPU; model fingerprint "
+            f"{fp}; load average {load0:.1f}-{os.getloadavg()[0]:.1f}",
+        )
     return out
 
 
@@ -204,13 +223,17 @@ def loop_main() -> None:
 
 
 def _print_sorter_rates() -> None:
-    import os
+    import sys
 
-    for name, rate in _sorter_rates().items():
+    only = None
+    if "--models" in sys.argv:  # --models templates | learned: experiment 2 with it only
+        only = sys.argv[sys.argv.index("--models") + 1]
+        if only not in ("templates", "learned"):
+            sys.exit(f"--models takes 'templates' or 'learned', not {only!r}")
+    for name, (rate, detail) in _sorter_rates(only).items():
         print(
             f"Sorter {name}, one run of 1000 episodes: {rate:,.0f} decisions/s amortised "
-            f"(instructor table, MLN learning and compilation included; load average "
-            f"{os.getloadavg()[0]:.1f})"
+            f"(instructor table, MLN learning and compilation included; {detail})"
         )
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from operator import itemgetter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -285,8 +286,12 @@ def _load_atoms(
     if not atoms:
         return
     arg_lists = list(atoms)
+    # Per argument position, the constants' ids: map() in C, streamed (no list of names).
     cols = [
-        np.fromiter((ids[a[i]] for a in arg_lists), dtype=np.int64, count=len(arg_lists))
+        np.fromiter(
+            map(ids.__getitem__, map(itemgetter(i), arg_lists)), dtype=np.int64,
+            count=len(arg_lists),
+        )  # fmt: skip
         for i in range(t.decl.arity)
     ]
     keys = ev.keys_for(t, cols) if cols else np.zeros(len(arg_lists), dtype=np.int64)

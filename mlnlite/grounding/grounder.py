@@ -47,6 +47,9 @@ DEFAULT_MAX_CLAUSES = 50_000_000
 # and 4-literal clauses (bench/RESULTS.md, session 5), rounded up to 208, 248, 288.
 PEAK_BYTES_PER_LITERAL = 40
 PEAK_BYTES_PER_CLAUSE = 128
+# Predicates of at most this many atoms note the atoms seen in one flag per atom (the
+# atoms are numbered from the flags, no sort); larger ones keep sorted key arrays.
+DENSE_SEEN_ATOMS = 1 << 20
 
 
 def default_memory_budget() -> float:
@@ -342,6 +345,8 @@ class _NetworkBuilder:
         self.key_dtype = np.int32 if biggest < 2**31 - 1 else np.int64
         self.seen: dict[int, list[np.ndarray]] = {t.index: [] for t in self.ev.predicates.values()}
         self._seen_size: dict[int, int] = {}
+        self._seen_flags: dict[int, np.ndarray] = {}
+        self._n_atoms = {t.index: t.n_atoms for t in self.ev.predicates.values()}
         self.origin_weight = [c.weight for c in prep.clauses]
         self.check: Callable[[int], None] | None = None  # the deadline, per join chunk
         self.origin_now = 0
@@ -384,6 +389,12 @@ class _NetworkBuilder:
 
     def _seen_add(self, pred: int, keys: np.ndarray) -> None:
         if len(keys) == 0:
+            return
+        if self._n_atoms[pred] <= DENSE_SEEN_ATOMS:
+            flags = self._seen_flags.get(pred)
+            if flags is None:
+                flags = self._seen_flags[pred] = np.zeros(self._n_atoms[pred], dtype=bool)
+            flags[keys] = True
             return
         lst = self.seen[pred]
         lst.append(np.unique(keys))
@@ -477,9 +488,15 @@ class _NetworkBuilder:
         for t in tables:
             self._tick()
             arrs = seen[t.index]
-            uniq = (
-                np.unique(np.concatenate(arrs)).astype(np.int64) if arrs else np.zeros(0, np.int64)
-            )
+            flags = self._seen_flags.pop(t.index, None)
+            if flags is not None:
+                for a in arrs:
+                    flags[a] = True
+                uniq = np.flatnonzero(flags).astype(np.int64)  # sorted and unique
+            elif arrs:
+                uniq = np.unique(np.concatenate(arrs)).astype(np.int64)
+            else:
+                uniq = np.zeros(0, np.int64)
             arrs.clear()
             pred_keys[t.index] = uniq
             offsets[t.index] = total

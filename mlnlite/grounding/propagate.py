@@ -166,22 +166,32 @@ def simplify_rows(
     return keep_clause, new_ptr, new_lits, lost
 
 
+def remaining_blocks(
+    block_ptr: np.ndarray, block_atoms: np.ndarray, value: np.ndarray, new_id: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the blocks left once atoms are fixed (``value`` 0/1, ``-1`` free), renumbered.
+
+    A block loses its fixed atoms; one with a true atom is decided and goes, as
+    does one with no free atom left. All blocks at once: a loop over thousands
+    of blocks cost more than the rest of the propagation.
+    """
+    n_blocks = len(block_ptr) - 1
+    members = np.asarray(block_atoms, dtype=np.int64)
+    block_of = np.repeat(np.arange(n_blocks), np.diff(block_ptr))
+    decided = np.zeros(n_blocks, dtype=bool)
+    decided[block_of[value[members] == 1]] = True
+    rest = (value[members] < 0) & ~decided[block_of]
+    sizes = np.bincount(block_of[rest], minlength=n_blocks)
+    bptr = np.concatenate([[0], np.cumsum(sizes[sizes > 0])]).astype(np.int64)
+    return bptr, new_id[members[rest]].astype(np.int64)
+
+
 def _simplify(net: GroundNetwork, value: np.ndarray) -> GroundNetwork:
     free = value < 0
     new_id = np.cumsum(free) - 1
     keep_clause, ptr, new_lits, lost = simplify_rows(
         value, new_id, net.clause_ptr, net.clause_lits, net.weights, net.hard)
-    # Blocks lose their fixed atoms; a block with a true atom is decided and goes.
-    blocks: list[np.ndarray] = []
-    for b in range(net.n_blocks):
-        members = net.block(b)
-        if (value[members] == 1).any():
-            continue
-        rest = members[value[members] < 0]
-        if len(rest):
-            blocks.append(new_id[rest])
-    bptr = np.concatenate([[0], np.cumsum([len(b) for b in blocks])]).astype(np.int64)
-    batoms = np.concatenate(blocks) if blocks else np.zeros(0, np.int64)
+    bptr, batoms = remaining_blocks(net.block_ptr, net.block_atoms, value, new_id)
     fixed_q = (value >= 0) & net.is_query
     fixed = _append_fixed(net, np.flatnonzero(fixed_q), value)
     stats = dict(net.stats)

@@ -60,3 +60,30 @@ def test_shared_plans_equal_plans_built_alone(case):
             np.testing.assert_array_equal(a.keys, b.keys)
             assert a.violated == b.violated
         assert len(alone_ev.plan_cache) <= len(ev.plan_cache)
+
+
+@given(st.lists(st.integers(1, 4), max_size=8), st.integers(0, 2**32 - 1))
+def test_remaining_blocks_equal_the_block_by_block_loop(sizes, seed):
+    from mlnlite.grounding.propagate import remaining_blocks
+
+    rng = np.random.default_rng(seed)
+    n_atoms = sum(sizes) + 2
+    atoms = rng.permutation(n_atoms)[: sum(sizes)].astype(np.int32)
+    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    value = rng.choice([-1, -1, 0, 1], size=n_atoms).astype(np.int8)
+    new_id = np.cumsum(value < 0) - 1
+    # The loop propagation ran before.
+    blocks = []
+    for b in range(len(sizes)):
+        members = atoms[ptr[b] : ptr[b + 1]]
+        if (value[members] == 1).any():
+            continue
+        rest = members[value[members] < 0]
+        if len(rest):
+            blocks.append(new_id[rest])
+    want_ptr = np.concatenate([[0], np.cumsum([len(b) for b in blocks])]).astype(np.int64)
+    want = np.concatenate(blocks) if blocks else np.zeros(0, np.int64)
+    got_ptr, got = remaining_blocks(ptr, atoms, value, new_id)
+    np.testing.assert_array_equal(got_ptr, want_ptr)
+    np.testing.assert_array_equal(got, want)
+    assert got.dtype == want.dtype == np.int64
