@@ -102,11 +102,12 @@ def canonical(clause: Clause) -> Clause:
     if n_orders == 1 or n_orders > _MAX_ORDERINGS:
         return _renamed(tuple(lits))
     best: Clause | None = None
+    best_key: tuple[object, ...] = ()
     for perm in itertools.product(*(itertools.permutations(g) for g in groups)):
         cand = _renamed(tuple(lit for g in perm for lit in g))
         key = tuple(_sort_key(lit) for lit in cand)
-        if best is None or key < tuple(_sort_key(lit) for lit in best):
-            best = cand
+        if best is None or key < best_key:  # the best's key kept, not rebuilt per ordering
+            best, best_key = cand, key
     assert best is not None
     return best
 
