@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from operator import itemgetter
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 import numpy as np
 
@@ -289,9 +289,10 @@ def _load_atoms(
     # Per argument position, the constants' ids: map() in C, streamed (no list of names).
     cols = [
         np.fromiter(
-            map(ids.__getitem__, map(itemgetter(i), arg_lists)), dtype=np.int64,
+            map(ids.__getitem__, map(itemgetter(i), arg_lists)),
+            dtype=np.int64,
             count=len(arg_lists),
-        )  # fmt: skip
+        )
         for i in range(t.decl.arity)
     ]
     keys = ev.keys_for(t, cols) if cols else np.zeros(len(arg_lists), dtype=np.int64)
