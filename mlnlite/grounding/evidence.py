@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 import numpy as np
 
@@ -141,6 +142,11 @@ class EvidenceTables:
     const_is_int: np.ndarray  # bool
     functions: dict[str, tuple[np.ndarray, np.ndarray]]  # name -> (sorted arg keys, value ids)
     warnings: list[str] = field(default_factory=list)
+    # What the join plans of one grounding share (candidate atoms per literal shape,
+    # their fan-outs): every clause over the same tables asks the same questions.
+    # Not an init field, so ``dataclasses.replace`` (lazy inference's per-state
+    # tables) starts with an empty one; entries also check their table's arrays.
+    plan_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_constants(self) -> int:
@@ -280,8 +286,13 @@ def _load_atoms(
     if not atoms:
         return
     arg_lists = list(atoms)
+    # Per argument position, the constants' ids: map() in C, streamed (no list of names).
     cols = [
-        np.fromiter((ids[a[i]] for a in arg_lists), dtype=np.int64, count=len(arg_lists))
+        np.fromiter(
+            map(ids.__getitem__, map(itemgetter(i), arg_lists)),
+            dtype=np.int64,
+            count=len(arg_lists),
+        )
         for i in range(t.decl.arity)
     ]
     keys = ev.keys_for(t, cols) if cols else np.zeros(len(arg_lists), dtype=np.int64)

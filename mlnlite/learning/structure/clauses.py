@@ -95,17 +95,19 @@ def canonical(clause: Clause) -> Clause:
     ordering is tried and the lexicographically smallest renamed clause is kept.
     Duplicate literals are merged.
     """
-    lits = sorted(set(clause), key=_pattern)
-    groups = [list(g) for _, g in itertools.groupby(lits, key=_pattern)]
+    pattern = {lit: _pattern(lit) for lit in set(clause)}  # once per literal, not per use
+    lits = sorted(pattern, key=pattern.__getitem__)
+    groups = [list(g) for _, g in itertools.groupby(lits, key=pattern.__getitem__)]
     n_orders = math.prod(math.factorial(len(g)) for g in groups)
     if n_orders == 1 or n_orders > _MAX_ORDERINGS:
         return _renamed(tuple(lits))
     best: Clause | None = None
+    best_key: tuple[object, ...] = ()
     for perm in itertools.product(*(itertools.permutations(g) for g in groups)):
         cand = _renamed(tuple(lit for g in perm for lit in g))
         key = tuple(_sort_key(lit) for lit in cand)
-        if best is None or key < tuple(_sort_key(lit) for lit in best):
-            best = cand
+        if best is None or key < best_key:  # the best's key kept, not rebuilt per ordering
+            best, best_key = cand, key
     assert best is not None
     return best
 
