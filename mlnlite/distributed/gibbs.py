@@ -133,33 +133,32 @@ def sample_part(part: PartNetwork, boundary_values: np.ndarray, states: np.ndarr
 
 
 def sample_part_mcsat(part: PartNetwork, boundary_values: np.ndarray, states: np.ndarray,
-                      steps: int, seed: int, hard_weight: float,
-                      count: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      steps: int, seed: int, hard_weight: float, count: bool,
+                      cliques: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Advance every chain of one part by ``steps`` MC-SAT steps given its boundary.
 
-    The part's clauses are conditioned on the chain's boundary
-    (:func:`~mlnlite.distributed.parts.condition`) and the project's MC-SAT
-    kernel (:class:`~mlnlite.inference.marginal.mcsat.McsatKernel`, one Gibbs
-    sweep after each step, as in one process) runs on them: a step of MC-SAT on
-    the conditional distribution, so the round keeps the joint one invariant.
-    Returns the new states and, when ``count``, the sums of the sampled values
-    (twice: MC-SAT's estimate is not Rao-Blackwellised).
+    Each step is a step of the project's MC-SAT kernel
+    (:class:`~mlnlite.inference.marginal.mcsat.McsatKernel`, one Gibbs sweep
+    after each step, as in one process) on the part's clauses conditioned on the
+    chain's boundary (:func:`~mlnlite.distributed.parts.condition`): a step of
+    MC-SAT on the conditional distribution, so the round keeps the joint one
+    invariant. The kernel is the part's :class:`~mlnlite.distributed.part_mcsat.PartMcsat`,
+    built once; a call only refreshes the boundary. ``cliques``: the soft
+    at-most-one cliques inside the part are clique factors (one process's
+    default). Returns the new states and, when ``count``, the sums of the
+    sampled values (twice: MC-SAT's estimate is not Rao-Blackwellised).
     """
-    from mlnlite.distributed.parts import condition
+    from mlnlite.distributed.part_mcsat import part_mcsat
     from mlnlite.inference.kernels.engine import seed as seed_kernels
-    from mlnlite.inference.marginal.mcsat import McsatKernel
-    from mlnlite.inference.options import McsatOptions
 
     seed_kernels(seed)
+    sampler = part_mcsat(part, cliques)
     chains, n = states.shape
     out = np.array(states, dtype=bool)
     values = np.zeros((chains, n))
     for c in range(chains):
-        net, _, _ = condition(part, boundary_values[c])
-        kernel = McsatKernel(net, McsatOptions(cliques=False))
-        chain = kernel.chain(out[c])
-        kernel.advance(chain, steps, values[c] if count else None)
-        out[c] = chain[0][0]
+        out[c] = sampler.advance(out[c], boundary_values[c], steps,
+                                 values[c] if count else None)
     return out, values, values
 
 
@@ -176,10 +175,21 @@ def _commit(slot: dict, upto: int) -> None:
     slot["pending"] = None
 
 
-def chain_start(part: PartNetwork, slot: dict, states: np.ndarray, export: np.ndarray) -> int:
-    """Keep a part's start states and which of its atoms others read, in its slot (worker)."""
+def chain_start(part: PartNetwork, slot: dict, states: np.ndarray, export: np.ndarray,
+                sampler: str = "gibbs", cliques: bool = True) -> int:
+    """Keep a part's start states and which of its atoms others read, in its slot (worker).
+
+    With ``sampler="mcsat"`` the part's MC-SAT kernel is built here, once for the
+    run (:func:`~mlnlite.distributed.part_mcsat.part_mcsat`): the rounds then only
+    sample. ``cliques`` is kept in the slot for them.
+    """
+    if sampler == "mcsat":
+        from mlnlite.distributed.part_mcsat import part_mcsat
+
+        part_mcsat(part, cliques)
     chains, n = states.shape
-    slot.update(states=np.array(states, dtype=bool), export=np.asarray(export, np.int64),
+    slot.update(cliques=bool(cliques), states=np.array(states, dtype=bool),
+                export=np.asarray(export, np.int64),
                 rb=np.zeros((chains, n)), values=np.zeros((chains, n)), counted=0,
                 pending=None)
     return n
@@ -198,8 +208,12 @@ def chain_step(part: PartNetwork, slot: dict, boundary_values: np.ndarray, round
     from mlnlite.inference.marginal.diagnostics import r_hat
 
     _commit(slot, round_)
-    fn = sample_part if sampler == "gibbs" else sample_part_mcsat
-    out, prb, pval = fn(part, boundary_values, slot["states"], sweeps, seed, hard_weight, count)
+    if sampler == "gibbs":
+        out, prb, pval = sample_part(part, boundary_values, slot["states"], sweeps, seed,
+                                     hard_weight, count)
+    else:
+        out, prb, pval = sample_part_mcsat(part, boundary_values, slot["states"], sweeps, seed,
+                                           hard_weight, count, slot.get("cliques", True))
     slot["states"] = out
     rmax = float("nan")
     if count:
@@ -249,6 +263,7 @@ def partitioned_gibbs(
     partition: Partition | None = None,
     chains: int = 4,
     sampler: str = "gibbs",
+    cliques: bool = True,
     sweeps_per_round: int = 10,
     burn_in_rounds: int = 10,
     min_rounds: int = 50,
@@ -275,6 +290,10 @@ def partitioned_gibbs(
     sampler : {"gibbs", "mcsat"}, default "gibbs"
         What each part runs: Gibbs sweeps (Rao-Blackwellised) or MC-SAT steps on its
         clauses conditioned on the boundary (:func:`sample_part_mcsat`).
+    cliques : bool, default True
+        MC-SAT only: the soft at-most-one cliques inside a part are sampled as
+        clique factors, as one process does by default (False: as their pair
+        clauses, the samples of sessions before 8).
     sweeps_per_round : int, default 10
         Sweeps (or MC-SAT steps) of a part between boundary exchanges.
     burn_in_rounds : int, default 10
@@ -324,7 +343,8 @@ def partitioned_gibbs(
     converged = False
     rounds = 0
     try:
-        executor.map(chain_start, [(p.part, (states[:, p.atoms], exports[p.part]))
+        executor.map(chain_start, [(p.part, (states[:, p.atoms], exports[p.part], sampler,
+                                                           cliques))
                                    for p in parts], stateful=True)
         executor.traffic.begin_rounds()
         for r in range(burn_in_rounds + max_rounds):
@@ -396,6 +416,7 @@ def partitioned_gibbs(
     rmax = float(np.nanmax(rh)) if (np.isfinite(rh) | np.isinf(rh)).any() else float("nan")
     stats: dict[str, object] = {
         "sampler": f"partitioned-{sampler} ({executor.name})", "chains": chains,
+        "cliques": bool(cliques) if sampler == "mcsat" else False,
         "samples": samples, "samples_per_chain": samples, "rounds": rounds,
         "counted_rounds": counted, "sweeps_per_round": sweeps_per_round,
         "r_hat_max": rmax, "converged": converged, "partial": partial or samples == 0,

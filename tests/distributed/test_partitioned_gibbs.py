@@ -76,13 +76,15 @@ def test_r_hat_stops_sampling_and_a_time_limit_marks_partial() -> None:
     assert m.stats["partial"] and m.stats["samples"] == 0
 
 
-def test_partitioned_mcsat_matches_enumeration() -> None:
+@pytest.mark.parametrize("cliques", [True, False])
+def test_partitioned_mcsat_matches_enumeration(cliques: bool) -> None:
     # Tolerance as above with 2 chains and 250 rounds (MC-SAT per part is slower).
     net = GroundNetwork.from_clauses(6, [([1, -2], 1.2), ([2, 3], -0.8), ([-3, 4], 1.5),
                                          ([4, -5, 6], 0.7), ([5], -0.6), ([-1, 6], 0.9),
                                          ([2, -4], 0.0)], hard=[False] * 6 + [True])
     exact = small_marginals(net)
     m = partitioned_gibbs(net, backend="local", sampler="mcsat", max_part_atoms=3, chains=2,
-                          min_rounds=250, max_rounds=250, r_hat_target=0.0, seed=5)
+                          min_rounds=250, max_rounds=250, r_hat_target=0.0, seed=5,
+                          cliques=cliques)
     assert m.stats["sampler"] == "partitioned-mcsat (local)" and m.stats["parts"] == 2
     assert np.abs(m.probabilities - exact.probabilities).max() <= _tolerance(2, 250)

@@ -59,12 +59,13 @@ def test_a_worker_lost_beyond_its_restarts_stops_the_run(local_ray) -> None:
                         max_restarts=0)
 
 
-def test_ray_gibbs_equals_the_local_run(local_ray) -> None:
+@pytest.mark.parametrize("sampler", ["gibbs", "mcsat"])
+def test_ray_sampling_equals_the_local_run(local_ray, sampler: str) -> None:
     from mlnlite.distributed.gibbs import partitioned_gibbs
 
     net = grid(6)
     kw = dict(max_part_atoms=9, seed=2, chains=2, min_rounds=30, max_rounds=30,
-              r_hat_target=0.0)
+              r_hat_target=0.0, sampler=sampler)
     local = partitioned_gibbs(net, backend="local", **kw)
     remote = partitioned_gibbs(net, backend="ray", workers=2, **kw)
     np.testing.assert_array_equal(local.probabilities, remote.probabilities)
@@ -174,16 +175,17 @@ def test_a_round_sends_only_boundary_values_not_the_states(local_ray) -> None:
     assert st["bytes_per_round"] < states / 4
 
 
-@pytest.mark.parametrize("kill_round", [1, 5])
+@pytest.mark.parametrize(("kill_round", "sampler"), [(1, "gibbs"), (5, "gibbs"), (1, "mcsat"),
+                                                     (5, "mcsat")])
 def test_a_killed_worker_resumes_from_its_checkpoint_with_the_same_chains(
-        local_ray, monkeypatch, kill_round: int) -> None:
+        local_ray, monkeypatch, kill_round: int, sampler: str) -> None:
     """A replacement restarts from the last checkpoint and replays the calls since."""
     import mlnlite.distributed.gibbs as gibbs
 
     monkeypatch.setattr(gibbs, "CHECKPOINT_ROUNDS", 3)
     net = grid(6, seed=3)
     kw = dict(max_part_atoms=9, seed=5, chains=2, min_rounds=6, max_rounds=6, burn_in_rounds=2,
-              r_hat_target=0.0)
+              r_hat_target=0.0, sampler=sampler)
     ref = gibbs.partitioned_gibbs(net, backend="local", **kw)
 
     def kill(r: int, executor: object) -> None:

@@ -52,15 +52,19 @@ class McsatKernel:
     """One network's MC-SAT step, shared by :func:`mcsat` and :func:`sample_worlds`."""
 
     def __init__(self, network: GroundNetwork, options: McsatOptions | None = None,
-                 net: tuple | None = None) -> None:
+                 net: tuple | None = None, factored: tuple | None = None) -> None:
         """Set up the steps of ``network`` (``net``: its kernel net, when the caller has it).
 
         With ``options.cliques`` the engine runs on the network without the pair
         clauses of its soft at-most-one cliques, which become clique factors
-        (then a given ``net`` is not used).
+        (then a given ``net`` is not used). ``factored``: ``(network without the
+        clique rows, cliques)`` when the caller chose the cliques itself (a part
+        of a partitioned network: only clauses its boundary cannot change);
+        ``options.cliques`` is then not read.
         """
         self.opts = options or McsatOptions()
-        factored = sampling_network(network, self.opts.cliques)
+        if factored is None:
+            factored = sampling_network(network, self.opts.cliques)
         if factored[0] is not network:
             net = None
         network, self.cliques = factored
