@@ -175,6 +175,69 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
               f"{os.getloadavg()[0]:.1f} |", flush=True)
 
 
+def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_seconds: float,
+                          part_samples: int, part_seconds: float,
+                          cliques: bool = True) -> None:
+    """Partitioned MC-SAT (local Ray, 2 workers) against two long single-process MC-SAT runs.
+
+    The first single-process run is the reference, the second (another seed) its
+    noise floor: the mean absolute difference two independent runs of that length
+    show. Times are wall and CPU: the single process's own; the partitioned run's
+    driver plus its workers' (summed), since on a shared machine the wall time
+    says how busy the machine was.
+    """
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+    from mlnlite.distributed.workers import warm_workers
+    from mlnlite.inference.budget import Budget
+    from mlnlite.inference.marginal import marginals
+
+    rounds = max(1, -(-part_samples // 10))
+    print(f"== marginals: partitioned MC-SAT (local Ray, 2 workers, 4 chains, 10 steps a round, "
+          f"10 burn-in rounds, {rounds} rounds = {10 * rounds} samples per chain or "
+          f"{part_seconds:g} s; cliques inside parts as factors: {cliques}) against two "
+          f"single-process MC-SAT runs (4 chains, {ref_samples} samples per chain after 500 "
+          f"burn-in, or {ref_seconds:g} s; seeds 3 and 5)")
+    print("| case | atoms / clauses | parts (cut clauses, boundary atoms) | MAD partitioned vs "
+          "single | noise floor (single vs single) | max abs diff (part. / floor) | samples per "
+          "chain (part. / single / single 2) | partitioned: wall, CPU driver + workers | "
+          "single: wall, CPU (each) | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in cases:
+        if name != "smokers" and not SHARED.exists():
+            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
+            continue
+        net = load_case(name, tmp)
+        load0 = os.getloadavg()[0]
+        refs = []
+        for seed in (3, 5):
+            t0, c0 = time.perf_counter(), time.process_time()
+            m = marginals(net, "mcsat", chains=4, n_samples=4 * ref_samples, burn_in=500,
+                          time_limit=ref_seconds, seed=seed)
+            refs.append((m, time.perf_counter() - t0, time.process_time() - c0))
+        (ref, t_ref, c_ref), (ref2, t_ref2, c_ref2) = refs
+        warm_workers("marginal", 2)
+        t0, c0 = time.perf_counter(), time.process_time()
+        pm = partitioned_gibbs(net, backend="ray", workers=2, chains=4, sampler="mcsat",
+                               cliques=cliques, budget=Budget(part_seconds), max_rounds=rounds,
+                               min_rounds=rounds, r_hat_target=0.0, seed=4)
+        t_part, c_driver = time.perf_counter() - t0, time.process_time() - c0
+        st = pm.stats
+        diff = np.abs(pm.probabilities - ref.probabilities)
+        diff2 = np.abs(ref2.probabilities - ref.probabilities)
+
+        def per_chain(m: object) -> int:
+            return int(m.stats.get("samples_per_chain", m.stats["samples"] // 4))
+
+        print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {st['parts']} "
+              f"({st['cut_clauses']:,}, {st['boundary_atoms']:,}) | **{diff.mean():.4f}** | "
+              f"{diff2.mean():.4f} | {diff.max():.3f} / {diff2.max():.3f} | "
+              f"{st['samples']:,}{' (partial)' if st['partial'] else ''} / "
+              f"{per_chain(ref):,} / {per_chain(ref2):,} | {t_part:.1f} s, "
+              f"{c_driver:.1f} + {st['worker_cpu_seconds']:.1f} s | {t_ref:.1f} s, "
+              f"{c_ref:.1f} s / {t_ref2:.1f} s, {c_ref2:.1f} s | "
+              f"{load0:.1f}-{os.getloadavg()[0]:.1f} |", flush=True)
+
+
 def grid_network(n: int, seed: int = 0) -> object:
     """Return an n x n grid: attractive pair clauses both ways and a random field per atom."""
     from mlnlite.grounding.network import GroundNetwork
@@ -438,6 +501,15 @@ def main() -> int:
     ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
     ap.add_argument("--map-only", action="store_true",
                     help="correctness: MAP only (single, one partition, alternating)")
+    ap.add_argument("--marginals-only", action="store_true",
+                    help="correctness: marginals only (partitioned MC-SAT vs two single runs)")
+    ap.add_argument("--ref-samples", type=int, default=5000,
+                    help="--marginals-only: samples per chain of each single-process run")
+    ap.add_argument("--part-samples", type=int, default=1000,
+                    help="--marginals-only: samples per chain of the partitioned run")
+    ap.add_argument("--no-cliques", action="store_true",
+                    help="--marginals-only: parts sample soft at-most-one cliques as pair "
+                    "clauses (the sessions before 8)")
     ap.add_argument("--part-time", type=float, default=None,
                     help="seconds of the partitioned MC-SAT run [--time]")
     args = ap.parse_args()
@@ -457,7 +529,11 @@ def main() -> int:
             learning_discriminative(tmp, args.d_iter)
         if "efficiency" in parts:
             efficiency(args.grid, args.rounds, args.n_parts)
-        if "correctness" in parts:
+        if "correctness" in parts and args.marginals_only:
+            marginals_correctness(args.cases.split(","), tmp, args.ref_samples, args.time,
+                                  args.part_samples, args.part_time or args.time,
+                                  cliques=not args.no_cliques)
+        elif "correctness" in parts:
             correctness(args.cases.split(","), args.time, tmp, args.part_time, args.map_only)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
     return 0

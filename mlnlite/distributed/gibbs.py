@@ -430,6 +430,7 @@ def partitioned_gibbs(
         "checkpoints": executor.traffic.checkpoints,
         "checkpoint_bytes": executor.traffic.checkpoint_received,
         "worker_compute_seconds": executor.traffic.compute_seconds,
+        "worker_cpu_seconds": executor.traffic.cpu_seconds,
         **executor.traffic.rounds_summary(),
     }
     return Marginals(probs, stats, rh)
