@@ -18,6 +18,9 @@ Three parts, each printing what it measured:
   per round (the chains stay on the workers: boundary values only), and a
   projection to 8 and 32 workers from the measured compute and per-task overhead
   (a model, stated in the output).
+* ``round-cost``: the CPU of one partitioned MC-SAT round in this process,
+  with each part's kernel rebuilt per call (session 7), kept, and kept with the
+  cliques inside a part as clique factors.
 * ``learning``: UW-CSE generative learning on four areas (graphics, language,
   systems, theory), single process against 2 Ray workers: largest weight
   difference and wall times.
@@ -28,7 +31,7 @@ Three parts, each printing what it measured:
 
 Usage::
 
-    .venv/bin/python bench/bench_distributed.py [--parts correctness,efficiency,learning]
+    .venv/bin/python bench/bench_distributed.py [--parts correctness,efficiency,learning,round-cost]
         [--grid 300] [--time 30]
 """
 
@@ -236,6 +239,75 @@ def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_sec
               f"{c_driver:.1f} + {st['worker_cpu_seconds']:.1f} s | {t_ref:.1f} s, "
               f"{c_ref:.1f} s / {t_ref2:.1f} s, {c_ref2:.1f} s | "
               f"{load0:.1f}-{os.getloadavg()[0]:.1f} |", flush=True)
+
+
+def _rebuilt_mcsat(part: object, boundary_values: np.ndarray, states: np.ndarray, steps: int,
+                   seed: int, hard_weight: float, count: bool,
+                   cliques: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Session 7's part step: per chain and call, condition the clauses and build a kernel."""
+    from mlnlite.distributed.parts import condition
+    from mlnlite.inference.kernels.engine import seed as seed_kernels
+    from mlnlite.inference.marginal.mcsat import McsatKernel
+    from mlnlite.inference.options import McsatOptions
+
+    seed_kernels(seed)
+    out = np.array(states, dtype=bool)
+    values = np.zeros(out.shape)
+    for c in range(out.shape[0]):
+        kernel = McsatKernel(condition(part, boundary_values[c])[0], McsatOptions(cliques=False))
+        chain = kernel.chain(out[c])
+        kernel.advance(chain, steps, values[c] if count else None)
+        out[c] = chain[0][0]
+    return out, values, values
+
+
+def round_cost(cases: list[str], tmp: Path, rounds: int) -> None:
+    """CPU of a partitioned MC-SAT round, in this process: rebuilt per call, kept, kept + cliques.
+
+    The local executor (one process, the parts one after the other), 4 chains, 10
+    steps a round, 4 parts; CPU (thread) time of the part calls, so the machine's
+    load does not enter. "rebuilt" is session 7's step (the clauses conditioned and
+    a kernel built per chain and call); "kept" builds each part's kernel once
+    (the samples of "rebuilt", bit for bit); "kept + cliques" also samples the soft
+    at-most-one cliques inside a part as clique factors (the default).
+    """
+    import mlnlite.distributed.gibbs as gibbs
+
+    print(f"== round cost: partitioned MC-SAT, local executor, 4 parts, 4 chains, 10 steps a "
+          f"round, {rounds} rounds after 1 (CPU time of the part calls)")
+    print("| case | atoms / clauses | variant | build of the 4 kernels, CPU s | CPU s per round |"
+          " samples per chain per CPU s | load |")
+    print("|---|---|---|---|---|---|---|")
+    for name in cases:
+        net = load_case(name, tmp)
+        for label, cliques, rebuilt in (("rebuilt per call (session 7)", False, True),
+                                        ("kept", False, False), ("kept + cliques", True, False)):
+            kept = gibbs.sample_part_mcsat
+            if rebuilt:
+                gibbs.sample_part_mcsat = _rebuilt_mcsat
+            load = os.getloadavg()[0]
+            try:
+                m = gibbs.partitioned_gibbs(net, backend="local", workers=2, chains=4,
+                                            sampler="mcsat", cliques=cliques, burn_in_rounds=1,
+                                            min_rounds=rounds, max_rounds=rounds,
+                                            r_hat_target=0.0, seed=4)
+            finally:
+                gibbs.sample_part_mcsat = kept
+            per_round = m.stats["cpu_seconds_per_round"]
+            build = "none (per call)"
+            if not rebuilt:  # the parts' kernels, built once: timed alone here
+                from mlnlite.distributed.part_mcsat import PartMcsat
+                from mlnlite.distributed.partition import partition_network
+                from mlnlite.distributed.parts import build_parts
+
+                parts = build_parts(net, partition_network(net, -(-net.n_atoms // 4),
+                                                           min_parts=4, seed=4))
+                c0 = time.thread_time()
+                for p in parts:
+                    PartMcsat(p, cliques)
+                build = f"{time.thread_time() - c0:.3f}"
+            print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {label} | {build} | "
+                  f"{per_round:.3f} | {10 / per_round:,.0f} | {load:.1f} |", flush=True)
 
 
 def grid_network(n: int, seed: int = 0) -> object:
@@ -527,6 +599,8 @@ def main() -> int:
             learning(tmp)
         if "learning-d" in parts:
             learning_discriminative(tmp, args.d_iter)
+        if "round-cost" in parts:
+            round_cost(args.cases.split(","), tmp, args.rounds)
         if "efficiency" in parts:
             efficiency(args.grid, args.rounds, args.n_parts)
         if "correctness" in parts and args.marginals_only:
