@@ -308,6 +308,18 @@ def round_cost(cases: list[str], tmp: Path, rounds: int) -> None:
                 build = f"{time.thread_time() - c0:.3f}"
             print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {label} | {build} | "
                   f"{per_round:.3f} | {10 / per_round:,.0f} | {load:.1f} |", flush=True)
+        # One process on the whole network (cliques as factors, its default), for scale:
+        # CPU per 10 samples of each of 4 chains, after a warm-up run.
+        from mlnlite.inference.marginal import marginals
+
+        marginals(net, "mcsat", chains=4, n_samples=40, burn_in=0, seed=3)
+        load = os.getloadavg()[0]
+        c0 = time.process_time()
+        marginals(net, "mcsat", chains=4, n_samples=4 * 200, burn_in=0, seed=3)
+        per10 = (time.process_time() - c0) / 20
+        print(f"| {name} | | single process, whole network (cliques), 4 chains x 200 samples |"
+              f" | {per10:.3f} (per 10 samples a chain) | {10 / per10:,.0f} | {load:.1f} |",
+              flush=True)
 
 
 def grid_network(n: int, seed: int = 0) -> object:
