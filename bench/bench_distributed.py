@@ -180,7 +180,7 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
 
 def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_seconds: float,
                           part_samples: int, part_seconds: float,
-                          cliques: bool = True) -> None:
+                          cliques: bool = True, show_worst: int = 0) -> None:
     """Partitioned MC-SAT (local Ray, 2 workers) against two long single-process MC-SAT runs.
 
     The first single-process run is the reference, the second (another seed) its
@@ -239,6 +239,10 @@ def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_sec
               f"{c_driver:.1f} + {st['worker_cpu_seconds']:.1f} s | {t_ref:.1f} s, "
               f"{c_ref:.1f} s / {t_ref2:.1f} s, {c_ref2:.1f} s | "
               f"{load0:.1f}-{os.getloadavg()[0]:.1f} |", flush=True)
+        for a in np.argsort(-diff)[:show_worst]:
+            print(f"    {net.atom_name(int(a))}: partitioned {pm.probabilities[a]:.4f} "
+                  f"(R-hat {pm.r_hat[a]:.3f}), single {ref.probabilities[a]:.4f} (R-hat "
+                  f"{ref.r_hat[a]:.4f}), single 2 {ref2.probabilities[a]:.4f}", flush=True)
 
 
 def _rebuilt_mcsat(part: object, boundary_values: np.ndarray, states: np.ndarray, steps: int,
@@ -591,6 +595,8 @@ def main() -> int:
                     help="--marginals-only: samples per chain of each single-process run")
     ap.add_argument("--part-samples", type=int, default=1000,
                     help="--marginals-only: samples per chain of the partitioned run")
+    ap.add_argument("--show-worst", type=int, default=0,
+                    help="--marginals-only: print the atoms of the N largest differences")
     ap.add_argument("--no-cliques", action="store_true",
                     help="--marginals-only: parts sample soft at-most-one cliques as pair "
                     "clauses (the sessions before 8)")
@@ -618,7 +624,7 @@ def main() -> int:
         if "correctness" in parts and args.marginals_only:
             marginals_correctness(args.cases.split(","), tmp, args.ref_samples, args.time,
                                   args.part_samples, args.part_time or args.time,
-                                  cliques=not args.no_cliques)
+                                  cliques=not args.no_cliques, show_worst=args.show_worst)
         elif "correctness" in parts:
             correctness(args.cases.split(","), args.time, tmp, args.part_time, args.map_only)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
