@@ -18,6 +18,9 @@ Three parts, each printing what it measured:
   per round (the chains stay on the workers: boundary values only), and a
   projection to 8 and 32 workers from the measured compute and per-task overhead
   (a model, stated in the output).
+* ``round-cost``: the CPU of one partitioned MC-SAT round in this process,
+  with each part's kernel rebuilt per call (session 7), kept, and kept with the
+  cliques inside a part as clique factors.
 * ``learning``: UW-CSE generative learning on four areas (graphics, language,
   systems, theory), single process against 2 Ray workers: largest weight
   difference and wall times.
@@ -28,7 +31,7 @@ Three parts, each printing what it measured:
 
 Usage::
 
-    .venv/bin/python bench/bench_distributed.py [--parts correctness,efficiency,learning]
+    .venv/bin/python bench/bench_distributed.py [--parts correctness,efficiency,learning,round-cost]
         [--grid 300] [--time 30]
 """
 
@@ -173,6 +176,154 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
               f"{100 * rel:+.2f}% | {mad:.4f} ({pm.stats['samples']} samples/chain; "
               f"reference {n_ref} per chain) | {floor:.4f} | {load0:.1f}-"
               f"{os.getloadavg()[0]:.1f} |", flush=True)
+
+
+def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_seconds: float,
+                          part_samples: int, part_seconds: float,
+                          cliques: bool = True, show_worst: int = 0) -> None:
+    """Partitioned MC-SAT (local Ray, 2 workers) against two long single-process MC-SAT runs.
+
+    The first single-process run is the reference, the second (another seed) its
+    noise floor: the mean absolute difference two independent runs of that length
+    show. Times are wall and CPU: the single process's own; the partitioned run's
+    driver plus its workers' (summed), since on a shared machine the wall time
+    says how busy the machine was.
+    """
+    from mlnlite.distributed.gibbs import partitioned_gibbs
+    from mlnlite.distributed.workers import warm_workers
+    from mlnlite.inference.budget import Budget
+    from mlnlite.inference.marginal import marginals
+
+    rounds = max(1, -(-part_samples // 10))
+    print(f"== marginals: partitioned MC-SAT (local Ray, 2 workers, 4 chains, 10 steps a round, "
+          f"10 burn-in rounds, {rounds} rounds = {10 * rounds} samples per chain or "
+          f"{part_seconds:g} s; cliques inside parts as factors: {cliques}) against two "
+          f"single-process MC-SAT runs (4 chains, {ref_samples} samples per chain after 500 "
+          f"burn-in, or {ref_seconds:g} s; seeds 3 and 5)")
+    print("| case | atoms / clauses | parts (cut clauses, boundary atoms) | MAD partitioned vs "
+          "single | noise floor (single vs single) | max abs diff (part. / floor) | samples per "
+          "chain (part. / single / single 2) | partitioned: wall, CPU driver + workers | "
+          "single: wall, CPU (each) | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in cases:
+        if name != "smokers" and not SHARED.exists():
+            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
+            continue
+        net = load_case(name, tmp)
+        load0 = os.getloadavg()[0]
+        refs = []
+        for seed in (3, 5):
+            t0, c0 = time.perf_counter(), time.process_time()
+            m = marginals(net, "mcsat", chains=4, n_samples=4 * ref_samples, burn_in=500,
+                          time_limit=ref_seconds, seed=seed)
+            refs.append((m, time.perf_counter() - t0, time.process_time() - c0))
+        (ref, t_ref, c_ref), (ref2, t_ref2, c_ref2) = refs
+        warm_workers("marginal", 2)
+        t0, c0 = time.perf_counter(), time.process_time()
+        pm = partitioned_gibbs(net, backend="ray", workers=2, chains=4, sampler="mcsat",
+                               cliques=cliques, budget=Budget(part_seconds), max_rounds=rounds,
+                               min_rounds=rounds, r_hat_target=0.0, seed=4)
+        t_part, c_driver = time.perf_counter() - t0, time.process_time() - c0
+        st = pm.stats
+        diff = np.abs(pm.probabilities - ref.probabilities)
+        diff2 = np.abs(ref2.probabilities - ref.probabilities)
+
+        def per_chain(m: object) -> int:
+            return int(m.stats.get("samples_per_chain", m.stats["samples"] // 4))
+
+        print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {st['parts']} "
+              f"({st['cut_clauses']:,}, {st['boundary_atoms']:,}) | **{diff.mean():.4f}** | "
+              f"{diff2.mean():.4f} | {diff.max():.3f} / {diff2.max():.3f} | "
+              f"{st['samples']:,}{' (partial)' if st['partial'] else ''} / "
+              f"{per_chain(ref):,} / {per_chain(ref2):,} | {t_part:.1f} s, "
+              f"{c_driver:.1f} + {st['worker_cpu_seconds']:.1f} s | {t_ref:.1f} s, "
+              f"{c_ref:.1f} s / {t_ref2:.1f} s, {c_ref2:.1f} s | "
+              f"{load0:.1f}-{os.getloadavg()[0]:.1f} |", flush=True)
+        for a in np.argsort(-diff)[:show_worst]:
+            print(f"    {net.atom_name(int(a))}: partitioned {pm.probabilities[a]:.4f} "
+                  f"(R-hat {pm.r_hat[a]:.3f}), single {ref.probabilities[a]:.4f} (R-hat "
+                  f"{ref.r_hat[a]:.4f}), single 2 {ref2.probabilities[a]:.4f}", flush=True)
+
+
+def _rebuilt_mcsat(part: object, boundary_values: np.ndarray, states: np.ndarray, steps: int,
+                   seed: int, hard_weight: float, count: bool,
+                   cliques: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Session 7's part step: per chain and call, condition the clauses and build a kernel."""
+    from mlnlite.distributed.parts import condition
+    from mlnlite.inference.kernels.engine import seed as seed_kernels
+    from mlnlite.inference.marginal.mcsat import McsatKernel
+    from mlnlite.inference.options import McsatOptions
+
+    seed_kernels(seed)
+    out = np.array(states, dtype=bool)
+    values = np.zeros(out.shape)
+    for c in range(out.shape[0]):
+        kernel = McsatKernel(condition(part, boundary_values[c])[0], McsatOptions(cliques=False))
+        chain = kernel.chain(out[c])
+        kernel.advance(chain, steps, values[c] if count else None)
+        out[c] = chain[0][0]
+    return out, values, values
+
+
+def round_cost(cases: list[str], tmp: Path, rounds: int) -> None:
+    """CPU of a partitioned MC-SAT round, in this process: rebuilt per call, kept, kept + cliques.
+
+    The local executor (one process, the parts one after the other), 4 chains, 10
+    steps a round, 4 parts; CPU (thread) time of the part calls, so the machine's
+    load does not enter. "rebuilt" is session 7's step (the clauses conditioned and
+    a kernel built per chain and call); "kept" builds each part's kernel once
+    (the samples of "rebuilt", bit for bit); "kept + cliques" also samples the soft
+    at-most-one cliques inside a part as clique factors (the default).
+    """
+    import mlnlite.distributed.gibbs as gibbs
+
+    print(f"== round cost: partitioned MC-SAT, local executor, 4 parts, 4 chains, 10 steps a "
+          f"round, {rounds} rounds after 1 (CPU time of the part calls)")
+    print("| case | atoms / clauses | variant | build of the 4 kernels, CPU s | CPU s per round |"
+          " samples per chain per CPU s | load |")
+    print("|---|---|---|---|---|---|---|")
+    for name in cases:
+        net = load_case(name, tmp)
+        for label, cliques, rebuilt in (("rebuilt per call (session 7)", False, True),
+                                        ("kept", False, False), ("kept + cliques", True, False)):
+            kept = gibbs.sample_part_mcsat
+            if rebuilt:
+                gibbs.sample_part_mcsat = _rebuilt_mcsat
+            load = os.getloadavg()[0]
+            try:
+                m = gibbs.partitioned_gibbs(net, backend="local", workers=2, chains=4,
+                                            sampler="mcsat", cliques=cliques, burn_in_rounds=1,
+                                            min_rounds=rounds, max_rounds=rounds,
+                                            r_hat_target=0.0, seed=4)
+            finally:
+                gibbs.sample_part_mcsat = kept
+            per_round = m.stats["cpu_seconds_per_round"]
+            build = "none (per call)"
+            if not rebuilt:  # the parts' kernels, built once: timed alone here
+                from mlnlite.distributed.part_mcsat import PartMcsat
+                from mlnlite.distributed.partition import partition_network
+                from mlnlite.distributed.parts import build_parts
+
+                parts = build_parts(net, partition_network(net, -(-net.n_atoms // 4),
+                                                           min_parts=4, seed=4))
+                c0 = time.thread_time()
+                for p in parts:
+                    PartMcsat(p, cliques)
+                build = f"{time.thread_time() - c0:.3f}"
+            print(f"| {name} | {net.n_atoms:,} / {net.n_clauses:,} | {label} | {build} | "
+                  f"{per_round:.3f} | {10 / per_round:,.0f} | {load:.1f} |", flush=True)
+        # One process on the whole network (cliques as factors, its default), for scale:
+        # CPU per 10 samples of each of 4 chains, after a warm-up run.
+        from mlnlite.inference.marginal import marginals
+
+        marginals(net, "mcsat", chains=4, n_samples=40, burn_in=0, seed=3)
+        load = os.getloadavg()[0]
+        c0 = time.process_time()
+        marginals(net, "mcsat", chains=4, n_samples=4 * 200, burn_in=0, seed=3)
+        per10 = (time.process_time() - c0) / 20
+        print(f"| {name} | | single process, whole network (cliques), 4 chains x 200 samples |"
+              f" | {per10:.3f} (per 10 samples a chain) | {10 / per10:,.0f} | {load:.1f} |",
+              flush=True)
 
 
 def grid_network(n: int, seed: int = 0) -> object:
@@ -438,6 +589,17 @@ def main() -> int:
     ap.add_argument("--time", type=float, default=30.0, help="seconds per solver run")
     ap.add_argument("--map-only", action="store_true",
                     help="correctness: MAP only (single, one partition, alternating)")
+    ap.add_argument("--marginals-only", action="store_true",
+                    help="correctness: marginals only (partitioned MC-SAT vs two single runs)")
+    ap.add_argument("--ref-samples", type=int, default=5000,
+                    help="--marginals-only: samples per chain of each single-process run")
+    ap.add_argument("--part-samples", type=int, default=1000,
+                    help="--marginals-only: samples per chain of the partitioned run")
+    ap.add_argument("--show-worst", type=int, default=0,
+                    help="--marginals-only: print the atoms of the N largest differences")
+    ap.add_argument("--no-cliques", action="store_true",
+                    help="--marginals-only: parts sample soft at-most-one cliques as pair "
+                    "clauses (the sessions before 8)")
     ap.add_argument("--part-time", type=float, default=None,
                     help="seconds of the partitioned MC-SAT run [--time]")
     args = ap.parse_args()
@@ -455,9 +617,15 @@ def main() -> int:
             learning(tmp)
         if "learning-d" in parts:
             learning_discriminative(tmp, args.d_iter)
+        if "round-cost" in parts:
+            round_cost(args.cases.split(","), tmp, args.rounds)
         if "efficiency" in parts:
             efficiency(args.grid, args.rounds, args.n_parts)
-        if "correctness" in parts:
+        if "correctness" in parts and args.marginals_only:
+            marginals_correctness(args.cases.split(","), tmp, args.ref_samples, args.time,
+                                  args.part_samples, args.part_time or args.time,
+                                  cliques=not args.no_cliques, show_worst=args.show_worst)
+        elif "correctness" in parts:
             correctness(args.cases.split(","), args.time, tmp, args.part_time, args.map_only)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
     return 0
