@@ -19,7 +19,14 @@ import numpy as np
 
 from domains.sorter import BOTAT, CARRY, DROP, PICKUP, relational_key
 from mlnlite.instruct._qkernels import argmax_first, argmax_random, explore, update
-from mlnlite.instruct.sorter.confidence import egreedy_dist, margin, p_best, softmax_dist
+from mlnlite.instruct.arbitration import attribute_late
+from mlnlite.instruct.sorter.confidence import (
+    egreedy_dist,
+    margin,
+    margin_distinct,
+    p_best,
+    softmax_dist,
+)
 from mlnlite.instruct.sorter.gestures import deictic_key
 
 # Who chose an option: the controller's sources (the per-episode counts' columns).
@@ -31,8 +38,12 @@ SOURCES = ("instruction", "pi", "phi", "q", "explore")
 # Who wins a tie of confidences: 0 = the Q-learner, then pi (the default); 1 = the
 # instruction models, pi before Phi (see :mod:`.confidence`, "Ties").
 C_TIES = 17
-CFG_SIZE = 18
+# How the pi-model's eq. 4.1 margin reads options it gives equal probability:
+# 0 = as doubt (the thesis), 1 = as one recommendation (:func:`.confidence.margin_distinct`).
+C_MARGIN = 18
+CFG_SIZE = 19
 TIES = ("q", "models")
+MODEL_MARGINS = ("eq4.1", "distinct")
 # Scratch slots of the controller (one float vector, reset at each episode's start).
 S_CONF = 0  # 0..2: this decision's confidences of pi, Phi, Q
 S_CONF_SUM = 3  # 3..5: their sums over the episode
@@ -122,6 +133,8 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
             confs[0] = (
                 dpi[a_pi] * (rel[0, a_pi, 0] + 1.0) / (rel[0, a_pi, 0] + rel[0, a_pi, 1] + 2.0)
             )
+        elif cfg[C_MARGIN] > 0:
+            confs[0] = margin_distinct(dpi)
         else:
             confs[0] = margin(dpi)
     dphi = np.zeros(8)
@@ -197,7 +210,7 @@ def decide(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_
 
 
 # ------------------------------------------------------ the controller's hooks
-# cs = (cfg, qp, qpn, qpmean, qpvar, rel, mi, pi_tab, att_tab, scratch, params)
+# cs = (cfg, qp, qpn, qpmean, qpvar, rel, mi, pi_tab, att_tab, scratch, params, lag)
 @numba.njit(cache=True)
 def _max_row(q, r):  # type: ignore[no-untyped-def]
     m = q[r, 0]
@@ -209,7 +222,7 @@ def _max_row(q, r):  # type: ignore[no-untyped-def]
 @numba.njit(cache=True)
 def ask(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
     """Measure the candidates (after the training period); ask when all are unsure."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
     sc[S_CACHED] = 0.0
     if ep < cfg[C_NTRAIN]:
         return False
@@ -229,7 +242,9 @@ def ask(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: i
 @numba.njit(cache=True)
 def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
     """Execute an instruction, or let the most confident candidate choose; bind Q'."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
+    # A teacher known to be late: file the instruction under the state it was meant for.
+    attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     nc = int(cfg[C_NCOL])
     x = -1
     if ep < cfg[C_NTRAIN]:
@@ -268,7 +283,7 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
 @numba.njit(cache=True)
 def observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no-untyped-def]
     """Count a wrong drop, distrust a punished model choice, queue the reduced-space update."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, params = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, params, lag = cs
     if a == DROP and prev[CARRY] > 0 and obs[CARRY] == 0 and reward == params[P_WRONG]:
         sc[S_WRONG] += 1.0
     if PI <= src <= PHI and reward < params[P_ACTION]:
@@ -301,7 +316,7 @@ def end(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
 
     ``out``: wrong drops, then the mean confidence of pi, Phi and Q per decision.
     """
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
     if sc[S_PEND] >= 0.0:
         # Truncated: bootstrap from the binding the state would get next.
         kb = deictic_key(obs, _gesture(obs, 0), int(cfg[C_NCOL]))

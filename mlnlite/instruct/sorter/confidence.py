@@ -65,6 +65,34 @@ def margin(p: np.ndarray) -> float:
     return best - second
 
 
+# Two probabilities closer than this are one value to ``margin_distinct``.
+TIE_TOLERANCE = 1e-9
+
+
+@numba.njit(cache=True)
+def margin_distinct(p: np.ndarray) -> float:
+    """Eq. 4.1 over distinct values: the best entry minus the best one below it.
+
+    An MLN whose formulas never name a constant gives two options equal
+    marginals exactly when nothing in the state tells them apart (two objects
+    with the same features: either is the instructor's choice up to a
+    renaming), so the options tied at the top are one recommendation, not a
+    doubt between two (ours; eq. 4.1 reads such a tie as confidence 0). Values
+    within :data:`TIE_TOLERANCE` of the best are tied with it; 0 when every
+    entry is tied.
+    """
+    best = -1.0
+    for v in p:
+        best = max(best, v)
+    below = -1.0
+    for v in p:
+        if v < best - TIE_TOLERANCE:
+            below = max(below, v)
+    if below < 0.0:
+        return 0.0
+    return best - below
+
+
 @numba.njit(cache=True)
 def egreedy_dist(q: np.ndarray, eps: float, out: np.ndarray) -> None:
     """Fill ``out`` with the epsilon-greedy distribution of ``q`` (greedy mass split over ties)."""

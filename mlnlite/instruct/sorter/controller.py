@@ -30,6 +30,7 @@ from threadpoolctl import threadpool_limits
 from domains.sorter import COL, SorterEnv, relational_key
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
+from mlnlite.instruct.arbitration import late_attribution
 from mlnlite.instruct.control import (
     EXPLORATION,
     INSTRUCTION,
@@ -42,7 +43,12 @@ from mlnlite.instruct.instructions import Instruction
 from mlnlite.instruct.sorter import _kernels as kn
 from mlnlite.instruct.sorter.confidence import CONF_CODE, CONFIDENCES
 from mlnlite.instruct.sorter.gestures import gesture_for_option, phi_reading
-from mlnlite.instruct.sorter.mln_models import STRUCTURES, SorterMLN
+from mlnlite.instruct.sorter.mln_models import (
+    EXAMPLES,
+    STRUCTURES,
+    SorterMLN,
+    agreement_examples,
+)
 
 MODEL_NAMES = ("pi", "phi")
 
@@ -137,6 +143,21 @@ class Algorithm2(KernelController):
         the models' lookups at each fit (the compiled loop needs every state it
         can meet). None: the start patterns of a SorterEnv, and in the Python
         loop each new colouring as it is met (the robot's perceived colours).
+    examples : {"all", "agreement"}
+        Which instructions the MLNs are learned from: every one (the thesis), or
+        those chosen by agreement at each relational key
+        (:func:`~mlnlite.instruct.sorter.mln_models.agreement_examples`: the
+        plurality, the teacher's error rate estimated from its self-agreement;
+        beyond the thesis, for an inconsistent teacher).
+    model_margin : {"eq4.1", "distinct"}
+        The pi-model's confidence: eq. 4.1 (the thesis), or its margin over
+        distinct probabilities (:func:`~mlnlite.instruct.sorter.confidence.margin_distinct`:
+        options the model cannot tell apart count as one recommendation; ours).
+    instruction_lag : int
+        Decisions by which the learner takes its instructor to be late: each
+        instruction is filed under the state of that earlier decision
+        (:func:`mlnlite.instruct.arbitration.attribute_late`, the Transporter's
+        rule); 0 (the thesis): where it arrives.
     """
 
     name = "sorter-algorithm2"
@@ -159,6 +180,9 @@ class Algorithm2(KernelController):
         ask_budget: int = 0,
         refit_every: int = 10,
         patterns: Sequence[Sequence[int]] | None = None,
+        examples: str = "all",
+        instruction_lag: int = 0,
+        model_margin: str = "eq4.1",
     ) -> None:
         self.n_train = n_train
         self.models = tuple(models)
@@ -172,6 +196,9 @@ class Algorithm2(KernelController):
         self.ask_budget = ask_budget
         self.refit_every = refit_every
         self.patterns = patterns
+        self.examples = examples
+        self.instruction_lag = instruction_lag
+        self.model_margin = model_margin
         # Extra options of the structure search over the instructions, beside
         # mln_models.SEARCH_DEFAULTS (the robot turns the unlinked pairs off).
         self.structure_options: dict[str, Any] = {}
@@ -202,6 +229,13 @@ class Algorithm2(KernelController):
         check_param("ask_budget", o, self.ask_budget, ok, "an int in the range [0, inf)")
         ok = isinstance(self.refit_every, (int, np.integer)) and self.refit_every >= 1
         check_param("refit_every", o, self.refit_every, ok, "an int in the range [1, inf)")
+        ok = self.model_margin in kn.MODEL_MARGINS
+        check_param("model_margin", o, self.model_margin, ok, f"one of {kn.MODEL_MARGINS}")
+        ok = self.examples in EXAMPLES
+        check_param("examples", o, self.examples, ok, f"one of {EXAMPLES}")
+        lag = self.instruction_lag
+        ok = isinstance(lag, (int, np.integer)) and not isinstance(lag, bool) and lag >= 0
+        check_param("instruction_lag", o, lag, ok, "an int in the range [0, inf)")
 
     # ------------------------------------------------------------ the learner's hooks
     def start(self, learner: Any, env: Any) -> None:
@@ -240,6 +274,7 @@ class Algorithm2(KernelController):
         cfg[kn.C_NTRAIN], cfg[kn.C_BUDGET] = self.n_train, self.ask_budget
         cfg[kn.C_REFIT] = float(bool(self.models) and self.ask_threshold is not None)
         cfg[kn.C_TIES] = float(self.ties == "models")
+        cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
         sc = np.zeros(kn.SCRATCH)
         sc[kn.S_PEND] = -1.0
         self._mi = qk.new_index()
@@ -247,10 +282,12 @@ class Algorithm2(KernelController):
         self._arrays = (cfg, qp, qpn, qpm, qpv, self.reliability_)
         self._sc, self._params = sc, sorter.kernels.params.astype(np.float64)
         self._nc = nc
+        self._lag = late_attribution(int(self.instruction_lag), type(self).__name__, env)
 
     def compiled(self) -> CompiledControl:
         """Return the hooks and the arrays they share (see :mod:`.._kernels`)."""
-        state = (*self._arrays, self._mi, self._pi_tab, self._att_tab, self._sc, self._params)
+        state = (*self._arrays, self._mi, self._pi_tab, self._att_tab, self._sc, self._params,
+                 self._lag)  # fmt: skip
         return CompiledControl(kn.ask, kn._decide, kn.observe, state, kn.start, kn.end)
 
     def between_episodes(self, learner: Any, episode: int) -> None:
@@ -275,8 +312,14 @@ class Algorithm2(KernelController):
 
         ds = learner.instructions_
         n = len(ds)
-        states = [ds.states[i].copy() for i in range(n)]
-        opts = [int(ds.options[i]) for i in range(n)]
+        # Rows a known lag could not file (no earlier decision) have no option.
+        rows = [i for i in range(n) if int(ds.options[i]) >= 0]
+        if self.examples == "agreement":
+            st = [ds.states[i] for i in rows]
+            keep, self.error_rate_ = agreement_examples(st, [int(ds.options[i]) for i in rows])
+            rows = [rows[j] for j in keep]
+        states = [ds.states[i].copy() for i in rows]
+        opts = [int(ds.options[i]) for i in rows]
         ents = [gesture_for_option(s, a) for s, a in zip(states, opts, strict=True)]
         # One BLAS thread: the fits are thousands of tiny L-BFGS problems, and with
         # two OpenBLAS threads each iteration waits on the other thread (measured on

@@ -83,6 +83,14 @@ class IFLearnerSpec:
     peer: str = ""
     peer_kwargs: tuple[tuple[str, Any], ...] = ()
     human: tuple[tuple[str, Any], ...] = ()
+    # Beyond the thesis (sorter-human): the MLNs' training examples ("all": the
+    # thesis; "agreement": the plurality at each relational key) and a known lag of
+    # the instructor (decisions), see mlnlite.instruct.sorter.controller.Algorithm2.
+    examples: str = "all"
+    instruction_lag: int = 0
+    # The pi-model's confidence: "eq4.1" (the thesis) or "distinct" (tied options one
+    # recommendation; mlnlite.instruct.sorter.confidence.margin_distinct).
+    model_margin: str = "eq4.1"
 
 
 @dataclass(frozen=True)
@@ -173,6 +181,12 @@ class IFExperiment:
             for k in ("peer", "peer_kwargs", "human"):  # written only when set (fingerprints)
                 if not s[k]:
                     del s[k]
+            if s["examples"] == "all":  # written only when not the thesis's (fingerprints)
+                del s["examples"]
+            if not s["instruction_lag"]:
+                del s["instruction_lag"]
+            if s["model_margin"] == "eq4.1":
+                del s["model_margin"]
         return d
 
     @classmethod
@@ -243,16 +257,30 @@ def _human_trio(tag: str, wrap: dict[str, Any], consistency: float) -> tuple[IFL
 
     The instructor kinds and the consistency Policy Shaping is told are the
     Transporter's (``definitions.HUMAN_KINDS``): the true C where there is one.
+    As there, with the late instructor every learner knows its teacher speaks one
+    decision late (``instruction_lag=1``). IF learns its MLNs from the instructions
+    chosen by agreement (``examples="agreement"``) and reads options its pi-model
+    cannot tell apart as one recommendation (``model_margin="distinct"``); "IF
+    (thesis)" is Algorithm 2 as the thesis has it (every instruction, where it
+    arrives, eq. 4.1). With a consistent teacher both learn the same MLNs (the
+    agreement rule keeps every instruction), fitted once per run.
     """
-    human = tuple(wrap.items()) if wrap.get("kind") != "none" else ()
-    if wrap.get("kind") == "inconsistent":
+    kind = wrap.get("kind")
+    human = tuple(wrap.items()) if kind != "none" else ()
+    if kind == "inconsistent":
         human += (("n_options", 8),)  # the Sorter's eight options (ScheduledPointing has none)
-    return (
-        IFLearnerSpec(f"IF {tag}", human=human),
+    lag = 1 if kind == "late" else 0
+    peer_lag = (("instruction_lag", 1),) if lag else ()
+    trio = (
+        IFLearnerSpec(f"IF {tag}", human=human, examples="agreement", instruction_lag=lag,
+                      model_margin="distinct"),  # fmt: skip
         IFLearnerSpec(f"PolicyShaping {tag}", models=(), peer="policy-shaping",
-                      peer_kwargs=(("consistency", consistency),), human=human),  # fmt: skip
-        IFLearnerSpec(f"TAMER+RL {tag}", models=(), peer="tamer-rl", human=human),
+                      peer_kwargs=(("consistency", consistency), *peer_lag),
+                      human=human),  # fmt: skip
+        IFLearnerSpec(f"TAMER+RL {tag}", models=(), peer="tamer-rl", peer_kwargs=peer_lag,
+                      human=human),  # fmt: skip
     )
+    return (*trio, IFLearnerSpec(f"IF (thesis) {tag}", human=human))
 
 
 def _human_learners() -> tuple[IFLearnerSpec, ...]:
@@ -348,6 +376,16 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             description="Beyond the thesis: silent, inconsistent (C 0.9/0.8), late "
             "instructors; IF vs Policy Shaping, TAMER+RL.",
         ),
+        IFExperiment(
+            name="sorter-human-exp2",
+            setting="exp2",
+            learners=_human_learners(),
+            # As sorter-human; random starts make every run's instructions differ.
+            n_runs=10,
+            smooth=25,
+            title="Sorter experiment 2 (random starts), instructors that behave like people",
+            description="Beyond the thesis: sorter-human with random starts (4,836 states).",
+        ),
     )
 }
 
@@ -386,6 +424,9 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             ask_threshold=spec.ask_threshold,
             ask_budget=spec.ask_budget,
             structure=spec.structure,
+            examples=spec.examples,
+            instruction_lag=spec.instruction_lag,
+            model_margin=spec.model_margin,
             seed=seed,
         )
         instructor = INSTRUCTORS[spec.instructor](env)

@@ -112,6 +112,13 @@ class SorterIFLearner:
         Who wins a tie of confidences (see
         :class:`~mlnlite.instruct.sorter.controller.Algorithm2`); ``"q"``, the
         Q-learner, is what every shipped experiment uses.
+    examples : {"all", "agreement"}
+        The instructions the MLNs are learned from (see
+        :class:`~mlnlite.instruct.sorter.controller.Algorithm2`).
+    instruction_lag : int
+        Decisions by which the instructor is known to be late (see ``Algorithm2``).
+    model_margin : {"eq4.1", "distinct"}
+        The pi-model's confidence (see ``Algorithm2``); ``"eq4.1"`` is the thesis.
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -146,6 +153,9 @@ class SorterIFLearner:
         structure: str = "learned",
         refit_every: int = 10,
         ties: str = "q",
+        examples: str = "all",
+        instruction_lag: int = 0,
+        model_margin: str = "eq4.1",
         seed: int | None = None,
     ) -> None:
         self.models = tuple(models)
@@ -163,6 +173,9 @@ class SorterIFLearner:
         self.structure = structure
         self.refit_every = refit_every
         self.ties = ties
+        self.examples = examples
+        self.instruction_lag = instruction_lag
+        self.model_margin = model_margin
         self.seed = seed
 
     def _controller(self, patterns: Any = None) -> Any:
@@ -173,6 +186,8 @@ class SorterIFLearner:
             temperature=self.temperature, scale=self.scale, prior_stddev=self.prior_stddev,
             structure=self.structure, ties=self.ties, ask_threshold=self.ask_threshold,
             ask_budget=self.ask_budget, refit_every=self.refit_every, patterns=patterns,
+            examples=self.examples, instruction_lag=self.instruction_lag,
+            model_margin=self.model_margin,
         )  # fmt: skip
 
     def _validate(self) -> None:
@@ -296,6 +311,7 @@ class SorterIFLearner:
                 projection=phi_reading(gesture_for_option(np.asarray(ins.state), ins.option)),
             )  # fmt: skip
             for ins in ds
+            if ins.option is not None and ins.option >= 0  # a lag's unfiled rows: none
         ]
         self.n_asked_ = ctl.n_asked_
         return self
@@ -340,6 +356,7 @@ class SorterIFLearner:
         cfg[kn.C_USE_PHI] = float("phi" in self.models)
         cfg[kn.C_NCOL] = self._n_colors
         cfg[kn.C_TIES] = float(self.ties == "models")
+        cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:

@@ -300,6 +300,79 @@ def learn_templates(
     return [c for c, h in zip(learner.clauses_, learner.hard_, strict=True) if not h]
 
 
+EXAMPLES = ("all", "agreement")
+
+
+def error_rate_from_agreement(n_pairs: int, n_differ: int, n_options: int) -> float:
+    """Return a teacher's error rate ``p`` from how often it contradicts itself at one state.
+
+    A teacher right with probability ``1 - p`` and else naming a uniformly drawn
+    other option gives two labels at one state that differ with probability
+    ``d = 2p - K/(K-1) p^2`` (``K`` options); this inverts the measured ``d``
+    (the Transporter's agreement rule, :func:`mlnlite.instruct.arbitration.self_agreement_k`).
+    No pair: 0.
+    """
+    if n_pairs <= 0:
+        return 0.0
+    d = n_differ / n_pairs
+    a = n_options / (n_options - 1.0)
+    return float((1.0 - np.sqrt(max(0.0, 1.0 - a * d))) / a)
+
+
+def agreement_examples(
+    states: Sequence[np.ndarray], options: Sequence[int], n_options: int = len(OPTIONS)
+) -> tuple[list[int], float]:
+    """Return the instructions kept as training examples, chosen by agreement, and ``p``.
+
+    The instructor's rule is a function of the relational key (colours up to
+    renaming), so all instructions at one key name one right option. Under the
+    noise model of :func:`error_rate_from_agreement` the posterior that option
+    ``a`` is the right one at a key with counts ``n`` is ``r**n_a / sum_b r**n_b``
+    (uniform prior over the ``K`` options, ``r = (1 - p)(K - 1) / p``), whose
+    mode is the plurality for every ``p < (K - 1) / K``. An instruction is kept
+    when it names its key's plurality option and that option's posterior is
+    above 1/2 (more likely right than wrong): a tied plurality is dropped, a
+    lone label is kept (posterior ``r / (r + K - 1)``, 0.9 at ``p = 0.1``), and
+    the labels that disagree with a clear plurality are dropped. ``p`` is
+    estimated from the pairs of instructions at one key. A consistent teacher
+    loses nothing: every instruction is kept.
+
+    Returns
+    -------
+    keep : list of int
+        Indices of the kept instructions, in their order.
+    p : float
+        The estimated error rate.
+    """
+    by_key: dict[int, list[int]] = {}
+    for i, s in enumerate(states):
+        by_key.setdefault(int(relational_key(np.asarray(s, dtype=np.int64))), []).append(i)
+    pairs = differ = 0
+    counts: dict[int, np.ndarray] = {}
+    for k, rows in by_key.items():
+        c = np.bincount([int(options[i]) for i in rows], minlength=n_options)
+        counts[k] = c
+        m = len(rows)
+        pairs += m * (m - 1) // 2
+        differ += (m * (m - 1) - int((c * (c - 1)).sum())) // 2
+    p = error_rate_from_agreement(pairs, differ, n_options)
+    keep: list[int] = []
+    for k, rows in by_key.items():
+        c = counts[k]
+        top = int(c.max())
+        winners = np.flatnonzero(c == top)
+        if len(winners) != 1:
+            continue
+        if p > 0.0:
+            log_r = np.log1p(-p) + np.log(n_options - 1.0) - np.log(p)
+            z = c * log_r
+            post = float(np.exp(z[winners[0]] - np.logaddexp.reduce(z)))
+            if post <= 0.5:
+                continue
+        keep.extend(i for i in rows if int(options[i]) == int(winners[0]))
+    return sorted(keep), p
+
+
 @dataclass(frozen=True)
 class LearnedClause:
     """One learned first-order clause of a model (the state argument removed)."""
@@ -643,10 +716,13 @@ def _canonical(colors: tuple[int, ...]) -> tuple[int, ...]:
 
 __all__ = [
     "BACKGROUND",
+    "EXAMPLES",
     "OPTIONS",
     "PI_MODELS",
     "TEMPLATES",
     "LearnedClause",
+    "agreement_examples",
+    "error_rate_from_agreement",
     "SorterMLN",
     "model_text",
     "with_state_argument",

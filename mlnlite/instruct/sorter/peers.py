@@ -38,6 +38,7 @@ import numpy as np
 from domains.sorter import CARRY, DROP, SorterEnv, relational_key
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
+from mlnlite.instruct.arbitration import attribute_late, late_attribution
 from mlnlite.instruct.control import (
     EXPLORATION,
     INSTRUCTION,
@@ -134,11 +135,14 @@ def _decide_ps(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, 
     index, delta, used, par = cs[0], cs[1], cs[2], cs[3]
     n_a = q.shape[1]
     rk = relational_key(obs)
-    if instr >= 0:
-        r = _feedback_row(index, used, rk)
+    # A teacher known to be late: the feedback goes to the state it was meant for.
+    tk = attribute_late(cs[6], obs, rk, ep, k, instr, ds_s, ds_o, ds_n)
+    if instr >= 0 and tk >= 0:
+        r = _feedback_row(index, used, tk)
         if r >= 0:
             for a in range(n_a):
                 delta[r, a] += 1.0 if a == instr else -1.0
+    if instr >= 0:
         return instr, INSTRUCTION
     d_row = delta[index[rk]] if rk in index else np.zeros(n_a)
     p = shaping_policy(q[row], d_row, par[0], par[1])
@@ -166,8 +170,9 @@ def _decide_tamer(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, e
     index, counts, used, par = cs[0], cs[1], cs[2], cs[3]
     n_a = q.shape[1]
     rk = relational_key(obs)
+    tk = attribute_late(cs[6], obs, rk, ep, k, instr, ds_s, ds_o, ds_n)
     if instr >= 0:
-        r = _feedback_row(index, used, rk)
+        r = _feedback_row(index, used, tk) if tk >= 0 else -1
         if r >= 0:
             counts[r, instr] += 1.0
         return instr, INSTRUCTION
@@ -184,10 +189,14 @@ class _SorterPeer(KernelController):
     """Shared set-up: a feedback table over the reduced states met in instructions.
 
     Its per-episode output ``wrong`` counts drops into a basket of another
-    colour, as Algorithm 2's does.
+    colour, as Algorithm 2's does. ``instruction_lag`` (decisions by which the
+    teacher is known to be late) files each instruction's feedback under the
+    reduced state it was meant for, as IF's does
+    (:func:`mlnlite.instruct.arbitration.attribute_late`, the Transporter's rule).
     """
 
     outputs = ("wrong",)
+    instruction_lag = 0
 
     def start(self, learner: Any, env: Any) -> None:
         """Reset the feedback (one row per reduced state instructed)."""
@@ -199,9 +208,11 @@ class _SorterPeer(KernelController):
         self._used = np.zeros(1, dtype=np.int64)
         self._wrong = np.zeros(1)
         self._env_params = env.unwrapped.kernels.params.astype(np.float64)
+        self._lag = late_attribution(self.instruction_lag, type(self).__name__, env)
 
     def _compiled(self, decide: Any) -> CompiledControl:
-        cs = (self.index_, self.feedback_, self._used, self._par, self._wrong, self._env_params)
+        cs = (self.index_, self.feedback_, self._used, self._par, self._wrong, self._env_params,
+              self._lag)  # fmt: skip
         return CompiledControl(ask_noop, decide, _observe_wrong, cs, start=_start_wrong,
                                end=_end_wrong)  # fmt: skip
 
@@ -223,13 +234,18 @@ class SorterPolicyShaping(_SorterPeer):
         ``C`` in (0, 1]: the probability that an instruction is right.
     temperature : float
         Boltzmann temperature of the Q-learner's policy (time units).
+    instruction_lag : int
+        Decisions by which the teacher is known to be late (0: none).
     """
 
     name = "sorter-policy-shaping"
 
-    def __init__(self, consistency: float = 0.99, temperature: float = 1.0) -> None:
+    def __init__(
+        self, consistency: float = 0.99, temperature: float = 1.0, instruction_lag: int = 0
+    ) -> None:
         self.consistency = consistency
         self.temperature = temperature
+        self.instruction_lag = instruction_lag
 
     def _params(self) -> np.ndarray:
         o, c, t = "SorterPolicyShaping", self.consistency, self.temperature
@@ -253,13 +269,18 @@ class SorterTamerRL(_SorterPeer):
         Initial weight of ``H`` (time units).
     decay : float
         Per-episode factor of the weight, in (0, 1].
+    instruction_lag : int
+        Decisions by which the teacher is known to be late (0: none).
     """
 
     name = "sorter-tamer-rl"
 
-    def __init__(self, beta0: float = 100.0, decay: float = 0.999) -> None:
+    def __init__(
+        self, beta0: float = 100.0, decay: float = 0.999, instruction_lag: int = 0
+    ) -> None:
         self.beta0 = beta0
         self.decay = decay
+        self.instruction_lag = instruction_lag
 
     def _params(self) -> np.ndarray:
         o = "SorterTamerRL"
