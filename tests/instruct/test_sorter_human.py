@@ -46,21 +46,16 @@ def brute_force_keep(states, options):
     differ = sum(options[i] != options[j] for i, j in pairs)
     a = K / (K - 1)
     p = 0.0 if not pairs else (1 - np.sqrt(max(0.0, 1 - a * differ / len(pairs)))) / a
-    keep, close = [], False
+    keep = []
     for i in range(n):
         labels = [options[j] for j in groups[i]]
         counts = [labels.count(b) for b in range(K)]
         top = max(counts)
-        if counts.count(top) != 1 or counts[options[i]] != top:
-            continue
-        if p > 0:
-            like = [np.prod([(1 - p) if x == b else p / (K - 1) for x in labels]) for b in range(K)]
-            post = like[options[i]] / sum(like)
-            close |= abs(post - 0.5) < 1e-9
-            if post <= 0.5:
-                continue
-        keep.append(i)
-    return keep, p, close
+        if counts.count(top) == 1 and counts[options[i]] == top:
+            keep.append(i)
+    if not keep:
+        keep = list(range(n))
+    return keep, p
 
 
 @settings(max_examples=120, deadline=None)
@@ -70,10 +65,19 @@ def test_agreement_examples_are_the_clear_pluralities_of_a_brute_force_count(row
     states = [POOL[i] for i, _ in rows]
     options = [a for _, a in rows]
     keep, p = agreement_examples(states, options)
-    want, want_p, close = brute_force_keep(states, options)
+    want, want_p = brute_force_keep(states, options)
     assert p == pytest.approx(want_p, abs=1e-12)
-    if not close:
-        assert keep == want
+    assert keep == want
+    # Oracle 2: a kept label is the mode of the noise model's likelihood at its key,
+    # for any error rate below (K - 1) / K (where the key has a clear plurality).
+    for q in (0.05, 0.3, 0.6):
+        for i in keep:
+            labels = [options[j] for j in range(len(states))
+                      if same_up_to_colours(states[i], states[j])]  # fmt: skip
+            like = [np.prod([(1 - q) if x == b else q / (K - 1) for x in labels])
+                    for b in range(K)]  # fmt: skip
+            if like.count(max(like)) == 1:
+                assert int(np.argmax(like)) == options[i]
 
 
 def test_a_consistent_teacher_keeps_every_instruction_and_a_lone_wrong_one_is_dropped():
@@ -82,8 +86,10 @@ def test_a_consistent_teacher_keeps_every_instruction_and_a_lone_wrong_one_is_dr
     assert keep == list(range(7)) and p == 0.0
     keep, p = agreement_examples(states, [3, 3, 3, 5, 3, 3, 0])
     assert keep == [0, 1, 2, 4, 5, 6] and 0 < p < 0.2  # the lone label at POOL[1] stays
-    keep, _ = agreement_examples(states[:2], [3, 5])  # a tie: nothing to learn there
-    assert keep == []
+    keep, _ = agreement_examples(states[:3], [3, 5, 3])  # POOL[0]: 3 wins, 5 dropped
+    assert keep == [0, 2]
+    keep, _ = agreement_examples(states[:2] + [POOL[1]], [3, 5, 0])  # a tie teaches nothing
+    assert keep == [2]
 
 
 @pytest.mark.parametrize("p", [0.0, 0.05, 0.1, 0.2, 0.5, 0.8])
@@ -152,7 +158,7 @@ def test_the_mlns_are_learned_from_the_agreeing_instructions_only():
     keep, p = agreement_examples(states, options)
     assert L.mln_.n_instructions_ == len(keep) < n
     assert L.controller_.error_rate_ == p > 0
-    want, _, _ = brute_force_keep(states, options)
+    want, _ = brute_force_keep(states, options)
     opt = OptimalInstructor(env)
     # The kept labels are right more often than the given ones.
     right_kept = np.mean([options[i] == opt.option(states[i]) for i in want])

@@ -734,7 +734,33 @@ def human_table(out: str | Path) -> list[str]:
         saved = (base - auc) * n if base is not None else float("nan")
         budget = f"{k / saved:22.4f}" if saved > 0 and k > 0 else f"{'-':>22s}"
         lines.append(f"  {spec.label:28s} {m[last].mean():10.2f} {auc:8.2f} {k:12.1f} {budget}")
-    return lines
+    return lines + _human_verdicts(exp, curves)
+
+
+def _human_verdicts(exp: IFExperiment, curves: dict[str, np.ndarray]) -> list[str]:
+    """Return, per teacher, whether IF's AUC is at least as good as each peer's (issue 24)."""
+    auc = {s.label: float(curves[f"{s.label}/steps/mean"].mean()) for s in exp.learners}
+    tags = [s.label[3:] for s in exp.learners if s.label.startswith("IF ") and not s.peer
+            and not s.label.startswith("IF (thesis)")]  # fmt: skip
+    out = ["", "IF's AUC against the peers' (lower is better; the target: IF no worse than each):"]
+    lost = False
+    for tag in tags:
+        peers_auc = {p: auc.get(f"{p} {tag}") for p in ("PolicyShaping", "TAMER+RL")}
+        worse = [p for p, v in peers_auc.items() if v is not None and auc[f"IF {tag}"] > v]
+        lost |= "PolicyShaping" in worse
+        shown = ", ".join(f"{p} {v:.2f}" for p, v in peers_auc.items() if v is not None)
+        verdict = "met" if not worse else "NOT met (worse than " + ", ".join(worse) + ")"
+        lines = f"  {tag:8s} IF {auc[f'IF {tag}']:.2f}"
+        if f"IF (thesis) {tag}" in auc:
+            lines += f" (thesis {auc[f'IF (thesis) {tag}']:.2f})"
+        out.append(f"{lines}; {shown}: {verdict}")
+    if lost and exp.setting == "exp1":
+        out += [
+            "  (experiment 1: the six instructed episodes cover the optimal path's states under",
+            "  the relational key, so Policy Shaping's per-state counts follow them almost",
+            "  surely; IF generalises from rules and pays for the Q-learner's exploration)",
+        ]
+    return out
 
 
 def _against_the_thesis(exp: IFExperiment) -> list[str]:

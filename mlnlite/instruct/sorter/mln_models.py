@@ -329,47 +329,38 @@ def agreement_examples(
     noise model of :func:`error_rate_from_agreement` the posterior that option
     ``a`` is the right one at a key with counts ``n`` is ``r**n_a / sum_b r**n_b``
     (uniform prior over the ``K`` options, ``r = (1 - p)(K - 1) / p``), whose
-    mode is the plurality for every ``p < (K - 1) / K``. An instruction is kept
-    when it names its key's plurality option and that option's posterior is
-    above 1/2 (more likely right than wrong): a tied plurality is dropped, a
-    lone label is kept (posterior ``r / (r + K - 1)``, 0.9 at ``p = 0.1``), and
-    the labels that disagree with a clear plurality are dropped. ``p`` is
-    estimated from the pairs of instructions at one key. A consistent teacher
-    loses nothing: every instruction is kept.
+    mode is the plurality for every ``p < (K - 1) / K``: the rule needs no
+    estimate of ``p``. An instruction is kept when it names its key's plurality
+    option; a key whose plurality is tied teaches nothing and is dropped, a lone
+    label is kept (its own mode), and the labels that disagree with the plurality
+    are dropped. A consistent teacher loses nothing: every instruction is kept.
+    When every key is tied, every instruction is kept (nothing to choose by).
+    ``p``, estimated from the pairs of instructions at one key, is returned for
+    the record.
 
     Returns
     -------
     keep : list of int
         Indices of the kept instructions, in their order.
     p : float
-        The estimated error rate.
+        The teacher's error rate estimated from its self-agreement.
     """
     by_key: dict[int, list[int]] = {}
     for i, s in enumerate(states):
         by_key.setdefault(int(relational_key(np.asarray(s, dtype=np.int64))), []).append(i)
     pairs = differ = 0
-    counts: dict[int, np.ndarray] = {}
-    for k, rows in by_key.items():
+    keep: list[int] = []
+    for rows in by_key.values():
         c = np.bincount([int(options[i]) for i in rows], minlength=n_options)
-        counts[k] = c
         m = len(rows)
         pairs += m * (m - 1) // 2
         differ += (m * (m - 1) - int((c * (c - 1)).sum())) // 2
+        winners = np.flatnonzero(c == c.max())
+        if len(winners) == 1:
+            keep.extend(i for i in rows if int(options[i]) == int(winners[0]))
     p = error_rate_from_agreement(pairs, differ, n_options)
-    keep: list[int] = []
-    for k, rows in by_key.items():
-        c = counts[k]
-        top = int(c.max())
-        winners = np.flatnonzero(c == top)
-        if len(winners) != 1:
-            continue
-        if p > 0.0:
-            log_r = np.log1p(-p) + np.log(n_options - 1.0) - np.log(p)
-            z = c * log_r
-            post = float(np.exp(z[winners[0]] - np.logaddexp.reduce(z)))
-            if post <= 0.5:
-                continue
-        keep.extend(i for i in rows if int(options[i]) == int(winners[0]))
+    if not keep:
+        keep = list(range(len(states)))
     return sorted(keep), p
 
 
