@@ -76,7 +76,8 @@ def test_agreement_examples_are_the_clear_pluralities_of_a_brute_force_count(row
                       if same_up_to_colours(states[i], states[j])]  # fmt: skip
             like = [np.prod([(1 - q) if x == b else q / (K - 1) for x in labels])
                     for b in range(K)]  # fmt: skip
-            if like.count(max(like)) == 1:
+            counts = np.bincount(labels, minlength=K)
+            if (counts == counts.max()).sum() == 1:  # (not the all-tied fallback)
                 assert int(np.argmax(like)) == options[i]
 
 
