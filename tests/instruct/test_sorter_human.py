@@ -174,3 +174,21 @@ def test_bad_options_are_refused():
         SorterIFLearner(model_margin="sets")._validate()
     with pytest.raises(MLNValueError, match="'instruction_lag' parameter"):
         SorterIFLearner(instruction_lag=-1)._validate()
+
+
+def test_sorter_human_rows_give_every_learner_of_the_late_teacher_the_lag():
+    from mlnlite.instruct.sorter.experiments import IFExperiment, get_experiment
+
+    for name, setting in (("sorter-human", "exp1"), ("sorter-human-exp2", "exp2")):
+        exp = get_experiment(name)
+        assert exp.setting == setting
+        rows = {s.label: s for s in exp.learners}
+        for tag in ("clean", "silent", "C=0.9", "C=0.8", "late"):
+            new, old = rows[f"IF {tag}"], rows[f"IF (thesis) {tag}"]
+            assert (new.examples, new.model_margin) == ("agreement", "distinct")
+            assert (old.examples, old.model_margin, old.instruction_lag) == ("all", "eq4.1", 0)
+            lag = int(tag == "late")
+            assert new.instruction_lag == lag
+            for peer in ("PolicyShaping", "TAMER+RL"):
+                assert dict(rows[f"{peer} {tag}"].peer_kwargs).get("instruction_lag", 0) == lag
+        assert IFExperiment.from_dict(exp.to_dict()) == exp
