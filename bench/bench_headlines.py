@@ -90,6 +90,7 @@ SORTER = "Sorter: multiple interpretations"
 S6L = "Session 6: learned Sorter models by default"
 S7L = "Session 7: the Sorter's learned models"
 S7T = "Session 7: robust confidence, late instructions"
+S8H = "Session 8: the Sorter with human-like instructors"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
@@ -148,9 +149,14 @@ HEADLINES = (
         11.41,
         "Structure learning, session 4",
     ),  # fmt: skip
-    # Recorded from 4 runs (the experiment ships 10): bench/RESULTS.md session 7.
-    Headline("sorter-human", "IF clean", "steps", LAST_BLOCK, 11.06, f"{S7L} (4 runs)"),
-    Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, f"{S7L} (4 runs)"),
+    # Recorded from 4 runs (experiment 1) and 2 runs (experiment 2); both ship 10.
+    Headline("sorter-human", "IF clean", "steps", LAST_BLOCK, 11.05, f"{S8H} (4 runs)"),
+    Headline("sorter-human", "IF (thesis) clean", "steps", LAST_BLOCK, 11.06, f"{S8H} (4 runs)"),
+    Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (4 runs)"),
+    Headline("sorter-human-exp2", "IF clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (2 runs)"),
+    Headline(
+        "sorter-human-exp2", "PolicyShaping clean", "steps", LAST_BLOCK, 84.25, f"{S8H} (2 runs)"
+    ),
     Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
     Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 11.54, SORTER),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.06, SORTER),
