@@ -51,7 +51,7 @@ jitclass, so compiled code is cached on disk):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.extending import overload
 
 
@@ -103,8 +103,9 @@ def cliques_tuple(n_atoms: int, ptr: np.ndarray, atoms: np.ndarray, w: np.ndarra
     )
 
 
-def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = None,
-               alloc: object | None = None, between: object | None = None) -> tuple:
+def make_state(truth: np.ndarray, w: np.ndarray | tuple, net: tuple, cq: tuple | None = None,
+               alloc: object | None = None, between: object | None = None,
+               order: np.ndarray | None = None) -> tuple:
     """Return a state for ``truth`` and signed weights ``w`` (both copied), filled by :func:`reset`.
 
     ``cq`` (default: none) is taken over, not copied; without it the state has
@@ -115,15 +116,43 @@ def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = 
     when given, is called between chunks of the set-up passes, which then run
     in pieces of about ``SETUP_CHUNK`` clauses or occurrences (a network on
     disk drops its resident pages there; the same arrays either way).
+
+    A *compact* state (``w = (codes, table)``: clause ``c`` weighs
+    ``table[codes[c]]``, integer codes, taken over, not copied) keeps one
+    true-literal count per clause (``rec`` 1-D, ``count_dtype(net)``) and no
+    per-occurrence arrays: a flip reads a clause's weight, partner and true
+    atom from ``net`` (whose clauses a network on disk keeps in atom order,
+    :mod:`mlnlite.inference.disk_order`, so they are near each other). Its
+    moves are the full state's, draw for draw. ``order`` (original clause ->
+    clause of ``net``) makes :func:`reset` visit the clauses in the original
+    order, so the costly list and the sums are the full state's over the
+    original network.
     """
     clause_ptr, clause_lits, occ_ptr, occ_clause, _ = net
     n_clauses = len(clause_ptr) - 1
     n_atoms = len(truth)
     make = alloc if alloc is not None else np.zeros
-    w_st = make(len(w), np.float64)
-    costly_pos = make(n_clauses, np.int32)
-    other = make(len(occ_clause), np.int32)
-    if between is None:
+    compact = isinstance(w, tuple)
+    if compact:
+        w_st, table = w
+        costly_pos = make(n_clauses, np.int32)
+        rec = make(n_clauses, count_dtype(net))
+        occ_w, other = np.asarray(table, dtype=np.float64), np.zeros(0, np.int32)
+        if between is None:
+            costly_pos[:] = -1
+        else:
+            for s in range(0, n_clauses, SETUP_CHUNK):
+                costly_pos[s:s + SETUP_CHUNK] = -1
+                between()
+    else:
+        w_st = make(len(w), np.float64)
+        costly_pos = make(n_clauses, np.int32)
+        other = make(len(occ_clause), np.int32)
+        rec = make((n_clauses, 2), np.int32)
+        occ_w = make(len(occ_clause), np.float64)
+    if compact:
+        pass  # (no copy of the weights, no per-occurrence arrays)
+    elif between is None:
         w_st[:] = w
         costly_pos[:] = -1
         _other_atoms(clause_ptr, clause_lits, occ_ptr, occ_clause, other, 0, n_atoms)
@@ -141,22 +170,40 @@ def make_state(truth: np.ndarray, w: np.ndarray, net: tuple, cq: tuple | None = 
     st = (
         np.array(truth, dtype=np.bool_),
         w_st,
-        make((n_clauses, 2), np.int32),
+        rec,
         np.zeros(n_atoms, dtype=np.float64),
         make(n_clauses, np.int32),
         costly_pos,
         np.zeros(2, dtype=np.int64),
         np.zeros(1, dtype=np.float64),
-        make(len(occ_clause), np.float64),
+        occ_w,
         other,
     )
     if cq is not None:
         st = (*st, cq)
-    if between is None:
+    if between is None and order is None:
         reset(net, st)
     else:
-        reset_in_pieces(net, st, between)
+        reset_in_pieces(net, st, between if between is not None else (lambda: None), order)
     return st
+
+
+def count_dtype(net: tuple) -> type:
+    """Return the smallest integer type that holds a true-literal count of ``net``'s clauses."""
+    ptr = net[0]
+    longest = int(_longest_clause(ptr)) if len(ptr) > 1 else 0
+    for dt in (np.int8, np.int16):
+        if longest <= np.iinfo(dt).max:
+            return dt
+    return np.int32
+
+
+@njit(cache=True)
+def _longest_clause(ptr: np.ndarray) -> int:
+    m = 0
+    for c in range(len(ptr) - 1):
+        m = max(m, ptr[c + 1] - ptr[c])
+    return m
 
 
 # Clauses (or occurrences) per piece of a set-up pass cut by ``between``: ~100 MB
@@ -176,18 +223,32 @@ def _atom_pieces(occ_ptr: np.ndarray, per_piece: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
-def reset_in_pieces(net: tuple, st: tuple, between: object) -> None:
-    """:func:`reset` in pieces of ``SETUP_CHUNK`` with ``between()`` after each (same result)."""
+def reset_in_pieces(net: tuple, st: tuple, between: object,
+                    order: np.ndarray | None = None) -> None:
+    """:func:`reset` in pieces of ``SETUP_CHUNK`` with ``between()`` after each (same result).
+
+    With ``order`` (original clause -> clause of ``net``) the clauses are visited
+    in the original order: the same costly list and sums as the original network's.
+    """
     _reset_begin(st)
     n_occ = len(net[3])
-    for s in range(0, n_occ, SETUP_CHUNK):
-        _reset_occurrences(net, st, s, min(s + SETUP_CHUNK, n_occ))
-        between()  # type: ignore[operator]
+    if not _is_compact(st):
+        for s in range(0, n_occ, SETUP_CHUNK):
+            _reset_occurrences(net, st, s, min(s + SETUP_CHUNK, n_occ))
+            between()  # type: ignore[operator]
     n_clauses = len(net[0]) - 1
     for s in range(0, n_clauses, SETUP_CHUNK):
-        _reset_clauses(net, st, s, min(s + SETUP_CHUNK, n_clauses))
+        if order is None:
+            _reset_clauses(net, st, s, min(s + SETUP_CHUNK, n_clauses))
+        else:
+            _reset_clauses_in_order(net, st, s, min(s + SETUP_CHUNK, n_clauses), order)
         between()  # type: ignore[operator]
     _reset_end(st)
+
+
+def _is_compact(st: tuple) -> bool:
+    """Whether ``st`` is a compact state (integer weight codes; see :func:`make_state`)."""
+    return np.issubdtype(np.asarray(st[1]).dtype, np.integer)
 
 
 @njit(cache=True)
@@ -356,9 +417,20 @@ def n_costly(st: tuple) -> int:
 def reset(net: tuple, st: tuple) -> None:
     """Recompute every derived array of ``st`` from ``truth``, ``w`` and the caps (O(literals))."""
     _reset_begin(st)
-    _reset_occurrences(net, st, 0, len(net[3]))
+    _occurrence_weights(net, st)
     _reset_clauses(net, st, 0, len(net[0]) - 1)
     _reset_end(st)
+
+
+def _occurrence_weights(net: tuple, st: tuple) -> None:
+    raise NotImplementedError  # only called from compiled code
+
+
+@overload(_occurrence_weights)
+def _ov_occurrence_weights(net, st):  # noqa: ANN001, ANN202
+    if _compact_type(st):  # (a compact state reads the clause's weight)
+        return lambda net, st: None
+    return lambda net, st: _reset_occurrences(net, st, 0, len(net[3]))
 
 
 @njit(cache=True)
@@ -381,31 +453,91 @@ def _reset_occurrences(net: tuple, st: tuple, lo: int, hi: int) -> None:
 @njit(cache=True)
 def _reset_clauses(net: tuple, st: tuple, lo: int, hi: int) -> None:
     # Clauses lo..hi-1, in order: the sums into delta and cost are those of one pass.
-    clause_ptr, clause_lits = net[0], net[1]
-    truth, w, rec, delta, costly, costly_pos, counters, cost = st[:8]
     for c in range(lo, hi):
-        n = 0
-        x = 0
+        _reset_clause(net, st, c)
+
+
+@njit(cache=True)
+def _reset_clauses_in_order(net: tuple, st: tuple, lo: int, hi: int,
+                            order: np.ndarray) -> None:
+    # Original clauses lo..hi-1, in order, each at its place order[c] in ``net``.
+    for c in range(lo, hi):
+        _reset_clause(net, st, order[c])
+
+
+@njit(cache=True, inline="always")
+def _reset_clause(net: tuple, st: tuple, c: int) -> None:
+    clause_ptr, clause_lits = net[0], net[1]
+    truth, _, _, delta, costly, costly_pos, counters, cost = st[:8]
+    n = 0
+    x = 0
+    for k in range(clause_ptr[c], clause_ptr[c + 1]):
+        lit = clause_lits[k]
+        a = abs(lit) - 1
+        if truth[a] == (lit > 0):
+            n += 1
+            x ^= a
+    _set_rec(st, c, n, x)
+    costly_pos[c] = -1
+    wc = clause_weight(st, c)
+    if wc == 0.0:
+        return
+    if n == 0:
         for k in range(clause_ptr[c], clause_ptr[c + 1]):
-            lit = clause_lits[k]
-            a = abs(lit) - 1
-            if truth[a] == (lit > 0):
-                n += 1
-                x ^= a
-        rec[c, 0] = n
-        rec[c, 1] = x
-        costly_pos[c] = -1
-        wc = w[c]
-        if wc == 0.0:
-            continue
-        if n == 0:
-            for k in range(clause_ptr[c], clause_ptr[c + 1]):
-                delta[abs(clause_lits[k]) - 1] -= wc
-        elif n == 1:
-            delta[x] += wc
-        if (wc > 0.0 and n == 0) or (wc < 0.0 and n > 0):
-            _add(c, costly, costly_pos, counters, 0)
-            cost[0] += abs(wc)
+            delta[abs(clause_lits[k]) - 1] -= wc
+    elif n == 1:
+        delta[x] += wc
+    if (wc > 0.0 and n == 0) or (wc < 0.0 and n > 0):
+        _add(c, costly, costly_pos, counters, 0)
+        cost[0] += abs(wc)
+
+
+# A compact state (make_state with weight codes) is told apart by its type: the
+# weights are integer codes into ``st[8]`` and ``rec`` holds counts only. Each
+# accessor compiles to the full state's array access for a full state.
+def _compact_type(st) -> bool:  # noqa: ANN001
+    return isinstance(st[1].dtype, types.Integer)
+
+
+def clause_weight(st: tuple, c: int) -> float:
+    """Return clause ``c``'s signed weight in ``st`` (full or compact state)."""
+    raise NotImplementedError  # only called from compiled code
+
+
+def true_count(st: tuple, c: int) -> int:
+    """Return clause ``c``'s number of true literals in ``st``."""
+    raise NotImplementedError
+
+
+def _set_rec(st: tuple, c: int, n: int, x: int) -> None:
+    raise NotImplementedError
+
+
+@overload(clause_weight)
+def _ov_clause_weight(st, c):  # noqa: ANN001, ANN202
+    if _compact_type(st):
+        return lambda st, c: st[8][st[1][c]]
+    return lambda st, c: st[1][c]
+
+
+@overload(true_count)
+def _ov_true_count(st, c):  # noqa: ANN001, ANN202
+    if _compact_type(st):
+        return lambda st, c: st[2][c]
+    return lambda st, c: st[2][c, 0]
+
+
+@overload(_set_rec)
+def _ov_set_rec(st, c, n, x):  # noqa: ANN001, ANN202
+    if _compact_type(st):
+        def impl(st, c, n, x):  # noqa: ANN001, ANN202
+            st[2][c] = n
+        return impl
+
+    def impl_full(st, c, n, x):  # noqa: ANN001, ANN202
+        st[2][c, 0] = n
+        st[2][c, 1] = x
+    return impl_full
 
 
 @njit(cache=True)
@@ -416,6 +548,23 @@ def _reset_end(st: tuple) -> None:
 @njit(cache=True)
 def flip(a: int, net: tuple, st: tuple) -> None:
     """Flip atom ``a`` and update the bookkeeping (one pass over its clauses)."""
+    _flip(a, net, st)
+
+
+def _flip(a: int, net: tuple, st: tuple) -> None:
+    raise NotImplementedError  # only called from compiled code
+
+
+@overload(_flip)
+def _ov_flip(a, net, st):  # noqa: ANN001, ANN202
+    if _compact_type(st):
+        return lambda a, net, st: _flip_compact(a, net, st)
+    return lambda a, net, st: _flip_full(a, net, st)
+
+
+@njit(cache=True)
+def _flip_full(a: int, net: tuple, st: tuple) -> None:
+    # A full state: per-occurrence weight and partner, the XOR of true atoms per clause.
     clause_ptr, clause_lits, occ_ptr, occ_clause, occ_pos = net
     truth, _, rec, delta, costly, costly_pos, counters, cost, occ_w, occ_other = st[:10]
     cost[0] += move_cost(a, st)
@@ -470,6 +619,78 @@ def flip(a: int, net: tuple, st: tuple) -> None:
                         _remove(c, costly, costly_pos, counters, 0)
                 else:
                     delta[x] += wc
+    _clique_part_flipped(a, st)
+
+
+@njit(cache=True)
+def _true_xor(clause_ptr: np.ndarray, clause_lits: np.ndarray, truth: np.ndarray,
+              c: int) -> int:
+    # The XOR of clause c's true atoms (what a full state's rec[c, 1] holds).
+    x = 0
+    for j in range(clause_ptr[c], clause_ptr[c + 1]):
+        lit = clause_lits[j]
+        if truth[abs(lit) - 1] == (lit > 0):
+            x ^= abs(lit) - 1
+    return x
+
+
+@njit(cache=True)
+def _flip_compact(a: int, net: tuple, st: tuple) -> None:
+    # _flip_full's updates in the same order, with the clause's weight, partner
+    # and true atom read from the clause itself (net's clauses are in atom order,
+    # so a flip's clauses are on a few pages) instead of per-occurrence arrays.
+    clause_ptr, clause_lits, occ_ptr, occ_clause, occ_pos = net
+    truth, codes, rec, delta, costly, costly_pos, counters, cost, table = st[:9]
+    cost[0] += move_cost(a, st)
+    va = not truth[a]
+    truth[a] = va
+    for k in range(occ_ptr[a], occ_ptr[a + 1]):
+        c = occ_clause[k]
+        n = rec[c]
+        lo = clause_ptr[c]
+        hi = clause_ptr[c + 1]
+        if occ_pos[k] == va:  # the literal became true
+            rec[c] = n + 1
+            if n < 2:
+                wc = table[codes[c]]
+                if wc == 0.0:
+                    continue
+                if n == 0:
+                    if hi - lo == 2:
+                        b0 = abs(clause_lits[lo]) - 1
+                        delta[abs(clause_lits[lo + 1]) - 1 if b0 == a else b0] += wc
+                    else:
+                        for j in range(lo, hi):
+                            delta[abs(clause_lits[j]) - 1] += wc
+                        delta[a] -= wc
+                    delta[a] += 2.0 * wc
+                    if wc > 0.0:
+                        _remove(c, costly, costly_pos, counters, 0)
+                    else:
+                        _add(c, costly, costly_pos, counters, 0)
+                else:  # the one atom true before (a's literal is true now)
+                    delta[_true_xor(clause_ptr, clause_lits, truth, c) ^ a] -= wc
+        else:  # the literal became false
+            rec[c] = n - 1
+            if n < 3:
+                wc = table[codes[c]]
+                if wc == 0.0:
+                    continue
+                if n == 1:
+                    if hi - lo == 2:
+                        b0 = abs(clause_lits[lo]) - 1
+                        delta[abs(clause_lits[lo + 1]) - 1 if b0 == a else b0] -= wc
+                    else:
+                        for j in range(lo, hi):
+                            delta[abs(clause_lits[j]) - 1] -= wc
+                        delta[a] += wc
+                    delta[a] -= 2.0 * wc
+                    if wc > 0.0:
+                        _add(c, costly, costly_pos, counters, 0)
+                    else:
+                        _remove(c, costly, costly_pos, counters, 0)
+                else:  # the one atom still true
+                    delta[_true_xor(clause_ptr, clause_lits, truth, c)] += wc
     _clique_part_flipped(a, st)
 
 

@@ -13,7 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mlnlite.inference.kernels.engine import clique_cost, flip, move_cost
+from mlnlite.inference.kernels.engine import (
+    clause_weight,
+    clique_cost,
+    flip,
+    move_cost,
+    true_count,
+)
 
 
 @njit(cache=True)
@@ -66,17 +72,17 @@ def pair_cost(p: int, a: int, b: int, da: float, db: float, st: tuple, links: tu
     clique) holding both: a clause costs ``w [n == 0]`` up to a constant for
     either sign of ``w``, so its share is corrected from its true-literal count.
     """
-    truth, w, rec, cq = st[0], st[1], st[2], st[10]
+    truth, cq = st[0], st[10]
     ptr, clause, sign_a, sign_b = links
     dab = da + db
     ea = -1 if truth[a] else 1
     eb = -1 if truth[b] else 1
     for i in range(ptr[p], ptr[p + 1]):
         c = clause[i]
-        wc = w[c]
+        wc = clause_weight(st, c)
         if wc == 0.0:
             continue
-        n = rec[c, 0]
+        n = true_count(st, c)
         # A literal of a becomes true when a turns to its sign.
         ga = 1 if (ea > 0) == sign_a[i] else -1
         gb = 1 if (eb > 0) == sign_b[i] else -1

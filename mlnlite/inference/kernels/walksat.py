@@ -15,14 +15,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mlnlite.inference.kernels.engine import block_partner, flip
+from mlnlite.inference.kernels.engine import block_partner, clause_weight, flip
 
 
 @njit(cache=True)
-def _eligible(lit: int, c: int, truth: np.ndarray, w: np.ndarray) -> bool:
+def _eligible(lit: int, c: int, truth: np.ndarray, st: tuple) -> bool:
     # A positive clause is fixed by making any literal true; a negative one
     # (costly because satisfied) only by falsifying one of its true literals.
-    if w[c] > 0.0:
+    if clause_weight(st, c) > 0.0:
         return True
     return truth[abs(lit) - 1] == (lit > 0)
 
@@ -51,7 +51,7 @@ def mws_chunk(
     state being kept in ``best_truth`` (updated in place). Stops early at cost 0.
     """
     clause_ptr, clause_lits = net[0], net[1]
-    truth, w = ws[0], ws[1]
+    truth = ws[0]
     costly, counters = ws[4], ws[6]
     comp_of, comp_ptr, comp_atoms, comp_cost, best_cc = comp
     step = step0
@@ -67,11 +67,11 @@ def mws_chunk(
         if np.random.random() < noise:
             n_el = 0
             for j in range(lo, hi):
-                if _eligible(clause_lits[j], c, truth, w):
+                if _eligible(clause_lits[j], c, truth, ws):
                     n_el += 1
             r = np.random.randint(0, n_el)
             for j in range(lo, hi):
-                if _eligible(clause_lits[j], c, truth, w):
+                if _eligible(clause_lits[j], c, truth, ws):
                     if r == 0:
                         chosen = abs(clause_lits[j]) - 1
                         break
@@ -86,7 +86,7 @@ def mws_chunk(
             k = comp_of[abs(clause_lits[lo]) - 1]
             for j in range(lo, hi):
                 lit = clause_lits[j]
-                if not _eligible(lit, c, truth, w):
+                if not _eligible(lit, c, truth, ws):
                     continue
                 a = abs(lit) - 1
                 d, p = block_partner(a, net, ws, blk, True)
@@ -135,11 +135,11 @@ def component_costs(
 ) -> np.ndarray:
     """Return the current cost of each component (costly clauses summed)."""
     clause_lits, clause_ptr = net[1], net[0]
-    w, costly, counters = ws[1], ws[4], ws[6]
+    costly, counters = ws[4], ws[6]
     out = np.zeros(n_comp, dtype=np.float64)
     for i in range(counters[0]):
         c = costly[i]
-        out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(w[c])
+        out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(clause_weight(ws, c))
     return out
 
 

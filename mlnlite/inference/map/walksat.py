@@ -30,6 +30,7 @@ from mlnlite.inference.arrays import (
     soft_total,
 )
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_order import atom_ordered_net, weight_codes
 from mlnlite.inference.disk_state import (
     ChunkSizer,
     disk_component_labels,
@@ -223,19 +224,24 @@ def solve_walksat(
                         * len(network.clause_lits)):
             return unstarted()
         t_net = time.perf_counter()
-        net = kernel_net(network)
+        clause_order = None
+        if store is None:
+            net = kernel_net(network)
+        else:  # clauses in atom order, renumbered (mlnlite.inference.disk_order): same moves
+            net, clause_order = atom_ordered_net(network, store.alloc_kept, store.release)
         t_net = time.perf_counter() - t_net
         state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
         if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
             return unstarted()
         if store is None:
             w = search_weights(network, hard_weight)
-        else:  # the same values, in pieces into a file (10^8 clauses: 0.8 GB not in RAM)
+        else:  # the same values as codes in atom order, in pieces (10^8 clauses: 0.1 GB)
             hw = float(hard_weight) if hard_weight is not None else (
                 10.0 if network.n_hard == 0 else soft_total(network) + 10.0)  # (no pass unneeded)
-            w = store.per_clause(network.n_clauses, lambda lo, hi: np.where(
+            w = weight_codes(network.n_clauses, lambda lo, hi: np.where(
                 network.hard[lo:hi], hw * network.multiplicity[lo:hi],
-                network.weights[lo:hi]).astype(np.float64))
+                network.weights[lo:hi]).astype(np.float64), clause_order, store.alloc_kept,
+                store.release)
         seed_kernels(int(seed) % (2**32))
         comp_of = labels.astype(np.int32)
         order = np.argsort(comp_of, kind="stable").astype(np.int32)
@@ -255,7 +261,7 @@ def solve_walksat(
             t_state = time.perf_counter()
             if store is not None:
                 store.renew()
-            st = make_state(truth, w, net, alloc=alloc, between=between)
+            st = make_state(truth, w, net, alloc=alloc, between=between, order=clause_order)
             state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
             if descent:
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
@@ -296,7 +302,8 @@ def solve_walksat(
                 st = None  # one state at a time (its arrays are as long as the literals)
                 if store is not None:
                     store.renew()
-                st = make_state(best_truth, w, net, alloc=alloc, between=between)
+                st = make_state(best_truth, w, net, alloc=alloc, between=between,
+                                order=clause_order)
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
                 descents += made
                 timed_out = timed_out or stopped

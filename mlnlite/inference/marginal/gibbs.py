@@ -20,6 +20,7 @@ import numpy as np
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.arrays import kernel_blocks, kernel_net, soft_total
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_order import atom_ordered_net, weight_codes
 from mlnlite.inference.disk_state import state_files_for
 from mlnlite.inference.kernels.engine import make_state
 from mlnlite.inference.kernels.engine import seed as seed_kernels
@@ -60,15 +61,23 @@ class GibbsKernel:
             net = None  # (the kernel net given was the unfactored network's)
         network, self.cliques = factored
         self.network = network
-        self.net = kernel_net(network) if net is None else net
-        # A network on disk: chain states file-backed, pages dropped between pieces
-        # of a sweep once the process nears the memory budget (same results).
+        # A network on disk: chain states file-backed and compact over a copy of its
+        # clauses in atom order (mlnlite.inference.disk_order), pages dropped between
+        # pieces of a sweep once the process nears the memory budget (same results).
         self.store = state_files_for(network)
+        self.order: np.ndarray | None = None
+        # the network's own kernel net (hard_start's, whose weights are in its order)
+        self.start_net = kernel_net(network) if net is None else net
         if self.store is None:
-            self.w = np.where(network.hard, hw, network.weights).astype(np.float64)
-        else:  # the same values, made in pieces into a file
-            self.w = self.store.per_clause(network.n_clauses, lambda lo, hi: np.where(
-                network.hard[lo:hi], hw, network.weights[lo:hi]).astype(np.float64))
+            self.net = self.start_net
+            self.w: np.ndarray | tuple = np.where(network.hard, hw, network.weights).astype(
+                np.float64)
+        else:  # the same values, as codes of the clauses in atom order
+            store = self.store
+            self.net, self.order = atom_ordered_net(network, store.alloc_kept, store.release)
+            self.w = weight_codes(network.n_clauses, lambda lo, hi: np.where(
+                network.hard[lo:hi], hw, network.weights[lo:hi]).astype(np.float64),
+                self.order, store.alloc_kept, store.release)
         self.free = np.flatnonzero(network.atom_block() < 0).astype(np.int64)
         self.pairs = coupled_pairs(network, opts.pair_weight) if opts.pair_moves else np.zeros(
             (0, 2), np.int64)
@@ -87,7 +96,7 @@ class GibbsKernel:
         if self.store is None:
             return make_state(truth, self.w, self.net, cq), blk
         return make_state(truth, self.w, self.net, cq, alloc=self.store.alloc,
-                          between=self.store.release), blk
+                          between=self.store.release, order=self.order), blk
 
     def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
         """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``.
@@ -183,7 +192,7 @@ def gibbs(
     kernel.budget = budget
     run = run_chains(
         network.n_atoms, plan, budget,
-        lambda i: kernel.chain(hard_start(kernel.network, kernel.net)),
+        lambda i: kernel.chain(hard_start(kernel.network, kernel.start_net)),
         kernel.advance, progress,
     )
     probs = kernel.rb / max(run.samples, 1)
