@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -237,7 +238,22 @@ def network_maps(network: GroundNetwork) -> tuple[np.ndarray, ...]:
     arrays = [getattr(network, f.name) for f in fields(network)
               if isinstance(getattr(network, f.name), np.ndarray)]
     arrays += list(getattr(network, "occurrences", None) or ())
-    return tuple(a for a in arrays if isinstance(a, np.memmap))
+    # GroundNetwork's checks turn its fields into plain (read-only) views of the
+    # maps: the map is found through the views' bases, else its pages were never
+    # dropped (at 10^8 clauses the clause arrays, 3 GB, stayed resident).
+    found: dict[int, np.memmap] = {}
+    for a in arrays:
+        m = _map_of(a)
+        if m is not None:
+            found.setdefault(id(m), m)
+    return tuple(found.values())
+
+
+def _map_of(a: object) -> np.memmap | None:
+    """Return the memory map that array ``a`` views (itself, or through its bases), if any."""
+    while isinstance(a, np.ndarray) and not isinstance(a, np.memmap):
+        a = a.base
+    return a if isinstance(a, np.memmap) and getattr(a, "_mmap", None) is not None else None
 
 
 def _drop_pages(*maps: np.ndarray) -> None:
@@ -250,7 +266,8 @@ def _drop_pages(*maps: np.ndarray) -> None:
     """
     import mmap
 
-    for m in maps:
+    for a in maps:
+        m = _map_of(a)
         mm = getattr(m, "_mmap", None)
         if mm is not None and hasattr(mm, "madvise"):
             mm.madvise(mmap.MADV_DONTNEED)
@@ -286,6 +303,61 @@ def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22
         return w.close(network)
 
 
+# The header's constant names, found without parsing them: the writer puts the
+# list before "origin_text" (a quote inside a JSON string is escaped, so the
+# closing marker cannot occur inside a name); any other layout is parsed whole.
+_NAMES_KEY = b'"constant_names": ['
+_NAMES_END = b'], "origin_text": '
+
+
+class LazyNames(Sequence[str]):
+    """The constant names of a header, parsed on first use (a sequence of ``str``).
+
+    At 10^8 clauses the header lists 6 M names: ~250 MB as Python strings, which
+    inference never reads (only output naming atoms does).
+    """
+
+    def __init__(self, path: Path, start: int, end: int) -> None:
+        self._where = (path, start, end)
+        self._names: tuple[str, ...] | None = None
+
+    def _get(self) -> tuple[str, ...]:
+        if self._names is None:
+            path, start, end = self._where
+            with path.open("rb") as fh:
+                fh.seek(start)
+                self._names = tuple(json.loads(fh.read(end - start).decode("utf-8")))
+        return self._names
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __getitem__(self, i):  # noqa: ANN001, ANN204
+        return self._get()[i]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._get())
+
+    def __eq__(self, other: object) -> bool:
+        return tuple(self) == tuple(other) if isinstance(other, Sequence) else NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self._get())
+
+
+def _read_header(head: Path) -> tuple[dict[str, Any], Sequence[str]]:
+    """Return the header without its constant names, and the names (lazy when long)."""
+    raw = head.read_bytes()
+    a = raw.find(_NAMES_KEY) if len(raw) > 1 << 20 else -1
+    b = raw.find(_NAMES_END, a) if a >= 0 else -1
+    if b < 0:
+        header = json.loads(raw)
+        return header, tuple(header.get("constant_names", ()))
+    a += len(_NAMES_KEY) - 1  # the list's "["
+    header = json.loads(raw[:a] + b"[]" + raw[b + 1:])
+    return header, LazyNames(head, a, b + 1)
+
+
 def open_network(path: str | Path) -> DiskNetwork:
     """Map a ``.mlnnet`` directory read-only; raise a located error if it is not a complete one."""
     p = Path(path)
@@ -298,7 +370,7 @@ def open_network(path: str | Path) -> DiskNetwork:
             suggestion="write one with `mlnlite ground ... --out NET.mlnnet`",
         )
     try:
-        header = json.loads(head.read_text(encoding="utf-8"))
+        header, names = _read_header(head)
     except (OSError, ValueError) as err:
         raise MLNFileError(f"{head}: unreadable network header ({err})") from None
     if header.get("format") != FORMAT or not header.get("complete"):
@@ -336,7 +408,7 @@ def open_network(path: str | Path) -> DiskNetwork:
         block_ptr=m("block_ptr", np.int64, (n_b + 1,)),
         block_atoms=m("block_atoms", np.int32, (int(m("block_ptr", np.int64, (n_b + 1,))[-1]),)),
         predicate_names=tuple(header["predicate_names"]),
-        constant_names=tuple(header["constant_names"]),
+        constant_names=names,  # type: ignore[arg-type]
         origin_text=tuple(header["origin_text"]),
         multiplicity=m("multiplicity", np.float64, (n_c,)),
         truth=m("truth", np.int8, (n_a,)) if header.get("has_truth") else None,

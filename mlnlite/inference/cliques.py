@@ -39,6 +39,21 @@ class Cliques:
         return len(self.weight)
 
 
+def _both_negative(network: GroundNetwork, lo: int, hi: int, sizes: np.ndarray) -> np.ndarray:
+    """Per clause ``lo..hi-1``: two literals, both negative (``!a v !b``; the others False).
+
+    In the row selection, so a network whose two-literal clauses are not of this
+    form (smokers' ``!Smokes(x) v Smokes(y)``: 10^8 of them) selects none instead
+    of holding every two-literal row's offsets and literals (~3 GB at 10^8).
+    """
+    starts = np.asarray(network.clause_ptr[lo:hi], dtype=np.int64)
+    lits = network.clause_lits
+    out = sizes == 2
+    first = starts[out]
+    out[out] = (np.asarray(lits[first]) < 0) & (np.asarray(lits[first + 1]) < 0)
+    return out
+
+
 def find_cliques(network: GroundNetwork, min_size: int = 3) -> Cliques:
     """Cover the soft ``!a v !b`` clauses of equal weight greedily by cliques (``min_size``+ atoms).
 
@@ -52,12 +67,10 @@ def find_cliques(network: GroundNetwork, min_size: int = 3) -> Cliques:
 
     # (over a network on disk, in pieces: one pass's temporaries and pages not in RAM)
     two = select_rows(network, lambda lo, hi, sizes: ~network.hard[lo:hi] & (sizes == 2) & (
-        network.weights[lo:hi] > 0))
+        network.weights[lo:hi] > 0) & _both_negative(network, lo, hi, sizes))
     starts = network.clause_ptr[two]
-    a = network.clause_lits[starts].astype(np.int64)
-    b = network.clause_lits[starts + 1].astype(np.int64)
-    neg = (a < 0) & (b < 0)
-    two, a, b = two[neg], -a[neg] - 1, -b[neg] - 1
+    a = -network.clause_lits[starts].astype(np.int64) - 1
+    b = -network.clause_lits[starts + 1].astype(np.int64) - 1
     by_weight: dict[float, list[int]] = defaultdict(list)
     for k, w in enumerate(network.weights[two].tolist()):
         by_weight[w].append(k)

@@ -33,8 +33,12 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-# Clauses (or occurrences) per piece of the passes, with the store's release between.
+# Clauses (or occurrences) per piece of the passes, with the store's release between:
+# sequential passes in big pieces; a pass that writes or reads the other order
+# anywhere touches up to a page per clause, so its pieces stay within the
+# store's headroom (2^16 pages = 256 MB).
 PIECE = 1 << 22
+SCATTER_PIECE = 1 << 16
 
 
 @njit(cache=True)
@@ -129,8 +133,8 @@ def atom_ordered_net(network: object, alloc: Callable[..., np.ndarray] | None = 
     off_dtype = np.int32 if nnz < 2**31 - 1 else np.int64
     order = make(m, np.int32)
     new_ptr = make(m + 1, off_dtype)
-    for lo in range(0, m, PIECE):
-        _place(ptr, lits, lo, min(lo + PIECE, m), n_atoms, fill, order, new_ptr)
+    for lo in range(0, m, SCATTER_PIECE):
+        _place(ptr, lits, lo, min(lo + SCATTER_PIECE, m), n_atoms, fill, order, new_ptr)
         step()
     del fill
     total = 0
@@ -138,12 +142,12 @@ def atom_ordered_net(network: object, alloc: Callable[..., np.ndarray] | None = 
         total = _running_sum(new_ptr, lo, min(lo + PIECE, m + 1), total)
         step()
     new_lits = make(nnz, np.int32)
-    for lo in range(0, m, PIECE):
-        _copy_clauses(ptr, lits, lo, min(lo + PIECE, m), order, new_ptr, new_lits)
+    for lo in range(0, m, SCATTER_PIECE):
+        _copy_clauses(ptr, lits, lo, min(lo + SCATTER_PIECE, m), order, new_ptr, new_lits)
         step()
     new_occ = make(len(occ_clause), np.int32)
-    for lo in range(0, len(occ_clause), PIECE):
-        _renumber(occ_clause, lo, min(lo + PIECE, len(occ_clause)), order, new_occ)
+    for lo in range(0, len(occ_clause), SCATTER_PIECE):
+        _renumber(occ_clause, lo, min(lo + SCATTER_PIECE, len(occ_clause)), order, new_occ)
         step()
     return (new_ptr, new_lits, occ_ptr, new_occ, occ_pos), order
 
@@ -166,8 +170,8 @@ def weight_codes(n_clauses: int, weights_of: Callable[[int, int], np.ndarray],
         step()
     dtype = next(d for d in (np.uint8, np.uint16, np.uint32) if len(table) <= np.iinfo(d).max + 1)
     codes = make(n_clauses, dtype)
-    for lo in range(0, n_clauses, PIECE):
-        hi = min(lo + PIECE, n_clauses)
+    for lo in range(0, n_clauses, SCATTER_PIECE):
+        hi = min(lo + SCATTER_PIECE, n_clauses)
         w = np.asarray(weights_of(lo, hi), dtype=np.float64)
         codes[np.asarray(order[lo:hi])] = np.searchsorted(table, w).astype(dtype)
         step()

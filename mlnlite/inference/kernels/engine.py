@@ -237,11 +237,14 @@ def reset_in_pieces(net: tuple, st: tuple, between: object,
             _reset_occurrences(net, st, s, min(s + SETUP_CHUNK, n_occ))
             between()  # type: ignore[operator]
     n_clauses = len(net[0]) - 1
-    for s in range(0, n_clauses, SETUP_CHUNK):
+    # In the original order the clauses of ``net`` are visited anywhere: pieces
+    # of OTHER_CHUNK (a page a clause at most) stay in the headroom.
+    step = SETUP_CHUNK if order is None else OTHER_CHUNK
+    for s in range(0, n_clauses, step):
         if order is None:
-            _reset_clauses(net, st, s, min(s + SETUP_CHUNK, n_clauses))
+            _reset_clauses(net, st, s, min(s + step, n_clauses))
         else:
-            _reset_clauses_in_order(net, st, s, min(s + SETUP_CHUNK, n_clauses), order)
+            _reset_clauses_in_order(net, st, s, min(s + step, n_clauses), order)
         between()  # type: ignore[operator]
     _reset_end(st)
 

@@ -72,6 +72,10 @@ class GibbsKernel:
             self.net = self.start_net
             self.w: np.ndarray | tuple = np.where(network.hard, hw, network.weights).astype(
                 np.float64)
+        elif net is not None:  # the caller's net (MC-SAT's sweeps share it): a full state
+            self.net = net
+            self.w = self.store.per_clause(network.n_clauses, lambda lo, hi: np.where(
+                network.hard[lo:hi], hw, network.weights[lo:hi]).astype(np.float64))
         else:  # the same values, as codes of the clauses in atom order
             store = self.store
             self.net, self.order = atom_ordered_net(network, store.alloc_kept, store.release)
