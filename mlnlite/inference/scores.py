@@ -49,9 +49,20 @@ def satisfied(network: GroundNetwork, state: np.ndarray) -> np.ndarray:
     )
 
 
-def score(network: GroundNetwork, state: np.ndarray) -> Score:
-    """Return the :class:`Score` of ``state`` on ``network``."""
+def score(network: GroundNetwork, state: np.ndarray, between: object | None = None,
+          chunk: int = 1 << 22) -> Score:
+    """Return the :class:`Score` of ``state`` on ``network``.
+
+    With ``between`` (a network on disk: its store's release) the clauses are
+    scored in pieces of ``chunk`` with ``between()`` after each, so the pass
+    never holds the network's pages and per-clause masks at once (at 10^8
+    clauses one pass touched 3 GB above the walk's state). One piece gives the
+    one-pass floats; more pieces sum the cost piece by piece (the last bits
+    may differ from one numpy sum).
+    """
     state = np.asarray(state, dtype=bool)
+    if between is not None and network.n_clauses > chunk:
+        return _score_in_pieces(network, state, between, chunk)
     sat = satisfied(network, state)
     w = network.weights
     lost = np.where(w > 0, ~sat, sat) & ~network.hard
@@ -62,6 +73,30 @@ def score(network: GroundNetwork, state: np.ndarray) -> Score:
         float(network.multiplicity[broken].sum()),
         network.blocks_respected(state),
     )
+
+
+def _score_in_pieces(network: GroundNetwork, state: np.ndarray, between: object,
+                     chunk: int) -> Score:
+    from mlnlite.inference.kernels.evaluate import clause_satisfied
+
+    cost = 0.0
+    rows = 0
+    groundings = 0.0
+    truth = np.ascontiguousarray(state, dtype=np.bool_)
+    for lo in range(0, network.n_clauses, chunk):
+        hi = min(lo + chunk, network.n_clauses)
+        p = np.asarray(network.clause_ptr[lo:hi + 1], dtype=np.int64)
+        sat = clause_satisfied(p - p[0], np.ascontiguousarray(
+            network.clause_lits[p[0]:p[-1]], dtype=np.int32), truth)
+        w = np.asarray(network.weights[lo:hi])
+        hard = np.asarray(network.hard[lo:hi])
+        lost = np.where(w > 0, ~sat, sat) & ~hard
+        broken = hard & ~sat
+        cost += float(np.abs(w[lost]).sum())
+        rows += int(np.count_nonzero(broken))
+        groundings += float(np.asarray(network.multiplicity[lo:hi])[broken].sum())
+        between()  # type: ignore[operator]
+    return Score(cost, rows, groundings, network.blocks_respected(state))
 
 
 class Scorer:

@@ -273,3 +273,27 @@ def test_atom_pieces_cover_the_atoms_in_order():
         assert all(a[1] == b[0] for a, b in zip(pieces, pieces[1:]))
         assert all(hi > lo for lo, hi in pieces)
     assert _atom_pieces(np.zeros(1, np.int64), 4) == []
+
+
+def test_score_in_pieces_equals_one_pass(nets):
+    """The walk's final score over a disk network, in pieces with ``between``: the same counts."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as hs
+
+    from mlnlite.inference.scores import score
+
+    net, disk = nets
+
+    @settings(max_examples=30, deadline=None)
+    @given(hs.integers(0, 2**31), hs.integers(1, 50))
+    def check(seed, chunk):
+        state = np.random.default_rng(seed).random(net.n_atoms) < 0.5
+        calls = []
+        want = score(net, state)
+        got = score(disk, state, between=lambda: calls.append(1), chunk=chunk)
+        assert calls or net.n_clauses <= chunk
+        assert (got.hard_rows, got.hard_groundings, got.blocks_respected) == (
+            want.hard_rows, want.hard_groundings, want.blocks_respected)
+        assert got.cost == pytest.approx(want.cost, rel=1e-12, abs=1e-9)
+
+    check()

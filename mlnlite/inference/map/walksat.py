@@ -192,7 +192,7 @@ def solve_walksat(
         # The time ran out, or could not cover a set-up pass (each linear in the
         # literals, seconds on millions under load): the start state, unwalked.
         state = start.astype(bool)
-        got = score(network, state)
+        got = score(network, state, between)
         return WalksatOutcome(state, got.hard_rows, got.cost, 0, 0, True,
                               time.perf_counter() - t0, 0, why[0] if why else "")
 
@@ -309,7 +309,7 @@ def solve_walksat(
                 timed_out = timed_out or stopped
                 best_truth = st[0]
             state = best_truth.astype(bool)
-            got = score(network, state)
+            got = score(network, state, between)
             key = (got.hard_rows, got.cost)
             if best is None or key < best[:2]:
                 best = (key[0], key[1], state)
