@@ -23,6 +23,13 @@ over a disk network the state's set-up runs in pieces
 ``reset``) and a Gibbs sweep in pieces of free atoms
 (``GibbsKernel.SWEEP_PIECE``), the same arrays and the same draws as one call.
 
+MaxWalkSAT and Gibbs (its own sweeps, not MC-SAT's) build over a network on
+disk a *compact* state over a copy of its clauses in atom order
+(:mod:`mlnlite.inference.disk_order`): weight codes, one true-literal count
+per clause and no per-occurrence arrays (~28 bytes a two-literal clause of
+working set instead of ~100 with the network's pages), and a flip's clauses
+on a few pages, so a walk whose state fits the budget does not re-fault.
+
 MC-SAT's SampleSAT state is not file-backed: one MC-SAT step is a single
 kernel call that redraws every clause's selection, resets the state and walks,
 so all of the state's pages are touched inside the step whether they are
