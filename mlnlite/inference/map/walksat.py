@@ -220,6 +220,8 @@ def solve_walksat(
             return unstarted()
         per_literal = (time.perf_counter() - t_lab) / max(len(network.clause_lits), 1)
         n_comp, labels = labelled
+        if store is not None:  # each set-up phase starts with the last one's pages out:
+            store.release(force=True)  # its per-atom arrays then land under the budget
         if cannot_cover("MaxWalkSAT's occurrence lists", SETUP_PASSES["occurrences"] * per_literal
                         * len(network.clause_lits)):
             return unstarted()
@@ -229,6 +231,7 @@ def solve_walksat(
             net = kernel_net(network)
         else:  # clauses in atom order, renumbered (mlnlite.inference.disk_order): same moves
             net, clause_order = atom_ordered_net(network, store.alloc_kept, store.release)
+            store.release(force=True)
         t_net = time.perf_counter() - t_net
         state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
         if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
@@ -242,6 +245,7 @@ def solve_walksat(
                 network.hard[lo:hi], hw * network.multiplicity[lo:hi],
                 network.weights[lo:hi]).astype(np.float64), clause_order, store.alloc_kept,
                 store.release)
+            store.release(force=True)
         seed_kernels(int(seed) % (2**32))
         comp_of = labels.astype(np.int32)
         order = np.argsort(comp_of, kind="stable").astype(np.int32)
@@ -262,6 +266,8 @@ def solve_walksat(
             if store is not None:
                 store.renew()
             st = make_state(truth, w, net, alloc=alloc, between=between, order=clause_order)
+            if store is not None:  # the set-up's pages out before the walk's per-atom arrays
+                store.release(force=True)
             state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
             if descent:
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
@@ -271,6 +277,8 @@ def solve_walksat(
             cc = component_costs(st, net, comp_of, n_comp)
             comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
             last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
+            if store is not None:
+                store.release(force=True)
             step = 0
             piece = min(chunk, FIRST_CHUNK)  # flips per call, grown to ~CHUNK_SECONDS each
             sizer = None if store is None else ChunkSizer(chunk)

@@ -99,8 +99,10 @@ class GibbsKernel:
         cq = engine_cliques(self.network, self.cliques, soft=True)
         if self.store is None:
             return make_state(truth, self.w, self.net, cq), blk
-        return make_state(truth, self.w, self.net, cq, alloc=self.store.alloc,
-                          between=self.store.release, order=self.order), blk
+        st = make_state(truth, self.w, self.net, cq, alloc=self.store.alloc,
+                        between=self.store.release, order=self.order)
+        self.store.release(force=True)  # the set-up's pages out before the sweeps' arrays
+        return st, blk
 
     def advance(self, chain: object, k: int, counts: np.ndarray | None) -> int:
         """Run ``k`` sweeps; with ``counts``, add values to it and conditionals to ``rb``.
