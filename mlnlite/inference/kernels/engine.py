@@ -480,9 +480,9 @@ def _reset_clause(net: tuple, st: tuple, c: int) -> None:
         if truth[a] == (lit > 0):
             n += 1
             x ^= a
-    _set_rec(st, c, n, x)
+    _set_rec(st[2], c, n, x)
     costly_pos[c] = -1
-    wc = clause_weight(st, c)
+    wc = weight_at(st[1], st[8], c)
     if wc == 0.0:
         return
     if n == 0:
@@ -502,44 +502,46 @@ def _compact_type(st) -> bool:  # noqa: ANN001
     return isinstance(st[1].dtype, types.Integer)
 
 
-def clause_weight(st: tuple, c: int) -> float:
-    """Return clause ``c``'s signed weight in ``st`` (full or compact state)."""
+def weight_at(w: np.ndarray, table: np.ndarray, c: int) -> float:
+    """Return clause ``c``'s signed weight from a state's ``st[1]``, ``st[8]`` (full or compact)."""
     raise NotImplementedError  # only called from compiled code
 
 
-def true_count(st: tuple, c: int) -> int:
-    """Return clause ``c``'s number of true literals in ``st``."""
+def count_at(rec: np.ndarray, c: int) -> int:
+    """Return clause ``c``'s number of true literals from a state's ``st[2]``."""
     raise NotImplementedError
 
 
-def _set_rec(st: tuple, c: int, n: int, x: int) -> None:
+def _set_rec(rec: np.ndarray, c: int, n: int, x: int) -> None:
     raise NotImplementedError
 
 
-@overload(clause_weight)
-def _ov_clause_weight(st, c):  # noqa: ANN001, ANN202
-    if _compact_type(st):
-        return lambda st, c: st[8][st[1][c]]
-    return lambda st, c: st[1][c]
+# (arrays, not the state tuple, as arguments: numba reference-counts every array of a
+# tuple passed to a function that is not inlined)
+@overload(weight_at)
+def _ov_weight_at(w, table, c):  # noqa: ANN001, ANN202
+    if isinstance(w.dtype, types.Integer):
+        return lambda w, table, c: table[w[c]]
+    return lambda w, table, c: w[c]
 
 
-@overload(true_count)
-def _ov_true_count(st, c):  # noqa: ANN001, ANN202
-    if _compact_type(st):
-        return lambda st, c: st[2][c]
-    return lambda st, c: st[2][c, 0]
+@overload(count_at)
+def _ov_count_at(rec, c):  # noqa: ANN001, ANN202
+    if rec.ndim == 1:
+        return lambda rec, c: rec[c]
+    return lambda rec, c: rec[c, 0]
 
 
 @overload(_set_rec)
-def _ov_set_rec(st, c, n, x):  # noqa: ANN001, ANN202
-    if _compact_type(st):
-        def impl(st, c, n, x):  # noqa: ANN001, ANN202
-            st[2][c] = n
+def _ov_set_rec(rec, c, n, x):  # noqa: ANN001, ANN202
+    if rec.ndim == 1:
+        def impl(rec, c, n, x):  # noqa: ANN001, ANN202
+            rec[c] = n
         return impl
 
-    def impl_full(st, c, n, x):  # noqa: ANN001, ANN202
-        st[2][c, 0] = n
-        st[2][c, 1] = x
+    def impl_full(rec, c, n, x):  # noqa: ANN001, ANN202
+        rec[c, 0] = n
+        rec[c, 1] = x
     return impl_full
 
 
@@ -550,22 +552,26 @@ def _reset_end(st: tuple) -> None:
 
 @njit(cache=True)
 def flip(a: int, net: tuple, st: tuple) -> None:
-    """Flip atom ``a`` and update the bookkeeping (one pass over its clauses)."""
-    _flip(a, net, st)
+    """Flip atom ``a`` and update the bookkeeping (one pass over its clauses).
+
+    (For Python callers; compiled code calls :func:`flip_atom`, one call less.)
+    """
+    flip_atom(a, net, st)
 
 
-def _flip(a: int, net: tuple, st: tuple) -> None:
+def flip_atom(a: int, net: tuple, st: tuple) -> None:
+    """Flip atom ``a`` (compiled code only): the full or the compact state's update."""
     raise NotImplementedError  # only called from compiled code
 
 
-@overload(_flip)
-def _ov_flip(a, net, st):  # noqa: ANN001, ANN202
+@overload(flip_atom)
+def _ov_flip_atom(a, net, st):  # noqa: ANN001, ANN202
     if _compact_type(st):
         return lambda a, net, st: _flip_compact(a, net, st)
     return lambda a, net, st: _flip_full(a, net, st)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # (into flip_atom's overload: no extra call a flip)
 def _flip_full(a: int, net: tuple, st: tuple) -> None:
     # A full state: per-occurrence weight and partner, the XOR of true atoms per clause.
     clause_ptr, clause_lits, occ_ptr, occ_clause, occ_pos = net
@@ -637,7 +643,7 @@ def _true_xor(clause_ptr: np.ndarray, clause_lits: np.ndarray, truth: np.ndarray
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _flip_compact(a: int, net: tuple, st: tuple) -> None:
     # _flip_full's updates in the same order, with the clause's weight, partner
     # and true atom read from the clause itself (net's clauses are in atom order,
@@ -719,12 +725,12 @@ def block_partner(a: int, net: tuple, st: tuple, blk: tuple, greedy: bool) -> tu
     if not truth[a]:
         t = block_true[b]
         d0 = move_cost(t, st)
-        flip(t, net, st)
+        flip_atom(t, net, st)
         d = d0 + move_cost(a, st)
-        flip(t, net, st)
+        flip_atom(t, net, st)
         return d, t
     d0 = move_cost(a, st)
-    flip(a, net, st)
+    flip_atom(a, net, st)
     if greedy:
         # Ties are broken uniformly at random: taking the first best member would
         # send every greedy move to the block's lowest-numbered atom and bias
@@ -751,7 +757,7 @@ def block_partner(a: int, net: tuple, st: tuple, blk: tuple, greedy: bool) -> tu
         if partner == a:
             partner = block_atoms[hi - 1]
         best = move_cost(partner, st)
-    flip(a, net, st)
+    flip_atom(a, net, st)
     return d0 + best, partner
 
 
@@ -759,12 +765,12 @@ def block_partner(a: int, net: tuple, st: tuple, blk: tuple, greedy: bool) -> tu
 def apply_move(a: int, partner: int, net: tuple, st: tuple, blk: tuple) -> None:
     """Flip ``a`` and its block partner (if any), keeping ``block_true`` current."""
     if partner >= 0:
-        flip(partner, net, st)
-        flip(a, net, st)
+        flip_atom(partner, net, st)
+        flip_atom(a, net, st)
         b = blk[0][a]
         blk[3][b] = a if st[0][a] else partner
     else:
-        flip(a, net, st)
+        flip_atom(a, net, st)
 
 
 @njit(cache=True)

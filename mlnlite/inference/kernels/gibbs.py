@@ -14,11 +14,11 @@ import numpy as np
 from numba import njit
 
 from mlnlite.inference.kernels.engine import (
-    clause_weight,
     clique_cost,
-    flip,
+    count_at,
+    flip_atom,
     move_cost,
-    true_count,
+    weight_at,
 )
 
 
@@ -79,10 +79,10 @@ def pair_cost(p: int, a: int, b: int, da: float, db: float, st: tuple, links: tu
     eb = -1 if truth[b] else 1
     for i in range(ptr[p], ptr[p + 1]):
         c = clause[i]
-        wc = clause_weight(st, c)
+        wc = weight_at(st[1], st[8], c)
         if wc == 0.0:
             continue
-        n = true_count(st, c)
+        n = count_at(st[2], c)
         # A literal of a becomes true when a turns to its sign.
         ga = 1 if (ea > 0) == sign_a[i] else -1
         gb = 1 if (eb > 0) == sign_b[i] else -1
@@ -158,7 +158,7 @@ def free_moves(net: tuple, st: tuple, atoms: np.ndarray, record: bool,
         if record:
             rb_sum[a] += (1.0 - p_flip) if truth[a] else p_flip
         if np.random.random() < p_flip:
-            flip(a, net, st)
+            flip_atom(a, net, st)
 
 
 @njit(cache=True)
@@ -173,7 +173,7 @@ def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndar
     for b in range(len(block_ptr) - 1):
         lo = block_ptr[b]
         hi = block_ptr[b + 1]
-        flip(block_true[b], net, st)
+        flip_atom(block_true[b], net, st)
         m = np.inf
         for k in range(lo, hi):
             m = min(m, move_cost(block_atoms[k], st))
@@ -191,7 +191,7 @@ def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndar
         if record:
             for k in range(lo, hi):
                 rb_sum[block_atoms[k]] += probs[k - lo] / total
-        flip(chosen, net, st)
+        flip_atom(chosen, net, st)
         block_true[b] = chosen
     for k in range(len(pairs)):
         a = pairs[k, 0]
@@ -208,12 +208,12 @@ def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndar
         if r < p0:
             continue
         if r < p0 + p1:
-            flip(a, net, st)
+            flip_atom(a, net, st)
         elif r < p0 + p1 + p2:
-            flip(b, net, st)
+            flip_atom(b, net, st)
         else:
-            flip(a, net, st)
-            flip(b, net, st)
+            flip_atom(a, net, st)
+            flip_atom(b, net, st)
     for s in range(len(cq_ptr) - 1):
         if cq_t[s] > 1:
             continue
@@ -221,7 +221,7 @@ def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndar
         hi = cq_ptr[s + 1]
         for k in range(lo, hi):
             if truth[cq_atoms[k]]:
-                flip(cq_atoms[k], net, st)
+                flip_atom(cq_atoms[k], net, st)
                 break
         # From "none true" each member's cost of being the one true atom;
         # probs[hi - lo] is "none" (cost 0).
@@ -238,7 +238,7 @@ def joint_moves(net: tuple, st: tuple, blk: tuple, record: bool, rb_sum: np.ndar
             for k in range(lo, hi):
                 r -= probs[k - lo]
                 if r < 0.0 or k == hi - 1:
-                    flip(cq_atoms[k], net, st)
+                    flip_atom(cq_atoms[k], net, st)
                     break
     if record:
         for a in range(len(truth)):

@@ -15,14 +15,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mlnlite.inference.kernels.engine import block_partner, clause_weight, flip
+from mlnlite.inference.kernels.engine import block_partner, flip_atom, weight_at
 
 
 @njit(cache=True)
-def _eligible(lit: int, c: int, truth: np.ndarray, st: tuple) -> bool:
+def _eligible(lit: int, wc: float, truth: np.ndarray) -> bool:
     # A positive clause is fixed by making any literal true; a negative one
     # (costly because satisfied) only by falsifying one of its true literals.
-    if clause_weight(st, c) > 0.0:
+    if wc > 0.0:
         return True
     return truth[abs(lit) - 1] == (lit > 0)
 
@@ -61,17 +61,18 @@ def mws_chunk(
         c = costly[np.random.randint(0, counters[0])]
         lo = clause_ptr[c]
         hi = clause_ptr[c + 1]
+        wc = weight_at(ws[1], ws[8], c)
         chosen = -1
         partner = -1
         d_chosen = 0.0
         if np.random.random() < noise:
             n_el = 0
             for j in range(lo, hi):
-                if _eligible(clause_lits[j], c, truth, ws):
+                if _eligible(clause_lits[j], wc, truth):
                     n_el += 1
             r = np.random.randint(0, n_el)
             for j in range(lo, hi):
-                if _eligible(clause_lits[j], c, truth, ws):
+                if _eligible(clause_lits[j], wc, truth):
                     if r == 0:
                         chosen = abs(clause_lits[j]) - 1
                         break
@@ -86,7 +87,7 @@ def mws_chunk(
             k = comp_of[abs(clause_lits[lo]) - 1]
             for j in range(lo, hi):
                 lit = clause_lits[j]
-                if not _eligible(lit, c, truth, ws):
+                if not _eligible(lit, wc, truth):
                     continue
                 a = abs(lit) - 1
                 d, p = block_partner(a, net, ws, blk, True)
@@ -111,13 +112,13 @@ def mws_chunk(
                 continue
             d_chosen = best_d
         if partner >= 0:
-            flip(partner, net, ws)
-            flip(chosen, net, ws)
+            flip_atom(partner, net, ws)
+            flip_atom(chosen, net, ws)
             b = blk[0][chosen]
             blk[3][b] = chosen if truth[chosen] else partner
             last_flip[partner] = step
         else:
-            flip(chosen, net, ws)
+            flip_atom(chosen, net, ws)
         last_flip[chosen] = step
         step += 1
         k = comp_of[chosen]
@@ -139,7 +140,7 @@ def component_costs(
     out = np.zeros(n_comp, dtype=np.float64)
     for i in range(counters[0]):
         c = costly[i]
-        out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(clause_weight(ws, c))
+        out[comp_of[abs(clause_lits[clause_ptr[c]]) - 1]] += abs(weight_at(ws[1], ws[8], c))
     return out
 
 
@@ -176,11 +177,11 @@ def descend(net: tuple, ws: tuple, blk: tuple, max_moves: int) -> int:
         if best_a < 0:
             break
         if best_p >= 0:
-            flip(best_p, net, ws)
-            flip(best_a, net, ws)
+            flip_atom(best_p, net, ws)
+            flip_atom(best_a, net, ws)
             b = block_of[best_a]
             blk[3][b] = best_a if ws[0][best_a] else best_p
         else:
-            flip(best_a, net, ws)
+            flip_atom(best_a, net, ws)
         made += 1
     return made

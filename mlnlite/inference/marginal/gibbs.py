@@ -137,6 +137,8 @@ class GibbsKernel:
                 self._sweep_in_pieces(st, blk, not dummy, rb, out)
             self._sweep_seconds = (time.perf_counter() - t0) / piece
             done += piece
+        if self.store is not None:  # the sweeps' pages out before the caller's per-atom sums
+            self.store.release(force=True)
         return done
 
 
