@@ -24,6 +24,9 @@ network has a few per first-order formula), exact since the table holds the
 float64 values themselves. With the compact engine state (integer codes,
 one true-literal count per clause, weight and partner read from the sorted
 clause) a two-literal clause costs ~29 bytes of working set instead of ~100.
+The compact flip finds a clause's true atom by scanning it, which equals the
+full state's running XOR when no atom occurs twice in a clause (the grounders'
+canonical rows; a hand-built network with a repeated atom may differ).
 """
 
 from __future__ import annotations
