@@ -30,6 +30,7 @@ from mlnlite.inference.arrays import (
     soft_total,
 )
 from mlnlite.inference.budget import Budget
+from mlnlite.inference.disk_order import atom_ordered_net, weight_codes
 from mlnlite.inference.disk_state import (
     ChunkSizer,
     disk_component_labels,
@@ -191,7 +192,7 @@ def solve_walksat(
         # The time ran out, or could not cover a set-up pass (each linear in the
         # literals, seconds on millions under load): the start state, unwalked.
         state = start.astype(bool)
-        got = score(network, state)
+        got = score(network, state, between)
         return WalksatOutcome(state, got.hard_rows, got.cost, 0, 0, True,
                               time.perf_counter() - t0, 0, why[0] if why else "")
 
@@ -219,23 +220,32 @@ def solve_walksat(
             return unstarted()
         per_literal = (time.perf_counter() - t_lab) / max(len(network.clause_lits), 1)
         n_comp, labels = labelled
+        if store is not None:  # each set-up phase starts with the last one's pages out:
+            store.release(force=True)  # its per-atom arrays then land under the budget
         if cannot_cover("MaxWalkSAT's occurrence lists", SETUP_PASSES["occurrences"] * per_literal
                         * len(network.clause_lits)):
             return unstarted()
         t_net = time.perf_counter()
-        net = kernel_net(network)
+        clause_order = None
+        if store is None:
+            net = kernel_net(network)
+        else:  # clauses in atom order, renumbered (mlnlite.inference.disk_order): same moves
+            net, clause_order = atom_ordered_net(network, store.alloc_kept, store.release)
+            store.release(force=True)
         t_net = time.perf_counter() - t_net
         state_seconds = SETUP_PASSES["state"] / SETUP_PASSES["occurrences"] * t_net
         if late() or cannot_cover("MaxWalkSAT's state", state_seconds):
             return unstarted()
         if store is None:
             w = search_weights(network, hard_weight)
-        else:  # the same values, in pieces into a file (10^8 clauses: 0.8 GB not in RAM)
+        else:  # the same values as codes in atom order, in pieces (10^8 clauses: 0.1 GB)
             hw = float(hard_weight) if hard_weight is not None else (
                 10.0 if network.n_hard == 0 else soft_total(network) + 10.0)  # (no pass unneeded)
-            w = store.per_clause(network.n_clauses, lambda lo, hi: np.where(
+            w = weight_codes(network.n_clauses, lambda lo, hi: np.where(
                 network.hard[lo:hi], hw * network.multiplicity[lo:hi],
-                network.weights[lo:hi]).astype(np.float64))
+                network.weights[lo:hi]).astype(np.float64), clause_order, store.alloc_kept,
+                store.release)
+            store.release(force=True)
         seed_kernels(int(seed) % (2**32))
         comp_of = labels.astype(np.int32)
         order = np.argsort(comp_of, kind="stable").astype(np.int32)
@@ -255,7 +265,9 @@ def solve_walksat(
             t_state = time.perf_counter()
             if store is not None:
                 store.renew()
-            st = make_state(truth, w, net, alloc=alloc, between=between)
+            st = make_state(truth, w, net, alloc=alloc, between=between, order=clause_order)
+            if store is not None:  # the set-up's pages out before the walk's per-atom arrays
+                store.release(force=True)
             state_seconds = time.perf_counter() - t_state  # measured: the next ones are alike
             if descent:
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
@@ -265,6 +277,8 @@ def solve_walksat(
             cc = component_costs(st, net, comp_of, n_comp)
             comp = (comp_of, comp_ptr, comp_atoms, cc, cc.copy())
             last_flip = np.full(network.n_atoms, -(10**9), dtype=np.int64)
+            if store is not None:
+                store.release(force=True)
             step = 0
             piece = min(chunk, FIRST_CHUNK)  # flips per call, grown to ~CHUNK_SECONDS each
             sizer = None if store is None else ChunkSizer(chunk)
@@ -296,13 +310,14 @@ def solve_walksat(
                 st = None  # one state at a time (its arrays are as long as the literals)
                 if store is not None:
                     store.renew()
-                st = make_state(best_truth, w, net, alloc=alloc, between=between)
+                st = make_state(best_truth, w, net, alloc=alloc, between=between,
+                                order=clause_order)
                 made, stopped = _descend_in_time(net, st, blk, network.n_atoms, late)
                 descents += made
                 timed_out = timed_out or stopped
                 best_truth = st[0]
             state = best_truth.astype(bool)
-            got = score(network, state)
+            got = score(network, state, between)
             key = (got.hard_rows, got.cost)
             if best is None or key < best[:2]:
                 best = (key[0], key[1], state)
