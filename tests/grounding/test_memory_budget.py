@@ -52,7 +52,12 @@ def test_cli_max_memory(tmp_path, capsys):
     m.write_text("t = {A, B, C}\nR(t, t)\n1 R(x, y) ^ R(y, z) => R(x, z)\n")
     assert main(["ground", "-i", str(m), "-q", "R", "--max-memory", "1k"]) == 1
     assert "above the --max-memory budget (1 kB)" in capsys.readouterr().err
-    assert main(["ground", "-i", str(m), "-q", "R", "--max-memory", "1G"]) == 0
+    # The budget bounds the process, and this one (pytest, after many tests) may hold
+    # over a GB already: a budget of what it holds plus 1 GB leaves room to ground.
+    from mlnlite.grounding.memory import process_rss
+
+    enough = f"{int(process_rss() / 1e6) + 1000}M"
+    assert main(["ground", "-i", str(m), "-q", "R", "--max-memory", enough]) == 0
     with pytest.raises(SystemExit):
         main(["ground", "-i", str(m), "-q", "R", "--max-memory", "lots"])
     assert "bad memory size 'lots'" in capsys.readouterr().err

@@ -53,10 +53,19 @@ def test_network_bigger_than_the_budget_is_ground_to_disk_and_solved(tmp_path):
     # The in-memory grounder refuses within this budget ...
     p, _ = _run([*base, "ground", *common], tmp_path)
     assert p.returncode == 1 and "above the --max-memory budget" in p.stderr, p.stderr
-    # ... a process that only imports what grounding needs ...
+    # ... the fixed cost of grounding to disk: a process that only imports what grounding
+    # needs, and one that grounds a 10-record model the same way (the imports, DuckDB's
+    # start, numba's runtime and the compiled kernels it loads: not the data's memory) ...
     p, baseline = _run(["-c", IMPORTS], tmp_path)
     assert p.returncode == 0, p.stderr
     baseline = max(baseline, int(p.stdout.split()[-1]) / 1024)
+    small = tmp_path / "small.db"
+    small.write_text("".join(f"Similar(R{i}, R{(i * 7 + 1) % 10})\n" for i in range(10)))
+    p, fixed = _run([*base, "ground", "-i", str(model), "-e", str(small), "-q", "SameAs",
+                     "--grounder", "duckdb", "--out", str(tmp_path / "small.mlnnet"),
+                     "--max-memory", f"{BUDGET_MB}M"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    baseline = max(baseline, fixed)
     # ... and auto grounds it in DuckDB, streaming to disk.
     net = tmp_path / "er.mlnnet"
     p, peak_ground = _run([*base, "ground", *common, "--grounder", "auto", "--out", str(net),
@@ -67,7 +76,7 @@ def test_network_bigger_than_the_budget_is_ground_to_disk_and_solved(tmp_path):
     assert clauses > 900_000
     in_memory_mb = clauses * 133 / 1e6  # the in-memory network's measured bytes per clause
     assert in_memory_mb > BUDGET_MB
-    assert peak_ground < baseline + BUDGET_MB, (peak_ground, baseline)
+    assert peak_ground < baseline + BUDGET_MB, (peak_ground, baseline, fixed)
     # MaxWalkSAT over the memory-mapped network (the MIP is refused: too big for the budget).
     out = tmp_path / "map.result"
     p, peak_infer = _run([*base, "infer", "--network", str(net), "-a", "-r", str(out),
