@@ -552,12 +552,18 @@ def ground_to_disk(
         _prepare,
         default_memory_budget,
     )
+    from mlnlite.grounding.memory import process_rss
     from mlnlite.grounding.network_file import NetworkWriter
 
     say = progress or (lambda phase, frac: None)
     t0 = time.perf_counter()
     prep = _prepare(mln, db, query, closed_world, open_world, False, None, open_unmentioned)
     budget = default_memory_budget() if max_memory is None else float(max_memory)
+    if np.isfinite(budget):
+        # The budget bounds the process: what it already holds (the evidence read,
+        # the model, the imports) is not the grounder's to spend. At least a quarter
+        # is kept, so that a tight budget still grounds (in more, smaller pieces).
+        budget = max(budget - process_rss(), budget / 4)
     if temp_dir is not None:
         os.makedirs(temp_dir, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix="mlnlite-ground-", dir=temp_dir)
