@@ -41,6 +41,7 @@ import argparse
 import os
 import time
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,19 @@ SHARED = ROOT.parent / "shared" / "benchdata"
 TUFFY = SHARED / "tuffy-samples" / "samples"
 UWCSE = SHARED / "uw-cse" / "data" / "uw_cse"
 AREAS = ("ai", "graphics", "language", "systems", "theory")
+
+
+def loaded_cases(cases: list[str], tmp: Path) -> Iterator[tuple[str, object, float]]:
+    """Yield each case's name, network and the load average when it was read.
+
+    A case whose benchmark data is absent gets a table row saying so instead.
+    """
+    for name in cases:
+        if name != "smokers" and not SHARED.exists():
+            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
+            continue
+        net = load_case(name, tmp)
+        yield name, net, os.getloadavg()[0]
 
 
 def load_case(name: str, tmp: Path) -> object:
@@ -125,12 +139,7 @@ def correctness(cases: list[str], seconds: float, tmp: Path,
               "MAP partitioned (re-scored) | rel. diff | MAD part. MC-SAT vs single MC-SAT | "
               "MAD single vs single (noise floor) | load |")
         print("|---|---|---|---|---|---|---|---|---|")
-    for name in cases:
-        if name != "smokers" and not SHARED.exists():
-            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
-            continue
-        net = load_case(name, tmp)
-        load0 = os.getloadavg()[0]
+    for name, net, load0 in loaded_cases(cases, tmp):
         flips = max(100_000, 50 * net.n_atoms)
         t0 = time.perf_counter()
         single = solve_walksat(net, max_flips=flips, seed=1, time_limit=seconds)
@@ -205,12 +214,7 @@ def marginals_correctness(cases: list[str], tmp: Path, ref_samples: int, ref_sec
           "chain (part. / single / single 2) | partitioned: wall, CPU driver + workers | "
           "single: wall, CPU (each) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name in cases:
-        if name != "smokers" and not SHARED.exists():
-            print(f"| {name} | skipped: benchmark data absent ({SHARED}) |")
-            continue
-        net = load_case(name, tmp)
-        load0 = os.getloadavg()[0]
+    for name, net, load0 in loaded_cases(cases, tmp):
         refs = []
         for seed in (3, 5):
             t0, c0 = time.perf_counter(), time.process_time()
