@@ -91,6 +91,7 @@ S6L = "Session 6: learned Sorter models by default"
 S7L = "Session 7: the Sorter's learned models"
 S7T = "Session 7: robust confidence, late instructions"
 S8H = "Session 8: the Sorter with human-like instructors"
+S8M = "Session 8: the merged main"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
@@ -157,10 +158,12 @@ HEADLINES = (
     Headline(
         "sorter-human-exp2", "PolicyShaping clean", "steps", LAST_BLOCK, 84.25, f"{S8H} (2 runs)"
     ),
-    Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 13.62, SORTER),
-    Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 11.54, SORTER),
-    Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.06, SORTER),
-    Headline("sorter-if-ask", "IF, 1 episode + asks", "instructions per run", ALL, 37.9, SORTER),
+    # Learned structure (the default since session 6), 50 runs, session 8; the templates'
+    # figures were 13.62, 11.54, 11.06 and 37.9.
+    Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 12.79, S8M),
+    Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 85.86, S8M),
+    Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.48, S8M),
+    Headline("sorter-if-ask", "IF, 1 episode + asks", "instructions per run", ALL, 40.9, S8M),
 )
 # Shipped experiments with no figure in RESULTS.md (listed so that none is forgotten).
 UNRECORDED = ("game-dos-training", "sorter-exp1-smdpq", "sorter-exp2-smdpq")
