@@ -88,13 +88,28 @@ def _renamed(lits: tuple[Lit, ...]) -> Clause:
 _MAX_ORDERINGS = 5040
 
 
+# canonical's results: a pure function of the clause, asked again for the same ordered
+# clauses in every round of a search (each round re-derives the unit clauses' refinements).
+_CANONICAL: dict[Clause, Clause] = {}
+_CANONICAL_LIMIT = 200_000
+
+
 def canonical(clause: Clause) -> Clause:
     """Return the representative of ``clause`` under literal reordering and variable renaming.
 
     Literals are sorted by what renaming preserves; among literals that tie, every
     ordering is tried and the lexicographically smallest renamed clause is kept.
-    Duplicate literals are merged.
+    Duplicate literals are merged. Results are remembered (up to 200,000 clauses).
     """
+    out = _CANONICAL.get(clause)
+    if out is None:
+        if len(_CANONICAL) >= _CANONICAL_LIMIT:
+            _CANONICAL.clear()
+        out = _CANONICAL[clause] = _canonical(clause)
+    return out
+
+
+def _canonical(clause: Clause) -> Clause:
     pattern = {lit: _pattern(lit) for lit in set(clause)}  # once per literal, not per use
     lits = sorted(pattern, key=pattern.__getitem__)
     groups = [list(g) for _, g in itertools.groupby(lits, key=pattern.__getitem__)]

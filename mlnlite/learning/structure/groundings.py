@@ -55,13 +55,17 @@ import numpy as np
 from mlnlite.learning.structure.clauses import Clause, Lit
 from mlnlite.learning.structure.kernels import (
     atom_keys,
+    atom_rows,
     matched_pairs,
     scatter_add,
     scatter_violated,
+    truth_at,
 )
 from mlnlite.learning.structure.world import World
 
-__all__ = ["Grounded", "Grounder", "Table", "TooManyRowsError", "hideable", "samples_for"]
+__all__ = [
+    "Grounded", "Grounder", "Table", "TooManyRowsError", "hide_flags", "hideable", "samples_for",
+]
 
 
 def samples_for(epsilon: float, delta: float) -> int:
@@ -178,6 +182,11 @@ class Grounder:
         self.rng = rng or np.random.default_rng(0)
         self.query = set(world.query)
         self.row_cap = math.inf  # most rows of one binding table (TooManyRowsError beyond)
+        # Largest table checked against row_cap, and sampled expansions drawn, so far: a
+        # caller reusing a grounding checks it was built within its cap and without draws.
+        self.peak_rows = 0
+        self.n_sampled = 0
+        self._key_plans: dict[tuple[str, tuple], tuple] = {}  # see _key_plan
         sizes = [int(s.max()) for s in world.type_size.values() if len(s)]
         self._radix = np.int64(max(sizes + [world.n_db, 1]) + 1)
         # Per literal shape and bound variables: the true atoms' side of the join.
@@ -190,29 +199,38 @@ class Grounder:
             return t.cols[a]
         return self.world.position(self.arg_types[lit.pred][p], a)[t.db]
 
+    def _key_plan(self, lit: Lit) -> tuple[np.ndarray, np.ndarray, tuple, np.ndarray]:
+        """Return what :meth:`keys` needs of a literal beside the rows, made once per literal.
+
+        Its predicate's bases and strides, per argument the constant's position per
+        database (``None`` for a variable), and which arguments are constants.
+        """
+        key = (lit.pred, lit.args)
+        plan = self._key_plans.get(key)
+        if plan is None:
+            types = self.arg_types[lit.pred]
+            consts = tuple(
+                self.world.position(types[p], a) if isinstance(a, str) else None
+                for p, a in enumerate(lit.args)
+            )
+            by_db = np.array([c is not None for c in consts], dtype=bool)
+            plan = (self.world.base[lit.pred], self.world.strides[lit.pred], consts, by_db)
+            self._key_plans[key] = plan
+        return plan
+
     def keys(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the index of ``lit``'s atom in its truth array per row (``-1``: no such atom)."""
         if not lit.args:
             return self.world.base[lit.pred][t.db]
-        args, by_db = [], []
-        for p, a in enumerate(lit.args):
-            if isinstance(a, int):
-                args.append(t.cols[a])
-                by_db.append(False)
-            else:  # a constant: its position in each database
-                args.append(self.world.position(self.arg_types[lit.pred][p], a))
-                by_db.append(True)
-        return atom_keys(
-            self.world.base[lit.pred], self.world.strides[lit.pred], t.db,
-            tuple(np.ascontiguousarray(c, dtype=np.int64) for c in args), np.array(by_db),
-        )  # fmt: skip
+        base, strides, consts, by_db = self._key_plan(lit)
+        args = tuple(
+            np.ascontiguousarray(t.cols[a], dtype=np.int64) if c is None else c
+            for a, c in zip(lit.args, consts, strict=True)
+        )
+        return atom_keys(base, strides, t.db, args, by_db)
 
     def _values(self, lit: Lit, t: Table) -> np.ndarray:
-        k = self.keys(lit, t)
-        out = np.zeros(t.n, dtype=bool)
-        ok = k >= 0
-        out[ok] = self.world.truth[lit.pred][k[ok]]
-        return out
+        return truth_at(self.world.truth[lit.pred], self.keys(lit, t))
 
     # --------------------------------------------------------------- binding
     def bind(self, t: Table, lit: Lit, value: bool) -> tuple[Table, bool]:
@@ -346,6 +364,7 @@ class Grounder:
             # the joint bindings of every sampled variable, so the bound is the same
             # and the rows do not multiply by m at every sampled step.
             draws = np.where(t.sample_flags(), 1, m)
+            self.n_sampled += 1
             li = np.repeat(np.arange(t.n), draws)
             pos = {
                 v: np.floor(self.rng.random(len(li)) * s[li]).astype(np.int64)
@@ -358,6 +377,7 @@ class Grounder:
         return Table(cols, t.db[li], w, s_rows), sampled
 
     def _check_rows(self, rows: int, lit: Lit) -> None:
+        self.peak_rows = max(self.peak_rows, rows)
         if rows > self.row_cap:
             raise TooManyRowsError(
                 f"binding {lit.pred} would make a table of {rows:,} rows "
@@ -468,9 +488,29 @@ class Grounder:
 
     def _rows(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the move row of ``lit``'s (non-evidence) atom per row of ``t``, ``-1`` if none."""
-        k = self.keys(lit, t)
-        local = k - self.world.base[lit.pred][t.db]
-        return np.where(k >= 0, self.world.row_base[lit.pred][t.db] + local, -1)
+        return atom_rows(
+            self.keys(lit, t), self.world.base[lit.pred], self.world.row_base[lit.pred], t.db
+        )
+
+
+def hide_flags(clause: Clause, query: set[str], start: int = 0) -> tuple[bool, ...]:
+    """Return :func:`hideable` for literals ``start, start + 1, ...`` of ``clause``, in one pass."""
+    n = len(clause)
+    after: list[set[int]] = [set() for _ in range(n + 1)]  # variables of literals i + 1 ...
+    for i in range(n - 1, start, -1):
+        after[i - 1] = after[i] | set(clause[i].variables())
+    before = {v for other in clause[:start] for v in other.variables()}
+    out = []
+    for i in range(start, n):
+        lit = clause[i]
+        vs = lit.variables()
+        if lit.pred in query:
+            out.append(False)
+        else:
+            new = set(vs) - before
+            out.append(bool(new) and not (new & after[i]))
+        before.update(vs)
+    return tuple(out)
 
 
 def hideable(clause: Clause, i: int, query: set[str]) -> bool:

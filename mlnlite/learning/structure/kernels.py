@@ -43,6 +43,23 @@ def scatter_add(rows: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def move_sums(ptr: np.ndarray, atoms: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Return ``M @ x`` for the 0/1 matrix ``M`` of CSR structure ``ptr``, ``atoms``.
+
+    Row ``m``'s sum adds ``x[atoms[k]]`` for ``k`` in ``ptr[m]:ptr[m + 1]`` in that
+    order, as scipy's CSR product does with unit entries (the same floats).
+    """
+    n = len(ptr) - 1
+    out = np.zeros(n)
+    for m in range(n):
+        s = 0.0
+        for k in range(ptr[m], ptr[m + 1]):
+            s += x[atoms[k]]
+        out[m] = s
+    return out
+
+
+@numba.njit(cache=True)
 def atom_keys(
     base: np.ndarray, strides: np.ndarray, db: np.ndarray, args: tuple, by_db: np.ndarray
 ) -> np.ndarray:
@@ -65,6 +82,28 @@ def atom_keys(
                 break
             k += col * strides[d, p]
         out[i] = k
+    return out
+
+
+@numba.njit(cache=True)
+def truth_at(truth: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """Return ``truth[keys]`` per row, false where ``keys`` is negative (no such atom)."""
+    out = np.zeros(len(keys), dtype=np.bool_)
+    for i in range(len(keys)):
+        if keys[i] >= 0:
+            out[i] = truth[keys[i]]
+    return out
+
+
+@numba.njit(cache=True)
+def atom_rows(
+    keys: np.ndarray, base: np.ndarray, row_base: np.ndarray, db: np.ndarray
+) -> np.ndarray:
+    """Return each atom's move row ``row_base[db] + keys - base[db]`` (``-1`` where ``keys < 0``)."""
+    out = np.empty(len(keys), dtype=np.int64)
+    for i in range(len(keys)):
+        k = keys[i]
+        out[i] = row_base[db[i]] + k - base[db[i]] if k >= 0 else -1
     return out
 
 

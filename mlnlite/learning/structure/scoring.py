@@ -29,8 +29,9 @@ from mlnlite.errors import UnsatisfiableError
 from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure.clauses import Clause, clause_text
-from mlnlite.learning.structure.groundings import Grounded, Grounder
+from mlnlite.learning.structure.groundings import Grounded, Grounder, hide_flags
 from mlnlite.learning.structure.kernels import (
+    move_sums,
     one_weight_gain,
     one_weight_gain_grouped,
     touched_terms,
@@ -114,10 +115,18 @@ class Scorer:
         self.n_moves = world.n_rows if self.moves is None else self.moves.shape[0]
         self.move_term = np.asarray(world.move_term, dtype=np.int64)
         self.alive = np.ones(self.n_moves, dtype=bool)
+        if self.moves is not None:  # every entry is 1 (world.py): the atoms each move flips
+            self._move_ptr = np.asarray(self.moves.indptr, dtype=np.int64)
+            self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
         self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
         self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
+        # Intermediate groundings of recent candidates, by (prefix, summed out or not per
+        # literal, start's length): see ground. Bounded by rows, oldest evicted first.
+        self._steps: OrderedDict[tuple, tuple[Grounded | None, Grounded, int]] = OrderedDict()
+        self._steps_rows = 0
+        self.steps_limit = min(cache_rows, 2_000_000)
         self.n_grounded = 0  # clauses grounded (one extension step or more)
         self.sampled: set[Clause] = set()
         self.deadline = np.inf  # time.perf_counter() past which grounding raises TimeoutError
@@ -125,22 +134,62 @@ class Scorer:
 
     # ------------------------------------------------------------ grounding
     def ground(self, clause: Clause) -> Grounded:
-        """Return the clause's groundings, extending its longest cached prefix."""
+        """Return the clause's groundings, extending its longest cached prefix.
+
+        The start is the longest prefix kept by :meth:`keep` (or the empty clause).
+        From there, the intermediate groundings of recent clauses on the same path
+        (same start, same literals, each literal summed out or not alike) are reused:
+        a linked pair's candidates ``C + L1 + L2`` share ``C + L1``. Only an
+        intermediate built without a sampled expansion and within today's row cap
+        is reused, so the tables are the ones grounding step by step would build.
+        """
         hit = self._cache.get(clause)
         if hit is not None:
             self._cache.move_to_end(clause)
             return hit
-        start = None
+        start: Grounded | None = None
+        k0 = 0
         for k in range(len(clause) - 1, 0, -1):
             prefix = self._cache.get(clause[:k])
             if prefix is not None and prefix.extensible_by(clause[k:]):
-                start = prefix
+                start, k0 = prefix, k
                 break
-        g = self.grounder.ground(clause, start, self.deadline)
+        gr = self.grounder
+        n = len(clause)
+        hide = hide_flags(clause, gr.query, k0)
+        g, peak, i0 = start, 0, k0
+        for k in range(n - 1, k0, -1):
+            step = self._steps.get((clause[:k], hide[: k - k0], k0))
+            if step is not None and step[0] is start and step[2] <= gr.row_cap:
+                self._steps.move_to_end((clause[:k], hide[: k - k0], k0))
+                g, peak, i0 = step[1], step[2], k
+                break
+        if g is None:
+            g = gr.empty()
+        draws = gr.n_sampled
+        for i in range(i0, n):
+            if time.perf_counter() > self.deadline:
+                raise TimeoutError("time limit reached while grounding a candidate")
+            gr.peak_rows = 0
+            g = gr.extend(g, clause[i], hide=hide[i - k0])
+            peak = max(peak, gr.peak_rows)
+            if i < n - 1 and gr.n_sampled == draws:
+                self._remember_step((clause[: i + 1], hide[: i + 1 - k0], k0), start, g, peak)
         self.n_grounded += 1
         if g.sampled:
             self.sampled.add(clause)
         return g
+
+    def _remember_step(
+        self, key: tuple, start: Grounded | None, g: Grounded, peak: int
+    ) -> None:
+        if key in self._steps or g.rows > self.steps_limit:
+            return
+        self._steps[key] = (start, g, peak)
+        self._steps_rows += g.rows
+        while self._steps_rows > self.steps_limit:
+            _, (_, old, _) = self._steps.popitem(last=False)
+            self._steps_rows -= old.rows
 
     def keep(self, clause: Clause, g: Grounded) -> None:
         """Cache a clause's groundings (so its refinements extend them), evicting the oldest."""
@@ -160,8 +209,9 @@ class Scorer:
         the learner see to it), so no grounding holds both.
         """
         plus, minus = self.grounder.column(g)
-        if self.moves is not None:
-            plus, minus = self.moves @ plus, self.moves @ minus
+        if self.moves is not None:  # self.moves @ x, summed in the same order
+            ptr, atoms = self._move_ptr, self._move_atoms
+            plus, minus = move_sums(ptr, atoms, plus), move_sums(ptr, atoms, minus)
         return plus, minus
 
     def column(self, clause: Clause, *, keep: bool = False) -> sp.csc_matrix:
