@@ -99,7 +99,7 @@ def truth_at(truth: np.ndarray, keys: np.ndarray) -> np.ndarray:
 def atom_rows(
     keys: np.ndarray, base: np.ndarray, row_base: np.ndarray, db: np.ndarray
 ) -> np.ndarray:
-    """Return each atom's move row ``row_base[db] + keys - base[db]`` (``-1`` where ``keys < 0``)."""
+    """Return each atom's move row, ``row_base[db] + keys - base[db]``, or -1 for no atom."""
     out = np.empty(len(keys), dtype=np.int64)
     for i in range(len(keys)):
         k = keys[i]
