@@ -91,7 +91,7 @@ _MAX_ORDERINGS = 5040
 # canonical's results: a pure function of the clause, asked again for the same ordered
 # clauses in every round of a search (each round re-derives the unit clauses' refinements).
 _CANONICAL: dict[Clause, Clause] = {}
-_CANONICAL_LIMIT = 200_000
+_CANONICAL_LIMIT = 50_000
 
 
 def canonical(clause: Clause) -> Clause:
@@ -99,7 +99,7 @@ def canonical(clause: Clause) -> Clause:
 
     Literals are sorted by what renaming preserves; among literals that tie, every
     ordering is tried and the lexicographically smallest renamed clause is kept.
-    Duplicate literals are merged. Results are remembered (up to 200,000 clauses).
+    Duplicate literals are merged. Results are remembered (up to 50,000 clauses).
     """
     out = _CANONICAL.get(clause)
     if out is None:
