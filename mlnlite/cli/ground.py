@@ -81,7 +81,8 @@ def run(args: Any) -> int:
     t0 = time.perf_counter()
     mln = load_model(args)
     check_not_included(mln, [("--wcnf", args.wcnf), ("--cnf", args.cnf)])
-    db = load_evidence(args, mln)
+    tables = _table_evidence(args, mln)
+    db = tables if tables is not None else load_evidence(args, mln)
     warn(mln.warnings + db.warnings)
     t_read = time.perf_counter() - t0
     if args.out:
@@ -137,6 +138,7 @@ def _ground_out(args: Any, mln: Any, db: Any, t_read: float) -> int:
     check_output_path(str(out.parent / (out.name + ".check")), "--out")
     from mlnlite.grounding.network_file import open_network, write_network
     from mlnlite.grounding.sql import choose_grounder, ground_to_disk
+    from mlnlite.logic.tables import TableEvidence
 
     q, cw, ow = split_list(args.q), split_list(args.cw), split_list(args.ow)
     grounder = args.grounder
@@ -144,6 +146,8 @@ def _ground_out(args: Any, mln: Any, db: Any, t_read: float) -> int:
         grounder = choose_grounder(mln, db, q, cw, ow, open_unmentioned=args.open_unmentioned,
                                    max_memory=args.max_memory)
     t0 = time.perf_counter()
+    if grounder != "duckdb" and isinstance(db, TableEvidence):
+        db = _as_database(db, mln)  # the in-memory grounder reads a Database
     if grounder == "duckdb":
         ground_to_disk(mln, db, out, q, cw, ow, open_unmentioned=args.open_unmentioned,
                        max_memory=args.max_memory, temp_dir=args.temp_dir)
@@ -165,3 +169,32 @@ def _ground_out(args: Any, mln: Any, db: Any, t_read: float) -> int:
     print(f"disk:              {net.disk_bytes / 1e6:,.1f} MB in {out}")
     print(f"peak memory:       {peak_rss_mb():.0f} MB")
     return 0
+
+
+def _table_evidence(args: Any, mln: Any) -> Any:
+    """Return the ``-e`` tables, not read into a ``Database``, where the DuckDB grounder takes them.
+
+    With ``--out`` and one ``-e`` that is a folder or a DuckDB file (and a grounder
+    other than ``memory``), the tables go to the grounder as Arrow columns: a
+    ``Database`` of every row costs a Python object per row and per constant
+    (~2 GB for 5.75 M rows). Else None (the evidence is read as before).
+    """
+    paths = split_list(args.e or "")
+    if not args.out or args.grounder == "memory" or len(paths) != 1:
+        return None
+    from mlnlite.io.tables import is_table_evidence, open_table_evidence
+
+    if not is_table_evidence(paths[0]):
+        return None
+    return open_table_evidence(paths[0], mln)
+
+
+def _as_database(tables: Any, mln: Any) -> Any:
+    """Return the ``Database`` of table evidence (``add_table``'s checks), for grounding in RAM."""
+    from mlnlite.logic.database import Database
+    from mlnlite.logic.tables import add_table
+
+    db = Database(source=tables.source, warnings=list(tables.warnings))
+    for pred, table, where in tables.tables:
+        add_table(db, mln, pred, table, where)
+    return db

@@ -121,6 +121,22 @@ class PredicateTable:
         return np.stack(cols, axis=1).astype(np.int32)
 
 
+def sorted_unique(keys: np.ndarray) -> np.ndarray:
+    """``np.unique(keys)`` of a 1-d integer array by sorting a copy.
+
+    numpy 2.3+ answers a plain ``np.unique`` from a hash table, which measured
+    ~40x slower than a sort on millions of int64 keys here (5.75 M keys: 22 s
+    against 0.4 s), and evidence keys run to millions.
+    """
+    s = np.sort(np.asarray(keys).ravel())
+    if len(s) < 2:
+        return s
+    keep = np.empty(len(s), dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
+
+
 def is_member(keys: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
     """Return, per key, whether it is in ``sorted_set`` (sorted, unique): one searchsorted."""
     if len(sorted_set) == 0:
@@ -186,6 +202,52 @@ def build_evidence(
     """
     domains = domains or Domains.build(mln, [db])
     query = list(query)
+    mentioned = {name for name, atoms in db.atoms.items() if atoms}
+    ev = evidence_skeleton(mln, domains, query, closed_world, open_world, mentioned,
+                           training=training, open_unmentioned=open_unmentioned)
+    query_preds = {q.predicate for q in query}
+    for name, atoms in db.atoms.items():
+        _load_atoms(ev, ev.predicates[name], atoms, training and name in query_preds)
+    finish_evidence(ev, query)
+    type_position = ev.type_position
+    for fname, values in db.functions.items():
+        fd = mln.functions[fname]
+        arg_pos = [type_position[t] for t in fd.arg_types]
+        keys, vals = [], []
+        for args, val in values.items():
+            k = 0
+            for a, pos_arr, t in zip(args, arg_pos, fd.arg_types, strict=True):
+                k = k * max(len(domains.of_type.get(t, [])), 1) + int(
+                    pos_arr[domains.constant_ids[a]]
+                )
+            keys.append(k)
+            vals.append(domains.constant_ids[val])
+        order = np.argsort(keys)
+        ev.functions[fname] = (
+            np.asarray(keys, np.int64)[order],
+            np.asarray(vals, np.int32)[order],
+        )
+    return ev
+
+
+def evidence_skeleton(
+    mln: MLN,
+    domains: Domains,
+    query: list[QuerySpec],
+    closed_world: Iterable[str],
+    open_world: Iterable[str],
+    mentioned: set[str],
+    *,
+    training: bool = False,
+    open_unmentioned: bool = False,
+) -> EvidenceTables:
+    """Return the tables of every predicate with no atoms loaded yet: domains, world assumptions.
+
+    ``mentioned``: the predicates the evidence gives at least one atom of (the
+    rule of ``open_unmentioned`` needs it). :func:`build_evidence` and the table
+    path (:mod:`mlnlite.grounding.table_evidence`) both start here, load their
+    atoms with :func:`set_atoms`, then call :func:`finish_evidence`.
+    """
     cw = {mln.predicate(p).name for p in closed_world}
     ow = {mln.predicate(p).name for p in open_world}
     both = cw & ow
@@ -205,11 +267,16 @@ def build_evidence(
         ids = np.asarray(domains.of_type.get(ty, []), dtype=np.int64)
         pos[ids] = np.arange(len(ids))
         type_position[ty] = pos
-    const_is_int = np.array([_is_int(c) for c in domains.constant_names], dtype=bool)
-    const_int = np.array(
-        [int(c) if ok else 0 for c, ok in zip(domains.constant_names, const_is_int, strict=True)],
-        dtype=np.int64,
-    )
+    integers = getattr(domains, "integer_constants", None)  # the table path's, vectorised
+    if integers is not None:
+        const_is_int, const_int = integers()
+    else:
+        const_is_int = np.array([_is_int(c) for c in domains.constant_names], dtype=bool)
+        const_int = np.array(
+            [int(c) if ok else 0
+             for c, ok in zip(domains.constant_names, const_is_int, strict=True)],
+            dtype=np.int64,
+        )
     tables: dict[str, PredicateTable] = {}
     warnings: list[str] = []
     for index, (name, decl) in enumerate(mln.predicates.items()):
@@ -223,7 +290,7 @@ def build_evidence(
         strides = np.ones(len(sizes), dtype=np.int64)
         for i in range(len(sizes) - 2, -1, -1):
             strides[i] = strides[i + 1] * sizes[i + 1]
-        in_db = bool(db.atoms.get(name))
+        in_db = name in mentioned
         if name in query_preds:
             closed = False
         elif name in cw:
@@ -248,32 +315,17 @@ def build_evidence(
             unknown_keys=np.zeros(0, np.int64),
             is_query=name in query_preds,
         )
-    ev = EvidenceTables(mln, domains, tables, type_position, const_int, const_is_int, {}, warnings)
-    for name, atoms in db.atoms.items():
-        _load_atoms(ev, tables[name], atoms, training and name in query_preds)
-    for t in tables.values():
+    return EvidenceTables(mln, domains, tables, type_position, const_int, const_is_int, {},
+                          warnings)
+
+
+def finish_evidence(ev: EvidenceTables, query: list[QuerySpec]) -> None:
+    """After the atoms are loaded: close open blocks, mark the query atoms."""
+    for t in ev.predicates.values():
         if t.decl.block_args and not t.closed_world:
             _close_blocks(ev, t)
     for q in query:
-        _mark_query(ev, tables[q.predicate], q)
-    for fname, values in db.functions.items():
-        fd = mln.functions[fname]
-        arg_pos = [type_position[t] for t in fd.arg_types]
-        keys, vals = [], []
-        for args, val in values.items():
-            k = 0
-            for a, pos_arr, t in zip(args, arg_pos, fd.arg_types, strict=True):
-                k = k * max(len(domains.of_type.get(t, [])), 1) + int(
-                    pos_arr[domains.constant_ids[a]]
-                )
-            keys.append(k)
-            vals.append(domains.constant_ids[val])
-        order = np.argsort(keys)
-        ev.functions[fname] = (
-            np.asarray(keys, np.int64)[order],
-            np.asarray(vals, np.int32)[order],
-        )
-    return ev
+        _mark_query(ev, ev.predicates[q.predicate], q)
 
 
 def _load_atoms(
@@ -297,18 +349,27 @@ def _load_atoms(
     ]
     keys = ev.keys_for(t, cols) if cols else np.zeros(len(arg_lists), dtype=np.int64)
     vals = np.array([-1.0 if v is None else v for v in atoms.values()])
+    set_atoms(t, keys, vals, as_labels)
+
+
+def set_atoms(t: PredicateTable, keys: np.ndarray, vals: np.ndarray, as_labels: bool) -> None:
+    """Load one predicate's atoms: distinct ``keys`` (``-1``: out of type, skipped) and values.
+
+    A value is 1.0 true, 0.0 false, -1.0 unknown or a probability (soft evidence),
+    in the order the evidence lists the atoms (soft evidence keeps that order).
+    """
     ok = keys >= 0
     keys, vals = keys[ok], vals[ok]
     if as_labels:
-        t.label_true = np.unique(keys[vals == 1.0])
-        t.label_unknown = np.unique(keys[(vals != 1.0) & (vals != 0.0)])
+        t.label_true = sorted_unique(keys[vals == 1.0])
+        t.label_unknown = sorted_unique(keys[(vals != 1.0) & (vals != 0.0)])
         return
-    t.true_keys = np.unique(keys[vals == 1.0])
-    t.false_keys = np.unique(keys[vals == 0.0])
+    t.true_keys = sorted_unique(keys[vals == 1.0])
+    t.false_keys = sorted_unique(keys[vals == 0.0])
     soft = (vals > 0.0) & (vals < 1.0)
     t.soft_keys = keys[soft]
     t.soft_probs = vals[soft]
-    t.unknown_keys = np.unique(np.concatenate([keys[vals == -1.0], t.soft_keys]))
+    t.unknown_keys = sorted_unique(np.concatenate([keys[vals == -1.0], t.soft_keys]))
 
 
 def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
@@ -340,7 +401,7 @@ def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
             f"evidence gives two true atoms in one block of {t.decl} (one is "
             f"{t.decl.name}({','.join(names)})): the '!' argument allows exactly one"
         )
-    t.false_keys = np.unique(np.concatenate([t.false_keys, more]))
+    t.false_keys = sorted_unique(np.concatenate([t.false_keys, more]))
 
 
 def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
@@ -363,7 +424,7 @@ def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
     for g, stride in zip(grids, t.strides, strict=True):
         keys = (keys[:, None] + g[None, :] * stride).ravel()
     prev = t.query_keys if t.query_keys is not None and t.is_query else np.zeros(0, np.int64)
-    t.query_keys = np.unique(np.concatenate([prev, keys]))
+    t.query_keys = sorted_unique(np.concatenate([prev, keys]))
 
 
 def _is_int(text: str) -> bool:

@@ -203,12 +203,12 @@ class NetworkWriter:
             "n_blocks": atoms.n_blocks, "n_fixed": 0 if fixed is None else len(fixed.value),
             "has_truth": atoms.truth is not None, "shapes": shapes,
             "predicate_names": list(atoms.predicate_names),
-            "constant_names": list(atoms.constant_names),
+            "constant_names": [],  # written in chunks by _dump_header
             "origin_text": list(atoms.origin_text),
             "stats": {k: float(v) for k, v in stats.items()},
         }
         with (self.tmp / HEADER).open("w", encoding="utf-8") as fh:
-            json.dump(header, fh)
+            _dump_header(header, atoms.constant_names, fh)
             fh.flush()
             os.fsync(fh.fileno())
         if self.path.exists():
@@ -351,6 +351,23 @@ def write_network(network: GroundNetwork, path: str | Path, chunk: int = 1 << 22
                   network.weights[s:e], network.hard[s:e], network.clause_origin[s:e],
                   network.multiplicity[s:e])
         return w.close(network)
+
+
+def _dump_header(header: dict[str, Any], names: Sequence[str], fh: Any,
+                 chunk: int = 1 << 16) -> None:
+    """Write ``json.dump(header | {"constant_names": list(names)})``'s text, the names in chunks.
+
+    The same bytes, but the names are encoded by ``json.dumps`` (C) a chunk at a
+    time: the pure-Python encoder ``json.dump`` uses took ~24 s for 6 M names,
+    and no list of every name is made.
+    """
+    text = json.dumps(header)
+    head, tail = text.split('"constant_names": []', 1)
+    fh.write(head + '"constant_names": [')
+    for s in range(0, len(names), chunk):
+        part = json.dumps(list(names[s:s + chunk]))[1:-1]
+        fh.write(part if s == 0 else ", " + part)
+    fh.write("]" + tail)
 
 
 # The header's constant names, found without parsing them: the writer puts the

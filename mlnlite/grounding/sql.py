@@ -35,11 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from mlnlite.errors import GroundingTooLargeError
-from mlnlite.grounding.evidence import EvidenceTables, QuerySpec
+from mlnlite.grounding.evidence import EvidenceTables, QuerySpec, sorted_unique
 from mlnlite.grounding.joins import ClausePlan, GroundedClause, _Compare, _PredLit
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.logic.database import Database
 from mlnlite.logic.model import MLN, Domains
+from mlnlite.logic.tables import TableEvidence
 
 # DuckDB's planner slows down with the number of joins (an expanded existential of 300
 # literals took seconds to plan for 43 rows): wider clauses are ground in memory.
@@ -297,15 +298,27 @@ class SqlEvidence:
 
     # ------------------------------------------------------------ execute
     def chunks(self, sql: str, n_lits: int, key_dtype: type = np.int64,
-               con: object | None = None) -> Iterator[np.ndarray]:
-        """Yield the query's rows as key matrices of at most :data:`FETCH_ROWS` rows."""
+               con: object | None = None, columns: list[int] | None = None
+               ) -> Iterator[np.ndarray]:
+        """Yield the query's rows as key matrices of at most :data:`FETCH_ROWS` rows.
+
+        With ``columns``, only those ``k<j>`` are fetched; the others are -1 (the
+        caller knows them to be).
+        """
+        if columns is not None and len(columns) < n_lits:
+            sql = (f"SELECT {', '.join(f'k{j}' for j in columns) or '-1 AS k0'} "
+                   f"FROM ({sql}) AS q")
+        else:
+            columns = list(range(n_lits))
         reader = (con or self.con).sql(sql).to_arrow_reader(FETCH_ROWS)  # type: ignore[attr-defined]
         for batch in reader:
             if batch.num_rows == 0:
                 continue
             keys = np.empty((batch.num_rows, n_lits), dtype=key_dtype)
-            for j in range(n_lits):
-                keys[:, j] = batch.column(j).to_numpy()
+            if len(columns) < n_lits:
+                keys[:] = -1
+            for i, j in enumerate(columns):
+                keys[:, j] = batch.column(i).to_numpy()
             yield keys
 
 
@@ -322,7 +335,9 @@ def _ranks(ev: EvidenceTables) -> np.ndarray:
 
     cached = _RANK_CACHE.get(id(ev))
     if cached is None or len(cached) != ev.n_constants:
-        cached = _name_ranks(ev)
+        fast = getattr(ev.domains, "name_ranks", None)  # table evidence: sorted in Arrow
+        cached = fast() if fast is not None else None
+        cached = _name_ranks(ev) if cached is None else cached
         _RANK_CACHE.clear()
         _RANK_CACHE[id(ev)] = cached
     return cached
@@ -484,6 +499,65 @@ def ground_in_duckdb(
     return net
 
 
+def _prepare_any(mln: MLN, db: Database | TableEvidence | None,
+                 query: Iterable[str | QuerySpec] | str, closed_world: Iterable[str],
+                 open_world: Iterable[str], domains: Domains | None = None,
+                 open_unmentioned: bool = False) -> object:
+    """``grounder._prepare`` for a ``Database``; for table evidence, its columns indexed directly.
+
+    Table evidence (:class:`~mlnlite.logic.tables.TableEvidence`) never becomes a
+    ``Database``: see :mod:`mlnlite.grounding.table_evidence`.
+    """
+    from mlnlite.grounding.grounder import _prepare, _Prepared, query_specs
+    from mlnlite.grounding.joins import ClausePlan
+    from mlnlite.logic.cnf import model_clauses
+
+    if not isinstance(db, TableEvidence):
+        return _prepare(mln, db, query, closed_world, open_world, False, domains,
+                        open_unmentioned)
+    from mlnlite.grounding.table_evidence import build_table_evidence
+
+    specs = query_specs(mln, query)
+    ev = build_table_evidence(mln, db, specs, closed_world, open_world,
+                              open_unmentioned=open_unmentioned)
+    for t in ev.predicates.values():
+        # A generator's candidate atoms, as the join plans' shared cache holds them
+        # (joins._candidates), by a sort: its np.union1d is numpy's hash unique,
+        # 22 s for the 5.75 M Member rows at 10^8 clubs clauses.
+        both = sorted_unique(np.concatenate([t.true_keys, t.unknown_keys]))
+        ev.plan_cache[("keys", t.index)] = (t, t.true_keys, t.unknown_keys, both)
+    clauses = model_clauses(mln, ev.domains)
+    return _Prepared(mln, ev, clauses, [ClausePlan(c, ev) for c in clauses])
+
+
+def _atom_table(builder: object) -> GroundNetwork:
+    """``builder.build(propagate=False)`` (no rows left: the atom table and blocks).
+
+    Table evidence's constant names stay its Arrow column: the builder's
+    ``tuple()`` of them would make a Python string per constant (6 M at 10^8
+    clubs clauses), so it gets none and the column is put back after.
+    """
+    from dataclasses import replace
+
+    # The builder numbers a predicate's atoms by np.unique over the keys it has seen
+    # (numpy's hash unique: 22 s a predicate at 10^8 clubs clauses) unless it holds a
+    # flag per atom; the flags take a byte an atom, and only predicates whose
+    # literals stay have keys (the dense layout bounds their atoms).
+    for t in builder.ev.predicates.values():  # type: ignore[attr-defined]
+        if _keeps_literals(t) and t.n_atoms <= 1 << 28:
+            builder._seen_flags[t.index] = np.zeros(t.n_atoms, dtype=bool)  # type: ignore[attr-defined]
+    domains = builder.ev.domains  # type: ignore[attr-defined]
+    names = domains.constant_names
+    if isinstance(names, (list, tuple)):
+        return builder.build(propagate=False)  # type: ignore[attr-defined]
+    domains.constant_names = ()
+    try:
+        atoms = builder.build(propagate=False)  # type: ignore[attr-defined]
+    finally:
+        domains.constant_names = names
+    return replace(atoms, constant_names=names)
+
+
 def choose_grounder(
     mln: MLN, db: Database | None, query: Iterable[str | QuerySpec] | str,
     closed_world: Iterable[str], open_world: Iterable[str], *, training: bool = False,
@@ -496,15 +570,17 @@ def choose_grounder(
     """
     from mlnlite.grounding.grounder import _prepare, default_memory_budget, estimate_bytes
 
-    prep = _prepare(mln, db, query, closed_world, open_world, training, domains,
-                    open_unmentioned)
+    prep = (_prepare_any(mln, db, query, closed_world, open_world, domains, open_unmentioned)
+            if isinstance(db, TableEvidence) else
+            _prepare(mln, db, query, closed_world, open_world, training, domains,
+                     open_unmentioned))
     budget = default_memory_budget() if max_memory is None else float(max_memory)
     return "duckdb" if estimate_bytes(prep.plans) > budget else "memory"
 
 
 def ground_to_disk(
     mln: MLN,
-    db: Database | None,
+    db: Database | TableEvidence | None,
     path: str | os.PathLike[str],
     query: Iterable[str | QuerySpec] | str = (),
     closed_world: Iterable[str] = (),
@@ -549,7 +625,6 @@ def ground_to_disk(
     from mlnlite.grounding.grounder import (
         _decode,
         _NetworkBuilder,
-        _prepare,
         default_memory_budget,
     )
     from mlnlite.grounding.memory import process_rss
@@ -557,7 +632,8 @@ def ground_to_disk(
 
     say = progress or (lambda phase, frac: None)
     t0 = time.perf_counter()
-    prep = _prepare(mln, db, query, closed_world, open_world, False, None, open_unmentioned)
+    prep = _prepare_any(mln, db, query, closed_world, open_world, None, open_unmentioned)
+    stats_prepare = time.perf_counter() - t0
     budget = default_memory_budget() if max_memory is None else float(max_memory)
     if np.isfinite(budget):
         # The budget bounds the process: what it already holds (the evidence read,
@@ -569,7 +645,8 @@ def ground_to_disk(
     tmp = tempfile.mkdtemp(prefix="mlnlite-ground-", dir=temp_dir)
     con = connect(budget / 4 if np.isfinite(budget) else None, tmp,
                   database=os.path.join(tmp, "ground.duckdb"))
-    stats: dict[str, float] = {"estimate": float(sum(p.estimate for p in prep.plans))}
+    stats: dict[str, float] = {"estimate": float(sum(p.estimate for p in prep.plans)),
+                               "seconds_prepare": stats_prepare}
     try:
         evidence = SqlEvidence(prep.ev, con)
         evidence.load_all()  # its counts leave results open, which a later load refuses
@@ -724,7 +801,7 @@ def ground_to_disk(
         stats["seconds_encode"] = time.perf_counter() - t0 - stats["seconds_joins"] - \
             stats["seconds_atoms"]
         # 4. Merge identical rows (per length) and stream them to the file.
-        atoms = builder.build(propagate=False)  # no rows left: the atom table and blocks
+        atoms = _atom_table(builder)
         value = None
         if propagate and not break_hard:
             value = _forced_by_hard_rows(con, atoms, [codecs[n] for n in sorted(lengths_made)],
@@ -1093,7 +1170,13 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
                 builder.add(origin, plan)  # type: ignore[attr-defined]  # only comparisons
                 continue
             sql = evidence.compile(plan)
-            chunks = plan.run_chunks() if sql is None else evidence.chunks(sql, k)
+            # Only the columns of literals that can stay leave DuckDB: an evidence-only
+            # predicate's column is -1 in every row (the layout's premise), so it is
+            # filled here, not computed and copied through Arrow (at 10^8 clubs
+            # clauses, two of the four columns).
+            stay = [j for j, p in enumerate(plan.pred_lits) if sizes[p.table.index]]
+            chunks = (plan.run_chunks() if sql is None else
+                      evidence.chunks(sql, k, columns=stay))
             preds = [p.table.index for p in plan.pred_lits]
             signs = [p.positive for p in plan.pred_lits]
             n_dead = 0
@@ -1133,7 +1216,7 @@ def _stream_to_disk(prep: object, builder: object, evidence: SqlEvidence, path: 
         keys = np.flatnonzero(seen[offsets[t.index]:offsets[t.index] + int(t.n_atoms)])
         builder.seen[t.index] = [keys] if len(keys) else []  # type: ignore[attr-defined]
     compact = (np.cumsum(seen, dtype=np.int64) - 1).astype(np.int32)  # dense -> compact atom
-    atoms = builder.build(propagate=False)  # type: ignore[attr-defined]  # atom table, blocks
+    atoms = _atom_table(builder)
     ow = np.asarray(builder.origin_weight, dtype=np.float64)  # type: ignore[attr-defined]
     oh = np.asarray(origin_hard, dtype=bool)
 

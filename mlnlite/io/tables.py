@@ -24,9 +24,11 @@ from mlnlite.logic.model import MLN
 from mlnlite.logic.tables import (
     ORDER_NAME,
     TRUTH_COLUMN,
+    TableEvidence,
     add_table,
     atom_columns,
     database_to_frames,
+    duckdb_tables,
     predicate_order,
 )
 
@@ -43,13 +45,20 @@ def is_table_evidence(path: str | Path) -> bool:
 def read_table_folder(path: str | Path, mln: MLN) -> Database:
     """Read a folder of ``Pred.parquet`` / ``Pred.csv`` files into one database."""
     folder = Path(path)
+    db = Database(source=str(folder))
+    for pred, f in _folder_files(folder, mln):
+        add_table(db, mln, pred, _read_file(f), str(f))
+    return db
+
+
+def _folder_files(folder: Path, mln: MLN) -> list[tuple[str, Path]]:
+    """Return the folder's ``(predicate, file)`` pairs in reading order (stray files refused)."""
     files = sorted(f for f in folder.iterdir() if f.suffix.lower() in TABLE_SUFFIXES)
     if not files:
         raise MLNFileError(
             f"evidence folder {folder} holds no .parquet or .csv file",
             suggestion="put one file per predicate in it, named after the predicate",
         )
-    db = Database(source=str(folder))
     by_lower = {p.lower(): p for p in mln.predicates}
     file_of: dict[str, Path] = {}
     for f in files:
@@ -69,9 +78,28 @@ def read_table_folder(path: str | Path, mln: MLN) -> Database:
     recorded = None
     if order_file.is_file():
         recorded = [line.strip() for line in order_file.read_text().splitlines() if line.strip()]
-    for pred in predicate_order(list(file_of), mln, recorded):
-        add_table(db, mln, pred, _read_file(file_of[pred]), str(file_of[pred]))
-    return db
+    return [(pred, file_of[pred]) for pred in predicate_order(list(file_of), mln, recorded)]
+
+
+def open_table_evidence(path: str | Path, mln: MLN) -> TableEvidence:
+    """Read a DuckDB file or a folder of tables as Arrow tables, not as a ``Database``.
+
+    For the DuckDB grounder (:func:`mlnlite.grounding.sql.ground_to_disk`), which
+    indexes them without a Python object per row; the file and order checks are
+    :func:`read_table_evidence`'s, the table checks happen when they are indexed.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise MLNFileError(f"evidence {p} does not exist")
+    if p.is_dir():
+        return TableEvidence([(pred, _read_file(f), str(f)) for pred, f in _folder_files(p, mln)],
+                             source=str(p))
+    try:
+        return duckdb_tables(str(p), mln)
+    except MLNEvidenceError:
+        raise
+    except Exception as err:  # noqa: BLE001 - duckdb's IOException and friends
+        raise MLNFileError(f"cannot read DuckDB file {p}: {err}") from None
 
 
 def write_table_folder(db: Database, path: str | Path, mln: MLN | None = None,

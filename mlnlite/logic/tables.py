@@ -31,12 +31,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 from mlnlite.errors import MLNEvidenceError
 
 TRUTH_COLUMN = "truth"
 ORDER_NAME = "_predicate_order"  # a table (DuckDB) or a one-name-a-line file (folder)
+
+
+@dataclass
+class TableEvidence:
+    """Evidence left as tables, not read into a ``Database``: one table per predicate.
+
+    ``tables`` lists ``(predicate, table, where it came from)`` in reading order
+    (the order atoms and constants are numbered in). The DuckDB grounder indexes
+    it without a Python object per row (:mod:`mlnlite.grounding.table_evidence`);
+    :func:`database_from_frames` gives the equivalent ``Database``.
+    """
+
+    tables: list[tuple[str, Any, str]]
+    source: str = "<tables>"
+    warnings: list[str] = field(default_factory=list)
 
 
 def predicate_order(preds: list[str], mln: Any, recorded: list[str] | None) -> list[str]:
@@ -266,6 +282,20 @@ def database_from_duckdb(
     Tables that name no predicate are left alone (a database may hold other
     data); each is listed in the database's warnings.
     """
+    tables = duckdb_tables(connection, mln, source)
+    db = db_cls(source=tables.source)
+    db.warnings.extend(tables.warnings)
+    for pred, table, where in tables.tables:
+        add_table(db, mln, pred, table, where)
+    return db
+
+
+def duckdb_tables(connection: Any, mln: Any, source: str | None = None) -> TableEvidence:
+    """Return the predicates' tables of a DuckDB file or connection as Arrow tables, in order.
+
+    See :func:`database_from_duckdb`; tables naming no predicate are listed in
+    the warnings.
+    """
     import duckdb
 
     own = not hasattr(connection, "execute")
@@ -278,7 +308,7 @@ def database_from_duckdb(
                 "WHERE table_schema = 'main' ORDER BY table_name"
             ).fetchall()
         ]
-        db = db_cls(source=source or str(connection))
+        out = TableEvidence([], source=source or str(connection))
         by_lower = {p.lower(): p for p in mln.predicates}
         recorded = None
         table_of: dict[str, str] = {}
@@ -289,13 +319,13 @@ def database_from_duckdb(
                 continue
             pred = mln.predicates.get(n) and n or by_lower.get(n.lower())
             if pred is None:
-                db.warnings.append(f"{db.source}: table '{n}' names no predicate; ignored")
+                out.warnings.append(f"{out.source}: table '{n}' names no predicate; ignored")
                 continue
             table_of[pred] = n
         for pred in predicate_order(list(table_of), mln, recorded):
             table = _fetch_arrow(con.sql(f'SELECT * FROM "{table_of[pred]}"'))
-            add_table(db, mln, pred, table, db.source)
-        return db
+            out.tables.append((pred, table, out.source))
+        return out
     finally:
         if own:
             con.close()

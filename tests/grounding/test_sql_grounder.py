@@ -32,7 +32,7 @@ from mlnlite.io import parse_mln, read_dbs, read_mln
 from mlnlite.io.db_reader import parse_db
 
 pytest.importorskip("duckdb")
-pytest.importorskip("pyarrow")
+pa = pytest.importorskip("pyarrow")
 
 ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "benchdata"
 ALL = os.environ.get("MLNLITE_SQL_ALL_BENCHMARKS") == "1"
@@ -78,6 +78,17 @@ def _disk_outcome(mln, db, query, path, **kw):
     return canonical(open_network(path))
 
 
+def _tables_of(db, mln):
+    """The same evidence as table evidence (Arrow tables, the database's order); None if not."""
+    from mlnlite.logic.tables import TableEvidence
+
+    if db.functions or db.type_constants:
+        return None  # no table form
+    frames = db.to_frames(mln)
+    return TableEvidence([(p, pa.Table.from_pandas(f, preserve_index=False), "")
+                          for p, f in frames.items()])
+
+
 def _same_outcome(want, got):
     """Networks equal; for an error, the same kind (the disk path may name another clause)."""
     return got == (want[:1] if isinstance(want[0], str) else want)
@@ -104,7 +115,7 @@ def _pairs():
 
 @pytest.mark.skipif(not ROOT.is_dir(), reason=f"benchmark data not present at {ROOT}")
 def test_duckdb_grounder_equals_memory_on_every_benchmark(tmp_path):
-    compared, skipped = 0, []
+    compared, skipped, from_tables = 0, [], 0
     for near, d in _pairs():
         for p in near:
             if p.stat().st_size > MODEL_BYTES_LIMIT:
@@ -129,9 +140,15 @@ def test_duckdb_grounder_equals_memory_on_every_benchmark(tmp_path):
             assert got == want, f"{p.name} with {d}"
             disk = _disk_outcome(mln, db, query, tmp_path / f"{compared}.mlnnet")
             assert _same_outcome(want, disk), f"{p.name} with {d} (ground_to_disk)"
+            tables = _tables_of(db, mln)
+            if tables is not None:  # the evidence as tables, never a Database
+                disk = _disk_outcome(mln, tables, query, tmp_path / f"t{compared}.mlnnet")
+                assert _same_outcome(want, disk), f"{p.name} with {d} (tables, ground_to_disk)"
+                from_tables += 1
             compared += 1
             break
     assert compared >= 40, (compared, skipped)
+    assert from_tables >= 30, from_tables
     assert len(skipped) <= (4 if ALL else 9), skipped
 
 
@@ -177,7 +194,10 @@ def test_duckdb_grounder_equals_memory_on_random_models(formulas, lines, query, 
     assert got == want
     with tempfile.TemporaryDirectory() as tmp:
         disk = _disk_outcome(mln, db, query, Path(tmp) / "n.mlnnet", open_world=ow)
+        tables = _disk_outcome(mln, _tables_of(db, mln), query, Path(tmp) / "t.mlnnet",
+                               open_world=ow)
     assert _same_outcome(want, disk)
+    assert tables == disk  # table evidence: the Database path's network, or its error
     if not isinstance(want[0], str):
         assert np.isfinite(len(want[1]))
 
