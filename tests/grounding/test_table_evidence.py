@@ -208,3 +208,22 @@ def test_the_cli_grounds_a_table_folder_without_a_database(tmp_path, monkeypatch
     assert "Likes.csv), column 'truth', row 2: truth value 2 is not" in err
     assert "Traceback" not in err
     assert not (tmp_path / "c.mlnnet").exists()
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.text(max_size=6), max_size=40), st.integers(1, 7))
+def test_the_header_written_in_chunks_is_json_dumps_text(names, chunk):
+    """network_file._dump_header streams the names (ConstantNames too): the same bytes."""
+    import io
+    import json
+
+    from mlnlite.grounding.network_file import _dump_header
+    from mlnlite.grounding.table_evidence import ConstantNames
+
+    header = {"format": "x", "predicate_names": ['"constant_names": []', "P"],
+              "constant_names": [], "origin_text": ["a"], "stats": {"s": 1.0}}
+    want = json.dumps(dict(header, constant_names=names))
+    for seq in (tuple(names), ConstantNames(pa.array(names, pa.string()))):
+        fh = io.StringIO()
+        _dump_header(header, seq, fh, chunk=chunk)
+        assert fh.getvalue() == want
