@@ -20,8 +20,11 @@ Q is updated after every executed option (the loop does it; see
 realised returns (ours, session 8): a second estimate of every Q(s, o) from the
 same targets with visit-count steps ``max(alpha, 1/n)``, whose Welch t test
 shows an option best at 95% (:func:`evidence_best`); where it does not, the
-k-NN's option is executed where the model is confident unless the returns
-measured so far favour another option (:func:`evidence_lead`). With
+k-NN's option is executed where the model is confident, tested against the
+returns measured so far (session 9's balanced test, :func:`evidence_test`;
+session 8's greedy one, :func:`evidence_lead`), and the k-NN votes with the
+instructions that the evidence at their own state refutes relabelled
+(:func:`relabelled_knn`). With
 ``confidence="scale-free"`` (session 6) it is the probability that Q's greedy
 option beats the runner-up, from the gap in standard errors once both
 estimates are past a burn-in (:func:`greedy_margin_probability`), against 0.95.
@@ -67,7 +70,7 @@ from mlnlite.instruct.control import (
     observe_noop,
     q_confidence,
 )
-from mlnlite.instruct.knn import KNNInstructionModel, knn_cached
+from mlnlite.instruct.knn import KNNInstructionModel, knn_cached, knn_query
 
 
 @numba.njit(cache=True)
@@ -309,6 +312,150 @@ def evidence_lead(ev, key, c):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
+def evidence_se2(ev, key, a):  # type: ignore[no-untyped-def]
+    """Return the squared standard error of option ``a``'s evidence mean (inf below 2 targets)."""
+    if ev[EV_N, key, a] < 2.0:
+        return np.inf
+    w2 = ev[EV_W2, key, a]
+    return ev[EV_SS, key, a] * w2 / (1.0 - w2)
+
+
+@numba.njit(cache=True)
+def evidence_beats(ev, key, b, c, tq):  # type: ignore[no-untyped-def]
+    """Return whether option ``b``'s evidence beats option ``c``'s by Welch's t at ``tq``'s level.
+
+    Both need at least ``EV_MIN_TARGETS`` targets; the one-sided quantile at the
+    Welch-Satterthwaite degrees of freedom (rounded down), as in
+    :func:`evidence_best`. Scale-free: a ratio of differences of returns.
+    """
+    if ev[EV_N, key, b] < EV_MIN_TARGETS or ev[EV_N, key, c] < EV_MIN_TARGETS:
+        return False
+    gap = ev[EV_MEAN, key, b] - ev[EV_MEAN, key, c]
+    if gap <= 0.0:
+        return False
+    se2b = evidence_se2(ev, key, b)
+    se2c = evidence_se2(ev, key, c)
+    se2 = se2b + se2c
+    if se2 <= 0.0:
+        return True
+    dfb = 1.0 / ev[EV_W2, key, b] - 1.0
+    dfc = 1.0 / ev[EV_W2, key, c] - 1.0
+    nu = se2 * se2 / (se2b * se2b / dfb + se2c * se2c / dfc)
+    i = min(tq.shape[0] - 1, max(1, int(nu)))
+    return gap >= tq[i] * math.sqrt(se2)
+
+
+@numba.njit(cache=True)
+def evidence_refutes(ev, key, c, tq):  # type: ignore[no-untyped-def]
+    """Return the option whose evidence beats option ``c`` at ``key`` at 95%, or -1.
+
+    Only the option of highest evidence mean other than ``c`` (lowest index on
+    ties) is tested (:func:`evidence_beats`): the refutation of the advice "c is
+    best here".
+    """
+    b = -1
+    for a in range(ev.shape[2]):
+        if a == c or ev[EV_N, key, a] < 1.0:
+            continue
+        if b < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, b]:
+            b = a
+    if b >= 0 and evidence_beats(ev, key, b, c, tq):
+        return b
+    return -1
+
+
+@numba.njit(cache=True)
+def evidence_test(ev, key, c, tq):  # type: ignore[no-untyped-def]
+    """Return the option that tests the model's advice ``c`` at ``key`` next, or -1 (follow it).
+
+    The balanced test of the advice (session 9). Where no measured option has a
+    higher evidence mean than ``c`` (or ``c`` has no target), the returns agree
+    with the advice: -1. Where the leader ``b`` beats ``c`` at 95%
+    (:func:`evidence_refutes`), the advice is refuted: ``b``. Otherwise the two
+    disagree and nothing is decided yet, and the next target goes to the less
+    certain of the two, the one of larger squared standard error (inf below 2
+    targets; ``b`` on ties): ``b`` or ``c``. So a lucky target of ``b`` costs
+    tries only until ``b``'s standard error falls to ``c``'s, and an unlucky run
+    of the model's ``c`` is re-measured instead of overruled.
+    """
+    if ev[EV_N, key, c] < 1.0:
+        return -1
+    b = -1
+    for a in range(ev.shape[2]):
+        if a == c or ev[EV_N, key, a] < 1.0 or ev[EV_MEAN, key, a] <= ev[EV_MEAN, key, c]:
+            continue
+        if b < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, b]:
+            b = a
+    if b < 0:
+        return -1
+    if evidence_beats(ev, key, b, c, tq):
+        return b
+    if evidence_se2(ev, key, b) >= evidence_se2(ev, key, c):
+        return b
+    return c
+
+
+@numba.njit(cache=True)
+def relabel_refresh(rl, kn, ev, key, tq):  # type: ignore[no-untyped-def]
+    """Record, for every option at ``key``, the option its evidence refutes it with (or -1).
+
+    ``rl = (ref, filed, cols, mult)``: ``ref[key, o]`` from
+    :func:`evidence_refutes`, ``filed[key]`` > 0 when an instruction is filed
+    under ``key``. When a refutation at such a state changes, the k-NN's cached
+    predictions are void (``kn[6]``, the versions :func:`knn_cached` checks).
+    """
+    ref, filed = rl[0], rl[1]
+    changed = False
+    for o in range(ref.shape[1]):
+        r = evidence_refutes(ev, key, o, tq)
+        if r != ref[key, o]:
+            ref[key, o] = r
+            changed = True
+    if changed and filed[key] > 0:
+        kn[6][:] = -1
+
+
+@numba.njit(cache=True)
+def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-def]
+    """:func:`~mlnlite.instruct.knn.knn_cached` over ``D_I`` with refuted instructions relabelled.
+
+    An instruction (state s_i, option o_i) whose option the evidence at s_i
+    refutes (``ref[key(s_i), o_i] = b``, :func:`relabel_refresh`) votes for
+    ``b``: the k-NN generalises the learner's measured correction of an
+    instruction exactly as it generalises the instruction. ``D_I`` itself is
+    left as it came. The same per-state cache as ``knn_cached``.
+    """
+    inv, cat, par, pred_c, conf_c, post_c, ver, best_d, best_i = kn
+    ref, _, cols, mult = rl
+    if pred_c.shape[0] > 1 and ver[key] == n:
+        return pred_c[key], conf_c[key], post_c[key]
+    lab = np.empty(max(n, 1), dtype=np.int64)
+    for i in range(n):
+        o = ds_o[i]
+        lab[i] = o
+        if o >= 0:
+            ki = 0
+            for j in range(cols.shape[0]):
+                ki += ds_s[i, cols[j]] * mult[j]
+            if ref[ki, o] >= 0:
+                lab[i] = ref[ki, o]
+    slot = key if pred_c.shape[0] > 1 else 0
+    p, c = knn_query(obs, ds_s, lab, n, int(par[0]), inv, cat, par[1], post_c[slot], best_d, best_i)
+    pred_c[slot] = p
+    conf_c[slot] = c
+    ver[slot] = n
+    return p, c, post_c[slot]
+
+
+@numba.njit(cache=True)
+def _model_query(kn, rl, par, obs, key, ds_s, ds_o, ds_n):  # type: ignore[no-untyped-def]
+    """Algorithm 1's k-NN prediction: relabelled when ``par[11]`` is set (evidence rule)."""
+    if par[11] > 0.0:
+        return relabelled_knn(kn, rl, obs, key, ds_s, ds_o, ds_n)
+    return knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
+
+
+@numba.njit(cache=True)
 def evidence_settle(evs, obs, key):  # type: ignore[no-untyped-def]
     """Fold the previous option's target now that its successor (``obs``, ``key``) is known.
 
@@ -360,27 +507,33 @@ def _observe_alg1(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ign
 
 @numba.njit(cache=True)
 def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
-    kn, par, _, _, evs = cs
+    kn, par, _, _, evs, rl = cs
     if par[2] == 0.0:
         return False
     if par[3] == 2.0:
         evidence_settle(evs, obs, key)
+        if par[11] > 0.0:
+            relabel_refresh(rl, kn, evs[0], key, evs[4])
         if evidence_best(evs[0], key, evs[4]) >= 0:
             return False
     elif _q_sure(q, n, var, row, par):
         return False
-    pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
+    pred, conf, _ = _model_query(kn, rl, par, obs, key, ds_s, ds_o, ds_n)
     return not (pred >= 0 and conf > par[0])
 
 
 @numba.njit(cache=True)
 def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
-    kn, par, lag, agr, evs = cs
-    attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
+    kn, par, lag, agr, evs, rl = cs
+    tgt = attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     evidence = par[3] == 2.0
     if evidence:
         evidence_settle(evs, obs, key)
         evs[1][0] = key  # the state the option chosen now starts from (observe reads it)
+        if par[11] > 0.0:
+            if instr >= 0 and tgt >= 0:
+                rl[1][tgt] = 1  # a state with an instruction (D_I grew: the cache is void)
+            relabel_refresh(rl, kn, evs[0], key, evs[4])
     if instr >= 0:
         if par[9] > 0.0 and ds_o[ds_n - 1] >= 0:
             self_agreement_k(agr, kn, ds_s[ds_n - 1], instr, ds_s, ds_o, ds_n)
@@ -396,9 +549,14 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
         g = evidence_best(ev, key, evs[4])
         if g >= 0:
             return g, Q_LEARNER
-        pred, conf, _ = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
+        pred, conf, _ = _model_query(kn, rl, par, obs, key, ds_s, ds_o, ds_n)
         if pred >= 0 and conf > par[0]:
-            b = evidence_lead(ev, key, pred)
+            if par[10] > 0.0:  # the balanced test of the advice (session 9)
+                b = evidence_test(ev, key, pred, evs[4])
+                if b >= 0 and b != pred:
+                    return b, Q_LEARNER
+                return pred, MODEL
+            b = evidence_lead(ev, key, pred)  # session 8: the higher mean is executed
             if b >= 0:
                 return b, Q_LEARNER
             return pred, MODEL
@@ -656,6 +814,17 @@ class Algorithm1(_KNNController):
         when it is ``p_best`` sure that its greedy option beats the runner-up,
         both estimates past the burn-in (:func:`greedy_margin_probability`).
         ``"variance"``: the thesis's ``1 / variance`` against ``qthresh``.
+    advice_test : {"balanced", "greedy"}
+        The evidence rule's test of the model's advice where no option is shown
+        best. ``"balanced"`` (the default, session 9): the advice is followed
+        while no measured option has a higher evidence mean; a leader that beats
+        it at ``p_best`` is executed; else the next target goes to the less
+        certain of the two (:func:`evidence_test`). ``"greedy"`` (session 8):
+        the leader is executed (:func:`evidence_lead`).
+    relabel : bool
+        The evidence rule only (default True, session 9): an instruction whose
+        option the evidence at its own state refutes at ``p_best`` votes in the
+        k-NN for the refuting option (:func:`relabelled_knn`).
     p_best : float
         The threshold of the evidence and scale-free rules, a probability
         (default 0.95: one-sided 95%).
@@ -670,6 +839,7 @@ class Algorithm1(_KNNController):
     RULE_CODES = {"variance": 0, "scale-free": 1, "evidence": 2}  # par[3] of the kernels
     TRUSTS = ("certain", "posterior")
     NEIGHBOURS = ("fixed", "agreement")
+    ADVICE_TESTS = ("greedy", "balanced")
     K_MAX = 15  # the most neighbours the "agreement" rule votes over
     VOTE_ERROR = 0.05  # ... chosen so that a vote errs at most this often
 
@@ -687,8 +857,12 @@ class Algorithm1(_KNNController):
         model_trust: str = "certain",
         instruction_lag: int = 0,
         neighbours: str = "agreement",
+        advice_test: str = "balanced",
+        relabel: bool = True,
     ) -> None:
         super().__init__(k, categorical, ranges)
+        self.advice_test = advice_test
+        self.relabel = relabel
         self.cthresh = cthresh
         self.qthresh = qthresh
         self.ask_for_help = ask_for_help
@@ -716,6 +890,11 @@ class Algorithm1(_KNNController):
             "model_trust", o, self.model_trust, self.model_trust in self.TRUSTS,
             " or ".join(repr(c) for c in self.TRUSTS),
         )  # fmt: skip
+        check_param(
+            "advice_test", o, self.advice_test, self.advice_test in self.ADVICE_TESTS,
+            " or ".join(repr(c) for c in self.ADVICE_TESTS),
+        )  # fmt: skip
+        check_param("relabel", o, self.relabel, isinstance(self.relabel, bool), "True or False")
         for name in ("p_best", "residue"):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v < 1.0
@@ -725,7 +904,8 @@ class Algorithm1(_KNNController):
             [float(self.cthresh), float(self.qthresh), float(self.ask_for_help),
              float(self.RULE_CODES[self.confidence]), float(self.p_best),
              float(self.burn_in(alpha)), alpha, float(learner.q_init),
-             float(self.model_trust == "posterior"), float(self.neighbours == "agreement")]
+             float(self.model_trust == "posterior"), float(self.neighbours == "agreement"),
+             float(self.advice_test == "balanced"), float(bool(self.relabel))]
         )  # fmt: skip
 
     def start(self, learner: Any, env: Any) -> None:
@@ -752,6 +932,25 @@ class Algorithm1(_KNNController):
         self._agr = (np.zeros(2, dtype=np.int64), table)
         self._lag = late_attribution(self.instruction_lag, o, env)
         self._evs = self._evidence_state(learner, env)
+        self._rl = self._relabel_state(env)
+
+    def _relabel_state(self, env: Any) -> tuple[np.ndarray, ...]:
+        """Return the refutations per state and option, the instructed states, the key's arrays."""
+        n_a = int(env.unwrapped.action_space.n)
+        if self.confidence == "evidence" and self.relabel:
+            proj = env.unwrapped.feature_space.projection()
+            return (
+                np.full((int(proj.size), n_a), -1, dtype=np.int64),
+                np.zeros(int(proj.size), dtype=np.int64),
+                np.asarray(proj.columns, dtype=np.int64),
+                np.asarray(proj.multipliers, dtype=np.int64),
+            )
+        return (
+            np.full((1, n_a), -1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+        )
 
     def _evidence_state(self, learner: Any, env: Any) -> tuple[np.ndarray, ...]:
         """Return the evidence table and its bookkeeping (one row unless the rule is "evidence")."""
@@ -778,7 +977,7 @@ class Algorithm1(_KNNController):
         )
 
     def _kernel_state(self) -> tuple[Any, ...]:
-        return (*super()._kernel_state(), self._lag, self._agr, self._evs)
+        return (*super()._kernel_state(), self._lag, self._agr, self._evs, self._rl)
 
     def _kernels(self) -> tuple[Any, Any]:
         return _ask_alg1, _decide_alg1
@@ -918,11 +1117,17 @@ __all__ = [
     "attribute_late",
     "evidence_best",
     "evidence_fold",
+    "evidence_beats",
     "evidence_lead",
+    "evidence_refutes",
+    "evidence_se2",
+    "evidence_test",
     "first_argmax",
     "greedy_margin_probability",
     "late_attribution",
     "polyak_step",
     "q_better_probability",
     "q_override",
+    "relabel_refresh",
+    "relabelled_knn",
 ]

@@ -34,6 +34,7 @@ from mlnlite.instruct.instructors import OptimalInstructor
 ENV = TransporterEnv()
 CAT = ("shape", "in_arm")
 TQ = t_quantiles(0.95)
+S8 = {"confidence": "evidence", "advice_test": "greedy", "relabel": False}  # session 8's rule
 TARGETS = st.lists(st.floats(-80, 0, allow_nan=False), min_size=1, max_size=40)
 
 
@@ -134,7 +135,7 @@ NEAR = [((1, 7, 3, 0), 2)]  # the model says option 2 here, with confidence inf
 
 
 def test_evidence_branches_of_algorithm1():
-    ctl = lambda: Algorithm1(categorical=CAT, confidence="evidence")  # noqa: E731
+    ctl = lambda: Algorithm1(categorical=CAT, **S8)  # noqa: E731
     shown = [[-40, -41, -40, -42], [-20, -21, -19], [-40, -39, -41]]  # option 1 clearly best
     assert _decide_with_evidence(ctl(), NEAR, shown, S) == (1, Q_LEARNER)
     # not shown, and the model's option 2 measures best: the model
@@ -159,7 +160,7 @@ def test_evidence_run_same_in_both_loops_and_counts_only_realised_targets():
     results = []
     for compiled in (True, False):
         ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=60, n_options=3)
-        ctl = Algorithm1(categorical=CAT, confidence="evidence")
+        ctl = Algorithm1(categorical=CAT, **S8)
         L = SMDPQLearner(seed=3).fit(ENV, 120, controller=ctl, instructor=ins, compiled=compiled)
         results.append((L, ctl))
     (La, ca), (Lb, cb) = results

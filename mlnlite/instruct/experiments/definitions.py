@@ -58,12 +58,27 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
     return _instructed(f"Q+instr z={zeta:g}", "follow-instructions", zeta, instructor)
 
 
-# Session 8 made Algorithm 1's default conf(Q) the evidence of realised returns.
+# Session 8 made Algorithm 1's default conf(Q) the evidence of realised returns;
+# session 9 its balanced test of the advice with relabelled instructions.
 # The experiments not re-run since keep the rule their recorded figures were
 # measured with (session 6's scale-free conf(Q); the same streams bit for bit):
 # transporter-if, -peers, -calibrated, -ask, -human. transporter-noisy,
-# -oblivious and -confidence's "IF evidence" rows run the default.
+# -oblivious and -confidence's "IF balanced+relabel" rows run session 9's
+# default (SESSION9_RULE, spelled out).
 RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
+# Session 8's evidence rule with its greedy test of the advice (the default then),
+# and session 9's default, both spelled out so that a later default leaves their
+# rows as measured.
+SESSION8_RULE: dict[str, object] = {
+    "confidence": "evidence",
+    "advice_test": "greedy",
+    "relabel": False,
+}
+SESSION9_RULE: dict[str, object] = {
+    "confidence": "evidence",
+    "advice_test": "balanced",
+    "relabel": True,
+}
 
 
 def _if(
@@ -179,7 +194,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-noisy",
             domain="transporter",
-            learners=_peers("transporter-noisy", 1.0 - NOISE, rule={}),
+            learners=_peers("transporter-noisy", 1.0 - NOISE, rule=SESSION9_RULE),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -190,7 +205,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-oblivious",
             domain="transporter",
-            learners=_peers("transporter-oblivious", 0.99, rule={}),
+            learners=_peers("transporter-oblivious", 0.99, rule=SESSION9_RULE),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -307,7 +322,8 @@ EXPERIMENTS: dict[str, Experiment] = {
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
                 # Session 8 (issue 24 item 2): conf(Q) from the evidence of realised
-                # returns (visit-count steps, Welch's t), the default; k from agreement.
+                # returns (visit-count steps, Welch's t); k from agreement. Its test of
+                # the model's advice was the greedy one (pinned since session 9).
                 *(
                     _instructed(
                         f"IF evidence {tag} z=0.1",
@@ -315,7 +331,20 @@ EXPERIMENTS: dict[str, Experiment] = {
                         0.1,
                         ins,
                         **TRANSPORTER_METRIC,
-                        confidence="evidence",
+                        **SESSION8_RULE,
+                    )
+                    for tag, ins in INSTRUCTOR_KINDS
+                ),
+                # Session 9 (issue 24 item 2): the balanced test of the advice and
+                # instructions relabelled where the evidence refutes them, the default.
+                *(
+                    _instructed(
+                        f"IF balanced+relabel {tag} z=0.1",
+                        "algorithm-1",
+                        0.1,
+                        ins,
+                        **TRANSPORTER_METRIC,
+                        **SESSION9_RULE,
                     )
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
@@ -326,8 +355,8 @@ EXPERIMENTS: dict[str, Experiment] = {
             smooth=100,
             title="Transporter: Algorithm 1 with the thesis's QThresh vs a scale-free conf(Q)",
             description="Scale-free conf(Q) (gap in standard errors) vs QThresh = 0.5, "
-            "k from the instructor's self-agreement, and the evidence of realised "
-            "returns; 3 instructors.",
+            "k from the instructor's self-agreement, the evidence of realised "
+            "returns, and its balanced test with relabelled instructions; 3 instructors.",
         ),
         Experiment(
             name="transporter-human",

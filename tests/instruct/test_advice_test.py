@@ -1,0 +1,245 @@
+"""Algorithm 1's balanced test of the model's advice and relabelled instructions (session 9).
+
+The pairwise Welch test against scipy's, the balanced test's branches (agree,
+refuted, the less certain option measured next) and their invariance to the
+reward scale, the relabelled k-NN against a brute-force k-NN over the
+relabelled instructions, the branches the two add to Algorithm 1, and one run
+whose compiled and Python loops agree.
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from domains.solvers import transporter_value_iteration
+from domains.transporter import TransporterEnv
+from mlnlite.errors import MLNValueError
+from mlnlite.instruct import SMDPQLearner
+from mlnlite.instruct.arbitration import (
+    Algorithm1,
+    evidence_beats,
+    evidence_fold,
+    evidence_refutes,
+    evidence_se2,
+    evidence_test,
+    relabel_refresh,
+    relabelled_knn,
+    t_quantiles,
+)
+from mlnlite.instruct.control import MODEL, Q_LEARNER
+from mlnlite.instruct.instructors import OptimalInstructor
+from mlnlite.instruct.knn import KNNInstructionModel
+
+ENV = TransporterEnv()
+CAT = ("shape", "in_arm")
+TQ = t_quantiles(0.95)
+SAMPLE = st.lists(st.integers(-60, -20), min_size=1, max_size=10)
+
+
+def _table(samples, scale=1.0, key=0, size=1):
+    """An evidence table with ``samples[a]`` folded in as option a's targets (steps 1/n)."""
+    ev = np.zeros((4, size, len(samples)))
+    for a, xs in enumerate(samples):
+        for x in xs:
+            evidence_fold(ev, key, a, float(x) * scale, 0.1)
+    return ev
+
+
+def _welch_beats(b, c):
+    """Does sample b beat sample c by scipy's one-sided Welch test at 95% (df rounded down)?"""
+    if min(len(b), len(c)) < 3 or np.mean(b) <= np.mean(c):
+        return False
+    vb, vc = np.var(b, ddof=1) / len(b), np.var(c, ddof=1) / len(c)
+    if vb + vc == 0:
+        return True
+    r = stats.ttest_ind(b, c, equal_var=False)
+    df = (vb + vc) ** 2 / (vb**2 / (len(b) - 1) + vc**2 / (len(c) - 1))
+    return bool(r.statistic >= stats.t.ppf(0.95, max(1, int(df))))
+
+
+@settings(max_examples=300, deadline=None)
+@given(b=SAMPLE, c=SAMPLE, scale=st.sampled_from([1 / 16, 1.0, 4.0]))
+def test_pairwise_test_is_welchs_and_ignores_the_scale(b, c, scale):
+    ev = _table([b, c], scale)
+    assert evidence_beats(ev, 0, 0, 1, TQ) == _welch_beats(np.array(b, float), np.array(c, float))
+    se2 = evidence_se2(ev, 0, 0)
+    if len(b) < 2:
+        assert se2 == np.inf
+    else:
+        assert se2 == pytest.approx(np.var(b, ddof=1) / len(b) * scale**2, abs=1e-9)
+
+
+def _balanced_oracle(samples, c):
+    """The balanced test written out from its definition (docs/DOMAINS.md, session 9)."""
+    if not samples[c]:
+        return -1
+    means = {a: np.mean(s) for a, s in enumerate(samples) if s}
+    lead = [a for a in means if a != c and means[a] > means[c]]
+    if not lead:
+        return -1
+    b = max(lead, key=lambda a: (means[a], -a))
+    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+        return b
+
+    def se2(s):
+        return np.inf if len(s) < 2 else np.var(s, ddof=1) / len(s)
+
+    return b if se2(samples[b]) >= se2(samples[c]) else c
+
+
+SAMPLE0 = st.lists(st.integers(-60, -20), min_size=0, max_size=10)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    samples=st.lists(SAMPLE0, min_size=3, max_size=3),
+    c=st.integers(0, 2),
+    scale=st.sampled_from([1 / 16, 4.0]),
+)
+def test_balanced_test_follows_its_definition_and_ignores_the_scale(samples, c, scale):
+    ev = _table(samples)
+    got = evidence_test(ev, 0, c, TQ)
+    means = [np.mean(s) for s in samples if s]
+    if len(set(means)) == len(means):  # ties between leaders are resolved by index
+        assert got == _balanced_oracle(samples, c)
+    assert evidence_test(_table(samples, scale), 0, c, TQ) == got
+    r = evidence_refutes(ev, 0, c, TQ)
+    assert r == -1 or (r != c and got == r)
+
+
+def test_balanced_test_branches_on_known_evidence():
+    # the model's option 2 measures best: follow it
+    assert evidence_test(_table([[-40, -41], [-30, -50], [-30, -29]]), 0, 2, TQ) == -1
+    # option 1 beats it at 95%: refuted
+    assert evidence_test(_table([[-40], [-20, -21, -19], [-40, -39, -41]]), 0, 2, TQ) == 1
+    # one lucky target of option 1 (no standard error yet): measure option 1
+    assert evidence_test(_table([[], [-25], [-30, -20, -40, -35]]), 0, 2, TQ) == 1
+    # option 0 leads, exactly measured (deterministic), the model's option 1 is noisy:
+    # re-measure the model's option instead of overruling it (the clean run's trap)
+    ev = _table([[-37, -37, -37, -37], [-20, -60, -30, -45], []])
+    assert evidence_test(ev, 0, 1, TQ) == 1
+    assert evidence_refutes(ev, 0, 1, TQ) == -1
+    # the model's option without a target is not tested
+    assert evidence_test(_table([[-5, -6], [], []]), 0, 1, TQ) == -1
+
+
+INSTR = st.lists(
+    st.tuples(
+        st.tuples(st.integers(0, 2), st.integers(0, 15), st.integers(0, 15), st.integers(0, 1)),
+        st.integers(0, 2),
+    ),
+    min_size=1,
+    max_size=25,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    data=INSTR,
+    refuted=st.lists(st.integers(-1, 2), min_size=25, max_size=25),
+    k=st.sampled_from([1, 3, 5]),
+)
+def test_relabelled_knn_is_the_knn_over_the_relabelled_instructions(data, refuted, k):
+    proj = ENV.projection()
+    model = KNNInstructionModel(k, CAT, {"weight": 15.0, "position": 15.0}).prepare(ENV)
+    kn = model.kernel_state()
+    ref = np.full((proj.size, 3), -1, dtype=np.int64)
+    ds_s = np.array([s for s, _ in data], dtype=np.int64)
+    ds_o = np.array([o for _, o in data], dtype=np.int64)
+    for i, (s, o) in enumerate(data):  # one refutation per (state, option), as in the kernel
+        key = proj.key(np.array(s))
+        if ref[key, o] < 0 and refuted[i] >= 0 and refuted[i] != o:
+            ref[key, o] = refuted[i]
+    keys = [proj.key(np.array(s)) for s, _ in data]
+    relab = np.array([ref[q, o] if ref[q, o] >= 0 else o for q, (_, o) in zip(keys, data)])
+    rl = (ref, np.ones(proj.size, dtype=np.int64), proj.columns, proj.multipliers)
+    oracle = KNNInstructionModel(k, CAT, {"weight": 15.0, "position": 15.0}).fit(ds_s, relab, ENV)
+    for s, _ in data[:5]:
+        obs = np.array(s, dtype=np.int64)
+        p, c, post = relabelled_knn(kn, rl, obs, proj.key(obs), ds_s, ds_o, len(ds_o))
+        assert p == oracle.predict(obs)
+        assert c == oracle.confidence(obs)
+    # a new refutation at an instructed state voids the cache
+    s0, o0 = data[0]
+    key0 = proj.key(np.array(s0))
+    other = (o0 + 1) % 3
+    ev = np.zeros((4, proj.size, 3))
+    for x in (-20, -21, -19):
+        evidence_fold(ev, key0, other, float(x), 0.1)
+    for x in (-40, -41, -39):
+        evidence_fold(ev, key0, o0, float(x), 0.1)
+    ref[:] = -1
+    relabel_refresh(rl, kn, ev, key0, TQ)
+    assert ref[key0, o0] == other
+    assert np.all(kn[6] == -1)
+
+
+S = (1, 7, 3, 0)
+
+
+def _decide(ctl, instructions, targets, obs=S, eps=0.0):
+    learner = SMDPQLearner()
+    ctl.start(learner, ENV)
+    c = ctl.compiled()
+    ev = c.state[4][0]
+    proj = ENV.projection()
+    for (s, a), xs in targets.items():
+        for x in xs:
+            evidence_fold(ev, proj.key(np.array(s)), a, float(x), 0.1)
+    q = np.zeros((1, 3))
+    n = np.zeros((1, 3), dtype=np.int64)
+    ds_s = np.array([s for s, _ in instructions], dtype=np.int64).reshape(-1, 4)
+    ds_o = np.array([a for _, a in instructions], dtype=np.int64)
+    o = np.array(obs, dtype=np.int64)
+    key = proj.key(o)
+    if ctl.relabel:  # the instructions are filed (the loop does it as they arrive)
+        for s in ds_s:
+            c.state[5][1][proj.key(s)] = 1
+        for s in ds_s:
+            relabel_refresh(c.state[5], c.state[0], ev, proj.key(s), c.state[4][4])
+    a, src = c.decide(c.state, o, key, 0, q, n, q.copy(), q.copy(), -1, ds_s, ds_o, len(ds_o),
+                      0, 0, eps, np.random.default_rng(0))  # fmt: skip
+    return int(a), int(src)
+
+
+def test_algorithm1_balanced_test_and_relabelling_branches():
+    def ctl(**kw):
+        return Algorithm1(categorical=CAT, confidence="evidence", **kw)
+
+    near = [((1, 7, 3, 0), 2)]
+    noisy_model = {(S, 2): [-20, -60, -30, -45], (S, 0): [-37, -37, -37, -37]}
+    # session 8's greedy test overrules the model on option 0's higher mean ...
+    assert _decide(ctl(advice_test="greedy"), near, noisy_model) == (0, Q_LEARNER)
+    # ... the balanced test re-measures the model's (less certain) option
+    assert _decide(ctl(advice_test="balanced"), near, noisy_model) == (2, MODEL)
+    lucky = {(S, 2): [-30, -31, -29, -30], (S, 1): [-25]}
+    assert _decide(ctl(advice_test="balanced"), near, lucky) == (1, Q_LEARNER)
+    # relabelling: the instruction 2 ft away is refuted at its own state (option 1 beats
+    # its option 2 there); the model at S, which only that instruction reaches, says 1
+    away = [((1, 7, 5, 0), 2)]
+    refuted = {((1, 7, 5, 0), 2): [-40, -41, -39], ((1, 7, 5, 0), 1): [-20, -21, -19]}
+    assert _decide(ctl(advice_test="balanced"), away, refuted) == (2, MODEL)
+    assert _decide(ctl(advice_test="balanced", relabel=True), away, refuted) == (1, MODEL)
+    # the rewards times a constant: the same decisions
+    big = {k: [4 * x for x in v] for k, v in refuted.items()}
+    assert _decide(ctl(advice_test="balanced", relabel=True), away, big) == (1, MODEL)
+    with pytest.raises(MLNValueError, match="advice_test"):
+        SMDPQLearner().fit(ENV, 1, controller=Algorithm1(categorical=CAT, advice_test="x"))
+
+
+def test_balanced_relabelled_run_same_in_both_loops():
+    sol = transporter_value_iteration()
+    results = []
+    for compiled in (True, False):
+        ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=60, n_options=3)
+        ctl = Algorithm1(categorical=CAT, confidence="evidence", advice_test="balanced",
+                         relabel=True)  # fmt: skip
+        L = SMDPQLearner(seed=5).fit(ENV, 150, controller=ctl, instructor=ins, compiled=compiled)
+        results.append((L, ctl))
+    (La, ca), (Lb, cb) = results
+    np.testing.assert_array_equal(La.history_["return"], Lb.history_["return"])
+    np.testing.assert_array_equal(ca._evs[0], cb._evs[0])
+    np.testing.assert_array_equal(ca._rl[0], cb._rl[0])
+    assert ca._rl[1].sum() > 0  # instructed states were filed
