@@ -93,6 +93,7 @@ S7T = "Session 7: robust confidence, late instructions"
 S8H = "Session 8: the Sorter with human-like instructors"
 S8M = "Session 8: the merged main"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
+S9T = "Session 9: Transporter confidence"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
@@ -102,8 +103,8 @@ HEADLINES = (
     Headline("transporter-peers", "TAMER+RL z=0.1", "return", LAST10, -66.14, f"{TR}, peers"),
     # The default IF is scale-free since session 6: the recorded figure is the same
     # learner's in transporter-confidence (other learner seeds).
-    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -60.81, "Session 8: Transporter"),
-    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -61.59, "Session 8: Transp."),
+    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -60.00, S9T),
+    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -60.87, S9T),
     Headline("transporter-calibrated", "calibrated z=0.1", "return", LAST10, -65.31, f"{TR}"),
     Headline("transporter-checked", "checked clean z=0.1", "return", LAST10, -60.24, f"{TR}"),
     Headline("transporter-ask", "IF asks for help", "return", LAST10, -60.31, S7H),
@@ -117,6 +118,17 @@ HEADLINES = (
         LAST10,
         -61.36,
         "Session 8: Transporter",
+    ),
+    Headline(
+        "transporter-confidence",
+        "IF balanced+relabel slope-blind z=0.1",
+        "return",
+        LAST10,
+        -60.73,
+        S9T,
+    ),
+    Headline(
+        "transporter-confidence", "IF balanced+relabel clean z=0.1", "return", LAST10, -60.12, S9T
     ),
     Headline("transporter-human", "IF silent", "return", ALL, -60.70, S6),
     Headline("transporter-human", "IF late", "return", LAST10, -60.71, S7T),

@@ -10,6 +10,7 @@ greedy option and the runner-up are past it.
 
     PYTHONPATH=. python bench/bench_transporter_confidence.py [--episodes N]
         [--rule evidence|scale-free|variance] [--neighbours agreement|fixed]
+        [--advice-test balanced|greedy]
 
 ``--budget DIR`` instead prints the feedback budget of a finished
 ``transporter-human`` (or any Transporter) experiment directory: per learner
@@ -32,7 +33,9 @@ from mlnlite.instruct.experiments import get_experiment
 from mlnlite.instruct.registry import make_controller, make_instructor
 
 
-def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
+def diagnose(
+    episodes: int, rule: str, neighbours: str = "agreement", advice_test: str = "balanced"
+) -> None:
     """Print the wrong-state statistics of one run per instructor."""
     exp = get_experiment("transporter-confidence")
     env0 = exp.make_env()
@@ -47,6 +50,8 @@ def diagnose(episodes: int, rule: str, neighbours: str = "agreement") -> None:
             continue
         if kw.get("neighbours", "agreement") != neighbours:
             continue
+        if rule == "evidence" and kw.get("advice_test", "balanced") != advice_test:
+            continue  # session 8's rows (greedy test) or session 9's (balanced + relabel)
         env_seed, seed = exp.seeds(0, j)
         env = exp.make_env()
         L = SMDPQLearner(alpha=spec.alpha, epsilon=spec.epsilon, q_init=spec.q_init, seed=seed)
@@ -178,11 +183,13 @@ def main() -> None:
     ap.add_argument("--neighbours", default="agreement", choices=("agreement", "fixed"),
                     help="the k-NN's k: from the instructor's self-agreement, or the thesis's 3")
     ap.add_argument("--budget", type=Path, help="an experiment directory to summarise")
+    ap.add_argument("--advice-test", default="balanced", choices=("balanced", "greedy"),
+                    help="the evidence rule's test of the advice: session 9's or session 8's")
     a = ap.parse_args()
     if a.budget is not None:
         budget(a.budget)
     else:
-        diagnose(a.episodes, a.rule, a.neighbours)
+        diagnose(a.episodes, a.rule, a.neighbours, a.advice_test)
 
 
 if __name__ == "__main__":

@@ -220,7 +220,7 @@ def test_algorithm1_balanced_test_and_relabelling_branches():
     # its option 2 there); the model at S, which only that instruction reaches, says 1
     away = [((1, 7, 5, 0), 2)]
     refuted = {((1, 7, 5, 0), 2): [-40, -41, -39], ((1, 7, 5, 0), 1): [-20, -21, -19]}
-    assert _decide(ctl(advice_test="balanced"), away, refuted) == (2, MODEL)
+    assert _decide(ctl(advice_test="balanced", relabel=False), away, refuted) == (2, MODEL)
     assert _decide(ctl(advice_test="balanced", relabel=True), away, refuted) == (1, MODEL)
     # the rewards times a constant: the same decisions
     big = {k: [4 * x for x in v] for k, v in refuted.items()}
