@@ -96,7 +96,7 @@ S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 S9T = "Session 9: Transporter confidence"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
-    Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S6}, Fig 3.3"),
+    Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S9T}, Fig 3.3"),
     Headline("transporter-if", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "kNN-only z=0.1", "return", LAST10, -60.30, f"{TR}, Fig 3.3"),
     Headline("transporter-peers", "PolicyShaping z=0.1", "return", LAST10, -64.35, f"{TR}, peers"),

@@ -62,9 +62,9 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
 # session 9 its balanced test of the advice with relabelled instructions.
 # The experiments not re-run since keep the rule their recorded figures were
 # measured with (session 6's scale-free conf(Q); the same streams bit for bit):
-# transporter-if, -peers, -calibrated, -ask, -human. transporter-noisy,
-# -oblivious and -confidence's "IF balanced+relabel" rows run session 9's
-# default (SESSION9_RULE, spelled out).
+# transporter-peers, -calibrated, -ask, -human. transporter-if (Fig 3.3),
+# -noisy, -oblivious and -confidence's "IF balanced+relabel" rows run session
+# 9's default (SESSION9_RULE, spelled out).
 RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
 # Session 8's evidence rule with its greedy test of the advice (the default then),
 # and session 9's default, both spelled out so that a later default leaves their
@@ -170,7 +170,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             learners=(
                 SMDPQ,
                 *(_q_instr(z) for z in ZETAS),
-                *(_if(z) for z in ZETAS),
+                *(_if(z, rule=SESSION9_RULE) for z in ZETAS),  # Fig 3.3: the default (session 9)
                 _instructed("kNN-only z=0.1", "knn-only", 0.1, **TRANSPORTER_METRIC),
             ),
             n_episodes=15000,
