@@ -48,8 +48,16 @@ ALIASES = {
 # Shades (mixed towards black < 0, white > 0) and line styles of a family's members.
 SHADES = (0.0, -0.35, 0.4, -0.6)
 STYLES = ("-", "--", "-.", ":")
-# Two more dash patterns for a family's members 16-23 (the first 16 keep their looks).
-EXTRA_STYLES = ((0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
+# More dash patterns for a family's members 16-39 (the first 16 keep their looks;
+# 24-39 since session 9, when the IF family passed 32 members).
+EXTRA_STYLES = (
+    (0, (5, 1)),
+    (0, (3, 1, 1, 1, 1, 1)),
+    (0, (8, 2)),
+    (0, (1, 2)),
+    (0, (6, 2, 1, 2)),
+    (0, (4, 1, 4, 1, 1, 1)),
+)
 # Who chose an option (Fig 4.5 and the Transporter's sources), in every figure.
 SOURCE_COLORS = {
     "instruction": "#d62728",
@@ -113,7 +121,7 @@ def style(label: str) -> dict[str, object]:
 
 
 def _line_style(k: int) -> object:
-    """Return member ``k``'s line style: with its shade, distinct for k < 24 in a family."""
+    """Return member ``k``'s line style: with its shade, distinct for k < 40 in a family."""
     n = len(SHADES) * len(STYLES)
     if k < n:
         return STYLES[(k // len(SHADES) + k) % len(STYLES)]
