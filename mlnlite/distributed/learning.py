@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mlnlite._sorted_sets import unique
 from mlnlite.distributed.workers import ExecutorLearner
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.learning.learner import GenerativeLearner
@@ -63,7 +64,7 @@ def shard_objective(pll: PseudoLikelihood, n_shards: int) -> list[Shard]:
     starts = np.flatnonzero(np.r_[True, pll.move_term[1:] != pll.move_term[:-1]]) if moves \
         else np.zeros(1, np.int64)
     want = np.linspace(0, moves, n_shards + 1)[1:-1]
-    cuts = np.unique(np.r_[0, starts[np.clip(np.searchsorted(starts, want), 0,
+    cuts = unique(np.r_[0, starts[np.clip(np.searchsorted(starts, want), 0,
                                                len(starts) - 1)], moves])
     out = []
     for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):

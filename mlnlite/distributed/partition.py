@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from mlnlite._sorted_sets import unique
 from mlnlite.errors import MLNError
 from mlnlite.grounding.components import component_labels
 from mlnlite.grounding.network import GroundNetwork
@@ -110,7 +111,7 @@ def _unit_graph(network: GroundNetwork, unit: np.ndarray, n_units: int,
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     vals: list[np.ndarray] = []
-    for k in np.unique(sizes):
+    for k in unique(sizes):
         if k < 2:
             continue
         cs = clauses[sizes == k]
@@ -180,7 +181,7 @@ def clause_parts(network: GroundNetwork, part_of: np.ndarray) -> tuple[np.ndarra
     atoms = np.abs(network.clause_lits).astype(np.int64) - 1
     clause = np.repeat(np.arange(network.n_clauses, dtype=np.int64), np.diff(network.clause_ptr))
     width = int(part_of.max()) + 1 if len(part_of) else 1
-    pairs = np.unique(clause * width + part_of[atoms])
+    pairs = unique(clause * width + part_of[atoms])
     return pairs // width, pairs % width
 
 
@@ -350,7 +351,7 @@ def boundary_counts(network: GroundNetwork, part_of: np.ndarray, n_parts: int) -
     reader = np.repeat(part, sizes)
     atom = atoms[idx]
     other = part_of[atom] != reader
-    key = np.unique(reader[other].astype(np.int64) * network.n_atoms + atom[other])
+    key = unique(reader[other].astype(np.int64) * network.n_atoms + atom[other])
     return np.bincount(key // max(network.n_atoms, 1), minlength=n_parts).astype(np.int64)
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite._sorted_sets import unique
 from mlnlite.distributed.partition import Partition, clause_parts
 from mlnlite.grounding.network import GroundNetwork
 
@@ -96,12 +97,12 @@ def build_parts(network: GroundNetwork, partition: Partition) -> list[PartNetwor
         idx = np.repeat(network.clause_ptr[cs] - ptr[:-1], sizes) + np.arange(ptr[-1])
         lits = network.clause_lits[idx].astype(np.int64)
         glob = np.abs(lits) - 1
-        outside = np.unique(glob[part_of[glob] != p])
+        outside = unique(glob[part_of[glob] != p])
         local = np.concatenate([inner, outside])
         remap = np.full(network.n_atoms, -1, dtype=np.int64)
         remap[local] = np.arange(len(local))
         new_lits = (np.sign(lits) * (remap[glob] + 1)).astype(np.int32)
-        blocks = np.unique(block_of[inner][block_of[inner] >= 0])
+        blocks = unique(block_of[inner][block_of[inner] >= 0])
         bsizes = np.diff(network.block_ptr)[blocks]
         bptr = np.concatenate([[0], np.cumsum(bsizes)]).astype(np.int64)
         bidx = np.repeat(network.block_ptr[blocks] - bptr[:-1], bsizes) + np.arange(bptr[-1])

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from mlnlite._sorted_sets import unique
 from mlnlite.errors import MLNError
 
 #: Bytes of the object store of a local Ray started here (small: parts are sent once).
@@ -202,7 +203,7 @@ def deal(parts: Sequence[Any], n_workers: int, colour: np.ndarray | None = None)
     cost = np.array([float(getattr(p, "cost", p.n_inner)) for p in parts])
     owner = np.zeros(n, np.int64)
     total = np.zeros(n_workers)
-    for c in np.unique(col):
+    for c in unique(col):
         members = np.flatnonzero(col == c)
         members = members[np.argsort(-cost[members], kind="stable")]
         load = np.zeros(n_workers)

@@ -24,6 +24,7 @@ from operator import itemgetter
 
 import numpy as np
 
+from mlnlite._sorted_sets import unique
 from mlnlite.errors import MLNEvidenceError, MLNGroundingError
 from mlnlite.grounding.network import FixedAtoms
 from mlnlite.logic.database import Database
@@ -119,22 +120,6 @@ class PredicateTable:
         if not cols:
             return np.zeros((len(keys), 0), dtype=np.int32)
         return np.stack(cols, axis=1).astype(np.int32)
-
-
-def sorted_unique(keys: np.ndarray) -> np.ndarray:
-    """``np.unique(keys)`` of a 1-d integer array by sorting a copy.
-
-    numpy 2.3+ answers a plain ``np.unique`` from a hash table, which measured
-    ~40x slower than a sort on millions of int64 keys here (5.75 M keys: 22 s
-    against 0.4 s), and evidence keys run to millions.
-    """
-    s = np.sort(np.asarray(keys).ravel())
-    if len(s) < 2:
-        return s
-    keep = np.empty(len(s), dtype=bool)
-    keep[0] = True
-    np.not_equal(s[1:], s[:-1], out=keep[1:])
-    return s[keep]
 
 
 def is_member(keys: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
@@ -361,15 +346,15 @@ def set_atoms(t: PredicateTable, keys: np.ndarray, vals: np.ndarray, as_labels: 
     ok = keys >= 0
     keys, vals = keys[ok], vals[ok]
     if as_labels:
-        t.label_true = sorted_unique(keys[vals == 1.0])
-        t.label_unknown = sorted_unique(keys[(vals != 1.0) & (vals != 0.0)])
+        t.label_true = unique(keys[vals == 1.0])
+        t.label_unknown = unique(keys[(vals != 1.0) & (vals != 0.0)])
         return
-    t.true_keys = sorted_unique(keys[vals == 1.0])
-    t.false_keys = sorted_unique(keys[vals == 0.0])
+    t.true_keys = unique(keys[vals == 1.0])
+    t.false_keys = unique(keys[vals == 0.0])
     soft = (vals > 0.0) & (vals < 1.0)
     t.soft_keys = keys[soft]
     t.soft_probs = vals[soft]
-    t.unknown_keys = sorted_unique(np.concatenate([keys[vals == -1.0], t.soft_keys]))
+    t.unknown_keys = unique(np.concatenate([keys[vals == -1.0], t.soft_keys]))
 
 
 def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
@@ -401,7 +386,7 @@ def _close_blocks(ev: EvidenceTables, t: PredicateTable) -> None:
             f"evidence gives two true atoms in one block of {t.decl} (one is "
             f"{t.decl.name}({','.join(names)})): the '!' argument allows exactly one"
         )
-    t.false_keys = sorted_unique(np.concatenate([t.false_keys, more]))
+    t.false_keys = unique(np.concatenate([t.false_keys, more]))
 
 
 def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
@@ -424,7 +409,7 @@ def _mark_query(ev: EvidenceTables, t: PredicateTable, q: QuerySpec) -> None:
     for g, stride in zip(grids, t.strides, strict=True):
         keys = (keys[:, None] + g[None, :] * stride).ravel()
     prev = t.query_keys if t.query_keys is not None and t.is_query else np.zeros(0, np.int64)
-    t.query_keys = sorted_unique(np.concatenate([prev, keys]))
+    t.query_keys = unique(np.concatenate([prev, keys]))
 
 
 def _is_int(text: str) -> bool:

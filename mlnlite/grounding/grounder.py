@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite._sorted_sets import union, unique
 from mlnlite.errors import GroundingTooLargeError, MLNTimeLimitError, UnsatisfiableError
 from mlnlite.grounding.evidence import (
     EvidenceTables,
@@ -397,10 +398,10 @@ class _NetworkBuilder:
             flags[keys] = True
             return
         lst = self.seen[pred]
-        lst.append(np.unique(keys))
+        lst.append(unique(keys))
         size = self._seen_size.get(pred, 0) + len(lst[-1])
         if len(lst) > 8:
-            merged = np.unique(np.concatenate(lst))
+            merged = unique(np.concatenate(lst))
             lst[:] = [merged]
             size = len(merged)
         self._seen_size[pred] = size
@@ -494,7 +495,7 @@ class _NetworkBuilder:
                     flags[a] = True
                 uniq = np.flatnonzero(flags).astype(np.int64)  # sorted and unique
             elif arrs:
-                uniq = np.unique(np.concatenate(arrs)).astype(np.int64)
+                uniq = unique(np.concatenate(arrs)).astype(np.int64)
             else:
                 uniq = np.zeros(0, np.int64)
             arrs.clear()
@@ -525,7 +526,7 @@ class _NetworkBuilder:
             if len(mat) == 0:
                 continue
             lengths = np.count_nonzero(mat, axis=1)
-            uniq_len = np.unique(lengths)
+            uniq_len = unique(lengths)
             for length in uniq_len:
                 if len(uniq_len) == 1:  # the common case: no copy, a view
                     sub, cnt = mat[:, mat.shape[1] - length :], counts
@@ -794,7 +795,7 @@ def block_groups(
     groups = np.split(order, bounds)
     out = [offset + g.astype(np.int64) for g in groups if len(g)]
     if not training:
-        _check_blocks_alive(t, np.unique(g_sorted), ev)
+        _check_blocks_alive(t, unique(g_sorted), ev)
     return out
 
 
@@ -805,7 +806,7 @@ def _check_blocks_alive(t: PredicateTable, unknown_groups: np.ndarray, ev: Evide
     true_groups = t.true_keys.copy()
     for i in t.decl.block_args:
         true_groups -= ((true_groups // t.strides[i]) % len(t.domains[i])) * t.strides[i]
-    alive = np.union1d(unknown_groups, true_groups)
+    alive = union(unknown_groups, true_groups)
     if len(alive) >= n_groups:
         return
     # Name one dead block: its atoms with the block arguments at their first constant.

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite._sorted_sets import union
 from mlnlite.errors import MLNGroundingError
 from mlnlite.grounding.evidence import TRUE, UNKNOWN, EvidenceTables, PredicateTable, is_member
 from mlnlite.logic.cnf import FOClause, Literal
@@ -179,7 +180,7 @@ class ClausePlan:
         if self.mode == "violated":
             return t.true_keys
         return _shared(self.ev, ("keys", t.index), t,
-                       lambda: np.union1d(t.true_keys, t.unknown_keys))  # fmt: skip
+                       lambda: union(t.true_keys, t.unknown_keys))  # fmt: skip
 
     # --------------------------------------------------------------- plan
     def _plan(self) -> list[tuple[str, object]]:

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from mlnlite._sorted_sets import unique
 from mlnlite.errors import UnsatisfiableError
 from mlnlite.grounding.network import FixedAtoms, GroundNetwork
 
@@ -102,7 +103,7 @@ def forced_values(net: GroundNetwork) -> np.ndarray:
 def _rows_with_atom(net: GroundNetwork, a: int) -> np.ndarray:
     hit = np.abs(net.clause_lits) - 1 == a
     rows = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
-    return np.unique(rows[hit])
+    return unique(rows[hit])
 
 
 def _unsat_clause(net: GroundNetwork, c: int, atom: int | None = None) -> None:

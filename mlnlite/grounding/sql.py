@@ -34,8 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mlnlite._sorted_sets import union, unique
 from mlnlite.errors import GroundingTooLargeError
-from mlnlite.grounding.evidence import EvidenceTables, QuerySpec, sorted_unique
+from mlnlite.grounding.evidence import EvidenceTables, QuerySpec
 from mlnlite.grounding.joins import ClausePlan, GroundedClause, _Compare, _PredLit
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.logic.database import Database
@@ -524,7 +525,7 @@ def _prepare_any(mln: MLN, db: Database | TableEvidence | None,
         # A generator's candidate atoms, as the join plans' shared cache holds them
         # (joins._candidates), by a sort: its np.union1d is numpy's hash unique,
         # 22 s for the 5.75 M Member rows at 10^8 clubs clauses.
-        both = sorted_unique(np.concatenate([t.true_keys, t.unknown_keys]))
+        both = unique(np.concatenate([t.true_keys, t.unknown_keys]))
         ev.plan_cache[("keys", t.index)] = (t, t.true_keys, t.unknown_keys, both)
     clauses = model_clauses(mln, ev.domains)
     return _Prepared(mln, ev, clauses, [ClausePlan(c, ev) for c in clauses])
@@ -713,9 +714,9 @@ def ground_to_disk(
                 ).fetchnumpy()["key"].astype(np.int64)
             soft = [k[0] for _, pr, _, k in soft_parts if int(pr[0]) == t.index]
             if soft:
-                keys = np.union1d(keys, np.asarray(soft, np.int64).ravel())
+                keys = union(keys, np.asarray(soft, np.int64).ravel())
             for extra in required.get(t.index, []):
-                keys = np.union1d(keys, np.asarray(extra, np.int64))
+                keys = union(keys, np.asarray(extra, np.int64))
             pred_keys[t.index] = keys
             builder.seen[t.index] = [keys] if len(keys) else []
         offsets, total = {}, 0
@@ -782,7 +783,7 @@ def ground_to_disk(
             if len(mat) == 0:
                 return
             lengths = np.count_nonzero(mat, axis=1)
-            for length in np.unique(lengths):
+            for length in unique(lengths):
                 sel = lengths == length
                 put(int(length), mat[sel][:, mat.shape[1] - length:], origin, counts[sel])
 

@@ -21,6 +21,7 @@ import time
 import numpy as np
 from scipy.special import logsumexp
 
+from mlnlite._sorted_sets import unique
 from mlnlite.errors import MLNError
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.results import Marginals
@@ -123,7 +124,7 @@ def lifted_bp(
     rep_clause = np.zeros(n_fcol, dtype=np.int64)
     rep_clause[fcol[::-1]] = np.arange(n_c)[::-1]
     groups = []
-    for k in np.unique(lengths[rep_clause]) if n_fcol else []:
+    for k in unique(lengths[rep_clause]) if n_fcol else []:
         cs = rep_clause[lengths[rep_clause] == k]
         idx = net.clause_ptr[cs][:, None] + np.arange(k)[None, :]
         e = edge_class[idx]

@@ -37,6 +37,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from mlnlite._sorted_sets import union
 from mlnlite.errors import MLNGroundingError, UnsatisfiableError
 from mlnlite.grounding.evidence import (
     EvidenceTables,
@@ -275,7 +276,7 @@ class LazyClauseSource:
             preds[name] = replace(
                 t,
                 closed_world=True,
-                true_keys=np.union1d(t.true_keys, true).astype(np.int64),
+                true_keys=union(t.true_keys, true).astype(np.int64),
                 unknown_keys=np.zeros(0, np.int64),
                 soft_keys=np.zeros(0, np.int64),
                 soft_probs=np.zeros(0),
