@@ -185,6 +185,22 @@ def reporter(what):
     return progress
 
 
+windowed = len(sys.argv) > 5 and sys.argv[5] == "windows"
+if windowed:  # window by window (mlnlite.inference.disk_windows): no state files, RAM a window's
+    from mlnlite.inference.disk_windows import windowed_gibbs, windowed_walksat
+    budget = float(sys.argv[4])
+    if flips:
+        t = time.perf_counter()
+        r = windowed_walksat(net, max_flips=flips, rounds=int(sys.argv[6]) if len(sys.argv) > 6
+                             else 1, max_memory=budget, progress=reporter("flips"))
+        out.update(flip_seconds=time.perf_counter() - t, flips=r.flips, cost=r.cost,
+                   windows=r.windows, components=r.components, setup_seconds=r.setup_seconds)
+    if sweeps:
+        t = time.perf_counter()
+        g = windowed_gibbs(net, sweeps=sweeps, max_memory=budget, progress=reporter("sweeps"))
+        out.update(sweeps=g.sweeps, sweep_seconds=time.perf_counter() - t, windows=g.windows)
+    print(json.dumps(out))
+    sys.exit(0)
 from mlnlite.inference.map.walksat import solve_walksat
 if flips:
     solve_walksat(net, max_flips=1000, descent=False)  # compiled before timing
@@ -426,6 +442,10 @@ def main() -> None:
                     help="budget of inference over the disk network (default --max-memory)")
     ap.add_argument("--flips", type=int, default=10_000_000)
     ap.add_argument("--sweeps", type=int, default=10)
+    ap.add_argument("--windows", action="store_true",
+                    help="infer over the disk network window by window (no state files; "
+                         "mlnlite.inference.disk_windows)")
+    ap.add_argument("--rounds", type=int, default=1, help="--windows: MaxWalkSAT rounds")
     ap.add_argument("--memory-path", action="store_true",
                     help="also ground and infer in memory (where it fits)")
     ap.add_argument("--keep", action="store_true", help="keep the network on disk")
@@ -487,11 +507,14 @@ def main() -> None:
             shutil.rmtree(net, ignore_errors=True)
         return
     disk_budget = str(parse_size(args.infer_max_memory or args.max_memory))
+    mode = ["windows", str(args.rounds)] if args.windows else []
     wall, rss, out = timed([*py, "-c", INFER, str(net), str(args.flips), str(args.sweeps),
-                            disk_budget], env)
+                            disk_budget, *mode], env)
     r = json.loads(out.strip().splitlines()[-1])
-    line = (f"disk network (budget {float(disk_budget) / 2**20:,.0f} MB): "
-            f"open {r['load_seconds']:.2f} s")
+    line = (f"disk network{' by windows' if args.windows else ''} (budget "
+            f"{float(disk_budget) / 2**20:,.0f} MB): open {r['load_seconds']:.2f} s")
+    if args.windows:
+        line += f"; {r['windows']} windows"
     if args.flips:
         line += (f"; MaxWalkSAT {r['flips']:,} flips in {r['flip_seconds']:.1f} s = "
                  f"{r['flips'] / r['flip_seconds'] / 1e6:.2f} M flips/s")
