@@ -197,6 +197,28 @@ def _gather(occ_ptr: np.ndarray, occ_clause: np.ndarray, atoms: np.ndarray) -> n
 
 
 @njit(cache=True)
+def _mark(ids: np.ndarray, lo: int, seen: np.ndarray) -> None:
+    for c in ids:
+        seen[c - lo] = True
+
+
+def _distinct(ids: np.ndarray) -> np.ndarray:
+    """Return the distinct ``ids`` ascending: by marks over their range when narrow, else a sort.
+
+    A window's clauses lie in a narrow range of ids wherever the grounder wrote
+    clauses near their atoms (clubs at 10^8: 4.1 M clauses within 9.6 M ids).
+    """
+    if len(ids) == 0:
+        return ids
+    lo, hi = int(ids.min()), int(ids.max())
+    if hi - lo + 1 > 16 * len(ids):
+        return np.unique(ids)
+    seen = np.zeros(hi - lo + 1, dtype=np.bool_)
+    _mark(ids, lo, seen)
+    return np.flatnonzero(seen) + lo
+
+
+@njit(cache=True)
 def _condition(ptr: np.ndarray, lits: np.ndarray, cand: np.ndarray, local: np.ndarray,
                truth: np.ndarray, keep: np.ndarray, sizes: np.ndarray) -> int:
     # keep[i]: clause cand[i] not satisfied by a fixed (outside) literal; sizes[i]: its
@@ -263,7 +285,7 @@ def window_network(network: GroundNetwork, atoms: np.ndarray, truth: np.ndarray,
             occ_ptr, occ_clause = _plain(stored[0]), _plain(stored[1])
         else:
             occ_ptr, occ_clause = kernel_net(network)[2:4]
-        cand = np.unique(_gather(occ_ptr, occ_clause, atoms))
+        cand = _distinct(_gather(occ_ptr, occ_clause, atoms))
         ptr, lits = _plain(network.clause_ptr), _plain(network.clause_lits)
         truth = np.ascontiguousarray(truth, dtype=np.bool_)
         keep = np.zeros(len(cand), dtype=np.bool_)

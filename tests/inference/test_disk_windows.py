@@ -198,3 +198,12 @@ def test_windowed_gibbs_over_disk_equals_in_memory(tmp_path):
     b = windowed_gibbs(disk, sweeps=5, seed=1, window_occurrences=40)
     assert a.windows > 1
     assert np.array_equal(a.state, b.state) and np.array_equal(a.marginals, b.marginals)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.integers(0, 10**6), max_size=60), st.booleans())
+def test_distinct_ids_equal_numpy_unique(ids, narrow):
+    from mlnlite.inference.disk_windows import _distinct
+
+    a = np.asarray([i % 50 for i in ids] if narrow else ids, dtype=np.int64)
+    assert np.array_equal(_distinct(a), np.unique(a))
