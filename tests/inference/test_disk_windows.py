@@ -117,6 +117,7 @@ def test_windows_partition_the_atoms_and_keep_components_that_fit(seed, n_atoms,
             assert len(set(win.window_of[members].tolist())) == 1
     for i in range(win.n_windows):  # a window over the cap is one atom's or one component's
         a = win.window(i)
+        a = a[deg[a] > 0]  # (atoms in no clause cost nothing and join any window)
         if deg[a].sum() > cap:
             assert len(a) == 1 or len(set(lab[a].tolist())) == 1
 
