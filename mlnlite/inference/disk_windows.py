@@ -24,7 +24,8 @@ touching each window (one pass over the clauses in pieces) and gives each
 window a share of the round's flips in proportion, then walks the windows
 in order with the in-memory :func:`~mlnlite.inference.map.walksat.solve_walksat`
 from the current state, the outside held fixed (Gauss-Seidel), and keeps
-each window's best state. What is lost against one global walk: where every
+each window's best state (a window whose cost reaches 0 passes its unused
+flips to the next). What is lost against one global walk: where every
 window is a union of components, nothing in what the walk can reach (each
 component's walk is the same algorithm, its best state kept, as the global
 walk keeps the best per component); the flips are shared out at the start
@@ -477,6 +478,7 @@ def windowed_walksat(
         share = share_flips(int(per_round[r]), costly)
         if not share.any():
             break
+        carry = 0  # flips a window left when its cost reached 0, passed to the next one
         for i in np.flatnonzero(share):
             if deadline is not None and time.perf_counter() > deadline:
                 timed_out = True
@@ -485,11 +487,13 @@ def windowed_walksat(
             sub, _ = window_network(network, atoms, state, local)
             drop.release()
             left = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
-            out = solve_walksat(sub, max_flips=int(share[i]), noise=noise,
+            want = int(share[i]) + carry
+            out = solve_walksat(sub, max_flips=want, noise=noise,
                                 tabu_length=tabu_length, seed=_seed(seed, r, int(i)),
                                 init=state[atoms], hard_weight=hard_weight,
                                 descent=descent, time_limit=left)
             state[atoms] = out.state
+            carry = want - out.flips if not out.timed_out else 0
             flips += out.flips
             if progress is not None:
                 progress(out.flips)

@@ -208,3 +208,21 @@ def test_distinct_ids_equal_numpy_unique(ids, narrow):
 
     a = np.asarray([i % 50 for i in ids] if narrow else ids, dtype=np.int64)
     assert np.array_equal(_distinct(a), np.unique(a))
+
+
+def test_windowed_walk_passes_a_solved_windows_flips_on():
+    # window 0 (atoms 0, 1) reaches cost 0 at once; window 1 (a frustrated pair) never does
+    net = GroundNetwork(
+        atom_predicate=np.zeros(4, np.int32), atom_args=np.zeros((4, 1), np.int32),
+        is_query=np.ones(4, bool), clause_ptr=np.array([0, 1, 2, 3, 4], np.int64),
+        clause_lits=np.array([1, 2, 3, -3], np.int32), weights=np.array([1.0, 1.0, 1.0, 1.0]),
+        hard=np.zeros(4, bool), clause_origin=np.zeros(4, np.int32),
+        block_ptr=np.zeros(1, np.int64), block_atoms=np.zeros(0, np.int32),
+        predicate_names=("p",), constant_names=("a", "b", "c", "d"), origin_text=("p(x)",),
+    )
+    out = windowed_walksat(net, max_flips=1000, seed=1, window_occurrences=2)
+    assert out.windows >= 2
+    # shares 667 / 333 by costly clauses (2 / 1); window 0 needs 2 of its flips, the
+    # rest go to window 1 (without the carry: 2 + 333 flips)
+    assert out.flips == 1000
+    assert out.cost == pytest.approx(1.0)
