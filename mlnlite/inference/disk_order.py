@@ -36,6 +36,8 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
+from mlnlite._sorted_sets import union
+
 # Clauses (or occurrences) per piece of the passes, with the store's release between:
 # sequential passes in big pieces; a pass that writes or reads the other order
 # anywhere touches up to a page per clause, so its pieces stay within the
@@ -168,8 +170,8 @@ def weight_codes(n_clauses: int, weights_of: Callable[[int, int], np.ndarray],
     step = between if between is not None else (lambda: None)
     table = np.zeros(0)
     for lo in range(0, n_clauses, PIECE):
-        table = np.union1d(table, np.asarray(weights_of(lo, min(lo + PIECE, n_clauses)),
-                                             dtype=np.float64))
+        table = union(table, np.asarray(weights_of(lo, min(lo + PIECE, n_clauses)),
+                                      dtype=np.float64))
         step()
     dtype = next(d for d in (np.uint8, np.uint16, np.uint32) if len(table) <= np.iinfo(d).max + 1)
     codes = make(n_clauses, dtype)

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from mlnlite._sorted_sets import unique
 from mlnlite.grounding.network import GroundNetwork
 
 # RAM per clause occurrence of a window (a two-literal clause has two): the window's
@@ -213,7 +214,7 @@ def _distinct(ids: np.ndarray) -> np.ndarray:
         return ids
     lo, hi = int(ids.min()), int(ids.max())
     if hi - lo + 1 > 16 * len(ids):
-        return np.unique(ids)
+        return unique(ids)
     seen = np.zeros(hi - lo + 1, dtype=np.bool_)
     _mark(ids, lo, seen)
     return np.flatnonzero(seen) + lo

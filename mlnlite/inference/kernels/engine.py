@@ -54,6 +54,8 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from mlnlite._sorted_sets import unique
+
 
 @njit(cache=True)
 def build_occurrences(
@@ -219,7 +221,7 @@ def _atom_pieces(occ_ptr: np.ndarray, per_piece: int) -> list[tuple[int, int]]:
         return []
     ends = np.searchsorted(occ_ptr, np.arange(per_piece, int(occ_ptr[-1]) + per_piece,
                                              per_piece), side="left")
-    cuts = np.unique(np.clip(np.concatenate([[0], ends, [n]]), 0, n))
+    cuts = unique(np.clip(np.concatenate([[0], ends, [n]]), 0, n))
     return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
