@@ -25,8 +25,10 @@ ALLOWED = {
     "learning": {"errors", "logic", "io", "grounding", "inference"},
     "distributed": {"errors", "logic", "io", "grounding", "inference", "learning"},
 }
-# Every layer may make its package's exports lazy (mlnlite/_lazy.py imports nothing of ours).
-ALLOWED = {layer: allowed | {"_lazy"} for layer, allowed in ALLOWED.items()} | {"_lazy": set()}
+# Every layer may make its package's exports lazy (mlnlite/_lazy.py imports nothing of ours)
+# and take distinct values by sorting (mlnlite/_sorted_sets.py imports only numpy).
+BASE = {"_lazy", "_sorted_sets"}
+ALLOWED = {layer: allowed | BASE for layer, allowed in ALLOWED.items()} | {b: set() for b in BASE}
 # Inside logic, clause generation points one way.
 LOGIC_ALLOWED = {
     "syntax": set(),
