@@ -41,9 +41,13 @@ C_TIES = 17
 # How the pi-model's eq. 4.1 margin reads options it gives equal probability:
 # 0 = as doubt (the thesis), 1 = as one recommendation (:func:`.confidence.margin_distinct`).
 C_MARGIN = 18
-CFG_SIZE = 19
+# Whether a model's failed choices strike its option off at their relational key
+# (0 = never, the thesis; 1 = :func:`struck_off` / :func:`record_failure`).
+C_CHECK = 19
+CFG_SIZE = 20
 TIES = ("q", "models")
 MODEL_MARGINS = ("eq4.1", "distinct")
+MODEL_CHECKS = ("none", "failures")
 # Scratch slots of the controller (one float vector, reset at each episode's start).
 S_CONF = 0  # 0..2: this decision's confidences of pi, Phi, Q
 S_CONF_SUM = 3  # 3..5: their sums over the episode
@@ -53,7 +57,12 @@ S_ASKED = 8  # asked-for instructions so far (the budget's count)
 S_CACHED, S_SRC, S_X, S_MROW = 9, 10, 11, 12  # the choice ``ask`` measured
 S_PEND = 13  # 13..16: the reduced-space update waiting for the next binding (key, a, r, g)
 S_BIND = 17  # the reduced-space key of this decision
-SCRATCH = 18
+S_TRAIL = 18  # decisions in this episode's trail (model_check)
+S_RPEND = 19  # 19..22: the relational Q-learner's update waiting for the next state (row, a, r, g)
+S_RROW = 23  # the model row (relational key) of this decision
+SCRATCH = 24
+# pick's code for the Q-learner over the relational key (counted as QLEARNER).
+RELATIONAL = 5
 # The Sorter's parameter vector (domains.sorter): the wrong-drop and action rewards.
 P_WRONG, P_ACTION = 5, 6
 
@@ -96,8 +105,112 @@ def _gesture(state: np.ndarray, a: int) -> int:
 
 
 @numba.njit(cache=True)
+def n_top(values: np.ndarray) -> int:
+    """Return how many entries equal the maximum (the options :func:`pick` draws among)."""
+    best = values[0]
+    for v in values:
+        best = max(best, v)
+    n = 0
+    for v in values:
+        if v == best:
+            n += 1
+    return n
+
+
+@numba.njit(cache=True)
+def struck_off(values: np.ndarray, mask: int) -> bool:
+    """Return whether an option at the top of ``values`` is in ``mask``.
+
+    ``mask`` has bit ``a`` set for every option struck off at the state. The
+    model's choice is drawn among its top options (exact ties, as :func:`pick`
+    draws), so it is out when any of them could be a choice that failed there.
+    """
+    if mask == 0:
+        return False
+    best = values[0]
+    for v in values:
+        best = max(best, v)
+    hit = False
+    for a in range(values.shape[0]):
+        if values[a] == best and (mask >> a) & 1:
+            hit = True
+    return hit
+
+
+@numba.njit(cache=True)
+def strike(veto, rk: int, a: int) -> None:
+    """Strike option ``a`` off at relational key ``rk``."""
+    bit = np.int64(1) << np.int64(a)
+    if rk in veto:
+        veto[rk] = veto[rk] | bit
+    else:
+        veto[rk] = bit
+
+
+@numba.njit(cache=True)
+def record_choice(trail, n: int, rk: int, a: int, src: int, drawn: bool) -> int:
+    """Append one decision of this episode to ``trail``; return the new length.
+
+    ``trail[0]`` the state's relational key, ``trail[1]`` the option when a
+    model (pi or Phi) chose it (else -1), ``trail[2]`` 1 when the choice was drawn at
+    random (exploration, a tie broken at random) or given (an instruction).
+    """
+    if n >= trail.shape[1]:
+        return n
+    trail[0, n] = rk
+    trail[1, n] = a if PI <= src <= PHI else -1
+    given = drawn or src == EXPLORE
+    if src == INSTRUCTION:
+        given = True
+    trail[2, n] = 1 if given else 0
+    return n + 1
+
+
+@numba.njit(cache=True)
+def record_failure(veto, trail, n, prev, a, src, reward, obs, term, action_reward):  # type: ignore[no-untyped-def]
+    """Strike off the models' choices that failed; return how many were struck.
+
+    Two failures (ours, session 9; ``model_check="failures"``):
+
+    * punished: a model (pi or Phi) chose ``a`` at ``prev`` and the reward is
+      below the plain action reward (a wrong drop): ``a`` is struck off at
+      ``prev``'s relational key;
+    * a cycle closed without a random choice: ``obs`` is a state of this
+      episode's ``trail`` (within an episode the colours are fixed, so the
+      relational key names the state), and no decision since that visit was
+      drawn at random or given. The dynamics are deterministic, the pi-model
+      a fixed function of the relational key (between fits) and the
+      Phi-model's attention too, so the same choices would close the same
+      cycle again; each model choice in it is struck off at its key (an
+      option that leaves the state unchanged is a cycle of one decision). The
+      Phi-model's reduced-space Q-learner is keyed by absolute colours, so
+      after a colour replacement it would meet the same failure afresh.
+    """
+    struck = 0
+    if PI <= src <= PHI and reward < action_reward:
+        strike(veto, relational_key(prev), a)
+        struck += 1
+    if term or n == 0:
+        return struck
+    rk = relational_key(obs)
+    j = n - 1
+    while j >= 0 and trail[0, j] != rk:
+        j -= 1
+    if j < 0:
+        return struck
+    for i in range(j, n):
+        if trail[2, i] != 0:
+            return struck
+    for i in range(j, n):
+        if trail[1, i] >= 0:
+            strike(veto, trail[0, i], trail[1, i])
+            struck += 1
+    return struck
+
+
+@numba.njit(cache=True)
 def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_tab, att_tab,
-                rel, confs):  # fmt: skip
+                rel, confs, veto):  # fmt: skip
     """Measure every candidate's confidence at ``state``; return ``(source, binding, model row)``.
 
     The source is the most confident candidate (ties go to the Q-learner, then
@@ -105,8 +218,11 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
     Phi-model), the binding is the entity the Phi-model attends to (the
     reduced-space Q-learner's), the model row that of ``state`` in the compiled
     lookups (-1 without models). ``confs`` receives the confidence of pi, Phi
-    and Q (``-1`` for a model not in use). Draws nothing; with the calibrated
-    confidence it updates the reliability where the Q-learner is sure.
+    and Q (``-1`` for a model not in use, and, with ``cfg[C_CHECK]``, for a
+    model whose top option was struck off at the state's relational key in
+    ``veto``: the source is then ``RELATIONAL``, the Q-learner over the
+    relational key, whatever the other confidences). Draws nothing; with the
+    calibrated confidence it updates the reliability where the Q-learner is sure.
     """
     code = int(cfg[C_CONF])
     eps, temp, scale = cfg[C_EPS], cfg[C_TEMP], cfg[C_SCALE]
@@ -119,8 +235,12 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
     greedy = argmax_first(q[qrow])
     x = -1
     row = -1
+    mask = np.int64(0)
+    failed = False
     if use_pi or use_phi:
         rk = relational_key(state)
+        if cfg[C_CHECK] > 0 and rk in veto:
+            mask = veto[rk]
         if rk not in mi:
             raise ValueError("a Sorter state is missing from the compiled model table")
         row = mi[rk]
@@ -137,6 +257,9 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
             confs[0] = margin_distinct(dpi)
         else:
             confs[0] = margin(dpi)
+        if struck_off(dpi, mask):
+            confs[0] = -1.0
+            failed = True
     dphi = np.zeros(8)
     if use_phi:
         # The Phi-MLN picks the entity to attend; the reduced-space Q-learner at
@@ -151,6 +274,9 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
             confs[1] = c * (rel[1, g, 0] + 1.0) / (rel[1, g, 0] + rel[1, g, 1] + 2.0)
         else:
             confs[1] = c
+        if struck_off(qp[k], mask):  # Phi's choice is drawn among qp[k]'s top options
+            confs[1] = -1.0
+            failed = True
     # Most confident candidate; the Q-learner wins ties, then pi (or, with
     # C_TIES, pi wins ties, then Phi, and the Q-learner only when strictly ahead).
     if cfg[C_TIES] > 0 and (use_pi or use_phi):
@@ -168,6 +294,10 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
             best, src = confs[0], PI
         if use_phi and confs[1] > best:
             best, src = confs[1], PHI
+    if failed:
+        # A model failed here (model_check): the rewards decide, through the
+        # Q-learner over the relational key (it keeps what it learns across colourings).
+        src = RELATIONAL
     if code == 2 and (use_pi or use_phi) and dq[greedy] > 0.95:
         # Reliability: where the Q-learner is sure, does each model agree with it?
         if use_pi:
@@ -180,10 +310,12 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
 
 
 @numba.njit(cache=True)
-def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng):  # type: ignore[no-untyped-def]
+def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng, qr):  # type: ignore[no-untyped-def]
     """Return ``(option, source)`` of the chosen candidate (its ties broken at random).
 
-    The Q-learner explores with probability ``eps`` (source ``EXPLORE``).
+    The Q-learner explores with probability ``eps`` (source ``EXPLORE``); the
+    one over the relational key (``RELATIONAL``, values ``qr[mrow]``) likewise,
+    and its choices count as the Q-learner's.
     """
     if src == PI:
         return argmax_random(pi_tab[mrow], rng), PI
@@ -192,25 +324,28 @@ def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng):  # type: ignor
     a = explore(q, eps, rng)
     if a >= 0:
         return a, EXPLORE
+    if src == RELATIONAL:
+        return argmax_random(qr[mrow], rng), QLEARNER
     return argmax_random(q[qrow], rng), QLEARNER
 
 
 @numba.njit(cache=True)
 def decide(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_tab, att_tab, rel,
-           rng, confs):  # fmt: skip
+           rng, confs, veto, qr):  # fmt: skip
     """Algorithm 2's post-training choice at one state: ``(option, source, binding)``.
 
     :func:`confidences`, then :func:`pick` with the learner's epsilon
     ``cfg[C_EPS]``.
     """
     src, x, mrow = confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi,
-                               pi_tab, att_tab, rel, confs)  # fmt: skip
-    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, cfg[C_EPS], rng)
+                               pi_tab, att_tab, rel, confs, veto)  # fmt: skip
+    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, cfg[C_EPS], rng, qr)
     return a, src, x
 
 
 # ------------------------------------------------------ the controller's hooks
-# cs = (cfg, qp, qpn, qpmean, qpvar, rel, mi, pi_tab, att_tab, scratch, params, lag)
+# cs = (cfg, qp, qpn, qpmean, qpvar, rel, mi, pi_tab, att_tab, scratch, params, lag, veto,
+#       trail, qr)
 @numba.njit(cache=True)
 def _max_row(q, r):  # type: ignore[no-untyped-def]
     m = q[r, 0]
@@ -222,13 +357,13 @@ def _max_row(q, r):  # type: ignore[no-untyped-def]
 @numba.njit(cache=True)
 def ask(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: ignore[no-untyped-def]
     """Measure the candidates (after the training period); ask when all are unsure."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag, veto, trail, qr = cs
     sc[S_CACHED] = 0.0
     if ep < cfg[C_NTRAIN]:
         return False
     confs = sc[S_CONF : S_CONF + 3]
     src, x, mrow = confidences(obs, cfg, row, q, n, mean, var, qp, qpn, qpm, qpv, mi, pi_tab,
-                               att_tab, rel, confs)  # fmt: skip
+                               att_tab, rel, confs, veto)  # fmt: skip
     top = confs[0]
     for m in range(3):
         sc[S_CONF_SUM + m] += confs[m]
@@ -242,7 +377,7 @@ def ask(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # type: i
 @numba.njit(cache=True)
 def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
     """Execute an instruction, or let the most confident candidate choose; bind Q'."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag, veto, trail, qr = cs
     # A teacher known to be late: file the instruction under the state it was meant for.
     attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     nc = int(cfg[C_NCOL])
@@ -251,20 +386,36 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
         if instr >= 0:
             a, src = instr, INSTRUCTION
         else:  # a training episode without an instruction: plain epsilon-greedy
-            a, src = pick(QLEARNER, -1, -1, obs, nc, row, q, qp, pi_tab, eps, rng)
+            a, src = pick(QLEARNER, -1, -1, obs, nc, row, q, qp, pi_tab, eps, rng, qr)
     else:
         if sc[S_CACHED] > 0.0:
             src, x, mrow = int(sc[S_SRC]), int(sc[S_X]), int(sc[S_MROW])
         else:  # called without ``ask`` (a prediction): measure now, count nothing
             src, x, mrow = confidences(obs, cfg, row, q, n, mean, var, qp, qpn, qpm, qpv, mi,
-                                       pi_tab, att_tab, rel, np.empty(3))  # fmt: skip
+                                       pi_tab, att_tab, rel, np.empty(3), veto)  # fmt: skip
         # The candidate draws even when an asked-for instruction overrides it,
         # so that asking never shifts the learner's random stream.
-        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, eps, rng)
+        relational = src == RELATIONAL
+        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, eps, rng, qr)
         if instr >= 0:
             a, src, x = instr, INSTRUCTION, -1
             sc[S_ASKED] += 1.0
             sc[S_ASKED_EP] = 1.0
+        if cfg[C_CHECK] > 0:
+            if src == PI:
+                drawn = n_top(pi_tab[mrow]) > 1
+            elif src == PHI:
+                drawn = n_top(qp[deictic_key(obs, x, nc)]) > 1
+            else:
+                drawn = src != QLEARNER or n_top(qr[mrow] if relational else q[row]) > 1
+            sc[S_TRAIL] = record_choice(trail, int(sc[S_TRAIL]), relational_key(obs), a, src, drawn)
+            # The Q-learner over the relational key: finish the previous update.
+            if sc[S_RPEND] >= 0.0:
+                pr, pa = int(sc[S_RPEND]), int(sc[S_RPEND + 1])
+                target = sc[S_RPEND + 2] + sc[S_RPEND + 3] * _max_row(qr, mrow)
+                qr[pr, pa] += cfg[C_ALPHA] * (target - qr[pr, pa])
+                sc[S_RPEND] = -1.0
+            sc[S_RROW] = mrow
     sc[S_CACHED] = 0.0
     if x < 0:
         x = _gesture(obs, a)
@@ -283,13 +434,24 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
 @numba.njit(cache=True)
 def observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no-untyped-def]
     """Count a wrong drop, distrust a punished model choice, queue the reduced-space update."""
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, params, lag = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, params, lag, veto, trail, qr = cs
     if a == DROP and prev[CARRY] > 0 and obs[CARRY] == 0 and reward == params[P_WRONG]:
         sc[S_WRONG] += 1.0
     if PI <= src <= PHI and reward < params[P_ACTION]:
         # Reward-aware reliability: an option this model chose was punished
         # (below the plain action reward): trust its choices of this option less.
         rel[src - PI, a, 1] += 1.0
+    if cfg[C_CHECK] > 0 and ep >= cfg[C_NTRAIN]:
+        # The models' failed choices strike their options off at their relational keys.
+        record_failure(veto, trail, int(sc[S_TRAIL]), prev, a, src, reward, obs, term,
+                       params[P_ACTION])  # fmt: skip
+        r = int(sc[S_RROW])
+        if term:
+            qr[r, a] += cfg[C_ALPHA] * (reward - qr[r, a])
+            sc[S_RPEND] = -1.0
+        else:
+            sc[S_RPEND], sc[S_RPEND + 1] = r, a
+            sc[S_RPEND + 2], sc[S_RPEND + 3] = reward, cfg[C_GAMMA] ** tau
     kx = int(sc[S_BIND])
     if term:
         update(qp, qpn, qpm, qpv, kx, a, reward, 0.0, kx, True, cfg[C_ALPHA], cfg[C_BETA])
@@ -307,6 +469,8 @@ def start(cs, obs, ep):  # type: ignore[no-untyped-def]
         sc[m] = 0.0
     sc[S_CACHED] = 0.0
     sc[S_PEND] = -1.0
+    sc[S_TRAIL] = 0.0
+    sc[S_RPEND] = -1.0
     return False
 
 
@@ -316,13 +480,21 @@ def end(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
 
     ``out``: wrong drops, then the mean confidence of pi, Phi and Q per decision.
     """
-    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag = cs
+    cfg, qp, qpn, qpm, qpv, rel, mi, pi_tab, att_tab, sc, _params, lag, veto, trail, qr = cs
     if sc[S_PEND] >= 0.0:
         # Truncated: bootstrap from the binding the state would get next.
         kb = deictic_key(obs, _gesture(obs, 0), int(cfg[C_NCOL]))
         pk, pa, pr, pg = int(sc[S_PEND]), int(sc[S_PEND + 1]), sc[S_PEND + 2], sc[S_PEND + 3]
         update(qp, qpn, qpm, qpv, pk, pa, pr, pg, kb, False, cfg[C_ALPHA], cfg[C_BETA])
         sc[S_PEND] = -1.0
+    if sc[S_RPEND] >= 0.0:
+        # Truncated: the relational Q-learner bootstraps from the state reached.
+        rk = relational_key(obs)
+        if rk in mi:
+            pr, pa = int(sc[S_RPEND]), int(sc[S_RPEND + 1])
+            target = sc[S_RPEND + 2] + sc[S_RPEND + 3] * _max_row(qr, mi[rk])
+            qr[pr, pa] += cfg[C_ALPHA] * (target - qr[pr, pa])
+        sc[S_RPEND] = -1.0
     out[0] = sc[S_WRONG]
     for m in range(3):
         out[1 + m] = sc[S_CONF_SUM + m] / k if k > 0 else 0.0

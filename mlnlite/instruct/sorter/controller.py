@@ -158,6 +158,18 @@ class Algorithm2(KernelController):
         instruction is filed under the state of that earlier decision
         (:func:`mlnlite.instruct.arbitration.attribute_late`, the Transporter's
         rule); 0 (the thesis): where it arrives.
+    model_check : {"none", "failures"}
+        Whether the rewards overrule a model where its own choices failed:
+        ``"none"`` (the thesis), or ``"failures"`` (ours, session 9): after
+        the training period, once a model's (pi's or Phi's) choice of an
+        option at a state was punished (a reward below the plain action
+        reward) or closed a cycle of the episode's states that no random
+        choice was part of, the option is struck off at that relational key,
+        and wherever it is at a model's top there a Q-learner over the
+        relational key decides
+        (:func:`~mlnlite.instruct.sorter._kernels.record_failure`,
+        :func:`~mlnlite.instruct.sorter._kernels.struck_off`). Models that
+        never fail are never overruled, so the decisions are unchanged.
     """
 
     name = "sorter-algorithm2"
@@ -183,6 +195,7 @@ class Algorithm2(KernelController):
         examples: str = "all",
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
+        model_check: str = "none",
     ) -> None:
         self.n_train = n_train
         self.models = tuple(models)
@@ -199,6 +212,7 @@ class Algorithm2(KernelController):
         self.examples = examples
         self.instruction_lag = instruction_lag
         self.model_margin = model_margin
+        self.model_check = model_check
         # Extra options of the structure search over the instructions, beside
         # mln_models.SEARCH_DEFAULTS (the robot turns the unlinked pairs off).
         self.structure_options: dict[str, Any] = {}
@@ -231,6 +245,8 @@ class Algorithm2(KernelController):
         check_param("refit_every", o, self.refit_every, ok, "an int in the range [1, inf)")
         ok = self.model_margin in kn.MODEL_MARGINS
         check_param("model_margin", o, self.model_margin, ok, f"one of {kn.MODEL_MARGINS}")
+        ok = self.model_check in kn.MODEL_CHECKS
+        check_param("model_check", o, self.model_check, ok, f"one of {kn.MODEL_CHECKS}")
         ok = self.examples in EXAMPLES
         check_param("examples", o, self.examples, ok, f"one of {EXAMPLES}")
         lag = self.instruction_lag
@@ -275,9 +291,16 @@ class Algorithm2(KernelController):
         cfg[kn.C_REFIT] = float(bool(self.models) and self.ask_threshold is not None)
         cfg[kn.C_TIES] = float(self.ties == "models")
         cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
+        cfg[kn.C_CHECK] = float(self.model_check == "failures")
         sc = np.zeros(kn.SCRATCH)
         sc[kn.S_PEND] = -1.0
         self._mi = qk.new_index()
+        # Relational key -> bit mask of the options struck off there (model_check).
+        self.struck_off_ = qk.new_index()
+        self._trail = np.zeros((3, int(sorter.kernels.max_steps) + 1), dtype=np.int64)
+        # The Q-learner over the relational key (model_check), one row per model row.
+        self._qr = np.full((1, 8), q0)
+        self._q0 = q0
         self._pi_tab, self._att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         self._arrays = (cfg, qp, qpn, qpm, qpv, self.reliability_)
         self._sc, self._params = sc, sorter.kernels.params.astype(np.float64)
@@ -287,7 +310,7 @@ class Algorithm2(KernelController):
     def compiled(self) -> CompiledControl:
         """Return the hooks and the arrays they share (see :mod:`.._kernels`)."""
         state = (*self._arrays, self._mi, self._pi_tab, self._att_tab, self._sc, self._params,
-                 self._lag)  # fmt: skip
+                 self._lag, self.struck_off_, self._trail, self._qr)  # fmt: skip
         return CompiledControl(kn.ask, kn._decide, kn.observe, state, kn.start, kn.end)
 
     def between_episodes(self, learner: Any, episode: int) -> None:
@@ -343,7 +366,12 @@ class Algorithm2(KernelController):
         mi = qk.new_index()
         for k, r in index.items():
             mi[k] = r
-        self._mi = mi
+        # The relational Q-learner's rows follow the model rows: carry its values over.
+        qr = np.full((max(1, len(self._pi_tab)), 8), self._q0)
+        for k, r in self._mi.items():
+            if k in mi:
+                qr[mi[k]] = self._qr[r]
+        self._mi, self._qr = mi, qr
 
     def _ensure_compiled(self, obs: np.ndarray) -> None:
         """Python loop: compile the models on a colouring not met before (the robot's)."""

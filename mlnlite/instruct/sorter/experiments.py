@@ -91,6 +91,9 @@ class IFLearnerSpec:
     # The pi-model's confidence: "eq4.1" (the thesis) or "distinct" (tied options one
     # recommendation; mlnlite.instruct.sorter.confidence.margin_distinct).
     model_margin: str = "eq4.1"
+    # Whether a model's failed choices hand their relational key to the rewards
+    # ("none": the thesis; "failures": session 9, see Algorithm2's model_check).
+    model_check: str = "none"
 
 
 @dataclass(frozen=True)
@@ -187,6 +190,8 @@ class IFExperiment:
                 del s["instruction_lag"]
             if s["model_margin"] == "eq4.1":
                 del s["model_margin"]
+            if s["model_check"] == "none":
+                del s["model_check"]
         return d
 
     @classmethod
@@ -307,6 +312,8 @@ EXPERIMENTS: dict[str, IFExperiment] = {
                 _SMDPQ,
                 IFLearnerSpec("IF, calibrated", confidence="calibrated"),
                 _IF_TEMPLATES,
+                # Session 9: with a clean teacher the check never fires (the same figures).
+                IFLearnerSpec("IF checked", model_check="failures"),
             ),
             title="Sorter experiment 1: a colour replaced every 200 episodes (thesis Fig 4.3)",
             description="Fig 4.3: IF (MLN models) vs SMDP-Q, new colour every 200 episodes.",
@@ -344,6 +351,10 @@ EXPERIMENTS: dict[str, IFExperiment] = {
                 IFLearnerSpec(
                     "IF calibrated, oblivious", confidence="calibrated", instructor="oblivious"
                 ),
+                # Session 9: the rewards overrule a model where its choices failed.
+                IFLearnerSpec("IF checked, noisy p=0.2", noise=0.2, model_check="failures"),
+                IFLearnerSpec("IF checked, oblivious", instructor="oblivious",
+                              model_check="failures"),  # fmt: skip
             ),
             title="Sorter experiment 1: a noisy and an oblivious instructor",
             description="Beyond the thesis: noisy (p=0.2) and colour-blind instructors.",
@@ -427,6 +438,7 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             examples=spec.examples,
             instruction_lag=spec.instruction_lag,
             model_margin=spec.model_margin,
+            model_check=spec.model_check,
             seed=seed,
         )
         instructor = INSTRUCTORS[spec.instructor](env)

@@ -119,6 +119,9 @@ class SorterIFLearner:
         Decisions by which the instructor is known to be late (see ``Algorithm2``).
     model_margin : {"eq4.1", "distinct"}
         The pi-model's confidence (see ``Algorithm2``); ``"eq4.1"`` is the thesis.
+    model_check : {"none", "failures"}
+        Whether a model's failed choices hand its state to the Q-learner (see
+        ``Algorithm2``); ``"none"`` is the thesis.
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -156,6 +159,7 @@ class SorterIFLearner:
         examples: str = "all",
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
+        model_check: str = "none",
         seed: int | None = None,
     ) -> None:
         self.models = tuple(models)
@@ -176,6 +180,7 @@ class SorterIFLearner:
         self.examples = examples
         self.instruction_lag = instruction_lag
         self.model_margin = model_margin
+        self.model_check = model_check
         self.seed = seed
 
     def _controller(self, patterns: Any = None) -> Any:
@@ -187,7 +192,7 @@ class SorterIFLearner:
             structure=self.structure, ties=self.ties, ask_threshold=self.ask_threshold,
             ask_budget=self.ask_budget, refit_every=self.refit_every, patterns=patterns,
             examples=self.examples, instruction_lag=self.instruction_lag,
-            model_margin=self.model_margin,
+            model_margin=self.model_margin, model_check=self.model_check,
         )  # fmt: skip
 
     def _validate(self) -> None:
@@ -298,6 +303,8 @@ class SorterIFLearner:
         self._reduced = ctl.q_reduced_
         self.q_reduced_ = self._reduced[0]
         self.reliability_ = ctl.reliability_
+        self.struck_off_ = ctl.struck_off_
+        self._relational_q = (ctl._mi, ctl._qr)
         self._proj = core.projection_
         self._n_colors = base.n_colors
         ds = core.instructions_
@@ -357,6 +364,7 @@ class SorterIFLearner:
         cfg[kn.C_NCOL] = self._n_colors
         cfg[kn.C_TIES] = float(self.ties == "models")
         cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
+        cfg[kn.C_CHECK] = float(self.model_check == "failures")
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:
@@ -364,6 +372,10 @@ class SorterIFLearner:
             att_tab = self.mln_.predict_attend(o)[None, :]
             mi[int(relational_key(o))] = 0
         qp, qpn, qpmean, qpvar = self._reduced
+        # The relational Q-learner's row of this state (model_check), as row 0.
+        cmi, cqr = self._relational_q
+        rk = int(relational_key(o))
+        qr = cqr[cmi[rk]][None, :].copy() if rk in cmi else np.full((1, 8), float(self.q_init))
         confs = np.empty(3)
         a, src, _x = kn.decide(
             o,
@@ -383,6 +395,8 @@ class SorterIFLearner:
             self.reliability_.copy(),
             rng,
             confs,
+            self.struck_off_,
+            qr,
         )
         if src == kn.EXPLORE:  # a decision here is greedy, not exploratory
             a, src = int(np.argmax(q[row])), kn.QLEARNER
