@@ -92,6 +92,7 @@ S7L = "Session 7: the Sorter's learned models"
 S7T = "Session 7: robust confidence, late instructions"
 S8H = "Session 8: the Sorter with human-like instructors"
 S8M = "Session 8: the merged main"
+S9S = "Session 9: the Sorter's learned models against the oblivious teacher"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
@@ -164,6 +165,9 @@ HEADLINES = (
     Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 85.86, S8M),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.48, S8M),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "instructions per run", ALL, 40.9, S8M),
+    # model_check="failures" (session 9), 50 runs of the experiment's seeds.
+    Headline("sorter-if-robust", "IF checked, oblivious", "steps", LAST100, 12.05, S9S),
+    Headline("sorter-if-exp1", "IF checked", "steps", LAST_BLOCK, 11.055, S9S),
 )
 # Shipped experiments with no figure in RESULTS.md (listed so that none is forgotten).
 UNRECORDED = ("game-dos-training", "sorter-exp1-smdpq", "sorter-exp2-smdpq")
