@@ -10,6 +10,12 @@ and the wrong-drop count, and ``end`` bootstraps a truncated episode's last
 reduced-space update, writes the per-episode columns and hands back to Python
 when the MLNs are due to be (re)fitted. The instruction models are compiled
 lookups, so a decision costs microseconds.
+
+With ``cfg[C_CHECK]`` (``Algorithm2(model_check="failures")``, ours, session 9)
+``decide`` also keeps the episode's trail of decisions and a Q-learner over the
+relational key, and ``observe`` strikes off a model's option at a relational
+key once its choice there failed (:func:`record_failure`); where a struck
+option is at a model's top, that Q-learner decides (:func:`confidences`).
 """
 
 from __future__ import annotations
