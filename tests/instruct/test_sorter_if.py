@@ -235,7 +235,7 @@ def _decide(pi_row, att_row, q_row, qp_row=None, conf="egreedy", models=(1, 1), 
     a, src, bx = kn.decide(
         s, cfg, 0, q, n, q.copy(), np.zeros((1, 8)), qp, np.full((red, 8), 100), qp.copy(),
         np.zeros((red, 8)), mi, np.array([pi_row], float), np.array([att_row], float),
-        np.zeros((2, 8, 2)), np.random.default_rng(0), confs,
+        np.zeros((2, 8, 2)), np.random.default_rng(0), confs, kn_index({}), np.zeros((1, 8)),
     )
     return a, kn.SOURCES[src], bx, confs
 

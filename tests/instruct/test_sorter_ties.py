@@ -39,7 +39,7 @@ def _decide(pi_row, q_row, ties, qp_row=None, att=1, models=(1, 1), seed=0):
         STATE, cfg, 0, q, np.full((1, 8), 100), q.copy(), np.zeros((1, 8)), qp,
         np.full((RED, 8), 100), qp.copy(), np.zeros((RED, 8)), mi,
         np.array([pi_row], float), np.array([att_row]), np.zeros((2, 8, 2)),
-        np.random.default_rng(seed), confs,
+        np.random.default_rng(seed), confs, qk.new_index(), np.zeros((1, 8)),
     )  # fmt: skip
     return int(a), kn.SOURCES[src], confs
 
