@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from mlnlite.errors import MLNError, MLNEvidenceError
+from mlnlite.errors import MLNEvidenceError
 from mlnlite.grounding.evidence import (
     EvidenceTables,
     QuerySpec,
@@ -37,7 +37,7 @@ from mlnlite.grounding.evidence import (
     set_atoms,
 )
 from mlnlite.logic.model import MLN, Domains
-from mlnlite.logic.tables import TRUTH_COLUMN, TableEvidence, _arrow, _show, _where
+from mlnlite.logic.tables import TRUTH_COLUMN, TableEvidence, _show, _where, table_layout
 
 NAME_CHUNK = 1 << 16  # names turned into Python strings at a time (iteration, the header)
 
@@ -316,25 +316,7 @@ def check_table(mln: MLN, name: str, table: Any, source: str = "") -> tuple[Any,
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    try:
-        decl = mln.predicate(name)
-    except MLNError as err:
-        raise MLNEvidenceError(
-            f"{_where(source, name)}: no predicate '{name}' in the model",
-            suggestion=err.suggestion or "name each table after a declared predicate",
-        ) from None
-    t = _arrow(table, name)
-    names = list(t.column_names)
-    truth_col = next((c for c in names if c.lower() == TRUTH_COLUMN), None)
-    arg_names = [c for c in names if c != truth_col]
-    if len(arg_names) != decl.arity:
-        raise MLNEvidenceError(
-            f"{_where(source, name)}: {len(arg_names)} argument column"
-            f"{'s' if len(arg_names) != 1 else ''} ({', '.join(arg_names) or 'none'}); "
-            f"{decl} takes {decl.arity}",
-            suggestion=f"give {decl.arity} argument columns, plus an optional "
-            f"'{TRUTH_COLUMN}' column",
-        )
+    decl, t, truth_col, arg_names = table_layout(mln, name, table, source)
     cols = [_constant_column(t.column(c), source, name, c) for c in arg_names]
     values = (_truth_values(t.column(truth_col), source, name) if truth_col
               else np.ones(t.num_rows))

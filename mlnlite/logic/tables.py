@@ -184,8 +184,12 @@ def _truths(col: Any, source: str, table: str) -> list[float | None]:
     return out
 
 
-def add_table(db: Any, mln: Any, name: str, table: Any, source: str = "") -> None:
-    """Add the atoms of one predicate's table to ``db``, checked against ``mln``."""
+def table_layout(mln: Any, name: str, table: Any, source: str = "") -> tuple:
+    """Return ``(declaration, arrow table, truth column or None, argument columns)``.
+
+    The checks every reader of a predicate's table makes first (the predicate is
+    declared, its argument columns match the arity), with the located errors.
+    """
     from mlnlite.errors import MLNError
 
     try:
@@ -207,6 +211,12 @@ def add_table(db: Any, mln: Any, name: str, table: Any, source: str = "") -> Non
             suggestion=f"give {decl.arity} argument columns, plus an optional "
             f"'{TRUTH_COLUMN}' column",
         )
+    return decl, t, truth_col, arg_names
+
+
+def add_table(db: Any, mln: Any, name: str, table: Any, source: str = "") -> None:
+    """Add the atoms of one predicate's table to ``db``, checked against ``mln``."""
+    decl, t, truth_col, arg_names = table_layout(mln, name, table, source)
     cols = [_constants(t.column(c), source, name, c) for c in arg_names]
     truth = _truths(t.column(truth_col), source, name) if truth_col else [1.0] * t.num_rows
     for ty, c, values in zip(decl.arg_types, arg_names, cols, strict=True):
