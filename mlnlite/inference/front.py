@@ -237,9 +237,11 @@ def infer_map(
             return MapAnswer(small, network, network, False, t_ground,
                              time.perf_counter() - t1, broken, notes)
     from mlnlite.inference.map import default_time_budget, map_state
+    from mlnlite.inference.map.anytime import compile_map_kernels
 
     default = time_limit
     if default is None:
+        compile_map_kernels()  # the default budget starts once the kernels are ready
         default = default_time_budget(network) if network is not None else 300.0
     if budget is None:
         budget = Budget(default)

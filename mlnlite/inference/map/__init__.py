@@ -30,7 +30,13 @@ import numpy as np
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.budget import Budget
-from mlnlite.inference.map.anytime import Report, default_time_budget, finish, solve_anytime
+from mlnlite.inference.map.anytime import (
+    Report,
+    compile_map_kernels,
+    default_time_budget,
+    finish,
+    solve_anytime,
+)
 from mlnlite.inference.map.cpi import (
     ClauseSource,
     NetworkClauseSource,
@@ -136,6 +142,7 @@ def map_state(
     if budget is None:
         limit = time_limit
         if limit is None and solver in ("auto", "mip", "rc2", "cpi"):
+            compile_map_kernels()  # the default budget starts once the kernels are ready
             limit = default_time_budget(network) if network is not None else 300.0
         budget = Budget(limit)
     t0 = time.perf_counter()

@@ -57,6 +57,31 @@ def default_time_budget(network: GroundNetwork) -> float:
     return float(min(300.0, 10.0 + network.n_clauses / 4000.0))
 
 
+_KERNELS_READY = False
+
+
+def compile_map_kernels() -> None:
+    """Compile (or load from numba's cache) the kernels of the anytime MAP, once per process.
+
+    A default time budget is for solving, not for compiling: on a fresh install the
+    first call compiles MaxWalkSAT and the scorer for ~10-15 s, more than the 10 s a
+    small network's default gives, and the exact phase then never started (a tiny
+    model's first MAP came back unproved). The callers that fill in the default
+    budget call this first and start the clock after it; a time limit the user
+    gives still counts every second.
+    """
+    global _KERNELS_READY
+    if _KERNELS_READY:
+        return
+    from mlnlite.inference.map.walksat import solve_walksat
+
+    tiny = GroundNetwork.from_clauses(2, [([1, 2], 1.0), ([-1], 0.5), ([-2], -0.5)],
+                                      hard=[False, False, False])
+    ws = solve_walksat(tiny, 10, 1, 0.5, 10, 0, None, default_state(tiny), None)
+    Scorer(tiny)(ws.state)
+    _KERNELS_READY = True
+
+
 def broken_groundings(network: GroundNetwork, state: np.ndarray) -> float:
     """Return how many hard *groundings* ``state`` breaks (merged rows count multiply)."""
     return score(network, state).hard_groundings
