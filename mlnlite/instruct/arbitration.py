@@ -378,14 +378,7 @@ def evidence_test(ev, key, c, tq):  # type: ignore[no-untyped-def]
     tries only until ``b``'s standard error falls to ``c``'s, and an unlucky run
     of the model's ``c`` is re-measured instead of overruled.
     """
-    if ev[EV_N, key, c] < 1.0:
-        return -1
-    b = -1
-    for a in range(ev.shape[2]):
-        if a == c or ev[EV_N, key, a] < 1.0 or ev[EV_MEAN, key, a] <= ev[EV_MEAN, key, c]:
-            continue
-        if b < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, b]:
-            b = a
+    b = evidence_lead(ev, key, c)  # the leader over c (-1: none, or c has no target)
     if b < 0:
         return -1
     if evidence_beats(ev, key, b, c, tq):
