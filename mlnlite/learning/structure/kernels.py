@@ -177,24 +177,31 @@ def _softplus(x: float) -> float:
 
 
 @numba.njit(cache=True)
-def _gain(z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: float) -> float:
+def _binary_at(
+    z: np.ndarray, c: np.ndarray, a: np.ndarray, sp_z: np.ndarray, precision: float, u: float
+) -> tuple[float, float, float]:
+    """Return the gain at ``u`` and its first and second derivatives, in one pass.
+
+    ``sp_z`` is ``softplus(z)`` (the same at every ``u``). The flipped world's
+    probability reuses the softplus' ``exp(-x)`` where ``x > 0``: the same floats as
+    computing the gain and the slope apart, with fewer exponentials.
+    """
     s = 0.0
-    for r in range(len(z)):
-        s += a[r] * (_softplus(z[r]) - _softplus(z[r] - c[r] * u))
-    return s - 0.5 * precision * u * u
-
-
-@numba.njit(cache=True)
-def _binary_slope(
-    z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: float
-) -> tuple[float, float]:
     g = -precision * u
     h = -precision
     for r in range(len(z)):
-        p = 1.0 / (1.0 + np.exp(-(z[r] - c[r] * u)))  # probability of the flipped world
+        x = z[r] - c[r] * u
+        if x > 0:
+            e = np.exp(-x)
+            sp = x + np.log1p(e)
+            p = 1.0 / (1.0 + e)
+        else:
+            sp = np.log1p(np.exp(x))
+            p = 1.0 / (1.0 + np.exp(-x))
+        s += a[r] * (sp_z[r] - sp)
         g += a[r] * c[r] * p
         h -= a[r] * c[r] * c[r] * p * (1.0 - p)
-    return g, h
+    return s - 0.5 * precision * u * u, g, h
 
 
 @numba.njit(cache=True)
@@ -211,26 +218,27 @@ def _log1p_sum_exp(y: np.ndarray, lo: int, hi: int) -> float:
 
 
 @numba.njit(cache=True)
-def _grouped_gain(
-    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
-) -> float:
+def _grouped_at(
+    z: np.ndarray,
+    c: np.ndarray,
+    ptr: np.ndarray,
+    a: np.ndarray,
+    norm_z: np.ndarray,
+    precision: float,
+    u: float,
+) -> tuple[float, float, float]:
+    """:func:`_binary_at` for terms of several moves; ``norm_z`` is each term's normaliser at 0.
+
+    The normaliser at ``u`` serves the gain and both derivatives.
+    """
     y = z - c * u
     s = 0.0
-    for g in range(len(a)):
-        s += a[g] * (_log1p_sum_exp(z, ptr[g], ptr[g + 1]) - _log1p_sum_exp(y, ptr[g], ptr[g + 1]))
-    return s - 0.5 * precision * u * u
-
-
-@numba.njit(cache=True)
-def _grouped_slope(
-    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
-) -> tuple[float, float]:
     g = -precision * u
     h = -precision
-    y = z - c * u
     for t in range(len(a)):
         lo, hi = ptr[t], ptr[t + 1]
         norm = _log1p_sum_exp(y, lo, hi)
+        s += a[t] * (norm_z[t] - norm)
         m1 = 0.0
         m2 = 0.0
         for k in range(lo, hi):
@@ -239,7 +247,7 @@ def _grouped_slope(
             m2 += p * c[k] * c[k]
         g += a[t] * m1
         h -= a[t] * (m2 - m1 * m1)
-    return g, h
+    return s - 0.5 * precision * u * u, g, h
 
 
 @numba.njit(cache=True)
@@ -252,20 +260,29 @@ def _maximise(
     max_iter: int,
     grouped: bool,
 ) -> tuple[float, float]:
-    """Damped Newton search for the best weight ``u``: binary terms, or groups of moves."""
+    """Damped Newton search for the best weight ``u``: binary terms, or groups of moves.
 
-    def gain(u: float) -> float:
+    Every trial point's gain comes with its derivatives (one pass over the rows),
+    which the next Newton step uses when the point is accepted; the values at
+    ``u = 0`` are the same for every trial and computed once.
+    """
+    if grouped:
+        base = np.empty(len(a))
+        for t in range(len(a)):
+            base[t] = _log1p_sum_exp(z, ptr[t], ptr[t + 1])
+    else:
+        base = np.empty(len(z))
+        for r in range(len(z)):
+            base[r] = _softplus(z[r])
+
+    def at(u: float) -> tuple[float, float, float]:
         if grouped:
-            return _grouped_gain(z, c, ptr, a, precision, u)
-        return _gain(z, c, a, precision, u)
+            return _grouped_at(z, c, ptr, a, base, precision, u)
+        return _binary_at(z, c, a, base, precision, u)
 
     u = 0.0
-    f = gain(0.0)
+    f, g, h = at(0.0)
     for _ in range(max_iter):
-        if grouped:
-            g, h = _grouped_slope(z, c, ptr, a, precision, u)
-        else:
-            g, h = _binary_slope(z, c, a, precision, u)
         if h > -1e-12:
             h = -1e-12
         step = -g / h
@@ -274,7 +291,7 @@ def _maximise(
         accepted = False
         f_new = f
         for _ in range(30):
-            f_new = gain(u + step)
+            f_new, g_new, h_new = at(u + step)
             if f_new >= f:
                 accepted = True
                 break
@@ -285,7 +302,7 @@ def _maximise(
         if abs(step) < 1e-6 or f_new - f < 1e-12:
             f = f_new
             break
-        f = f_new
+        f, g, h = f_new, g_new, h_new
     return u, f
 
 

@@ -1,0 +1,189 @@
+"""The one-weight Newton search gives the same floats as the former kernels (kept here).
+
+The search now computes a trial point's gain and derivatives in one pass and the
+values at ``u = 0`` once; the former version (gain and slope in separate passes,
+the softplus at zero recomputed at every trial) is the oracle, compiled by numba as
+it was, so the comparison is bit for bit.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mlnlite.learning.structure.kernels import one_weight_gain, one_weight_gain_grouped
+
+# ---- the former kernels (mlnlite/learning/structure/kernels.py at c8ff121), the oracle
+
+
+@numba.njit
+def _softplus(x: float) -> float:
+    if x > 0:
+        return x + np.log1p(np.exp(-x))
+    return np.log1p(np.exp(x))
+
+
+@numba.njit
+def _gain(z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: float) -> float:
+    s = 0.0
+    for r in range(len(z)):
+        s += a[r] * (_softplus(z[r]) - _softplus(z[r] - c[r] * u))
+    return s - 0.5 * precision * u * u
+
+
+@numba.njit
+def _binary_slope(
+    z: np.ndarray, c: np.ndarray, a: np.ndarray, precision: float, u: float
+) -> tuple[float, float]:
+    g = -precision * u
+    h = -precision
+    for r in range(len(z)):
+        p = 1.0 / (1.0 + np.exp(-(z[r] - c[r] * u)))  # probability of the flipped world
+        g += a[r] * c[r] * p
+        h -= a[r] * c[r] * c[r] * p * (1.0 - p)
+    return g, h
+
+
+@numba.njit
+def _log1p_sum_exp(y: np.ndarray, lo: int, hi: int) -> float:
+    """Return ``log(1 + sum(exp(y[lo:hi])))`` without overflow."""
+    m = 0.0
+    for k in range(lo, hi):
+        if y[k] > m:
+            m = y[k]
+    s = np.exp(-m)
+    for k in range(lo, hi):
+        s += np.exp(y[k] - m)
+    return m + np.log(s)
+
+
+@numba.njit
+def _grouped_gain(
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
+) -> float:
+    y = z - c * u
+    s = 0.0
+    for g in range(len(a)):
+        s += a[g] * (_log1p_sum_exp(z, ptr[g], ptr[g + 1]) - _log1p_sum_exp(y, ptr[g], ptr[g + 1]))
+    return s - 0.5 * precision * u * u
+
+
+@numba.njit
+def _grouped_slope(
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, precision: float, u: float
+) -> tuple[float, float]:
+    g = -precision * u
+    h = -precision
+    y = z - c * u
+    for t in range(len(a)):
+        lo, hi = ptr[t], ptr[t + 1]
+        norm = _log1p_sum_exp(y, lo, hi)
+        m1 = 0.0
+        m2 = 0.0
+        for k in range(lo, hi):
+            p = np.exp(y[k] - norm)
+            m1 += p * c[k]
+            m2 += p * c[k] * c[k]
+        g += a[t] * m1
+        h -= a[t] * (m2 - m1 * m1)
+    return g, h
+
+
+@numba.njit
+def _maximise(
+    z: np.ndarray,
+    c: np.ndarray,
+    ptr: np.ndarray,
+    a: np.ndarray,
+    precision: float,
+    max_iter: int,
+    grouped: bool,
+) -> tuple[float, float]:
+    """Damped Newton search for the best weight ``u``: binary terms, or groups of moves."""
+
+    def gain(u: float) -> float:
+        if grouped:
+            return _grouped_gain(z, c, ptr, a, precision, u)
+        return _gain(z, c, a, precision, u)
+
+    u = 0.0
+    f = gain(0.0)
+    for _ in range(max_iter):
+        if grouped:
+            g, h = _grouped_slope(z, c, ptr, a, precision, u)
+        else:
+            g, h = _binary_slope(z, c, a, precision, u)
+        if h > -1e-12:
+            h = -1e-12
+        step = -g / h
+        if abs(step) > 20.0:  # a weight moves at most this far per iteration
+            step = 20.0 if step > 0 else -20.0
+        accepted = False
+        f_new = f
+        for _ in range(30):
+            f_new = gain(u + step)
+            if f_new >= f:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            break
+        u += step
+        if abs(step) < 1e-6 or f_new - f < 1e-12:
+            f = f_new
+            break
+        f = f_new
+    return u, f
+
+
+_NO_GROUPS = np.zeros(1, dtype=np.int64)
+
+
+def _columns(data, n):
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    scale = data.draw(st.sampled_from([0.1, 1.0, 5.0, 40.0]))
+    z = rng.normal(0.0, scale, n)
+    c = rng.integers(-3, 4, n).astype(np.float64) * data.draw(st.sampled_from([1.0, 0.5, 7.0]))
+    a = rng.uniform(0.0, 2.0, n) * data.draw(st.sampled_from([1.0, 1e-3]))
+    precision = data.draw(st.sampled_from([0.0, 1e-4, 1.0]))
+    return z, c, a, precision
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_binary_search_equals_the_former_kernel_bit_for_bit(data):
+    n = data.draw(st.integers(1, 60))
+    z, c, a, precision = _columns(data, n)
+    max_iter = data.draw(st.sampled_from([1, 3, 30]))
+    want = _maximise(z, c, _NO_GROUPS, a, precision, max_iter, False)
+    got = one_weight_gain(z, c, a, precision, max_iter)
+    assert np.array(got).tobytes() == np.array(want).tobytes(), (got, want)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_grouped_search_equals_the_former_kernel_bit_for_bit(data):
+    sizes = data.draw(st.lists(st.integers(1, 5), min_size=1, max_size=12))
+    ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    z, c, _, precision = _columns(data, int(ptr[-1]))
+    a = np.random.default_rng(len(sizes)).uniform(0.0, 2.0, len(sizes))
+    max_iter = data.draw(st.sampled_from([1, 3, 30]))
+    want = _maximise(z, c, ptr, a, precision, max_iter, True)
+    got = one_weight_gain_grouped(z, c, ptr, a, precision, max_iter)
+    assert np.array(got).tobytes() == np.array(want).tobytes(), (got, want)
+
+
+def test_the_gain_is_a_maximum():
+    # Not only the same as before: the weight found maximises the gain (grid check).
+    rng = np.random.default_rng(3)
+    z, c, a = rng.normal(0, 1, 40), rng.integers(-2, 3, 40).astype(float), rng.uniform(0, 1, 40)
+    u, f = one_weight_gain(z, c, a, 1e-4, 30)
+    grid = np.linspace(u - 2, u + 2, 401)
+
+    def gain(v):
+        return np.sum(a * (np.logaddexp(0, z) - np.logaddexp(0, z - c * v))) - 0.5e-4 * v * v
+
+    assert f >= max(gain(v) for v in grid) - 1e-9
+    assert abs(f - gain(u)) < 1e-9
