@@ -127,6 +127,10 @@ class Scorer:
         self._steps: OrderedDict[tuple, tuple[Grounded | None, Grounded, int]] = OrderedDict()
         self._steps_rows = 0
         self.steps_limit = min(cache_rows, 2_000_000)
+        # Per clause scored: (start, peak rows, groundings, column rows, column values),
+        # see grounded_parts; bounded like the steps.
+        self._columns: OrderedDict[Clause, tuple] = OrderedDict()
+        self._columns_rows = 0
         self.n_grounded = 0  # clauses grounded (one extension step or more)
         self.sampled: set[Clause] = set()
         self.deadline = np.inf  # time.perf_counter() past which grounding raises TimeoutError
@@ -147,13 +151,25 @@ class Scorer:
         if hit is not None:
             self._cache.move_to_end(clause)
             return hit
-        start: Grounded | None = None
-        k0 = 0
+        start, k0 = self._start(clause)
+        return self._ground_from(clause, start, k0)[0]
+
+    def _start(self, clause: Clause) -> tuple[Grounded | None, int]:
+        """Return the longest kept prefix ``clause`` can extend and its length (None, 0: none)."""
         for k in range(len(clause) - 1, 0, -1):
             prefix = self._cache.get(clause[:k])
             if prefix is not None and prefix.extensible_by(clause[k:]):
-                start, k0 = prefix, k
-                break
+                return prefix, k
+        return None, 0
+
+    def _ground_from(
+        self, clause: Clause, start: Grounded | None, k0: int
+    ) -> tuple[Grounded, int, bool]:
+        """Ground ``clause`` from ``start`` (its first ``k0`` literals); see :meth:`ground`.
+
+        Returns the groundings, the largest table checked against the row cap, and
+        whether an expansion was sampled on the way.
+        """
         gr = self.grounder
         n = len(clause)
         hide = hide_flags(clause, gr.query, k0)
@@ -178,7 +194,7 @@ class Scorer:
         self.n_grounded += 1
         if g.sampled:
             self.sampled.add(clause)
-        return g
+        return g, peak, gr.n_sampled != draws
 
     def _remember_step(
         self, key: tuple, start: Grounded | None, g: Grounded, peak: int
@@ -245,16 +261,42 @@ class Scorer:
         (:func:`column_matrix` builds it): the search scores thousands of
         candidates by these arrays and needs the matrix of only the few it refits.
         """
-        if capped:
-            self.grounder.row_cap = self.candidate_row_cap
+        cap = self.candidate_row_cap if capped else np.inf
+        kept = clause in self._cache
+        if not kept:
+            start, k0 = self._start(clause)
+            seen = self._columns.get(clause)
+            # A clause scored before (each round re-scores the unit clauses' refinements
+            # against new weights) from the same start, within the cap: its groundings
+            # and column are what grounding it again would give (nothing was sampled).
+            if seen is not None and seen[0] is start and seen[1] <= cap:
+                self._columns.move_to_end(clause)
+                return seen[2], seen[3], seen[4]
+        self.grounder.row_cap = cap
         try:
-            gs = self.ground(clause)
+            if kept:
+                gs, peak, drew = self.ground(clause), np.inf, True  # no memo
+            else:
+                gs, peak, drew = self._ground_from(clause, start, k0)
         finally:
             self.grounder.row_cap = np.inf
         plus, minus = self.parts(gs)
         v = np.asarray(plus - minus, dtype=np.float64)
         rows = np.flatnonzero(v).astype(np.int32)
-        return gs, rows, v[rows]
+        vals = v[rows]
+        if not (kept or drew or gs.sampled):
+            self._remember_column(clause, (start, peak, gs, rows, vals))
+        return gs, rows, vals
+
+    def _remember_column(self, clause: Clause, entry: tuple) -> None:
+        g = entry[2]
+        if g.rows > self.steps_limit:
+            return
+        self._columns[clause] = entry
+        self._columns_rows += g.rows
+        while self._columns_rows > self.steps_limit:
+            _, old = self._columns.popitem(last=False)
+            self._columns_rows -= old[2].rows
 
     def add_hard(self, clause: Clause) -> None:
         """Make moves that break the hard ``clause`` impossible (term weight zero).

@@ -4,6 +4,9 @@
   start, literals and summing out): every table must equal the one grounding from the
   empty clause builds (:meth:`Grounder.ground`), and a row cap must refuse exactly the
   clauses it refuses there;
+* :meth:`Scorer.grounded_parts` remembers a scored clause's column by clause and
+  start (session 10): scoring it again gives what grounding it again gives, and the
+  cap refuses the same clauses (dropping the start or the cap check fails the tests);
 * :func:`hide_flags` equals :func:`hideable` literal by literal;
 * :func:`canonical` remembers its results: equal to computing them afresh;
 * the kernels ``truth_at``, ``atom_rows`` and ``move_sums`` equal the numpy and scipy
@@ -176,3 +179,59 @@ def test_move_sums_equal_scipys_product_bit_for_bit(n_moves, n_rows, seed):
     x = rng.normal(size=n_rows) * 10.0 ** rng.integers(-3, 4, n_rows)
     got = move_sums(M.indptr.astype(np.int64), M.indices.astype(np.int64), x)
     np.testing.assert_array_equal(got, M @ x)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    worlds_and_clauses(),
+    st.lists(st.sampled_from([np.inf, 4.0, 12.0, 30.0]), min_size=1, max_size=4),
+    st.lists(st.integers(0, 2), min_size=1, max_size=6),
+    st.data(),
+)
+def test_remembered_columns_equal_grounding_again(case, caps, keeps, data):
+    # Session 10: Scorer.grounded_parts remembers a scored clause's column by clause and
+    # start; every clause scored again (as every round re-scores the unit clauses'
+    # refinements), under changing caps and kept prefixes, must give what grounding it
+    # from its start gives, and the cap must refuse the same clauses.
+    mln, db_texts, query, clauses = case
+    dbs = [parse_db(t, mln) for t in db_texts]
+    world = build_world(mln, dbs, query)
+    memo, fresh = Scorer(world, mln), Scorer(world, mln)
+    order = clauses * 2 + data.draw(st.permutations(clauses))
+    for i, clause in enumerate(order):
+        cap = caps[i % len(caps)]
+        memo.candidate_row_cap = cap
+        k = keeps[i % len(keeps)]
+        if k and len(clause) > k:  # keep a prefix now and then: a new start
+            for scorer in (memo, fresh):
+                scorer.keep(clause[:k], scorer.grounder.ground(clause[:k]))
+        fresh.grounder.row_cap = cap
+        try:  # a kept clause is its kept groundings (as before session 10)
+            want = fresh._cache.get(clause) or fresh.grounder.ground(clause, _start(fresh, clause))
+        except TooManyRowsError:
+            with pytest.raises(TooManyRowsError):
+                memo.grounded_parts(clause, capped=True)
+            continue
+        finally:
+            fresh.grounder.row_cap = np.inf
+        got, rows, vals = memo.grounded_parts(clause, capped=True)
+        _tables_equal(got, want)
+        plus, minus = fresh.parts(want)
+        v = plus - minus
+        np.testing.assert_array_equal(rows, np.flatnonzero(v))
+        np.testing.assert_array_equal(vals, v[np.flatnonzero(v)])
+
+
+def test_a_clause_scored_again_is_not_grounded_again():
+    mln = parse_mln(DECL)
+    world = build_world(mln, [parse_db("Smokes(A)\nFriends(A, B)\nCancer(B)", mln)], ["Cancer"])
+    scorer = Scorer(world, mln)
+    unit = next(c for c in add_literal((), mln, PREDS, 4, 4) if c[0].pred == "Cancer")
+    clause = next(c for c in add_literal(unit, mln, PREDS, 4, 4) if c[-1].pred == "Smokes")
+    _, rows, _ = scorer.grounded_parts(clause, capped=True)
+    n = scorer.n_grounded
+    _, again, _ = scorer.grounded_parts(clause, capped=True)
+    assert again is rows and scorer.n_grounded == n
+    scorer.keep(clause[:1], scorer.grounder.ground(clause[:1]))  # a new start: ground again
+    scorer.grounded_parts(clause, capped=True)
+    assert scorer.n_grounded == n + 1
