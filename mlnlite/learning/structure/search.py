@@ -190,6 +190,33 @@ def beam_search(
     rounds = 0
     stopped = "no candidate improves the score"
     first_seeds = list(seeds)
+    # A clause's refinements that some move changes the count of, with their canonical
+    # forms: the same every round (each round's beam starts from the unit clauses).
+    refined: dict[Clause, list[tuple[str, Clause, Clause]]] = {}
+
+    def children(clause: Clause) -> list[tuple[str, Clause, Clause]]:
+        out = refined.get(clause)
+        if out is None:
+            if len(refined) >= 2_000:  # bounded: a long search's old beams are not asked again
+                refined.clear()
+            out = refined[clause] = [
+                (op, child, canonical(child))
+                for op, child in refinements(
+                    clause,
+                    mln,
+                    predicates,
+                    max_vars=s.max_vars,
+                    max_literals=s.max_literals,
+                    flips=s.flips,
+                    removals=s.removals,
+                    pair_predicates=pair_predicates,
+                    blocks=s.blocks,
+                    unlinked_pairs=s.unlinked_pairs,
+                )
+                if any(lit.pred in query_set for lit in child)  # else weight 0
+            ]
+        return out
+
     try:
         while s.max_rounds is None or rounds < s.max_rounds:
             in_model = {canonical(mc.clause) for mc in model}
@@ -217,21 +244,7 @@ def beam_search(
                 kept: list[tuple[float, int, Clause]] = []  # min-heap of (gain, tie, clause)
                 groundings: dict[Clause, Grounded] = {}
                 for mc in beam:
-                    for op, child in refinements(
-                        mc.clause,
-                        mln,
-                        predicates,
-                        max_vars=s.max_vars,
-                        max_literals=s.max_literals,
-                        flips=s.flips,
-                        removals=s.removals,
-                        pair_predicates=pair_predicates,
-                        blocks=s.blocks,
-                        unlinked_pairs=s.unlinked_pairs,
-                    ):
-                        if not any(lit.pred in query_set for lit in child):
-                            continue  # no move changes its count: weight 0
-                        key = canonical(child)
+                    for op, child, key in children(mc.clause):
                         if key in tried:
                             continue
                         tried.add(key)
