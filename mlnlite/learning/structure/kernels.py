@@ -347,3 +347,68 @@ def one_weight_gain_grouped(
     search applies.
     """
     return _maximise(z, c, ptr, a, precision, max_iter, True)
+
+
+@numba.njit(cache=True)
+def _nonzero_live(rows: np.ndarray, values: np.ndarray, alive: np.ndarray) -> tuple:
+    """Return the entries of a column with a non-zero value on a live move (int64 rows)."""
+    n = 0
+    for i in range(len(rows)):
+        if values[i] != 0 and alive[rows[i]]:
+            n += 1
+    r = np.empty(n, dtype=np.int64)
+    c = np.empty(n)
+    k = 0
+    for i in range(len(rows)):
+        if values[i] != 0 and alive[rows[i]]:
+            r[k] = rows[i]
+            c[k] = values[i]
+            k += 1
+    return r, c
+
+
+@numba.njit(cache=True)
+def one_weight_gain_at(
+    z: np.ndarray,
+    rows: np.ndarray,
+    values: np.ndarray,
+    term_weight: np.ndarray,
+    alive: np.ndarray,
+    precision: float,
+    max_iter: int,
+) -> tuple[float, float]:
+    """:func:`one_weight_gain` of the column ``values`` at ``rows`` (one move per term).
+
+    The column's zero entries are left out and ``z`` and the term weights read at
+    its rows here, in one call: the floats :func:`one_weight_gain` gets from the
+    same arrays gathered by numpy.
+    """
+    r, c = _nonzero_live(rows, values, alive)
+    if len(r) == 0:
+        return 0.0, 0.0
+    no_groups = np.zeros(1, dtype=np.int64)
+    return _maximise(z[r], c, no_groups, term_weight[r], precision, max_iter, False)
+
+
+@numba.njit(cache=True)
+def one_weight_gain_blocks(
+    z: np.ndarray,
+    rows: np.ndarray,
+    values: np.ndarray,
+    move_term: np.ndarray,
+    term_start: np.ndarray,
+    alive: np.ndarray,
+    term_weight: np.ndarray,
+    precision: float,
+    max_iter: int,
+) -> tuple[float, float]:
+    """:func:`one_weight_gain_grouped` of the column ``values`` at move ``rows``, in one call.
+
+    Dead moves and zero entries are left out; every live move of each touched
+    term joins its group (:func:`touched_terms`).
+    """
+    r, c = _nonzero_live(rows, values, alive)
+    if len(r) == 0:
+        return 0.0, 0.0
+    terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
+    return _maximise(z[moves], cc, ptr, term_weight[terms], precision, max_iter, True)

@@ -32,9 +32,8 @@ from mlnlite.learning.structure.clauses import Clause, clause_text
 from mlnlite.learning.structure.groundings import Grounded, Grounder, hide_flags
 from mlnlite.learning.structure.kernels import (
     move_sums,
-    one_weight_gain,
-    one_weight_gain_grouped,
-    touched_terms,
+    one_weight_gain_at,
+    one_weight_gain_blocks,
 )
 from mlnlite.learning.structure.world import World
 from mlnlite.logic.model import MLN
@@ -385,29 +384,15 @@ class Scorer:
         self, z: np.ndarray, rows: np.ndarray, values: np.ndarray, max_iter: int = 30
     ) -> tuple[float, float]:
         """:meth:`one_weight` of the column with non-zeros ``values`` at ascending ``rows``."""
-        c = values.astype(np.float64)
-        nz = c != 0
-        if not nz.all():
-            rows, c = rows[nz], c[nz]
-        if self.moves is None:
-            if len(rows) == 0:
-                return 0.0, 0.0
-            return one_weight_gain(
-                z[rows], c, self.term_weight[rows], self.prior_precision, max_iter
+        c = np.asarray(values, dtype=np.float64)
+        if self.moves is None:  # one move per term; every move is live
+            return one_weight_gain_at(
+                z, rows, c, self.term_weight, self.alive, self.prior_precision, max_iter
             )
-        keep = self.alive[rows]
-        rows, c = rows[keep], c[keep]
-        if len(rows) == 0:
-            return 0.0, 0.0
         # Every live move of each term the candidate touches: a block term's
-        # normaliser sums over all its moves, changed or not; and the candidate's
-        # count changes on those moves, without a dense vector over every move.
-        terms, moves, ptr, cc = touched_terms(
-            np.ascontiguousarray(rows, dtype=np.int64), c, self.move_term, self._term_start,
-            self.alive,
-        )  # fmt: skip
-        return one_weight_gain_grouped(
-            z[moves], cc, ptr, self.term_weight[terms],
+        # normaliser sums over all its moves, changed or not.
+        return one_weight_gain_blocks(
+            z, rows, c, self.move_term, self._term_start, self.alive, self.term_weight,
             self.prior_precision, max_iter,
         )  # fmt: skip
 

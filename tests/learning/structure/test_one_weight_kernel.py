@@ -187,3 +187,43 @@ def test_the_gain_is_a_maximum():
 
     assert f >= max(gain(v) for v in grid) - 1e-9
     assert abs(f - gain(u)) < 1e-9
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.data())
+def test_one_call_scoring_equals_gathering_then_searching(data):
+    # one_weight_gain_at / _blocks gather z and the term weights inside the kernel; the
+    # former Scorer.one_weight_parts gathered them with numpy, then searched.
+    from mlnlite.learning.structure.kernels import (
+        one_weight_gain_at,
+        one_weight_gain_blocks,
+        touched_terms,
+    )
+
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=15))
+    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
+    n_moves = len(move_term)
+    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
+    z, _, a_moves, precision = _columns(data, n_moves)
+    term_weight = np.abs(z[: len(sizes)]) + 0.1
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    rows = np.flatnonzero(rng.random(n_moves) < 0.5).astype(np.int32)
+    values = rng.integers(-2, 3, len(rows)).astype(np.float64)  # zeros included
+    alive = rng.random(n_moves) < 0.8
+    # binary (every move its own term, all live)
+    c, r = values[values != 0], rows[values != 0]
+    want = (0.0, 0.0) if len(r) == 0 else one_weight_gain(z[r], c, a_moves[r], precision, 30)
+    got = one_weight_gain_at(z, rows, values, a_moves, np.ones(n_moves, bool), precision, 30)
+    assert np.array(got).tobytes() == np.array(want).tobytes()
+    # blocks
+    keep = alive[r]
+    r, c = r[keep], c[keep]
+    if len(r) == 0:
+        want = (0.0, 0.0)
+    else:
+        terms, moves, ptr, cc = touched_terms(r.astype(np.int64), c, move_term, term_start, alive)
+        want = one_weight_gain_grouped(z[moves], cc, ptr, term_weight[terms], precision, 30)
+    got = one_weight_gain_blocks(
+        z, rows, values, move_term, term_start, alive, term_weight, precision, 30
+    )
+    assert np.array(got).tobytes() == np.array(want).tobytes()
