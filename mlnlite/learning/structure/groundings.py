@@ -54,7 +54,9 @@ import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
 from mlnlite.learning.structure.kernels import (
+    atom_has,
     atom_keys,
+    atom_move_rows,
     atom_rows,
     matched_pairs,
     scatter_add,
@@ -223,11 +225,22 @@ class Grounder:
         if not lit.args:
             return self.world.base[lit.pred][t.db]
         base, strides, consts, by_db = self._key_plan(lit)
-        args = tuple(
+        return atom_keys(base, strides, t.db, self._key_args(lit, t, consts), by_db)
+
+    @staticmethod
+    def _key_args(lit: Lit, t: Table, consts: tuple) -> tuple:
+        return tuple(
             np.ascontiguousarray(t.cols[a], dtype=np.int64) if c is None else c
             for a, c in zip(lit.args, consts, strict=True)
         )
-        return atom_keys(base, strides, t.db, args, by_db)
+
+    def _has(self, lit: Lit, t: Table, value: bool) -> np.ndarray:
+        """Return per row whether ``lit``'s atom has ``value`` (no atom: false)."""
+        if not lit.args:
+            return self._values(lit, t) == value
+        base, strides, consts, by_db = self._key_plan(lit)
+        args = self._key_args(lit, t, consts)
+        return atom_has(self.world.truth[lit.pred], base, strides, t.db, args, by_db, value)
 
     def _values(self, lit: Lit, t: Table) -> np.ndarray:
         return truth_at(self.world.truth[lit.pred], self.keys(lit, t))
@@ -245,11 +258,11 @@ class Grounder:
                 cols[v] = np.zeros(0, dtype=np.int64)
             return Table(cols, t.db, t.w, t.s), False
         if not new:
-            return t.take(self._values(lit, t) == value), False
+            return t.take(self._has(lit, t, value)), False
         if value:
             return self._join_true(t, lit, new), False
         t2, sampled = self._expand(t, lit, new)
-        return t2.take(~self._values(lit, t2)), sampled
+        return t2.take(self._has(lit, t2, False)), sampled
 
     def _match(
         self, t: Table, lit: Lit
@@ -488,9 +501,12 @@ class Grounder:
 
     def _rows(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the move row of ``lit``'s (non-evidence) atom per row of ``t``, ``-1`` if none."""
-        return atom_rows(
-            self.keys(lit, t), self.world.base[lit.pred], self.world.row_base[lit.pred], t.db
-        )
+        row_base = self.world.row_base[lit.pred]
+        if not lit.args:
+            return atom_rows(self.keys(lit, t), self.world.base[lit.pred], row_base, t.db)
+        base, strides, consts, by_db = self._key_plan(lit)
+        args = self._key_args(lit, t, consts)
+        return atom_move_rows(base, strides, t.db, args, by_db, row_base)
 
 
 def hide_flags(clause: Clause, query: set[str], start: int = 0) -> tuple[bool, ...]:

@@ -412,3 +412,38 @@ def one_weight_gain_blocks(
         return 0.0, 0.0
     terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
     return _maximise(z[moves], cc, ptr, term_weight[terms], precision, max_iter, True)
+
+
+@numba.njit(cache=True)
+def atom_has(
+    truth: np.ndarray,
+    base: np.ndarray,
+    strides: np.ndarray,
+    db: np.ndarray,
+    args: tuple,
+    by_db: np.ndarray,
+    value: bool,
+) -> np.ndarray:
+    """Return per row whether the literal's atom has ``value``: ``truth_at(truth, keys) == value``.
+
+    ``keys`` as :func:`atom_keys` computes them; a row without an atom reads false.
+    """
+    keys = atom_keys(base, strides, db, args, by_db)
+    out = np.empty(len(keys), dtype=np.bool_)
+    for i in range(len(keys)):
+        t = truth[keys[i]] if keys[i] >= 0 else False
+        out[i] = t == value
+    return out
+
+
+@numba.njit(cache=True)
+def atom_move_rows(
+    base: np.ndarray,
+    strides: np.ndarray,
+    db: np.ndarray,
+    args: tuple,
+    by_db: np.ndarray,
+    row_base: np.ndarray,
+) -> np.ndarray:
+    """Return :func:`atom_rows` of :func:`atom_keys`' keys in one call."""
+    return atom_rows(atom_keys(base, strides, db, args, by_db), base, row_base, db)

@@ -78,3 +78,32 @@ def test_touched_terms_equal_the_numpy_grouping(sizes, seed):
     got = touched_terms(rows.astype(np.int64), c, move_term, term_start, alive)
     for g, w in zip(got, (terms, moves, ptr, cc), strict=True):
         np.testing.assert_array_equal(g, w)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_atom_has_and_move_rows_equal_the_calls_they_fuse(data):
+    # Session 10: atom_has = (truth_at(truth, atom_keys(...)) == value) and
+    # atom_move_rows = atom_rows(atom_keys(...), ...), each in one call.
+    from mlnlite.learning.structure.kernels import atom_has, atom_move_rows, atom_rows, truth_at
+
+    n_db = data.draw(st.integers(1, 4))
+    arity = data.draw(st.integers(1, 3))
+    n = data.draw(st.integers(0, 30))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    base = rng.integers(0, 20, n_db).astype(np.int64)
+    strides = rng.integers(1, 4, (n_db, arity)).astype(np.int64)
+    db = rng.integers(0, n_db, n).astype(np.int64)
+    by_db = np.array([data.draw(st.booleans()) for _ in range(arity)])
+    args = tuple(rng.integers(-1, 3, n_db if c else n).astype(np.int64) for c in by_db)
+    keys = atom_keys(base, strides, db, args, by_db)
+    truth = rng.random(int(keys.max(initial=0)) + 1) < 0.5
+    for value in (True, False):
+        np.testing.assert_array_equal(
+            atom_has(truth, base, strides, db, args, by_db, value), truth_at(truth, keys) == value
+        )
+    row_base = rng.integers(0, 50, n_db).astype(np.int64)
+    np.testing.assert_array_equal(
+        atom_move_rows(base, strides, db, args, by_db, row_base),
+        atom_rows(keys, base, row_base, db),
+    )
