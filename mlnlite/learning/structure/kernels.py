@@ -447,3 +447,29 @@ def atom_move_rows(
 ) -> np.ndarray:
     """Return :func:`atom_rows` of :func:`atom_keys`' keys in one call."""
     return atom_rows(atom_keys(base, strides, db, args, by_db), base, row_base, db)
+
+
+@numba.njit(cache=True)
+def one_weight_gain_bound(
+    z: np.ndarray, rows: np.ndarray, values: np.ndarray, term_weight: np.ndarray
+) -> float:
+    """Return an upper bound on :func:`one_weight_gain_at`'s gain (one move per term).
+
+    For ``u >= 0`` a row with ``c > 0`` adds ``a (softplus(z) - softplus(z - c u)) <=
+    a softplus(z)``, a row with ``c < 0`` adds at most zero, and the prior subtracts;
+    so the gain is at most the sum of ``a softplus(z)`` over the rows with ``c > 0``,
+    and for ``u <= 0`` over those with ``c < 0``. One pass, no search.
+    """
+    pos = 0.0
+    neg = 0.0
+    for i in range(len(rows)):
+        c = values[i]
+        if c == 0:
+            continue
+        r = rows[i]
+        s = term_weight[r] * _softplus(z[r])
+        if c > 0:
+            pos += s
+        else:
+            neg += s
+    return max(pos, neg)

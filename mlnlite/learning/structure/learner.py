@@ -190,6 +190,9 @@ class StructureLearner:
         Candidates scored.
     n_too_large_ : int
         Candidates not scored because of ``max_candidate_rows``.
+    n_bounded_ : int
+        Candidates among ``n_candidates_`` whose gain bound showed they could not
+        join the beam: their best weight was not searched for (the model is the same).
     search_log_ : list of dict
         Per beam step: ``round``, ``step``, ``tried``, ``best`` (the best clause so
         far in this round's beam search, ``.mln`` text), ``best_gain``, ``seconds``.
@@ -431,6 +434,7 @@ class StructureLearner:
         self.pll_ = res.value
         self.n_candidates_ = res.n_candidates
         self.n_too_large_ = res.n_too_large
+        self.n_bounded_ = res.n_bounded
         self.stopped_ = res.stopped
         self.interrupted_ = res.stopped.startswith("interrupted")
         self.sampled_clauses_ = sorted(clause_text(c) for c in scorer.sampled)

@@ -12,6 +12,10 @@ adds the best clause it found:
    model's score, minus ``penalty`` per literal edit between the candidate and
    the model clause (or unit clause) it was derived from. Candidates whose
    weight is below ``min_weight`` in magnitude are discarded.
+   Once ``max(num_reeval, beam_size)`` candidates are kept, a candidate whose gain
+   bound (:func:`~mlnlite.learning.structure.kernels.one_weight_gain_bound`, one pass
+   over its column) is below the least kept gain is not searched for its weight:
+   it could join neither the beam nor the re-scored few, so the result is the same.
 3. The best ``num_reeval`` candidates by the fast gain (one weight optimised) are
    re-scored with every weight optimised loosely; the best ``beam_size`` form
    the next beam. The search stops when the best gain has not improved for
@@ -126,6 +130,9 @@ class SearchResult:
     n_too_large : int
         Candidates not scored: a binding table would exceed the scorer's
         ``candidate_row_cap``.
+    n_bounded : int
+        Candidates among ``n_candidates`` grounded but not searched for their best
+        weight: an upper bound on their gain showed they could not join the beam.
     stopped : str
         Why the search ended.
     """
@@ -139,6 +146,7 @@ class SearchResult:
     stopped: str = ""
     pruned: list[str] = field(default_factory=list)
     n_too_large: int = 0
+    n_bounded: int = 0
 
 
 Progress = Callable[[dict], None]
@@ -186,6 +194,7 @@ def beam_search(
     result.score_curve.append(score())
     n_tried = 0
     n_too_large = 0
+    n_bounded = 0  # candidates tried whose gain bound kept them out of the beam
     pending: _Candidate | None = None  # the running beam search's best (not yet accepted)
     rounds = 0
     stopped = "no candidate improves the score"
@@ -256,8 +265,17 @@ def beam_search(
                             n_too_large += 1
                             continue
                         n_tried += 1
-                        u, g = scorer.one_weight_parts(z, rows, vals)
                         edits = mc.edits + (2 if op == "add2" else 1)
+                        # Exact pruning: once n_keep candidates are kept, one whose gain
+                        # cannot beat the least of them (an upper bound, one pass) would
+                        # enter neither the next beam nor the re-scored few.
+                        if len(kept) >= n_keep and (
+                            scorer.one_weight_bound(z, rows, vals) - s.penalty * edits
+                            < kept[0][0]
+                        ):
+                            n_bounded += 1
+                            continue
+                        u, g = scorer.one_weight_parts(z, rows, vals)
                         gain = g - s.penalty * edits
                         cands.append(
                             _Candidate(
@@ -378,5 +396,6 @@ def beam_search(
     result.clauses, result.weights, result.value = model, w, value
     result.n_candidates = n_tried
     result.n_too_large = n_too_large
+    result.n_bounded = n_bounded
     result.stopped = stopped
     return result

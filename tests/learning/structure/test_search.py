@@ -305,3 +305,40 @@ def test_time_limit_inside_a_round_keeps_its_best_candidate(monkeypatch):
     assert lr.added_ == [first["best"]] and first["best"] in lr.clauses_
     assert lr.accepted_[0]["at_time_limit"]
     assert np.all(np.diff(lr.score_curve_) > 0)
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        ("planted", 0, {}),
+        ("planted", 5, {"max_literals": 3, "beam_size": 2, "num_reeval": 2}),
+        ("planted", 6, {"max_literals": 3, "max_expansion_rows": 1, "epsilon": 0.9,
+                        "delta": 0.5}),  # sampled expansions: the draws stay the same
+        ("plateau", 1, {"query_predicates": ["Goto"]}),
+    ],
+)  # fmt: skip
+def test_pruning_by_the_gain_bound_changes_nothing(case, monkeypatch):
+    # Session 10: a candidate whose gain bound cannot beat the least kept candidate is
+    # not searched for its weight. The model must be the one the unpruned search finds,
+    # to the bit, with the same number of candidates tried.
+    from mlnlite.learning.structure.scoring import Scorer
+
+    kind, seed, kw = case
+    mln, dbs = planted_data(20, seed) if kind == "planted" else plateau_data(40, seed)
+    kw = {"multiple_databases": True, "max_rounds": 2, "seed": 1, **kw}
+    bound = Scorer.one_weight_bound
+    n_pruned = [0]
+
+    def counting(self, z, rows, values):
+        b = bound(self, z, rows, values)
+        n_pruned[0] += 1  # asked: the heap was full
+        return b
+
+    monkeypatch.setattr(Scorer, "one_weight_bound", counting)
+    pruned = StructureLearner(**kw).fit(mln, dbs)
+    monkeypatch.setattr(Scorer, "one_weight_bound", lambda self, z, r, v: np.inf)
+    full = StructureLearner(**kw).fit(mln, dbs)
+    assert n_pruned[0] > 0 and pruned.n_bounded_ > 0 and full.n_bounded_ == 0
+    assert pruned.clauses_ == full.clauses_
+    np.testing.assert_array_equal(pruned.weights_, full.weights_)
+    assert pruned.n_candidates_ == full.n_candidates_
