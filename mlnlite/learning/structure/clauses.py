@@ -79,8 +79,10 @@ def _renamed(lits: tuple[Lit, ...]) -> Clause:
     names: dict[int, int] = {}
     out = []
     for lit in lits:
-        args = tuple(a if isinstance(a, str) else names.setdefault(a, len(names)) for a in lit.args)
-        out.append(Lit(lit.pred, lit.positive, args))
+        args = tuple([a if isinstance(a, str) else names.setdefault(a, len(names))
+                      for a in lit.args])  # fmt: skip
+        # An unchanged literal is kept as it is (equal, and immutable): no new object.
+        out.append(lit if args == lit.args else Lit(lit.pred, lit.positive, args))
     return tuple(out)
 
 

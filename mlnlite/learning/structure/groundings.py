@@ -229,10 +229,10 @@ class Grounder:
 
     @staticmethod
     def _key_args(lit: Lit, t: Table, consts: tuple) -> tuple:
-        return tuple(
-            np.ascontiguousarray(t.cols[a], dtype=np.int64) if c is None else c
-            for a, c in zip(lit.args, consts, strict=True)
-        )
+        # A table's columns are int64 and contiguous (built by indexing); another dtype or
+        # layout would only compile another specialisation of the kernel, not change it.
+        cols = t.cols
+        return tuple([cols[a] if c is None else c for a, c in zip(lit.args, consts, strict=True)])
 
     def _has(self, lit: Lit, t: Table, value: bool) -> np.ndarray:
         """Return per row whether ``lit``'s atom has ``value`` (no atom: false)."""
