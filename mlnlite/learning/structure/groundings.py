@@ -58,6 +58,7 @@ from mlnlite.learning.structure.kernels import (
     atom_keys,
     atom_move_rows,
     atom_rows,
+    column_nonzeros,
     matched_pairs,
     scatter_add,
     scatter_violated,
@@ -499,6 +500,33 @@ class Grounder:
             scatter_add(self._rows(lit, tj), tj.w, plus)
         return plus, minus
 
+    def column_nonzeros(
+        self, g: Grounded, ptr: np.ndarray, atoms: np.ndarray, blocks: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return the non-zeros of :meth:`column`'s ``gain - loss`` (rows int32, values).
+
+        With ``blocks`` the counts are first summed per move (the 0/1 moves matrix of
+        CSR structure ``ptr``, ``atoms``), as ``Scorer.parts`` does. One compiled call
+        (:func:`~mlnlite.learning.structure.kernels.column_nonzeros`), the same floats.
+        """
+        qlits = [lit for lit in g.clause if lit.pred in self.query]
+        violated = bool(qlits) and g.t0.n > 0
+        if violated:
+            rows0 = np.stack([self._rows(lit, g.t0) for lit in qlits], axis=1)
+            w0 = g.t0.w
+        else:
+            rows0, w0 = _NO_ROWS0, _NO_W
+        parts = [(self._rows(g.clause[j], tj), tj.w) for j, tj in g.t1.items() if tj.n]
+        if len(parts) == 1:
+            rows1, w1 = parts[0]
+        elif parts:
+            rows1 = np.concatenate([r for r, _ in parts])
+            w1 = np.concatenate([w for _, w in parts])
+        else:
+            rows1, w1 = _NO_ROWS1, _NO_W
+        n = self.world.n_rows
+        return column_nonzeros(n, rows0, w0, violated, rows1, w1, ptr, atoms, blocks)
+
     def _rows(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the move row of ``lit``'s (non-evidence) atom per row of ``t``, ``-1`` if none."""
         row_base = self.world.row_base[lit.pred]
@@ -507,6 +535,11 @@ class Grounder:
         base, strides, consts, by_db = self._key_plan(lit)
         args = self._key_args(lit, t, consts)
         return atom_move_rows(base, strides, t.db, args, by_db, row_base)
+
+
+_NO_ROWS0 = np.zeros((0, 1), dtype=np.int64)
+_NO_ROWS1 = np.zeros(0, dtype=np.int64)
+_NO_W = np.zeros(0)
 
 
 def hide_flags(clause: Clause, query: set[str], start: int = 0) -> tuple[bool, ...]:

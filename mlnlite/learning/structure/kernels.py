@@ -473,3 +473,50 @@ def one_weight_gain_bound(
         else:
             neg += s
     return max(pos, neg)
+
+
+@numba.njit(cache=True)
+def column_nonzeros(
+    n: int,
+    rows0: np.ndarray,
+    w0: np.ndarray,
+    violated: bool,
+    rows1: np.ndarray,
+    w1: np.ndarray,
+    ptr: np.ndarray,
+    atoms: np.ndarray,
+    blocks: bool,
+) -> tuple:
+    """Return a clause's column of the move matrix as ascending rows (int32) and values.
+
+    In one call what ``Grounder.column``, ``Scorer.parts`` and the non-zero
+    selection did in several, in the same order (the same floats): the violated
+    groundings' rows ``rows0`` (one column per non-evidence literal; ``violated``
+    false: none) subtract their weights ``w0`` from the loss, the one-true
+    groundings' rows ``rows1`` (every ``t1`` table, in order) add ``w1`` to the
+    gain, with ``blocks`` both are summed per move (:func:`move_sums`), and the
+    column is gain minus loss.
+    """
+    plus = np.zeros(n)
+    minus = np.zeros(n)
+    if violated:
+        scatter_violated(rows0, w0, minus)
+        minus = -minus
+    scatter_add(rows1, w1, plus)
+    if blocks:
+        plus = move_sums(ptr, atoms, plus)
+        minus = move_sums(ptr, atoms, minus)
+    v = plus - minus
+    k = 0
+    for i in range(len(v)):
+        if v[i] != 0:
+            k += 1
+    rows = np.empty(k, dtype=np.int32)
+    vals = np.empty(k)
+    k = 0
+    for i in range(len(v)):
+        if v[i] != 0:
+            rows[k] = i
+            vals[k] = v[i]
+            k += 1
+    return rows, vals

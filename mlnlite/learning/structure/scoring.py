@@ -115,6 +115,7 @@ class Scorer:
         self.n_moves = world.n_rows if self.moves is None else self.moves.shape[0]
         self.move_term = np.asarray(world.move_term, dtype=np.int64)
         self.alive = np.ones(self.n_moves, dtype=bool)
+        self._move_ptr = self._move_atoms = np.zeros(1, dtype=np.int64)
         if self.moves is not None:  # every entry is 1 (world.py): the atoms each move flips
             self._move_ptr = np.asarray(self.moves.indptr, dtype=np.int64)
             self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
@@ -280,10 +281,9 @@ class Scorer:
                 gs, peak, drew = self._ground_from(clause, start, k0)
         finally:
             self.grounder.row_cap = np.inf
-        plus, minus = self.parts(gs)
-        v = np.asarray(plus - minus, dtype=np.float64)
-        rows = np.flatnonzero(v).astype(np.int32)
-        vals = v[rows]
+        rows, vals = self.grounder.column_nonzeros(
+            gs, self._move_ptr, self._move_atoms, self.moves is not None
+        )
         if not (kept or drew or gs.sampled):
             self._remember_column(clause, (start, peak, gs, rows, vals))
         return gs, rows, vals

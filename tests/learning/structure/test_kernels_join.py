@@ -107,3 +107,47 @@ def test_atom_has_and_move_rows_equal_the_calls_they_fuse(data):
         atom_move_rows(base, strides, db, args, by_db, row_base),
         atom_rows(keys, base, row_base, db),
     )
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_column_nonzeros_equal_the_scatters_and_selection_they_fuse(data):
+    # Session 10: one call for Grounder.column + Scorer.parts + the non-zero selection.
+    from mlnlite.learning.structure.kernels import (
+        column_nonzeros,
+        move_sums,
+        scatter_add,
+        scatter_violated,
+    )
+
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    n = data.draw(st.integers(1, 20))
+    n0, k = data.draw(st.integers(0, 15)), data.draw(st.integers(1, 3))
+    rows0 = rng.integers(-1, n, (n0, k)).astype(np.int64)
+    w0 = rng.random(n0) * 3
+    n_parts = data.draw(st.integers(0, 3))
+    parts = [rng.integers(-1, n, data.draw(st.integers(1, 10))) for _ in range(n_parts)]
+    ws = [rng.random(len(p)) * 3 for p in parts]  # order-sensitive sums
+    rows1 = np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
+    w1 = np.concatenate(ws) if ws else np.zeros(0)
+    violated = n0 > 0 and data.draw(st.booleans())
+    blocks = data.draw(st.booleans())
+    n_moves = data.draw(st.integers(1, 20))
+    per = rng.integers(1, 3, n_moves)
+    ptr = np.concatenate([[0], np.cumsum(per)]).astype(np.int64)
+    atoms = rng.integers(0, n, int(ptr[-1])).astype(np.int64)
+    # the former sequence
+    plus, minus = np.zeros(n), np.zeros(n)
+    if violated:
+        scatter_violated(rows0, w0, minus)
+        minus = -minus
+    for p, w in zip(parts, ws, strict=True):
+        scatter_add(p.astype(np.int64), w, plus)
+    if blocks:
+        plus, minus = move_sums(ptr, atoms, plus), move_sums(ptr, atoms, minus)
+    v = plus - minus
+    want_rows = np.flatnonzero(v).astype(np.int32)
+    rows, vals = column_nonzeros(n, rows0, w0, violated, rows1, w1, ptr, atoms, blocks)
+    assert rows.dtype == np.int32
+    np.testing.assert_array_equal(rows, want_rows)
+    assert vals.tobytes() == v[want_rows].tobytes()
