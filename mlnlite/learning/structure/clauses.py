@@ -33,6 +33,19 @@ class Lit:
     positive: bool
     args: tuple[Arg, ...]
 
+    # The search hashes clauses (tuples of literals) in every look-up of its caches and
+    # dedupe sets; the literal's hash is computed once. It is the dataclass' own hash
+    # value (the hash of the field tuple), so nothing hashed changes.
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_hash", hash((self.pred, self.positive, self.args)))
+
+    def __hash__(self) -> int:
+        return self._hash  # type: ignore[attr-defined]
+
+    def __reduce__(self) -> tuple:
+        # Rebuilt from its fields: string hashes differ between processes.
+        return (Lit, (self.pred, self.positive, self.args))
+
     def negated(self) -> Lit:
         """Return the literal of the other sign."""
         return Lit(self.pred, not self.positive, self.args)

@@ -235,3 +235,20 @@ def test_a_clause_scored_again_is_not_grounded_again():
     scorer.keep(clause[:1], scorer.grounder.ground(clause[:1]))  # a new start: ground again
     scorer.grounded_parts(clause, capped=True)
     assert scorer.n_grounded == n + 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(worlds_and_clauses())
+def test_a_literal_hashes_as_its_fields_and_pickles_by_value(case):
+    # Session 10: Lit computes its hash once; it must be the field tuple's hash, and a
+    # pickled literal (another process has other string hashes) is rebuilt, not copied.
+    import pickle
+
+    from mlnlite.learning.structure.clauses import Lit
+
+    for clause in case[3]:
+        for lit in clause:
+            assert hash(lit) == hash((lit.pred, lit.positive, lit.args))
+            back = pickle.loads(pickle.dumps(lit))
+            assert back == lit and hash(back) == hash(lit)
+            assert back.__reduce__() == (Lit, (lit.pred, lit.positive, lit.args))
