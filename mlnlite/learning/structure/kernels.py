@@ -520,3 +520,51 @@ def column_nonzeros(
             vals[k] = v[i]
             k += 1
     return rows, vals
+
+
+@numba.njit(cache=True)
+def _log1p_sum_exp_where(
+    y: np.ndarray, c: np.ndarray, lo: int, hi: int, sign: float
+) -> float:
+    """Return ``log(1 + sum(exp(y[k])))`` over ``k`` in ``lo:hi`` with ``sign * c[k] <= 0``."""
+    m = 0.0
+    for k in range(lo, hi):
+        if sign * c[k] <= 0 and y[k] > m:
+            m = y[k]
+    s = np.exp(-m)
+    for k in range(lo, hi):
+        if sign * c[k] <= 0:
+            s += np.exp(y[k] - m)
+    return m + np.log(s)
+
+
+@numba.njit(cache=True)
+def one_weight_gain_blocks_bound(
+    z: np.ndarray,
+    rows: np.ndarray,
+    values: np.ndarray,
+    move_term: np.ndarray,
+    term_start: np.ndarray,
+    alive: np.ndarray,
+    term_weight: np.ndarray,
+) -> float:
+    """Return an upper bound on :func:`one_weight_gain_blocks`' gain.
+
+    For ``u >= 0`` a term's moves with ``c <= 0`` keep at least their weight at
+    ``u = 0`` in the normaliser (those with ``c > 0`` at least zero), so the term
+    gains at most ``L(all) - L(c <= 0)`` with ``L(S) = log(1 + sum_S exp z)``;
+    for ``u <= 0`` at most ``L(all) - L(c >= 0)``; the prior only subtracts.
+    """
+    r, c = _nonzero_live(rows, values, alive)
+    if len(r) == 0:
+        return 0.0
+    terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
+    y = z[moves]
+    pos = 0.0
+    neg = 0.0
+    for t in range(len(terms)):
+        lo, hi = ptr[t], ptr[t + 1]
+        full = _log1p_sum_exp(y, lo, hi)
+        pos += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0))
+        neg += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0))
+    return max(pos, neg)

@@ -34,6 +34,7 @@ from mlnlite.learning.structure.kernels import (
     move_sums,
     one_weight_gain_at,
     one_weight_gain_blocks,
+    one_weight_gain_blocks_bound,
     one_weight_gain_bound,
 )
 from mlnlite.learning.structure.world import World
@@ -399,15 +400,19 @@ class Scorer:
 
 
     def one_weight_bound(self, z: np.ndarray, rows: np.ndarray, values: np.ndarray) -> float:
-        """Return an upper bound on :meth:`one_weight_parts`' gain (``inf`` with blocks).
+        """Return an upper bound on :meth:`one_weight_parts`' gain.
 
         See :func:`~mlnlite.learning.structure.kernels.one_weight_gain_bound`; a
         margin covers the rounding of both sums.
         """
-        if self.moves is not None:
-            return np.inf
-        b = one_weight_gain_bound(z, rows, np.asarray(values, dtype=np.float64), self.term_weight)
-        return b + 1e-9 * abs(b) + 1e-12
+        c = np.asarray(values, dtype=np.float64)
+        if self.moves is None:
+            b = one_weight_gain_bound(z, rows, c, self.term_weight)
+        else:
+            b = one_weight_gain_blocks_bound(
+                z, rows, c, self.move_term, self._term_start, self.alive, self.term_weight
+            )
+        return b + 1e-9 * abs(b) + 1e-9
 
 
 def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix:

@@ -239,3 +239,27 @@ def test_the_gain_bound_bounds_the_searched_gain(data):
     rows = np.arange(n, dtype=np.int32)
     _, gain = one_weight_gain_at(z, rows, c, a, np.ones(n, bool), precision, 30)
     assert gain <= one_weight_gain_bound(z, rows, c, a) * (1 + 1e-9) + 1e-12
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_the_block_gain_bound_bounds_the_searched_gain(data):
+    from mlnlite.learning.structure.kernels import (
+        one_weight_gain_blocks,
+        one_weight_gain_blocks_bound,
+    )
+
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=15))
+    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
+    n_moves = len(move_term)
+    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
+    z, _, _, precision = _columns(data, n_moves)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    term_weight = rng.uniform(0, 2, len(sizes))
+    rows = np.flatnonzero(rng.random(n_moves) < 0.6).astype(np.int32)
+    values = rng.integers(-3, 4, len(rows)).astype(np.float64)
+    alive = rng.random(n_moves) < 0.9
+    args = (z, rows, values, move_term, term_start, alive, term_weight)
+    _, gain = one_weight_gain_blocks(*args, precision, 30)
+    bound = one_weight_gain_blocks_bound(*args)
+    assert gain <= bound * (1 + 1e-9) + 1e-9

@@ -315,6 +315,7 @@ def test_time_limit_inside_a_round_keeps_its_best_candidate(monkeypatch):
         ("planted", 6, {"max_literals": 3, "max_expansion_rows": 1, "epsilon": 0.9,
                         "delta": 0.5}),  # sampled expansions: the draws stay the same
         ("plateau", 1, {"query_predicates": ["Goto"]}),
+        ("blocks", 3, {"query_predicates": ["Class"]}),  # '!' terms: the block bound
     ],
 )  # fmt: skip
 def test_pruning_by_the_gain_bound_changes_nothing(case, monkeypatch):
@@ -324,7 +325,12 @@ def test_pruning_by_the_gain_bound_changes_nothing(case, monkeypatch):
     from mlnlite.learning.structure.scoring import Scorer
 
     kind, seed, kw = case
-    mln, dbs = planted_data(20, seed) if kind == "planted" else plateau_data(40, seed)
+    if kind == "blocks":
+        from test_blocks import block_data
+
+        mln, dbs = block_data(seed, n_db=3)
+    else:
+        mln, dbs = planted_data(20, seed) if kind == "planted" else plateau_data(40, seed)
     kw = {"multiple_databases": True, "max_rounds": 2, "seed": 1, **kw}
     bound = Scorer.one_weight_bound
     n_pruned = [0]
