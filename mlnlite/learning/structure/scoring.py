@@ -355,15 +355,23 @@ class Scorer:
         std = None if self.prior_precision == 0 else 1.0 / np.sqrt(self.prior_precision)
         prior = GaussianPrior.of(K, 0.0, std)
 
-        def negative(w: np.ndarray) -> tuple[float, np.ndarray]:
+        def evaluate(w: np.ndarray) -> tuple[float, np.ndarray]:
             v, g = pll.value_and_grad(w)
             return -(v + prior.log_density(w)), -(g + prior.grad(w))
+
+        f0, g0 = evaluate(w0)
+        start = [w0.tobytes()]
+
+        def negative(w: np.ndarray) -> tuple[float, np.ndarray]:
+            # L-BFGS-B evaluates the start first: that is f0, g0 (the same bits of w).
+            if start and np.asarray(w, dtype=np.float64).tobytes() == start.pop():
+                return f0, g0.copy()
+            return evaluate(w)
 
         def stop_at_deadline(intermediate_result: object) -> None:
             if time.perf_counter() > deadline:
                 raise StopIteration
 
-        f0 = negative(w0)[0]
         res = minimize(
             negative,
             w0,

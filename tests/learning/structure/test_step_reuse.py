@@ -252,3 +252,32 @@ def test_a_literal_hashes_as_its_fields_and_pickles_by_value(case):
             back = pickle.loads(pickle.dumps(lit))
             assert back == lit and hash(back) == hash(lit)
             assert back.__reduce__() == (Lit, (lit.pred, lit.positive, lit.args))
+
+
+@settings(max_examples=30, deadline=None)
+@given(worlds_and_clauses(), st.integers(0, 2**32 - 1), st.sampled_from([1, 3, 50]))
+def test_fit_reusing_the_start_evaluation_gives_the_former_iterates(case, seed, max_iter):
+    # Session 10: Scorer.fit hands L-BFGS-B the start's value and gradient it computed
+    # already; the former code evaluated it twice. The result must be the same bits.
+    from scipy.optimize import minimize
+
+    from mlnlite.learning.optimizers import GaussianPrior
+
+    mln, db_texts, query, clauses = case
+    world = build_world(mln, [parse_db(t, mln) for t in db_texts], query)
+    scorer = Scorer(world, mln)
+    D = sp.hstack([scorer.column(c) for c in dict.fromkeys(clauses)], format="csc")
+    w0 = np.random.default_rng(seed).normal(0, 1, D.shape[1])
+    got = scorer.fit(D, w0, max_iter=max_iter, conv_thresh=1e-5)
+    pll = scorer.pll(D)
+    prior = GaussianPrior.of(D.shape[1], 0.0, 100.0)
+
+    def negative(w):
+        v, g = pll.value_and_grad(w)
+        return -(v + prior.log_density(w)), -(g + prior.grad(w))
+
+    f0 = negative(w0)[0]
+    res = minimize(negative, w0, jac=True, method="L-BFGS-B",
+                   options={"maxiter": max_iter, "ftol": 1e-5, "gtol": 1e-8})  # fmt: skip
+    want = (w0, -f0) if res.fun > f0 else (np.asarray(res.x), -float(res.fun))
+    assert got[0].tobytes() == want[0].tobytes() and got[1] == want[1]
