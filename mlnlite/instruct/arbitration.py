@@ -70,7 +70,7 @@ from mlnlite.instruct.control import (
     observe_noop,
     q_confidence,
 )
-from mlnlite.instruct.knn import KNNInstructionModel, knn_cached, knn_query
+from mlnlite.instruct.knn import KNNInstructionModel, knn_cached, knn_neighbours, knn_vote
 
 
 @numba.njit(cache=True)
@@ -392,7 +392,7 @@ def evidence_test(ev, key, c, tq):  # type: ignore[no-untyped-def]
 def relabel_refresh(rl, kn, ev, key, tq):  # type: ignore[no-untyped-def]
     """Record, for every option at ``key``, the option its evidence refutes it with (or -1).
 
-    ``rl = (ref, filed, cols, mult)``: ``ref[key, o]`` from
+    ``rl`` from :func:`relabel_arrays`, ``(ref, filed, cols, mult, ...)``: ``ref[key, o]`` from
     :func:`evidence_refutes`, ``filed[key]`` > 0 when an instruction is filed
     under ``key``. When a refutation at such a state changes, the k-NN's cached
     predictions are void (``kn[6]``, the versions :func:`knn_cached` checks).
@@ -408,6 +408,32 @@ def relabel_refresh(rl, kn, ev, key, tq):  # type: ignore[no-untyped-def]
         kn[6][:] = -1
 
 
+def relabel_arrays(proj: Any, n_options: int, kn: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """Return the state :func:`relabel_refresh` and :func:`relabelled_knn` read.
+
+    ``(ref, filed, cols, mult)`` (see :func:`relabel_refresh`; ``cols, mult`` the
+    full-state key of ``proj``), then the per-state neighbour cache of
+    :func:`relabelled_knn` (``nb_ver, nb_k, nb_m, nb_d, nb_i``: the ``D_I`` size
+    and ``k`` it was found for, the number of neighbours, their distances and
+    rows) and two scratch vectors, sized for the k-NN model ``kn``'s neighbours.
+    """
+    size = int(proj.size)
+    slots, k_cap = int(kn[3].shape[0]), int(kn[7].shape[0])  # as the k-NN's own cache
+    return (
+        np.full((size, int(n_options)), -1, dtype=np.int64),
+        np.zeros(size, dtype=np.int64),
+        np.asarray(proj.columns, dtype=np.int64),
+        np.asarray(proj.multipliers, dtype=np.int64),
+        np.full(slots, -1, dtype=np.int64),
+        np.zeros(slots, dtype=np.int64),
+        np.zeros(slots, dtype=np.int64),
+        np.zeros((slots, k_cap)),
+        np.zeros((slots, k_cap), dtype=np.int64),
+        np.zeros(k_cap, dtype=np.int64),
+        np.arange(k_cap, dtype=np.int64),
+    )
+
+
 @numba.njit(cache=True)
 def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-def]
     """:func:`~mlnlite.instruct.knn.knn_cached` over ``D_I`` with refuted instructions relabelled.
@@ -416,24 +442,32 @@ def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-
     refutes (``ref[key(s_i), o_i] = b``, :func:`relabel_refresh`) votes for
     ``b``: the k-NN generalises the learner's measured correction of an
     instruction exactly as it generalises the instruction. ``D_I`` itself is
-    left as it came. The same per-state cache as ``knn_cached``.
+    left as it came. The same per-state cache of predictions as ``knn_cached``
+    (voided by a new refutation at an instructed state); below it, a per-state
+    cache of the neighbours themselves, valid while ``D_I`` and ``k`` stay (a
+    relabelling changes votes, never distances), so that a voided prediction
+    costs a vote over ``k`` neighbours instead of a pass over ``D_I``.
     """
-    inv, cat, par, pred_c, conf_c, post_c, ver, best_d, best_i = kn
-    ref, _, cols, mult = rl
-    if pred_c.shape[0] > 1 and ver[key] == n:
+    inv, cat, par, pred_c, conf_c, post_c, ver, _, _ = kn
+    ref, _, cols, mult, nb_ver, nb_k, nb_m, nb_d, nb_i, lab, idx = rl
+    cached = pred_c.shape[0] > 1
+    if cached and ver[key] == n:
         return pred_c[key], conf_c[key], post_c[key]
-    lab = np.empty(max(n, 1), dtype=np.int64)
-    for i in range(n):
-        o = ds_o[i]
-        lab[i] = o
-        if o >= 0:
-            ki = 0
-            for j in range(cols.shape[0]):
-                ki += ds_s[i, cols[j]] * mult[j]
-            if ref[ki, o] >= 0:
-                lab[i] = ref[ki, o]
-    slot = key if pred_c.shape[0] > 1 else 0
-    p, c = knn_query(obs, ds_s, lab, n, int(par[0]), inv, cat, par[1], post_c[slot], best_d, best_i)
+    slot = key if cached else 0
+    k = int(par[0])
+    if cached and nb_ver[slot] == n and nb_k[slot] == k:
+        m = nb_m[slot]
+    else:
+        m = knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, nb_d[slot], nb_i[slot])
+        nb_ver[slot], nb_k[slot], nb_m[slot] = n, k, m
+    for j in range(m):
+        i = nb_i[slot, j]
+        o = ds_o[i]  # >= 0: knn_neighbours skips cleared instructions
+        ki = 0
+        for c in range(cols.shape[0]):
+            ki += ds_s[i, cols[c]] * mult[c]
+        lab[j] = ref[ki, o] if ref[ki, o] >= 0 else o
+    p, c = knn_vote(lab, idx, nb_d[slot], m, par[1], post_c[slot])
     pred_c[slot] = p
     conf_c[slot] = c
     ver[slot] = n
@@ -779,6 +813,14 @@ def _k_table(k_min: int, k_max: int, n_options: int, delta: float) -> np.ndarray
     return k_for_noise(k_min, k_max, n_options, delta)
 
 
+class _OneState:
+    """The key of a single state: the relabelling arrays of a controller that does not relabel."""
+
+    size = 1
+    columns = np.zeros(1, dtype=np.int64)
+    multipliers = np.zeros(1, dtype=np.int64)
+
+
 class Algorithm1(_KNNController):
     """Thesis Algorithm 1 with a k-NN instruction model (see the module docstring).
 
@@ -928,22 +970,12 @@ class Algorithm1(_KNNController):
         self._rl = self._relabel_state(env)
 
     def _relabel_state(self, env: Any) -> tuple[np.ndarray, ...]:
-        """Return the refutations per state and option, the instructed states, the key's arrays."""
+        """Return :func:`relabel_arrays` for ``env`` (one state unless the rule relabels)."""
         n_a = int(env.unwrapped.action_space.n)
+        kn = self.model_.kernel_state()
         if self.confidence == "evidence" and self.relabel:
-            proj = env.unwrapped.feature_space.projection()
-            return (
-                np.full((int(proj.size), n_a), -1, dtype=np.int64),
-                np.zeros(int(proj.size), dtype=np.int64),
-                np.asarray(proj.columns, dtype=np.int64),
-                np.asarray(proj.multipliers, dtype=np.int64),
-            )
-        return (
-            np.full((1, n_a), -1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-        )
+            return relabel_arrays(env.unwrapped.feature_space.projection(), n_a, kn)
+        return relabel_arrays(_OneState(), n_a, kn)
 
     def _evidence_state(self, learner: Any, env: Any) -> tuple[np.ndarray, ...]:
         """Return the evidence table and its bookkeeping (one row unless the rule is "evidence")."""
@@ -1121,6 +1153,7 @@ __all__ = [
     "polyak_step",
     "q_better_probability",
     "q_override",
+    "relabel_arrays",
     "relabel_refresh",
     "relabelled_knn",
 ]

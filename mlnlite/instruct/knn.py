@@ -98,13 +98,13 @@ def sq_distance(x: np.ndarray, y: np.ndarray, inv: np.ndarray, cat: np.ndarray) 
 
 
 @numba.njit(cache=True)
-def knn_query(obs, ds_s, ds_o, n, k, inv, cat, bw, post, best_d, best_i):  # type: ignore[no-untyped-def]
-    """Return ``(predicted option, confidence)`` from ``ds_s[:n], ds_o[:n]``; fill ``post``.
+def knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, best_d, best_i):  # type: ignore[no-untyped-def]
+    """Fill ``best_d[:m], best_i[:m]`` with the ``m <= k`` nearest instructions; return ``m``.
 
-    ``post`` (length K) receives the calibrated class posterior; ``best_d`` and
-    ``best_i`` (length >= k) are scratch. With no instruction: ``(-1, 0.0)``.
+    Nearest first; ties in distance: the earlier instruction first. Rows with
+    ``ds_o < 0`` are skipped. The labels are not read otherwise, so the
+    neighbours of a state change only with ``D_I``'s states (not its labels).
     """
-    n_cls = post.shape[0]
     m = 0
     for i in range(n):
         if ds_o[i] < 0:
@@ -121,16 +121,25 @@ def knn_query(obs, ds_s, ds_o, n, k, inv, cat, bw, post, best_d, best_i):  # typ
             best_i[j] = i
             if m < k:
                 m += 1
+    return m
+
+
+@numba.njit(cache=True)
+def knn_vote(lab, idx, best_d, m, bw, post):  # type: ignore[no-untyped-def]
+    """Return ``(predicted option, confidence)`` of the ``m`` neighbours; fill ``post``.
+
+    Neighbour ``j`` (distance ``best_d[j]``, nearest first) votes for
+    ``lab[idx[j]]``. With no neighbour: ``(-1, 0.0)`` and the uniform posterior.
+    """
+    n_cls = post.shape[0]
     for c in range(n_cls):
         post[c] = 1.0 / n_cls
     if m == 0:
-        for c in range(n_cls):
-            post[c] = 1.0 / n_cls
         return -1, 0.0
     votes = np.zeros(n_cls, dtype=np.int64)
     wsum = 0.0
     for j in range(m):
-        c = ds_o[best_i[j]]
+        c = lab[idx[j]]
         votes[c] += 1
         w = np.exp(-best_d[j] / (2.0 * bw * bw))
         post[c] += w
@@ -141,12 +150,23 @@ def knn_query(obs, ds_s, ds_o, n, k, inv, cat, bw, post, best_d, best_i):  # typ
     pred = -1
     conf = 0.0
     for j in range(m):
-        c = ds_o[best_i[j]]
+        c = lab[idx[j]]
         if votes[c] == top:
             pred = c
             conf = np.inf if best_d[j] == 0.0 else 1.0 / best_d[j]
             break
     return pred, conf
+
+
+@numba.njit(cache=True)
+def knn_query(obs, ds_s, ds_o, n, k, inv, cat, bw, post, best_d, best_i):  # type: ignore[no-untyped-def]
+    """Return ``(predicted option, confidence)`` from ``ds_s[:n], ds_o[:n]``; fill ``post``.
+
+    ``post`` (length K) receives the calibrated class posterior; ``best_d`` and
+    ``best_i`` (length >= k) are scratch. With no instruction: ``(-1, 0.0)``.
+    """
+    m = knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, best_d, best_i)
+    return knn_vote(ds_o, best_i, best_d, m, bw, post)
 
 
 @numba.njit(cache=True)

@@ -24,6 +24,7 @@ from mlnlite.instruct.arbitration import (
     evidence_refutes,
     evidence_se2,
     evidence_test,
+    relabel_arrays,
     relabel_refresh,
     relabelled_knn,
     t_quantiles,
@@ -154,7 +155,10 @@ def test_relabelled_knn_is_the_knn_over_the_relabelled_instructions(data, refute
             ref[key, o] = refuted[i]
     keys = [proj.key(np.array(s)) for s, _ in data]
     relab = np.array([ref[q, o] if ref[q, o] >= 0 else o for q, (_, o) in zip(keys, data)])
-    rl = (ref, np.ones(proj.size, dtype=np.int64), proj.columns, proj.multipliers)
+    rl = relabel_arrays(proj, 3, kn)
+    rl[0][:] = ref
+    rl[1][:] = 1
+    ref = rl[0]
     oracle = KNNInstructionModel(k, CAT, {"weight": 15.0, "position": 15.0}).fit(ds_s, relab, ENV)
     for s, _ in data[:5]:
         obs = np.array(s, dtype=np.int64)
@@ -174,6 +178,15 @@ def test_relabelled_knn_is_the_knn_over_the_relabelled_instructions(data, refute
     relabel_refresh(rl, kn, ev, key0, TQ)
     assert ref[key0, o0] == other
     assert np.all(kn[6] == -1)
+    # ... and the predictions after it (from the cached neighbours) are the k-NN's over
+    # the instructions relabelled anew, posterior included, bit for bit
+    relab = np.array([ref[q, o] if ref[q, o] >= 0 else o for q, (_, o) in zip(keys, data)])
+    oracle = KNNInstructionModel(k, CAT, {"weight": 15.0, "position": 15.0}).fit(ds_s, relab, ENV)
+    for s, _ in data[:5]:
+        obs = np.array(s, dtype=np.int64)
+        p, c, post = relabelled_knn(kn, rl, obs, proj.key(obs), ds_s, ds_o, len(ds_o))
+        assert (p, c) == (oracle.predict(obs), oracle.confidence(obs))
+        np.testing.assert_array_equal(post, oracle.predict_proba(obs))
 
 
 S = (1, 7, 3, 0)
