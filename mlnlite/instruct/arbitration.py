@@ -413,9 +413,10 @@ def relabel_arrays(proj: Any, n_options: int, kn: tuple[np.ndarray, ...]) -> tup
 
     ``(ref, filed, cols, mult)`` (see :func:`relabel_refresh`; ``cols, mult`` the
     full-state key of ``proj``), then the per-state neighbour cache of
-    :func:`relabelled_knn` (``nb_ver, nb_k, nb_m, nb_d, nb_i``: the ``D_I`` size
-    and ``k`` it was found for, the number of neighbours, their distances and
-    rows) and two scratch vectors, sized for the k-NN model ``kn``'s neighbours.
+    :func:`relabelled_knn` (``nb_ver, nb_m, nb_d, nb_i``: how many rows of
+    ``D_I`` it has seen, the number of neighbours kept, their distances and rows;
+    one slot per slot of ``kn``'s cache of predictions, room for as many
+    neighbours as ``kn`` has), and two scratch vectors of that length.
     """
     size = int(proj.size)
     slots, k_cap = int(kn[3].shape[0]), int(kn[7].shape[0])  # as the k-NN's own cache
@@ -424,7 +425,6 @@ def relabel_arrays(proj: Any, n_options: int, kn: tuple[np.ndarray, ...]) -> tup
         np.zeros(size, dtype=np.int64),
         np.asarray(proj.columns, dtype=np.int64),
         np.asarray(proj.multipliers, dtype=np.int64),
-        np.full(slots, -1, dtype=np.int64),
         np.zeros(slots, dtype=np.int64),
         np.zeros(slots, dtype=np.int64),
         np.zeros((slots, k_cap)),
@@ -443,31 +443,38 @@ def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-
     ``b``: the k-NN generalises the learner's measured correction of an
     instruction exactly as it generalises the instruction. ``D_I`` itself is
     left as it came. The same per-state cache of predictions as ``knn_cached``
-    (voided by a new refutation at an instructed state); below it, a per-state
-    cache of the neighbours themselves, valid while ``D_I`` and ``k`` stay (a
-    relabelling changes votes, never distances), so that a voided prediction
-    costs a vote over ``k`` neighbours instead of a pass over ``D_I``.
+    (voided by a new refutation at an instructed state or a new instruction).
+    Below it, each state keeps its nearest instructions (as many as ``kn`` has
+    room for) and the number of rows of ``D_I`` they were drawn from: ``D_I``
+    only grows and its rows do not change once a query has seen them, so only
+    the rows added since are merged in (:func:`~mlnlite.instruct.knn.knn_neighbours`),
+    and the ``k`` nearest are the list's first ``k`` (``k`` may change with the
+    teacher's agreement). A relabelling changes votes, never distances: a voided
+    prediction costs a vote over ``k`` neighbours, not a pass over ``D_I``.
     """
     inv, cat, par, pred_c, conf_c, post_c, ver, _, _ = kn
-    ref, _, cols, mult, nb_ver, nb_k, nb_m, nb_d, nb_i, lab, idx = rl
+    ref, _, cols, mult, nb_ver, nb_m, nb_d, nb_i, lab, idx = rl
     cached = pred_c.shape[0] > 1
     if cached and ver[key] == n:
         return pred_c[key], conf_c[key], post_c[key]
     slot = key if cached else 0
-    k = int(par[0])
-    if cached and nb_ver[slot] == n and nb_k[slot] == k:
-        m = nb_m[slot]
-    else:
-        m = knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, nb_d[slot], nb_i[slot])
-        nb_ver[slot], nb_k[slot], nb_m[slot] = n, k, m
+    if not cached or nb_ver[slot] > n:  # no cache (or rows went away): from scratch
+        nb_ver[slot] = 0
+        nb_m[slot] = 0
+    row_d, row_i = nb_d[slot], nb_i[slot]
+    m = knn_neighbours(
+        obs, ds_s, ds_o, nb_ver[slot], n, row_d.shape[0], inv, cat, row_d, row_i, nb_m[slot]
+    )
+    nb_ver[slot], nb_m[slot] = n, m
+    m = min(m, int(par[0]))
     for j in range(m):
-        i = nb_i[slot, j]
+        i = row_i[j]
         o = ds_o[i]  # >= 0: knn_neighbours skips cleared instructions
         ki = 0
         for c in range(cols.shape[0]):
             ki += ds_s[i, cols[c]] * mult[c]
         lab[j] = ref[ki, o] if ref[ki, o] >= 0 else o
-    p, c = knn_vote(lab, idx, nb_d[slot], m, par[1], post_c[slot])
+    p, c = knn_vote(lab, idx, row_d, m, par[1], post_c[slot])
     pred_c[slot] = p
     conf_c[slot] = c
     ver[slot] = n

@@ -98,15 +98,18 @@ def sq_distance(x: np.ndarray, y: np.ndarray, inv: np.ndarray, cat: np.ndarray) 
 
 
 @numba.njit(cache=True)
-def knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, best_d, best_i):  # type: ignore[no-untyped-def]
-    """Fill ``best_d[:m], best_i[:m]`` with the ``m <= k`` nearest instructions; return ``m``.
+def knn_neighbours(obs, ds_s, ds_o, i0, n, k, inv, cat, best_d, best_i, m):  # type: ignore[no-untyped-def]
+    """Merge instructions ``i0 .. n - 1`` into the ``m`` nearest so far; return the new ``m``.
 
-    Nearest first; ties in distance: the earlier instruction first. Rows with
-    ``ds_o < 0`` are skipped. The labels are not read otherwise, so the
-    neighbours of a state change only with ``D_I``'s states (not its labels).
+    ``best_d[:m], best_i[:m]`` hold the nearest of the instructions before
+    ``i0`` (none: ``i0 = m = 0``), nearest first; afterwards the ``m <= k``
+    nearest of the first ``n``. Ties in distance: the earlier instruction first,
+    so the list is the first ``k`` of a stable sort by distance and its first
+    ``j`` entries are the ``j`` nearest for every ``j <= k``. Rows with ``ds_o < 0``
+    are skipped; the labels are not read otherwise, so the neighbours of a state
+    change only with ``D_I``'s states (not its labels).
     """
-    m = 0
-    for i in range(n):
+    for i in range(i0, n):
         if ds_o[i] < 0:
             continue
         d2 = sq_distance(obs, ds_s[i], inv, cat)
@@ -165,7 +168,7 @@ def knn_query(obs, ds_s, ds_o, n, k, inv, cat, bw, post, best_d, best_i):  # typ
     ``post`` (length K) receives the calibrated class posterior; ``best_d`` and
     ``best_i`` (length >= k) are scratch. With no instruction: ``(-1, 0.0)``.
     """
-    m = knn_neighbours(obs, ds_s, ds_o, n, k, inv, cat, best_d, best_i)
+    m = knn_neighbours(obs, ds_s, ds_o, 0, n, k, inv, cat, best_d, best_i, 0)
     return knn_vote(ds_o, best_i, best_d, m, bw, post)
 
 
