@@ -189,6 +189,38 @@ def test_relabelled_knn_is_the_knn_over_the_relabelled_instructions(data, refute
         np.testing.assert_array_equal(post, oracle.predict_proba(obs))
 
 
+@settings(max_examples=100, deadline=None)
+@given(
+    data=INSTR,
+    cut=st.integers(0, 25),
+    ks=st.tuples(st.sampled_from([1, 3, 5]), st.sampled_from([1, 3, 5])),
+)
+def test_relabelled_knn_merges_new_instructions_into_its_cached_neighbours(data, cut, ks):
+    # D_I grows between two queries at the same states and k changes (as the
+    # teacher's agreement sets it): every answer is the k-NN's over the rows so far
+    proj = ENV.projection()
+    model = KNNInstructionModel(5, CAT, {"weight": 15.0, "position": 15.0}).prepare(ENV)
+    kn = model.kernel_state()
+    rl = relabel_arrays(proj, 3, kn)
+    ds_s = np.array([s for s, _ in data], dtype=np.int64)
+    ds_o = np.array([o for _, o in data], dtype=np.int64)
+    ds_o[::4] = -1  # cleared instructions (a late one with no earlier state) are skipped
+    # (k changes only with D_I in the loop, so the second query sees more rows)
+    for n, k in ((min(cut, len(data) - 1), ks[0]), (len(data), ks[1])):
+        kn[2][0] = float(k)
+        keep = ds_o[:n] >= 0
+        oracle = KNNInstructionModel(k, CAT, {"weight": 15.0, "position": 15.0})
+        oracle = oracle.fit(ds_s[:n][keep], ds_o[:n][keep], ENV)
+        for s, _ in data[:6]:
+            obs = np.array(s, dtype=np.int64)
+            p, c, post = relabelled_knn(kn, rl, obs, proj.key(obs), ds_s, ds_o, n)
+            if keep.any():
+                assert (p, c) == (oracle.predict(obs), oracle.confidence(obs))
+                np.testing.assert_array_equal(post, oracle.predict_proba(obs))
+            else:
+                assert (p, c) == (-1, 0.0)
+
+
 S = (1, 7, 3, 0)
 
 
