@@ -134,6 +134,21 @@ def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[
     return trio
 
 
+def _human_if(
+    tag: str, wrap: dict[str, object], consistency: float, rule: dict[str, object]
+) -> tuple[LearnerSpec, ...]:
+    """Return :func:`_human_trio`'s IF rows (the late teacher's two) with Algorithm 1 on ``rule``."""
+    rows = tuple(ls for ls in _human_trio(tag, wrap, consistency) if ls.label.startswith("IF "))
+    return tuple(
+        replace(
+            ls,
+            label=ls.label.replace("IF ", "IF default rule ", 1),
+            controller_kwargs={**ls.controller_kwargs, **rule},
+        )
+        for ls in rows
+    )
+
+
 def _peers(
     instructor: str, consistency: float, rule: dict[str, object] | None = None
 ) -> tuple[LearnerSpec, ...]:
@@ -361,7 +376,13 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-human",
             domain="transporter",
-            learners=(SMDPQ, *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind))),
+            learners=(
+                SMDPQ,
+                *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind)),
+                # Session 10: IF on session 9's default rule beside the recorded rows
+                # (appended, so the rows above keep their seeds and streams).
+                *(ls for kind in HUMAN_KINDS for ls in _human_if(*kind, rule=SESSION9_RULE)),
+            ),
             n_episodes=15000,
             n_runs=50,
             metric="return",
