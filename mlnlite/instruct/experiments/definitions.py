@@ -64,7 +64,8 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
 # measured with (session 6's scale-free conf(Q); the same streams bit for bit):
 # transporter-peers, -calibrated, -ask, -human. transporter-if (Fig 3.3),
 # -noisy, -oblivious and -confidence's "IF balanced+relabel" rows run session
-# 9's default (SESSION9_RULE, spelled out).
+# 9's default (SESSION9_RULE, spelled out). Session 10 appended to -human an
+# "IF default rule" row per teacher on SESSION9_RULE (the recorded rows unchanged).
 RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
 # Session 8's evidence rule with its greedy test of the advice (the default then),
 # and session 9's default, both spelled out so that a later default leaves their
