@@ -138,7 +138,7 @@ def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[
 def _human_if(
     tag: str, wrap: dict[str, object], consistency: float, rule: dict[str, object]
 ) -> tuple[LearnerSpec, ...]:
-    """Return :func:`_human_trio`'s IF rows (the late teacher's two) with Algorithm 1 on ``rule``."""
+    """Return :func:`_human_trio`'s IF rows (the late teacher's two), Algorithm 1 on ``rule``."""
     rows = tuple(ls for ls in _human_trio(tag, wrap, consistency) if ls.label.startswith("IF "))
     return tuple(
         replace(
