@@ -48,8 +48,9 @@ ALIASES = {
 # Shades (mixed towards black < 0, white > 0) and line styles of a family's members.
 SHADES = (0.0, -0.35, 0.4, -0.6)
 STYLES = ("-", "--", "-.", ":")
-# More dash patterns for a family's members 16-39 (the first 16 keep their looks;
-# 24-39 since session 9, when the IF family passed 32 members).
+# More dash patterns for a family's members 16-63 (the first 16 keep their looks;
+# 24-39 since session 9, when the IF family passed 32 members; 40-63 since session
+# 10, when it passed 40).
 EXTRA_STYLES = (
     (0, (5, 1)),
     (0, (3, 1, 1, 1, 1, 1)),
@@ -57,6 +58,12 @@ EXTRA_STYLES = (
     (0, (1, 2)),
     (0, (6, 2, 1, 2)),
     (0, (4, 1, 4, 1, 1, 1)),
+    (0, (2, 1)),
+    (0, (7, 1, 1, 1)),
+    (0, (3, 3)),
+    (0, (5, 1, 1, 1, 1, 1, 1, 1)),
+    (0, (10, 3)),
+    (0, (2, 2, 6, 2)),
 )
 # Who chose an option (Fig 4.5 and the Transporter's sources), in every figure.
 SOURCE_COLORS = {
@@ -121,7 +128,7 @@ def style(label: str) -> dict[str, object]:
 
 
 def _line_style(k: int) -> object:
-    """Return member ``k``'s line style: with its shade, distinct for k < 40 in a family."""
+    """Return member ``k``'s line style: with its shade, distinct for k < 64 in a family."""
     n = len(SHADES) * len(STYLES)
     if k < n:
         return STYLES[(k // len(SHADES) + k) % len(STYLES)]
