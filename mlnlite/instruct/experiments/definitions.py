@@ -64,7 +64,8 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
 # measured with (session 6's scale-free conf(Q); the same streams bit for bit):
 # transporter-peers, -calibrated, -ask, -human. transporter-if (Fig 3.3),
 # -noisy, -oblivious and -confidence's "IF balanced+relabel" rows run session
-# 9's default (SESSION9_RULE, spelled out).
+# 9's default (SESSION9_RULE, spelled out). Session 10 appended to -human an
+# "IF default rule" row per teacher on SESSION9_RULE (the recorded rows unchanged).
 RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
 # Session 8's evidence rule with its greedy test of the advice (the default then),
 # and session 9's default, both spelled out so that a later default leaves their
@@ -132,6 +133,21 @@ def _human_trio(tag: str, wrap: dict[str, object], consistency: float) -> tuple[
         trio += (spec("IF", "algorithm-1", **TRANSPORTER_METRIC, **RECORDED_RULE),)
         trio = (*trio[:3], replace(trio[3], label=f"IF {tag}, as given"))
     return trio
+
+
+def _human_if(
+    tag: str, wrap: dict[str, object], consistency: float, rule: dict[str, object]
+) -> tuple[LearnerSpec, ...]:
+    """Return :func:`_human_trio`'s IF rows (the late teacher's two), Algorithm 1 on ``rule``."""
+    rows = tuple(ls for ls in _human_trio(tag, wrap, consistency) if ls.label.startswith("IF "))
+    return tuple(
+        replace(
+            ls,
+            label=ls.label.replace("IF ", "IF default rule ", 1),
+            controller_kwargs={**ls.controller_kwargs, **rule},
+        )
+        for ls in rows
+    )
 
 
 def _peers(
@@ -361,7 +377,13 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-human",
             domain="transporter",
-            learners=(SMDPQ, *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind))),
+            learners=(
+                SMDPQ,
+                *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind)),
+                # Session 10: IF on session 9's default rule beside the recorded rows
+                # (appended, so the rows above keep their seeds and streams).
+                *(ls for kind in HUMAN_KINDS for ls in _human_if(*kind, rule=SESSION9_RULE)),
+            ),
             n_episodes=15000,
             n_runs=50,
             metric="return",
