@@ -252,6 +252,18 @@ def evidence_value(ev, key):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
+def welch_df_index(nu, nu_max):  # type: ignore[no-untyped-def]
+    """Return the Welch-Satterthwaite degrees of freedom ``nu`` rounded down, in ``[1, nu_max]``.
+
+    The formula is evaluated in floats, so an integer result can land a hair
+    below it (2 as 1.9999999999999996 where one side's mean is exact); rounding
+    that down would take the quantile of one degree of freedom fewer (6.31
+    instead of 2.92 at 95%). A tolerance of 1e-9 keeps such values whole.
+    """
+    return min(nu_max, max(1, int(nu + 1e-9)))
+
+
+@numba.njit(cache=True)
 def evidence_best(ev, key, tq):  # type: ignore[no-untyped-def]
     """Return the option the evidence shows best at ``key`` at level ``p``, or -1.
 
@@ -286,7 +298,7 @@ def evidence_best(ev, key, tq):  # type: ignore[no-untyped-def]
                 return -1
             continue
         nu = se2 * se2 / (se2g * se2g / dfg + se2b * se2b / dfb)
-        i = min(nu_max, max(1, int(nu)))
+        i = welch_df_index(nu, nu_max)
         if gap < tq[i] * math.sqrt(se2):
             return -1
     return g
@@ -341,7 +353,7 @@ def evidence_beats(ev, key, b, c, tq):  # type: ignore[no-untyped-def]
     dfb = 1.0 / ev[EV_W2, key, b] - 1.0
     dfc = 1.0 / ev[EV_W2, key, c] - 1.0
     nu = se2 * se2 / (se2b * se2b / dfb + se2c * se2c / dfc)
-    i = min(tq.shape[0] - 1, max(1, int(nu)))
+    i = welch_df_index(nu, tq.shape[0] - 1)
     return gap >= tq[i] * math.sqrt(se2)
 
 

@@ -8,6 +8,7 @@ never exceed the Q-learner's updates.
 """
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from mlnlite.instruct.arbitration import (
     evidence_best,
     evidence_fold,
     t_quantiles,
+    welch_df_index,
 )
 from mlnlite.instruct.control import EXPLORATION, MODEL, Q_LEARNER
 from mlnlite.instruct.instructors import OptimalInstructor
@@ -69,6 +71,30 @@ def test_evidence_mean_and_standard_error_match_the_explicit_weighting(xs, alpha
         assert se2 == pytest.approx(x.var(ddof=1) / len(xs), abs=1e-7)
 
 
+def _exact_welch_df(a, b):
+    """Welch-Satterthwaite degrees of freedom in exact rationals (the samples are integers).
+
+    Floats can put an integer df a hair below itself and flip its floor; the
+    oracle must not share that error with the code under test.
+    """
+    def var_n(x):
+        xs = [Fraction(int(v)) for v in x]
+        m = sum(xs) / len(xs)
+        return sum((v - m) ** 2 for v in xs) / (len(xs) - 1) / len(xs)
+
+    va, vb = var_n(a), var_n(b)
+    return (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+
+
+def test_welch_df_index_keeps_a_float_integer_whole():
+    # 2 evaluated in floats as 1.9999999999999996 is 2 degrees of freedom, not 1
+    assert welch_df_index(1.9999999999999996, 30) == 2
+    assert welch_df_index(2.0, 30) == 2
+    assert welch_df_index(2.5, 30) == 2
+    assert welch_df_index(0.3, 30) == 1
+    assert welch_df_index(99.0, 30) == 30
+
+
 def _welch_oracle(samples):
     """The option shown best at one-sided 95%, from scipy's Welch test (df rounded down)."""
     if min(len(s) for s in samples) < 3:
@@ -84,8 +110,8 @@ def _welch_oracle(samples):
                 return -1
             continue
         r = stats.ttest_ind(samples[g], s, equal_var=False)
-        df = (vg + vb) ** 2 / (vg**2 / (len(samples[g]) - 1) + vb**2 / (len(s) - 1))
-        if r.statistic < stats.t.ppf(0.95, max(1, int(df))):
+        df = _exact_welch_df(samples[g], s)
+        if r.statistic < stats.t.ppf(0.95, max(1, math.floor(df))):
             return -1
     return g
 
