@@ -4,7 +4,8 @@
         [-ms (MC-SAT, default) | -p (Gibbs) | -m (MAP, true atoms) | -a (MAP, 0/1)]
         [--exact] [--solver rc2|walksat|cpi] [--lazy] [-maxSteps N] [-mwsMaxSteps N]
         [-seed S] [--time-limit SECONDS] [-cw P,...] [-ow P,...] [--break-hard]
-        [--lifted auto|on|off|bp]
+        [--lifted auto|on|off|bp] [--network NET.mlnnet [--windows [auto|on|off]]
+        [--window-size N]]
 
 ``--lifted auto`` (the default) answers liftable models (two logical variables
 per formula, unary and binary predicates, unary evidence) exactly without
@@ -16,6 +17,12 @@ runs approximate lifted belief propagation for marginals.
 With ``--solver cpi``, a model whose full grounding the grounder refuses as too
 big is solved by cutting planes over lazily ground clauses
 (:class:`mlnlite.inference.map.lazy.LazyClauseSource`); ``--lazy`` forces that.
+
+With ``--network``, a network on disk whose global state does not fit
+``--max-memory`` (or any with ``--windows``) is solved window by window
+(:mod:`mlnlite.inference.disk_windows`): MAP by MaxWalkSAT (``-mwsMaxSteps``
+flips in all; never called optimal unless its cost is 0), marginals by Gibbs
+sweeps (``-maxSteps`` sweeps after ``-burnIn``, one chain).
 
 The result file is Alchemy's ``.result`` format (see
 :mod:`mlnlite.io.result_writer`); MAP cost, lower bound and gap, and a summary
@@ -103,6 +110,16 @@ def register(subparsers: Any) -> None:
         "--network", default=None, metavar="NET.mlnnet",
         help="infer over a network written by `mlnlite ground --out` (memory-mapped; "
         "no -i/-e/-q needed: its query atoms are the network's)",
+    )
+    p.add_argument(
+        "--windows", nargs="?", const="on", choices=("auto", "on", "off"), default="auto",
+        help="--network: MaxWalkSAT (MAP) or Gibbs sweeps (marginals) one window of the "
+        "network in memory at a time, the atoms outside held fixed [auto: when the "
+        "global state does not fit --max-memory; --windows alone: on]",
+    )
+    p.add_argument(
+        "--window-size", type=int, default=None, metavar="N",
+        help="--windows: clause occurrences a window may hold [from --max-memory]",
     )
     add_grounder_argument(p)
     add_backend_arguments(p)
@@ -192,12 +209,22 @@ def _check_flags(args: argparse.Namespace) -> None:
             "--time-limit", args.time_limit, args.time_limit is None or args.time_limit > 0,
             "a number of seconds in the range (0, inf)",
         ),
+        (
+            "--window-size", args.window_size, args.window_size is None or args.window_size >= 1,
+            "an int in the range [1, inf) (clause occurrences)",
+        ),
     ]
     for flag, value, ok, allowed in checks:
         if not ok:
             raise MLNValueError(f"{flag} must be {allowed}. Got {value} instead.")
     if not args.network and not args.i:
         raise MLNValueError("no model: give one with -i, or a ground network with --network")
+    if not args.network and (args.windows == "on" or args.window_size is not None):
+        flag = "--window-size" if args.window_size is not None else "--windows"
+        raise MLNValueError(
+            f"{flag} is for a network on disk: windowed inference reads --network NET.mlnnet",
+            suggestion="ground first with `mlnlite ground ... --out net.mlnnet`, then "
+            "`mlnlite infer --network net.mlnnet --windows ...`")
     if not args.q and not args.f and not args.network:
         raise MLNValueError("no query: give query predicates or atoms with -q, or a file with -f")
     if args.q and not split_list(args.q) and not args.f:
@@ -259,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
         closed_world=cw, open_world=ow, seed=args.seed, max_clauses=args.max_clauses,
         max_memory=args.max_memory, on_grounded=_on_grounded, on_note=_say,
         network=args.network, grounder=args.grounder,
-        backend=backend_from_args(args),
+        backend=backend_from_args(args), windows=args.windows, window_size=args.window_size,
     )
     if args.m or args.a:
         solver = "enumerate" if args.exact else args.solver
@@ -274,12 +301,15 @@ def run(args: argparse.Namespace) -> int:
             warm_up_map(solver)
         # Without --time-limit the front door fills in its default (scaled to the network).
         budget = Budget(args.time_limit, default_later=args.time_limit is None)
-        with budget.catch_sigint():
+        # The windowed walk (a network on disk, --windows) makes -mwsMaxSteps flips in all.
+        walk = WalksatOptions(max_flips=args.mwsMaxSteps, tries=args.tries)
+        with budget.catch_sigint(), _LazyBar(args.mwsMaxSteps, "flip") as bar:
             ans = infer_map(
                 mln, db, queries, solver=solver, lazy=True if args.lazy else None,
                 separation=args.separation,
                 options=options, budget=budget, break_hard=args.break_hard,
-                report=_report, lifted=lifted, **common,  # type: ignore[arg-type]
+                report=_report, lifted=lifted, progress=bar.update, walk_options=walk,
+                **common,  # type: ignore[arg-type]
             )
         for note in ans.notes:
             _say(note)
@@ -376,6 +406,20 @@ def _write(path: str, rows: list, mode: str, header: str | None = None) -> int:
 
 def _map_status(res: Any) -> str:
     """Return the MAP summary's bound and how the search ended ("proved optimal" first)."""
+    if "windows" in res.stats:
+        st = res.stats
+        rounds = f"{st['rounds']} of {st['rounds_planned']} round" + (
+            "s" if st['rounds_planned'] != 1 else "")
+        windows = f"{st['windows']:,} window{'s' if st['windows'] != 1 else ''}"
+        status = (f"{windows}, {rounds}, {st['flips']:,} flips: " + (
+            "proved optimal (cost 0)" if res.optimal else
+            "not proved optimal (a windowed search gives no lower bound: this is the "
+            "cost it found)"))
+        if st.get("interrupted"):
+            status += "; interrupted (Ctrl-C): the best state so far was written"
+        elif st.get("timed_out"):
+            status += "; the time limit ended the search"
+        return status
     status = f"lower bound {res.lower_bound:,.4f}, " + (
         "proved optimal" if res.optimal else f"gap {res.gap:,.4f}: not proved optimal"
     )
@@ -434,6 +478,18 @@ def _sampling_summary(sampler: str, stats: dict[str, Any], asked: int | None = N
         return (f"lifted BP (approximate): {stats.get('atom_colours')} atom colours, "
                 f"{stats.get('clause_colours')} clause colours, {stats.get('iterations')} "
                 f"iterations, {conv}")
+    if sampler == "windowed gibbs":
+        what = {"samples": "the sweeps asked (-maxSteps)" if asked is not None else "done",
+                "time limit": "stopped by the time limit", "interrupted":
+                "interrupted (Ctrl-C)"}.get(str(stats.get("stop_reason")), "")
+        text = (f"windowed Gibbs: {stats.get('samples')} sweeps after a burn-in of "
+                f"{stats.get('burn_in')} over {stats.get('windows'):,} window"
+                f"{'s' if stats.get('windows') != 1 else ''}, one chain "
+                f"(no R-hat: one chain has no between-chain check); {what}")
+        if asked is not None and (stats.get("samples") or 0) < asked:
+            text += (f"\nwarning: only {stats.get('samples')} of the {asked} sweeps asked were "
+                     f"made: {what}")
+        return text
     if sampler.startswith("partitioned"):
         state = "partial (stopped before the R-hat target)" if stats.get("partial") else (
             "converged" if stats.get("converged") else "the asked number of samples")

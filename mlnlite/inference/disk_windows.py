@@ -48,12 +48,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
 from mlnlite._sorted_sets import unique
 from mlnlite.grounding.network import GroundNetwork
+
+if TYPE_CHECKING:
+    from mlnlite.inference.budget import Budget
+    from mlnlite.inference.scores import Score
 
 # RAM per clause occurrence of a window (a two-literal clause has two): the window's
 # network (~40 bytes a clause), the in-memory walk's occurrence lists and state
@@ -124,6 +129,7 @@ class Windows:
     ptr: np.ndarray  # int64 [n_windows + 1]
     window_of: np.ndarray  # int32 [n_atoms]
     n_components: int
+    cut_components: int = 0  # components whose atoms lie in more than one window
 
     @property
     def n_windows(self) -> int:
@@ -170,7 +176,11 @@ def plan_windows(network: GroundNetwork, window_occurrences: int,
         seg = order[ptr[i]:ptr[i + 1]]
         seg.sort()  # ids ascending: the incidence is read in file order
         window_of[seg] = i
-    return Windows(order, ptr, window_of, int(n_comp))
+    # A component is cut where a window starts strictly inside its run of `order`.
+    first = np.searchsorted(ptr, comp_ptr[:-1], side="right")
+    last = np.searchsorted(ptr, comp_ptr[1:], side="left")
+    cut = int(np.count_nonzero(last > first))
+    return Windows(order, ptr, window_of, int(n_comp), cut)
 
 
 class _Release:
@@ -407,6 +417,36 @@ def window_budget(max_memory: float | None, n_atoms: int) -> int:
     return int(free / 2 / BYTES_PER_OCCURRENCE)
 
 
+# The global walk's and sampler's working set over a network on disk
+# (mlnlite.inference.disk_order's compact state: the clauses in atom order, a
+# true-literal count and a weight code per clause, ~28 bytes a two-literal
+# clause) plus their per-atom arrays: what must stay resident for them not to
+# re-fault pages at every move.
+GLOBAL_BYTES_PER_CLAUSE = 20
+GLOBAL_BYTES_PER_LITERAL = 4
+GLOBAL_BYTES_PER_ATOM = 48
+
+
+def global_working_set(network: GroundNetwork) -> float:
+    """Bytes the global MaxWalkSAT / Gibbs over ``network`` on disk keeps touching."""
+    return (GLOBAL_BYTES_PER_CLAUSE * float(network.n_clauses)
+            + GLOBAL_BYTES_PER_LITERAL * float(len(network.clause_lits))
+            + GLOBAL_BYTES_PER_ATOM * float(network.n_atoms))
+
+
+def windows_needed(network: GroundNetwork, max_memory: float | None) -> tuple[bool, float, float]:
+    """Return ``(needed, working set, budget)`` of windowed inference over ``network``.
+
+    Needed: the network is on disk and its global state does not fit
+    ``max_memory`` (default the grounder's budget).
+    """
+    from mlnlite.grounding.memory import memory_limit
+
+    need = global_working_set(network)
+    limit = memory_limit(max_memory)[0]
+    return bool(getattr(network, "path", None)) and need > limit, need, limit
+
+
 # ----------------------------------------------------------------------- solvers
 @dataclass(frozen=True)
 class WindowedOutcome:
@@ -424,6 +464,8 @@ class WindowedOutcome:
     marginals: np.ndarray | None = None
     sweeps: int = 0
     setup_seconds: float = 0.0
+    checked: Score | None = None  # the final state's score (cost, hard rows, blocks)
+    cut_components: int = 0
 
 
 def _seed(seed: int, *more: int) -> int:
@@ -444,16 +486,21 @@ def windowed_walksat(
     descent: bool = False,
     time_limit: float | None = None,
     progress: Callable[[int], None] | None = None,
+    budget: Budget | None = None,
+    plan: Windows | None = None,
 ) -> WindowedOutcome:
     """MaxWalkSAT window by window over a network (on disk, or in memory for tests).
 
     ``max_flips`` in all, split into ``rounds`` equal rounds and each round's
     among the windows by their costly clauses; ``window_occurrences`` (default
-    from ``max_memory``) bounds a window's clause occurrences. The state is
-    the default start (all false, each block's first atom true) or ``init``.
+    from ``max_memory``) bounds a window's clause occurrences, or ``plan``
+    (from :func:`plan_windows`) gives the windows. The state is the default
+    start (all false, each block's first atom true) or ``init``.
     ``hard_weight`` defaults, as for the global walk, to the soft ``|w|`` sum
-    plus 10 over the whole network. Returns the final state (each window's
-    best, in the last round it was walked) and its score.
+    plus 10 over the whole network. ``budget`` (a shared deadline and Ctrl-C
+    stop, instead of ``time_limit``) is checked between windows and inside
+    each window's walk. Returns the final state (each window's best, in the
+    last round it was walked) and its score.
     """
     from mlnlite.inference.arrays import default_state
     from mlnlite.inference.map.walksat import solve_walksat
@@ -461,9 +508,16 @@ def windowed_walksat(
 
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
+
+    def late() -> bool:
+        if budget is not None:
+            return budget.expired()
+        return deadline is not None and time.perf_counter() > deadline
+
     drop = PageDropper(network)
-    cap = window_occurrences or window_budget(max_memory, network.n_atoms)
-    windows = plan_windows(network, cap, between=drop.release)
+    windows = plan if plan is not None else plan_windows(
+        network, window_occurrences or window_budget(max_memory, network.n_atoms),
+        between=drop.release)
     drop.release()
     state = default_state(network) if init is None else np.array(init, dtype=np.bool_)
     if hard_weight is None:
@@ -475,13 +529,16 @@ def windowed_walksat(
     timed_out = False
     per_round = share_flips(max_flips, np.ones(max(rounds, 1)))
     for r in range(max(rounds, 1)):
+        if late():
+            timed_out = True
+            break
         costly = costly_per_window(network, state, windows, drop.release)
         share = share_flips(int(per_round[r]), costly)
         if not share.any():
             break
         carry = 0  # flips a window left when its cost reached 0, passed to the next one
         for i in np.flatnonzero(share):
-            if deadline is not None and time.perf_counter() > deadline:
+            if late():
                 timed_out = True
                 break
             atoms = windows.window(int(i))
@@ -492,7 +549,7 @@ def windowed_walksat(
             out = solve_walksat(sub, max_flips=want, noise=noise,
                                 tabu_length=tabu_length, seed=_seed(seed, r, int(i)),
                                 init=state[atoms], hard_weight=hard_weight,
-                                descent=descent, time_limit=left)
+                                descent=descent, time_limit=left, budget=budget)
             state[atoms] = out.state
             carry = want - out.flips if not out.timed_out else 0
             flips += out.flips
@@ -506,18 +563,22 @@ def windowed_walksat(
     drop.release()
     return WindowedOutcome(state, got.cost, got.hard_rows, flips, done_rounds,
                            windows.n_windows, windows.n_components,
-                           time.perf_counter() - t0, timed_out, setup_seconds=setup)
+                           time.perf_counter() - t0, timed_out, setup_seconds=setup,
+                           checked=got, cut_components=windows.cut_components)
 
 
 def windowed_gibbs(
     network: GroundNetwork,
-    sweeps: int = 1,
+    sweeps: int | None = 1,
     seed: int = 0,
     max_memory: float | None = None,
     window_occurrences: int | None = None,
     init: np.ndarray | None = None,
     options: object | None = None,
     progress: Callable[[int], None] | None = None,
+    burn_in: int = 0,
+    budget: Budget | None = None,
+    plan: Windows | None = None,
 ) -> WindowedOutcome:
     """Gibbs sweeps window by window; ``marginals`` are the Rao-Blackwellised averages.
 
@@ -526,6 +587,11 @@ def windowed_gibbs(
     sweep of the whole network. The chain starts at ``init`` (default: all
     false, each block's first atom true); hard clauses weigh ``1000 + 2 * sum
     |soft w|`` of the whole network, as for :func:`~mlnlite.inference.marginal.gibbs.gibbs`.
+    ``burn_in`` sweeps come first and are not counted; then ``sweeps`` are
+    (None: until ``budget`` ends). ``budget`` (deadline, Ctrl-C) is checked
+    between windows: a sweep it cuts short counts for the windows it reached,
+    so an atom's marginal averages the sweeps of its own window (``sweeps``
+    is the fewest any window got).
     """
     from mlnlite.inference.arrays import default_state
     from mlnlite.inference.kernels.engine import seed as seed_kernels
@@ -533,10 +599,13 @@ def windowed_gibbs(
     from mlnlite.inference.options import GibbsOptions
     from mlnlite.inference.scores import score
 
+    if sweeps is None and (budget is None or budget.deadline is None):
+        raise ValueError("windowed_gibbs: sweeps=None needs a budget with a deadline")
     t0 = time.perf_counter()
     drop = PageDropper(network)
-    cap = window_occurrences or window_budget(max_memory, network.n_atoms)
-    windows = plan_windows(network, cap, between=drop.release)
+    windows = plan if plan is not None else plan_windows(
+        network, window_occurrences or window_budget(max_memory, network.n_atoms),
+        between=drop.release)
     drop.release()
     state = default_state(network) if init is None else np.array(init, dtype=np.bool_)
     opts = options if options is not None else GibbsOptions()
@@ -546,10 +615,16 @@ def windowed_gibbs(
         hw = 1000.0 if network.n_hard == 0 else 1000.0 + 2.0 * soft_total_in_pieces(network)
         opts = dataclasses.replace(opts, hard_weight=hw)  # type: ignore[type-var]
     rb = np.zeros(network.n_atoms)
+    counted = np.zeros(windows.n_windows, dtype=np.int64)  # recorded sweeps per window
     local = np.full(network.n_atoms, -1, dtype=np.int32)
     setup = time.perf_counter() - t0
-    for s in range(sweeps):
+    stopped = False
+    s = 0
+    while sweeps is None or s < burn_in + sweeps:
         for i in range(windows.n_windows):
+            if budget is not None and budget.expired():
+                stopped = True
+                break
             atoms = windows.window(i)
             sub, _ = window_network(network, atoms, state, local)
             drop.release()
@@ -557,13 +632,22 @@ def windowed_gibbs(
             kernel = GibbsKernel(sub, opts)  # type: ignore[arg-type]
             chain = kernel.chain(state[atoms])
             kernel.advance(chain, 1, np.zeros(len(atoms)))
-            rb[atoms] += kernel.rb
+            if s >= burn_in:
+                rb[atoms] += kernel.rb
+                counted[i] += 1
             state[atoms] = chain[0][0]
             del sub, kernel, chain
-        if progress is not None:
+        if stopped:
+            break
+        if progress is not None and s >= burn_in:
             progress(1)
+        s += 1
     got = score(network, state, drop.release)
     drop.release()
+    per_atom = counted[windows.window_of] if network.n_atoms else np.zeros(0, np.int64)
+    marg = np.divide(rb, per_atom, out=np.zeros(network.n_atoms), where=per_atom > 0)
+    recorded = int(counted.min()) if windows.n_windows else 0
     return WindowedOutcome(state, got.cost, got.hard_rows, 0, 0, windows.n_windows,
-                           windows.n_components, time.perf_counter() - t0, False,
-                           marginals=rb / max(sweeps, 1), sweeps=sweeps, setup_seconds=setup)
+                           windows.n_components, time.perf_counter() - t0, stopped,
+                           marginals=marg, sweeps=recorded, setup_seconds=setup,
+                           checked=got, cut_components=windows.cut_components)

@@ -112,6 +112,10 @@ def infer_map(
     grounder: str = "memory",
     backend: object | None = None,
     separation: str = "auto",
+    windows: str = "auto",
+    window_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    walk_options: object | None = None,
 ) -> MapAnswer:
     """Return a most probable state of the query atoms of ``mln`` given ``db``.
 
@@ -171,6 +175,21 @@ def infer_map(
         (:class:`~mlnlite.inference.map.sql_cpi.SqlClauseSource`); ``"auto"``, DuckDB
         when the grounder is ``"duckdb"``/``"auto"`` or the evidence came from
         tables (a DuckDB file, a Parquet/CSV folder, frames), else numpy.
+    windows : {"auto", "on", "off"}, default "auto"
+        For a ``network`` given: ``"on"``, MaxWalkSAT window by window
+        (:func:`~mlnlite.inference.disk_windows.windowed_walksat`: one window of
+        components in memory at a time, the atoms outside held fixed; never
+        proved optimal unless its cost is 0); ``"auto"``, so when the network
+        is on disk and the global walk's working set does not fit ``max_memory``
+        (:func:`~mlnlite.inference.disk_windows.windows_needed`); ``"off"``, never.
+        The flips are ``walk_options.max_flips`` in all.
+    window_size : int, optional
+        Clause occurrences a window may hold (default from ``max_memory``).
+    progress : callable, optional
+        Receives the flips made, window by window (the windowed path only).
+    walk_options : WalksatOptions, optional
+        The windowed walk's flips, noise, tabu (default: ``options`` when it is a
+        ``WalksatOptions``, else the defaults), whatever ``solver`` is.
 
     Returns
     -------
@@ -179,6 +198,7 @@ def infer_map(
     if separation not in ("auto", "memory", "duckdb"):
         raise MLNValueError(f"separation {separation!r}: expected 'auto', 'memory' or 'duckdb'",
                             suggestion="--separation auto|memory|duckdb")
+    _check_windows(windows, window_size, network)
     notes: list[str] = []
     # Lifting breaks no hard clause; a network given is answered as ground.
     if network is None and not (break_hard and lifted == "auto"):
@@ -191,6 +211,16 @@ def infer_map(
     in_ram_bound = True  # the LP bound of MaxWalkSAT's result needs the network in memory
     if given is not None:
         network, lazy = given, False
+        said: list[str] = []  # why windows: said once the network is reported
+        if _use_windows(network, windows, "map", solver, max_memory, backend, said):
+            if on_grounded is not None:
+                on_grounded(network, False)
+            for line in said:
+                (on_note or notes.append)(line)
+            return _windowed_map(network, walk_options or options, budget, time_limit, seed,
+                                 max_memory, window_size, break_hard, on_note, progress,
+                                 notes, time.perf_counter() - t0)
+        notes.extend(said)
         solver, in_ram_bound = _disk_solver(network, solver, max_memory, notes)
     elif lazy is not True:
         try:
@@ -325,6 +355,8 @@ def infer_marginals(
     network: GroundNetwork | str | None = None,
     grounder: str = "memory",
     backend: object | None = None,
+    windows: str = "auto",
+    window_size: int | None = None,
 ) -> MarginalAnswer:
     """Return the marginal probability of every query atom of ``mln`` given ``db``.
 
@@ -351,7 +383,13 @@ def infer_marginals(
     :func:`infer_map`.
     ``backend`` (a :class:`mlnlite.distributed.RayBackend`, as in :func:`infer_map`):
     partitioned Gibbs sampling on Ray workers.
+    ``windows`` and ``window_size`` (a ``network`` given), as in :func:`infer_map`:
+    Gibbs sweeps window by window
+    (:func:`~mlnlite.inference.disk_windows.windowed_gibbs`, one chain of
+    ``chains.samples`` sweeps after ``chains.burn_in``, or until the time
+    budget without ``samples``; MC-SAT has no windowed form).
     """
+    _check_windows(windows, window_size, network)
     notes: list[str] = []
     if network is None:
         lifted_ans, notes = _lifted_first("marginal", mln, db, query, closed_world, open_world,
@@ -374,6 +412,10 @@ def infer_marginals(
     t_ground = time.perf_counter() - t0
     if on_grounded is not None:
         on_grounded(network, False)
+    if given is not None and _use_windows(network, windows, "marginal", sampler, max_memory,
+                                          backend, notes, on_note):
+        return _windowed_marginals(network, options, chains, budget, time_limit, seed,
+                                   max_memory, window_size, on_note, progress, notes, t_ground)
     if backend is not None:
         return _on_backend_marginals(network, backend, budget, time_limit, seed, on_note,
                                      t_ground, notes, chains, sampler)
@@ -487,6 +529,174 @@ def _disk_solver(network: GroundNetwork, solver: str, max_memory: float | None,
         "optimality proof, no LP bound)"
     )
     return "walksat", False
+
+
+# Rounds of the windowed walk when a component is cut across windows (block
+# coordinate descent: a clause across a cut is improved from one side at a time);
+# windows that are unions of components need one round (each is walked as a whole).
+CUT_WINDOW_ROUNDS = 4
+
+
+def _check_windows(windows: str, window_size: int | None, network: object) -> None:
+    if windows not in ("auto", "on", "off"):
+        raise MLNValueError(f"windows {windows!r}: expected 'auto', 'on' or 'off'",
+                            suggestion="--windows auto|on|off")
+    if window_size is not None and (not isinstance(window_size, int) or window_size < 1):
+        raise MLNValueError(f"window size {window_size!r}: expected a whole number >= 1 of "
+                            "clause occurrences", suggestion="--window-size 1000000")
+    if network is None and (windows == "on" or window_size is not None):
+        raise MLNValueError(
+            "windowed inference is over a ground network given (network=, --network "
+            "NET.mlnnet written by `mlnlite ground --out`), not over a model",
+            suggestion="ground with `mlnlite ground ... --out net.mlnnet`, then `mlnlite "
+            "infer --network net.mlnnet --windows`")
+
+
+def _use_windows(network: GroundNetwork, windows: str, kind: str, method: str,
+                 max_memory: float | None, backend: object | None, notes: list[str],
+                 on_note: Callable[[str], None] | None = None) -> bool:
+    """Whether a given network is solved window by window (``windows=``), with a note why.
+
+    The note goes to ``on_note`` at once when given (before the long work), else to ``notes``.
+    """
+    say = on_note if on_note is not None else notes.append
+    if windows == "off":
+        return False
+    from mlnlite.grounding.grounder import format_bytes
+    from mlnlite.inference.disk_windows import windows_needed
+
+    needed, need, limit = windows_needed(network, max_memory)
+    if windows == "auto" and not needed:
+        return False
+    allowed = ("auto", "walksat") if kind == "map" else ("auto", "mcsat", "gibbs")
+    what = "the windowed path runs MaxWalkSAT" if kind == "map" else \
+        "the windowed path samples by Gibbs sweeps"
+    if method not in allowed or backend is not None:
+        asked = f"solver {method!r}" if kind == "map" else f"sampler {method!r}"
+        if backend is not None:
+            asked = f"backend {backend}"
+        if windows == "on":
+            raise MLNValueError(f"windowed inference cannot use {asked}: {what}",
+                                suggestion="drop --windows, or the other option")
+        say(f"the global state (about {format_bytes(need)}) does not fit the budget "
+                     f"({format_bytes(limit)}), but {asked} was asked for: not windowed "
+                     "(--windows on would refuse it)")
+        return False
+    if windows == "auto":
+        say(f"the global state (about {format_bytes(need)}) does not fit the budget "
+                     f"({format_bytes(limit)}): windowed inference, one window of the "
+                     "network in memory at a time (--windows off: the global path)")
+    if kind == "marginal" and method == "mcsat":
+        say("MC-SAT has no windowed form: Gibbs sampling window by window instead")
+    return True
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n:,} {what}{'' if n == 1 else 's'}"
+
+
+def _plan(network: GroundNetwork, window_size: int | None, max_memory: float | None,
+          budget: Budget, what: str, on_note: Callable[[str], None] | None,
+          notes: list[str]) -> object:
+    """Plan the windows (a union-find pass over the network) and say how many."""
+    from mlnlite.inference.disk_windows import PageDropper, plan_windows, window_budget
+
+    cap = window_size or window_budget(max_memory, network.n_atoms)
+    plan = plan_windows(network, cap, between=PageDropper(network).release)
+    cut = f", {plan.cut_components:,} cut across windows" if plan.cut_components else ""
+    line = (f"windowed {what}: {_count(plan.n_windows, 'window')} of at most {cap:,} clause "
+            f"occurrences ({plan.n_components:,} components{cut}) over {network.n_atoms:,} "
+            f"atoms and {network.n_clauses:,} clauses")
+    if on_note is not None:
+        on_note(line)
+    else:
+        notes.append(line)
+    return plan
+
+
+def _windowed_map(network: GroundNetwork, options: object | None, budget: Budget | None,
+                  time_limit: float | None, seed: int, max_memory: float | None,
+                  window_size: int | None, break_hard: bool,
+                  on_note: Callable[[str], None] | None,
+                  progress: Callable[[int], None] | None, notes: list[str],
+                  t_ground: float) -> MapAnswer:
+    """MAP of a given network by :func:`~mlnlite.inference.disk_windows.windowed_walksat`."""
+    from mlnlite.inference.disk_windows import windowed_walksat
+    from mlnlite.inference.map.anytime import finish
+    from mlnlite.inference.options import WalksatOptions
+
+    opts = options if isinstance(options, WalksatOptions) else WalksatOptions()
+    if opts.tries > 1:
+        notes.append(f"windowed MaxWalkSAT makes one try ({opts.tries} tries asked): its "
+                     f"{opts.max_flips:,} flips are spread over the windows")
+    # The flips bound the walk; only the caller's limit cuts it (as --solver walksat).
+    if budget is None:
+        budget = Budget(time_limit)
+    else:
+        budget.use_default(time_limit)
+    t1 = time.perf_counter()
+    plan = _plan(network, window_size, max_memory, budget, "MaxWalkSAT", on_note, notes)
+    rounds = CUT_WINDOW_ROUNDS if plan.cut_components else 1  # type: ignore[attr-defined]
+    out = windowed_walksat(
+        network, max_flips=opts.max_flips, rounds=rounds, seed=seed, noise=opts.noise,
+        tabu_length=opts.tabu_length, hard_weight=opts.hard_weight, descent=opts.descent,
+        budget=budget, plan=plan, progress=progress,  # type: ignore[arg-type]
+    )
+    stats: dict[str, object] = {
+        "solver": "windowed walksat", "flips": out.flips, "rounds": out.rounds,
+        "rounds_planned": rounds, "windows": out.windows, "components": out.components,
+        "cut_components": out.cut_components, "timed_out": budget.timed_out,
+        "interrupted": budget.interrupted, "break_hard": break_hard,
+        "search_seconds": out.seconds,
+    }
+    # A windowed search proves nothing: lower bound 0 (a cost is never negative), so
+    # only a state of cost 0 that breaks no hard clause is called optimal.
+    res = finish(network, out.state, 0.0, False, stats, scorer=lambda _s: out.checked)
+    res.stats["seconds"] = time.perf_counter() - t1
+    broken = float(network.stats.get("evidence_violated_hard_groundings", 0.0))
+    return MapAnswer(res, network, network, False, t_ground, time.perf_counter() - t1,
+                     broken, notes)
+
+
+def _windowed_marginals(network: GroundNetwork, options: object | None, chains: object | None,
+                        budget: Budget | None, time_limit: float | None, seed: int,
+                        max_memory: float | None, window_size: int | None,
+                        on_note: Callable[[str], None] | None,
+                        progress: Callable[[int], None] | None, notes: list[str],
+                        t_ground: float) -> MarginalAnswer:
+    """Marginals of a given network by :func:`~mlnlite.inference.disk_windows.windowed_gibbs`."""
+    from mlnlite.inference.disk_windows import windowed_gibbs
+    from mlnlite.inference.marginal import DEFAULT_SAMPLING_SECONDS
+    from mlnlite.inference.options import ChainOptions, GibbsOptions
+
+    plan_opts = chains if isinstance(chains, ChainOptions) else ChainOptions()
+    samples = plan_opts.samples
+    default = time_limit if time_limit is not None else (
+        None if samples is not None else DEFAULT_SAMPLING_SECONDS)
+    if budget is None:
+        budget = Budget(default)
+    else:
+        budget.use_default(default)
+    t1 = time.perf_counter()
+    plan = _plan(network, window_size, max_memory, budget, "Gibbs sampling", on_note, notes)
+    out = windowed_gibbs(
+        network, sweeps=samples, burn_in=plan_opts.burn_in, seed=seed,
+        options=options if isinstance(options, GibbsOptions) else None, budget=budget,
+        plan=plan, progress=progress,  # type: ignore[arg-type]
+    )
+    if not out.timed_out:
+        reason = "samples"
+    else:
+        reason = "interrupted" if budget.interrupted else "time limit"
+    stats: dict[str, object] = {
+        "sampler": "windowed gibbs", "samples": out.sweeps, "chains": 1,
+        "burn_in": plan_opts.burn_in, "windows": out.windows, "components": out.components,
+        "cut_components": out.cut_components, "stop_reason": reason,
+        "interrupted": budget.interrupted, "timed_out": budget.timed_out,
+        "seconds": out.seconds,
+    }
+    marg = Marginals(out.marginals, stats)  # type: ignore[arg-type]
+    return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
 
 
 def _warm(backend: object, kind: str, budget: Budget | None) -> None:
