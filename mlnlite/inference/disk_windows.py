@@ -55,6 +55,7 @@ from numba import njit
 
 from mlnlite._sorted_sets import unique
 from mlnlite.grounding.network import GroundNetwork
+from mlnlite.inference.kernels.evaluate import satisfies
 
 if TYPE_CHECKING:
     from mlnlite.inference.budget import Budget
@@ -347,12 +348,7 @@ def _costly(ptr: np.ndarray, lits: np.ndarray, lo: int, hi: int, w: np.ndarray,
             hard: np.ndarray, truth: np.ndarray, win: np.ndarray, out: np.ndarray) -> None:
     # out[window] += 1 for each costly clause lo..hi-1 with an atom in the window
     for c in range(lo, hi):
-        sat = False
-        for k in range(ptr[c], ptr[c + 1]):
-            lit = lits[k]
-            if truth[abs(lit) - 1] == (lit > 0):
-                sat = True
-                break
+        sat = satisfies(ptr, lits, c, truth)
         positive = hard[c - lo] or w[c - lo] > 0
         if (positive and sat) or (not positive and not (sat and w[c - lo] < 0)):
             continue  # not costly
@@ -472,6 +468,16 @@ def _seed(seed: int, *more: int) -> int:
     return int(np.random.SeedSequence([int(seed) % 2**32, *more]).generate_state(1)[0])
 
 
+def _planned(network: GroundNetwork, plan: Windows | None, window_occurrences: int | None,
+             max_memory: float | None, drop: PageDropper) -> Windows:
+    """Return ``plan``, or the windows of ``window_occurrences`` (default from ``max_memory``)."""
+    if plan is None:
+        cap = window_occurrences or window_budget(max_memory, network.n_atoms)
+        plan = plan_windows(network, cap, between=drop.release)
+    drop.release()
+    return plan
+
+
 def windowed_walksat(
     network: GroundNetwork,
     max_flips: int = 1_000_000,
@@ -503,22 +509,15 @@ def windowed_walksat(
     last round it was walked) and its score.
     """
     from mlnlite.inference.arrays import default_state
+    from mlnlite.inference.budget import Budget
     from mlnlite.inference.map.walksat import solve_walksat
     from mlnlite.inference.scores import score
 
     t0 = time.perf_counter()
-    deadline = None if time_limit is None else t0 + time_limit
-
-    def late() -> bool:
-        if budget is not None:
-            return budget.expired()
-        return deadline is not None and time.perf_counter() > deadline
-
+    if budget is None:
+        budget = Budget(time_limit)
     drop = PageDropper(network)
-    windows = plan if plan is not None else plan_windows(
-        network, window_occurrences or window_budget(max_memory, network.n_atoms),
-        between=drop.release)
-    drop.release()
+    windows = _planned(network, plan, window_occurrences, max_memory, drop)
     state = default_state(network) if init is None else np.array(init, dtype=np.bool_)
     if hard_weight is None:
         hard_weight = 10.0 if network.n_hard == 0 else soft_total_in_pieces(network) + 10.0
@@ -529,7 +528,7 @@ def windowed_walksat(
     timed_out = False
     per_round = share_flips(max_flips, np.ones(max(rounds, 1)))
     for r in range(max(rounds, 1)):
-        if late():
+        if budget.expired():
             timed_out = True
             break
         costly = costly_per_window(network, state, windows, drop.release)
@@ -538,18 +537,17 @@ def windowed_walksat(
             break
         carry = 0  # flips a window left when its cost reached 0, passed to the next one
         for i in np.flatnonzero(share):
-            if late():
+            if budget.expired():
                 timed_out = True
                 break
             atoms = windows.window(int(i))
             sub, _ = window_network(network, atoms, state, local)
             drop.release()
-            left = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
             want = int(share[i]) + carry
             out = solve_walksat(sub, max_flips=want, noise=noise,
                                 tabu_length=tabu_length, seed=_seed(seed, r, int(i)),
                                 init=state[atoms], hard_weight=hard_weight,
-                                descent=descent, time_limit=left, budget=budget)
+                                descent=descent, budget=budget)
             state[atoms] = out.state
             carry = want - out.flips if not out.timed_out else 0
             flips += out.flips
@@ -603,10 +601,7 @@ def windowed_gibbs(
         raise ValueError("windowed_gibbs: sweeps=None needs a budget with a deadline")
     t0 = time.perf_counter()
     drop = PageDropper(network)
-    windows = plan if plan is not None else plan_windows(
-        network, window_occurrences or window_budget(max_memory, network.n_atoms),
-        between=drop.release)
-    drop.release()
+    windows = _planned(network, plan, window_occurrences, max_memory, drop)
     state = default_state(network) if init is None else np.array(init, dtype=np.bool_)
     opts = options if options is not None else GibbsOptions()
     if opts.hard_weight is None:  # type: ignore[attr-defined]

@@ -273,10 +273,7 @@ def infer_map(
     if default is None:
         compile_map_kernels()  # the default budget starts once the kernels are ready
         default = default_time_budget(network) if network is not None else 300.0
-    if budget is None:
-        budget = Budget(default)
-    else:
-        budget.use_default(default)
+    budget = _with_default(budget, default)
     if max_memory is not None:
         budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
@@ -444,10 +441,7 @@ def infer_marginals(
                            "Gibbs sampling", 2 if sampler == "mcsat" else 1)
     if lifted != "bp":
         warm_up(sampler)  # compiling is not sampling: before a default deadline starts
-    if budget is None:
-        budget = Budget(default)
-    else:
-        budget.use_default(default)
+    budget = _with_default(budget, default)
     if max_memory is not None:
         budget.max_memory = max_memory  # the solvers' memory estimates answer to it too
     t1 = time.perf_counter()
@@ -630,10 +624,7 @@ def _windowed_map(network: GroundNetwork, options: object | None, budget: Budget
         notes.append(f"windowed MaxWalkSAT makes one try ({opts.tries} tries asked): its "
                      f"{opts.max_flips:,} flips are spread over the windows")
     # The flips bound the walk; only the caller's limit cuts it (as --solver walksat).
-    if budget is None:
-        budget = Budget(time_limit)
-    else:
-        budget.use_default(time_limit)
+    budget = _with_default(budget, time_limit)
     t1 = time.perf_counter()
     plan = _plan(network, window_size, max_memory, budget, "MaxWalkSAT", on_note, notes)
     rounds = CUT_WINDOW_ROUNDS if plan.cut_components else 1  # type: ignore[attr-defined]
@@ -673,10 +664,7 @@ def _windowed_marginals(network: GroundNetwork, options: object | None, chains: 
     samples = plan_opts.samples
     default = time_limit if time_limit is not None else (
         None if samples is not None else DEFAULT_SAMPLING_SECONDS)
-    if budget is None:
-        budget = Budget(default)
-    else:
-        budget.use_default(default)
+    budget = _with_default(budget, default)
     t1 = time.perf_counter()
     plan = _plan(network, window_size, max_memory, budget, "Gibbs sampling", on_note, notes)
     out = windowed_gibbs(
@@ -699,6 +687,14 @@ def _windowed_marginals(network: GroundNetwork, options: object | None, chains: 
     return MarginalAnswer(marg, network, t_ground, time.perf_counter() - t1, notes)
 
 
+def _with_default(budget: Budget | None, seconds: float | None) -> Budget:
+    """Return ``budget`` with its default deadline set (``seconds`` from now), or a new one."""
+    if budget is None:
+        return Budget(seconds)
+    budget.use_default(seconds)
+    return budget
+
+
 def _warm(backend: object, kind: str, budget: Budget | None) -> None:
     """Start the backend's workers; the seconds it takes are not inference (the limit moves)."""
     t0 = time.perf_counter()
@@ -719,10 +715,7 @@ def _on_backend_map(network: GroundNetwork | None, backend: object, budget: Budg
 
     _warm(backend, "map", budget)
     default = time_limit if time_limit is not None else default_time_budget(network)
-    if budget is None:
-        budget = Budget(default)
-    else:
-        budget.use_default(default)
+    budget = _with_default(budget, default)
     t1 = time.perf_counter()
     res = backend.map(network, budget, seed, on_note)  # type: ignore[attr-defined]
     broken = float(network.stats.get("evidence_violated_hard_groundings", 0.0))
@@ -742,10 +735,7 @@ def _on_backend_marginals(network: GroundNetwork, backend: object, budget: Budge
     fixed = getattr(chains, "samples", None) is not None
     default = time_limit if time_limit is not None else (
         None if fixed else DEFAULT_SAMPLING_SECONDS)
-    if budget is None:
-        budget = Budget(default)
-    else:
-        budget.use_default(default)
+    budget = _with_default(budget, default)
     t1 = time.perf_counter()
     marg, more = backend.marginals(  # type: ignore[attr-defined]
         network, budget, seed, on_note, chains, sampler)

@@ -573,6 +573,37 @@ def _ov_flip_atom(a, net, st):  # noqa: ANN001, ANN202
     return lambda a, net, st: _flip_full(a, net, st)
 
 
+@njit(cache=True, inline="always")
+def _first_true_changed(a: int, c: int, wc: float, b: int, s: float, lo: int, hi: int,
+                        clause_lits: np.ndarray, delta: np.ndarray, costly: np.ndarray,
+                        costly_pos: np.ndarray, counters: np.ndarray) -> None:
+    # Clause c (literals lo..hi-1, weight wc) got its first true literal from a's flip
+    # (s = 1.0) or lost its last one (s = -1.0): flipping any of its atoms now changes
+    # c's part of the cost by s * wc more (b: the other atom of a two-atom clause,
+    # else -1 and all of them), a's by twice that, and c enters or leaves the costly
+    # list. s * wc is exactly +-wc, so the sums are the ones written out per case.
+    if b >= 0:
+        delta[b] += s * wc
+    else:
+        for j in range(lo, hi):
+            delta[abs(clause_lits[j]) - 1] += s * wc
+        delta[a] -= s * wc
+    delta[a] += s * 2.0 * wc
+    if (wc > 0.0) == (s > 0.0):
+        _remove(c, costly, costly_pos, counters, 0)
+    else:
+        _add(c, costly, costly_pos, counters, 0)
+
+
+@njit(cache=True, inline="always")
+def _partner(a: int, lo: int, hi: int, clause_lits: np.ndarray) -> int:
+    # The other atom of a two-literal clause (a compact state stores no partner), else -1.
+    if hi - lo != 2:
+        return -1
+    b0 = abs(clause_lits[lo]) - 1
+    return abs(clause_lits[lo + 1]) - 1 if b0 == a else b0
+
+
 @njit(cache=True, inline="always")  # (into flip_atom's overload: no extra call a flip)
 def _flip_full(a: int, net: tuple, st: tuple) -> None:
     # A full state: per-occurrence weight and partner, the XOR of true atoms per clause.
@@ -593,18 +624,9 @@ def _flip_full(a: int, net: tuple, st: tuple) -> None:
                 if wc == 0.0:
                     continue
                 if n == 0:
-                    b = occ_other[k]
-                    if b >= 0:
-                        delta[b] += wc
-                    else:
-                        for j in range(clause_ptr[c], clause_ptr[c + 1]):
-                            delta[abs(clause_lits[j]) - 1] += wc
-                        delta[a] -= wc
-                    delta[a] += 2.0 * wc
-                    if wc > 0.0:
-                        _remove(c, costly, costly_pos, counters, 0)
-                    else:
-                        _add(c, costly, costly_pos, counters, 0)
+                    _first_true_changed(a, c, wc, occ_other[k], 1.0, clause_ptr[c],
+                                        clause_ptr[c + 1], clause_lits, delta, costly,
+                                        costly_pos, counters)
                 else:
                     delta[x] -= wc
         else:  # the literal became false
@@ -616,18 +638,9 @@ def _flip_full(a: int, net: tuple, st: tuple) -> None:
                 if wc == 0.0:
                     continue
                 if n == 1:
-                    b = occ_other[k]
-                    if b >= 0:
-                        delta[b] -= wc
-                    else:
-                        for j in range(clause_ptr[c], clause_ptr[c + 1]):
-                            delta[abs(clause_lits[j]) - 1] -= wc
-                        delta[a] += wc
-                    delta[a] -= 2.0 * wc
-                    if wc > 0.0:
-                        _add(c, costly, costly_pos, counters, 0)
-                    else:
-                        _remove(c, costly, costly_pos, counters, 0)
+                    _first_true_changed(a, c, wc, occ_other[k], -1.0, clause_ptr[c],
+                                        clause_ptr[c + 1], clause_lits, delta, costly,
+                                        costly_pos, counters)
                 else:
                     delta[x] += wc
     _clique_part_flipped(a, st)
@@ -667,18 +680,8 @@ def _flip_compact(a: int, net: tuple, st: tuple) -> None:
                 if wc == 0.0:
                     continue
                 if n == 0:
-                    if hi - lo == 2:
-                        b0 = abs(clause_lits[lo]) - 1
-                        delta[abs(clause_lits[lo + 1]) - 1 if b0 == a else b0] += wc
-                    else:
-                        for j in range(lo, hi):
-                            delta[abs(clause_lits[j]) - 1] += wc
-                        delta[a] -= wc
-                    delta[a] += 2.0 * wc
-                    if wc > 0.0:
-                        _remove(c, costly, costly_pos, counters, 0)
-                    else:
-                        _add(c, costly, costly_pos, counters, 0)
+                    _first_true_changed(a, c, wc, _partner(a, lo, hi, clause_lits), 1.0, lo, hi,
+                                        clause_lits, delta, costly, costly_pos, counters)
                 else:  # the one atom true before (a's literal is true now)
                     delta[_true_xor(clause_ptr, clause_lits, truth, c) ^ a] -= wc
         else:  # the literal became false
@@ -688,18 +691,8 @@ def _flip_compact(a: int, net: tuple, st: tuple) -> None:
                 if wc == 0.0:
                     continue
                 if n == 1:
-                    if hi - lo == 2:
-                        b0 = abs(clause_lits[lo]) - 1
-                        delta[abs(clause_lits[lo + 1]) - 1 if b0 == a else b0] -= wc
-                    else:
-                        for j in range(lo, hi):
-                            delta[abs(clause_lits[j]) - 1] -= wc
-                        delta[a] += wc
-                    delta[a] -= 2.0 * wc
-                    if wc > 0.0:
-                        _add(c, costly, costly_pos, counters, 0)
-                    else:
-                        _remove(c, costly, costly_pos, counters, 0)
+                    _first_true_changed(a, c, wc, _partner(a, lo, hi, clause_lits), -1.0, lo, hi,
+                                        clause_lits, delta, costly, costly_pos, counters)
                 else:  # the one atom still true
                     delta[_true_xor(clause_ptr, clause_lits, truth, c)] += wc
     _clique_part_flipped(a, st)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from mlnlite.inference.kernels.evaluate import satisfies
+
 
 @njit(cache=True)
 def enumerate_worlds(
@@ -55,12 +57,7 @@ def enumerate_worlds(
                 truth[block_atoms[k]] = k - block_ptr[b] == digit[n_free + b]
         lw = 0.0
         for c in range(n_clauses):
-            sat = False
-            for k in range(clause_ptr[c], clause_ptr[c + 1]):
-                lit = clause_lits[k]
-                if truth[abs(lit) - 1] == (lit > 0):
-                    sat = True
-                    break
+            sat = satisfies(clause_ptr, clause_lits, c, truth)
             if hard[c]:
                 if not sat:
                     lw = -np.inf

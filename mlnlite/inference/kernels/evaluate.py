@@ -14,6 +14,22 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def satisfies(clause_ptr: np.ndarray, clause_lits: np.ndarray, c: int,
+              state: np.ndarray) -> bool:
+    """Whether ``state`` (one bool per atom) makes a literal of clause ``c`` true.
+
+    The one "is this clause satisfied" scan of the compiled passes (this
+    module's, exact enumeration's, the windowed walk's costly counts); inlined,
+    so it costs what the loop written out did.
+    """
+    for k in range(clause_ptr[c], clause_ptr[c + 1]):
+        lit = clause_lits[k]
+        if state[abs(lit) - 1] == (lit > 0):
+            return True
+    return False
+
+
 @njit(cache=True)
 def clause_satisfied(clause_ptr: np.ndarray, clause_lits: np.ndarray,
                      state: np.ndarray) -> np.ndarray:
@@ -21,9 +37,5 @@ def clause_satisfied(clause_ptr: np.ndarray, clause_lits: np.ndarray,
     n = len(clause_ptr) - 1
     out = np.zeros(n, dtype=np.bool_)
     for c in range(n):
-        for k in range(clause_ptr[c], clause_ptr[c + 1]):
-            lit = clause_lits[k]
-            if state[abs(lit) - 1] == (lit > 0):
-                out[c] = True
-                break
+        out[c] = satisfies(clause_ptr, clause_lits, c, state)
     return out

@@ -32,7 +32,7 @@ grounder's evidence tables and join plans (beyond the network contract).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 
 import numpy as np
@@ -47,7 +47,7 @@ from mlnlite.grounding.evidence import (
     parse_query,
 )
 from mlnlite.grounding.grounder import block_groups
-from mlnlite.grounding.joins import ClausePlan
+from mlnlite.grounding.joins import ClausePlan, GroundedClause
 from mlnlite.grounding.network import GroundNetwork
 from mlnlite.inference.map.cpi import ClauseRows
 
@@ -262,11 +262,14 @@ class LazyClauseSource:
         for origin, clause in enumerate(self.clauses):
             if clause.hard or clause.weight >= 0:
                 continue
-            g = ClausePlan(clause, self.ev).run()
-            rows = self._rows(origin, g, [])
+            rows = self._rows(origin, self._ground_in_full(ClausePlan(clause, self.ev)), [])
             if rows is not None:
                 out.append(rows)
         return out
+
+    def _ground_in_full(self, plan: ClausePlan) -> GroundedClause:
+        """Every grounding of a (negative-weight) clause's plan on the evidence."""
+        return plan.run()
 
     def _state_tables(self, state: np.ndarray) -> EvidenceTables:
         preds = {}
@@ -286,17 +289,21 @@ class LazyClauseSource:
     def violated(self, state: np.ndarray) -> ClauseRows:
         """Return the rows ``state`` makes costly (violated positive/hard, eager negative)."""
         state = np.asarray(state, dtype=bool)
-        ev = self._state_tables(state)
+        find = self._violated_finder(state)
         parts = list(self._eager)
         for origin, clause in enumerate(self.clauses):
             if not clause.hard and clause.weight <= 0:
                 continue
-            g = ClausePlan(clause, ev, mode="violated").run()
-            rows = self._rows(origin, g, [])
+            rows = self._rows(origin, find(origin, clause), [])
             if rows is not None:
                 parts.append(rows)
         self.calls += 1
         return _concat_all(parts)
+
+    def _violated_finder(self, state: np.ndarray) -> Callable[[int, object], GroundedClause]:
+        """Return ``find(origin, clause)``: the clause's groundings ``state`` violates."""
+        ev = self._state_tables(state)
+        return lambda origin, clause: ClausePlan(clause, ev, mode="violated").run()
 
 
 def _concat_all(parts: list[ClauseRows]) -> ClauseRows:

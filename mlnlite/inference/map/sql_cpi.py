@@ -37,13 +37,12 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable
 
 import numpy as np
 
 from mlnlite.grounding.joins import ClausePlan, GroundedClause
-from mlnlite.inference.map.cpi import ClauseRows
-from mlnlite.inference.map.lazy import LazyClauseSource, _concat_all
+from mlnlite.inference.map.lazy import LazyClauseSource
 
 
 class SqlClauseSource(LazyClauseSource):
@@ -57,25 +56,14 @@ class SqlClauseSource(LazyClauseSource):
         Where DuckDB spills (default: a fresh folder under the system's temporary one).
     """
 
-    def __init__(
-        self,
-        mln: object,
-        db: object,
-        query: str | Iterable[str] = (),
-        closed_world: Iterable[str] = (),
-        open_world: Iterable[str] = (),
-        *,
-        break_hard: bool = False,
-        max_atoms: int = 5_000_000,
-        max_memory: float | None = None,
-        temp_dir: str | None = None,
-    ) -> None:
+    def __init__(self, *args: object, max_memory: float | None = None,
+                 temp_dir: str | None = None, **kwargs: object) -> None:
+        # The model, evidence, query and options go to LazyClauseSource unchanged.
         self._max_memory = max_memory
         self._temp_dir = temp_dir
         self._con = None
         self.sql_fallback_clauses = 0
-        super().__init__(mln, db, query, closed_world, open_world, break_hard=break_hard,
-                         max_atoms=max_atoms)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
 
     # ----------------------------------------------------------- connection
     def _connect(self) -> None:
@@ -130,22 +118,13 @@ class SqlClauseSource(LazyClauseSource):
             self.close()
 
     # -------------------------------------------------------------- clauses
-    def _ground_negative(self) -> list[ClauseRows]:
-        """Negative-weight clauses, ground once in full by ordinary grounding's SQL."""
+    def _ground_in_full(self, plan: ClausePlan) -> GroundedClause:
+        """Every grounding of a negative-weight clause, by ordinary grounding's SQL."""
         from mlnlite.grounding.sql import _SqlPlan
 
         self._connect()
-        out = []
-        for origin, clause in enumerate(self.clauses):
-            if clause.hard or clause.weight >= 0:
-                continue
-            plan = ClausePlan(clause, self.ev)
-            sql = self._sql.compile(plan)
-            g = plan.run() if sql is None else _SqlPlan(plan, sql, self._sql).run()
-            rows = self._rows(origin, g, [])
-            if rows is not None:
-                out.append(rows)
-        return out
+        sql = self._sql.compile(plan)
+        return plan.run() if sql is None else _SqlPlan(plan, sql, self._sql).run()
 
     def _write_state(self, state: np.ndarray) -> None:
         """Replace the tables ``q<i>`` by the unknown atoms ``state`` makes true."""
@@ -175,34 +154,27 @@ class SqlClauseSource(LazyClauseSource):
             got = self._queries[origin] = (plan, sql)
         return got
 
-    def violated(self, state: np.ndarray) -> ClauseRows:
-        """Return the rows ``state`` makes costly (violated positive/hard, eager negative)."""
-        state = np.asarray(state, dtype=bool)
+    def _violated_finder(self, state: np.ndarray) -> Callable[[int, object], GroundedClause]:
+        """Write the state to DuckDB; return ``find``: a clause's violated groundings by SQL."""
         self._connect()
         self._write_state(state)
-        parts = list(self._eager)
-        in_numpy = None
-        for origin, clause in enumerate(self.clauses):
-            if not clause.hard and clause.weight <= 0:
-                continue
+        in_numpy: list[object] = []  # the state's tables, built once if a clause needs numpy
+
+        def find(origin: int, clause: object) -> GroundedClause:
             plan, sql = self._query(origin)
             if sql is None:
-                if in_numpy is None:
-                    in_numpy = self._state_tables(state)
-                g = ClausePlan(clause, in_numpy, mode="violated").run()
-            else:
-                k = len(plan.pred_lits)
-                res = self._con.execute(sql).fetchnumpy()  # type: ignore[union-attr]
-                n = len(res["k0"]) if k else 0
-                keys = np.empty((n, k), dtype=np.int64)
-                for j in range(k):
-                    keys[:, j] = res[f"k{j}"]
-                g = GroundedClause(plan.pred_lits, keys, n, plan.estimate, None)
-            rows = self._rows(origin, g, [])
-            if rows is not None:
-                parts.append(rows)
-        self.calls += 1
-        return _concat_all(parts)
+                if not in_numpy:
+                    in_numpy.append(self._state_tables(state))
+                return ClausePlan(clause, in_numpy[0], mode="violated").run()  # type: ignore[arg-type]
+            k = len(plan.pred_lits)
+            res = self._con.execute(sql).fetchnumpy()  # type: ignore[union-attr]
+            n = len(res["k0"]) if k else 0
+            keys = np.empty((n, k), dtype=np.int64)
+            for j in range(k):
+                keys[:, j] = res[f"k{j}"]
+            return GroundedClause(plan.pred_lits, keys, n, plan.estimate, None)
+
+        return find
 
 
 __all__ = ["SqlClauseSource"]
