@@ -80,6 +80,16 @@ SameAs(rec, rec)
 """
 
 
+def run_folder(model: str, n: int, degree: int, transitive: bool) -> str:
+    """Return the folder of one generated model under ``--dir``.
+
+    Model, size, degree (and ``-transitive``): runs of one size with another
+    degree do not overwrite each other.
+    """
+    tail = "-transitive" if transitive and model == "smokers" else ""
+    return f"{model}-{n}-d{degree}{tail}"
+
+
 def generate(model: str, n: int, degree: int, transitive: bool, out: Path, seed: int = 0) -> str:
     """Write ``out/model.mln`` and ``out/evidence/*.parquet``; return the query."""
     import pyarrow as pa
@@ -450,8 +460,8 @@ def main() -> None:
                     help="also ground and infer in memory (where it fits)")
     ap.add_argument("--keep", action="store_true", help="keep the network on disk")
     ap.add_argument("--reuse", action="store_true",
-                    help="infer over DIR/<model>-<size>/net.mlnnet kept by an earlier --keep run "
-                         "(no generating, no grounding; implies --keep)")
+                    help="infer over DIR/<model>-<size>-d<degree>/net.mlnnet kept by an earlier "
+                         "--keep run (no generating, no grounding; implies --keep)")
     ap.add_argument("--uwcse-tables", action="store_true",
                     help="check UW-CSE marginals from table evidence against the .db files")
     ap.add_argument("--areas", default="ai,graphics,language,systems,theory")
@@ -480,7 +490,12 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             bad = uwcse_tables(args.areas.split(","), Path(tmp), args.samples)
         raise SystemExit(1 if bad else 0)
-    base = Path(args.dir) / f"{args.model}-{args.size}"
+    base = Path(args.dir) / run_folder(args.model, args.size, args.degree, args.transitive)
+    old_name = Path(args.dir) / f"{args.model}-{args.size}"  # before session 10: no degree
+    if args.reuse and not (base / "net.mlnnet").exists() and (old_name / "net.mlnnet").exists():
+        print(f"# {base} holds no network; reusing {old_name} (named before the degree was "
+              "part of the name: its degree is not checked)", flush=True)
+        base = old_name
     py = [sys.executable]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     net = base / "net.mlnnet"
