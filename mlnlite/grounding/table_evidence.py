@@ -357,7 +357,7 @@ def _number_constants(mln: MLN, checked: list[tuple[Any, _Checked]]) -> tuple[
         for ty in decl.arg_types:
             type_index.setdefault(ty, len(type_index))
         k = len(c.columns)
-        if k == 0 or c.rows == 0:  # a Database keeps no row of a 0-ary table either
+        if k == 0 or c.rows == 0:  # no constants (a 0-ary table's rows are all P())
             continue
         cols = [x.cast(pa.string()) if x.type != pa.string() else x for x in c.columns]
         if k == 1:
@@ -444,8 +444,8 @@ def build_table_evidence(
             )
         seen[decl.name] = c.source
     domains, cells = _number_constants(mln, checked)
-    # A 0-ary predicate's rows are dropped, as add_table's zip over no columns drops them.
-    mentioned = {decl.name for decl, c in checked if c.rows and c.columns}
+    # A 0-ary predicate's table has no argument column; each of its rows is P(), as in add_table.
+    mentioned = {decl.name for decl, c in checked if c.rows}
     ev = evidence_skeleton(mln, domains, list(query), closed_world, open_world, mentioned,
                            open_unmentioned=open_unmentioned)
     ev.warnings.extend(evidence.warnings)
@@ -453,7 +453,9 @@ def build_table_evidence(
         t = ev.predicates[decl.name]
         if decl.name not in mentioned:
             continue
-        keys = ev.keys_for(t, [ids[:, j] for j in range(ids.shape[1])])
+        args = [ids[:, j] for j in range(ids.shape[1])]
+        # keys_for gives the one key of a 0-ary atom once; here one per row (repeats checked)
+        keys = ev.keys_for(t, args) if args else np.zeros(c.rows, dtype=np.int64)
         keys, values = _distinct_atoms(keys, c)
         set_atoms(t, keys, values, False)
         c.columns = []  # the text columns are no longer needed

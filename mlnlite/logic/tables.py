@@ -234,7 +234,9 @@ def add_table(db: Any, mln: Any, name: str, table: Any, source: str = "") -> Non
                 )
     atoms = db.atoms.setdefault(decl.name, {})
     first_row: dict[tuple[str, ...], int] = {}
-    for i, (args, value) in enumerate(zip(zip(*cols, strict=True), truth, strict=True)):
+    # A 0-ary predicate's table has no argument column: each row is the atom P().
+    rows = zip(*cols, strict=True) if cols else [()] * t.num_rows
+    for i, (args, value) in enumerate(zip(rows, truth, strict=True)):
         if args in first_row:
             old = atoms[args]
             if old != value:
