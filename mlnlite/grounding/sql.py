@@ -434,8 +434,9 @@ def ground_in_duckdb(
     )
 
     t0 = time.perf_counter()
-    prep = _prepare(mln, db, query, closed_world, open_world, training, domains,
-                    open_unmentioned)
+    prep = _take_chosen(_prepare_key(mln, db, query, closed_world, open_world, training,
+                                     domains, open_unmentioned)) or _prepare(
+        mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
     total_bound = float(sum(p.estimate for p in prep.plans))
     if on_estimate is not None:
         on_estimate(total_bound)
@@ -571,12 +572,42 @@ def choose_grounder(
     """
     from mlnlite.grounding.grounder import _prepare, default_memory_budget, estimate_bytes
 
+    _CHOSEN.clear()
     prep = (_prepare_any(mln, db, query, closed_world, open_world, domains, open_unmentioned)
             if isinstance(db, TableEvidence) else
             _prepare(mln, db, query, closed_world, open_world, training, domains,
                      open_unmentioned))
     budget = default_memory_budget() if max_memory is None else float(max_memory)
-    return "duckdb" if estimate_bytes(prep.plans) > budget else "memory"
+    if estimate_bytes(prep.plans) <= budget:
+        return "memory"
+    # The DuckDB grounder that follows takes this indexed evidence instead of indexing
+    # it again (seconds and a second copy of the evidence's keys at 10^8 clauses).
+    _CHOSEN.append((_prepare_key(mln, db, query, closed_world, open_world, training, domains,
+                                 open_unmentioned), prep))
+    return "duckdb"
+
+
+# choose_grounder's prepared evidence (when it picks DuckDB), for the next grounder call
+# on the same arguments: one entry, taken once.
+_CHOSEN: list[tuple[tuple, object]] = []
+
+
+def _prepare_key(mln: object, db: object, query: object, closed_world: Iterable[str],
+                 open_world: Iterable[str], training: bool, domains: object,
+                 open_unmentioned: bool) -> tuple:
+    # The model, evidence and domains by identity (the same objects, unchanged
+    # between the two calls of one command), the rest by value.
+    q = (query,) if isinstance(query, str) else tuple(query)  # type: ignore[arg-type]
+    return (id(mln), id(db), id(domains), q, tuple(closed_world), tuple(open_world),
+            bool(training), bool(open_unmentioned))
+
+
+def _take_chosen(key: tuple) -> object | None:
+    """Return (and forget) choose_grounder's prepared evidence for these arguments, if any."""
+    if _CHOSEN and _CHOSEN[0][0] == key:
+        return _CHOSEN.pop()[1]
+    _CHOSEN.clear()
+    return None
 
 
 def ground_to_disk(
@@ -633,7 +664,9 @@ def ground_to_disk(
 
     say = progress or (lambda phase, frac: None)
     t0 = time.perf_counter()
-    prep = _prepare_any(mln, db, query, closed_world, open_world, None, open_unmentioned)
+    prep = _take_chosen(_prepare_key(mln, db, query, closed_world, open_world, False, None,
+                                     open_unmentioned)) or _prepare_any(
+        mln, db, query, closed_world, open_world, None, open_unmentioned)
     stats_prepare = time.perf_counter() - t0
     budget = default_memory_budget() if max_memory is None else float(max_memory)
     if np.isfinite(budget):
