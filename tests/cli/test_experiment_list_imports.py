@@ -31,8 +31,14 @@ print(json.dumps({"status": status, "lines": out.getvalue().splitlines(), "loade
 
 def test_experiment_list_imports_no_gymnasium_and_registration_still_works():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    run = subprocess.run([sys.executable, "-c", LIST_AND_REPORT], capture_output=True,
-                         text=True, env=env, timeout=300, cwd=ROOT)
+    run = subprocess.run(
+        [sys.executable, "-c", LIST_AND_REPORT],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert run.returncode == 0, run.stderr
     got = json.loads(run.stdout.strip().splitlines()[-1])
     assert got["status"] == 0

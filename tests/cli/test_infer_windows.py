@@ -30,16 +30,18 @@ HARD = 1e4
 MARGINAL_TOLERANCE = 0.05
 
 
-def random_network(rng: np.random.Generator, n_atoms: int, n_clauses: int, groups: int,
-                   hard_p: float = 0.0) -> GroundNetwork:
+def random_network(
+    rng: np.random.Generator, n_atoms: int, n_clauses: int, groups: int, hard_p: float = 0.0
+) -> GroundNetwork:
     """Random clauses of 1-3 literals, each inside one of ``groups`` groups of atoms."""
     bounds = np.linspace(0, n_atoms, groups + 1).astype(int)
     ptr, lits, w, hard = [0], [], [], []
     for _ in range(n_clauses):
         g = rng.integers(groups)
         lo, hi = bounds[g], max(bounds[g + 1], bounds[g] + 1)
-        atoms = rng.choice(np.arange(lo, hi), size=min(int(rng.integers(1, 4)), hi - lo),
-                           replace=False)
+        atoms = rng.choice(
+            np.arange(lo, hi), size=min(int(rng.integers(1, 4)), hi - lo), replace=False
+        )
         sign = rng.choice([-1, 1], size=len(atoms))
         lits.extend((sign * (atoms + 1)).tolist())
         ptr.append(len(lits))
@@ -49,11 +51,16 @@ def random_network(rng: np.random.Generator, n_atoms: int, n_clauses: int, group
     return GroundNetwork(
         atom_predicate=np.zeros(n_atoms, np.int32),
         atom_args=np.arange(n_atoms, dtype=np.int32).reshape(-1, 1),
-        is_query=np.ones(n_atoms, bool), clause_ptr=np.asarray(ptr, np.int64),
-        clause_lits=np.asarray(lits, np.int32), weights=np.asarray(w),
-        hard=np.asarray(hard), clause_origin=np.zeros(n_c, np.int32),
-        block_ptr=np.zeros(1, np.int64), block_atoms=np.zeros(0, np.int32),
-        predicate_names=("P",), constant_names=tuple(f"C{i}" for i in range(n_atoms)),
+        is_query=np.ones(n_atoms, bool),
+        clause_ptr=np.asarray(ptr, np.int64),
+        clause_lits=np.asarray(lits, np.int32),
+        weights=np.asarray(w),
+        hard=np.asarray(hard),
+        clause_origin=np.zeros(n_c, np.int32),
+        block_ptr=np.zeros(1, np.int64),
+        block_atoms=np.zeros(0, np.int32),
+        predicate_names=("P",),
+        constant_names=tuple(f"C{i}" for i in range(n_atoms)),
         origin_text=("P(x)",),
     )
 
@@ -62,7 +69,7 @@ def cost(net: GroundNetwork, state: np.ndarray) -> tuple[int, float]:
     """(broken hard clauses, soft cost) by a direct sum over the clauses."""
     broken, total = 0, 0.0
     for c in range(net.n_clauses):
-        lits = net.clause_lits[net.clause_ptr[c]:net.clause_ptr[c + 1]]
+        lits = net.clause_lits[net.clause_ptr[c] : net.clause_ptr[c + 1]]
         sat = bool(np.any(state[np.abs(lits) - 1] == (lits > 0)))
         w = float(net.weights[c])
         if net.hard[c]:
@@ -97,14 +104,18 @@ def largest_component(net: GroundNetwork) -> int:
 
 
 def windows_line(err: str) -> tuple[int, int]:
-    m = re.search(r"windowed \w+( \w+)?: ([\d,]+) windows? of .*?\((\d+) components(, (\d+) "
-                  r"cut)?", err)
+    m = re.search(
+        r"windowed \w+( \w+)?: ([\d,]+) windows? of .*?\((\d+) components(, (\d+) "
+        r"cut)?",
+        err,
+    )
     assert m, err
     return int(m.group(2).replace(",", "")), int(m.group(5) or 0)
 
 
-@settings(max_examples=8, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(seed=st.integers(0, 10**6))
 def test_windowed_map_from_the_cli_reaches_the_brute_force_optimum(seed, tmp_path, capsys):
     rng = np.random.default_rng(seed)
@@ -114,9 +125,26 @@ def test_windowed_map_from_the_cli_reaches_the_brute_force_optimum(seed, tmp_pat
     path = write_network(net, tmp_path / f"n{seed}.mlnnet")
     out = tmp_path / f"w{seed}.result"
     capsys.readouterr()
-    assert main(["infer", "--network", str(path), "-a", "-r", str(out), "--windows",
-                 "--window-size", str(cap), "-mwsMaxSteps", "20000", "-seed",
-                 str(seed % 100)]) == 0
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-a",
+                "-r",
+                str(out),
+                "--windows",
+                "--window-size",
+                str(cap),
+                "-mwsMaxSteps",
+                "20000",
+                "-seed",
+                str(seed % 100),
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     n_windows, cut = windows_line(err)
     assert cut == 0  # every window a union of components: the walk's guarantee holds
@@ -141,9 +169,28 @@ def test_windowed_gibbs_from_the_cli_matches_exact_marginals(seed, tmp_path, cap
     path = write_network(net, tmp_path / "n.mlnnet")
     out = tmp_path / "m.result"
     capsys.readouterr()
-    assert main(["infer", "--network", str(path), "-p", "-r", str(out), "--windows",
-                 "--window-size", "6", "-maxSteps", "3000", "-burnIn", "50",
-                 "-seed", str(seed)]) == 0
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-p",
+                "-r",
+                str(out),
+                "--windows",
+                "--window-size",
+                "6",
+                "-maxSteps",
+                "3000",
+                "-burnIn",
+                "50",
+                "-seed",
+                str(seed),
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     n_windows, cut = windows_line(err)
     assert n_windows >= 3 and cut >= 1
@@ -168,8 +215,23 @@ def test_a_network_over_the_budget_is_windowed_by_itself(tmp_path, capsys):
     out = tmp_path / "a.result"
     capsys.readouterr()
     # 1 kB: the global state (a few kB) does not fit; the window budget has a floor
-    assert main(["infer", "--network", str(path), "-a", "-r", str(out), "--max-memory",
-                 "1K", "-mwsMaxSteps", "5000"]) == 0
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-a",
+                "-r",
+                str(out),
+                "--max-memory",
+                "1K",
+                "-mwsMaxSteps",
+                "5000",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "does not fit the budget" in err and "windowed MaxWalkSAT: 1 window" in err
     # without --max-memory it fits: the global path
@@ -181,38 +243,94 @@ def test_the_time_limit_ends_a_windowed_walk_and_sampling(tmp_path, capsys):
     net = random_network(np.random.default_rng(2), 10, 30, groups=2)
     path = write_network(net, tmp_path / "n.mlnnet")
     capsys.readouterr()
-    assert main(["infer", "--network", str(path), "-a", "-r", str(tmp_path / "a.result"),
-                 "--windows", "--window-size", "4", "-mwsMaxSteps", "2000000000",
-                 "--time-limit", "2"]) == 0
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-a",
+                "-r",
+                str(tmp_path / "a.result"),
+                "--windows",
+                "--window-size",
+                "4",
+                "-mwsMaxSteps",
+                "2000000000",
+                "--time-limit",
+                "2",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "the time limit ended the search" in err
     flips = int(re.search(r"([\d,]+) flips:", err).group(1).replace(",", ""))
     assert flips < 2_000_000_000
-    assert main(["infer", "--network", str(path), "-p", "-r", str(tmp_path / "m.result"),
-                 "--windows", "--window-size", "4", "-maxSteps", "100000000", "-burnIn", "0",
-                 "--time-limit", "5"]) == 0
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-p",
+                "-r",
+                str(tmp_path / "m.result"),
+                "--windows",
+                "--window-size",
+                "4",
+                "-maxSteps",
+                "100000000",
+                "-burnIn",
+                "0",
+                "--time-limit",
+                "5",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "stopped by the time limit" in err and "warning: only" in err
 
 
-@pytest.mark.parametrize(("argv", "expected"), [
-    (["--window-size", "0"], "--window-size must be an int in the range [1, inf)"),
-    (["--exact"], "windowed inference cannot use sampler 'exact'"),
-    (["-a", "--solver", "mip"], "windowed inference cannot use solver 'mip'"),
-])
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--window-size", "0"], "--window-size must be an int in the range [1, inf)"),
+        (["--exact"], "windowed inference cannot use sampler 'exact'"),
+        (["-a", "--solver", "mip"], "windowed inference cannot use solver 'mip'"),
+    ],
+)
 def test_bad_window_options_are_one_located_line(argv, expected, tmp_path, capsys):
     net = random_network(np.random.default_rng(1), 4, 5, groups=1)
     path = write_network(net, tmp_path / "n.mlnnet")
     capsys.readouterr()
-    assert main(["infer", "--network", str(path), "-r", str(tmp_path / "x.result"),
-                 "--windows", *argv]) == 1
+    assert (
+        main(
+            ["infer", "--network", str(path), "-r", str(tmp_path / "x.result"), "--windows", *argv]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
 
 
 def test_windows_without_a_network_is_refused_before_reading(tmp_path, capsys):
-    assert main(["infer", "-i", str(tmp_path / "missing.mln"), "-q", "P", "-r",
-                 str(tmp_path / "x.result"), "--windows"]) == 1
+    assert (
+        main(
+            [
+                "infer",
+                "-i",
+                str(tmp_path / "missing.mln"),
+                "-q",
+                "P",
+                "-r",
+                str(tmp_path / "x.result"),
+                "--windows",
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert "--windows is for a network on disk" in err and "Traceback" not in err
     with pytest.raises(SystemExit) as stop:  # argparse: usage and the allowed choices
@@ -227,13 +345,27 @@ def test_the_front_door_windows_a_given_network(tmp_path):
 
     net = random_network(np.random.default_rng(9), 8, 14, groups=3)
     cap = largest_component(net)
-    ans = infer_map(None, None, (), network=write_network(net, tmp_path / "n.mlnnet"),
-                    windows="on", window_size=cap, walk_options=WalksatOptions(max_flips=20000))
+    ans = infer_map(
+        None,
+        None,
+        (),
+        network=write_network(net, tmp_path / "n.mlnnet"),
+        windows="on",
+        window_size=cap,
+        walk_options=WalksatOptions(max_flips=20000),
+    )
     best = min(cost(net, s)[1] for s in states(8))
     assert ans.result.cost == pytest.approx(best, abs=1e-9)
     assert ans.result.stats["windows"] >= 1 and ans.result.optimal == (best == 0)
-    m = infer_marginals(None, None, (), network=net, windows="on", window_size=4,
-                        chains=ChainOptions(samples=50, burn_in=5))
+    m = infer_marginals(
+        None,
+        None,
+        (),
+        network=net,
+        windows="on",
+        window_size=4,
+        chains=ChainOptions(samples=50, burn_in=5),
+    )
     assert m.marginals.stats["sampler"] == "windowed gibbs"
     assert m.marginals.stats["samples"] == 50 and len(m.marginals.probabilities) == 8
     from mlnlite.errors import MLNValueError

@@ -49,8 +49,9 @@ def counted(monkeypatch):
 
 
 @pytest.mark.parametrize("evidence", ["db", "folder"])
-def test_auto_indexes_the_evidence_once_and_grounds_the_duckdb_network(evidence, counted,
-                                                                        tmp_path, capsys):
+def test_auto_indexes_the_evidence_once_and_grounds_the_duckdb_network(
+    evidence, counted, tmp_path, capsys
+):
     from mlnlite.io import parse_mln
     from mlnlite.io.db_reader import parse_db
     from mlnlite.io.tables import write_table_folder
@@ -68,8 +69,24 @@ def test_auto_indexes_the_evidence_once_and_grounds_the_duckdb_network(evidence,
         for k in counted:
             counted[k] = 0
         out = tmp_path / f"{grounder}.mlnnet"
-        assert main(["ground", "-i", str(model), "-e", str(ev), "-q", "Smokes,Cancer",
-                     "--grounder", grounder, "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "ground",
+                    "-i",
+                    str(model),
+                    "-e",
+                    str(ev),
+                    "-q",
+                    "Smokes,Cancer",
+                    "--grounder",
+                    grounder,
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         assert "grounder:          duckdb" in capsys.readouterr().out
         assert counted["tables"] + counted["database"] == 1, (grounder, counted)
         nets[grounder] = open_network(out)

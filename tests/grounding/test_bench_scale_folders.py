@@ -19,8 +19,9 @@ def _bench():
 
 def test_run_folders_differ_by_model_size_degree_and_transitivity():
     run_folder = _bench().run_folder
-    runs = list(itertools.product(("smokers", "clubs", "er"), (465, 5750000), (3, 20, 106),
-                                  (False, True)))
+    runs = list(
+        itertools.product(("smokers", "clubs", "er"), (465, 5750000), (3, 20, 106), (False, True))
+    )
     names = {(m, n, d, t and m == "smokers"): run_folder(m, n, d, t) for m, n, d, t in runs}
     assert len(set(names.values())) == len(names)  # one folder per distinct network
     assert run_folder("clubs", 11500000, 106, False) == "clubs-11500000-d106"

@@ -48,8 +48,12 @@ def _tables(value, repeats: int, with_truth: bool):
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.sampled_from(list(TEXT)), st.integers(1, 3), st.booleans(),
-       st.sampled_from(["", "Wet", "Wet,Rain"]))
+@given(
+    st.sampled_from(list(TEXT)),
+    st.integers(1, 3),
+    st.booleans(),
+    st.sampled_from(["", "Wet", "Wet,Rain"]),
+)
 def test_a_zero_ary_table_is_the_db_files_evidence(value, repeats, with_truth, query):
     mln = parse_mln(MODEL)
     want_db = parse_db(TEXT[value] + "\n", mln)
@@ -58,13 +62,15 @@ def test_a_zero_ary_table_is_the_db_files_evidence(value, repeats, with_truth, q
     assert got_db.atoms["Rain"] == want_db.atoms["Rain"] == {(): value}
     specs = parse_query(query, mln) if query else []
     want = build_evidence(mln, want_db, specs)
-    te = TableEvidence([("Rain", pa.Table.from_pandas(frames["Rain"], preserve_index=False),
-                         "")])
+    te = TableEvidence([("Rain", pa.Table.from_pandas(frames["Rain"], preserve_index=False), "")])
     got = build_table_evidence(mln, te, specs)
     for name, tw in want.predicates.items():
         tg = got.predicates[name]
-        assert (tg.closed_world, tg.is_query, tg.n_atoms) == (tw.closed_world, tw.is_query,
-                                                              tw.n_atoms)
+        assert (tg.closed_world, tg.is_query, tg.n_atoms) == (
+            tw.closed_world,
+            tw.is_query,
+            tw.n_atoms,
+        )
         for f in ("true_keys", "false_keys", "unknown_keys", "soft_keys", "soft_probs"):
             assert np.array_equal(getattr(tg, f), getattr(tw, f)), (name, f)
 
@@ -72,9 +78,14 @@ def test_a_zero_ary_table_is_the_db_files_evidence(value, repeats, with_truth, q
 def test_a_zero_ary_table_given_twice_differently_is_a_located_error():
     mln = parse_mln(MODEL)
     frame = pd.DataFrame({"truth": [1.0, 0.0]})
-    for build in (lambda: Database.from_frames({"Rain": frame}, mln),
-                  lambda: build_table_evidence(mln, TableEvidence(
-                      [("Rain", pa.Table.from_pandas(frame, preserve_index=False), "")]), [])):
+    for build in (
+        lambda: Database.from_frames({"Rain": frame}, mln),
+        lambda: build_table_evidence(
+            mln,
+            TableEvidence([("Rain", pa.Table.from_pandas(frame, preserve_index=False), "")]),
+            [],
+        ),
+    ):
         with pytest.raises(MLNEvidenceError, match=r"row 2: atom Rain\(\) is given again"):
             build()
 
@@ -92,18 +103,55 @@ def test_the_cli_gives_the_db_files_marginals_from_zero_ary_tables(value, tmp_pa
     write_table_folder(db, tmp_path / "folder", mln, fmt="csv")
     db.to_duckdb(str(tmp_path / "e.duckdb"), mln)
     results = []
-    for ev, grounder in ((db_file, "memory"), (tmp_path / "folder", "memory"),
-                         (tmp_path / "folder", "duckdb"), (tmp_path / "e.duckdb", "duckdb")):
+    for ev, grounder in (
+        (db_file, "memory"),
+        (tmp_path / "folder", "memory"),
+        (tmp_path / "folder", "duckdb"),
+        (tmp_path / "e.duckdb", "duckdb"),
+    ):
         out = tmp_path / f"{ev.name}-{grounder}.result"
-        assert main(["infer", "-i", str(model), "-e", str(ev), "-q", "Wet", "-r", str(out),
-                     "--exact", "--grounder", grounder]) == 0
+        assert (
+            main(
+                [
+                    "infer",
+                    "-i",
+                    str(model),
+                    "-e",
+                    str(ev),
+                    "-q",
+                    "Wet",
+                    "-r",
+                    str(out),
+                    "--exact",
+                    "--grounder",
+                    grounder,
+                ]
+            )
+            == 0
+        )
         results.append(out.read_text())
     capsys.readouterr()
     assert len(set(results)) == 1, results
     # and the network streamed to disk by the DuckDB grounder from the tables
     net = tmp_path / "n.mlnnet"
-    assert main(["ground", "-i", str(model), "-e", str(tmp_path / "folder"), "-q", "Wet",
-                 "--grounder", "duckdb", "--out", str(net)]) == 0
+    assert (
+        main(
+            [
+                "ground",
+                "-i",
+                str(model),
+                "-e",
+                str(tmp_path / "folder"),
+                "-q",
+                "Wet",
+                "--grounder",
+                "duckdb",
+                "--out",
+                str(net),
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "net.result"
     assert main(["infer", "--network", str(net), "-r", str(out), "--exact"]) == 0
     assert out.read_text() == results[0]
