@@ -415,6 +415,9 @@ def _map_status(res: Any) -> str:
             "proved optimal (cost 0)" if res.optimal else
             "not proved optimal (a windowed search gives no lower bound: this is the "
             "cost it found)"))
+        if st.get("hard_groundings_broken"):
+            status += (f"; it breaks {st['hard_groundings_broken']:,} hard groundings (a "
+                       "windowed search does not show that they cannot all hold)")
         if st.get("interrupted"):
             status += "; interrupted (Ctrl-C): the best state so far was written"
         elif st.get("timed_out"):

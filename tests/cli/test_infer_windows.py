@@ -374,3 +374,31 @@ def test_the_front_door_windows_a_given_network(tmp_path):
         infer_map(None, None, (), network=net, windows="yes")
     with pytest.raises(MLNValueError, match="over a ground network given"):
         infer_map(None, None, "P", windows="on")
+
+
+def test_a_windowed_state_breaking_hard_clauses_says_so(tmp_path, capsys):
+    # a0 and !a0 both hard: no state keeps both; the windowed walk proves nothing of it
+    net = GroundNetwork.from_clauses(
+        3, [([1], 1.0), ([-1], 1.0), ([2, 3], 0.5)], hard=[True, True, False]
+    )
+    path = write_network(net, tmp_path / "n.mlnnet")
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "infer",
+                "--network",
+                str(path),
+                "-a",
+                "-r",
+                str(tmp_path / "a.result"),
+                "--windows",
+                "-mwsMaxSteps",
+                "1000",
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "it breaks 1 hard groundings (a windowed search does not show" in err
+    assert "not proved optimal" in err
