@@ -50,10 +50,21 @@ C_MARGIN = 18
 # Whether a model's failed choices strike its option off at their relational key
 # (0 = never, the thesis; 1 = :func:`struck_off` / :func:`record_failure`).
 C_CHECK = 19
-CFG_SIZE = 20
+# Where the Q-learner explores after the training period: 0 = at every decision it
+# makes (the thesis); 1 = only where no instruction model names its greedy option
+# (:func:`endorsed`; ours, session 10).
+C_EXPLORE = 20
+# Who decides where the teacher is silent in the training period: 0 = the
+# Q-learner (the thesis, whose teacher speaks at every training decision); 1 =
+# Algorithm 2's arbitration with the models learned from the instructions so far
+# (ours, session 10; refitted after each training episode once a silence was met).
+C_SILENT = 21
+CFG_SIZE = 22
 TIES = ("q", "models")
 MODEL_MARGINS = ("eq4.1", "distinct")
 MODEL_CHECKS = ("none", "failures")
+EXPLORATIONS = ("always", "unendorsed")
+SILENT_TRAINING = ("q", "models")
 # Scratch slots of the controller (one float vector, reset at each episode's start).
 S_CONF = 0  # 0..2: this decision's confidences of pi, Phi, Q
 S_CONF_SUM = 3  # 3..5: their sums over the episode
@@ -66,7 +77,8 @@ S_BIND = 17  # the reduced-space key of this decision
 S_TRAIL = 18  # decisions in this episode's trail (model_check)
 S_RPEND = 19  # 19..22: the relational Q-learner's update waiting for the next state (row, a, r, g)
 S_RROW = 23  # the model row (relational key) of this decision
-SCRATCH = 24
+S_SILENT = 24  # training decisions without an instruction so far (C_SILENT)
+SCRATCH = 25
 # pick's code for the Q-learner over the relational key (counted as QLEARNER).
 RELATIONAL = 5
 # The Sorter's parameter vector (domains.sorter): the wrong-drop and action rewards.
@@ -141,6 +153,53 @@ def struck_off(values: np.ndarray, mask: int) -> bool:
         if values[a] == best and (mask >> a) & 1:
             hit = True
     return hit
+
+
+@numba.njit(cache=True)
+def unique_top(values: np.ndarray) -> int:
+    """Return the index of the strict maximum of ``values`` (-1 when two or more tie)."""
+    return argmax_first(values) if n_top(values) == 1 else -1
+
+
+@numba.njit(cache=True)
+def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask) -> bool:  # type: ignore[no-untyped-def]
+    """Return whether an instruction model names the Q-learner's greedy option at ``state``.
+
+    ``qvals`` is the deciding Q-learner's row (the plain one's, or the
+    relational one's where a model failed). Endorsed: its strict maximum is the
+    strict top of the pi-model's distribution or of the Phi-model's
+    reduced-space values at the attended entity ``x``, and that option is not
+    struck off at the state (``mask``, model_check). Where it is, the
+    teacher's generalisation and the rewards name one option, and the
+    Q-learner does not explore there (``cfg[C_EXPLORE] == 1``; ours, session 10).
+    """
+    g = unique_top(qvals)
+    if g < 0 or mrow < 0 or (mask >> g) & 1:
+        return False
+    if cfg[C_USE_PI] > 0 and unique_top(pi_tab[mrow]) == g:
+        return True
+    if cfg[C_USE_PHI] > 0 and x >= 0:
+        return unique_top(qp[deictic_key(state, x, int(cfg[C_NCOL]))]) == g
+    return False
+
+
+@numba.njit(cache=True)
+def exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, eps) -> float:  # type: ignore[no-untyped-def]
+    """Return the Q-learner's epsilon at this decision after the training period.
+
+    ``eps`` (the thesis: wherever the Q-learner decides), or 0 with
+    ``cfg[C_EXPLORE] == 1`` where an instruction model endorses its greedy
+    option (:func:`endorsed`).
+    """
+    if cfg[C_EXPLORE] == 0 or src == PI or src == PHI:
+        return eps
+    mask = np.int64(0)
+    if mrow >= 0 and cfg[C_CHECK] > 0:
+        rk = relational_key(state)
+        if rk in veto:
+            mask = veto[rk]
+    qvals = qr[mrow] if src == RELATIONAL else q[qrow]
+    return 0.0 if endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask) else eps
 
 
 @numba.njit(cache=True)
@@ -341,11 +400,12 @@ def decide(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_
     """Algorithm 2's post-training choice at one state: ``(option, source, binding)``.
 
     :func:`confidences`, then :func:`pick` with the learner's epsilon
-    ``cfg[C_EPS]``.
+    ``cfg[C_EPS]`` (:func:`exploration_rate`).
     """
     src, x, mrow = confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi,
                                pi_tab, att_tab, rel, confs, veto)  # fmt: skip
-    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, cfg[C_EPS], rng, qr)
+    e = exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, cfg[C_EPS])
+    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, e, rng, qr)
     return a, src, x
 
 
@@ -388,7 +448,14 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
     attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     nc = int(cfg[C_NCOL])
     x = -1
-    if ep < cfg[C_NTRAIN]:
+    training = ep < cfg[C_NTRAIN]
+    if training and instr < 0:
+        sc[S_SILENT] += 1.0
+    # C_SILENT: once models were learned from the training's instructions (after a
+    # silence), the training decisions go through the arbitration below too, an
+    # instruction overriding it as an asked-for one does.
+    early = training and cfg[C_SILENT] > 0 and len(mi) > 0
+    if training and not early:
         if instr >= 0:
             a, src = instr, INSTRUCTION
         else:  # a training episode without an instruction: plain epsilon-greedy
@@ -402,11 +469,13 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
         # The candidate draws even when an asked-for instruction overrides it,
         # so that asking never shifts the learner's random stream.
         relational = src == RELATIONAL
-        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, eps, rng, qr)
+        e = exploration_rate(cfg, src, obs, x, mrow, row, q, qp, pi_tab, veto, qr, eps)
+        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, e, rng, qr)
         if instr >= 0:
             a, src, x = instr, INSTRUCTION, -1
-            sc[S_ASKED] += 1.0
-            sc[S_ASKED_EP] = 1.0
+            if not training:
+                sc[S_ASKED] += 1.0
+                sc[S_ASKED_EP] = 1.0
         if cfg[C_CHECK] > 0:
             if src == PI:
                 drawn = n_top(pi_tab[mrow]) > 1
@@ -447,7 +516,8 @@ def observe(cs, prev, a, src, reward, tau, obs, term, ep, k):  # type: ignore[no
         # Reward-aware reliability: an option this model chose was punished
         # (below the plain action reward): trust its choices of this option less.
         rel[src - PI, a, 1] += 1.0
-    if cfg[C_CHECK] > 0 and ep >= cfg[C_NTRAIN]:
+    checked = ep >= cfg[C_NTRAIN] or (cfg[C_SILENT] > 0 and len(mi) > 0)
+    if cfg[C_CHECK] > 0 and checked:
         # The models' failed choices strike their options off at their relational keys.
         record_failure(veto, trail, int(sc[S_TRAIL]), prev, a, src, reward, obs, term,
                        params[P_ACTION])  # fmt: skip
@@ -507,4 +577,6 @@ def end(cs, obs, term, ep, k, out):  # type: ignore[no-untyped-def]
     models = cfg[C_USE_PI] > 0 or cfg[C_USE_PHI] > 0
     if models and ep == cfg[C_NTRAIN] - 1:
         return True  # the training period is over: learn the MLNs
+    if models and cfg[C_SILENT] > 0 and ep < cfg[C_NTRAIN] and sc[S_SILENT] > 0.0:
+        return True  # the teacher was silent in training: learn them from what it said
     return sc[S_ASKED_EP] > 0.0 and cfg[C_REFIT] > 0

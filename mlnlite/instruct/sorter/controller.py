@@ -170,6 +170,22 @@ class Algorithm2(KernelController):
         (:func:`~mlnlite.instruct.sorter._kernels.record_failure`,
         :func:`~mlnlite.instruct.sorter._kernels.struck_off`). Models that
         never fail are never overruled, so the decisions are unchanged.
+    exploration : {"always", "unendorsed"}
+        Where the Q-learner explores (epsilon) after the training period:
+        wherever it decides (``"always"``, the thesis), or only where no
+        instruction model names its greedy option (``"unendorsed"``, ours,
+        session 10: where the pi-model's strict top or the Phi-model's is the
+        Q-learner's strict maximum and not struck off, it acts greedily;
+        :func:`~mlnlite.instruct.sorter._kernels.endorsed`).
+    silent_training : {"q", "models"}
+        Who decides where the teacher is silent in the training period: the
+        Q-learner (``"q"``, the thesis, whose teacher speaks at every training
+        decision), or Algorithm 2's arbitration with the models learned from
+        the instructions so far (``"models"``, ours, session 10): after every
+        training episode, once the teacher has been silent at a decision, the
+        MLNs are refitted on ``D_I`` and decide as after training (an
+        instruction, when given, is executed). A teacher who is never silent
+        leaves the run as the thesis's.
     """
 
     name = "sorter-algorithm2"
@@ -196,6 +212,8 @@ class Algorithm2(KernelController):
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
         model_check: str = "none",
+        exploration: str = "always",
+        silent_training: str = "q",
     ) -> None:
         self.n_train = n_train
         self.models = tuple(models)
@@ -213,6 +231,8 @@ class Algorithm2(KernelController):
         self.instruction_lag = instruction_lag
         self.model_margin = model_margin
         self.model_check = model_check
+        self.exploration = exploration
+        self.silent_training = silent_training
         # Extra options of the structure search over the instructions, beside
         # mln_models.SEARCH_DEFAULTS (the robot turns the unlinked pairs off).
         self.structure_options: dict[str, Any] = {}
@@ -247,6 +267,11 @@ class Algorithm2(KernelController):
         check_param("model_margin", o, self.model_margin, ok, f"one of {kn.MODEL_MARGINS}")
         ok = self.model_check in kn.MODEL_CHECKS
         check_param("model_check", o, self.model_check, ok, f"one of {kn.MODEL_CHECKS}")
+        ok = self.exploration in kn.EXPLORATIONS
+        check_param("exploration", o, self.exploration, ok, f"one of {kn.EXPLORATIONS}")
+        ok = self.silent_training in kn.SILENT_TRAINING
+        check_param("silent_training", o, self.silent_training, ok,
+                    f"one of {kn.SILENT_TRAINING}")  # fmt: skip
         ok = self.examples in EXAMPLES
         check_param("examples", o, self.examples, ok, f"one of {EXAMPLES}")
         lag = self.instruction_lag
@@ -271,6 +296,7 @@ class Algorithm2(KernelController):
         self.mln_: SorterMLN | None = None
         self.refits_ = 0
         self._fitted_on = 0
+        self._trained = False  # fitted after the training period (earlier fits: silent_training)
         if self.patterns is not None:
             self._patterns: list[tuple[int, ...]] = [tuple(p) for p in self.patterns]
         elif base is sorter:
@@ -292,6 +318,8 @@ class Algorithm2(KernelController):
         cfg[kn.C_TIES] = float(self.ties == "models")
         cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
         cfg[kn.C_CHECK] = float(self.model_check == "failures")
+        cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
+        cfg[kn.C_SILENT] = float(self.silent_training == "models")
         sc = np.zeros(kn.SCRATCH)
         sc[kn.S_PEND] = -1.0
         self._mi = qk.new_index()
@@ -314,18 +342,29 @@ class Algorithm2(KernelController):
         return CompiledControl(kn.ask, kn._decide, kn.observe, state, kn.start, kn.end)
 
     def between_episodes(self, learner: Any, episode: int) -> None:
-        """Learn the MLNs when the training period is over; refit after asked-for ones."""
-        if not self.models or episode < self.n_train:
+        """Learn the MLNs when the training period is over; refit after asked-for ones.
+
+        With ``silent_training="models"`` also within the training period, once
+        the teacher has been silent, from the instructions received so far.
+        """
+        if not self.models:
             return
         n = len(learner.instructions_)
+        if episode < self.n_train:
+            silent = self.silent_training == "models" and self._sc[kn.S_SILENT] > 0
+            if episode > 0 and silent and n > self._fitted_on:
+                self.fit_models(learner)
+                self.refits_ += 1
+            return
         asked = int(self._sc[kn.S_ASKED])
         if n > self._fitted_on and (
-            self._fitted_on == 0
+            not self._trained
             or n - self._fitted_on >= self.refit_every
             or asked >= self.ask_budget
         ):
             self.fit_models(learner)
             self.refits_ += 1
+            self._trained = True
         elif n == 0:
             raise MLNValueError("No instructions were given: the MLN models cannot be learned.")
 

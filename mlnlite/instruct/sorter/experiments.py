@@ -94,6 +94,12 @@ class IFLearnerSpec:
     # Whether a model's failed choices hand their relational key to the rewards
     # ("none": the thesis; "failures": session 9, see Algorithm2's model_check).
     model_check: str = "none"
+    # Where the Q-learner explores after training ("always": the thesis;
+    # "unendorsed": session 10, see Algorithm2's exploration).
+    exploration: str = "always"
+    # Who decides at the teacher's silences in training ("q": the thesis; "models":
+    # session 10, see Algorithm2's silent_training).
+    silent_training: str = "q"
 
 
 @dataclass(frozen=True)
@@ -192,6 +198,10 @@ class IFExperiment:
                 del s["model_margin"]
             if s["model_check"] == "none":
                 del s["model_check"]
+            if s["exploration"] == "always":
+                del s["exploration"]
+            if s["silent_training"] == "q":
+                del s["silent_training"]
         return d
 
     @classmethod
@@ -439,6 +449,8 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             instruction_lag=spec.instruction_lag,
             model_margin=spec.model_margin,
             model_check=spec.model_check,
+            exploration=spec.exploration,
+            silent_training=spec.silent_training,
             seed=seed,
         )
         instructor = INSTRUCTORS[spec.instructor](env)

@@ -122,6 +122,12 @@ class SorterIFLearner:
     model_check : {"none", "failures"}
         Whether a model's failed choices hand its state to the Q-learner (see
         ``Algorithm2``); ``"none"`` is the thesis.
+    exploration : {"always", "unendorsed"}
+        Where the Q-learner explores after the training period (see
+        ``Algorithm2``); ``"always"`` is the thesis.
+    silent_training : {"q", "models"}
+        Who decides where the teacher is silent in the training period (see
+        ``Algorithm2``); ``"q"`` is the thesis.
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -160,6 +166,8 @@ class SorterIFLearner:
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
         model_check: str = "none",
+        exploration: str = "always",
+        silent_training: str = "q",
         seed: int | None = None,
     ) -> None:
         self.models = tuple(models)
@@ -181,6 +189,8 @@ class SorterIFLearner:
         self.instruction_lag = instruction_lag
         self.model_margin = model_margin
         self.model_check = model_check
+        self.exploration = exploration
+        self.silent_training = silent_training
         self.seed = seed
 
     def _controller(self, patterns: Any = None) -> Any:
@@ -193,6 +203,7 @@ class SorterIFLearner:
             ask_budget=self.ask_budget, refit_every=self.refit_every, patterns=patterns,
             examples=self.examples, instruction_lag=self.instruction_lag,
             model_margin=self.model_margin, model_check=self.model_check,
+            exploration=self.exploration, silent_training=self.silent_training,
         )  # fmt: skip
 
     def _validate(self) -> None:
@@ -365,6 +376,7 @@ class SorterIFLearner:
         cfg[kn.C_TIES] = float(self.ties == "models")
         cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
         cfg[kn.C_CHECK] = float(self.model_check == "failures")
+        cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:
