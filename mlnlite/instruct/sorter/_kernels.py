@@ -191,7 +191,7 @@ def exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, ep
     ``cfg[C_EXPLORE] == 1`` where an instruction model endorses its greedy
     option (:func:`endorsed`).
     """
-    if cfg[C_EXPLORE] == 0 or src == PI or src == PHI:
+    if cfg[C_EXPLORE] == 0 or PI <= src <= PHI:
         return eps
     mask = np.int64(0)
     if mrow >= 0 and cfg[C_CHECK] > 0:
