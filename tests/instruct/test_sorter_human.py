@@ -187,8 +187,17 @@ def test_sorter_human_rows_give_every_learner_of_the_late_teacher_the_lag():
             new, old = rows[f"IF {tag}"], rows[f"IF (thesis) {tag}"]
             assert (new.examples, new.model_margin) == ("agreement", "distinct")
             assert (old.examples, old.model_margin, old.instruction_lag) == ("all", "eq4.1", 0)
+            assert old.model_check == "none"  # the thesis's Algorithm 2
             lag = int(tag == "late")
             assert new.instruction_lag == lag
+            if name == "sorter-human":  # session 10's rows beside session 9's "IF checked"
+                assert (new.model_check, new.exploration, new.silent_training) == (
+                    "failures", "unendorsed", "models")
+                checked = rows[f"IF checked {tag}"]
+                assert (checked.model_check, checked.exploration) == ("failures", "always")
+                assert checked.instruction_lag == lag and checked.examples == "agreement"
+            else:  # sorter-human-exp2 keeps session 8's rows (as measured)
+                assert new.model_check == "none" and f"IF checked {tag}" not in rows
             for peer in ("PolicyShaping", "TAMER+RL"):
                 assert dict(rows[f"{peer} {tag}"].peer_kwargs).get("instruction_lag", 0) == lag
         assert IFExperiment.from_dict(exp.to_dict()) == exp

@@ -160,7 +160,8 @@ class Algorithm2(KernelController):
         rule); 0 (the thesis): where it arrives.
     model_check : {"none", "failures"}
         Whether the rewards overrule a model where its own choices failed:
-        ``"none"`` (the thesis), or ``"failures"`` (ours, session 9): after
+        ``"none"`` (the thesis), or ``"failures"`` (ours, session 9; the
+        default since session 10): after
         the training period, once a model's (pi's or Phi's) choice of an
         option at a state was punished (a reward below the plain action
         reward) or closed a cycle of the episode's states that no random
@@ -211,7 +212,7 @@ class Algorithm2(KernelController):
         examples: str = "all",
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
-        model_check: str = "none",
+        model_check: str = "failures",
         exploration: str = "always",
         silent_training: str = "q",
     ) -> None:

@@ -92,8 +92,9 @@ class IFLearnerSpec:
     # recommendation; mlnlite.instruct.sorter.confidence.margin_distinct).
     model_margin: str = "eq4.1"
     # Whether a model's failed choices hand their relational key to the rewards
-    # ("none": the thesis; "failures": session 9, see Algorithm2's model_check).
-    model_check: str = "none"
+    # ("none": the thesis; "failures": session 9, see Algorithm2's model_check; the
+    # default since session 10. Saved runs without the key had "none": from_dict).
+    model_check: str = "failures"
     # Where the Q-learner explores after training ("always": the thesis;
     # "unendorsed": session 10, see Algorithm2's exploration).
     exploration: str = "always"
@@ -213,6 +214,7 @@ class IFExperiment:
             s = dict(s)
             s["models"] = tuple(s["models"])
             s.setdefault("structure", "templates")  # see to_dict
+            s.setdefault("model_check", "none")  # written unless "none" (see to_dict)
             for k in ("peer_kwargs", "human"):
                 s[k] = tuple(tuple(kv) for kv in s.get(k, ()))
             learners.append(IFLearnerSpec(**s))
@@ -261,13 +263,20 @@ def _opt(env_kwargs: dict[str, Any]) -> dict[str, Any]:
 
 THESIS = "egreedy"
 _IF = IFLearnerSpec("IF (Pi+Phi+Q)")
-_SMDPQ = IFLearnerSpec("SMDP-Q", models=())
-# The comparison row: the hand-written clause templates, weights learned.
-_IF_TEMPLATES = IFLearnerSpec("IF, templates", structure="templates")
+# No models, nothing to check (the key unwritten keeps the row's fingerprint).
+_SMDPQ = IFLearnerSpec("SMDP-Q", models=(), model_check="none")
+# The comparison row: the hand-written clause templates, weights learned. Rows
+# measured before session 10 made model_check="failures" the default keep "none"
+# (their recorded figures; bench/RESULTS.md, session 10).
+_IF_TEMPLATES = IFLearnerSpec("IF, templates", structure="templates", model_check="none")
+# The thesis's Algorithm 2 (the default before session 10) as a row.
+_IF_UNCHECKED = IFLearnerSpec("IF, no model check", model_check="none")
 
 
 
-def _human_trio(tag: str, wrap: dict[str, Any], consistency: float) -> tuple[IFLearnerSpec, ...]:
+def _human_trio(
+    tag: str, wrap: dict[str, Any], consistency: float, session10: bool = False
+) -> tuple[IFLearnerSpec, ...]:
     """Return IF, Policy Shaping and TAMER+RL with one human-like instructor (sorter-human).
 
     The instructor kinds and the consistency Policy Shaping is told are the
@@ -277,8 +286,16 @@ def _human_trio(tag: str, wrap: dict[str, Any], consistency: float) -> tuple[IFL
     chosen by agreement (``examples="agreement"``) and reads options its pi-model
     cannot tell apart as one recommendation (``model_margin="distinct"``); "IF
     (thesis)" is Algorithm 2 as the thesis has it (every instruction, where it
-    arrives, eq. 4.1). With a consistent teacher both learn the same MLNs (the
-    agreement rule keeps every instruction), fitted once per run.
+    arrives, eq. 4.1, no model check). With a consistent teacher both learn the
+    same MLNs (the agreement rule keeps every instruction), fitted once per run.
+
+    ``session10`` (sorter-human): "IF <tag>" also explores only where no model
+    endorses the Q-learner's choice and lets models fitted so far decide the
+    teacher's silences in training (``exploration="unendorsed"``,
+    ``silent_training="models"``), with the model check (the default); "IF
+    checked <tag>" is session 9's row (session 8's options and the check).
+    Without it (sorter-human-exp2, as measured in session 8): "IF <tag>" is
+    session 8's row, without the check.
     """
     kind = wrap.get("kind")
     human = tuple(wrap.items()) if kind != "none" else ()
@@ -286,22 +303,31 @@ def _human_trio(tag: str, wrap: dict[str, Any], consistency: float) -> tuple[IFL
         human += (("n_options", 8),)  # the Sorter's eight options (ScheduledPointing has none)
     lag = 1 if kind == "late" else 0
     peer_lag = (("instruction_lag", 1),) if lag else ()
-    trio = (
-        IFLearnerSpec(f"IF {tag}", human=human, examples="agreement", instruction_lag=lag,
-                      model_margin="distinct"),  # fmt: skip
+    opts: dict[str, Any] = dict(human=human, examples="agreement", instruction_lag=lag,
+                                model_margin="distinct")  # fmt: skip
+    if session10:
+        ifs: tuple[IFLearnerSpec, ...] = (
+            IFLearnerSpec(f"IF {tag}", exploration="unendorsed", silent_training="models",
+                          **opts),  # fmt: skip
+            IFLearnerSpec(f"IF checked {tag}", **opts),
+        )
+    else:
+        ifs = (IFLearnerSpec(f"IF {tag}", model_check="none", **opts),)
+    peers = (
         IFLearnerSpec(f"PolicyShaping {tag}", models=(), peer="policy-shaping",
-                      peer_kwargs=(("consistency", consistency), *peer_lag),
-                      human=human),  # fmt: skip
+                      peer_kwargs=(("consistency", consistency), *peer_lag), human=human,
+                      model_check="none"),  # fmt: skip
         IFLearnerSpec(f"TAMER+RL {tag}", models=(), peer="tamer-rl", peer_kwargs=peer_lag,
-                      human=human),  # fmt: skip
+                      human=human, model_check="none"),  # fmt: skip
     )
-    return (*trio, IFLearnerSpec(f"IF (thesis) {tag}", human=human))
+    thesis = IFLearnerSpec(f"IF (thesis) {tag}", human=human, model_check="none")
+    return (ifs[0], *peers, thesis, *ifs[1:])
 
 
-def _human_learners() -> tuple[IFLearnerSpec, ...]:
+def _human_learners(session10: bool = False) -> tuple[IFLearnerSpec, ...]:
     from mlnlite.instruct.experiments.definitions import HUMAN_KINDS
 
-    return (_SMDPQ, *(s for kind in HUMAN_KINDS for s in _human_trio(*kind)))
+    return (_SMDPQ, *(s for kind in HUMAN_KINDS for s in _human_trio(*kind, session10)))
 
 
 EXPERIMENTS: dict[str, IFExperiment] = {
@@ -320,10 +346,10 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             learners=(
                 _IF,
                 _SMDPQ,
-                IFLearnerSpec("IF, calibrated", confidence="calibrated"),
+                IFLearnerSpec("IF, calibrated", confidence="calibrated", model_check="none"),
                 _IF_TEMPLATES,
-                # Session 9: with a clean teacher the check never fires (the same figures).
-                IFLearnerSpec("IF checked", model_check="failures"),
+                # Session 10: model_check="failures" is the default; this row is without.
+                _IF_UNCHECKED,
             ),
             title="Sorter experiment 1: a colour replaced every 200 episodes (thesis Fig 4.3)",
             description="Fig 4.3: IF (MLN models) vs SMDP-Q, new colour every 200 episodes.",
@@ -332,13 +358,17 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             name="sorter-if-exp2",
             setting="exp2",
             learners=(
-                IFLearnerSpec("Pi+Q", models=("pi",)),
-                IFLearnerSpec("Phi+Q", models=("phi",)),
+                # Measured before session 10's default (6 runs with the check: Pi+Q
+                # 14.58, Phi+Q 11.92 in the last block; bench/RESULTS.md, session 10).
+                IFLearnerSpec("Pi+Q", models=("pi",), model_check="none"),
+                IFLearnerSpec("Phi+Q", models=("phi",), model_check="none"),
                 IFLearnerSpec("Pi+Phi+Q"),
                 _SMDPQ,
-                IFLearnerSpec("Pi+Phi+Q, softmax", confidence="softmax"),
-                IFLearnerSpec("Pi+Phi+Q, calibrated", confidence="calibrated"),
-                IFLearnerSpec("Pi+Phi+Q, templates", structure="templates"),
+                IFLearnerSpec("Pi+Phi+Q, softmax", confidence="softmax", model_check="none"),
+                IFLearnerSpec("Pi+Phi+Q, calibrated", confidence="calibrated",
+                              model_check="none"),  # fmt: skip
+                IFLearnerSpec("Pi+Phi+Q, templates", structure="templates", model_check="none"),
+                IFLearnerSpec("Pi+Phi+Q, no model check", model_check="none"),
             ),
             smooth=25,
             title="Sorter experiment 2: random starts (thesis Figs 4.4, 4.5)",
@@ -347,7 +377,9 @@ EXPERIMENTS: dict[str, IFExperiment] = {
         IFExperiment(
             name="sorter-if-learnstruct",
             setting="exp1",
-            learners=(_IF_TEMPLATES, IFLearnerSpec("IF, learned structure"), _SMDPQ),
+            learners=(_IF_TEMPLATES, IFLearnerSpec("IF, learned structure"), _SMDPQ,
+                      IFLearnerSpec("IF, learned structure, no model check",
+                                    model_check="none")),  # fmt: skip
             title="Sorter experiment 1: MLN structure learned from the instructions (thesis 4.2.2)",
             description="Fig 4.3: clauses found by learnstruct (the default) beside templates.",
         ),
@@ -355,16 +387,17 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             name="sorter-if-robust",
             setting="exp1",
             learners=(
+                # Session 10: the model check (session 9's "IF checked") is the default;
+                # the rows "IF unchecked" are the thesis's Algorithm 2.
                 IFLearnerSpec("IF, noisy p=0.2", noise=0.2),
-                IFLearnerSpec("IF calibrated, noisy p=0.2", confidence="calibrated", noise=0.2),
+                IFLearnerSpec("IF calibrated, noisy p=0.2", confidence="calibrated", noise=0.2,
+                              model_check="none"),  # fmt: skip
                 IFLearnerSpec("IF, oblivious", instructor="oblivious"),
-                IFLearnerSpec(
-                    "IF calibrated, oblivious", confidence="calibrated", instructor="oblivious"
-                ),
-                # Session 9: the rewards overrule a model where its choices failed.
-                IFLearnerSpec("IF checked, noisy p=0.2", noise=0.2, model_check="failures"),
-                IFLearnerSpec("IF checked, oblivious", instructor="oblivious",
-                              model_check="failures"),  # fmt: skip
+                IFLearnerSpec("IF calibrated, oblivious", confidence="calibrated",
+                              instructor="oblivious", model_check="none"),  # fmt: skip
+                IFLearnerSpec("IF unchecked, noisy p=0.2", noise=0.2, model_check="none"),
+                IFLearnerSpec("IF unchecked, oblivious", instructor="oblivious",
+                              model_check="none"),  # fmt: skip
             ),
             title="Sorter experiment 1: a noisy and an oblivious instructor",
             description="Beyond the thesis: noisy (p=0.2) and colour-blind instructors.",
@@ -373,14 +406,17 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             name="sorter-if-ask",
             setting="exp1",
             learners=(
-                IFLearnerSpec("IF, 6 instructed episodes"),
-                IFLearnerSpec("IF, 1 episode + asks", n_train=1, ask_threshold=0.5, ask_budget=60),
+                # Measured before session 10's default: model_check="none" (as recorded).
+                IFLearnerSpec("IF, 6 instructed episodes", model_check="none"),
+                IFLearnerSpec("IF, 1 episode + asks", n_train=1, ask_threshold=0.5, ask_budget=60,
+                              model_check="none"),  # fmt: skip
                 IFLearnerSpec(
                     "IF calibrated, 1 episode + asks",
                     n_train=1,
                     confidence="calibrated",
                     ask_threshold=0.5,
                     ask_budget=60,
+                    model_check="none",
                 ),
             ),
             title="Sorter experiment 1: asking for an instruction when every model is unsure",
@@ -389,7 +425,7 @@ EXPERIMENTS: dict[str, IFExperiment] = {
         IFExperiment(
             name="sorter-human",
             setting="exp1",
-            learners=_human_learners(),
+            learners=_human_learners(session10=True),
             # 10 runs (not 50): every silent or inconsistent run's instructions differ,
             # so IF learns its MLNs' structure once per run and instructor.
             n_runs=10,
@@ -757,27 +793,33 @@ def human_table(out: str | Path) -> list[str]:
         k = float(curves[f"{spec.label}/n_instructions"].mean())
         saved = (base - auc) * n if base is not None else float("nan")
         budget = f"{k / saved:22.4f}" if saved > 0 and k > 0 else f"{'-':>22s}"
-        lines.append(f"  {spec.label:28s} {m[last].mean():10.2f} {auc:8.2f} {k:12.1f} {budget}")
+        lines.append(f"  {spec.label:28s} {m[last].mean():10.3f} {auc:8.3f} {k:12.1f} {budget}")
     return lines + _human_verdicts(exp, curves)
 
 
 def _human_verdicts(exp: IFExperiment, curves: dict[str, np.ndarray]) -> list[str]:
-    """Return, per teacher, whether IF's AUC is at least as good as each peer's (issue 24)."""
+    """Return, per teacher and IF row, whether IF's AUC is at least as good as each peer's.
+
+    The teachers are the tags of the Policy Shaping rows; every IF row of a
+    teacher (a label starting with "IF" and ending with the tag) gets a verdict.
+    """
     auc = {s.label: float(curves[f"{s.label}/steps/mean"].mean()) for s in exp.learners}
-    tags = [s.label[3:] for s in exp.learners if s.label.startswith("IF ") and not s.peer
-            and not s.label.startswith("IF (thesis)")]  # fmt: skip
+    pre = "PolicyShaping "
+    tags = [s.label[len(pre) :] for s in exp.learners if s.peer and s.label.startswith(pre)]
     out = ["", "IF's AUC against the peers' (lower is better; the target: IF no worse than each):"]
     lost = False
     for tag in tags:
         peers_auc = {p: auc.get(f"{p} {tag}") for p in ("PolicyShaping", "TAMER+RL")}
-        worse = [p for p, v in peers_auc.items() if v is not None and auc[f"IF {tag}"] > v]
-        lost |= "PolicyShaping" in worse
-        shown = ", ".join(f"{p} {v:.2f}" for p, v in peers_auc.items() if v is not None)
-        verdict = "met" if not worse else "NOT met (worse than " + ", ".join(worse) + ")"
-        lines = f"  {tag:8s} IF {auc[f'IF {tag}']:.2f}"
-        if f"IF (thesis) {tag}" in auc:
-            lines += f" (thesis {auc[f'IF (thesis) {tag}']:.2f})"
-        out.append(f"{lines}; {shown}: {verdict}")
+        shown = ", ".join(f"{p} {v:.3f}" for p, v in peers_auc.items() if v is not None)
+        rows = [s.label for s in exp.learners if not s.peer and s.label.startswith("IF")
+                and s.label.endswith(f" {tag}")]  # fmt: skip
+        for label in rows:
+            worse = [p for p, v in peers_auc.items() if v is not None and auc[label] > v]
+            if "(thesis)" not in label:
+                lost |= "PolicyShaping" in worse
+            verdict = "met" if not worse else "NOT met (worse than " + ", ".join(worse) + ")"
+            name = label[: -len(tag) - 1]
+            out.append(f"  {tag:7s} {name:12s} {auc[label]:.3f}; {shown}: {verdict}")
     if lost and exp.setting == "exp1":
         out += [
             "  (experiment 1: the six instructed episodes cover the optimal path's states under",

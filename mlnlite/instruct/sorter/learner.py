@@ -121,7 +121,8 @@ class SorterIFLearner:
         The pi-model's confidence (see ``Algorithm2``); ``"eq4.1"`` is the thesis.
     model_check : {"none", "failures"}
         Whether a model's failed choices hand its state to the Q-learner (see
-        ``Algorithm2``); ``"none"`` is the thesis.
+        ``Algorithm2``); ``"none"`` is the thesis, ``"failures"`` the default
+        (since session 10).
     exploration : {"always", "unendorsed"}
         Where the Q-learner explores after the training period (see
         ``Algorithm2``); ``"always"`` is the thesis.
@@ -165,7 +166,7 @@ class SorterIFLearner:
         examples: str = "all",
         instruction_lag: int = 0,
         model_margin: str = "eq4.1",
-        model_check: str = "none",
+        model_check: str = "failures",
         exploration: str = "always",
         silent_training: str = "q",
         seed: int | None = None,
