@@ -93,6 +93,7 @@ S7T = "Session 7: robust confidence, late instructions"
 S8H = "Session 8: the Sorter with human-like instructors"
 S8M = "Session 8: the merged main"
 S9S = "Session 9: the Sorter's learned models against the oblivious teacher"
+S10S = "Session 10: the Sorter with human-like teachers"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 S9T = "Session 9: Transporter confidence"
 HEADLINES = (
@@ -145,7 +146,9 @@ HEADLINES = (
     Headline("game-if-scarce", "chase+confidence", "weight updates", ALL, 21.1, GAME),
     # Learned structure is the Sorter's default since session 6: its figures are that
     # section's (50 runs for experiment 1, 10 for experiment 2); templates as rows of their own.
-    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.05, f"{S7L}, exp. 1"),
+    # Session 10: model_check="failures" is the default (session 9's "IF checked" rows).
+    Headline("sorter-if-exp1", "IF (Pi+Phi+Q)", "steps", LAST_BLOCK, 11.055, f"{S9S}, exp. 1"),
+    Headline("sorter-if-exp1", "IF, no model check", "steps", LAST_BLOCK, 11.05, f"{S7L}, exp. 1"),
     Headline("sorter-if-exp1", "IF, templates", "steps", LAST_BLOCK, 11.05, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER}, exp. 1"),
     Headline("sorter-if-exp1", "IF, calibrated", "steps", LAST_BLOCK, 13.12, f"{SORTER}, exp. 1"),
@@ -153,15 +156,18 @@ HEADLINES = (
     Headline("sorter-main", "SMDP-Q", "steps", LAST_BLOCK, 19.22, f"{SORTER} (= exp. 1)"),
     Headline("sorter-if-exp2", "Pi+Q", "steps", LAST_BLOCK, 15.13, f"{S7L}, exp. 2"),
     Headline("sorter-if-exp2", "Phi+Q", "steps", LAST_BLOCK, 11.59, f"{S7L}, exp. 2"),
-    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.12, f"{S7L}, exp. 2"),
+    Headline("sorter-if-exp2", "Pi+Phi+Q", "steps", LAST_BLOCK, 11.08, f"{S10S}, exp. 2"),
+    Headline(
+        "sorter-if-exp2", "Pi+Phi+Q, no model check", "steps", LAST_BLOCK, 11.11, f"{S10S}, exp. 2"
+    ),
     Headline("sorter-if-exp2", "SMDP-Q", "steps", LAST_BLOCK, 83.41, f"{SORTER}, exp. 2"),
     Headline(
         "sorter-if-learnstruct",
         "IF, learned structure",
         "steps",
         LAST_BLOCK,
-        11.41,
-        "Structure learning, session 4",
+        11.055,
+        f"{S9S} (sorter-if-exp1's IF: the same spec and seeds)",
     ),  # fmt: skip
     # Recorded from 4 runs (experiment 1) and 2 runs (experiment 2); both ship 10.
     Headline("sorter-human", "IF clean", "steps", LAST_BLOCK, 11.05, f"{S8H} (4 runs)"),
@@ -173,13 +179,12 @@ HEADLINES = (
     ),
     # Learned structure (the default since session 6), 50 runs, session 8; the templates'
     # figures were 13.62, 11.54, 11.06 and 37.9.
-    Headline("sorter-if-robust", "IF, noisy p=0.2", "steps", LAST100, 12.79, S8M),
-    Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 85.86, S8M),
+    Headline("sorter-if-robust", "IF unchecked, noisy p=0.2", "steps", LAST100, 12.79, S8M),
+    Headline("sorter-if-robust", "IF unchecked, oblivious", "steps", LAST100, 85.86, S8M),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "steps", LAST100, 11.48, S8M),
     Headline("sorter-if-ask", "IF, 1 episode + asks", "instructions per run", ALL, 40.9, S8M),
-    # model_check="failures" (session 9), 50 runs of the experiment's seeds.
-    Headline("sorter-if-robust", "IF checked, oblivious", "steps", LAST100, 12.05, S9S),
-    Headline("sorter-if-exp1", "IF checked", "steps", LAST_BLOCK, 11.055, S9S),
+    # model_check="failures" (session 9; the default since session 10), 50 runs.
+    Headline("sorter-if-robust", "IF, oblivious", "steps", LAST100, 12.05, S9S),
 )
 # Shipped experiments with no figure in RESULTS.md (listed so that none is forgotten).
 UNRECORDED = ("game-dos-training", "sorter-exp1-smdpq", "sorter-exp2-smdpq")
