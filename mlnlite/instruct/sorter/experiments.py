@@ -824,7 +824,9 @@ def _human_verdicts(exp: IFExperiment, curves: dict[str, np.ndarray]) -> list[st
         out += [
             "  (experiment 1: the six instructed episodes cover the optimal path's states under",
             "  the relational key, so Policy Shaping's per-state counts follow them almost",
-            "  surely; IF generalises from rules and pays for the Q-learner's exploration)",
+            "  surely, whatever the colours; IF generalises from rules, which a new colouring can",
+            "  prove wrong (its Q-learner then relearns the key), and the rows without session",
+            "  10's rules pay for the Q-learner's exploration and the training's silences)",
         ]
     return out
 
