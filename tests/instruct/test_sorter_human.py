@@ -201,3 +201,21 @@ def test_sorter_human_rows_give_every_learner_of_the_late_teacher_the_lag():
             for peer in ("PolicyShaping", "TAMER+RL"):
                 assert dict(rows[f"{peer} {tag}"].peer_kwargs).get("instruction_lag", 0) == lag
         assert IFExperiment.from_dict(exp.to_dict()) == exp
+
+
+def test_the_printed_verdict_covers_every_if_row_of_every_teacher():
+    from mlnlite.instruct.sorter.experiments import _human_verdicts, get_experiment
+
+    exp = get_experiment("sorter-human")
+    rng = np.random.default_rng(0)
+    auc = {s.label: float(rng.uniform(11.0, 12.0)) for s in exp.learners}
+    curves = {f"{k}/steps/mean": np.full(10, v) for k, v in auc.items()}
+    lines = _human_verdicts(exp, curves)
+    for tag in ("clean", "silent", "C=0.9", "C=0.8", "late"):
+        ps, tamer = auc[f"PolicyShaping {tag}"], auc[f"TAMER+RL {tag}"]
+        for name in ("IF", "IF checked", "IF (thesis)"):
+            v = auc[f"{name} {tag}"]
+            mine = [ln for ln in lines if ln.split()[:1] == [tag] and f" {name} " in ln
+                    and f"{v:.3f};" in ln]  # fmt: skip
+            assert len(mine) == 1, (tag, name, lines)
+            assert mine[0].endswith(": met") == (v <= ps and v <= tamer)
