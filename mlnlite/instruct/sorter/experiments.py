@@ -358,8 +358,8 @@ EXPERIMENTS: dict[str, IFExperiment] = {
             name="sorter-if-exp2",
             setting="exp2",
             learners=(
-                # Measured before session 10's default (6 runs with the check: Pi+Q
-                # 14.58, Phi+Q 11.92 in the last block; bench/RESULTS.md, session 10).
+                # Measured before session 10's default (25 runs with the check: Pi+Q
+                # 14.47, Phi+Q 11.87 in the last block; bench/RESULTS.md, session 10).
                 IFLearnerSpec("Pi+Q", models=("pi",), model_check="none"),
                 IFLearnerSpec("Phi+Q", models=("phi",), model_check="none"),
                 IFLearnerSpec("Pi+Phi+Q"),
