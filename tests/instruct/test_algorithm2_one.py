@@ -85,7 +85,10 @@ def test_the_one_algorithm_2_reproduces_the_former_compiled_learner(name):
     lk, ek, n, cc = CASES[name]
     starts = color_change_schedule(n, 20) if cc else None
     # Pinned with the hand-written templates (the default before learned structure).
-    learner = SorterIFLearner(structure="templates", **lk).fit(SorterEnv(**ek), n, starts=starts)
+    # The thesis's Algorithm 2: no model check (the default since session 10).
+    learner = SorterIFLearner(structure="templates", model_check="none", **lk).fit(
+        SorterEnv(**ek), n, starts=starts
+    )
     h = learner.history_
     rle, rest = PINNED[name]
     steps = []
