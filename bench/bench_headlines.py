@@ -170,7 +170,11 @@ HEADLINES = (
         f"{S9S} (sorter-if-exp1's IF: the same spec and seeds)",
     ),  # fmt: skip
     # Recorded from 4 runs (experiment 1) and 2 runs (experiment 2); both ship 10.
-    Headline("sorter-human", "IF clean", "steps", LAST_BLOCK, 11.05, f"{S8H} (4 runs)"),
+    # sorter-human: session 10's rows, 4 runs (the AUC is what issue 24 item 4 compares).
+    Headline("sorter-human", "IF clean", "steps", ALL, 11.000, f"{S10S} (4 runs)"),
+    Headline("sorter-human", "IF silent", "steps", ALL, 11.024, f"{S10S} (4 runs)"),
+    Headline("sorter-human", "PolicyShaping silent", "steps", ALL, 11.012, f"{S10S} (4 runs)"),
+    Headline("sorter-human", "IF checked silent", "steps", ALL, 11.187, f"{S10S} (4 runs)"),
     Headline("sorter-human", "IF (thesis) clean", "steps", LAST_BLOCK, 11.06, f"{S8H} (4 runs)"),
     Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (4 runs)"),
     Headline("sorter-human-exp2", "IF clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (2 runs)"),
