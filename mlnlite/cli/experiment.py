@@ -16,7 +16,6 @@ summary table and the paths written go to stdout.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import time
 from pathlib import Path
@@ -84,45 +83,10 @@ def _usage(p: argparse.ArgumentParser) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    with _domains_without_registration():
-        from mlnlite.instruct.experiments.catalog import describe
+    from mlnlite.instruct.experiments.catalog import describe
 
-        lines = describe()
-    print("\n".join(lines))
+    print("\n".join(describe()))
     return 0
-
-
-@contextlib.contextmanager
-def _domains_without_registration() -> Any:
-    """Let the experiment definitions import ``domains.*`` without ``domains/__init__``.
-
-    The definitions read plain data from ``domains`` (the Game's option-MDP
-    keyword arguments, ``domains/game_option.py``), but the package's
-    ``__init__`` imports gymnasium to register the environments, which a
-    listing never makes. For the block, ``domains`` is a bare package (its
-    folder, no ``__init__``); after it, that stand-in and the submodules read
-    through it are forgotten, so a later ``import domains`` registers as usual.
-    Where ``domains`` is imported already, nothing changes.
-    """
-    import importlib.util
-    import types
-
-    if "domains" in sys.modules:
-        yield
-        return
-    spec = importlib.util.find_spec("domains")
-    if spec is None or spec.submodule_search_locations is None:
-        yield
-        return
-    bare = types.ModuleType("domains")
-    bare.__path__ = list(spec.submodule_search_locations)
-    sys.modules["domains"] = bare
-    try:
-        yield
-    finally:
-        for name in [m for m in sys.modules if m == "domains" or m.startswith("domains.")]:
-            if sys.modules[name] is bare or name != "domains":
-                del sys.modules[name]
 
 
 def _run(args: argparse.Namespace) -> int:
