@@ -94,6 +94,7 @@ S8H = "Session 8: the Sorter with human-like instructors"
 S8M = "Session 8: the merged main"
 S9S = "Session 9: the Sorter's learned models against the oblivious teacher"
 S10S = "Session 10: the Sorter with human-like teachers"
+S10H = "Session 10: sorter-human at its 10 runs"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 S9T = "Session 9: Transporter confidence"
 S10T = "Session 10: the evidence rule's degrees of freedom"
@@ -171,14 +172,15 @@ HEADLINES = (
         11.055,
         f"{S9S} (sorter-if-exp1's IF: the same spec and seeds)",
     ),  # fmt: skip
-    # Recorded from 4 runs (experiment 1) and 2 runs (experiment 2); both ship 10.
-    # sorter-human: session 10's rows, 4 runs (the AUC is what issue 24 item 4 compares).
-    Headline("sorter-human", "IF clean", "steps", ALL, 11.000, f"{S10S} (4 runs)"),
-    Headline("sorter-human", "IF silent", "steps", ALL, 11.024, f"{S10S} (4 runs)"),
-    Headline("sorter-human", "PolicyShaping silent", "steps", ALL, 11.012, f"{S10S} (4 runs)"),
-    Headline("sorter-human", "IF checked silent", "steps", ALL, 11.187, f"{S10S} (4 runs)"),
-    Headline("sorter-human", "IF (thesis) clean", "steps", LAST_BLOCK, 11.06, f"{S8H} (4 runs)"),
-    Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (4 runs)"),
+    # sorter-human-exp2: recorded from 2 runs; it ships 10.
+    # sorter-human: session 10's rows at the shipped 10 runs (the AUC is what issue 24 item 4
+    # compares).
+    Headline("sorter-human", "IF clean", "steps", ALL, 11.000, S10H),
+    Headline("sorter-human", "IF silent", "steps", ALL, 11.021, S10H),
+    Headline("sorter-human", "PolicyShaping silent", "steps", ALL, 11.010, S10H),
+    Headline("sorter-human", "IF checked silent", "steps", ALL, 11.185, S10H),
+    Headline("sorter-human", "IF (thesis) clean", "steps", LAST_BLOCK, 11.05, S10H),
+    Headline("sorter-human", "PolicyShaping clean", "steps", LAST_BLOCK, 11.00, S10H),
     Headline("sorter-human-exp2", "IF clean", "steps", LAST_BLOCK, 11.00, f"{S8H} (2 runs)"),
     Headline(
         "sorter-human-exp2", "PolicyShaping clean", "steps", LAST_BLOCK, 84.25, f"{S8H} (2 runs)"
