@@ -590,8 +590,7 @@ def _count(n: int, what: str) -> str:
 
 
 def _plan(network: GroundNetwork, window_size: int | None, max_memory: float | None,
-          budget: Budget, what: str, on_note: Callable[[str], None] | None,
-          notes: list[str]) -> object:
+          what: str, on_note: Callable[[str], None] | None, notes: list[str]) -> object:
     """Plan the windows (a union-find pass over the network) and say how many."""
     from mlnlite.inference.disk_windows import PageDropper, plan_windows, window_budget
 
@@ -626,7 +625,7 @@ def _windowed_map(network: GroundNetwork, options: object | None, budget: Budget
     # The flips bound the walk; only the caller's limit cuts it (as --solver walksat).
     budget = _with_default(budget, time_limit)
     t1 = time.perf_counter()
-    plan = _plan(network, window_size, max_memory, budget, "MaxWalkSAT", on_note, notes)
+    plan = _plan(network, window_size, max_memory, "MaxWalkSAT", on_note, notes)
     rounds = CUT_WINDOW_ROUNDS if plan.cut_components else 1  # type: ignore[attr-defined]
     out = windowed_walksat(
         network, max_flips=opts.max_flips, rounds=rounds, seed=seed, noise=opts.noise,
@@ -666,7 +665,7 @@ def _windowed_marginals(network: GroundNetwork, options: object | None, chains: 
         None if samples is not None else DEFAULT_SAMPLING_SECONDS)
     budget = _with_default(budget, default)
     t1 = time.perf_counter()
-    plan = _plan(network, window_size, max_memory, budget, "Gibbs sampling", on_note, notes)
+    plan = _plan(network, window_size, max_memory, "Gibbs sampling", on_note, notes)
     out = windowed_gibbs(
         network, sweeps=samples, burn_in=plan_opts.burn_in, seed=seed,
         options=options if isinstance(options, GibbsOptions) else None, budget=budget,
