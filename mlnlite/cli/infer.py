@@ -436,6 +436,9 @@ def _map_status(res: Any) -> str:
     walk = res.stats.get("walksat_skipped")
     if walk and not res.optimal:  # the start state, unsearched: say why
         status += f"; no MaxWalkSAT search: {walk}"
+    lp = res.stats.get("lp_skipped")
+    if lp and not res.optimal:
+        status += f"; {lp}"
     skipped = res.stats.get("exact_skipped")
     if skipped and not res.optimal:
         status += f"; no exact phase: {skipped}"

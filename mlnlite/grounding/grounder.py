@@ -230,8 +230,14 @@ def ground(
                 domains=domains, on_estimate=on_estimate, break_hard=break_hard,
                 open_unmentioned=open_unmentioned, max_memory=max_memory,
             )
+    from mlnlite.grounding.sql import _prepare_key, _take_chosen
+
     t0 = time.perf_counter()
-    prep = _prepare(mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
+    # Where choose_grounder (here, or the CLI's --grounder auto) just indexed this
+    # evidence to estimate, take its index instead of indexing again.
+    prep = _take_chosen(_prepare_key(mln, db, query, closed_world, open_world, training,
+                                     domains, open_unmentioned)) or _prepare(
+        mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
     total_bound = sum(p.estimate for p in prep.plans)
     if on_estimate is not None:
         on_estimate(float(total_bound))

@@ -578,16 +578,18 @@ def choose_grounder(
             _prepare(mln, db, query, closed_world, open_world, training, domains,
                      open_unmentioned))
     budget = default_memory_budget() if max_memory is None else float(max_memory)
-    if estimate_bytes(prep.plans) <= budget:
-        return "memory"
-    # The DuckDB grounder that follows takes this indexed evidence instead of indexing
-    # it again (seconds and a second copy of the evidence's keys at 10^8 clauses).
-    _CHOSEN.append((_prepare_key(mln, db, query, closed_world, open_world, training, domains,
-                                 open_unmentioned), prep))
-    return "duckdb"
+    choice = "memory" if estimate_bytes(prep.plans) <= budget else "duckdb"
+    if choice == "duckdb" or not isinstance(db, TableEvidence):
+        # The grounder that follows takes this indexed evidence instead of indexing it
+        # again (seconds and a second copy of the evidence's keys at 10^8 clauses).
+        # Table evidence picked for memory is read into a Database first (cli/ground.py),
+        # so its index here is not that grounder's.
+        _CHOSEN.append((_prepare_key(mln, db, query, closed_world, open_world, training,
+                                     domains, open_unmentioned), prep))
+    return choice
 
 
-# choose_grounder's prepared evidence (when it picks DuckDB), for the next grounder call
+# choose_grounder's prepared evidence, for the next grounder call
 # on the same arguments: one entry, taken once.
 _CHOSEN: list[tuple[tuple, object]] = []
 

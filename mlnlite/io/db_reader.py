@@ -229,7 +229,9 @@ class _DBLineReader:
             )
         i += 1
         args: list[str] = []
-        if i < len(toks) and toks[i].text == "(":
+        if i + 1 < len(toks) and toks[i].text == "(" and toks[i + 1].text == ")":
+            i += 2  # `Rain()`: a zero-argument atom written with its parentheses
+        elif i < len(toks) and toks[i].text == "(":
             i += 1
             while True:
                 if i >= len(toks):

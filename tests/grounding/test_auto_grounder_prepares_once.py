@@ -106,3 +106,47 @@ def test_ground_auto_in_python_indexes_the_evidence_once(counted):
     want = ground(mln, db, "Smokes,Cancer", grounder="duckdb")
     for name in ARRAYS:
         assert np.array_equal(getattr(net, name), getattr(want, name))
+
+
+@pytest.fixture
+def counted_fits(counted, monkeypatch):
+    """As ``counted``, with the join plans' bound always inside the budget (auto -> memory)."""
+    import mlnlite.grounding.grounder as grounder
+
+    monkeypatch.setattr(grounder, "estimate_bytes", lambda plans: 0.0)
+    return counted
+
+
+def test_auto_picking_memory_indexes_a_database_once(counted_fits, tmp_path, capsys):
+    model = tmp_path / "m.mln"
+    model.write_text(MODEL)
+    ev = tmp_path / "e.db"
+    ev.write_text(EVIDENCE)
+    nets, calls = {}, {}
+    for grounder in ("memory", "auto"):
+        counted_fits["database"] = 0
+        out = tmp_path / f"{grounder}.mlnnet"
+        args = ["ground", "-i", str(model), "-e", str(ev), "-q", "Smokes,Cancer",
+                "--grounder", grounder, "--out", str(out)]
+        assert main(args) == 0
+        assert "grounder:          memory" in capsys.readouterr().out
+        calls[grounder] = counted_fits["database"]
+        nets[grounder] = open_network(out)
+    assert calls == {"memory": 1, "auto": 1}
+    for name in ARRAYS:
+        assert np.array_equal(getattr(nets["auto"], name), getattr(nets["memory"], name))
+
+
+def test_ground_auto_picking_memory_in_python_indexes_once(counted_fits):
+    from mlnlite.grounding import ground
+    from mlnlite.io import parse_mln
+    from mlnlite.io.db_reader import parse_db
+
+    mln = parse_mln(MODEL)
+    db = parse_db(EVIDENCE, mln)
+    net = ground(mln, db, "Smokes,Cancer", grounder="auto")
+    assert counted_fits["database"] == 1
+    want = ground(mln, db, "Smokes,Cancer")
+    assert counted_fits["database"] == 2  # a new call on its own indexes afresh
+    for name in ARRAYS:
+        assert np.array_equal(getattr(net, name), getattr(want, name))

@@ -34,9 +34,17 @@ Wet(person)
 1.0 Rain() => Wet(x)
 0.5 Wet(x)
 """
-# (`0.3 Rain()` is refused by the .db reader, `0.3 Rain` is read: a reader quirk, not
-# the tables' concern)
-TEXT = {1.0: "Rain()", 0.0: "!Rain()", None: "?Rain()", 0.3: "0.3 Rain"}
+TEXT = {1.0: "Rain()", 0.0: "!Rain()", None: "?Rain()", 0.3: "0.3 Rain()"}
+
+
+@pytest.mark.parametrize("value", list(TEXT))
+def test_a_zero_ary_atom_reads_the_same_with_or_without_parentheses(value):
+    # Until session 11 the reader refused `0.3 Rain()` (it expected a constant after
+    # the soft evidence's '('); `0.3 Rain` was read.
+    mln = parse_mln(MODEL)
+    bare = TEXT[value].replace("()", "")
+    assert parse_db(TEXT[value] + "\n", mln).atoms == parse_db(bare + "\n", mln).atoms
+    assert parse_db(TEXT[value] + "\n", mln).atoms["Rain"] == {(): value}
 
 
 def _tables(value, repeats: int, with_truth: bool):

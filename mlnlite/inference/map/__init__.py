@@ -223,10 +223,22 @@ def warm_up(solver: str = "auto") -> None:
 
 def _with_lp(network: GroundNetwork, res: MapResult, budget: Budget) -> MapResult:
     """Add the clique-LP bound (valid for the soft cost when the state breaks nothing hard)."""
-    from mlnlite.inference.map.mip import clique_lp_bound
+    from mlnlite.grounding.memory import format_bytes, memory_headroom, memory_limit
+    from mlnlite.inference.map.mip import clique_lp_bound, mip_memory_estimate
 
     if res.stats.get("hard_violations"):
         return res  # a bound on states that keep every hard clause says nothing here
+    # HiGHS holds the relaxation in memory (the model and its presolved copy), so it
+    # answers to --max-memory as the exact phase does (anytime.py): the integer
+    # program's estimate is an upper estimate of the LP's (no search tree).
+    need = mip_memory_estimate(network)
+    room = memory_headroom(budget.max_memory)
+    if need > room:
+        _, source = memory_limit(budget.max_memory)
+        res.stats["lp_skipped"] = (
+            f"the LP relaxation would need about {format_bytes(need)}, more than {source} "
+            f"leaves ({format_bytes(max(room, 0.0))}): no lower bound (raise --max-memory)")
+        return res
     t0 = time.perf_counter()
     lb = clique_lp_bound(network, budget)
     if lb == float("inf") and not res.stats.get("break_hard"):
