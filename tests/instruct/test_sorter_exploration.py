@@ -61,7 +61,7 @@ def test_endorsed_is_a_strict_model_top_equal_to_the_strict_greedy_option(
     x = 4
     qp_tab[deictic_key(_STATE, x, 8)] = qp
     got = kn.endorsed(_cfg(use_pi, use_phi, 1), _STATE, x, 0, np.array(q), qp_tab,
-                      pi_row[None, :], np.int64(mask))  # fmt: skip
+                      pi_row[None, :], np.int64(mask), np.zeros((1, 6)))  # fmt: skip
     assert got == _oracle(q, pi, qp, mask, use_pi, use_phi)
 
 

@@ -59,13 +59,19 @@ C_EXPLORE = 20
 # Algorithm 2's arbitration with the models learned from the instructions so far
 # (ours, session 10; refitted after each training episode once a silence was met).
 C_SILENT = 21
-CFG_SIZE = 22
+# How the pi-model's choice among options it gives equal probability is made: 0 =
+# uniformly at random (the thesis); 1 = among them, the options whose gesture the
+# Phi-model's attention ranks highest (:func:`pi_choice_values`; ours, session 11).
+C_PI_TIES = 22
+CFG_SIZE = 23
 TIES = ("q", "models")
 MODEL_MARGINS = ("eq4.1", "distinct")
 MODEL_CHECKS = ("none", "failures")
 EXPLORATIONS = ("always", "unendorsed")
 SILENT_TRAINING = ("q", "models")
-# Scratch slots of the controller (one float vector, reset at each episode's start).
+PI_TIES = ("random", "attention")
+# Scratch slots of the controller (one float vector; the per-episode ones are reset
+# at each episode's start, S_ASKED and S_SILENT count over the whole run).
 S_CONF = 0  # 0..2: this decision's confidences of pi, Phi, Q
 S_CONF_SUM = 3  # 3..5: their sums over the episode
 S_WRONG = 6  # drops into a basket of another colour this episode
@@ -77,7 +83,7 @@ S_BIND = 17  # the reduced-space key of this decision
 S_TRAIL = 18  # decisions in this episode's trail (model_check)
 S_RPEND = 19  # 19..22: the relational Q-learner's update waiting for the next state (row, a, r, g)
 S_RROW = 23  # the model row (relational key) of this decision
-S_SILENT = 24  # training decisions without an instruction so far (C_SILENT)
+S_SILENT = 24  # training decisions without an instruction so far, over the run (C_SILENT)
 SCRATCH = 25
 # pick's code for the Q-learner over the relational key (counted as QLEARNER).
 RELATIONAL = 5
@@ -162,12 +168,40 @@ def unique_top(values: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
-def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask) -> bool:  # type: ignore[no-untyped-def]
+def pi_choice_values(state, pi_row, att_row, by_attention, out):  # type: ignore[no-untyped-def]
+    """Fill ``out`` with the values the pi-model's choice is drawn among (their top).
+
+    Without ``by_attention`` (the thesis) they are the pi-model's probabilities
+    ``pi_row``. With it (``cfg[C_PI_TIES] == 1``; ours, session 11), where the
+    pi-model gives two or more options its top probability, the choice among
+    them follows the other reading of the same gesture: each tied option is
+    scored by the Phi-model's attention ``att_row`` at the entity the teacher
+    would point at for it (:func:`_gesture`), and ``out`` is 1 at the tied
+    options of the highest score, 0 elsewhere. A strict top, or attention that
+    ties too, leaves the pi-model's top set unchanged.
+    """
+    out[:] = pi_row
+    if not by_attention or n_top(pi_row) < 2:
+        return
+    best = pi_row[0]
+    for v in pi_row:
+        best = max(best, v)
+    top_att = -1.0
+    for a in range(pi_row.shape[0]):
+        if pi_row[a] == best:
+            top_att = max(top_att, att_row[_gesture(state, a)])
+    for a in range(pi_row.shape[0]):
+        keep = pi_row[a] == best and att_row[_gesture(state, a)] == top_att
+        out[a] = 1.0 if keep else 0.0
+
+
+@numba.njit(cache=True)
+def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask, att_tab) -> bool:  # type: ignore[no-untyped-def]
     """Return whether an instruction model names the Q-learner's greedy option at ``state``.
 
     ``qvals`` is the deciding Q-learner's row (the plain one's, or the
     relational one's where a model failed). Endorsed: its strict maximum is the
-    strict top of the pi-model's distribution or of the Phi-model's
+    strict top of the pi-model's choice (:func:`pi_choice_values`) or of the Phi-model's
     reduced-space values at the attended entity ``x``, and that option is not
     struck off at the state (``mask``, model_check). Where it is, the
     teacher's generalisation and the rewards name one option, and the
@@ -176,15 +210,19 @@ def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask) -> bool:  # type: ign
     g = unique_top(qvals)
     if g < 0 or mrow < 0 or (mask >> g) & 1:
         return False
-    if cfg[C_USE_PI] > 0 and unique_top(pi_tab[mrow]) == g:
-        return True
+    if cfg[C_USE_PI] > 0:
+        vals = np.empty(pi_tab.shape[1])
+        pi_choice_values(state, pi_tab[mrow], att_tab[mrow], cfg[C_PI_TIES] > 0, vals)
+        if unique_top(vals) == g:
+            return True
     if cfg[C_USE_PHI] > 0 and x >= 0:
         return unique_top(qp[deictic_key(state, x, int(cfg[C_NCOL]))]) == g
     return False
 
 
 @numba.njit(cache=True)
-def exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, eps) -> float:  # type: ignore[no-untyped-def]
+def exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, eps,  # type: ignore[no-untyped-def]
+                     att_tab) -> float:  # fmt: skip
     """Return the Q-learner's epsilon at this decision after the training period.
 
     ``eps`` (the thesis: wherever the Q-learner decides), or 0 with
@@ -199,7 +237,7 @@ def exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, ep
         if rk in veto:
             mask = veto[rk]
     qvals = qr[mrow] if src == RELATIONAL else q[qrow]
-    return 0.0 if endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask) else eps
+    return 0.0 if endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask, att_tab) else eps
 
 
 @numba.njit(cache=True)
@@ -313,6 +351,8 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
     dpi = np.zeros(8)
     if use_pi:
         dpi[:] = pi_tab[row]
+        choice = np.empty(8)  # the options pi's choice is drawn among (C_PI_TIES)
+        pi_choice_values(state, dpi, att_tab[row], cfg[C_PI_TIES] > 0, choice)
         if code == 2:
             a_pi = argmax_first(dpi)
             confs[0] = (
@@ -322,7 +362,7 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
             confs[0] = margin_distinct(dpi)
         else:
             confs[0] = margin(dpi)
-        if struck_off(dpi, mask):
+        if struck_off(choice, mask):
             confs[0] = -1.0
             failed = True
     dphi = np.zeros(8)
@@ -375,15 +415,20 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
 
 
 @numba.njit(cache=True)
-def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng, qr):  # type: ignore[no-untyped-def]
+def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng, qr, att_tab, by_attention):  # type: ignore[no-untyped-def]
     """Return ``(option, source)`` of the chosen candidate (its ties broken at random).
+
+    The pi-model's ties are first narrowed by the attention with ``by_attention``
+    (:func:`pi_choice_values`).
 
     The Q-learner explores with probability ``eps`` (source ``EXPLORE``); the
     one over the relational key (``RELATIONAL``, values ``qr[mrow]``) likewise,
     and its choices count as the Q-learner's.
     """
     if src == PI:
-        return argmax_random(pi_tab[mrow], rng), PI
+        vals = np.empty(pi_tab.shape[1])
+        pi_choice_values(state, pi_tab[mrow], att_tab[mrow], by_attention, vals)
+        return argmax_random(vals, rng), PI
     if src == PHI:
         return argmax_random(qp[deictic_key(state, x, nc)], rng), PHI
     a = explore(q, eps, rng)
@@ -404,8 +449,10 @@ def decide(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi, pi_
     """
     src, x, mrow = confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi,
                                pi_tab, att_tab, rel, confs, veto)  # fmt: skip
-    e = exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, cfg[C_EPS])
-    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, e, rng, qr)
+    e = exploration_rate(cfg, src, state, x, mrow, qrow, q, qp, pi_tab, veto, qr, cfg[C_EPS],
+                         att_tab)  # fmt: skip
+    a, src = pick(src, x, mrow, state, int(cfg[C_NCOL]), qrow, q, qp, pi_tab, e, rng, qr, att_tab,
+                  cfg[C_PI_TIES] > 0)  # fmt: skip
     return a, src, x
 
 
@@ -459,7 +506,8 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
         if instr >= 0:
             a, src = instr, INSTRUCTION
         else:  # a training episode without an instruction: plain epsilon-greedy
-            a, src = pick(QLEARNER, -1, -1, obs, nc, row, q, qp, pi_tab, eps, rng, qr)
+            a, src = pick(QLEARNER, -1, -1, obs, nc, row, q, qp, pi_tab, eps, rng, qr, att_tab,
+                          False)  # fmt: skip
     else:
         if sc[S_CACHED] > 0.0:
             src, x, mrow = int(sc[S_SRC]), int(sc[S_X]), int(sc[S_MROW])
@@ -469,8 +517,9 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
         # The candidate draws even when an asked-for instruction overrides it,
         # so that asking never shifts the learner's random stream.
         relational = src == RELATIONAL
-        e = exploration_rate(cfg, src, obs, x, mrow, row, q, qp, pi_tab, veto, qr, eps)
-        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, e, rng, qr)
+        e = exploration_rate(cfg, src, obs, x, mrow, row, q, qp, pi_tab, veto, qr, eps, att_tab)
+        ties = cfg[C_PI_TIES] > 0
+        a, src = pick(src, x, mrow, obs, nc, row, q, qp, pi_tab, e, rng, qr, att_tab, ties)
         if instr >= 0:
             a, src, x = instr, INSTRUCTION, -1
             if not training:
@@ -478,7 +527,9 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
                 sc[S_ASKED_EP] = 1.0
         if cfg[C_CHECK] > 0:
             if src == PI:
-                drawn = n_top(pi_tab[mrow]) > 1
+                vals = np.empty(pi_tab.shape[1])
+                pi_choice_values(obs, pi_tab[mrow], att_tab[mrow], ties, vals)
+                drawn = n_top(vals) > 1
             elif src == PHI:
                 drawn = n_top(qp[deictic_key(obs, x, nc)]) > 1
             else:

@@ -187,6 +187,13 @@ class Algorithm2(KernelController):
         MLNs are refitted on ``D_I`` and decide as after training (an
         instruction, when given, is executed). A teacher who is never silent
         leaves the run as the thesis's.
+    pi_ties : {"random", "attention"}
+        How the pi-model chooses among options it gives its top probability:
+        uniformly at random (``"random"``, the thesis), or among those the
+        teacher would point at the entity the Phi-model's attention ranks
+        highest (``"attention"``, ours, session 11: both models read the same
+        gestures; :func:`~mlnlite.instruct.sorter._kernels.pi_choice_values`).
+        Where the pi-model has a strict top, or the attention ties too, nothing changes.
     """
 
     name = "sorter-algorithm2"
@@ -215,6 +222,7 @@ class Algorithm2(KernelController):
         model_check: str = "failures",
         exploration: str = "always",
         silent_training: str = "q",
+        pi_ties: str = "random",
     ) -> None:
         self.n_train = n_train
         self.models = tuple(models)
@@ -234,6 +242,7 @@ class Algorithm2(KernelController):
         self.model_check = model_check
         self.exploration = exploration
         self.silent_training = silent_training
+        self.pi_ties = pi_ties
         # Extra options of the structure search over the instructions, beside
         # mln_models.SEARCH_DEFAULTS (the robot turns the unlinked pairs off).
         self.structure_options: dict[str, Any] = {}
@@ -273,6 +282,8 @@ class Algorithm2(KernelController):
         ok = self.silent_training in kn.SILENT_TRAINING
         check_param("silent_training", o, self.silent_training, ok,
                     f"one of {kn.SILENT_TRAINING}")  # fmt: skip
+        ok = self.pi_ties in kn.PI_TIES
+        check_param("pi_ties", o, self.pi_ties, ok, f"one of {kn.PI_TIES}")
         ok = self.examples in EXAMPLES
         check_param("examples", o, self.examples, ok, f"one of {EXAMPLES}")
         lag = self.instruction_lag
@@ -321,6 +332,7 @@ class Algorithm2(KernelController):
         cfg[kn.C_CHECK] = float(self.model_check == "failures")
         cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
         cfg[kn.C_SILENT] = float(self.silent_training == "models")
+        cfg[kn.C_PI_TIES] = float(self.pi_ties == "attention")
         sc = np.zeros(kn.SCRATCH)
         sc[kn.S_PEND] = -1.0
         self._mi = qk.new_index()

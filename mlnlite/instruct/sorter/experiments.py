@@ -101,6 +101,9 @@ class IFLearnerSpec:
     # Who decides at the teacher's silences in training ("q": the thesis; "models":
     # session 10, see Algorithm2's silent_training).
     silent_training: str = "q"
+    # How the pi-model chooses among its tied top options ("random": the thesis;
+    # "attention": session 11, see Algorithm2's pi_ties).
+    pi_ties: str = "random"
 
 
 @dataclass(frozen=True)
@@ -203,6 +206,8 @@ class IFExperiment:
                 del s["exploration"]
             if s["silent_training"] == "q":
                 del s["silent_training"]
+            if s["pi_ties"] == "random":
+                del s["pi_ties"]
         return d
 
     @classmethod
@@ -292,7 +297,9 @@ def _human_trio(
     ``session10`` (sorter-human): "IF <tag>" also explores only where no model
     endorses the Q-learner's choice and lets models fitted so far decide the
     teacher's silences in training (``exploration="unendorsed"``,
-    ``silent_training="models"``), with the model check (the default); "IF
+    ``silent_training="models"``), and (session 11) chooses among the
+    pi-model's tied options by the Phi-model's attention (``pi_ties="attention"``),
+    with the model check (the default); "IF
     checked <tag>" is session 9's row (session 8's options and the check).
     Without it (sorter-human-exp2, as measured in session 8): "IF <tag>" is
     session 8's row, without the check.
@@ -308,7 +315,7 @@ def _human_trio(
     if session10:
         ifs: tuple[IFLearnerSpec, ...] = (
             IFLearnerSpec(f"IF {tag}", exploration="unendorsed", silent_training="models",
-                          **opts),  # fmt: skip
+                          pi_ties="attention", **opts),  # fmt: skip
             IFLearnerSpec(f"IF checked {tag}", **opts),
         )
     else:
@@ -487,6 +494,7 @@ def run_one(exp_data: dict[str, Any], _learner: int, run: int) -> dict[str, Any]
             model_check=spec.model_check,
             exploration=spec.exploration,
             silent_training=spec.silent_training,
+            pi_ties=spec.pi_ties,
             seed=seed,
         )
         instructor = INSTRUCTORS[spec.instructor](env)
@@ -824,9 +832,11 @@ def _human_verdicts(exp: IFExperiment, curves: dict[str, np.ndarray]) -> list[st
         out += [
             "  (experiment 1: the six instructed episodes cover the optimal path's states under",
             "  the relational key, so Policy Shaping's per-state counts follow them almost",
-            "  surely, whatever the colours; IF generalises from rules, which a new colouring can",
-            "  prove wrong (its Q-learner then relearns the key), and the rows without session",
-            "  10's rules pay for the Q-learner's exploration and the training's silences)",
+            "  surely, whatever the colours; IF generalises from rules: where a learned pi-model",
+            "  ties options the teacher told apart, its colour-keyed Q-learners correct it only",
+            "  until a colour is replaced (session 11's rows 'IF <teacher>' break such ties by",
+            "  the attention), and the rows without session 10's rules pay for the Q-learner's",
+            "  exploration and the training's silences)",
         ]
     return out
 

@@ -129,6 +129,9 @@ class SorterIFLearner:
     silent_training : {"q", "models"}
         Who decides where the teacher is silent in the training period (see
         ``Algorithm2``); ``"q"`` is the thesis.
+    pi_ties : {"random", "attention"}
+        How the pi-model chooses among its tied top options (see ``Algorithm2``);
+        ``"random"`` is the thesis.
     seed : int, optional
         Seeds the env and, independently, the learner.
 
@@ -169,6 +172,7 @@ class SorterIFLearner:
         model_check: str = "failures",
         exploration: str = "always",
         silent_training: str = "q",
+        pi_ties: str = "random",
         seed: int | None = None,
     ) -> None:
         self.models = tuple(models)
@@ -192,6 +196,7 @@ class SorterIFLearner:
         self.model_check = model_check
         self.exploration = exploration
         self.silent_training = silent_training
+        self.pi_ties = pi_ties
         self.seed = seed
 
     def _controller(self, patterns: Any = None) -> Any:
@@ -205,6 +210,7 @@ class SorterIFLearner:
             examples=self.examples, instruction_lag=self.instruction_lag,
             model_margin=self.model_margin, model_check=self.model_check,
             exploration=self.exploration, silent_training=self.silent_training,
+            pi_ties=self.pi_ties,
         )  # fmt: skip
 
     def _validate(self) -> None:
@@ -378,6 +384,7 @@ class SorterIFLearner:
         cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
         cfg[kn.C_CHECK] = float(self.model_check == "failures")
         cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
+        cfg[kn.C_PI_TIES] = float(self.pi_ties == "attention")
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:
