@@ -95,6 +95,7 @@ S8M = "Session 8: the merged main"
 S9S = "Session 9: the Sorter's learned models against the oblivious teacher"
 S10S = "Session 10: the Sorter with human-like teachers"
 S10H = "Session 10: sorter-human at its 10 runs"
+S11H = "Session 11: the Sorter with human-like teachers (issue 24 item 4)"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 S9T = "Session 9: Transporter confidence"
 S10T = "Session 10: the evidence rule's degrees of freedom"
@@ -176,7 +177,8 @@ HEADLINES = (
     # sorter-human: session 10's rows at the shipped 10 runs (the AUC is what issue 24 item 4
     # compares).
     Headline("sorter-human", "IF clean", "steps", ALL, 11.000, S10H),
-    Headline("sorter-human", "IF silent", "steps", ALL, 11.021, S10H),
+    # Session 11: the rows "IF <teacher>" break the pi-model's ties by the attention.
+    Headline("sorter-human", "IF silent", "steps", ALL, 11.006, S11H),
     Headline("sorter-human", "PolicyShaping silent", "steps", ALL, 11.010, S10H),
     Headline("sorter-human", "IF checked silent", "steps", ALL, 11.185, S10H),
     Headline("sorter-human", "IF (thesis) clean", "steps", LAST_BLOCK, 11.05, S10H),
