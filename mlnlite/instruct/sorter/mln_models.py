@@ -457,10 +457,16 @@ class SorterMLN:
                 "SorterMLN.fit needs as many options and entities as states, at least one."
             )
         if self.structure == "learned":
+            from mlnlite.learning.structure.world import IndexCache
+
+            states_index = IndexCache()  # the five searches read the same states: index once
             for kind, m in self._models.items():
                 # The model's own hard templates stay (Pickup's background); the rest is learned.
                 hard = [t for t in self.templates[kind] if t.endswith(".")]
-                found = learn_templates(kind, states, options, entities, **self.structure_options)
+                found = learn_templates(
+                    kind, states, options, entities,
+                    **{"index_cache": states_index, **self.structure_options},
+                )  # fmt: skip
                 m.text = model_text(kind, hard + found, "learned")
         for kind, m in self._models.items():
             db = Database(source="<instructions>")

@@ -81,7 +81,7 @@ from mlnlite.learning.structure.groundings import samples_for
 from mlnlite.learning.structure.operators import block_conflict
 from mlnlite.learning.structure.scoring import Scorer
 from mlnlite.learning.structure.search import ModelClause, SearchSettings, beam_search
-from mlnlite.learning.structure.world import build_world
+from mlnlite.learning.structure.world import IndexCache, build_world
 from mlnlite.logic.cnf import model_clauses
 from mlnlite.logic.model import MLN, Domains
 
@@ -165,6 +165,11 @@ class StructureLearner:
         Seconds of search; the best model so far is kept.
     seed : int, default 0
         Seeds the samples.
+    index_cache : IndexCache, optional
+        Shares the databases' evidence tables with other fits given the same
+        cache (:class:`~mlnlite.learning.structure.world.IndexCache`): fits over
+        the same databases' evidence (the Sorter's five models) index each once.
+        The model learned is the same.
     verbose : bool, default False
         Progress lines on stderr.
 
@@ -243,6 +248,7 @@ class StructureLearner:
         max_rounds: int | None = None,
         time_limit: float | None = None,
         seed: int = 0,
+        index_cache: IndexCache | None = None,
         verbose: bool = False,
     ) -> None:
         self.query_predicates = query_predicates
@@ -273,6 +279,7 @@ class StructureLearner:
         self.max_rounds = max_rounds
         self.time_limit = time_limit
         self.seed = seed
+        self.index_cache = index_cache
         self.verbose = verbose
 
     # ------------------------------------------------------ the estimator contract
@@ -343,6 +350,9 @@ class StructureLearner:
                     "an int in [0, inf) or None")  # fmt: skip
         v = self.seed
         check_param("seed", o, v, isinstance(v, (int, np.integer)), "an int")
+        v = self.index_cache
+        check_param("index_cache", o, v, v is None or isinstance(v, IndexCache),
+                    "an IndexCache or None")  # fmt: skip
 
     # -------------------------------------------------------------------- fit
     def fit(self, model: MLN, databases: Sequence[Any]) -> StructureLearner:
@@ -370,7 +380,7 @@ class StructureLearner:
                     f"training database {i + 1} ({db.source}) is empty: it has no ground atom"
                 )
         dbs = list(databases) if self.multiple_databases else [merge_databases(databases)]
-        world = build_world(model, dbs, query)
+        world = build_world(model, dbs, query, self.index_cache)
         budget = self.max_expansion_rows if self.sample_clauses else np.inf
         scorer = Scorer(
             world,

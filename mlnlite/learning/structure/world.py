@@ -23,6 +23,7 @@ matrix with a 1 at both atoms; ``None`` when no predicate has a block).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -30,11 +31,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from mlnlite.errors import MLNEvidenceError, MLNValueError
-from mlnlite.grounding.evidence import EvidenceTables, build_evidence
+from mlnlite.grounding.evidence import (
+    EvidenceTables,
+    PredicateTable,
+    build_evidence,
+    evidence_skeleton,
+    set_atoms,
+)
 from mlnlite.io.db_reader import Database
 from mlnlite.logic.model import MLN, Domains
 
-__all__ = ["World", "build_world"]
+__all__ = ["IndexCache", "World", "build_world"]
 
 # Dense truth arrays above this many atoms per predicate would not fit comfortably.
 MAX_DENSE_ATOMS = 200_000_000
@@ -111,9 +118,134 @@ class World:
         return out
 
 
-def _index(mln: MLN, db: Database) -> EvidenceTables:
-    domains = Domains.build(mln, [db])
-    ev = build_evidence(mln, db, closed_world=list(mln.predicates), domains=domains)
+class IndexCache:
+    """Databases' evidence tables, built once and shared by every world that asks again.
+
+    The Sorter's five structure searches (one model per option) read the same
+    instructed states, each model declaring the same evidence predicates plus its
+    own query predicate: indexing every state again for every model cost more
+    than a fifth of a search. Passed to :func:`build_world` (or to
+    :class:`~mlnlite.learning.structure.StructureLearner` as ``index_cache``), it
+    keeps per model declarations and domains the tables with no atom loaded (the
+    grounder's skeleton), and per predicate, domains and atoms the loaded table:
+    a database's tables are then the ones :func:`build_evidence` would build
+    (the same arrays, shared between worlds; nothing in a world changes them).
+    Bounded: past ``max_entries`` tables it starts again empty.
+    """
+
+    def __init__(self, max_entries: int = 100_000) -> None:
+        self.max_entries = max_entries
+        self._skeletons: dict[tuple, EvidenceTables] = {}
+        self._tables: dict[tuple, PredicateTable] = {}
+        self._domains: dict[tuple, Domains] = {}
+        self._model: tuple[MLN | None, tuple] = (None, ())  # the last model and its key
+        self._model_ids: dict[tuple, int] = {}
+        self._domain_ids: dict[tuple, int] = {}
+        self.hits = 0  # tables reused, for the tests and the benchmark
+        self.built = 0  # tables loaded
+
+    def _model_key(self, mln: MLN) -> tuple:
+        """Return the model's key, its types' key, and per predicate its declaration's key.
+
+        The model's key is its declarations in order (the skeleton's tables); a
+        predicate's is its declaration, place and the model's types (its loaded
+        table, shared with other models declaring it alike). Numbered, and made once
+        per model: keys of declaration objects cost their hashing and comparing at
+        every look-up.
+        """
+        if self._model[0] is not mln:
+            ids = self._model_ids
+            types = tuple((t, e) for t, e in mln.types.items())
+            consts = tuple((t, tuple(c)) for t, c in mln.type_constants.items())
+            model = ids.setdefault(("model", tuple(mln.predicates.values()), types), len(ids))
+            type_key = ids.setdefault(("types", types, consts), len(ids))
+            decl = {
+                name: ids.setdefault(("decl", d, i, types), len(ids))
+                for i, (name, d) in enumerate(mln.predicates.items())
+            }
+            self._model = (mln, (model, type_key, decl))
+        return self._model[1]
+
+    def domains(self, mln: MLN, db: Database) -> Domains:
+        """Return ``Domains.build(mln, [db])``, shared by databases with the same constants.
+
+        ``Domains.build`` reads of a database the constants of its atoms, in order,
+        with the types of their arguments, and its typed constants: the key.
+        """
+        preds = mln.predicates
+        key = (
+            self._model_key(mln)[1],
+            tuple(
+                (preds[p].arg_types, tuple(table)) for p, table in db.atoms.items() if p in preds
+            ),
+            tuple((t, tuple(c)) for t, c in db.type_constants.items()),
+        )
+        out = self._domains.get(key)
+        if out is None:
+            out = self._domains[key] = Domains.build(mln, [db])
+        return out
+
+    def evidence(self, mln: MLN, db: Database, domains: Domains) -> EvidenceTables:
+        """Return :func:`build_evidence` of ``db`` (every predicate closed-world), shared."""
+        dkey = (
+            tuple(domains.constant_names),
+            tuple((t, tuple(ids)) for t, ids in domains.of_type.items()),
+        )
+        if len(self._tables) + len(self._skeletons) + len(self._domains) >= self.max_entries:
+            # Before numbering the domains: their numbers key the tables dropped here.
+            self._skeletons.clear()
+            self._tables.clear()
+            self._domains.clear()
+            self._domain_ids.clear()
+        model, _, decl = self._model_key(mln)
+        did = self._domain_ids.setdefault(dkey, len(self._domain_ids))
+        skey = (model, did)
+        sk = self._skeletons.get(skey)
+        if sk is None:
+            sk = self._skeletons[skey] = evidence_skeleton(
+                mln, domains, [], list(mln.predicates), (), set()
+            )
+        ids = sk.domains.constant_ids  # the same constants as domains'
+        preds: dict[str, PredicateTable] = {}
+        for name, empty in sk.predicates.items():
+            atoms = db.atoms.get(name)
+            if not atoms:  # nothing to load: the skeleton's table, never changed
+                preds[name] = empty
+                continue
+            tkey = (decl[name], did, tuple(atoms.items()))
+            t = self._tables.get(tkey)
+            if t is None:
+                # build_evidence's _load_atoms: keys of the listed atoms, then set_atoms.
+                t = dataclasses.replace(empty)
+                args = list(atoms)
+                cols = [
+                    np.fromiter((ids[a[i]] for a in args), dtype=np.int64, count=len(args))
+                    for i in range(t.decl.arity)
+                ]
+                keys = sk.keys_for(t, cols) if cols else np.zeros(len(args), dtype=np.int64)
+                vals = np.array([-1.0 if v is None else v for v in atoms.values()])
+                set_atoms(t, keys, vals, False)
+                self._tables[tkey] = t
+                self.built += 1
+            else:
+                self.hits += 1
+            preds[name] = t
+        return dataclasses.replace(sk, mln=mln, predicates=preds, warnings=[])
+
+
+def _index(mln: MLN, db: Database, cache: IndexCache | None = None) -> EvidenceTables:
+    shareable = (
+        cache is not None
+        and not db.functions
+        and not mln.functions
+        and all(p in mln.predicates for p in db.atoms)  # else build_evidence's own error
+    )
+    if shareable:
+        domains = cache.domains(mln, db)  # type: ignore[union-attr]
+        ev = cache.evidence(mln, db, domains)  # type: ignore[union-attr]
+    else:
+        domains = Domains.build(mln, [db])
+        ev = build_evidence(mln, db, closed_world=list(mln.predicates), domains=domains)
     for name, t in ev.predicates.items():
         if len(t.unknown_keys):
             key = int(t.unknown_keys[0])
@@ -131,8 +263,16 @@ def _index(mln: MLN, db: Database) -> EvidenceTables:
     return ev
 
 
-def build_world(mln: MLN, databases: Sequence[Database], query: Sequence[str]) -> World:
+def build_world(
+    mln: MLN,
+    databases: Sequence[Database],
+    query: Sequence[str],
+    index_cache: IndexCache | None = None,
+) -> World:
     """Index ``databases`` (each its own domain) as one observed world.
+
+    With ``index_cache`` the databases' evidence tables come from it (built there
+    once; see :class:`IndexCache`), the same arrays as without.
 
     Raises
     ------
@@ -140,7 +280,7 @@ def build_world(mln: MLN, databases: Sequence[Database], query: Sequence[str]) -
         When a database has unknown (``?``) or soft atoms: structure learning,
         like weight learning, needs every atom true or false.
     """
-    evs = [_index(mln, db) for db in databases]
+    evs = [_index(mln, db, index_cache) for db in databases]
     n_db = len(evs)
     type_size = {
         ty: np.array([len(ev.domains.of_type.get(ty, [])) for ev in evs], dtype=np.int64)
