@@ -38,6 +38,8 @@ class Lit:
     # value (the hash of the field tuple), so nothing hashed changes.
     def __post_init__(self) -> None:
         object.__setattr__(self, "_hash", hash((self.pred, self.positive, self.args)))
+        # The grounder and the operators ask for the variables at every step.
+        object.__setattr__(self, "_vars", tuple([a for a in self.args if isinstance(a, int)]))
 
     def __hash__(self) -> int:
         return self._hash  # type: ignore[attr-defined]
@@ -50,9 +52,9 @@ class Lit:
         """Return the literal of the other sign."""
         return Lit(self.pred, not self.positive, self.args)
 
-    def variables(self) -> list[int]:
+    def variables(self) -> tuple[int, ...]:
         """Return the literal's variables in argument order (with repeats)."""
-        return [a for a in self.args if isinstance(a, int)]
+        return self._vars  # type: ignore[attr-defined]
 
 
 Clause = tuple[Lit, ...]

@@ -467,7 +467,9 @@ class StructureLearner:
         have = {canonical(u.clause) for u in units}
         soft: list[ModelClause] = []
         hard: list[Clause] = []
-        for fc in model_clauses(model, Domains.build(model, dbs)):
+        cache = self.index_cache
+        domains = Domains.build(model, dbs) if cache is None else cache.domains(model, dbs)
+        for fc in model_clauses(model, domains):
             c = from_foclause(fc, model)
             if c is None:
                 raise MLNValueError(

@@ -166,23 +166,34 @@ class IndexCache:
             self._model = (mln, (model, type_key, decl))
         return self._model[1]
 
-    def domains(self, mln: MLN, db: Database) -> Domains:
-        """Return ``Domains.build(mln, [db])``, shared by databases with the same constants.
+    def domains(self, mln: MLN, databases: Sequence[Database]) -> Domains:
+        """Return ``Domains.build(mln, databases)``, shared by databases with the same constants.
 
         ``Domains.build`` reads of a database the constants of its atoms, in order,
-        with the types of their arguments, and its typed constants: the key.
+        with the types of their arguments, and its typed constants: the key. The
+        Domains returned is shared: not to be changed.
         """
         preds = mln.predicates
         key = (
             self._model_key(mln)[1],
             tuple(
-                (preds[p].arg_types, tuple(table)) for p, table in db.atoms.items() if p in preds
+                (
+                    tuple(
+                        (preds[p].arg_types, tuple(table))
+                        for p, table in db.atoms.items()
+                        if p in preds
+                    ),
+                    tuple((t, tuple(c)) for t, c in db.type_constants.items()),
+                    bool(db.functions),
+                )
+                for db in databases
             ),
-            tuple((t, tuple(c)) for t, c in db.type_constants.items()),
         )
-        out = self._domains.get(key)
+        out = self._domains.get(key) if not any(db.functions for db in databases) else None
         if out is None:
-            out = self._domains[key] = Domains.build(mln, [db])
+            out = Domains.build(mln, databases)
+            if not any(db.functions for db in databases):  # functions' constants: not keyed
+                self._domains[key] = out
         return out
 
     def evidence(self, mln: MLN, db: Database, domains: Domains) -> EvidenceTables:
@@ -241,7 +252,7 @@ def _index(mln: MLN, db: Database, cache: IndexCache | None = None) -> EvidenceT
         and all(p in mln.predicates for p in db.atoms)  # else build_evidence's own error
     )
     if shareable:
-        domains = cache.domains(mln, db)  # type: ignore[union-attr]
+        domains = cache.domains(mln, [db])  # type: ignore[union-attr]
         ev = cache.evidence(mln, db, domains)  # type: ignore[union-attr]
     else:
         domains = Domains.build(mln, [db])

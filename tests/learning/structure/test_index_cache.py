@@ -20,6 +20,7 @@ from mlnlite.errors import MLNEvidenceError
 from mlnlite.io import parse_db, parse_mln
 from mlnlite.learning.structure import StructureLearner
 from mlnlite.learning.structure.world import IndexCache, build_world
+from mlnlite.logic.model import Domains
 
 EVIDENCE = "Smokes(person)\nFriends(person, person)\nLikes(person, food)\n"
 QUERIES = {  # each model: the evidence declarations plus its own query predicate
@@ -108,6 +109,9 @@ def test_shared_index_builds_the_worlds_indexing_each_database_builds(case):
         fresh = build_world(mln, [parse_db(t, mln) for t in texts], [q])
         shared = build_world(mln, [parse_db(t, mln) for t in texts], [q], cache)
         _assert_worlds_equal(fresh, shared)
+        dbs = [parse_db(t, mln) for t in texts]  # the learner's domains of all databases
+        a, b = Domains.build(mln, dbs), cache.domains(mln, dbs)
+        assert (a.constant_names, a.of_type) == (b.constant_names, b.of_type)
     assert cache.built >= 1
 
 
