@@ -189,7 +189,7 @@ class Grounder:
         # caller reusing a grounding checks it was built within its cap and without draws.
         self.peak_rows = 0
         self.n_sampled = 0
-        self._key_plans: dict[tuple[str, tuple], tuple] = {}  # see _key_plan
+        self._key_plans: dict[Lit, tuple] = {}  # see _key_plan
         sizes = [int(s.max()) for s in world.type_size.values() if len(s)]
         self._radix = np.int64(max(sizes + [world.n_db, 1]) + 1)
         # Per literal shape and bound variables: the true atoms' side of the join.
@@ -208,7 +208,7 @@ class Grounder:
         Its predicate's bases and strides, per argument the constant's position per
         database (``None`` for a variable), and which arguments are constants.
         """
-        key = (lit.pred, lit.args)
+        key = lit  # its hash is kept; the plan does not depend on the sign
         plan = self._key_plans.get(key)
         if plan is None:
             types = self.arg_types[lit.pred]
@@ -512,7 +512,10 @@ class Grounder:
         qlits = [lit for lit in g.clause if lit.pred in self.query]
         violated = bool(qlits) and g.t0.n > 0
         if violated:
-            rows0 = np.stack([self._rows(lit, g.t0) for lit in qlits], axis=1)
+            if len(qlits) == 1:  # np.stack's checks cost more than the rows (a view here)
+                rows0 = self._rows(qlits[0], g.t0).reshape(-1, 1)
+            else:
+                rows0 = np.stack([self._rows(lit, g.t0) for lit in qlits], axis=1)
             w0 = g.t0.w
         else:
             rows0, w0 = _NO_ROWS0, _NO_W

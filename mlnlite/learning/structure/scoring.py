@@ -545,6 +545,31 @@ def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix
     return sp.csc_matrix((values, rows, ptr), shape=(n, 1))
 
 
+def with_column(D: sp.csc_matrix, rows: np.ndarray, values: np.ndarray) -> sp.csc_matrix:
+    """Return ``sp.hstack([D, column_matrix(rows, values, n)], format="csc")``: the same arrays.
+
+    A refit's matrix is the model's plus one candidate's column; ``hstack``'s checks
+    and block bookkeeping cost more than the copy. The stacked arrays are the
+    concatenations ``hstack`` makes (int32 indices while they fit, as it picks them).
+    """
+    n, k = D.shape
+    nnz = D.nnz + len(rows)
+    if not (
+        isinstance(D, sp.csc_matrix)
+        and D.indices.dtype == np.int32
+        and D.indptr.dtype == np.int32
+        and nnz < np.iinfo(np.int32).max
+        and n < np.iinfo(np.int32).max
+    ):
+        return sp.hstack([D, column_matrix(rows, values, n)], format="csc")
+    indptr = np.empty(k + 2, dtype=np.int32)
+    indptr[: k + 1] = D.indptr
+    indptr[k + 1] = nnz
+    indices = np.concatenate([D.indices, np.asarray(rows, dtype=np.int32)])
+    data = np.concatenate([D.data, np.asarray(values, dtype=D.data.dtype)])
+    return sp.csc_matrix((data, indices, indptr), shape=(n, k + 1))
+
+
 def _column(v: np.ndarray) -> sp.csc_matrix:
     """Return the dense vector ``v`` as an ``n x 1`` CSC column: ``csc_matrix(v[:, None])``."""
     v = np.asarray(v, dtype=np.float64)

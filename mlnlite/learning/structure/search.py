@@ -49,7 +49,7 @@ import scipy.sparse as sp
 from mlnlite.learning.structure.clauses import Clause, canonical, clause_text
 from mlnlite.learning.structure.groundings import Grounded, TooManyRowsError
 from mlnlite.learning.structure.operators import refinements
-from mlnlite.learning.structure.scoring import Scorer, column_matrix
+from mlnlite.learning.structure.scoring import Scorer, column_matrix, with_column
 from mlnlite.logic.model import MLN
 
 __all__ = ["SearchSettings", "ModelClause", "SearchResult", "beam_search"]
@@ -301,7 +301,7 @@ def beam_search(
                 for c in top[: s.num_reeval]:
                     if time.perf_counter() > deadline:
                         raise _TimeLimitError
-                    D2 = sp.hstack([D, c.col], format="csc")
+                    D2 = with_column(D, c.rows, c.values)
                     w2, v2 = scorer.fit(
                         D2, np.append(w, c.weight),
                         max_iter=s.loose_max_iter, conv_thresh=s.loose_conv_thresh,
@@ -337,7 +337,7 @@ def beam_search(
             pending = None
             if best is None or best.gain <= 0 or best.w_full is None:
                 break
-            D = sp.hstack([D, best.col], format="csc")
+            D = with_column(D, best.rows, best.values)
             w, value = scorer.fit(
                 D,
                 best.w_full,
@@ -363,7 +363,7 @@ def beam_search(
         # Anytime: the best candidate of the interrupted beam search, re-scored with
         # every weight, already improves the score; keep it (refitted below).
         if pending is not None and pending.gain > 0 and pending.w_full is not None:
-            D = sp.hstack([D, pending.col], format="csc")
+            D = with_column(D, pending.rows, pending.values)
             w, value = pending.w_full, pending.value
             model.append(
                 ModelClause(pending.clause, pending.edits, "learned", pending.derived_from)

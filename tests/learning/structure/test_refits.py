@@ -1,4 +1,9 @@
-"""The refits' L-BFGS-B loop (session 11, issue 23) against ``scipy.optimize.minimize``.
+"""The refits' shortcuts (session 11, issue 23) against the calls they replace.
+
+* The L-BFGS-B loop against ``scipy.optimize.minimize``;
+* :func:`~mlnlite.learning.structure.scoring.with_column` (the model's matrix plus a
+  candidate's column) against ``scipy.sparse.hstack``: the same arrays and dtypes.
+
 
 :func:`~mlnlite.learning.structure.scoring.lbfgsb` repeats scipy's L-BFGS-B driver
 loop around the same ``setulb`` without ``minimize``'s wrappers. The oracle is
@@ -20,7 +25,12 @@ from hypothesis import strategies as st
 from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure import scoring
-from mlnlite.learning.structure.scoring import lbfgsb, lbfgsb_minimize
+from mlnlite.learning.structure.scoring import (
+    column_matrix,
+    lbfgsb,
+    lbfgsb_minimize,
+    with_column,
+)
 
 
 @st.composite
@@ -111,3 +121,31 @@ def test_the_driver_is_in_use_on_the_scipy_it_was_read_for():
     if tuple(int(v) for v in scipy.__version__.split(".")[:2]) != (1, 17):
         pytest.skip(f"scipy {scipy.__version__}: the refits run minimize")
     assert scoring._SETULB is not None
+
+
+def _random_column(rng, n):
+    rows = np.flatnonzero(rng.random(n) < rng.random()).astype(np.int32)
+    values = rng.integers(-3, 4, size=len(rows)).astype(np.float64)
+    keep = values != 0
+    return rows[keep], values[keep]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 60), st.integers(0, 5), st.booleans())
+def test_with_column_is_hstack(seed, n, k, wide_indices):
+    rng = np.random.default_rng(seed)
+    cols = [column_matrix(*_random_column(rng, n), n) for _ in range(k)]
+    D = sp.hstack(cols, format="csc") if cols else sp.csc_matrix((n, 0))
+    if wide_indices:  # another index dtype: hstack's own path
+        D = sp.csc_matrix(
+            (D.data, D.indices.astype(np.int64), D.indptr.astype(np.int64)), shape=D.shape
+        )
+    rows, values = _random_column(rng, n)
+    a = with_column(D, rows, values)
+    b = sp.hstack([D, column_matrix(rows, values, n)], format="csc")
+    assert a.format == b.format == "csc" and a.shape == b.shape
+    for f in ("data", "indices", "indptr"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
+    w = rng.normal(size=k + 1)
+    assert (a.tocsr() @ w).tobytes() == (b.tocsr() @ w).tobytes()
