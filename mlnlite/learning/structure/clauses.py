@@ -38,8 +38,6 @@ class Lit:
     # value (the hash of the field tuple), so nothing hashed changes.
     def __post_init__(self) -> None:
         object.__setattr__(self, "_hash", hash((self.pred, self.positive, self.args)))
-        # The grounder and the operators ask for the variables at every step.
-        object.__setattr__(self, "_vars", tuple([a for a in self.args if isinstance(a, int)]))
 
     def __hash__(self) -> int:
         return self._hash  # type: ignore[attr-defined]
@@ -54,7 +52,14 @@ class Lit:
 
     def variables(self) -> tuple[int, ...]:
         """Return the literal's variables in argument order (with repeats)."""
-        return self._vars  # type: ignore[attr-defined]
+        # Kept once asked: the grounder and the operators ask at every step, and most
+        # literals the operators make are never asked (found in the tried set first).
+        try:
+            return self._vars  # type: ignore[attr-defined]
+        except AttributeError:
+            out = tuple([a for a in self.args if isinstance(a, int)])
+            object.__setattr__(self, "_vars", out)
+            return out
 
 
 Clause = tuple[Lit, ...]

@@ -80,7 +80,9 @@ def add_literal(
     if len(clause) >= max_literals:
         return
     types = variable_types(clause, mln) or {}
-    used = set(clause)
+    # A literal on an atom the clause has, of either sign, is not added (a repeat or a
+    # tautology): looked up by predicate and arguments, before any literal is made.
+    used = {(lit.pred, lit.args) for lit in clause}
     n_now = len(types)
     fresh0 = _next_var(clause)
     for pred in predicates:
@@ -98,11 +100,10 @@ def add_literal(
                 clause + (Lit(pred, True, args),), blocks
             ):
                 continue
+            if (pred, args) in used:
+                continue
             for positive in (True, False):
-                lit = Lit(pred, positive, args)
-                if lit in used or lit.negated() in used:
-                    continue
-                yield clause + (lit,)
+                yield clause + (Lit(pred, positive, args),)
 
 
 def add_linked_pair(

@@ -122,6 +122,7 @@ class Scorer:
             self._move_ptr = np.asarray(self.moves.indptr, dtype=np.int64)
             self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
         self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
+        self._terms: tuple | None = None  # see pll
         self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
@@ -327,11 +328,23 @@ class Scorer:
 
     # ------------------------------------------------------------- scoring
     def pll(self, D: sp.csr_matrix) -> PseudoLikelihood:
-        """Return the pseudo-likelihood over move matrix ``D`` (``n_moves x K``)."""
-        if self.moves is None:
-            return PseudoLikelihood(D.tocsr(), self.move_term, self.term_weight, D.shape[1])
-        D = D.tocsr()[self.alive]
-        return PseudoLikelihood(D, self.move_term[self.alive], self.term_weight, D.shape[1])
+        """Return the pseudo-likelihood over move matrix ``D`` (``n_moves x K``).
+
+        Its term structure (which moves make each term, their weights) is the same
+        for every refit while the term weights and the live moves stay: made once
+        by ``PseudoLikelihood`` itself (on an empty matrix) and given to each.
+        """
+        key = (self.term_weight.tobytes(), self.alive.tobytes())
+        if self._terms is None or self._terms[0] != key:
+            mt = self.move_term if self.moves is None else self.move_term[self.alive]
+            ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
+            self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
+        _, mt, shared = self._terms
+        D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
+        out = _PLL(D, mt, self.term_weight, D.shape[1])
+        for a, v in shared.items():
+            object.__setattr__(out, a, v)
+        return out
 
     def fit(
         self,
@@ -403,6 +416,20 @@ class Scorer:
                 z, rows, c, self.move_term, self._term_start, self.alive, self.term_weight
             )
         return b + 1e-9 * abs(b) + 1e-9
+
+
+class _PLL(PseudoLikelihood):
+    """A refit's :class:`PseudoLikelihood`, its term structure given by :meth:`Scorer.pll`.
+
+    ``PseudoLikelihood`` derives the structure from the move terms (``np.unique``,
+    the per-move weights) at every construction: the refits' is always the same.
+    Only the transpose depends on the matrix, made here as ``PseudoLikelihood`` makes it.
+    """
+
+    SHARED = ("_terms", "_starts", "_sizes", "_a_m")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_DT", self.D.T.tocsr())
 
 
 def lbfgsb_minimize(

@@ -186,3 +186,56 @@ def test_unlinked_pair_reaches_the_sorter_at_an_object_rule():
     off = {c for op, c in refinements(start, mln, preds, **kw) if op == "add2"}
     rule = (Lit("Goto", True, (0,)), Lit("Botat", False, (1,)), Lit("isObject", False, (1,)))
     assert rule in on and rule not in off
+
+
+def _add_literal_oracle(clause, mln, predicates, max_vars, max_literals, blocks=None):
+    """add_literal before session 11: each literal made, then looked up with its negation."""
+    import itertools
+
+    from mlnlite.learning.structure.operators import _next_var, block_conflict
+
+    if len(clause) >= max_literals:
+        return
+    types = variable_types(clause, mln) or {}
+    used = set(clause)
+    n_now = len(types)
+    fresh0 = _next_var(clause)
+    for pred in predicates:
+        arg_types = mln.predicates[pred].arg_types
+        choices = [[v for v, t in types.items() if t == ty] + [None] for ty in arg_types]
+        for combo in itertools.product(*choices):
+            n_new = sum(c is None for c in combo)
+            if n_now + n_new > max_vars:
+                continue
+            if types and arg_types and n_new == len(arg_types):
+                continue
+            fresh = iter(range(fresh0, fresh0 + n_new))
+            args = tuple(next(fresh) if c is None else c for c in combo)
+            if blocks and pred in blocks and block_conflict(
+                clause + (Lit(pred, True, args),), blocks
+            ):
+                continue
+            for positive in (True, False):
+                lit = Lit(pred, positive, args)
+                if lit in used or lit.negated() in used:
+                    continue
+                yield clause + (lit,)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 6), st.integers(1, 5), st.booleans())
+def test_add_literal_yields_what_it_yielded(seed, max_vars, max_lits, with_blocks):
+    from mlnlite.learning.structure.operators import add_literal
+
+    rng = random.Random(seed)
+    blocks = {"R": (1,)} if with_blocks else None
+    clause: tuple = ()
+    for _ in range(rng.randint(0, 4)):  # a random chain of additions, constants too
+        options = list(_add_literal_oracle(clause, MLN, PREDS, 6, 5, blocks))
+        if not options:
+            break
+        clause = rng.choice(options)
+        if rng.random() < 0.2:
+            clause = clause[:-1] + (clause[-1].negated(),)
+    got = list(add_literal(clause, MLN, PREDS, max_vars, max_lits, blocks))
+    assert got == list(_add_literal_oracle(clause, MLN, PREDS, max_vars, max_lits, blocks))
