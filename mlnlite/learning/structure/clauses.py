@@ -54,12 +54,11 @@ class Lit:
         """Return the literal's variables in argument order (with repeats)."""
         # Kept once asked: the grounder and the operators ask at every step, and most
         # literals the operators make are never asked (found in the tried set first).
-        try:
-            return self._vars  # type: ignore[attr-defined]
-        except AttributeError:
+        out = self.__dict__.get("_vars")  # (not try/except: most literals are asked once)
+        if out is None:
             out = tuple([a for a in self.args if isinstance(a, int)])
             object.__setattr__(self, "_vars", out)
-            return out
+        return out
 
 
 Clause = tuple[Lit, ...]

@@ -155,11 +155,42 @@ def add_linked_pair(
         new = set(c1[-1].variables()) - before
         if not new or c1[-1].positive:
             continue
-        n1 = len(before | new)
-        for c2 in add_literal(c1, mln, predicates, max_vars, max_literals, blocks):
-            vs = set(c2[-1].variables())
-            if vs & new and len(vs | before | new) == n1:
-                yield c2
+        yield from _linking(c1, mln, predicates, new, max_literals, blocks)
+
+
+def _linking(
+    c1: Clause,
+    mln: MLN,
+    predicates: Sequence[str],
+    new: set[int],
+    max_literals: int,
+    blocks: Blocks | None,
+) -> Iterator[Clause]:
+    """Yield what ``add_literal(c1, ...)`` yields whose literal uses ``new`` and adds no variable.
+
+    In ``add_literal``'s order: its argument choices without the fresh variable,
+    in the same product order, keeping those with a variable of ``new`` (a linked
+    pair's second literal). Made directly: ``add_literal`` then filtering made
+    every literal with fresh variables first, most of a linked pair's cost.
+    """
+    if len(c1) >= max_literals:
+        return
+    types = variable_types(c1, mln) or {}
+    used = {(lit.pred, lit.args) for lit in c1}
+    for pred in predicates:
+        arg_types = mln.predicates[pred].arg_types
+        choices = [[v for v, t in types.items() if t == ty] for ty in arg_types]
+        for args in itertools.product(*choices):
+            if new.isdisjoint(args):
+                continue
+            if blocks and pred in blocks and block_conflict(
+                c1 + (Lit(pred, True, args),), blocks
+            ):
+                continue
+            if (pred, args) in used:
+                continue
+            for positive in (True, False):
+                yield c1 + (Lit(pred, positive, args),)
 
 
 def _add_unlinked(

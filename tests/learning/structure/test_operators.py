@@ -239,3 +239,49 @@ def test_add_literal_yields_what_it_yielded(seed, max_vars, max_lits, with_block
             clause = clause[:-1] + (clause[-1].negated(),)
     got = list(add_literal(clause, MLN, PREDS, max_vars, max_lits, blocks))
     assert got == list(_add_literal_oracle(clause, MLN, PREDS, max_vars, max_lits, blocks))
+
+
+def _add_linked_pair_oracle(clause, mln, predicates, first_predicates, max_vars, max_literals,
+                            blocks=None, unlinked=False):  # fmt: skip
+    """add_linked_pair before session 11: every add_literal child of the first, filtered."""
+    import itertools
+
+    from mlnlite.learning.structure.operators import _add_unlinked, add_literal
+
+    if len(clause) + 2 > max_literals:
+        return
+    first = set(first_predicates)
+    before = {v for lit in clause for v in lit.variables()}
+    firsts = add_literal(clause, mln, [p for p in predicates if p in first], max_vars,
+                         max_literals, blocks)  # fmt: skip
+    if unlinked and before:
+        firsts = itertools.chain(
+            firsts, _add_unlinked(clause, mln, [p for p in predicates if p in first], max_vars)
+        )
+    for c1 in firsts:
+        new = set(c1[-1].variables()) - before
+        if not new or c1[-1].positive:
+            continue
+        n1 = len(before | new)
+        for c2 in add_literal(c1, mln, predicates, max_vars, max_literals, blocks):
+            vs = set(c2[-1].variables())
+            if vs & new and len(vs | before | new) == n1:
+                yield c2
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 6), st.integers(2, 6), st.booleans(), st.booleans())
+def test_add_linked_pair_yields_what_it_yielded(seed, max_vars, max_lits, with_blocks, unlinked):
+    from mlnlite.learning.structure.operators import add_linked_pair
+
+    rng = random.Random(seed)
+    blocks = {"R": (1,)} if with_blocks else None
+    firsts = [p for p in PREDS if rng.random() < 0.6] or ["Q"]
+    clause: tuple = ()
+    for _ in range(rng.randint(0, 3)):
+        options = list(_add_literal_oracle(clause, MLN, PREDS, 6, 5, blocks))
+        if not options:
+            break
+        clause = rng.choice(options)
+    args = (clause, MLN, PREDS, firsts, max_vars, max_lits, blocks, unlinked)
+    assert list(add_linked_pair(*args)) == list(_add_linked_pair_oracle(*args))
