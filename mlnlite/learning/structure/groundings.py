@@ -206,7 +206,8 @@ class Grounder:
         """Return what :meth:`keys` needs of a literal beside the rows, made once per literal.
 
         Its predicate's bases and strides, per argument the constant's position per
-        database (``None`` for a variable), and which arguments are constants.
+        database (``None`` for a variable; the whole tuple ``None`` when every argument
+        is a variable), and which arguments are constants.
         """
         key = lit  # its hash is kept; the plan does not depend on the sign
         plan = self._key_plans.get(key)
@@ -217,6 +218,8 @@ class Grounder:
                 for p, a in enumerate(lit.args)
             )
             by_db = np.array([c is not None for c in consts], dtype=bool)
+            if not by_db.any():
+                consts = None  # type: ignore[assignment]
             plan = (self.world.base[lit.pred], self.world.strides[lit.pred], consts, by_db)
             self._key_plans[key] = plan
         return plan
@@ -229,10 +232,12 @@ class Grounder:
         return atom_keys(base, strides, t.db, self._key_args(lit, t, consts), by_db)
 
     @staticmethod
-    def _key_args(lit: Lit, t: Table, consts: tuple) -> tuple:
+    def _key_args(lit: Lit, t: Table, consts: tuple | None) -> tuple:
         # A table's columns are int64 and contiguous (built by indexing); another dtype or
         # layout would only compile another specialisation of the kernel, not change it.
         cols = t.cols
+        if consts is None:  # variables only (most literals)
+            return tuple([cols[a] for a in lit.args])
         return tuple([cols[a] if c is None else c for a, c in zip(lit.args, consts, strict=True)])
 
     def _has(self, lit: Lit, t: Table, value: bool) -> np.ndarray:
@@ -546,21 +551,24 @@ _NO_W = np.zeros(0)
 
 
 def hide_flags(clause: Clause, query: set[str], start: int = 0) -> tuple[bool, ...]:
-    """Return :func:`hideable` for literals ``start, start + 1, ...`` of ``clause``, in one pass."""
-    n = len(clause)
-    after: list[set[int]] = [set() for _ in range(n + 1)]  # variables of literals i + 1 ...
-    for i in range(n - 1, start, -1):
-        after[i - 1] = after[i] | set(clause[i].variables())
-    before = {v for other in clause[:start] for v in other.variables()}
+    """Return :func:`hideable` for literals ``start, start + 1, ...`` of ``clause``, in one pass.
+
+    A candidate extends a kept prefix by one or two literals: the variables after
+    each are looked up in the few literals that follow, not collected for all.
+    """
+    before: set[int] = set()
+    for other in clause[:start]:
+        before.update(other.variables())
     out = []
-    for i in range(start, n):
+    for i in range(start, len(clause)):
         lit = clause[i]
         vs = lit.variables()
-        if lit.pred in query:
-            out.append(False)
-        else:
-            new = set(vs) - before
-            out.append(bool(new) and not (new & after[i]))
+        hide = False
+        if lit.pred not in query:
+            new = set(vs).difference(before)
+            if new:
+                hide = all(new.isdisjoint(other.variables()) for other in clause[i + 1 :])
+        out.append(hide)
         before.update(vs)
     return tuple(out)
 
