@@ -306,19 +306,18 @@ def build_world(
             n_db, decl.arity
         )
         tv = np.zeros(int(n_atoms.sum()), dtype=bool)
-        pos_parts, db_parts = [], []
-        for d, t in enumerate(tabs):
-            keys = t.true_keys.astype(np.int64)
-            tv[base[name][d] + keys] = True
-            sizes = [len(dom) for dom in t.domains]
-            cols = [(keys // s) % max(n, 1) for s, n in zip(t.strides, sizes, strict=True)]
-            pos_parts.append(
-                np.stack(cols, axis=1) if cols else np.zeros((len(keys), 0), dtype=np.int64)
-            )
-            db_parts.append(np.full(len(keys), d, dtype=np.int64))
+        # Every database's true atoms at once (hundreds of small databases: the Sorter's
+        # states): per atom its database's strides and domain sizes.
+        keys = np.concatenate([t.true_keys for t in tabs]).astype(np.int64)
+        adb = np.repeat(
+            np.arange(n_db, dtype=np.int64), [len(t.true_keys) for t in tabs]
+        )  # fmt: skip
+        tv[base[name][adb] + keys] = True
+        sizes = np.array([[len(dom) for dom in t.domains] for t in tabs], dtype=np.int64)
+        sizes = np.maximum(sizes.reshape(n_db, decl.arity), 1)
         truth[name] = tv
-        true_pos[name] = np.concatenate(pos_parts).astype(np.int64)
-        true_db[name] = np.concatenate(db_parts)
+        true_pos[name] = (keys[:, None] // strides[name][adb]) % sizes[adb]
+        true_db[name] = adb
     row_base = {p: np.zeros(n_db, dtype=np.int64) for p in query}
     pred_parts, db_parts = [], []
     n = 0

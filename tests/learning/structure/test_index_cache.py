@@ -67,6 +67,27 @@ def _assert_worlds_equal(a, b) -> None:
             np.testing.assert_array_equal(a.position(ty, c), b.position(ty, c))
 
 
+def _assert_true_atoms_as_per_database(world) -> None:
+    """The true atoms' truth, positions and databases as build_world made them before
+    session 11: database by database, each key decoded by its own database's strides."""
+    for name in world.truth:
+        tabs = [ev.predicates[name] for ev in world.evs]
+        tv = np.zeros(len(world.truth[name]), dtype=bool)
+        pos_parts, db_parts = [], []
+        for d, t in enumerate(tabs):
+            keys = t.true_keys.astype(np.int64)
+            tv[world.base[name][d] + keys] = True
+            sizes = [len(dom) for dom in t.domains]
+            cols = [(keys // s) % max(n, 1) for s, n in zip(t.strides, sizes, strict=True)]
+            pos_parts.append(
+                np.stack(cols, axis=1) if cols else np.zeros((len(keys), 0), dtype=np.int64)
+            )
+            db_parts.append(np.full(len(keys), d, dtype=np.int64))
+        assert _same(world.truth[name], tv)
+        assert _same(world.true_pos[name], np.concatenate(pos_parts).astype(np.int64))
+        assert _same(world.true_db[name], np.concatenate(db_parts))
+
+
 def _label_lines(query: str, bits: list[bool]) -> list[str]:
     if query == "Alarm":
         return ["Alarm"] if bits[0] else []
@@ -109,6 +130,7 @@ def test_shared_index_builds_the_worlds_indexing_each_database_builds(case):
         fresh = build_world(mln, [parse_db(t, mln) for t in texts], [q])
         shared = build_world(mln, [parse_db(t, mln) for t in texts], [q], cache)
         _assert_worlds_equal(fresh, shared)
+        _assert_true_atoms_as_per_database(fresh)
         dbs = [parse_db(t, mln) for t in texts]  # the learner's domains of all databases
         a, b = Domains.build(mln, dbs), cache.domains(mln, dbs)
         assert (a.constant_names, a.of_type) == (b.constant_names, b.of_type)
