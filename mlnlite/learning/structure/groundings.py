@@ -101,6 +101,8 @@ class Table:
 
     def take(self, idx: np.ndarray) -> Table:
         """Return the rows ``idx`` (indices or a boolean mask)."""
+        if idx.dtype == np.bool_:  # the rows once, not the mask scanned again per column
+            idx = np.flatnonzero(idx)
         s = None if self.s is None else self.s[idx]
         return Table({v: c[idx] for v, c in self.cols.items()}, self.db[idx], self.w[idx], s)
 
@@ -350,7 +352,7 @@ class Grounder:
             for v in new:
                 N *= self.world.type_size[var_type[v]][t.db]
             count = N - count
-        keep = count > 0
+        keep = np.flatnonzero(count > 0)  # (see Table.take)
         s = None if t.s is None else t.s[keep]
         return Table({v: c[keep] for v, c in t.cols.items()}, t.db[keep], (t.w * count)[keep], s)
 
