@@ -208,6 +208,8 @@ def beam_search(
         if out is None:
             if len(refined) >= 2_000:  # bounded: a long search's old beams are not asked again
                 refined.clear()
+            # An added literal keeps the clause's own: its query literal stays (if any).
+            has_query = any(lit.pred in query_set for lit in clause)
             out = refined[clause] = [
                 (op, child, canonical(child))
                 for op, child in refinements(
@@ -222,7 +224,8 @@ def beam_search(
                     blocks=s.blocks,
                     unlinked_pairs=s.unlinked_pairs,
                 )
-                if any(lit.pred in query_set for lit in child)  # else weight 0
+                if (has_query and op in ("add", "add2"))
+                or any(lit.pred in query_set for lit in child)  # else weight 0
             ]
         return out
 
