@@ -50,9 +50,15 @@ class Lit:
         """Return the literal of the other sign."""
         return Lit(self.pred, not self.positive, self.args)
 
-    def variables(self) -> list[int]:
+    def variables(self) -> tuple[int, ...]:
         """Return the literal's variables in argument order (with repeats)."""
-        return [a for a in self.args if isinstance(a, int)]
+        # Kept once asked: the grounder and the operators ask at every step, and most
+        # literals the operators make are never asked (found in the tried set first).
+        out = self.__dict__.get("_vars")  # (not try/except: most literals are asked once)
+        if out is None:
+            out = tuple([a for a in self.args if isinstance(a, int)])
+            object.__setattr__(self, "_vars", out)
+        return out
 
 
 Clause = tuple[Lit, ...]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -121,6 +122,7 @@ class Scorer:
             self._move_ptr = np.asarray(self.moves.indptr, dtype=np.int64)
             self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
         self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
+        self._terms: tuple | None = None  # see pll
         self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
@@ -326,11 +328,23 @@ class Scorer:
 
     # ------------------------------------------------------------- scoring
     def pll(self, D: sp.csr_matrix) -> PseudoLikelihood:
-        """Return the pseudo-likelihood over move matrix ``D`` (``n_moves x K``)."""
-        if self.moves is None:
-            return PseudoLikelihood(D.tocsr(), self.move_term, self.term_weight, D.shape[1])
-        D = D.tocsr()[self.alive]
-        return PseudoLikelihood(D, self.move_term[self.alive], self.term_weight, D.shape[1])
+        """Return the pseudo-likelihood over move matrix ``D`` (``n_moves x K``).
+
+        Its term structure (which moves make each term, their weights) is the same
+        for every refit while the term weights and the live moves stay: made once
+        by ``PseudoLikelihood`` itself (on an empty matrix) and given to each.
+        """
+        key = (self.term_weight.tobytes(), self.alive.tobytes())
+        if self._terms is None or self._terms[0] != key:
+            mt = self.move_term if self.moves is None else self.move_term[self.alive]
+            ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
+            self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
+        _, mt, shared = self._terms
+        D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
+        out = _PLL(D, mt, self.term_weight, D.shape[1])
+        for a, v in shared.items():
+            object.__setattr__(out, a, v)
+        return out
 
     def fit(
         self,
@@ -360,29 +374,10 @@ class Scorer:
             return -(v + prior.log_density(w)), -(g + prior.grad(w))
 
         f0, g0 = evaluate(w0)
-        start = [w0.tobytes()]
-
-        def negative(w: np.ndarray) -> tuple[float, np.ndarray]:
-            # L-BFGS-B evaluates the start first: that is f0, g0 (the same bits of w).
-            if start and np.asarray(w, dtype=np.float64).tobytes() == start.pop():
-                return f0, g0.copy()
-            return evaluate(w)
-
-        def stop_at_deadline(intermediate_result: object) -> None:
-            if time.perf_counter() > deadline:
-                raise StopIteration
-
-        res = minimize(
-            negative,
-            w0,
-            jac=True,
-            method="L-BFGS-B",
-            callback=stop_at_deadline,
-            options={"maxiter": max_iter, "ftol": conv_thresh, "gtol": 1e-8},
-        )
-        if res.fun > f0:  # never worse than the warm start
+        x, f = lbfgsb(evaluate, w0, f0, g0, max_iter=max_iter, ftol=conv_thresh, deadline=deadline)
+        if f > f0:  # never worse than the warm start
             return w0, -f0
-        return np.asarray(res.x), -float(res.fun)
+        return np.asarray(x), -float(f)
 
     def one_weight(
         self, z: np.ndarray, col: sp.csc_matrix, max_iter: int = 30
@@ -423,6 +418,149 @@ class Scorer:
         return b + 1e-9 * abs(b) + 1e-9
 
 
+class _PLL(PseudoLikelihood):
+    """A refit's :class:`PseudoLikelihood`, its term structure given by :meth:`Scorer.pll`.
+
+    ``PseudoLikelihood`` derives the structure from the move terms (``np.unique``,
+    the per-move weights) at every construction: the refits' is always the same.
+    Only the transpose depends on the matrix, made here as ``PseudoLikelihood`` makes it.
+    """
+
+    SHARED = ("_terms", "_starts", "_sizes", "_a_m")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_DT", self.D.T.tocsr())
+
+
+def lbfgsb_minimize(
+    evaluate: Callable[[np.ndarray], tuple[float, np.ndarray]],
+    w0: np.ndarray,
+    f0: float,
+    g0: np.ndarray,
+    *,
+    max_iter: int,
+    ftol: float,
+    deadline: float = np.inf,
+) -> tuple[np.ndarray, float]:
+    """Minimise ``evaluate`` (value, gradient) by scipy's L-BFGS-B from ``w0``; return ``(x, f)``.
+
+    ``scipy.optimize.minimize(method="L-BFGS-B", jac=True)`` with ``gtol`` 1e-8 and
+    ``ftol``, stopped past ``deadline`` (``time.perf_counter()``) at an iteration;
+    ``f0, g0`` are ``evaluate(w0)``, which L-BFGS-B asks first. This is the oracle of
+    :func:`lbfgsb` (the tests) and its path on another scipy.
+    """
+    start = [w0.tobytes()]
+
+    def negative(w: np.ndarray) -> tuple[float, np.ndarray]:
+        # L-BFGS-B evaluates the start first: that is f0, g0 (the same bits of w).
+        if start and np.asarray(w, dtype=np.float64).tobytes() == start.pop():
+            return f0, g0.copy()
+        return evaluate(w)
+
+    def stop_at_deadline(intermediate_result: object) -> None:
+        if time.perf_counter() > deadline:
+            raise StopIteration
+
+    res = minimize(
+        negative,
+        w0,
+        jac=True,
+        method="L-BFGS-B",
+        callback=stop_at_deadline,
+        options={"maxiter": max_iter, "ftol": ftol, "gtol": 1e-8},
+    )
+    return np.asarray(res.x), float(res.fun)
+
+
+def _setulb_driver() -> Callable | None:
+    """Return scipy's L-BFGS-B step where its driver loop is the one :func:`lbfgsb` repeats.
+
+    The loop of ``scipy.optimize._lbfgsb_py._minimize_lbfgsb`` was read in scipy 1.17
+    (the C port of 1.15 on; ``setulb``'s 17 arguments); elsewhere ``minimize`` runs.
+    """
+    import scipy
+
+    try:
+        from scipy.optimize import _lbfgsb
+
+        major, minor = (int(v) for v in scipy.__version__.split(".")[:2])
+    except (ImportError, ValueError):
+        return None
+    return _lbfgsb.setulb if (major, minor) == (1, 17) else None
+
+
+_SETULB = _setulb_driver()
+
+
+def lbfgsb(
+    evaluate: Callable[[np.ndarray], tuple[float, np.ndarray]],
+    w0: np.ndarray,
+    f0: float,
+    g0: np.ndarray,
+    *,
+    max_iter: int,
+    ftol: float,
+    deadline: float = np.inf,
+) -> tuple[np.ndarray, float]:
+    """:func:`lbfgsb_minimize`, the same iterates bit for bit, without ``minimize``'s wrappers.
+
+    A candidate's refit is a few evaluations of a small objective (the Sorter's
+    searches: 491 refits, 4 evaluations each), and ``minimize`` spent more around
+    them (its scalar-function wrapper, checks, result objects) than in them. This
+    is its L-BFGS-B loop (``_minimize_lbfgsb``, scipy 1.17) calling the same
+    ``setulb`` with the same arguments: memory 10 corrections, 20 line-search steps,
+    no bounds, ``factr = ftol / eps``, ``pgtol`` 1e-8, at most 15,000 evaluations;
+    the objective is evaluated again only where the point changes (``array_equal``,
+    as the wrapper memoises), and the iteration stops at ``max_iter`` or past
+    ``deadline``, as the callback stops it there.
+    """
+    setulb = _SETULB
+    if setulb is None:
+        return lbfgsb_minimize(
+            evaluate, w0, f0, g0, max_iter=max_iter, ftol=ftol, deadline=deadline
+        )
+    m, maxls, maxfun = 10, 20, 15000
+    factr = ftol / np.finfo(float).eps
+    x = np.array(np.asarray(w0).ravel(), dtype=np.float64)
+    n = len(x)
+    nbd = np.zeros(n, np.int32)
+    low = np.zeros(n, np.float64)
+    up = np.zeros(n, np.float64)
+    f: object = np.array(0.0, dtype=np.float64)
+    g = np.zeros(n, dtype=np.float64)
+    wa = np.zeros(2 * m * n + 5 * n + 11 * m * m + 8 * m, np.float64)
+    iwa = np.zeros(3 * n, dtype=np.int32)
+    task = np.zeros(2, dtype=np.int32)
+    ln_task = np.zeros(2, dtype=np.int32)
+    lsave = np.zeros(4, dtype=np.int32)
+    isave = np.zeros(44, dtype=np.int32)
+    dsave = np.zeros(29, dtype=np.float64)
+    at, f_at, g_at = x.copy(), f0, np.atleast_1d(g0)  # the point last evaluated
+    nfev, n_iter = 1, 0
+    while True:
+        g = g.astype(np.float64)
+        setulb(m, x, low, up, nbd, f, g, factr, 1e-8, wa, iwa, task, lsave, isave, dsave,
+               maxls, ln_task)  # fmt: skip
+        if task[0] == 3:  # f and g at x
+            if not np.array_equal(x, at):
+                at = x.astype(np.float64)
+                f_at, g_at = evaluate(np.copy(at))
+                g_at = np.atleast_1d(g_at)
+                nfev += 1
+            f, g = f_at, g_at
+        elif task[0] == 1:  # a new iteration
+            n_iter += 1
+            if time.perf_counter() > deadline:
+                task[0], task[1] = 5, 505
+            if n_iter >= max_iter:
+                task[0], task[1] = 5, 504
+            elif nfev > maxfun:
+                task[0], task[1] = 5, 502
+        else:
+            break
+    return x, float(f)  # type: ignore[arg-type]
+
+
 def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix:
     """Return the ``n x 1`` CSC column with ``values`` at ascending ``rows`` (int32, no zeros).
 
@@ -432,6 +570,31 @@ def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix
     """
     ptr = np.array([0, len(rows)], dtype=np.int32)
     return sp.csc_matrix((values, rows, ptr), shape=(n, 1))
+
+
+def with_column(D: sp.csc_matrix, rows: np.ndarray, values: np.ndarray) -> sp.csc_matrix:
+    """Return ``sp.hstack([D, column_matrix(rows, values, n)], format="csc")``: the same arrays.
+
+    A refit's matrix is the model's plus one candidate's column; ``hstack``'s checks
+    and block bookkeeping cost more than the copy. The stacked arrays are the
+    concatenations ``hstack`` makes (int32 indices while they fit, as it picks them).
+    """
+    n, k = D.shape
+    nnz = D.nnz + len(rows)
+    if not (
+        isinstance(D, sp.csc_matrix)
+        and D.indices.dtype == np.int32
+        and D.indptr.dtype == np.int32
+        and nnz < np.iinfo(np.int32).max
+        and n < np.iinfo(np.int32).max
+    ):
+        return sp.hstack([D, column_matrix(rows, values, n)], format="csc")
+    indptr = np.empty(k + 2, dtype=np.int32)
+    indptr[: k + 1] = D.indptr
+    indptr[k + 1] = nnz
+    indices = np.concatenate([D.indices, np.asarray(rows, dtype=np.int32)])
+    data = np.concatenate([D.data, np.asarray(values, dtype=D.data.dtype)])
+    return sp.csc_matrix((data, indices, indptr), shape=(n, k + 1))
 
 
 def _column(v: np.ndarray) -> sp.csc_matrix:
