@@ -432,7 +432,7 @@ class _PLL(PseudoLikelihood):
         object.__setattr__(self, "_DT", self.D.T.tocsr())
 
 
-def lbfgsb_minimize(
+def lbfgsb(
     evaluate: Callable[[np.ndarray], tuple[float, np.ndarray]],
     w0: np.ndarray,
     f0: float,
@@ -446,8 +446,10 @@ def lbfgsb_minimize(
 
     ``scipy.optimize.minimize(method="L-BFGS-B", jac=True)`` with ``gtol`` 1e-8 and
     ``ftol``, stopped past ``deadline`` (``time.perf_counter()``) at an iteration;
-    ``f0, g0`` are ``evaluate(w0)``, which L-BFGS-B asks first. This is the oracle of
-    :func:`lbfgsb` (the tests) and its path on another scipy.
+    ``f0, g0`` are ``evaluate(w0)``, which L-BFGS-B asks first. (Session 11 tried
+    scipy's private ``setulb`` driven directly, without ``minimize``'s wrappers: that
+    repeats scipy's own loop against an interface scipy does not publish, so it is
+    not kept.)
     """
     start = [w0.tobytes()]
 
@@ -470,95 +472,6 @@ def lbfgsb_minimize(
         options={"maxiter": max_iter, "ftol": ftol, "gtol": 1e-8},
     )
     return np.asarray(res.x), float(res.fun)
-
-
-def _setulb_driver() -> Callable | None:
-    """Return scipy's L-BFGS-B step where its driver loop is the one :func:`lbfgsb` repeats.
-
-    The loop of ``scipy.optimize._lbfgsb_py._minimize_lbfgsb`` was read in scipy 1.17
-    (the C port of 1.15 on; ``setulb``'s 17 arguments); elsewhere ``minimize`` runs.
-    """
-    import scipy
-
-    try:
-        from scipy.optimize import _lbfgsb
-
-        major, minor = (int(v) for v in scipy.__version__.split(".")[:2])
-    except (ImportError, ValueError):
-        return None
-    return _lbfgsb.setulb if (major, minor) == (1, 17) else None
-
-
-_SETULB = _setulb_driver()
-
-
-def lbfgsb(
-    evaluate: Callable[[np.ndarray], tuple[float, np.ndarray]],
-    w0: np.ndarray,
-    f0: float,
-    g0: np.ndarray,
-    *,
-    max_iter: int,
-    ftol: float,
-    deadline: float = np.inf,
-) -> tuple[np.ndarray, float]:
-    """:func:`lbfgsb_minimize`, the same iterates bit for bit, without ``minimize``'s wrappers.
-
-    A candidate's refit is a few evaluations of a small objective (the Sorter's
-    searches: 491 refits, 4 evaluations each), and ``minimize`` spent more around
-    them (its scalar-function wrapper, checks, result objects) than in them. This
-    is its L-BFGS-B loop (``_minimize_lbfgsb``, scipy 1.17) calling the same
-    ``setulb`` with the same arguments: memory 10 corrections, 20 line-search steps,
-    no bounds, ``factr = ftol / eps``, ``pgtol`` 1e-8, at most 15,000 evaluations;
-    the objective is evaluated again only where the point changes (``array_equal``,
-    as the wrapper memoises), and the iteration stops at ``max_iter`` or past
-    ``deadline``, as the callback stops it there.
-    """
-    setulb = _SETULB
-    if setulb is None:
-        return lbfgsb_minimize(
-            evaluate, w0, f0, g0, max_iter=max_iter, ftol=ftol, deadline=deadline
-        )
-    m, maxls, maxfun = 10, 20, 15000
-    factr = ftol / np.finfo(float).eps
-    x = np.array(np.asarray(w0).ravel(), dtype=np.float64)
-    n = len(x)
-    nbd = np.zeros(n, np.int32)
-    low = np.zeros(n, np.float64)
-    up = np.zeros(n, np.float64)
-    f: object = np.array(0.0, dtype=np.float64)
-    g = np.zeros(n, dtype=np.float64)
-    wa = np.zeros(2 * m * n + 5 * n + 11 * m * m + 8 * m, np.float64)
-    iwa = np.zeros(3 * n, dtype=np.int32)
-    task = np.zeros(2, dtype=np.int32)
-    ln_task = np.zeros(2, dtype=np.int32)
-    lsave = np.zeros(4, dtype=np.int32)
-    isave = np.zeros(44, dtype=np.int32)
-    dsave = np.zeros(29, dtype=np.float64)
-    at, f_at, g_at = x.copy(), f0, np.atleast_1d(g0)  # the point last evaluated
-    nfev, n_iter = 1, 0
-    while True:
-        g = g.astype(np.float64)
-        setulb(m, x, low, up, nbd, f, g, factr, 1e-8, wa, iwa, task, lsave, isave, dsave,
-               maxls, ln_task)  # fmt: skip
-        if task[0] == 3:  # f and g at x
-            if not np.array_equal(x, at):
-                at = x.astype(np.float64)
-                f_at, g_at = evaluate(np.copy(at))
-                g_at = np.atleast_1d(g_at)
-                nfev += 1
-            f, g = f_at, g_at
-        elif task[0] == 1:  # a new iteration
-            n_iter += 1
-            if time.perf_counter() > deadline:
-                task[0], task[1] = 5, 505
-            if n_iter >= max_iter:
-                task[0], task[1] = 5, 504
-            elif nfev > maxfun:
-                task[0], task[1] = 5, 502
-        else:
-            break
-    return x, float(f)  # type: ignore[arg-type]
 
 
 def column_matrix(rows: np.ndarray, values: np.ndarray, n: int) -> sp.csc_matrix:

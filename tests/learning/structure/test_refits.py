@@ -1,126 +1,19 @@
 """The refits' shortcuts (session 11, issue 23) against the calls they replace.
 
-* The L-BFGS-B loop against ``scipy.optimize.minimize``;
 * :func:`~mlnlite.learning.structure.scoring.with_column` (the model's matrix plus a
-  candidate's column) against ``scipy.sparse.hstack``: the same arrays and dtypes.
-
-
-:func:`~mlnlite.learning.structure.scoring.lbfgsb` repeats scipy's L-BFGS-B driver
-loop around the same ``setulb`` without ``minimize``'s wrappers. The oracle is
-:func:`~mlnlite.learning.structure.scoring.lbfgsb_minimize` (the former code,
-``minimize``): on random pseudo-likelihoods with a prior (the refits' objective),
-random starts, iteration limits and tolerances, the iterate and the value must be
-the same bits; a deadline already past stops both at the first iteration; without
-the driver (another scipy) the function is the oracle.
+  candidate's column) against ``scipy.sparse.hstack``: the same arrays and dtypes;
+* the refits' pseudo-likelihood, sharing its term structure, against one built whole.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
-from mlnlite.learning.structure import scoring
-from mlnlite.learning.structure.scoring import (
-    column_matrix,
-    lbfgsb,
-    lbfgsb_minimize,
-    with_column,
-)
-
-
-@st.composite
-def objectives(draw):
-    """A weighted pseudo-likelihood over random moves (some terms of several moves)."""
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    k = draw(st.integers(1, 6))
-    n_terms = draw(st.integers(1, 40))
-    sizes = rng.integers(1, 4, size=n_terms)
-    move_term = np.repeat(np.arange(n_terms), sizes)
-    n_moves = len(move_term)
-    density = draw(st.sampled_from([0.1, 0.4, 0.9]))
-    dense = rng.integers(-3, 4, size=(n_moves, k)) * (rng.random((n_moves, k)) < density)
-    D = sp.csr_matrix(dense.astype(np.float64))
-    term_weight = rng.random(n_terms) + 0.1
-    pll = PseudoLikelihood(D, move_term, term_weight, k)
-    std = draw(st.sampled_from([None, 100.0, 1.0]))
-    prior = GaussianPrior.of(k, 0.0, std)
-
-    def evaluate(w):
-        v, g = pll.value_and_grad(w)
-        return -(v + prior.log_density(w)), -(g + prior.grad(w))
-
-    w0 = rng.normal(scale=draw(st.sampled_from([0.0, 0.5, 3.0])), size=k)
-    return evaluate, w0
-
-
-@settings(max_examples=150, deadline=None)
-@given(
-    objectives(),
-    st.sampled_from([1, 2, 3, 10, 10000]),
-    st.sampled_from([1e-3, 1e-5, 1e-9]),
-)
-def test_the_driver_gives_minimizes_iterates_bit_for_bit(case, max_iter, ftol):
-    evaluate, w0 = case
-    calls = {"direct": 0, "minimize": 0}
-
-    def counted(name):
-        def f(w):
-            calls[name] += 1
-            return evaluate(w)
-
-        return f
-
-    f0, g0 = evaluate(w0)
-    x1, v1 = lbfgsb(counted("direct"), w0, f0, g0, max_iter=max_iter, ftol=ftol)
-    x2, v2 = lbfgsb_minimize(counted("minimize"), w0, f0, g0, max_iter=max_iter, ftol=ftol)
-    assert x1.tobytes() == x2.tobytes()
-    assert np.float64(v1).tobytes() == np.float64(v2).tobytes()
-    assert calls["direct"] == calls["minimize"]  # the same points evaluated
-
-
-def test_a_past_deadline_stops_both_at_the_first_iteration():
-    rng = np.random.default_rng(3)
-    D = sp.csr_matrix(rng.integers(-2, 3, size=(30, 3)).astype(np.float64))
-    pll = PseudoLikelihood(D, np.arange(30), np.ones(30), 3)
-
-    def evaluate(w):
-        v, g = pll.value_and_grad(w)
-        return -v, -g
-
-    w0 = np.zeros(3)
-    f0, g0 = evaluate(w0)
-    full, _ = lbfgsb(evaluate, w0, f0, g0, max_iter=1000, ftol=1e-9)
-    one, _ = lbfgsb(evaluate, w0, f0, g0, max_iter=1, ftol=1e-9)
-    past = lbfgsb(evaluate, w0, f0, g0, max_iter=1000, ftol=1e-9, deadline=-1.0)
-    oracle = lbfgsb_minimize(evaluate, w0, f0, g0, max_iter=1000, ftol=1e-9, deadline=-1.0)
-    assert past[0].tobytes() == oracle[0].tobytes() == one.tobytes()
-    assert one.tobytes() != full.tobytes()
-
-
-def test_without_the_driver_the_oracle_runs(monkeypatch):
-    calls = []
-
-    def oracle(*a, **k):
-        calls.append(1)
-        return np.zeros(1), 0.0
-
-    monkeypatch.setattr(scoring, "_SETULB", None)
-    monkeypatch.setattr(scoring, "lbfgsb_minimize", oracle)
-    lbfgsb(lambda w: (0.0, np.zeros(1)), np.zeros(1), 0.0, np.zeros(1), max_iter=5, ftol=1e-3)
-    assert calls == [1]
-
-
-def test_the_driver_is_in_use_on_the_scipy_it_was_read_for():
-    import scipy
-
-    if tuple(int(v) for v in scipy.__version__.split(".")[:2]) != (1, 17):
-        pytest.skip(f"scipy {scipy.__version__}: the refits run minimize")
-    assert scoring._SETULB is not None
+from mlnlite.learning.structure.scoring import column_matrix, with_column
 
 
 def _random_column(rng, n):
