@@ -191,13 +191,41 @@ def self_agreement_k(agr, kn, obs, instr, ds_s, ds_o, ds_n):  # type: ignore[no-
                 pairs[1] += 1
     if pairs[0] == 0:
         return
-    d = pairs[1] / pairs[0]
-    n_opt = kn[5].shape[1]
-    a = n_opt / (n_opt - 1.0)
-    disc = max(0.0, 1.0 - a * d)
-    p = (1.0 - math.sqrt(disc)) / a
+    p = agreement_noise(pairs, kn[5].shape[1])
     grid = table.shape[0] - 1
     kn[2][0] = float(table[min(grid, int(p * grid + 0.5))])
+
+
+@numba.njit(cache=True)
+def agreement_noise(pairs, n_opt):  # type: ignore[no-untyped-def]
+    """Return the teacher's error rate p from its self-agreement counts (0 with no pair).
+
+    Two labels at one state differ with probability ``d = 2p - K/(K-1) p^2``
+    (:func:`self_agreement_k`); this inverts the measured ``d``.
+    """
+    if pairs[0] == 0:
+        return 0.0
+    d = pairs[1] / pairs[0]
+    a = n_opt / (n_opt - 1.0)
+    disc = max(0.0, 1.0 - a * d)
+    return (1.0 - math.sqrt(disc)) / a
+
+
+def own_vote_table(k_max: int, n_options: int, delta: float, grid: int = 100) -> np.ndarray:
+    """Return per noise level ``p = i / grid`` the least ``m >= 1`` own labels erring <= ``delta``.
+
+    How many instructions at the state itself a plurality vote needs before it
+    errs at most ``delta`` (:func:`majority_error`); ``k_max + 1`` where none up
+    to ``k_max`` does. A teacher who never contradicts itself (p = 0) needs 1.
+    """
+    out = np.full(grid + 1, k_max + 1, dtype=np.int64)
+    for i in range(grid + 1):
+        p = min(i / grid, (n_options - 1) / n_options)
+        for m in range(1, k_max + 1):
+            if majority_error(m, p, n_options) <= delta:
+                out[i] = m
+                break
+    return out
 
 
 # ----------------------------------------------------- the evidence of realised returns
@@ -301,6 +329,21 @@ def evidence_best(ev, key, tq):  # type: ignore[no-untyped-def]
         i = welch_df_index(nu, nu_max)
         if gap < tq[i] * math.sqrt(se2):
             return -1
+    return g
+
+
+@numba.njit(cache=True)
+def evidence_argmax_tried(ev, key):  # type: ignore[no-untyped-def]
+    """Return the option of highest evidence mean at ``key`` once every option has a target, or -1.
+
+    Lowest index on ties. Unlike Q's greedy option it holds no share of q_init.
+    """
+    g = -1
+    for a in range(ev.shape[2]):
+        if ev[EV_N, key, a] < 1.0:
+            return -1
+        if g < 0 or ev[EV_MEAN, key, a] > ev[EV_MEAN, key, g]:
+            g = a
     return g
 
 
@@ -428,7 +471,9 @@ def relabel_arrays(proj: Any, n_options: int, kn: tuple[np.ndarray, ...]) -> tup
     :func:`relabelled_knn` (``nb_ver, nb_m, nb_d, nb_i``: how many rows of
     ``D_I`` it has seen, the number of neighbours kept, their distances and rows;
     one slot per slot of ``kn``'s cache of predictions, room for as many
-    neighbours as ``kn`` has), and two scratch vectors of that length.
+    neighbours as ``kn`` has), two scratch vectors of that length, and the
+    own-state vote's ``[on, m]`` (off) with its table per noise level
+    (:func:`own_vote_table`; :func:`relabelled_knn`).
     """
     size = int(proj.size)
     slots, k_cap = int(kn[3].shape[0]), int(kn[7].shape[0])  # as the k-NN's own cache
@@ -443,6 +488,8 @@ def relabel_arrays(proj: Any, n_options: int, kn: tuple[np.ndarray, ...]) -> tup
         np.zeros((slots, k_cap), dtype=np.int64),
         np.zeros(k_cap, dtype=np.int64),
         np.arange(k_cap, dtype=np.int64),
+        np.zeros(2),  # the own-state vote: [on, own labels needed] (relabelled_knn)
+        np.ones(1, dtype=np.int64),  # own labels needed per noise level (own_vote_table)
     )
 
 
@@ -465,7 +512,7 @@ def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-
     prediction costs a vote over ``k`` neighbours, not a pass over ``D_I``.
     """
     inv, cat, par, pred_c, conf_c, post_c, ver, _, _ = kn
-    ref, _, cols, mult, nb_ver, nb_m, nb_d, nb_i, lab, idx = rl
+    ref, _, cols, mult, nb_ver, nb_m, nb_d, nb_i, lab, idx, own, _ = rl
     cached = pred_c.shape[0] > 1
     if cached and ver[key] == n:
         return pred_c[key], conf_c[key], post_c[key]
@@ -478,14 +525,29 @@ def relabelled_knn(kn, rl, obs, key, ds_s, ds_o, n):  # type: ignore[no-untyped-
         obs, ds_s, ds_o, nb_ver[slot], n, row_d.shape[0], inv, cat, row_d, row_i, nb_m[slot]
     )
     nb_ver[slot], nb_m[slot] = n, m
+    m_all = m
     m = min(m, int(par[0]))
-    for j in range(m):
+    m0 = 0  # instructions at the state itself (distance 0: first in the list)
+    if own[0] > 0.0:
+        while m0 < m_all and row_d[m0] == 0.0:
+            m0 += 1
+    near_relabelled = False
+    for j in range(max(m, m0)):
         i = row_i[j]
         o = ds_o[i]  # >= 0: knn_neighbours skips cleared instructions
         ki = 0
         for c in range(cols.shape[0]):
             ki += ds_s[i, cols[c]] * mult[c]
         lab[j] = ref[ki, o] if ref[ki, o] >= 0 else o
+        if j < m and lab[j] != o:
+            near_relabelled = True
+    if m0 > 0 and m0 >= own[1] and not near_relabelled:
+        # The own-state vote (session 11): the state's own instructions vote alone
+        # once there are as many as a plurality needs to err at most 5% at the
+        # teacher's measured noise (one for a teacher who never contradicts
+        # itself), unless the evidence has refuted one of the k nearest (the
+        # teacher is shown wrong near here: the relabelled neighbours vote).
+        m = m0
     p, c = knn_vote(lab, idx, row_d, m, par[1], post_c[slot])
     pred_c[slot] = p
     conf_c[slot] = c
@@ -583,6 +645,10 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
     if instr >= 0:
         if par[9] > 0.0 and ds_o[ds_n - 1] >= 0:
             self_agreement_k(agr, kn, ds_s[ds_n - 1], instr, ds_s, ds_o, ds_n)
+            if rl[10][0] > 0.0:  # the own-state vote's count follows the measured noise
+                tab = rl[11]
+                p_n = agreement_noise(agr[0], kn[5].shape[1])
+                rl[10][1] = float(tab[min(tab.shape[0] - 1, int(p_n * (tab.shape[0] - 1) + 0.5))])
         return instr, INSTRUCTION
     x = explore(q, eps, rng)
     if x >= 0:
@@ -606,6 +672,13 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
             if b >= 0:
                 return b, Q_LEARNER
             return pred, MODEL
+        if par[12] > 0.0:
+            # session 11: where every option has a target, the highest evidence mean
+            # (no q_init left in it) instead of Q's greedy option, whose optimistic
+            # q_init still favours the least-updated option
+            b = evidence_argmax_tried(ev, key)
+            if b >= 0:
+                return b, Q_LEARNER
         return greedy(q, row, rng), Q_LEARNER
     if not _q_sure(q, n, var, row, par):
         pred, conf, post = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
@@ -832,6 +905,11 @@ def _k_table(k_min: int, k_max: int, n_options: int, delta: float) -> np.ndarray
     return k_for_noise(k_min, k_max, n_options, delta)
 
 
+@functools.cache
+def _own_table(k_max: int, n_options: int, delta: float) -> np.ndarray:
+    return own_vote_table(k_max, n_options, delta)
+
+
 class _OneState:
     """The key of a single state: the relabelling arrays of a controller that does not relabel."""
 
@@ -879,6 +957,20 @@ class Algorithm1(_KNNController):
         The evidence rule only (default True, session 9): an instruction whose
         option the evidence at its own state refutes at ``p_best`` votes in the
         k-NN for the refuting option (:func:`relabelled_knn`).
+    fallback : {"evidence", "q"}
+        The evidence rule only: what is executed where no option is shown best
+        and the k-NN is not confident. ``"evidence"`` (the default, session 11):
+        the option of highest evidence mean once every option has a target
+        (:func:`evidence_argmax_tried`), else Q's greedy option. ``"q"``
+        (sessions 8-10): Q's greedy option, whose optimistic q_init keeps
+        favouring the least-updated option long after every option was tried.
+    own_vote : bool
+        The evidence rule with ``relabel`` only (default False; a session 11
+        candidate, measured and not adopted): at a state with its own
+        instructions, those alone vote once there are enough of them for a
+        plurality to err at most ``VOTE_ERROR`` at the teacher's measured noise
+        (:func:`own_vote_table`; one for a teacher who never contradicts
+        itself), unless one of the k nearest is relabelled (:func:`relabelled_knn`).
     p_best : float
         The threshold of the evidence and scale-free rules, a probability
         (default 0.95: one-sided 95%).
@@ -894,6 +986,7 @@ class Algorithm1(_KNNController):
     TRUSTS = ("certain", "posterior")
     NEIGHBOURS = ("fixed", "agreement")
     ADVICE_TESTS = ("greedy", "balanced")
+    FALLBACKS = ("q", "evidence")
     K_MAX = 15  # the most neighbours the "agreement" rule votes over
     VOTE_ERROR = 0.05  # ... chosen so that a vote errs at most this often
 
@@ -913,10 +1006,14 @@ class Algorithm1(_KNNController):
         neighbours: str = "agreement",
         advice_test: str = "balanced",
         relabel: bool = True,
+        own_vote: bool = False,
+        fallback: str = "evidence",
     ) -> None:
         super().__init__(k, categorical, ranges)
         self.advice_test = advice_test
         self.relabel = relabel
+        self.own_vote = own_vote
+        self.fallback = fallback
         self.cthresh = cthresh
         self.qthresh = qthresh
         self.ask_for_help = ask_for_help
@@ -949,6 +1046,16 @@ class Algorithm1(_KNNController):
             " or ".join(repr(c) for c in self.ADVICE_TESTS),
         )  # fmt: skip
         check_param("relabel", o, self.relabel, isinstance(self.relabel, bool), "True or False")
+        check_param(
+            "own_vote", o, self.own_vote,
+            isinstance(self.own_vote, bool)
+            and (not self.own_vote or (self.confidence == "evidence" and self.relabel)),
+            "True or False (True only with confidence='evidence' and relabel=True)",
+        )  # fmt: skip
+        check_param(
+            "fallback", o, self.fallback, self.fallback in self.FALLBACKS,
+            " or ".join(repr(c) for c in self.FALLBACKS),
+        )  # fmt: skip
         for name in ("p_best", "residue"):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v < 1.0
@@ -959,7 +1066,8 @@ class Algorithm1(_KNNController):
              float(self.RULE_CODES[self.confidence]), float(self.p_best),
              float(self.burn_in(alpha)), alpha, float(learner.q_init),
              float(self.model_trust == "posterior"), float(self.neighbours == "agreement"),
-             float(self.advice_test == "balanced"), float(bool(self.relabel))]
+             float(self.advice_test == "balanced"), float(bool(self.relabel)),
+             float(self.fallback == "evidence")]
         )  # fmt: skip
 
     def start(self, learner: Any, env: Any) -> None:
@@ -987,6 +1095,9 @@ class Algorithm1(_KNNController):
         self._lag = late_attribution(self.instruction_lag, o, env)
         self._evs = self._evidence_state(learner, env)
         self._rl = self._relabel_state(env)
+        if self.own_vote:
+            own_tab = _own_table(self.K_MAX, n_opt, self.VOTE_ERROR)
+            self._rl = (*self._rl[:10], np.array([1.0, float(own_tab[0])]), own_tab)
 
     def _relabel_state(self, env: Any) -> tuple[np.ndarray, ...]:
         """Return :func:`relabel_arrays` for ``env`` (one state unless the rule relabels)."""

@@ -288,3 +288,147 @@ def test_balanced_relabelled_run_same_in_both_loops():
     np.testing.assert_array_equal(ca._evs[0], cb._evs[0])
     np.testing.assert_array_equal(ca._rl[0], cb._rl[0])
     assert ca._rl[1].sum() > 0  # instructed states were filed
+
+
+# ---- the own-state vote (session 11, Algorithm1(own_vote=True)) ----------------------
+
+
+def _own_oracle(data, ref_fn, obs, k, needed, k_cap):
+    """Brute force: the state's own instructions alone, or the relabelled k nearest."""
+    proj = ENV.projection()
+    rows = [(s, o) for s, o in data if o >= 0]
+    relab = [ref_fn(proj.key(np.array(s)), o) for s, o in rows]
+    inv = np.array([0.0, 1 / 15, 1 / 15, 0.0])
+    d2 = []
+    for s, _ in rows:
+        x = np.array(s) - obs
+        ordered = float((x[1] * inv[1]) ** 2 + (x[2] * inv[2]) ** 2)
+        d2.append(int(x[0] != 0) + int(x[3] != 0) + ordered)
+    order = sorted(range(len(rows)), key=lambda i: (d2[i], i))[:k_cap]  # stable by distance
+    own = [i for i in order if d2[i] == 0.0]
+    near = order[:k]
+    near_relabelled = any(relab[i] != rows[i][1] for i in near)
+    use = own if (own and len(own) >= needed and not near_relabelled) else near
+    m = KNNInstructionModel(len(use), CAT, {"weight": 15.0, "position": 15.0})
+    m = m.fit(np.array([rows[i][0] for i in use]), np.array([relab[i] for i in use]), ENV)
+    return m.predict(obs), m.confidence(obs)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    data=st.lists(
+        st.tuples(
+            st.tuples(st.integers(0, 1), st.integers(3, 6), st.integers(3, 6), st.integers(0, 1)),
+            st.integers(-1, 2),
+        ),
+        min_size=1,
+        max_size=25,
+    ),
+    refuted=st.lists(st.integers(-1, 2), min_size=25, max_size=25),
+    k=st.sampled_from([1, 3, 5]),
+    needed=st.integers(1, 4),
+)
+def test_own_state_vote_is_the_own_instructions_knn_unless_a_neighbour_is_refuted(
+    data, refuted, k, needed
+):
+    # small state ranges, so that states repeat (own instructions) and neighbours tie
+    proj = ENV.projection()
+    k_cap = 6
+    model = KNNInstructionModel(k_cap, CAT, {"weight": 15.0, "position": 15.0}).prepare(ENV)
+    kn = model.kernel_state()
+    kn[2][0] = float(k)
+    rl = relabel_arrays(proj, 3, kn)
+    rl[10][:] = (1.0, float(needed))
+    ref = rl[0]
+    for i, (s, o) in enumerate(data):
+        key = proj.key(np.array(s))
+        if o >= 0 and ref[key, o] < 0 and refuted[i] >= 0 and refuted[i] != o:
+            ref[key, o] = refuted[i]
+    ds_s = np.array([s for s, _ in data], dtype=np.int64)
+    ds_o = np.array([o for _, o in data], dtype=np.int64)
+    if not (ds_o >= 0).any():
+        return
+
+    def ref_fn(key, o):
+        return int(ref[key, o]) if ref[key, o] >= 0 else o
+
+    for s, _ in data[:6]:
+        obs = np.array(s, dtype=np.int64)
+        p, c, _ = relabelled_knn(kn, rl, obs, proj.key(obs), ds_s, ds_o, len(ds_o))
+        assert (int(p), float(c)) == _own_oracle(data, ref_fn, obs, k, needed, k_cap)
+
+
+def test_own_vote_table_is_the_least_count_whose_plurality_errs_at_most_delta():
+    from mlnlite.instruct.arbitration import majority_error, own_vote_table
+
+    tab = own_vote_table(15, 3, 0.05)
+    assert tab[0] == 1  # a teacher who never contradicts itself: its one word
+    for i in (0, 5, 10, 20, 30):
+        m = int(tab[i])
+        assert majority_error(m, i / 100, 3) <= 0.05
+        assert all(majority_error(j, i / 100, 3) > 0.05 for j in range(1, m))
+
+
+def test_algorithm1_own_vote_follows_the_states_own_instruction():
+    def ctl(**kw):
+        return Algorithm1(categorical=CAT, confidence="evidence", **kw)
+
+    # S's own instruction says 0; two instructions 1 ft away say 2: the k = 3 vote is 2
+    data = [(S, 0), ((1, 7, 4, 0), 2), ((1, 7, 2, 0), 2)]
+    assert _decide(ctl(), data, {}) == (2, MODEL)
+    assert _decide(ctl(own_vote=True), data, {}) == (0, MODEL)
+    # ... unless the evidence refutes one of the k nearest at its own state
+    # (both neighbours refuted to 1: the relabelled vote is 1 against S's 0)
+    refuted = {
+        (s, a): xs
+        for s in ((1, 7, 4, 0), (1, 7, 2, 0))
+        for a, xs in ((2, [-40, -41, -39]), (1, [-20, -21, -19]))
+    }
+    assert _decide(ctl(own_vote=True), data, refuted) == (1, MODEL)
+    # one refuted neighbour is enough to void the own-state vote (a three-way tie here,
+    # which the nearest neighbour, S's own 0, wins)
+    one = {k: v for k, v in refuted.items() if k[0] == (1, 7, 4, 0)}
+    assert _decide(ctl(own_vote=True), data, one) == (0, MODEL)
+    with pytest.raises(MLNValueError, match="own_vote"):
+        SMDPQLearner().fit(ENV, 1, controller=Algorithm1(categorical=CAT, own_vote=True,
+                                                         relabel=False))  # fmt: skip
+
+
+# ---- the evidence fallback (session 11, the default: Algorithm1(fallback="evidence")) ----
+
+
+@settings(max_examples=200, deadline=None)
+@given(samples=st.lists(st.lists(st.integers(-60, -20), max_size=6), min_size=3, max_size=3),
+       scale=st.sampled_from([1.0, 0.25, 7.0]))  # fmt: skip
+def test_evidence_argmax_tried_is_the_best_sample_mean_once_every_option_is_tried(samples, scale):
+    from mlnlite.instruct.arbitration import evidence_argmax_tried
+
+    ev = _table(samples, scale)
+    got = evidence_argmax_tried(ev, 0)
+    if any(len(x) == 0 for x in samples):
+        assert got == -1
+        return
+    means = [np.mean(x) for x in samples]  # <= 6 targets: the steps are 1/n, plain means
+    best = max(means)
+    tied = [a for a, m in enumerate(means) if np.isclose(m, best, rtol=0, atol=1e-9)]
+    assert got in tied  # (ties within float rounding of the running means)
+
+
+def test_algorithm1_fallback_reads_the_evidence_where_the_model_is_silent():
+    def ctl(**kw):
+        return Algorithm1(categorical=CAT, confidence="evidence", **kw)
+
+    far = [((0, 2, 12, 1), 1)]  # another shape and arm state: the k-NN is not confident at S
+    # every option tried, option 2's mean the highest, none shown best (too few targets)
+    tried = {(S, 0): [-40, -44], (S, 1): [-39], (S, 2): [-30, -35]}
+    assert _decide(ctl(), far, tried) == (2, Q_LEARNER)
+    # Q's greedy option instead (fallback "q"): all Q values tie at 0 here, and the
+    # seeded tie-break draws option 0
+    assert _decide(ctl(fallback="q"), far, tried) == (0, Q_LEARNER)
+    # an untried option: Q's greedy option (its optimism is what tries it), the same draw
+    untried = {(S, 0): [-40, -44], (S, 2): [-30, -35]}
+    assert _decide(ctl(), far, untried) == (0, Q_LEARNER)
+    # the rewards times a constant: the same decision
+    assert _decide(ctl(), far, {k: [3 * x for x in v] for k, v in tried.items()}) == (2, Q_LEARNER)
+    with pytest.raises(MLNValueError, match="fallback"):
+        SMDPQLearner().fit(ENV, 1, controller=Algorithm1(categorical=CAT, fallback="x"))

@@ -36,7 +36,8 @@ from mlnlite.instruct.instructors import OptimalInstructor
 ENV = TransporterEnv()
 CAT = ("shape", "in_arm")
 TQ = t_quantiles(0.95)
-S8 = {"confidence": "evidence", "advice_test": "greedy", "relabel": False}  # session 8's rule
+# session 8's rule
+S8 = {"confidence": "evidence", "advice_test": "greedy", "relabel": False, "fallback": "q"}
 TARGETS = st.lists(st.floats(-80, 0, allow_nan=False), min_size=1, max_size=40)
 
 

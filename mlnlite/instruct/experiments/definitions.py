@@ -66,6 +66,7 @@ def _q_instr(zeta: float, instructor: str = "transporter-optimal") -> LearnerSpe
 # -noisy, -oblivious and -confidence's "IF balanced+relabel" rows run session
 # 9's default (SESSION9_RULE, spelled out). Session 10 appended to -human an
 # "IF default rule" row per teacher on SESSION9_RULE (the recorded rows unchanged).
+# Session 11 moved all of those rows to its default (SESSION11_RULE, below).
 RECORDED_RULE: dict[str, object] = {"confidence": "scale-free"}
 # Session 8's evidence rule with its greedy test of the advice (the default then),
 # and session 9's default, both spelled out so that a later default leaves their
@@ -74,12 +75,18 @@ SESSION8_RULE: dict[str, object] = {
     "confidence": "evidence",
     "advice_test": "greedy",
     "relabel": False,
+    "fallback": "q",
 }
 SESSION9_RULE: dict[str, object] = {
     "confidence": "evidence",
     "advice_test": "balanced",
     "relabel": True,
+    "fallback": "q",
 }
+# Session 11: where the model is not confident and every option has a target, the
+# highest evidence mean instead of Q's greedy option (the default since). The rows
+# that ran SESSION9_RULE run it in place (same seeds), re-measured at 50 runs.
+SESSION11_RULE: dict[str, object] = {**SESSION9_RULE, "fallback": "evidence"}
 
 
 def _if(
@@ -186,7 +193,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             learners=(
                 SMDPQ,
                 *(_q_instr(z) for z in ZETAS),
-                *(_if(z, rule=SESSION9_RULE) for z in ZETAS),  # Fig 3.3: the default (session 9)
+                *(_if(z, rule=SESSION11_RULE) for z in ZETAS),  # Fig 3.3: the default (session 11)
                 _instructed("kNN-only z=0.1", "knn-only", 0.1, **TRANSPORTER_METRIC),
             ),
             n_episodes=15000,
@@ -210,7 +217,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-noisy",
             domain="transporter",
-            learners=_peers("transporter-noisy", 1.0 - NOISE, rule=SESSION9_RULE),
+            learners=_peers("transporter-noisy", 1.0 - NOISE, rule=SESSION11_RULE),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -221,7 +228,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             name="transporter-oblivious",
             domain="transporter",
-            learners=_peers("transporter-oblivious", 0.99, rule=SESSION9_RULE),
+            learners=_peers("transporter-oblivious", 0.99, rule=SESSION11_RULE),
             n_episodes=15000,
             n_runs=50,
             metric="return",
@@ -352,7 +359,8 @@ EXPERIMENTS: dict[str, Experiment] = {
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
                 # Session 9 (issue 24 item 2): the balanced test of the advice and
-                # instructions relabelled where the evidence refutes them, the default.
+                # instructions relabelled where the evidence refutes them; since
+                # session 11 with the evidence fallback (the default, SESSION11_RULE).
                 *(
                     _instructed(
                         f"IF balanced+relabel {tag} z=0.1",
@@ -360,7 +368,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                         0.1,
                         ins,
                         **TRANSPORTER_METRIC,
-                        **SESSION9_RULE,
+                        **SESSION11_RULE,
                     )
                     for tag, ins in INSTRUCTOR_KINDS
                 ),
@@ -382,7 +390,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 *(ls for kind in HUMAN_KINDS for ls in _human_trio(*kind)),
                 # Session 10: IF on session 9's default rule beside the recorded rows
                 # (appended, so the rows above keep their seeds and streams).
-                *(ls for kind in HUMAN_KINDS for ls in _human_if(*kind, rule=SESSION9_RULE)),
+                *(ls for kind in HUMAN_KINDS for ls in _human_if(*kind, rule=SESSION11_RULE)),
             ),
             n_episodes=15000,
             n_runs=50,
