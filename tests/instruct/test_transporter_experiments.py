@@ -41,6 +41,26 @@ def test_short_seeded_experiment(name, tmp_path):
         assert r["auc"] < 0 and np.isfinite(r["regret"])
         # only learners with an instructor get instructions (the cut-off is at 1000)
         assert (r["instructions"] > 0) == (spec.instructor is not None)
+    # the tested average's noise, recomputed from the run files (after episode 59 here)
+    from mlnlite.instruct.experiments.store import load_runs
+
+    for j, r in enumerate(rows[:2]):
+        x = np.stack([run["return"] for run in load_runs(out, j, 2)]).astype(np.float64)
+        assert r["late_mean"] == pytest.approx(x[:, 59:].mean())
+        assert r["window_sd"] == pytest.approx(np.sqrt(x[:, 59:].var(axis=0).mean() / 200))
+
+
+def test_against_thesis_names_the_noise_or_the_late_entry():
+    from mlnlite.instruct.experiments.reports import _against_thesis
+
+    base = {"learner": "IF x", "target": -60.0, "band": 1.4, "final": -60.2,
+            "converged_at": None, "n_runs": 50, "window_sd": 0.35}  # fmt: skip
+    (inside,) = _against_thesis([{**base, "late_mean": -60.3}])
+    assert "3.1 standard deviations" in inside and "66%" in inside
+    (late,) = _against_thesis([{**base, "late_mean": -61.9}])
+    assert "enters the band late" in late and "-61.90" in late and "-61.40" in late
+    (ok,) = _against_thesis([{**base, "late_mean": -60.1, "converged_at": 1500}])
+    assert "as the thesis's IF" in ok
 
 
 def test_band_is_narrower_than_the_gap_to_the_best_single_option():

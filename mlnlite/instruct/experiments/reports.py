@@ -97,6 +97,23 @@ def _against_thesis(rows: list[dict[str, Any]]) -> list[str]:
                 "its last 10% is inside the band, but the moving average leaves it now and "
                 "then and this definition counts only a stay to the end"
             )
+            edge = r["target"] - r["band"]
+            z = (r["late_mean"] - edge) / r["window_sd"] if r.get("window_sd") else None
+            if z is not None and z <= 0:
+                why = (
+                    "its last 10% is inside the band, but it enters the band late: its mean "
+                    f"after episode 2,000 is {r['late_mean']:.2f}, outside the band's edge "
+                    f"({edge:.2f})"
+                )
+            elif z is not None:
+                why += (
+                    f": after episode 2,000 its mean is {r['late_mean']:.2f}, "
+                    f"{z:.1f} standard deviations ({r['window_sd']:.2f}, the 100-episode "
+                    f"average of {r['n_runs']} runs) inside the band's edge, and even the "
+                    "exact optimal policy, 3.9 of them inside at 50 runs, passes this test "
+                    "in only 66% of independent sets of 50 runs "
+                    "(bench/bench_transporter_band.py)"
+                )
         else:
             why = (
                 "the learned policy is wrong in some states (the k-NN's generalisation or the "

@@ -263,7 +263,9 @@ def summarize(out: str | Path) -> list[dict[str, Any]]:
     ``instructions`` (per run), and with an exact optimum ``optimum``,
     ``within_5pct_at``; with a convergence band (Transporter) ``target`` (the
     epsilon-greedy optimum), ``band``, ``converged_at`` (see
-    :func:`convergence_episode`) and ``regret`` (area between target and curve).
+    :func:`convergence_episode`), ``regret`` (area between target and curve),
+    ``late_mean`` (the mean after episode 2,000) and ``window_sd`` (the standard
+    deviation of the tested 100-episode average there, from the runs' spread).
     """
     out = Path(out)
     cfg = load_config(out)
@@ -297,5 +299,11 @@ def summarize(out: str | Path) -> list[dict[str, Any]]:
                 row["target"], row["band"] = t, float(ref["band"])
                 row["converged_at"] = convergence_episode(mean, t, float(ref["band"]))
                 row["regret"] = float(np.sum(t - mean))
+                # The noise of the tested moving average: one episode's spread over the
+                # runs, over sqrt(runs x window), after the thesis's 2,000 episodes.
+                late = min(2000, exp.n_episodes - 1)
+                std = curves[f"{spec.label}/{exp.metric}/std"][late:]
+                row["window_sd"] = float(np.sqrt(np.mean(std**2) / (row["n_runs"] * 100)))
+                row["late_mean"] = float(mean[late:].mean())
         rows.append(row)
     return rows
