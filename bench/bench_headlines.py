@@ -98,17 +98,18 @@ S10H = "Session 10: sorter-human at its 10 runs"
 S7H = "Session 7: experiment 2's speed, compile time, headline figures"
 S9T = "Session 9: Transporter confidence"
 S10T = "Session 10: the evidence rule's degrees of freedom"
+S11T = "Session 11: the Transporter's clean run and the band"
 HEADLINES = (
     Headline("transporter-smdpq", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
-    Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S10T}, Fig 3.3"),
+    Headline("transporter-if", "IF z=0.1", "return", LAST10, -60.17, f"{S11T}, Fig 3.3"),
     Headline("transporter-if", "SMDP-Q", "return", LAST10, -65.78, f"{TR}, Fig 3.3"),
     Headline("transporter-if", "kNN-only z=0.1", "return", LAST10, -60.30, f"{TR}, Fig 3.3"),
     Headline("transporter-peers", "PolicyShaping z=0.1", "return", LAST10, -64.35, f"{TR}, peers"),
     Headline("transporter-peers", "TAMER+RL z=0.1", "return", LAST10, -66.14, f"{TR}, peers"),
     # The default IF is scale-free since session 6: the recorded figure is the same
     # learner's in transporter-confidence (other learner seeds).
-    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -60.29, S10T),
-    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -60.89, S10T),
+    Headline("transporter-noisy", "IF z=0.1", "return", LAST10, -60.05, S11T),
+    Headline("transporter-oblivious", "IF z=0.1", "return", LAST10, -60.81, S11T),
     Headline("transporter-calibrated", "calibrated z=0.1", "return", LAST10, -65.31, f"{TR}"),
     Headline("transporter-checked", "checked clean z=0.1", "return", LAST10, -60.24, f"{TR}"),
     Headline("transporter-ask", "IF asks for help", "return", LAST10, -60.31, S7H),
@@ -128,17 +129,17 @@ HEADLINES = (
         "IF balanced+relabel slope-blind z=0.1",
         "return",
         LAST10,
-        -60.82,
-        S10T,
+        -60.76,
+        S11T,
     ),
     Headline(
-        "transporter-confidence", "IF balanced+relabel clean z=0.1", "return", LAST10, -60.29, S10T
+        "transporter-confidence", "IF balanced+relabel clean z=0.1", "return", LAST10, -60.06, S11T
     ),
     Headline("transporter-human", "IF silent", "return", ALL, -60.70, S6),
     Headline("transporter-human", "IF late", "return", LAST10, -60.71, S7T),
     Headline("transporter-human", "IF late, as given", "return", LAST10, -66.85, S7T),
     Headline("transporter-human", "PolicyShaping C=0.8", "return", ALL, -71.16, S6),
-    Headline("transporter-human", "IF default rule C=0.8", "return", ALL, -60.70, S10T),
+    Headline("transporter-human", "IF default rule C=0.8", "return", ALL, -60.62, S11T),
     Headline("game-if", "DOS", "steps", LAST10, 61.84, GAME6),
     Headline("game-if", "IF", "steps", LAST10, 58.38, GAME6),
     Headline("game-if", "IF", "greedy steps", LAST10, 53.8, GAME6),
