@@ -24,7 +24,9 @@ k-NN's option is executed where the model is confident, tested against the
 returns measured so far (session 9's balanced test, :func:`evidence_test`;
 session 8's greedy one, :func:`evidence_lead`), and the k-NN votes with the
 instructions that the evidence at their own state refutes relabelled
-(:func:`relabelled_knn`). With
+(:func:`relabelled_knn`). Where the model is not confident either, the option of
+highest evidence mean is executed once every option has a target (session 11,
+:func:`evidence_argmax_tried`), else Q's greedy option. With
 ``confidence="scale-free"`` (session 6) it is the probability that Q's greedy
 option beats the runner-up, from the gap in standard errors once both
 estimates are past a burn-in (:func:`greedy_margin_probability`), against 0.95.
