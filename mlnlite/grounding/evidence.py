@@ -192,7 +192,7 @@ def build_evidence(
                            training=training, open_unmentioned=open_unmentioned)
     query_preds = {q.predicate for q in query}
     for name, atoms in db.atoms.items():
-        _load_atoms(ev, ev.predicates[name], atoms, training and name in query_preds)
+        load_atoms(ev, ev.predicates[name], atoms, training and name in query_preds)
     finish_evidence(ev, query)
     type_position = ev.type_position
     for fname, values in db.functions.items():
@@ -313,12 +313,13 @@ def finish_evidence(ev: EvidenceTables, query: list[QuerySpec]) -> None:
         _mark_query(ev, ev.predicates[q.predicate], q)
 
 
-def _load_atoms(
+def load_atoms(
     ev: EvidenceTables,
     t: PredicateTable,
     atoms: dict[tuple[str, ...], float | None],
     as_labels: bool,
 ) -> None:
+    """Load a ``Database``'s atoms of one predicate (arguments -> value) into ``t`` of ``ev``."""
     ids = ev.domains.constant_ids
     if not atoms:
         return

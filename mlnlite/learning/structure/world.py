@@ -36,7 +36,7 @@ from mlnlite.grounding.evidence import (
     PredicateTable,
     build_evidence,
     evidence_skeleton,
-    set_atoms,
+    load_atoms,
 )
 from mlnlite.io.db_reader import Database
 from mlnlite.logic.model import MLN, Domains
@@ -216,7 +216,6 @@ class IndexCache:
             sk = self._skeletons[skey] = evidence_skeleton(
                 mln, domains, [], list(mln.predicates), (), set()
             )
-        ids = sk.domains.constant_ids  # the same constants as domains'
         preds: dict[str, PredicateTable] = {}
         for name, empty in sk.predicates.items():
             atoms = db.atoms.get(name)
@@ -226,16 +225,8 @@ class IndexCache:
             tkey = (decl[name], did, tuple(atoms.items()))
             t = self._tables.get(tkey)
             if t is None:
-                # build_evidence's _load_atoms: keys of the listed atoms, then set_atoms.
                 t = dataclasses.replace(empty)
-                args = list(atoms)
-                cols = [
-                    np.fromiter((ids[a[i]] for a in args), dtype=np.int64, count=len(args))
-                    for i in range(t.decl.arity)
-                ]
-                keys = sk.keys_for(t, cols) if cols else np.zeros(len(args), dtype=np.int64)
-                vals = np.array([-1.0 if v is None else v for v in atoms.values()])
-                set_atoms(t, keys, vals, False)
+                load_atoms(sk, t, atoms, False)  # as build_evidence loads them
                 self._tables[tkey] = t
                 self.built += 1
             else:
