@@ -96,14 +96,22 @@ def add_literal(
                 continue  # must share a variable with the clause (when it has any)
             fresh = iter(range(fresh0, fresh0 + n_new))
             args = tuple(next(fresh) if c is None else c for c in combo)
-            if blocks and pred in blocks and block_conflict(
-                clause + (Lit(pred, True, args),), blocks
-            ):
-                continue
-            if (pred, args) in used:
-                continue
-            for positive in (True, False):
-                yield clause + (Lit(pred, positive, args),)
+            yield from _both_signs(clause, pred, args, used, blocks)
+
+
+def _both_signs(
+    clause: Clause, pred: str, args: tuple, used: set[tuple], blocks: Blocks | None
+) -> tuple[Clause, ...]:
+    """Return ``clause`` plus the literal on ``pred(args)``, positive then negative.
+
+    Empty where the atom breaks a block's functional argument or the clause has it
+    already (``used``: its literals' predicates and arguments).
+    """
+    if blocks and pred in blocks and block_conflict(clause + (Lit(pred, True, args),), blocks):
+        return ()
+    if (pred, args) in used:
+        return ()
+    return clause + (Lit(pred, True, args),), clause + (Lit(pred, False, args),)
 
 
 def add_linked_pair(
@@ -181,16 +189,8 @@ def _linking(
         arg_types = mln.predicates[pred].arg_types
         choices = [[v for v, t in types.items() if t == ty] for ty in arg_types]
         for args in itertools.product(*choices):
-            if new.isdisjoint(args):
-                continue
-            if blocks and pred in blocks and block_conflict(
-                c1 + (Lit(pred, True, args),), blocks
-            ):
-                continue
-            if (pred, args) in used:
-                continue
-            for positive in (True, False):
-                yield c1 + (Lit(pred, positive, args),)
+            if not new.isdisjoint(args):
+                yield from _both_signs(c1, pred, args, used, blocks)
 
 
 def _add_unlinked(
