@@ -89,6 +89,25 @@ class PointingInstructor:
         )
 
 
+def write_decision_options(cfg: np.ndarray, options: Any, n_colors: int) -> None:
+    """Write Algorithm 2's arbitration options into the kernels' ``cfg`` vector.
+
+    ``options`` has :class:`Algorithm2`'s attributes of those names (an
+    ``Algorithm2``, or a ``SorterIFLearner`` deciding one state by itself): one
+    mapping from options to slots for the run and for a single decision.
+    """
+    cfg[kn.C_TEMP], cfg[kn.C_SCALE] = options.temperature, options.scale
+    cfg[kn.C_CONF] = CONF_CODE[options.confidence]
+    cfg[kn.C_USE_PI] = float("pi" in options.models)
+    cfg[kn.C_USE_PHI] = float("phi" in options.models)
+    cfg[kn.C_NCOL] = n_colors
+    cfg[kn.C_TIES] = float(options.ties == "models")
+    cfg[kn.C_MARGIN] = float(options.model_margin == "distinct")
+    cfg[kn.C_CHECK] = float(options.model_check == "failures")
+    cfg[kn.C_EXPLORE] = float(options.exploration == "unendorsed")
+    cfg[kn.C_PI_TIES] = float(options.pi_ties == "attention")
+
+
 def _sorter_of(base: Any) -> SorterEnv:
     """Return the abstract Sorter behind an env (itself, or a robot env's ``abstract``)."""
     if isinstance(base, SorterEnv):
@@ -318,21 +337,13 @@ class Algorithm2(KernelController):
         cfg = np.zeros(kn.CFG_SIZE)
         cfg[kn.C_EPS], cfg[kn.C_ALPHA] = learner.epsilon, learner.alpha
         cfg[kn.C_BETA], cfg[kn.C_QINIT] = learner.var_decay, q0
-        cfg[kn.C_TEMP], cfg[kn.C_SCALE] = self.temperature, self.scale
+        write_decision_options(cfg, self, nc)
         cfg[kn.C_GAMMA] = float(getattr(base, "gamma", sorter.gamma))
         cfg[kn.C_ASK] = -1.0 if self.ask_threshold is None else float(self.ask_threshold)
-        cfg[kn.C_CONF] = CONF_CODE[self.confidence]
-        cfg[kn.C_USE_PI] = float("pi" in self.models)
-        cfg[kn.C_USE_PHI] = float("phi" in self.models)
-        cfg[kn.C_NCOL], cfg[kn.C_MAXSTEPS] = nc, sorter.kernels.max_steps
+        cfg[kn.C_MAXSTEPS] = sorter.kernels.max_steps
         cfg[kn.C_NTRAIN], cfg[kn.C_BUDGET] = self.n_train, self.ask_budget
         cfg[kn.C_REFIT] = float(bool(self.models) and self.ask_threshold is not None)
-        cfg[kn.C_TIES] = float(self.ties == "models")
-        cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
-        cfg[kn.C_CHECK] = float(self.model_check == "failures")
-        cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
         cfg[kn.C_SILENT] = float(self.silent_training == "models")
-        cfg[kn.C_PI_TIES] = float(self.pi_ties == "attention")
         sc = np.zeros(kn.SCRATCH)
         sc[kn.S_PEND] = -1.0
         self._mi = qk.new_index()

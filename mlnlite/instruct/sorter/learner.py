@@ -40,7 +40,6 @@ from mlnlite.errors import MLNValueError, check_param
 from mlnlite.instruct import _qkernels as qk
 from mlnlite.instruct.instructions import Instruction
 from mlnlite.instruct.sorter import _kernels as kn
-from mlnlite.instruct.sorter.confidence import CONF_CODE
 from mlnlite.instruct.sorter.gestures import gesture_for_option, phi_reading
 from mlnlite.instruct.sorter.instructors import (
     OptimalInstructor,
@@ -373,18 +372,11 @@ class SorterIFLearner:
             q = np.full((1, 8), float(self.q_init))
             qn = np.zeros((1, 8), dtype=np.int64)
             qm, qv = q.copy(), np.zeros((1, 8))
+        from mlnlite.instruct.sorter.controller import write_decision_options
+
         cfg = np.zeros(kn.CFG_SIZE)
         cfg[kn.C_EPS] = self.epsilon  # enters the Q-learner's confidence; not drawn below
-        cfg[kn.C_TEMP], cfg[kn.C_SCALE] = self.temperature, self.scale
-        cfg[kn.C_CONF] = CONF_CODE[self.confidence]
-        cfg[kn.C_USE_PI] = float("pi" in self.models)
-        cfg[kn.C_USE_PHI] = float("phi" in self.models)
-        cfg[kn.C_NCOL] = self._n_colors
-        cfg[kn.C_TIES] = float(self.ties == "models")
-        cfg[kn.C_MARGIN] = float(self.model_margin == "distinct")
-        cfg[kn.C_CHECK] = float(self.model_check == "failures")
-        cfg[kn.C_EXPLORE] = float(self.exploration == "unendorsed")
-        cfg[kn.C_PI_TIES] = float(self.pi_ties == "attention")
+        write_decision_options(cfg, self, self._n_colors)
         mi = qk.new_index()
         pi_tab, att_tab = np.zeros((1, 8)), np.zeros((1, 6))
         if self.mln_ is not None:
