@@ -196,6 +196,20 @@ def pi_choice_values(state, pi_row, att_row, by_attention, out):  # type: ignore
 
 
 @numba.njit(cache=True)
+def pi_choice(state, pi_row, att_row, by_attention):  # type: ignore[no-untyped-def]
+    """Return :func:`pi_choice_values` of ``pi_row``: ``pi_row`` itself where nothing changes.
+
+    Without ``by_attention`` (the thesis, the default) or at a strict top the
+    values are the pi-model's own, so the decision's hot path allocates nothing.
+    """
+    if not by_attention or n_top(pi_row) < 2:
+        return pi_row
+    out = np.empty(pi_row.shape[0])
+    pi_choice_values(state, pi_row, att_row, True, out)
+    return out
+
+
+@numba.njit(cache=True)
 def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask, att_tab) -> bool:  # type: ignore[no-untyped-def]
     """Return whether an instruction model names the Q-learner's greedy option at ``state``.
 
@@ -210,11 +224,10 @@ def endorsed(cfg, state, x, mrow, qvals, qp, pi_tab, mask, att_tab) -> bool:  # 
     g = unique_top(qvals)
     if g < 0 or mrow < 0 or (mask >> g) & 1:
         return False
-    if cfg[C_USE_PI] > 0:
-        vals = np.empty(pi_tab.shape[1])
-        pi_choice_values(state, pi_tab[mrow], att_tab[mrow], cfg[C_PI_TIES] > 0, vals)
-        if unique_top(vals) == g:
-            return True
+    by_attention = cfg[C_PI_TIES] > 0
+    if cfg[C_USE_PI] > 0 and unique_top(pi_choice(state, pi_tab[mrow], att_tab[mrow],
+                                                  by_attention)) == g:  # fmt: skip
+        return True
     if cfg[C_USE_PHI] > 0 and x >= 0:
         return unique_top(qp[deictic_key(state, x, int(cfg[C_NCOL]))]) == g
     return False
@@ -351,8 +364,7 @@ def confidences(state, cfg, qrow, q, qn, qmean, qvar, qp, qpn, qpmean, qpvar, mi
     dpi = np.zeros(8)
     if use_pi:
         dpi[:] = pi_tab[row]
-        choice = np.empty(8)  # the options pi's choice is drawn among (C_PI_TIES)
-        pi_choice_values(state, dpi, att_tab[row], cfg[C_PI_TIES] > 0, choice)
+        choice = pi_choice(state, dpi, att_tab[row], cfg[C_PI_TIES] > 0)  # drawn among
         if code == 2:
             a_pi = argmax_first(dpi)
             confs[0] = (
@@ -426,9 +438,7 @@ def pick(src, x, mrow, state, nc, qrow, q, qp, pi_tab, eps, rng, qr, att_tab, by
     and its choices count as the Q-learner's.
     """
     if src == PI:
-        vals = np.empty(pi_tab.shape[1])
-        pi_choice_values(state, pi_tab[mrow], att_tab[mrow], by_attention, vals)
-        return argmax_random(vals, rng), PI
+        return argmax_random(pi_choice(state, pi_tab[mrow], att_tab[mrow], by_attention), rng), PI
     if src == PHI:
         return argmax_random(qp[deictic_key(state, x, nc)], rng), PHI
     a = explore(q, eps, rng)
@@ -527,9 +537,7 @@ def _decide(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, 
                 sc[S_ASKED_EP] = 1.0
         if cfg[C_CHECK] > 0:
             if src == PI:
-                vals = np.empty(pi_tab.shape[1])
-                pi_choice_values(obs, pi_tab[mrow], att_tab[mrow], ties, vals)
-                drawn = n_top(vals) > 1
+                drawn = n_top(pi_choice(obs, pi_tab[mrow], att_tab[mrow], ties)) > 1
             elif src == PHI:
                 drawn = n_top(qp[deictic_key(obs, x, nc)]) > 1
             else:
