@@ -422,6 +422,83 @@ def evidence_refutes(ev, key, c, tq):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
+def evidence_se2_gain(ev, key, a, alpha):  # type: ignore[no-untyped-def]
+    """Return how much one more target shrinks option ``a``'s squared standard error (inf below 2).
+
+    The mean's squared standard error is ``s^2 W2`` with ``s^2 = SS / (1 - W2)``
+    the targets' variance (:func:`evidence_fold`). The next target has the step
+    ``st = max(alpha, 1 / (n + 1))`` and leaves ``W2' = (1 - st)^2 W2 + st^2``,
+    so its expected gain is ``s^2 (W2 - W2')``: ``s^2 / (n (n + 1))`` while the
+    steps are 1/n, and falling geometrically to 0 once they are ``alpha`` (the
+    constant step keeps a floor ``alpha / (2 - alpha)`` on ``W2``).
+    """
+    c = ev[EV_N, key, a]
+    if c < 2.0:
+        return np.inf
+    w2 = ev[EV_W2, key, a]
+    st = max(alpha, 1.0 / (c + 1.0))
+    w2n = (1.0 - st) * (1.0 - st) * w2 + st * st
+    return ev[EV_SS, key, a] / (1.0 - w2) * (w2 - w2n)
+
+
+@numba.njit(cache=True)
+def evidence_test_informative(ev, key, c, tq, alpha):  # type: ignore[no-untyped-def]
+    """:func:`evidence_test` with the next target where it shrinks the difference's error most.
+
+    As the balanced test: -1 where no measured option leads the advice ``c``, the
+    leader ``b`` where it beats ``c`` at 95%. An undecided comparison sends the
+    next target to the side whose next target shrinks the squared standard error
+    of ``mean_b - mean_c`` most (:func:`evidence_se2_gain`; ``b`` on ties). A side
+    whose steps have reached ``alpha`` (``n + 1 > 1 / alpha``) no longer shrinks
+    it, so it is not tried for the test; where neither side is, more tries cannot
+    decide it, and the advice is followed (-1).
+    """
+    b = evidence_lead(ev, key, c)
+    if b < 0:
+        return -1
+    if evidence_beats(ev, key, b, c, tq):
+        return b
+    lim = 1.0 / alpha
+    open_b = ev[EV_N, key, b] + 1.0 <= lim + 1e-9
+    open_c = ev[EV_N, key, c] + 1.0 <= lim + 1e-9
+    if not open_b and not open_c:
+        return -1
+    if not open_c:
+        return b
+    if not open_b:
+        return c
+    if evidence_se2_gain(ev, key, b, alpha) >= evidence_se2_gain(ev, key, c, alpha):
+        return b
+    return c
+
+
+@numba.njit(cache=True)
+def evidence_test_thompson(ev, key, c, tq, rng):  # type: ignore[no-untyped-def]
+    """:func:`evidence_test` with an undecided test's target drawn by probability matching.
+
+    As the balanced test: -1 where no measured option leads the advice ``c``, the
+    leader ``b`` where it beats ``c`` at 95%, and the less certain side while one
+    of them has fewer than 2 targets. Otherwise the next target goes to ``b`` with
+    the probability that ``b`` is the better of the two under the normal
+    approximation of the two means, ``Phi((mean_b - mean_c) / sqrt(se_b^2 +
+    se_c^2))`` (Thompson sampling), else to ``c``. One draw from ``rng``.
+    """
+    b = evidence_lead(ev, key, c)
+    if b < 0:
+        return -1
+    if evidence_beats(ev, key, b, c, tq):
+        return b
+    se2b = evidence_se2(ev, key, b)
+    se2c = evidence_se2(ev, key, c)
+    if se2b == np.inf or se2c == np.inf:
+        return b if se2b >= se2c else c
+    gap = ev[EV_MEAN, key, b] - ev[EV_MEAN, key, c]
+    se2 = se2b + se2c
+    p_b = 1.0 if se2 <= 0.0 else 0.5 * (1.0 + math.erf(gap / math.sqrt(2.0 * se2)))
+    return b if rng.random() < p_b else c
+
+
+@numba.njit(cache=True)
 def evidence_test(ev, key, c, tq):  # type: ignore[no-untyped-def]
     """Return the option that tests the model's advice ``c`` at ``key`` next, or -1 (follow it).
 
@@ -666,7 +743,12 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
         pred, conf, _ = _model_query(kn, rl, par, obs, key, ds_s, ds_o, ds_n)
         if pred >= 0 and conf > par[0]:
             if par[10] > 0.0:  # the balanced test of the advice (session 9)
-                b = evidence_test(ev, key, pred, evs[4])
+                if par[10] == 2.0:  # ... its tries where they can decide (session 12)
+                    b = evidence_test_informative(ev, key, pred, evs[4], par[6])
+                elif par[10] == 3.0:  # ... its tries by probability matching (session 12)
+                    b = evidence_test_thompson(ev, key, pred, evs[4], rng)
+                else:
+                    b = evidence_test(ev, key, pred, evs[4])
                 if b >= 0 and b != pred:
                     return b, Q_LEARNER
                 return pred, MODEL
@@ -681,6 +763,10 @@ def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep
             b = evidence_argmax_tried(ev, key)
             if b >= 0:
                 return b, Q_LEARNER
+            if par[12] == 2.0 and pred >= 0:
+                # session 12 candidate: where some option has no target yet, the
+                # k-NN's (unconfident) option; exploration tries the others
+                return pred, MODEL
         return greedy(q, row, rng), Q_LEARNER
     if not _q_sure(q, n, var, row, par):
         pred, conf, post = knn_cached(kn, obs, key, ds_s, ds_o, ds_n)
@@ -954,7 +1040,11 @@ class Algorithm1(_KNNController):
         while no measured option has a higher evidence mean; a leader that beats
         it at ``p_best`` is executed; else the next target goes to the less
         certain of the two (:func:`evidence_test`). ``"greedy"`` (session 8):
-        the leader is executed (:func:`evidence_lead`).
+        the leader is executed (:func:`evidence_lead`). ``"informative"``
+        (a session 12 candidate, measured and not adopted): as ``"balanced"``,
+        but an undecided test's target goes to the side whose next target
+        shrinks the difference's standard error most, and to neither once both
+        steps have reached alpha (:func:`evidence_test_informative`).
     relabel : bool
         The evidence rule only (default True, session 9): an instruction whose
         option the evidence at its own state refutes at ``p_best`` votes in the
@@ -966,6 +1056,9 @@ class Algorithm1(_KNNController):
         (:func:`evidence_argmax_tried`), else Q's greedy option. ``"q"``
         (sessions 8-10): Q's greedy option, whose optimistic q_init keeps
         favouring the least-updated option long after every option was tried.
+        ``"knn"`` (a session 12 candidate, measured and not adopted): as
+        ``"evidence"``, but where some option has no target yet the k-NN's
+        (unconfident) option, leaving the untried ones to exploration.
     own_vote : bool
         The evidence rule with ``relabel`` only (default False; a session 11
         candidate, measured and not adopted): at a state with its own
@@ -987,8 +1080,10 @@ class Algorithm1(_KNNController):
     RULE_CODES = {"variance": 0, "scale-free": 1, "evidence": 2}  # par[3] of the kernels
     TRUSTS = ("certain", "posterior")
     NEIGHBOURS = ("fixed", "agreement")
-    ADVICE_TESTS = ("greedy", "balanced")
-    FALLBACKS = ("q", "evidence")
+    ADVICE_TESTS = ("greedy", "balanced", "informative", "thompson")
+    ADVICE_CODES = {"greedy": 0, "balanced": 1, "informative": 2, "thompson": 3}  # par[10]
+    FALLBACKS = ("q", "evidence", "knn")
+    FALLBACK_CODES = {"q": 0, "evidence": 1, "knn": 2}  # par[12]
     K_MAX = 15  # the most neighbours the "agreement" rule votes over
     VOTE_ERROR = 0.05  # ... chosen so that a vote errs at most this often
 
@@ -1068,8 +1163,8 @@ class Algorithm1(_KNNController):
              float(self.RULE_CODES[self.confidence]), float(self.p_best),
              float(self.burn_in(alpha)), alpha, float(learner.q_init),
              float(self.model_trust == "posterior"), float(self.neighbours == "agreement"),
-             float(self.advice_test == "balanced"), float(bool(self.relabel)),
-             float(self.fallback == "evidence")]
+             float(self.ADVICE_CODES[self.advice_test]), float(bool(self.relabel)),
+             float(self.FALLBACK_CODES[self.fallback])]
         )  # fmt: skip
 
     def start(self, learner: Any, env: Any) -> None:
@@ -1278,7 +1373,9 @@ __all__ = [
     "evidence_lead",
     "evidence_refutes",
     "evidence_se2",
+    "evidence_se2_gain",
     "evidence_test",
+    "evidence_test_informative",
     "first_argmax",
     "greedy_margin_probability",
     "late_attribution",
