@@ -698,7 +698,8 @@ def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # t
     if par[2] == 0.0:
         return False
     if par[3] == 2.0:
-        evidence_settle(evs, obs, key)
+        if par[13] == 0.0:
+            evidence_settle(evs, obs, key)
         if par[11] > 0.0:
             relabel_refresh(rl, kn, evs[0], key, evs[4])
         if evidence_best(evs[0], key, evs[4]) >= 0:
@@ -711,11 +712,52 @@ def _ask_alg1(cs, obs, key, row, q, n, mean, var, ds_s, ds_o, ds_n, ep, k):  # t
 
 @numba.njit(cache=True)
 def _decide_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
+    par, evs = cs[1], cs[4]
+    if par[3] != 2.0 or par[13] == 0.0:
+        return _choose_alg1(
+            cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng
+        )
+    # bootstrap="followed" (a session 12 candidate): the previous option's target
+    # waits for the option chosen here and bootstraps from that option's evidence
+    pend = evs[1]
+    pk, po, pw = pend[0], pend[1], pend[2]
+    pend[2] = 0
+    a, src = _choose_alg1(
+        cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng
+    )
+    if pw != 0:
+        evidence_settle_followed(evs, obs, key, a, pk, po)
+    return a, src
+
+
+@numba.njit(cache=True)
+def evidence_settle_followed(evs, obs, key, a, pk, po):  # type: ignore[no-untyped-def]
+    """Fold the previous option's target, bootstrapping from the option ``a`` chosen at ``obs``.
+
+    The target is the reward plus the discounted evidence mean of ``a`` at the
+    state reached (the learner's own continuation, not the best of noisy means),
+    or the best tried option's there where ``a`` has no target yet; left out
+    where the state reached has no evidence (as :func:`evidence_settle`).
+    """
+    ev, _, pend_r, pobs, _, par_e = evs
+    for j in range(obs.shape[0]):
+        if pobs[j] != obs[j]:
+            return  # not this option's successor (a truncated episode)
+    if ev[EV_N, key, a] >= 1.0:
+        v, found = ev[EV_MEAN, key, a], True
+    else:
+        v, found = evidence_value(ev, key)
+    if found:
+        evidence_fold(ev, pk, po, pend_r[0] + pend_r[1] * v, par_e[0])
+
+
+@numba.njit(cache=True, inline="always")  # no call of its own in the default's decision
+def _choose_alg1(cs, obs, key, row, q, n, mean, var, instr, ds_s, ds_o, ds_n, ep, k, eps, rng):  # type: ignore[no-untyped-def]
     kn, par, lag, agr, evs, rl = cs
     tgt = attribute_late(lag, obs, key, ep, k, instr, ds_s, ds_o, ds_n)
     evidence = par[3] == 2.0
     if evidence:
-        evidence_settle(evs, obs, key)
+        evidence_settle(evs, obs, key)  # (a no-op where the decide wrapper defers it)
         evs[1][0] = key  # the state the option chosen now starts from (observe reads it)
         if par[11] > 0.0:
             if instr >= 0 and tgt >= 0:
@@ -1084,6 +1126,7 @@ class Algorithm1(_KNNController):
     ADVICE_CODES = {"greedy": 0, "balanced": 1, "informative": 2, "thompson": 3}  # par[10]
     FALLBACKS = ("q", "evidence", "knn")
     FALLBACK_CODES = {"q": 0, "evidence": 1, "knn": 2}  # par[12]
+    BOOTSTRAPS = ("best", "followed")  # par[13]
     K_MAX = 15  # the most neighbours the "agreement" rule votes over
     VOTE_ERROR = 0.05  # ... chosen so that a vote errs at most this often
 
@@ -1105,8 +1148,10 @@ class Algorithm1(_KNNController):
         relabel: bool = True,
         own_vote: bool = False,
         fallback: str = "evidence",
+        bootstrap: str = "best",
     ) -> None:
         super().__init__(k, categorical, ranges)
+        self.bootstrap = bootstrap
         self.advice_test = advice_test
         self.relabel = relabel
         self.own_vote = own_vote
@@ -1153,6 +1198,10 @@ class Algorithm1(_KNNController):
             "fallback", o, self.fallback, self.fallback in self.FALLBACKS,
             " or ".join(repr(c) for c in self.FALLBACKS),
         )  # fmt: skip
+        check_param(
+            "bootstrap", o, self.bootstrap, self.bootstrap in self.BOOTSTRAPS,
+            " or ".join(repr(c) for c in self.BOOTSTRAPS),
+        )  # fmt: skip
         for name in ("p_best", "residue"):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v < 1.0
@@ -1164,7 +1213,8 @@ class Algorithm1(_KNNController):
              float(self.burn_in(alpha)), alpha, float(learner.q_init),
              float(self.model_trust == "posterior"), float(self.neighbours == "agreement"),
              float(self.ADVICE_CODES[self.advice_test]), float(bool(self.relabel)),
-             float(self.FALLBACK_CODES[self.fallback])]
+             float(self.FALLBACK_CODES[self.fallback]),
+             float(self.bootstrap == "followed")]
         )  # fmt: skip
 
     def start(self, learner: Any, env: Any) -> None:

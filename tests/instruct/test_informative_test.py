@@ -202,6 +202,7 @@ def test_algorithm1_informative_and_knn_fallback_branches():
 
 @pytest.mark.parametrize(
     "kw", [{"advice_test": "informative"}, {"fallback": "knn"}, {"advice_test": "thompson"},
+           {"bootstrap": "followed"},
            {"advice_test": "informative", "fallback": "knn"}],
 )  # fmt: skip
 def test_candidate_runs_same_in_both_loops(kw):
@@ -265,3 +266,30 @@ def test_thompson_test_measures_the_leader_with_the_probability_that_it_is_bette
     rng2 = np.random.default_rng(0)
     big = _table(samples, 4.0)
     assert [evidence_test_thompson(big, 0, c, TQ, rng2) for _ in range(400)] == draws
+
+
+def test_followed_bootstrap_folds_the_chosen_options_mean_else_the_best():
+    from mlnlite.instruct.arbitration import EV_MEAN, evidence_settle_followed
+
+    def evs(ev):
+        pend = np.array([0, 1, 1], dtype=np.int64)  # option 1 ran from state key 0, waiting
+        pend_r = np.array([-5.0, 1.0])  # its reward and discount
+        pobs = np.array([1, 2, 3, 0], dtype=np.int64)  # the state it reached (key 1 here)
+        return (ev, pend, pend_r, pobs, TQ, np.array([0.1, 1.0]))
+
+    obs = np.array([1, 2, 3, 0], dtype=np.int64)
+    ev = np.zeros((4, 2, 3))
+    evidence_fold(ev, 1, 0, -10.0, 0.1)  # at the state reached: option 0 at -10, option 2 at -4
+    evidence_fold(ev, 1, 2, -4.0, 0.1)
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs, 1, 0, 0, 1)  # option 0 is chosen there: -5 + -10
+    assert e[0][EV_N, 0, 1] == 1 and e[0][EV_MEAN, 0, 1] == -15.0
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs, 1, 1, 0, 1)  # option 1 has no target there: the best, -4
+    assert e[0][EV_MEAN, 0, 1] == -9.0
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs + 1, 1, 0, 0, 1)  # not the state the option reached
+    assert e[0][EV_N, 0, 1] == 0
+    e = evs(np.zeros((4, 2, 3)))
+    evidence_settle_followed(e, obs, 1, 0, 0, 1)  # no evidence where it arrived: left out
+    assert e[0][EV_N, 0, 1] == 0
