@@ -1101,6 +1101,13 @@ class Algorithm1(_KNNController):
         ``"knn"`` (a session 12 candidate, measured and not adopted): as
         ``"evidence"``, but where some option has no target yet the k-NN's
         (unconfident) option, leaving the untried ones to exploration.
+    bootstrap : {"best", "followed"}
+        The evidence rule only: what an evidence target bootstraps from at the
+        state reached. ``"best"`` (the default, session 8): the highest evidence
+        mean there. ``"followed"`` (a session 12 candidate, measured and not
+        adopted): the mean of the option the learner chooses there (its own
+        continuation; the highest mean where that option has no target yet,
+        :func:`evidence_settle_followed`).
     own_vote : bool
         The evidence rule with ``relabel`` only (default False; a session 11
         candidate, measured and not adopted): at a state with its own
