@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from mlnlite.logic.cnf import FOClause
 from mlnlite.logic.model import MLN
@@ -25,22 +25,21 @@ __all__ = ["Lit", "Clause", "canonical", "clause_text", "from_foclause", "variab
 Arg = int | str
 
 
-@dataclass(frozen=True, order=True)
-class Lit:
-    """A literal ``[!]pred(args)``; ``int`` arguments are variables, ``str`` ones constants."""
-
+class _LitFields(NamedTuple):
     pred: str
     positive: bool
     args: tuple[Arg, ...]
 
-    # The search hashes clauses (tuples of literals) in every look-up of its caches and
-    # dedupe sets; the literal's hash is computed once. It is the dataclass' own hash
-    # value (the hash of the field tuple), so nothing hashed changes.
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_hash", hash((self.pred, self.positive, self.args)))
 
-    def __hash__(self) -> int:
-        return self._hash  # type: ignore[attr-defined]
+class Lit(_LitFields):
+    """A literal ``[!]pred(args)``; ``int`` arguments are variables, ``str`` ones constants.
+
+    A tuple of its fields: the search hashes and compares clauses (tuples of
+    literals) in every look-up of its caches and dedupe sets, and a tuple's hash
+    and equality run in C (a dataclass' ran its Python methods, half a million
+    calls per Sorter fit). The hash is the field tuple's hash, as it always was,
+    and literals order as their field tuples.
+    """
 
     def __reduce__(self) -> tuple:
         # Rebuilt from its fields: string hashes differ between processes.
@@ -130,8 +129,25 @@ def canonical(clause: Clause) -> Clause:
     return out
 
 
+# _pattern's results per literal: the operators make the same literals again and again.
+_PATTERNS: dict[Lit, tuple[object, ...]] = {}
+
+
 def _canonical(clause: Clause) -> Clause:
-    pattern = {lit: _pattern(lit) for lit in set(clause)}  # once per literal, not per use
+    known = _PATTERNS
+    if len(known) >= _CANONICAL_LIMIT:
+        known.clear()
+    pats = []
+    for lit in clause:
+        p = known.get(lit)
+        if p is None:
+            p = known[lit] = _pattern(lit)
+        pats.append(p)
+    if len(set(pats)) == len(clause):
+        # No two literals tie (nor repeat): the sort alone decides the order, whatever
+        # order the literals come in, and there is one ordering to rename.
+        return _renamed(tuple(lit for _, lit in sorted(zip(pats, clause, strict=True), key=_first)))
+    pattern = {lit: known[lit] for lit in set(clause)}  # once per literal, not per use
     lits = sorted(pattern, key=pattern.__getitem__)
     groups = [list(g) for _, g in itertools.groupby(lits, key=pattern.__getitem__)]
     n_orders = math.prod(math.factorial(len(g)) for g in groups)
@@ -146,6 +162,10 @@ def _canonical(clause: Clause) -> Clause:
             best, best_key = cand, key
     assert best is not None
     return best
+
+
+def _first(pair: tuple) -> object:
+    return pair[0]
 
 
 def _sort_key(lit: Lit) -> tuple[object, ...]:

@@ -1,0 +1,342 @@
+"""Groundings as one flat table, extended by one compiled call per literal.
+
+:class:`~mlnlite.learning.structure.groundings.Grounded` keeps a clause's binding
+tables (``t0`` and one ``t1`` per non-evidence literal) as dictionaries of numpy
+columns, and :meth:`Grounder.extend` adds a literal with a dozen numpy calls per
+table: with the Sorter's small worlds those calls, not the rows, were the search's
+cost (session 11: ~100 us per candidate). :class:`FlatGrounded` holds the same
+tables stacked as segments of one table (``V``: one row of type positions per
+variable, ``db``, ``w``, the sample flags ``s``) and :class:`FlatGrounder` adds a
+literal with one call of :func:`~mlnlite.learning.structure.flat_kernels.extend_flat`,
+which builds the rows the numpy path builds, in its order, with the same float
+operations (the tests compare the tables). What a literal needs beside the rows
+(its argument codes, the true atoms' side of a join, domain sizes) is prepared
+once per literal and set of bound variables.
+
+A sampled expansion draws from the scorer's random generator: that step takes the
+numpy path (:meth:`Grounder.extend` on the tables), so the draws are the same.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from mlnlite.learning.structure.clauses import Clause, Lit
+from mlnlite.learning.structure.flat_kernels import SAMPLED, TOO_MANY, extend_flat, flat_column
+from mlnlite.learning.structure.groundings import Grounded, Grounder, Table, TooManyRowsError
+
+__all__ = ["FlatGrounded", "FlatGrounder"]
+
+
+class FlatGrounded:
+    """A clause's groundings (:class:`Grounded`'s tables) as segments of one table.
+
+    Segment 0 is ``t0``; segment ``g >= 1`` is ``t1[seg_j[g - 1]]``, the table of
+    the clause's ``g``-th non-evidence literal. ``seg_pred``, ``seg_positive`` and
+    ``seg_args`` describe each segment's literal (segment 0: none) for the kernels.
+    Bit ``v`` of ``mask`` is set when variable ``v`` is bound (row ``v`` of ``V``; the
+    other rows mean nothing).
+    """
+
+    __slots__ = (
+        "clause", "V", "db", "w", "s", "seg_ptr", "seg_j", "seg_pred", "seg_positive",
+        "seg_args", "mask", "sampled", "hidden_vars", "hidden_preds", "var_bits",
+    )  # fmt: skip
+
+    def __init__(self, clause, V, db, w, s, seg_ptr, seg_j, seg_pred, seg_positive, seg_args,
+                 mask, sampled, hidden_vars, hidden_preds) -> None:  # fmt: skip
+        self.clause: Clause = clause
+        self.V, self.db, self.w, self.s = V, db, w, s
+        self.seg_ptr = seg_ptr
+        self.seg_j: tuple[int, ...] = seg_j
+        self.seg_pred, self.seg_positive, self.seg_args = seg_pred, seg_positive, seg_args
+        self.mask = mask
+        self.sampled: bool = sampled
+        self.hidden_vars: frozenset[int] = hidden_vars
+        self.hidden_preds: frozenset[str] = hidden_preds
+        # Every variable of the clause, bound or summed out (bit v: variable v).
+        self.var_bits: int = mask | _bits(hidden_vars) if hidden_vars else mask
+
+    extensible_by = Grounded.extensible_by
+
+    @property
+    def rows(self) -> int:
+        """Total rows held (memory measure), as :attr:`Grounded.rows`."""
+        return len(self.w)
+
+    def _table(self, g: int) -> Table:
+        a, b = int(self.seg_ptr[g]), int(self.seg_ptr[g + 1])
+        cols = {v: self.V[v, a:b] for v in range(self.V.shape[0]) if self.mask >> v & 1}
+        s = self.s[a:b]
+        return Table(cols, self.db[a:b], self.w[a:b], s if s.any() else None)
+
+    @property
+    def t0(self) -> Table:
+        """The groundings with every literal false."""
+        return self._table(0)
+
+    @property
+    def t1(self) -> dict[int, Table]:
+        """Per non-evidence literal ``j``, the groundings with only literal ``j`` true."""
+        return {j: self._table(g + 1) for g, j in enumerate(self.seg_j)}
+
+
+class FlatGrounder:
+    """Extends :class:`FlatGrounded` groundings for a :class:`Grounder` (its world and rules)."""
+
+    def __init__(self, grounder: Grounder) -> None:
+        self.gr = gr = grounder
+        world = gr.world
+        preds = list(gr.arg_types)
+        self.pred_id = {p: i for i, p in enumerate(preds)}
+        self.max_arity = max([len(t) for t in gr.arg_types.values()] + [1])
+        n_db, A = world.n_db, self.max_arity
+        self.pred_arity = np.array([len(gr.arg_types[p]) for p in preds], dtype=np.int64)
+        self.truth_off = np.zeros(len(preds), dtype=np.int64)
+        parts, off = [], 0
+        self.base = np.zeros((len(preds), n_db), dtype=np.int64)
+        self.strides = np.zeros((len(preds), n_db, A), dtype=np.int64)
+        self.row_base = np.zeros((len(preds), n_db), dtype=np.int64)
+        for i, p in enumerate(preds):
+            self.truth_off[i] = off
+            parts.append(world.truth[p])
+            off += len(world.truth[p])
+            self.base[i] = world.base[p]
+            k = len(gr.arg_types[p])
+            self.strides[i, :, :k] = world.strides[p]
+            if p in world.row_base:
+                self.row_base[i] = world.row_base[p]
+        self.truth = np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
+        self._const: dict[tuple[str, str], int] = {}
+        self.cpos = np.zeros((0, n_db), dtype=np.int64)
+        self._codes: dict[Lit, np.ndarray] = {}
+        self._plans: dict[tuple, tuple] = {}
+        self.radix = int(gr._radix)
+        self.budget = float(gr.budget)
+
+    # ------------------------------------------------------------- literals
+    def codes(self, lit: Lit) -> np.ndarray:
+        """Return the literal's argument codes (see :mod:`flat_kernels`), padded to max arity."""
+        out = self._codes.get(lit)
+        if out is None:
+            out = np.zeros(self.max_arity, dtype=np.int64)
+            types = self.gr.arg_types[lit.pred]
+            for p, a in enumerate(lit.args):
+                if isinstance(a, str):
+                    key = (types[p], a)
+                    c = self._const.get(key)
+                    if c is None:
+                        c = self._const[key] = len(self._const)
+                        self.cpos = np.vstack([self.cpos, self.gr.world.position(*key)[None]])
+                    out[p] = -1 - c
+                else:
+                    out[p] = a
+            self._codes[lit] = out
+        return out
+
+    def _plan(self, lit: Lit, mask: int) -> tuple:
+        """Return what the kernel needs of ``lit`` beside the rows, given the bound variables.
+
+        ``mask``: bit ``v`` set when variable ``v`` is bound.
+        """
+        key = (lit, mask)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        gr = self.gr
+        types = gr.arg_types[lit.pred]
+        var_type = {a: types[p] for p, a in enumerate(lit.args) if isinstance(a, int)}
+        bound = {v for v in range(mask.bit_length()) if mask >> v & 1}
+        new = [v for v in dict.fromkeys(lit.variables()) if v not in bound]
+        first: dict[int, int] = {}
+        for p, a in enumerate(lit.args):
+            if isinstance(a, int):
+                first.setdefault(a, p)
+        n_db = gr.world.n_db
+        sizes = np.zeros((len(new), n_db), dtype=np.int64)
+        for q, v in enumerate(new):
+            sizes[q] = gr.world.type_size[var_type[v]]
+        if new:  # the true atoms' side of the join (Grounder._match_side, shared with it)
+            bflags = tuple(v in bound for v in first)
+            shape = tuple(a if isinstance(a, str) else first[a] for a in lit.args)
+            mkey = (lit.pred, shape, bflags)
+            hit = gr._matches.get(mkey)
+            if hit is None:
+                hit = gr._matches[mkey] = gr._match_side(lit, first, bflags)
+            atoms, order, rs = hit
+            join_vars = np.array([v for v in first if v in bound], dtype=np.int64)
+        else:
+            atoms = np.zeros((0, 1), dtype=np.int64)
+            order = rs = join_vars = np.zeros(0, dtype=np.int64)
+        out_mask = mask
+        for v in new:
+            out_mask |= 1 << v
+        plan = (
+            self.pred_id[lit.pred], lit.positive, self.codes(lit), len(lit.args),
+            lit.pred in gr.query,
+            np.array(new, dtype=np.int64), np.array([first[v] for v in new], dtype=np.int64),
+            sizes, join_vars, np.ascontiguousarray(atoms, dtype=np.int64),
+            np.asarray(order, dtype=np.int64), np.asarray(rs, dtype=np.int64),
+            frozenset(new), out_mask, _mask_array(mask, max(lit.variables(), default=-1) + 1),
+        )  # fmt: skip
+        self._plans[key] = plan
+        return plan
+
+    # ------------------------------------------------------------- groundings
+    def empty(self) -> FlatGrounded:
+        """Return the groundings of the empty clause: one row per database, no variable."""
+        n = self.gr.world.n_db
+        A = self.max_arity
+        return FlatGrounded(
+            (), np.zeros((0, n), dtype=np.int64), np.arange(n, dtype=np.int64), np.ones(n),
+            np.zeros(n, dtype=bool), np.array([0, n], dtype=np.int64), (),
+            np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=bool),
+            np.zeros((1, A), dtype=np.int64), 0, False,
+            frozenset(), frozenset(),
+        )  # fmt: skip
+
+    def of(self, g: Grounded | FlatGrounded) -> FlatGrounded:
+        """Return ``g`` as a :class:`FlatGrounded` (the same tables)."""
+        if isinstance(g, FlatGrounded):
+            return g
+        width = max([v + 1 for lit in g.clause for v in lit.variables()] + [0])
+        mask = 0
+        for v in g.t0.cols:
+            mask |= 1 << v
+        tabs = [g.t0] + [g.t1[j] for j in g.t1]
+        n = sum(t.n for t in tabs)
+        V = np.zeros((width, n), dtype=np.int64)
+        ptr = np.zeros(len(tabs) + 1, dtype=np.int64)
+        for k, t in enumerate(tabs):
+            ptr[k + 1] = ptr[k] + t.n
+            for v, col in t.cols.items():
+                V[v, ptr[k] : ptr[k + 1]] = col
+        seg_j = tuple(g.t1)
+        return FlatGrounded(
+            g.clause, V,
+            np.concatenate([t.db for t in tabs]).astype(np.int64),
+            np.concatenate([t.w for t in tabs]).astype(np.float64),
+            np.concatenate([t.sample_flags() for t in tabs]),
+            ptr, seg_j, *self._segments(g.clause, seg_j), mask,
+            g.sampled, g.hidden_vars, g.hidden_preds,
+        )  # fmt: skip
+
+    def _segments(self, clause: Clause, seg_j: tuple[int, ...]) -> tuple:
+        A = self.max_arity
+        preds = np.full(len(seg_j) + 1, -1, dtype=np.int64)
+        pos = np.zeros(len(seg_j) + 1, dtype=bool)
+        args = np.zeros((len(seg_j) + 1, A), dtype=np.int64)
+        for g, j in enumerate(seg_j):
+            lit = clause[j]
+            preds[g + 1] = self.pred_id[lit.pred]
+            pos[g + 1] = lit.positive
+            args[g + 1] = self.codes(lit)
+        return preds, pos, args
+
+    def extend(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
+        """Return the groundings of ``g.clause + (lit,)`` and the largest table checked.
+
+        Raises
+        ------
+        TooManyRowsError
+            When a table would exceed the grounder's ``row_cap`` (checked before it is built).
+        """
+        gr = self.gr
+        plan = self._plans.get((lit, g.mask)) or self._plan(lit, g.mask)
+        (pred, positive, args, arity, is_query, new_vars, new_pos, sizes, join_vars,
+         atoms, order, rs, new, out_mask, mask_arr) = plan  # fmt: skip
+        width = max(g.V.shape[0], len(mask_arr))  # (mask_arr: the literal's variables)
+        st, peak, V, db, w, s, ptr, seg_pred, seg_positive, seg_args = extend_flat(
+            g.V, g.db, g.w, g.s, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, mask_arr,
+            pred, positive, args, arity, hide, is_query, width,
+            new_vars, new_pos, sizes, join_vars, atoms, order, rs,
+            self.truth, self.truth_off, self.base, self.strides, self.cpos, self.radix,
+            self.budget if gr.budget == self.budget else float(gr.budget), gr.n_samples,
+            float(gr.row_cap),
+        )  # fmt: skip
+        if st == SAMPLED:  # numpy's draws: the numpy path for this step
+            gr.peak_rows = 0
+            out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
+            return out, gr.peak_rows
+        if st == TOO_MANY:
+            gr.peak_rows = max(gr.peak_rows, int(peak))
+            raise TooManyRowsError(
+                f"binding {lit.pred} would make a table of {int(peak):,} rows "
+                f"(more than {gr.row_cap:,.0f})"
+            )
+        clause = g.clause + (lit,)
+        if hide:
+            return FlatGrounded(
+                clause, V, db, w, s, ptr, g.seg_j, seg_pred, seg_positive, seg_args, g.mask,
+                g.sampled, g.hidden_vars | new, g.hidden_preds | {lit.pred},
+            ), peak  # fmt: skip
+        seg_j = g.seg_j + (len(g.clause),) if is_query else g.seg_j
+        return FlatGrounded(
+            clause, V, db, w, s, ptr, seg_j, seg_pred, seg_positive, seg_args, out_mask,
+            g.sampled, g.hidden_vars, g.hidden_preds,
+        ), peak  # fmt: skip
+
+    def column(
+        self, g: FlatGrounded, ptr: np.ndarray, atoms: np.ndarray, blocks: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`Grounder.column_nonzeros` of the flat grounding (the same arrays)."""
+        return flat_column(
+            g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_args, self.pred_arity, self.base,
+            self.strides, self.cpos, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
+        )  # fmt: skip
+
+
+def _bits(variables: Iterable[int]) -> int:
+    out = 0
+    for v in variables:
+        out |= 1 << v
+    return out
+
+
+_LIT_BITS: dict[Lit, int] = {}
+
+
+def _lit_bits(lit: Lit) -> int:
+    out = _LIT_BITS.get(lit)
+    if out is None:
+        if len(_LIT_BITS) >= 50_000:
+            _LIT_BITS.clear()
+        out = _LIT_BITS[lit] = _bits(lit.variables())
+    return out
+
+
+def hide_flags_from(
+    clause: Clause, query: set[str] | frozenset[str], start: int, before: int
+) -> tuple[bool, ...]:
+    """Return :func:`~mlnlite.learning.structure.groundings.hide_flags` given the prefix' variables.
+
+    ``before``: the variables of ``clause[:start]`` as bits (a grounding's ``var_bits``),
+    so the prefix is not read again; the same flags.
+    """
+    n = len(clause)
+    out = []
+    for i in range(start, n):
+        lit = clause[i]
+        bits = _lit_bits(lit)
+        hide = False
+        if lit.pred not in query:
+            new = bits & ~before
+            if new:
+                after = 0
+                for j in range(i + 1, n):
+                    after |= _lit_bits(clause[j])
+                hide = not (new & after)
+        out.append(hide)
+        before |= bits
+    return tuple(out)
+
+
+def _mask_array(mask: int, width: int) -> np.ndarray:
+    """Return ``mask``'s bits ``0 .. width - 1`` as booleans."""
+    return np.array([bool(mask >> v & 1) for v in range(width)], dtype=bool)
+
+
+def _as_grounded(g: FlatGrounded) -> Grounded:
+    return Grounded(g.clause, g.t0, g.t1, g.sampled, g.hidden_vars, g.hidden_preds)
