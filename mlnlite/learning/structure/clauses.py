@@ -147,7 +147,12 @@ def _canonical(clause: Clause) -> Clause:
         # No two literals tie (nor repeat): the sort alone decides the order, whatever
         # order the literals come in, and there is one ordering to rename.
         return _renamed(tuple(lit for _, lit in sorted(zip(pats, clause, strict=True), key=_first)))
-    pattern = {lit: known[lit] for lit in set(clause)}  # once per literal, not per use
+    return _by_orderings(clause)
+
+
+def _by_orderings(clause: Clause) -> Clause:
+    """Return :func:`canonical` by trying every ordering of tied literals (the general case)."""
+    pattern = {lit: _pattern(lit) for lit in set(clause)}  # once per literal, not per use
     lits = sorted(pattern, key=pattern.__getitem__)
     groups = [list(g) for _, g in itertools.groupby(lits, key=pattern.__getitem__)]
     n_orders = math.prod(math.factorial(len(g)) for g in groups)
