@@ -46,3 +46,18 @@ def test_a_second_model_on_the_cached_evidence_answers_as_on_fresh_evidence():
     cold = other.query(states)
     for a, b in zip(warm, cold, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_remembered_state_atoms_equal_sorter_atoms():
+    # Session 12: a state's atoms are kept per process (every fit reads its states seven
+    # times); they must be sorter_atoms' list, for any dtype the states come in.
+    from domains.sorter import sorter_atoms
+
+    mm._STATE_ATOMS.clear()
+    states = reachable_states((0, 1, 2, 0, 1, 2))[:25] + reachable_states((0, 0, 1, 1, 0, 2))[:25]
+    for s in states + [s.astype(np.float64) for s in states[:5]]:
+        want = sorter_atoms(s)
+        assert list(mm.state_atoms(s)) == want
+        assert list(mm.state_atoms(s.copy())) == want  # remembered: the same list again
+    a, b = states[0], states[1]
+    assert mm.state_atoms(a) != mm.state_atoms(b)  # the key is the state, not the shape

@@ -195,9 +195,27 @@ def model_text(
     return "\n".join(lines) + "\n"
 
 
+# sorter_atoms per state: every fit reads its instructed states seven times (five
+# structure searches, the weights, the queries), and each time cost a quarter of a
+# millisecond of numpy scalar reads per state. A state's atoms depend on its array only.
+_STATE_ATOMS: dict[tuple, tuple[tuple[str, tuple[str, ...], bool], ...]] = {}
+
+
+def state_atoms(obs: np.ndarray) -> tuple[tuple[str, tuple[str, ...], bool], ...]:
+    """Return :func:`domains.sorter.sorter_atoms` of ``obs`` (remembered; not to be changed)."""
+    arr = np.asarray(obs)
+    key = (arr.dtype.str, arr.shape, arr.tobytes())
+    out = _STATE_ATOMS.get(key)
+    if out is None:
+        if len(_STATE_ATOMS) >= 100_000:
+            _STATE_ATOMS.clear()
+        out = _STATE_ATOMS[key] = tuple(sorter_atoms(arr))
+    return out
+
+
 def state_database_lines(obs: np.ndarray, name: str) -> list[tuple[str, tuple[str, ...], bool]]:
     """Return the evidence atoms of one state under the state constant ``name``."""
-    return [(p, (name, *a), v) for p, a, v in sorter_atoms(obs)]
+    return [(p, (name, *a), v) for p, a, v in state_atoms(obs)]
 
 
 def _labels(
@@ -261,7 +279,7 @@ def structure_databases(
     out = []
     for s, o, e in zip(states, options, entities, strict=True):
         obs = np.asarray(s)
-        atoms = list(sorter_atoms(obs))
+        atoms = list(state_atoms(obs))
         atoms.extend(_labels(kind, int(o), int(e), bool(obs[1] > 0), "learned"))
         out.append(atoms)
     return out
