@@ -114,7 +114,7 @@ class FlatGrounder:
         self._codes: dict[Lit, np.ndarray] = {}
         self._plans: dict[tuple, tuple] = {}
         self.radix = int(gr._radix)
-        self.budget = float(gr.budget)
+        self._budget, self._n_const = gr.budget, 0
 
     # ------------------------------------------------------------- literals
     def codes(self, lit: Lit) -> np.ndarray:
@@ -173,14 +173,17 @@ class FlatGrounder:
         out_mask = mask
         for v in new:
             out_mask |= 1 << v
-        plan = (
+        kernel_args = (
+            _mask_array(mask, max(lit.variables(), default=-1) + 1),
             self.pred_id[lit.pred], lit.positive, self.codes(lit), len(lit.args),
-            lit.pred in gr.query,
+            lit.pred in gr.query, max(lit.variables(), default=-1) + 1,
             np.array(new, dtype=np.int64), np.array([first[v] for v in new], dtype=np.int64),
             sizes, join_vars, np.ascontiguousarray(atoms, dtype=np.int64),
             np.asarray(order, dtype=np.int64), np.asarray(rs, dtype=np.int64),
-            frozenset(new), out_mask, _mask_array(mask, max(lit.variables(), default=-1) + 1),
+            self.truth, self.truth_off, self.base, self.strides, self.cpos, self.radix,
+            float(gr.budget), int(gr.n_samples),
         )  # fmt: skip
+        plan = (kernel_args, lit.pred in gr.query, frozenset(new), out_mask)
         self._plans[key] = plan
         return plan
 
@@ -244,17 +247,15 @@ class FlatGrounder:
             When a table would exceed the grounder's ``row_cap`` (checked before it is built).
         """
         gr = self.gr
+        if gr.budget != self._budget or len(self._const) != self._n_const:
+            # The plans carry the budget and the constants' positions: made again.
+            self._plans.clear()
+            self._budget, self._n_const = gr.budget, len(self._const)
         plan = self._plans.get((lit, g.mask)) or self._plan(lit, g.mask)
-        (pred, positive, args, arity, is_query, new_vars, new_pos, sizes, join_vars,
-         atoms, order, rs, new, out_mask, mask_arr) = plan  # fmt: skip
-        width = max(g.V.shape[0], len(mask_arr))  # (mask_arr: the literal's variables)
+        kernel_args, is_query, new, out_mask = plan
         st, peak, V, db, w, s, ptr, seg_pred, seg_positive, seg_args = extend_flat(
-            g.V, g.db, g.w, g.s, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, mask_arr,
-            pred, positive, args, arity, hide, is_query, width,
-            new_vars, new_pos, sizes, join_vars, atoms, order, rs,
-            self.truth, self.truth_off, self.base, self.strides, self.cpos, self.radix,
-            self.budget if gr.budget == self.budget else float(gr.budget), gr.n_samples,
-            float(gr.row_cap),
+            g.V, g.db, g.w, g.s, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, hide,
+            float(gr.row_cap), *kernel_args,
         )  # fmt: skip
         if st == SAMPLED:  # numpy's draws: the numpy path for this step
             gr.peak_rows = 0

@@ -269,18 +269,21 @@ def _unify(V, db, a, b, width, mask, args, target, arity, cpos):
 
 @numba.njit(cache=True)
 def extend_flat(
-    V, db, w, s, seg_ptr, seg_pred, seg_positive, seg_args, mask,
-    pred, positive, args, arity, hide, is_query, width,
+    V, db, w, s, seg_ptr, seg_pred, seg_positive, seg_args, hide, row_cap,
+    mask, pred, positive, args, arity, is_query, lit_width,
     new_vars, new_pos, new_sizes, join_vars, j_atoms, j_order, j_rs,
-    truth, truth_off, base, strides, cpos, radix, budget, m, row_cap,
+    truth, truth_off, base, strides, cpos, radix, budget, m,
 ):  # fmt: skip
     """Add one literal to a flat grounding: ``Grounder.extend`` on every segment at once.
 
-    ``mask[v]``: variable ``v`` is bound (a row of ``V``; the others are ignored).
+    The grounding and the call's ``hide`` and ``row_cap`` first, then what depends on
+    the literal and the bound variables only (made once, ``FlatGrounder._plan``), then
+    the world. ``mask[v]``: the literal's variable ``v`` is bound (a row of ``V``).
     Returns ``(status, peak, V, db, w, s, seg_ptr, seg_pred, seg_positive, seg_args)``
     (see the module constants); with ``is_query`` a segment is appended (the literal's
     ``t1`` table).
     """
+    width = max(V.shape[0], lit_width)
     n_seg = len(seg_ptr) - 1
     parts_V = []
     parts_db = []
