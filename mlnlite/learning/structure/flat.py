@@ -24,7 +24,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
-from mlnlite.learning.structure.flat_kernels import SAMPLED, TOO_MANY, extend_flat, flat_column
+from mlnlite.learning.structure.flat_kernels import NUMPY, TOO_MANY, extend_flat, flat_column
 from mlnlite.learning.structure.groundings import Grounded, Grounder, Table, TooManyRowsError
 
 __all__ = ["FlatGrounded", "FlatGrounder"]
@@ -114,7 +114,7 @@ class FlatGrounder:
         self._codes: dict[Lit, np.ndarray] = {}
         self._plans: dict[tuple, tuple] = {}
         self.radix = int(gr._radix)
-        self._budget, self._n_const = gr.budget, 0
+        self._n_const = 0
 
     # ------------------------------------------------------------- literals
     def codes(self, lit: Lit) -> np.ndarray:
@@ -174,14 +174,12 @@ class FlatGrounder:
         for v in new:
             out_mask |= 1 << v
         kernel_args = (
-            _mask_array(mask, max(lit.variables(), default=-1) + 1),
             self.pred_id[lit.pred], lit.positive, self.codes(lit), len(lit.args),
             lit.pred in gr.query, max(lit.variables(), default=-1) + 1,
             np.array(new, dtype=np.int64), np.array([first[v] for v in new], dtype=np.int64),
             sizes, join_vars, np.ascontiguousarray(atoms, dtype=np.int64),
             np.asarray(order, dtype=np.int64), np.asarray(rs, dtype=np.int64),
             self.truth, self.truth_off, self.base, self.strides, self.cpos, self.radix,
-            float(gr.budget), int(gr.n_samples),
         )  # fmt: skip
         plan = (kernel_args, lit.pred in gr.query, frozenset(new), out_mask)
         self._plans[key] = plan
@@ -247,17 +245,17 @@ class FlatGrounder:
             When a table would exceed the grounder's ``row_cap`` (checked before it is built).
         """
         gr = self.gr
-        if gr.budget != self._budget or len(self._const) != self._n_const:
-            # The plans carry the budget and the constants' positions: made again.
+        if len(self._const) != self._n_const:
+            # The plans carry the constants' positions: made again.
             self._plans.clear()
-            self._budget, self._n_const = gr.budget, len(self._const)
+            self._n_const = len(self._const)
         plan = self._plans.get((lit, g.mask)) or self._plan(lit, g.mask)
         kernel_args, is_query, new, out_mask = plan
         st, peak, V, db, w, s, ptr, seg_pred, seg_positive, seg_args = extend_flat(
             g.V, g.db, g.w, g.s, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, hide,
             float(gr.row_cap), *kernel_args,
         )  # fmt: skip
-        if st == SAMPLED:  # numpy's draws: the numpy path for this step
+        if st == NUMPY:  # an expansion (numpy's draws, if sampled) or duplicates to merge
             gr.peak_rows = 0
             out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
             return out, gr.peak_rows
@@ -332,11 +330,6 @@ def hide_flags_from(
         out.append(hide)
         before |= bits
     return tuple(out)
-
-
-def _mask_array(mask: int, width: int) -> np.ndarray:
-    """Return ``mask``'s bits ``0 .. width - 1`` as booleans."""
-    return np.array([bool(mask >> v & 1) for v in range(width)], dtype=bool)
 
 
 def _as_grounded(g: FlatGrounded) -> Grounded:

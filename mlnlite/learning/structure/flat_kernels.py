@@ -27,17 +27,17 @@ from mlnlite.learning.structure.kernels import column_nonzeros
 
 OK = 0
 TOO_MANY = 1  # a table would exceed the row cap
-SAMPLED = 2  # an expansion must be sampled: the numpy path does this step
+NUMPY = 2  # the numpy path does this step: an expansion, or duplicates to merge
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _arg_at(code: int, V: np.ndarray, i: int, d: int, cpos: np.ndarray) -> int:
     if code >= 0:
         return V[code, i]
     return cpos[-1 - code, d]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _key(
     pred: int, args: np.ndarray, arity: int, V: np.ndarray, i: int, d: int,
     base: np.ndarray, strides: np.ndarray, cpos: np.ndarray,
@@ -53,7 +53,7 @@ def _key(
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _has(
     pred: int, args: np.ndarray, arity: int, V: np.ndarray, i: int, d: int, value: bool,
     truth: np.ndarray, truth_off: np.ndarray, base: np.ndarray, strides: np.ndarray,
@@ -64,7 +64,7 @@ def _has(
     return t == value
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rows_like(V: np.ndarray, idx: np.ndarray, width: int) -> np.ndarray:
     """Return the variable rows of ``V`` at columns ``idx``, widened to ``width`` (zeros)."""
     n = len(idx)
@@ -75,7 +75,26 @@ def _rows_like(V: np.ndarray, idx: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def _take_cols(V: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Return ``V[:, keep]`` (a loop: numpy's 2-D fancy indexing costs seconds to compile)."""
+    out = np.empty((V.shape[0], len(keep)), dtype=np.int64)
+    for r in range(V.shape[0]):
+        for k in range(len(keep)):
+            out[r, k] = V[r, keep[k]]
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Return ``a[idx]`` for an int64 index array."""
+    out = np.empty(len(idx), dtype=a.dtype)
+    for k in range(len(idx)):
+        out[k] = a[idx[k]]
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _join_range(
     V: np.ndarray, i: int, d: int, join_vars: np.ndarray, rs: np.ndarray, radix: int
 ) -> tuple:
@@ -100,19 +119,21 @@ def _join_range(
     return lo, end
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _bind(
-    V, db, w, s, a, b, value, width, pred, args, arity, new_vars, new_pos, new_sizes,
+    V, db, a, b, value, width, pred, args, arity, new_vars, new_pos, new_sizes,
     join_vars, j_atoms, j_order, j_rs, truth, truth_off, base, strides, cpos,
-    radix, budget, m, row_cap,
+    radix, row_cap,
 ):  # fmt: skip
     """Rows ``a:b`` bound so that the literal's atom has ``value``: ``Grounder.bind``.
 
-    Returns ``(status, peak, V, db, w, s)``; ``peak`` is the table size checked
-    against ``row_cap`` (0: none checked).
+    Returns ``(status, peak, V, src)``: the new rows' variables and the input row each
+    comes from (its database, weight and sample flag); ``peak`` is the table size
+    checked against ``row_cap`` (0: none checked).
     """
     n = b - a
     n_new = len(new_vars)
+    none = np.zeros((width, 0), dtype=np.int64)
     if n_new == 0:
         keep = np.empty(n, dtype=np.int64)
         k = 0
@@ -121,7 +142,7 @@ def _bind(
                 keep[k] = i
                 k += 1
         idx = keep[:k]
-        return OK, 0, _rows_like(V, idx, width), db[idx], w[idx], s[idx]
+        return OK, 0, _rows_like(V, idx, width), idx
     if value:  # join with the true atoms
         lo = np.empty(n, dtype=np.int64)
         hi = np.empty(n, dtype=np.int64)
@@ -130,7 +151,7 @@ def _bind(
             lo[i - a], hi[i - a] = _join_range(V, i, db[i], join_vars, j_rs, radix)
             total += hi[i - a] - lo[i - a]
         if total > row_cap:
-            return TOO_MANY, total, np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0]
+            return TOO_MANY, total, none, new_vars[:0]
         li = np.empty(total, dtype=np.int64)
         ri = np.empty(total, dtype=np.int64)
         k = 0
@@ -144,55 +165,16 @@ def _bind(
             v, p = new_vars[q], new_pos[q]
             for k in range(total):
                 V2[v, k] = j_atoms[ri[k], p]
-        return OK, total, V2, db[li], w[li], s[li]
-    # Exact expansion over the new variables' domains, then the rows where the atom is false.
-    N = np.ones(n, dtype=np.int64)
-    for i in range(a, b):
-        for q in range(n_new):
-            N[i - a] *= new_sizes[q, db[i]]
-    total = 0
-    n_max = 0
-    for k in range(n):
-        total += N[k]
-        if N[k] > n_max:
-            n_max = N[k]
-    if not (total <= budget or n_max <= m):
-        return SAMPLED, 0, np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0]
-    if total > row_cap:
-        return TOO_MANY, total, np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0]
-    li = np.empty(total, dtype=np.int64)
-    k = 0
-    for i in range(n):
-        for _ in range(N[i]):
-            li[k] = a + i
-            k += 1
-    V2 = _rows_like(V, li, width)
-    k = 0
-    for i in range(n):  # row i's tuples in mixed radix, the last new variable fastest
-        d = db[a + i]
-        for t in range(N[i]):
-            idx = t
-            for q in range(n_new - 1, -1, -1):
-                sz = max(new_sizes[q, d], 1)
-                V2[new_vars[q], k] = idx % sz
-                idx //= sz
-            k += 1
-    db2 = db[li]
-    keep = np.empty(total, dtype=np.int64)
-    c = 0
-    for k in range(total):
-        if _has(pred, args, arity, V2, k, db2[k], False, truth, truth_off, base, strides, cpos):
-            keep[c] = k
-            c += 1
-    keep = keep[:c]
-    return OK, total, V2[:, keep], db2[keep], w[li][keep], s[li][keep]
+        return OK, total, V2, li
+    return NUMPY, 0, none, new_vars[:0]  # an expansion: the numpy path's step
 
 
-@numba.njit(cache=True)
-def _sum_out(
-    V, db, w, s, a, b, value, width, new_sizes, n_new, join_vars, j_rs, radix,
-):  # fmt: skip
-    """Rows ``a:b`` weighted by how many bindings give the atom ``value``: ``Grounder._sum_out``."""
+@numba.njit(cache=True, error_model="numpy")
+def _sum_out(V, db, w, a, b, value, width, new_sizes, n_new, join_vars, j_rs, radix):
+    """Rows ``a:b`` weighted by how many bindings give the atom ``value``: ``Grounder._sum_out``.
+
+    Returns the rows' variables, their input rows and their new weights.
+    """
     n = b - a
     count = np.empty(n)
     for i in range(a, b):
@@ -214,10 +196,10 @@ def _sum_out(
     w2 = np.empty(k)
     for j in range(k):
         w2[j] = w[keep[j]] * count[keep[j] - a]
-    return _rows_like(V, keep, width), db[keep], w2, s[keep]
+    return _rows_like(V, keep, width), keep, w2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _not_same_atom(
     V, db, pred, args, other, arity, base, strides, cpos,
 ):  # fmt: skip
@@ -234,142 +216,103 @@ def _not_same_atom(
     return keep[:k]
 
 
-@numba.njit(cache=True)
-def _unify(V, db, a, b, width, mask, args, target, arity, cpos):
-    """Rows ``a:b`` extended so that the literal's atom is ``target``'s: ``Grounder._unify``.
+@numba.njit(cache=True, error_model="numpy")
+def _append(Vo, dbo, wo, so, n, V2, src, db, s, wv, wsrc):
+    """Append rows to the output (grown as needed); row ``k`` comes from input row ``src[k]``.
 
-    Returns the extended variable rows and the source rows kept.
+    Its weight is ``wv[wsrc[k]]``. Returns the output arrays and their new length.
     """
-    n = b - a
-    out = np.zeros((width, n), dtype=np.int64)
-    keep = np.empty(n, dtype=np.int64)
-    assigned = np.zeros(width, dtype=np.bool_)
-    c = 0
-    for i in range(a, b):
-        d = db[i]
-        for r in range(V.shape[0]):
-            out[r, c] = V[r, i]
-        assigned[:] = False
-        ok = True
-        for p in range(arity):
-            val = _arg_at(target[p], V, i, d, cpos)
-            code = args[p]
-            if code >= 0 and not (mask[code] or assigned[code]):
-                out[code, c] = val
-                assigned[code] = True
-            else:
-                mine = out[code, c] if code >= 0 else cpos[-1 - code, d]
-                if mine != val:
-                    ok = False
-        if ok:
-            keep[c] = i
-            c += 1
-    return out[:, :c].copy(), keep[:c]
+    k = len(src)
+    if n + k > len(wo):
+        cap = max(n + k, 2 * len(wo))
+        V3 = np.zeros((Vo.shape[0], cap), dtype=np.int64)
+        db3 = np.empty(cap, dtype=np.int64)
+        w3 = np.empty(cap)
+        s3 = np.empty(cap, dtype=np.bool_)
+        for r in range(Vo.shape[0]):
+            for j in range(n):
+                V3[r, j] = Vo[r, j]
+        for j in range(n):
+            db3[j] = dbo[j]
+            w3[j] = wo[j]
+            s3[j] = so[j]
+        Vo, dbo, wo, so = V3, db3, w3, s3
+    for r in range(Vo.shape[0]):
+        for j in range(k):
+            Vo[r, n + j] = V2[r, j]
+    for j in range(k):
+        dbo[n + j] = db[src[j]]
+        wo[n + j] = wv[wsrc[j]]
+        so[n + j] = s[src[j]]
+    return Vo, dbo, wo, so, n + k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def extend_flat(
     V, db, w, s, seg_ptr, seg_pred, seg_positive, seg_args, hide, row_cap,
-    mask, pred, positive, args, arity, is_query, lit_width,
+    pred, positive, args, arity, is_query, lit_width,
     new_vars, new_pos, new_sizes, join_vars, j_atoms, j_order, j_rs,
-    truth, truth_off, base, strides, cpos, radix, budget, m,
+    truth, truth_off, base, strides, cpos, radix,
 ):  # fmt: skip
     """Add one literal to a flat grounding: ``Grounder.extend`` on every segment at once.
 
     The grounding and the call's ``hide`` and ``row_cap`` first, then what depends on
     the literal and the bound variables only (made once, ``FlatGrounder._plan``), then
-    the world. ``mask[v]``: the literal's variable ``v`` is bound (a row of ``V``).
+    the world.
     Returns ``(status, peak, V, db, w, s, seg_ptr, seg_pred, seg_positive, seg_args)``
     (see the module constants); with ``is_query`` a segment is appended (the literal's
     ``t1`` table).
     """
     width = max(V.shape[0], lit_width)
     n_seg = len(seg_ptr) - 1
-    parts_V = []
-    parts_db = []
-    parts_w = []
-    parts_s = []
+    if not hide:
+        for g in range(1, n_seg):  # a literal of the same predicate and sign: duplicates
+            if seg_pred[g] == pred and seg_positive[g] == positive and seg_ptr[g + 1] > seg_ptr[g]:
+                return (NUMPY, 0, np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0],
+                        seg_ptr, seg_pred, seg_positive, seg_args)  # fmt: skip
+    n_out_seg = n_seg + 1 if is_query and not hide else n_seg
+    ptr = np.zeros(n_out_seg + 1, dtype=np.int64)
+    cap = max(len(w), 16)
+    Vo = np.zeros((width, cap), dtype=np.int64)
+    dbo = np.empty(cap, dtype=np.int64)
+    wo = np.empty(cap)
+    so = np.empty(cap, dtype=np.bool_)
+    n = 0
     peak = 0
     value = not positive
-    for g in range(n_seg):
-        a, b = seg_ptr[g], seg_ptr[g + 1]
+    for g in range(n_out_seg):
+        query_seg = g == n_seg  # the new literal's t1: t0 bound with the literal true
+        a, b = seg_ptr[0 if query_seg else g], seg_ptr[1 if query_seg else g + 1]
         if hide:
-            V2, db2, w2, s2 = _sum_out(
-                V, db, w, s, a, b, value, width, new_sizes, len(new_vars), join_vars, j_rs, radix
-            )
-        elif b == a:
-            V2, db2, w2, s2 = np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0]
-        else:
-            st, pk, V2, db2, w2, s2 = _bind(
-                V, db, w, s, a, b, value, width, pred, args, arity, new_vars, new_pos,
-                new_sizes, join_vars, j_atoms, j_order, j_rs, truth, truth_off, base, strides,
-                cpos, radix, budget, m, row_cap,
+            V2, src, w2 = _sum_out(V, db, w, a, b, value, width, new_sizes, len(new_vars),
+                                   join_vars, j_rs, radix)  # fmt: skip
+            Vo, dbo, wo, so, n = _append(Vo, dbo, wo, so, n, V2, src, db, s, w2,
+                                         np.arange(len(src)))  # fmt: skip
+            ptr[g + 1] = n
+            continue
+        if b > a:
+            st, pk, V2, src = _bind(
+                V, db, a, b, positive if query_seg else value, width, pred, args, arity,
+                new_vars, new_pos, new_sizes, join_vars, j_atoms, j_order, j_rs, truth,
+                truth_off, base, strides, cpos, radix, row_cap,
             )  # fmt: skip
             peak = max(peak, pk)
             if st != OK:
                 empty = np.zeros((width, 0), dtype=np.int64)
                 return (st, peak, empty, db[:0], w[:0], s[:0], seg_ptr, seg_pred, seg_positive,
                         seg_args)  # fmt: skip
-        if g > 0 and not hide and seg_pred[g] == pred:
-            other = seg_args[g]
-            if seg_positive[g] != positive:  # tautologies
-                keep = _not_same_atom(V2, db2, pred, args, other, arity, base, strides, cpos)
-                V2, db2, w2, s2 = V2[:, keep], db2[keep], w2[keep], s2[keep]
-            elif b > a:  # duplicates merge
-                U, ui = _unify(V, db, a, b, width, mask, args, other, arity, cpos)
-                if len(ui):
-                    V2 = np.concatenate((V2, U), axis=1)
-                    db2 = np.concatenate((db2, db[ui]))
-                    w2 = np.concatenate((w2, w[ui]))
-                    s2 = np.concatenate((s2, s[ui]))
-        parts_V.append(V2)
-        parts_db.append(db2)
-        parts_w.append(w2)
-        parts_s.append(s2)
-    if is_query and not hide:
-        a, b = seg_ptr[0], seg_ptr[1]
-        if b == a:
-            V2, db2, w2, s2 = np.zeros((width, 0), dtype=np.int64), db[:0], w[:0], s[:0]
-        else:
-            st, pk, V2, db2, w2, s2 = _bind(
-                V, db, w, s, a, b, positive, width, pred, args, arity, new_vars, new_pos,
-                new_sizes, join_vars, j_atoms, j_order, j_rs, truth, truth_off, base, strides,
-                cpos, radix, budget, m, row_cap,
-            )  # fmt: skip
-            peak = max(peak, pk)
-            if st != OK:
-                empty = np.zeros((width, 0), dtype=np.int64)
-                return (st, peak, empty, db[:0], w[:0], s[:0], seg_ptr, seg_pred, seg_positive,
-                        seg_args)  # fmt: skip
-        for g in range(1, n_seg):
-            if seg_pred[g] == pred and seg_positive[g] != positive:
-                keep = _not_same_atom(
-                    V2, db2, pred, args, seg_args[g], arity, base, strides, cpos
-                )  # fmt: skip
-                V2, db2, w2, s2 = V2[:, keep], db2[keep], w2[keep], s2[keep]
-        parts_V.append(V2)
-        parts_db.append(db2)
-        parts_w.append(w2)
-        parts_s.append(s2)
-    n_out = len(parts_V)
-    ptr = np.zeros(n_out + 1, dtype=np.int64)
-    for g in range(n_out):
-        ptr[g + 1] = ptr[g] + len(parts_w[g])
-    total = ptr[n_out]
-    Vo = np.zeros((width, total), dtype=np.int64)
-    dbo = np.empty(total, dtype=np.int64)
-    wo = np.empty(total)
-    so = np.empty(total, dtype=np.bool_)
-    for g in range(n_out):
-        o = ptr[g]
-        P, pd, pw, ps = parts_V[g], parts_db[g], parts_w[g], parts_s[g]  # (list items once)
-        for k in range(len(pw)):
-            for r in range(width):
-                Vo[r, o + k] = P[r, k]
-            dbo[o + k] = pd[k]
-            wo[o + k] = pw[k]
-            so[o + k] = ps[k]
-    if is_query and not hide:
+            # Tautologies: this segment's literal (or, for the new t1, any literal of the
+            # clause) of the same predicate and the other sign on the same atom.
+            for h in range(1, n_seg):
+                if (h == g or query_seg) and seg_pred[h] == pred and seg_positive[h] != positive:
+                    keep = _not_same_atom(V2, _take(db, src), pred, args, seg_args[h], arity,
+                                          base, strides, cpos)  # fmt: skip
+                    V2, src = _take_cols(V2, keep), _take(src, keep)
+            Vo, dbo, wo, so, n = _append(Vo, dbo, wo, so, n, V2, src, db, s, w, src)
+        ptr[g + 1] = n
+    Vo = Vo[:, :n].copy()
+    dbo, wo, so = dbo[:n].copy(), wo[:n].copy(), so[:n].copy()
+    if n_out_seg > n_seg:
         sp = np.empty(n_seg + 1, dtype=np.int64)
         spos = np.empty(n_seg + 1, dtype=np.bool_)
         sa = np.empty((n_seg + 1, seg_args.shape[1]), dtype=np.int64)
@@ -383,7 +326,7 @@ def extend_flat(
     return OK, peak, Vo, dbo, wo, so, ptr, seg_pred, seg_positive, seg_args
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def flat_column(
     V, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
     n, ptr, atoms, blocks,

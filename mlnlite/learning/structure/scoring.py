@@ -30,8 +30,7 @@ from mlnlite.errors import UnsatisfiableError
 from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure.clauses import Clause, clause_text
-from mlnlite.learning.structure.flat import FlatGrounded, FlatGrounder, hide_flags_from
-from mlnlite.learning.structure.groundings import Grounded, Grounder
+from mlnlite.learning.structure.groundings import Grounded, Grounder, hide_flags
 from mlnlite.learning.structure.kernels import (
     move_sums,
     one_weight_gain_at,
@@ -92,8 +91,6 @@ class Scorer:
         arg_types = {n: d.arg_types for n, d in mln.predicates.items()}
         self.world = world
         self.grounder = Grounder(world, arg_types, budget=budget, n_samples=n_samples, rng=self.rng)
-        # The search's groundings are flat (one compiled call per literal; flat.py).
-        self.flat = FlatGrounder(self.grounder)
         self.prior_precision = 0.0 if prior_stddev is None else 1.0 / float(prior_stddev) ** 2
         # Term weights: one over the predicate's number of terms in all the databases
         # (Kok and Domingos 2005's c_r = 1/g_r), so the score is a sum of per-predicate
@@ -126,14 +123,12 @@ class Scorer:
             self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
         self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
         self._terms: tuple | None = None  # see pll
-        self._cache: OrderedDict[Clause, FlatGrounded] = OrderedDict()
+        self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
         # Intermediate groundings of recent candidates, by (prefix, summed out or not per
         # literal, start's length): see ground. Bounded by rows, oldest evicted first.
-        self._steps: OrderedDict[tuple, tuple[FlatGrounded | None, FlatGrounded, int]] = (
-            OrderedDict()
-        )
+        self._steps: OrderedDict[tuple, tuple[Grounded | None, Grounded, int]] = OrderedDict()
         self._steps_rows = 0
         self.steps_limit = min(cache_rows, 2_000_000)
         # Per clause scored: (start, peak rows, groundings, column rows, column values),
@@ -146,7 +141,7 @@ class Scorer:
         self.candidate_row_cap = candidate_row_cap
 
     # ------------------------------------------------------------ grounding
-    def ground(self, clause: Clause) -> FlatGrounded:
+    def ground(self, clause: Clause) -> Grounded:
         """Return the clause's groundings, extending its longest cached prefix.
 
         The start is the longest prefix kept by :meth:`keep` (or the empty clause).
@@ -163,7 +158,7 @@ class Scorer:
         start, k0 = self._start(clause)
         return self._ground_from(clause, start, k0)[0]
 
-    def _start(self, clause: Clause) -> tuple[FlatGrounded | None, int]:
+    def _start(self, clause: Clause) -> tuple[Grounded | None, int]:
         """Return the longest kept prefix ``clause`` can extend and its length (None, 0: none)."""
         for k in range(len(clause) - 1, 0, -1):
             prefix = self._cache.get(clause[:k])
@@ -172,8 +167,8 @@ class Scorer:
         return None, 0
 
     def _ground_from(
-        self, clause: Clause, start: FlatGrounded | None, k0: int
-    ) -> tuple[FlatGrounded, int, bool]:
+        self, clause: Clause, start: Grounded | None, k0: int
+    ) -> tuple[Grounded, int, bool]:
         """Ground ``clause`` from ``start`` (its first ``k0`` literals); see :meth:`ground`.
 
         Returns the groundings, the largest table checked against the row cap, and
@@ -181,7 +176,7 @@ class Scorer:
         """
         gr = self.grounder
         n = len(clause)
-        hide = hide_flags_from(clause, gr.query, k0, 0 if start is None else start.var_bits)
+        hide = hide_flags(clause, gr.query, k0)
         g, peak, i0 = start, 0, k0
         for k in range(n - 1, k0, -1):
             step = self._steps.get((clause[:k], hide[: k - k0], k0))
@@ -190,13 +185,14 @@ class Scorer:
                 g, peak, i0 = step[1], step[2], k
                 break
         if g is None:
-            g = self.flat.empty()
+            g = gr.empty()
         draws = gr.n_sampled
         for i in range(i0, n):
             if time.perf_counter() > self.deadline:
                 raise TimeoutError("time limit reached while grounding a candidate")
-            g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
-            peak = max(peak, step_peak)
+            gr.peak_rows = 0
+            g = gr.extend(g, clause[i], hide=hide[i - k0])
+            peak = max(peak, gr.peak_rows)
             if i < n - 1 and gr.n_sampled == draws:
                 self._remember_step((clause[: i + 1], hide[: i + 1 - k0], k0), start, g, peak)
         self.n_grounded += 1
@@ -205,7 +201,7 @@ class Scorer:
         return g, peak, gr.n_sampled != draws
 
     def _remember_step(
-        self, key: tuple, start: FlatGrounded | None, g: FlatGrounded, peak: int
+        self, key: tuple, start: Grounded | None, g: Grounded, peak: int
     ) -> None:
         if key in self._steps or g.rows > self.steps_limit:
             return
@@ -215,17 +211,17 @@ class Scorer:
             _, (_, old, _) = self._steps.popitem(last=False)
             self._steps_rows -= old.rows
 
-    def keep(self, clause: Clause, g: FlatGrounded | Grounded) -> None:
+    def keep(self, clause: Clause, g: Grounded) -> None:
         """Cache a clause's groundings (so its refinements extend them), evicting the oldest."""
         if clause in self._cache or g.rows > self.cache_limit:
             return
-        self._cache[clause] = self.flat.of(g)
+        self._cache[clause] = g
         self._cache_rows += g.rows
         while self._cache_rows > self.cache_limit and self._cache:
             _, old = self._cache.popitem(last=False)
             self._cache_rows -= old.rows
 
-    def parts(self, g: FlatGrounded | Grounded) -> tuple[np.ndarray, np.ndarray]:
+    def parts(self, g: Grounded) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(gain, loss)`` count changes over all moves.
 
         A block move flips two atoms; their count changes add, because no clause
@@ -247,7 +243,7 @@ class Scorer:
 
     def grounded_column(
         self, clause: Clause, *, capped: bool = False
-    ) -> tuple[FlatGrounded, sp.csc_matrix]:
+    ) -> tuple[Grounded, sp.csc_matrix]:
         """Return the clause's groundings and its column of the move matrix.
 
         With ``capped`` no binding table may exceed ``candidate_row_cap`` rows.
@@ -262,7 +258,7 @@ class Scorer:
 
     def grounded_parts(
         self, clause: Clause, *, capped: bool = False
-    ) -> tuple[FlatGrounded, np.ndarray, np.ndarray]:
+    ) -> tuple[Grounded, np.ndarray, np.ndarray]:
         """Return the clause's groundings and its column's non-zeros: ascending rows, values.
 
         What :meth:`grounded_column` returns without building the sparse matrix
@@ -288,7 +284,9 @@ class Scorer:
                 gs, peak, drew = self._ground_from(clause, start, k0)
         finally:
             self.grounder.row_cap = np.inf
-        rows, vals = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
+        rows, vals = self.grounder.column_nonzeros(
+            gs, self._move_ptr, self._move_atoms, self.moves is not None
+        )
         if not (kept or drew or gs.sampled):
             self._remember_column(clause, (start, peak, gs, rows, vals))
         return gs, rows, vals
@@ -342,14 +340,8 @@ class Scorer:
             ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
             self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
         _, mt, shared = self._terms
-        if self.moves is None and isinstance(D, sp.csc_matrix) and D.has_canonical_format:
-            # The CSC matrix as it is: its product with a vector adds each row's entries
-            # in column order from zero, as the CSR product does (the same floats), and
-            # its arrays are the CSR arrays of the transpose (_PLL).
-            out = _PLL(D, mt, self.term_weight, D.shape[1])
-        else:
-            D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
-            out = _PLL(D, mt, self.term_weight, D.shape[1])
+        D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
+        out = _PLL(D, mt, self.term_weight, D.shape[1])
         for a, v in shared.items():
             object.__setattr__(out, a, v)
         return out
@@ -437,12 +429,7 @@ class _PLL(PseudoLikelihood):
     SHARED = ("_terms", "_starts", "_sizes", "_a_m")
 
     def __post_init__(self) -> None:
-        D = self.D
-        if isinstance(D, sp.csc_matrix):  # canonical: D.T.tocsr()'s arrays, not rebuilt
-            DT = sp.csr_matrix((D.data, D.indices, D.indptr), shape=D.shape[::-1])
-        else:
-            DT = D.T.tocsr()
-        object.__setattr__(self, "_DT", DT)
+        object.__setattr__(self, "_DT", self.D.T.tocsr())
 
 
 def lbfgsb(
