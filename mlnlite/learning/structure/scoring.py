@@ -340,8 +340,14 @@ class Scorer:
             ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
             self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
         _, mt, shared = self._terms
-        D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
-        out = _PLL(D, mt, self.term_weight, D.shape[1])
+        if self.moves is None and isinstance(D, sp.csc_matrix) and D.has_canonical_format:
+            # The CSC matrix as it is: its product with a vector adds each row's entries
+            # in column order from zero, as the CSR product does (the same floats), and
+            # its arrays are the CSR arrays of the transpose (_PLL).
+            out = _PLL(D, mt, self.term_weight, D.shape[1])
+        else:
+            D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
+            out = _PLL(D, mt, self.term_weight, D.shape[1])
         for a, v in shared.items():
             object.__setattr__(out, a, v)
         return out
@@ -429,7 +435,12 @@ class _PLL(PseudoLikelihood):
     SHARED = ("_terms", "_starts", "_sizes", "_a_m")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_DT", self.D.T.tocsr())
+        D = self.D
+        if isinstance(D, sp.csc_matrix):  # canonical: D.T.tocsr()'s arrays, not rebuilt
+            DT = sp.csr_matrix((D.data, D.indices, D.indptr), shape=D.shape[::-1])
+        else:
+            DT = D.T.tocsr()
+        object.__setattr__(self, "_DT", DT)
 
 
 def lbfgsb(
