@@ -23,9 +23,7 @@ from mlnlite.learning.structure.clauses import Lit
 from mlnlite.learning.structure.scoring import Scorer, column_matrix
 from mlnlite.learning.structure.world import build_world
 
-DECL = (
-    "Smokes(person)\nCancer(person)\nFriends(person, person)\nLikes(person, food)\nSunny()\n"
-)
+DECL = "Smokes(person)\nCancer(person)\nFriends(person, person)\nLikes(person, food)\nSunny()\n"
 PREDS = ["Smokes", "Cancer", "Friends", "Likes", "Sunny"]
 TYPES = {
     "Smokes": ("person",),
@@ -34,15 +32,7 @@ TYPES = {
     "Likes": ("person", "food"),
     "Sunny": (),
 }
-CONSTANTS = {"person": ["A", "C"], "food": ["F2"]}  # C is absent from the second database
-PEOPLE = ["A", "B", "C"]
-FOODS = ["F1", "F2"]
-
-
-def _atoms() -> list[str]:
-    out = [f"Smokes({p})" for p in PEOPLE] + [f"Cancer({p})" for p in PEOPLE]
-    out += [f"Friends({p}, {q})" for p in PEOPLE for q in PEOPLE]
-    return out + [f"Likes({p}, {f})" for p in PEOPLE for f in FOODS] + ["Sunny"]
+CONSTANTS = {"person": ["A", "C"], "food": ["F2"]}
 
 
 @st.composite
