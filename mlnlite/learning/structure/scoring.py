@@ -30,7 +30,8 @@ from mlnlite.errors import UnsatisfiableError
 from mlnlite.learning.optimizers import GaussianPrior
 from mlnlite.learning.pll import PseudoLikelihood
 from mlnlite.learning.structure.clauses import Clause, clause_text
-from mlnlite.learning.structure.groundings import Grounded, Grounder, hide_flags
+from mlnlite.learning.structure.flat import FlatGrounded, FlatGrounder, hide_flags_from
+from mlnlite.learning.structure.groundings import Grounded, Grounder
 from mlnlite.learning.structure.kernels import (
     move_sums,
     one_weight_gain_at,
@@ -91,6 +92,8 @@ class Scorer:
         arg_types = {n: d.arg_types for n, d in mln.predicates.items()}
         self.world = world
         self.grounder = Grounder(world, arg_types, budget=budget, n_samples=n_samples, rng=self.rng)
+        # The search's groundings are flat (one compiled call per literal; flat.py).
+        self.flat = FlatGrounder(self.grounder)
         self.prior_precision = 0.0 if prior_stddev is None else 1.0 / float(prior_stddev) ** 2
         # Term weights: one over the predicate's number of terms in all the databases
         # (Kok and Domingos 2005's c_r = 1/g_r), so the score is a sum of per-predicate
@@ -123,12 +126,14 @@ class Scorer:
             self._move_atoms = np.asarray(self.moves.indices, dtype=np.int64)
         self._term_start = np.searchsorted(self.move_term, np.arange(n_terms + 1))
         self._terms: tuple | None = None  # see pll
-        self._cache: OrderedDict[Clause, Grounded] = OrderedDict()
+        self._cache: OrderedDict[Clause, FlatGrounded] = OrderedDict()
         self._cache_rows = 0
         self.cache_limit = cache_rows
         # Intermediate groundings of recent candidates, by (prefix, summed out or not per
         # literal, start's length): see ground. Bounded by rows, oldest evicted first.
-        self._steps: OrderedDict[tuple, tuple[Grounded | None, Grounded, int]] = OrderedDict()
+        self._steps: OrderedDict[tuple, tuple[FlatGrounded | None, FlatGrounded, int]] = (
+            OrderedDict()
+        )
         self._steps_rows = 0
         self.steps_limit = min(cache_rows, 2_000_000)
         # Per clause scored: (start, peak rows, groundings, column rows, column values),
@@ -141,7 +146,7 @@ class Scorer:
         self.candidate_row_cap = candidate_row_cap
 
     # ------------------------------------------------------------ grounding
-    def ground(self, clause: Clause) -> Grounded:
+    def ground(self, clause: Clause) -> FlatGrounded:
         """Return the clause's groundings, extending its longest cached prefix.
 
         The start is the longest prefix kept by :meth:`keep` (or the empty clause).
@@ -158,7 +163,7 @@ class Scorer:
         start, k0 = self._start(clause)
         return self._ground_from(clause, start, k0)[0]
 
-    def _start(self, clause: Clause) -> tuple[Grounded | None, int]:
+    def _start(self, clause: Clause) -> tuple[FlatGrounded | None, int]:
         """Return the longest kept prefix ``clause`` can extend and its length (None, 0: none)."""
         for k in range(len(clause) - 1, 0, -1):
             prefix = self._cache.get(clause[:k])
@@ -167,8 +172,8 @@ class Scorer:
         return None, 0
 
     def _ground_from(
-        self, clause: Clause, start: Grounded | None, k0: int
-    ) -> tuple[Grounded, int, bool]:
+        self, clause: Clause, start: FlatGrounded | None, k0: int
+    ) -> tuple[FlatGrounded, int, bool]:
         """Ground ``clause`` from ``start`` (its first ``k0`` literals); see :meth:`ground`.
 
         Returns the groundings, the largest table checked against the row cap, and
@@ -176,7 +181,7 @@ class Scorer:
         """
         gr = self.grounder
         n = len(clause)
-        hide = hide_flags(clause, gr.query, k0)
+        hide = hide_flags_from(clause, gr.query, k0, 0 if start is None else start.var_bits)
         g, peak, i0 = start, 0, k0
         for k in range(n - 1, k0, -1):
             step = self._steps.get((clause[:k], hide[: k - k0], k0))
@@ -185,14 +190,13 @@ class Scorer:
                 g, peak, i0 = step[1], step[2], k
                 break
         if g is None:
-            g = gr.empty()
+            g = self.flat.empty()
         draws = gr.n_sampled
         for i in range(i0, n):
             if time.perf_counter() > self.deadline:
                 raise TimeoutError("time limit reached while grounding a candidate")
-            gr.peak_rows = 0
-            g = gr.extend(g, clause[i], hide=hide[i - k0])
-            peak = max(peak, gr.peak_rows)
+            g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
+            peak = max(peak, step_peak)
             if i < n - 1 and gr.n_sampled == draws:
                 self._remember_step((clause[: i + 1], hide[: i + 1 - k0], k0), start, g, peak)
         self.n_grounded += 1
@@ -201,7 +205,7 @@ class Scorer:
         return g, peak, gr.n_sampled != draws
 
     def _remember_step(
-        self, key: tuple, start: Grounded | None, g: Grounded, peak: int
+        self, key: tuple, start: FlatGrounded | None, g: FlatGrounded, peak: int
     ) -> None:
         if key in self._steps or g.rows > self.steps_limit:
             return
@@ -211,17 +215,17 @@ class Scorer:
             _, (_, old, _) = self._steps.popitem(last=False)
             self._steps_rows -= old.rows
 
-    def keep(self, clause: Clause, g: Grounded) -> None:
+    def keep(self, clause: Clause, g: FlatGrounded | Grounded) -> None:
         """Cache a clause's groundings (so its refinements extend them), evicting the oldest."""
         if clause in self._cache or g.rows > self.cache_limit:
             return
-        self._cache[clause] = g
+        self._cache[clause] = self.flat.of(g)
         self._cache_rows += g.rows
         while self._cache_rows > self.cache_limit and self._cache:
             _, old = self._cache.popitem(last=False)
             self._cache_rows -= old.rows
 
-    def parts(self, g: Grounded) -> tuple[np.ndarray, np.ndarray]:
+    def parts(self, g: FlatGrounded | Grounded) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(gain, loss)`` count changes over all moves.
 
         A block move flips two atoms; their count changes add, because no clause
@@ -243,7 +247,7 @@ class Scorer:
 
     def grounded_column(
         self, clause: Clause, *, capped: bool = False
-    ) -> tuple[Grounded, sp.csc_matrix]:
+    ) -> tuple[FlatGrounded, sp.csc_matrix]:
         """Return the clause's groundings and its column of the move matrix.
 
         With ``capped`` no binding table may exceed ``candidate_row_cap`` rows.
@@ -258,7 +262,7 @@ class Scorer:
 
     def grounded_parts(
         self, clause: Clause, *, capped: bool = False
-    ) -> tuple[Grounded, np.ndarray, np.ndarray]:
+    ) -> tuple[FlatGrounded, np.ndarray, np.ndarray]:
         """Return the clause's groundings and its column's non-zeros: ascending rows, values.
 
         What :meth:`grounded_column` returns without building the sparse matrix
@@ -284,9 +288,7 @@ class Scorer:
                 gs, peak, drew = self._ground_from(clause, start, k0)
         finally:
             self.grounder.row_cap = np.inf
-        rows, vals = self.grounder.column_nonzeros(
-            gs, self._move_ptr, self._move_atoms, self.moves is not None
-        )
+        rows, vals = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
         if not (kept or drew or gs.sampled):
             self._remember_column(clause, (start, peak, gs, rows, vals))
         return gs, rows, vals

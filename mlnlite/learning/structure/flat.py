@@ -1,0 +1,352 @@
+"""Groundings as one flat table; a literal without new variables added by one compiled call.
+
+:class:`~mlnlite.learning.structure.groundings.Grounded` keeps a clause's binding
+tables (``t0`` and one ``t1`` per non-evidence literal) as dictionaries of numpy
+columns, and :meth:`Grounder.extend` adds a literal with a dozen numpy calls per
+table: with the Sorter's small worlds those calls, not the rows, were the search's
+cost (session 11: ~100 us per candidate). :class:`FlatGrounded` holds the same
+tables stacked as segments of one table (``V``: one row of type positions per
+variable, ``db``, ``w``, the sample flags ``s``). Most steps of a search add a literal
+whose variables are all bound (85% of the Sorter's): each segment keeps the rows
+where the literal is false, the literal's own ``t1`` table takes ``t0``'s rows where
+it is true, and tautologies are dropped. :class:`FlatGrounder` does those with one
+call of :func:`~mlnlite.learning.structure.flat_kernels.extend_flat`, which returns
+the rows to keep, in the numpy path's order (the tests compare the tables). The
+other steps (joins, expansions, sums, duplicate merges) take the numpy path on the
+tables; so do the sampled ones, whose draws are then numpy's. A kernel for all of
+them was tried in session 12: it compiled in 14-20 s, too long for a fresh worker.
+The column is counted by the numpy path's kernels on the flat table's rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from mlnlite.learning.structure.clauses import Clause, Lit
+from mlnlite.learning.structure.flat_kernels import extend_flat
+from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
+from mlnlite.learning.structure.kernels import column_nonzeros
+
+__all__ = ["FlatGrounded", "FlatGrounder"]
+
+
+class FlatGrounded:
+    """A clause's groundings (:class:`Grounded`'s tables) as segments of one table.
+
+    Segment 0 is ``t0``; segment ``g >= 1`` is ``t1[seg_j[g - 1]]``, the table of
+    the clause's ``g``-th non-evidence literal. ``seg_pred``, ``seg_positive`` and
+    ``seg_args`` describe each segment's literal (segment 0: none) for the kernels.
+    Bit ``v`` of ``mask`` is set when variable ``v`` is bound (row ``v`` of ``V``; the
+    other rows mean nothing).
+    """
+
+    __slots__ = (
+        "clause", "V", "db", "w", "s", "seg_ptr", "seg_j", "seg_pred", "seg_positive",
+        "seg_args", "mask", "sampled", "hidden_vars", "hidden_preds", "var_bits",
+    )  # fmt: skip
+
+    def __init__(self, clause, V, db, w, s, seg_ptr, seg_j, seg_pred, seg_positive, seg_args,
+                 mask, sampled, hidden_vars, hidden_preds) -> None:  # fmt: skip
+        self.clause: Clause = clause
+        self.V, self.db, self.w, self.s = V, db, w, s
+        self.seg_ptr = seg_ptr
+        self.seg_j: tuple[int, ...] = seg_j
+        self.seg_pred, self.seg_positive, self.seg_args = seg_pred, seg_positive, seg_args
+        self.mask = mask
+        self.sampled: bool = sampled
+        self.hidden_vars: frozenset[int] = hidden_vars
+        self.hidden_preds: frozenset[str] = hidden_preds
+        # Every variable of the clause, bound or summed out (bit v: variable v).
+        self.var_bits: int = mask | _bits(hidden_vars) if hidden_vars else mask
+
+    extensible_by = Grounded.extensible_by
+
+    @property
+    def rows(self) -> int:
+        """Total rows held (memory measure), as :attr:`Grounded.rows`."""
+        return len(self.w)
+
+    def _table(self, g: int) -> Table:
+        a, b = int(self.seg_ptr[g]), int(self.seg_ptr[g + 1])
+        cols = {v: self.V[v, a:b] for v in range(self.V.shape[0]) if self.mask >> v & 1}
+        s = self.s[a:b]
+        return Table(cols, self.db[a:b], self.w[a:b], s if s.any() else None)
+
+    @property
+    def t0(self) -> Table:
+        """The groundings with every literal false."""
+        return self._table(0)
+
+    @property
+    def t1(self) -> dict[int, Table]:
+        """Per non-evidence literal ``j``, the groundings with only literal ``j`` true."""
+        return {j: self._table(g + 1) for g, j in enumerate(self.seg_j)}
+
+
+class FlatGrounder:
+    """Extends :class:`FlatGrounded` groundings for a :class:`Grounder` (its world and rules)."""
+
+    def __init__(self, grounder: Grounder) -> None:
+        self.gr = gr = grounder
+        world = gr.world
+        preds = list(gr.arg_types)
+        self.pred_id = {p: i for i, p in enumerate(preds)}
+        self.max_arity = max([len(t) for t in gr.arg_types.values()] + [1])
+        n_db, A = world.n_db, self.max_arity
+        self.truth_off = np.zeros(len(preds), dtype=np.int64)
+        parts, off = [], 0
+        self.base = np.zeros((len(preds), n_db), dtype=np.int64)
+        self.strides = np.zeros((len(preds), n_db, A), dtype=np.int64)
+        for i, p in enumerate(preds):
+            self.truth_off[i] = off
+            parts.append(world.truth[p])
+            off += len(world.truth[p])
+            self.base[i] = world.base[p]
+            k = len(gr.arg_types[p])
+            self.strides[i, :, :k] = world.strides[p]
+        self.truth = np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
+        self._const: dict[tuple[str, str], int] = {}
+        self.cpos = np.zeros((0, n_db), dtype=np.int64)
+        self._codes: dict[Lit, np.ndarray] = {}
+        self._plans: dict[tuple, tuple | None] = {}
+        self._n_const = 0
+
+    # ------------------------------------------------------------- literals
+    def codes(self, lit: Lit) -> np.ndarray:
+        """Return the literal's argument codes (see :mod:`flat_kernels`), padded to max arity."""
+        out = self._codes.get(lit)
+        if out is None:
+            out = np.zeros(self.max_arity, dtype=np.int64)
+            types = self.gr.arg_types[lit.pred]
+            for p, a in enumerate(lit.args):
+                if isinstance(a, str):
+                    key = (types[p], a)
+                    c = self._const.get(key)
+                    if c is None:
+                        c = self._const[key] = len(self._const)
+                        self.cpos = np.vstack([self.cpos, self.gr.world.position(*key)[None]])
+                    out[p] = -1 - c
+                else:
+                    out[p] = a
+            self._codes[lit] = out
+        return out
+
+    def _plan(self, lit: Lit, mask: int) -> tuple | None:
+        """Return the kernel's arguments for ``lit`` (None: it has unbound variables).
+
+        ``mask``: bit ``v`` set when variable ``v`` is bound.
+        """
+        if any(not (mask >> v & 1) for v in lit.variables()):
+            plan = None  # new variables: a join, an expansion or a sum (the numpy path)
+        else:
+            plan = (
+                self.pred_id[lit.pred], lit.positive, self.codes(lit), len(lit.args),
+                lit.pred in self.gr.query, self.truth, self.truth_off, self.base,
+                self.strides, self.cpos,
+            )  # fmt: skip
+        self._plans[(lit, mask)] = plan
+        return plan
+
+    # ------------------------------------------------------------- groundings
+    def empty(self) -> FlatGrounded:
+        """Return the groundings of the empty clause: one row per database, no variable."""
+        n = self.gr.world.n_db
+        A = self.max_arity
+        return FlatGrounded(
+            (), np.zeros((0, n), dtype=np.int64), np.arange(n, dtype=np.int64), np.ones(n),
+            np.zeros(n, dtype=bool), np.array([0, n], dtype=np.int64), (),
+            np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=bool),
+            np.zeros((1, A), dtype=np.int64), 0, False,
+            frozenset(), frozenset(),
+        )  # fmt: skip
+
+    def of(self, g: Grounded | FlatGrounded) -> FlatGrounded:
+        """Return ``g`` as a :class:`FlatGrounded` (the same tables)."""
+        if isinstance(g, FlatGrounded):
+            return g
+        width = max([v + 1 for lit in g.clause for v in lit.variables()] + [0])
+        mask = 0
+        for v in g.t0.cols:
+            mask |= 1 << v
+        tabs = [g.t0] + [g.t1[j] for j in g.t1]
+        n = sum(t.n for t in tabs)
+        V = np.zeros((width, n), dtype=np.int64)
+        ptr = np.zeros(len(tabs) + 1, dtype=np.int64)
+        for k, t in enumerate(tabs):
+            ptr[k + 1] = ptr[k] + t.n
+            for v, col in t.cols.items():
+                V[v, ptr[k] : ptr[k + 1]] = col
+        seg_j = tuple(g.t1)
+        return FlatGrounded(
+            g.clause, V,
+            np.concatenate([t.db for t in tabs]).astype(np.int64),
+            np.concatenate([t.w for t in tabs]).astype(np.float64),
+            np.concatenate([t.sample_flags() for t in tabs]),
+            ptr, seg_j, *self._segments(g.clause, seg_j), mask,
+            g.sampled, g.hidden_vars, g.hidden_preds,
+        )  # fmt: skip
+
+    def _segments(self, clause: Clause, seg_j: tuple[int, ...]) -> tuple:
+        A = self.max_arity
+        preds = np.full(len(seg_j) + 1, -1, dtype=np.int64)
+        pos = np.zeros(len(seg_j) + 1, dtype=bool)
+        args = np.zeros((len(seg_j) + 1, A), dtype=np.int64)
+        for g, j in enumerate(seg_j):
+            lit = clause[j]
+            preds[g + 1] = self.pred_id[lit.pred]
+            pos[g + 1] = lit.positive
+            args[g + 1] = self.codes(lit)
+        return preds, pos, args
+
+    def extend(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
+        """Return the groundings of ``g.clause + (lit,)`` and the largest table checked.
+
+        A literal without new variables (most steps of a search: 85% of the Sorter's)
+        is one compiled call; the others take the numpy path (:meth:`Grounder.extend`
+        on the tables), as do duplicate merges.
+
+        Raises
+        ------
+        TooManyRowsError
+            When a table would exceed the grounder's ``row_cap`` (checked before it is built).
+        """
+        gr = self.gr
+        if len(self._const) != self._n_const:
+            # The plans carry the constants' positions: made again.
+            self._plans.clear()
+            self._n_const = len(self._const)
+        key = (lit, g.mask)
+        plan = self._plans[key] if key in self._plans else self._plan(lit, g.mask)
+        if plan is not None and not hide:
+            src, ptr = extend_flat(
+                g.V, g.db, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, *plan
+            )
+            if len(ptr):
+                if plan[4]:  # a non-evidence literal: its t1 table is a new segment
+                    seg_j = g.seg_j + (len(g.clause),)
+                    seg = (np.append(g.seg_pred, plan[0]), np.append(g.seg_positive, plan[1]),
+                           np.vstack([g.seg_args, plan[2][None]]))  # fmt: skip
+                else:
+                    seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
+                return FlatGrounded(
+                    g.clause + (lit,), g.V[:, src], g.db[src], g.w[src], g.s[src], ptr, seg_j,
+                    *seg, g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
+                ), 0  # fmt: skip
+        gr.peak_rows = 0
+        out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
+        return out, gr.peak_rows
+
+    def column(
+        self, g: FlatGrounded, ptr: np.ndarray, atoms: np.ndarray, blocks: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`Grounder.column_nonzeros` of the flat grounding (the same arrays).
+
+        The same kernels on the segments' rows (views of the flat table), so no kernel
+        of its own to compile.
+        """
+        gr = self.gr
+        clause, V, w, sp = g.clause, g.V, g.w, g.seg_ptr
+        n0 = int(sp[1])
+        violated = bool(g.seg_j) and n0 > 0
+        if violated:
+            if len(g.seg_j) == 1:
+                rows0 = gr._rows(clause[g.seg_j[0]], _Rows(V, g.db, 0, n0)).reshape(-1, 1)
+            else:
+                rows0 = np.stack(
+                    [gr._rows(clause[j], _Rows(V, g.db, 0, n0)) for j in g.seg_j], axis=1
+                )
+            w0 = w[:n0]
+        else:
+            rows0, w0 = _NO_ROWS0, _NO_W
+        parts = []
+        for k, j in enumerate(g.seg_j):
+            a, b = int(sp[k + 1]), int(sp[k + 2])
+            if b > a:
+                parts.append((gr._rows(clause[j], _Rows(V, g.db, a, b)), w[a:b]))
+        if len(parts) == 1:
+            rows1, w1 = parts[0]
+        elif parts:
+            rows1 = np.concatenate([r for r, _ in parts])
+            w1 = np.concatenate([x for _, x in parts])
+        else:
+            rows1, w1 = _NO_ROWS1, _NO_W
+        return column_nonzeros(gr.world.n_rows, rows0, w0, violated, rows1, w1, ptr, atoms,
+                               blocks)  # fmt: skip
+
+
+class _Rows:
+    """The rows ``a:b`` of a flat table as :meth:`Grounder._rows` reads a table."""
+
+    __slots__ = ("cols", "db")
+
+    def __init__(self, V: np.ndarray, db: np.ndarray, a: int, b: int) -> None:
+        self.cols = _Columns(V, a, b)
+        self.db = db[a:b]
+
+
+class _Columns:
+    """Variable ``v``'s column: row ``v`` of the flat table, rows ``a:b`` (a view)."""
+
+    __slots__ = ("V", "a", "b")
+
+    def __init__(self, V: np.ndarray, a: int, b: int) -> None:
+        self.V, self.a, self.b = V, a, b
+
+    def __getitem__(self, v: int) -> np.ndarray:
+        return self.V[v, self.a : self.b]
+
+
+_NO_ROWS0 = np.zeros((0, 1), dtype=np.int64)
+_NO_ROWS1 = np.zeros(0, dtype=np.int64)
+_NO_W = np.zeros(0)
+
+
+def _bits(variables: Iterable[int]) -> int:
+    out = 0
+    for v in variables:
+        out |= 1 << v
+    return out
+
+
+_LIT_BITS: dict[Lit, int] = {}
+
+
+def _lit_bits(lit: Lit) -> int:
+    out = _LIT_BITS.get(lit)
+    if out is None:
+        if len(_LIT_BITS) >= 50_000:
+            _LIT_BITS.clear()
+        out = _LIT_BITS[lit] = _bits(lit.variables())
+    return out
+
+
+def hide_flags_from(
+    clause: Clause, query: set[str] | frozenset[str], start: int, before: int
+) -> tuple[bool, ...]:
+    """Return :func:`~mlnlite.learning.structure.groundings.hide_flags` given the prefix' variables.
+
+    ``before``: the variables of ``clause[:start]`` as bits (a grounding's ``var_bits``),
+    so the prefix is not read again; the same flags.
+    """
+    n = len(clause)
+    out = []
+    for i in range(start, n):
+        lit = clause[i]
+        bits = _lit_bits(lit)
+        hide = False
+        if lit.pred not in query:
+            new = bits & ~before
+            if new:
+                after = 0
+                for j in range(i + 1, n):
+                    after |= _lit_bits(clause[j])
+                hide = not (new & after)
+        out.append(hide)
+        before |= bits
+    return tuple(out)
+
+
+def _as_grounded(g: FlatGrounded) -> Grounded:
+    return Grounded(g.clause, g.t0, g.t1, g.sampled, g.hidden_vars, g.hidden_preds)

@@ -1,0 +1,99 @@
+"""Compiled grounding step of structure learning: one literal added to a whole grounding.
+
+What :meth:`~mlnlite.learning.structure.groundings.Grounder.extend` does with
+numpy calls per table (bind, join, expansion, summing out, the tautology and
+duplicate rules of two literals of one predicate), done here in one call over a
+*flat* grounding (:mod:`mlnlite.learning.structure.flat`): every binding table of
+the clause (``t0`` then the ``t1`` tables in clause order) stacked as segments of
+one table, variables as rows of one integer matrix. The rows come out in the order
+the numpy path builds them and the weights are the same float operations, so the
+tables are equal element for element (the tests compare them). A sampled
+expansion is not done here: the kernel reports it and the caller takes the numpy
+path for that step (its random draws are numpy's).
+
+Literal arguments are codes: a variable's number (``>= 0``) or ``-1 - c`` for the
+constant of row ``c`` of ``cpos`` (its type position per database, ``-1`` absent).
+
+Edit note: numba ``cache=True`` does not notice changes in callees in other files;
+clear ``__pycache__/*.nb*`` after editing kernels used elsewhere.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _key(
+    pred: int, args: np.ndarray, arity: int, V: np.ndarray, i: int, d: int,
+    base: np.ndarray, strides: np.ndarray, cpos: np.ndarray,
+) -> int:  # fmt: skip
+    """Return the truth-array index of the literal's atom at row ``i`` (``-1``: none)."""
+    k = base[pred, d]
+    for p in range(arity):
+        code = args[p]
+        col = V[code, i] if code >= 0 else cpos[-1 - code, d]
+        if col < 0:
+            return -1
+        k += col * strides[pred, d, p]
+    return k
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _has(
+    pred: int, args: np.ndarray, arity: int, V: np.ndarray, i: int, d: int, value: bool,
+    truth: np.ndarray, truth_off: np.ndarray, base: np.ndarray, strides: np.ndarray,
+    cpos: np.ndarray,
+) -> bool:  # fmt: skip
+    k = _key(pred, args, arity, V, i, d, base, strides, cpos)
+    t = truth[truth_off[pred] + k] if k >= 0 else False
+    return t == value
+
+
+@numba.njit(cache=True, error_model="numpy")
+def extend_flat(
+    V, db, seg_ptr, seg_pred, seg_positive, seg_args,
+    pred, positive, args, arity, is_query, truth, truth_off, base, strides, cpos,
+):  # fmt: skip
+    """Return the rows of a literal's step without new variables: ``Grounder.extend``'s.
+
+    Every segment keeps the rows where the literal is false (``bind`` without new
+    variables) and, for the literal's own ``t1`` table (``is_query``), ``t0``'s rows
+    where it is true; a row where the literal and another of the same predicate and
+    the other sign are one atom is a tautology and dropped (for a ``t1`` table, its
+    own literal; for the new one, every such literal). Returns ``(src, ptr)``: the
+    input row of every output row and the output segments' bounds; ``ptr`` empty when
+    a literal of the same predicate and sign has rows (duplicates merge: the numpy
+    path's step).
+    """
+    n_seg = len(seg_ptr) - 1
+    for g in range(1, n_seg):
+        if seg_pred[g] == pred and seg_positive[g] == positive and seg_ptr[g + 1] > seg_ptr[g]:
+            return seg_ptr[:0], seg_ptr[:0]
+    n_out_seg = n_seg + 1 if is_query else n_seg
+    ptr = np.zeros(n_out_seg + 1, dtype=np.int64)
+    src = np.empty(seg_ptr[n_seg] + seg_ptr[1], dtype=np.int64)
+    n = 0
+    for g in range(n_out_seg):
+        query_seg = g == n_seg  # the new literal's t1: t0's rows with the literal true
+        a = seg_ptr[0] if query_seg else seg_ptr[g]
+        b = seg_ptr[1] if query_seg else seg_ptr[g + 1]
+        value = positive if query_seg else not positive
+        for i in range(a, b):
+            d = db[i]
+            if not _has(pred, args, arity, V, i, d, value, truth, truth_off, base, strides,
+                        cpos):  # fmt: skip
+                continue
+            keep = True
+            for h in range(1, n_seg):
+                if (h == g or query_seg) and seg_pred[h] == pred and seg_positive[h] != positive:
+                    ka = _key(pred, args, arity, V, i, d, base, strides, cpos)
+                    kb = _key(pred, seg_args[h], arity, V, i, d, base, strides, cpos)
+                    if ka == kb and ka >= 0:
+                        keep = False
+            if keep:
+                src[n] = i
+                n += 1
+        ptr[g + 1] = n
+    return src[:n], ptr
