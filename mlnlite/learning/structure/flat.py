@@ -230,9 +230,10 @@ class FlatGrounder:
                            np.vstack([g.seg_args, plan[2][None]]))  # fmt: skip
                 else:
                     seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
+                V = g.V.take(src, axis=1)  # C order (V[:, src] need not be)
                 return FlatGrounded(
-                    g.clause + (lit,), g.V[:, src], g.db[src], g.w[src], g.s[src], ptr, seg_j,
-                    *seg, g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
+                    g.clause + (lit,), V, g.db[src], g.w[src], g.s[src], ptr, seg_j, *seg,
+                    g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
                 ), 0  # fmt: skip
         gr.peak_rows = 0
         out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
