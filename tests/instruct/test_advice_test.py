@@ -4,8 +4,15 @@ The pairwise Welch test against scipy's, the balanced test's branches (agree,
 refuted, the less certain option measured next) and their invariance to the
 reward scale, the relabelled k-NN against a brute-force k-NN over the
 relabelled instructions, the branches the two add to Algorithm 1, and one run
-whose compiled and Python loops agree.
+whose compiled and Python loops agree. Then session 12's candidates (issue 24 item
+2a, measured and not adopted): the expected shrinkage of a mean's squared standard
+error by one more target against the explicit weighting, the informative and
+Thompson tests against their definitions written out (and their invariance to the
+reward scale), the k-NN fallback's branch, the followed bootstrap, and runs whose
+compiled and Python loops agree.
 """
+
+import math
 
 import numpy as np
 import pytest
@@ -18,12 +25,16 @@ from domains.transporter import TransporterEnv
 from mlnlite.errors import MLNValueError
 from mlnlite.instruct import SMDPQLearner
 from mlnlite.instruct.arbitration import (
+    EV_N,
     Algorithm1,
     evidence_beats,
     evidence_fold,
     evidence_refutes,
     evidence_se2,
+    evidence_se2_gain,
     evidence_test,
+    evidence_test_informative,
+    evidence_test_thompson,
     relabel_arrays,
     relabel_refresh,
     relabelled_knn,
@@ -39,12 +50,15 @@ TQ = t_quantiles(0.95)
 SAMPLE = st.lists(st.integers(-60, -20), min_size=1, max_size=10)
 
 
-def _table(samples, scale=1.0, key=0, size=1):
-    """An evidence table with ``samples[a]`` folded in as option a's targets (steps 1/n)."""
+def _table(samples, scale=1.0, key=0, size=1, alpha=0.1):
+    """An evidence table with ``samples[a]`` folded in as option a's targets.
+
+    The steps are ``max(alpha, 1/n)``.
+    """
     ev = np.zeros((4, size, len(samples)))
     for a, xs in enumerate(samples):
         for x in xs:
-            evidence_fold(ev, key, a, float(x) * scale, 0.1)
+            evidence_fold(ev, key, a, float(x) * scale, alpha)
     return ev
 
 
@@ -432,3 +446,218 @@ def test_algorithm1_fallback_reads_the_evidence_where_the_model_is_silent():
     assert _decide(ctl(), far, {k: [3 * x for x in v] for k, v in tried.items()}) == (2, Q_LEARNER)
     with pytest.raises(MLNValueError, match="fallback"):
         SMDPQLearner().fit(ENV, 1, controller=Algorithm1(categorical=CAT, fallback="x"))
+
+
+# Session 12's candidates (issue 24 item 2a): the informative and Thompson tests,
+# the k-NN fallback and the followed bootstrap, measured and not adopted.
+
+
+def _weights(n, alpha):
+    steps = [max(alpha, 1.0 / i) for i in range(1, n + 1)]
+    return np.array([steps[i] * math.prod(1 - s for s in steps[i + 1 :]) for i in range(n)])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    xs=st.lists(st.floats(-80, 0, allow_nan=False), min_size=2, max_size=40),
+    alpha=st.sampled_from([0.1, 0.25]),
+)
+def test_se2_gain_is_the_targets_variance_times_the_drop_in_squared_weights(xs, alpha):
+    ev = _table([xs], alpha=alpha)
+    n = len(xs)
+    w, w1 = _weights(n, alpha), _weights(n + 1, alpha)
+    x = np.array(xs)
+    ss = float(w @ (x - w @ x) ** 2)
+    s2 = ss / (1 - w @ w)  # the targets' variance the standard error is built from
+    assert evidence_se2(ev, 0, 0) == pytest.approx(s2 * (w @ w), abs=1e-7)
+    gain = evidence_se2_gain(ev, 0, 0, alpha)
+    assert gain == pytest.approx(s2 * (w @ w - w1 @ w1), abs=1e-7)
+    if n + 1 <= round(1 / alpha):  # steps 1/n: s^2/n - s^2/(n+1)
+        assert gain == pytest.approx(x.var(ddof=1) / (n * (n + 1)), abs=1e-7)
+    assert gain >= -1e-12
+    assert evidence_se2_gain(_table([xs[:1]]), 0, 0, alpha) == np.inf
+
+
+def _informative_oracle(samples, c, alpha=0.1):
+    """The informative test written out (steps 1/n: at most 1/alpha targets per option)."""
+    if not samples[c]:
+        return -1
+    means = {a: np.mean(s) for a, s in enumerate(samples) if s}
+    lead = [a for a in means if a != c and means[a] > means[c]]
+    if not lead:
+        return -1
+    b = max(lead, key=lambda a: (means[a], -a))
+    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+        return b
+
+    def gain(s):
+        n = len(s)
+        return np.inf if n < 2 else np.var(s, ddof=1) / (n * (n + 1))
+
+    def open_(s):  # the next target's step is still 1/(n+1) > alpha (or = alpha)
+        return len(s) + 1 <= 1 / alpha + 1e-9
+
+    ob, oc = open_(samples[b]), open_(samples[c])
+    if not ob and not oc:
+        return -1
+    if not oc:
+        return b
+    if not ob:
+        return c
+    return b if gain(samples[b]) >= gain(samples[c]) else c
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    samples=st.lists(st.lists(st.integers(-60, -20), max_size=10), min_size=3, max_size=3),
+    c=st.integers(0, 2),
+    scale=st.sampled_from([1 / 16, 4.0]),
+)
+def test_informative_test_follows_its_definition_and_ignores_the_scale(samples, c, scale):
+    ev = _table(samples)
+    got = evidence_test_informative(ev, 0, c, TQ, 0.1)
+    means = [np.mean(s) for s in samples if s]
+    if len(set(means)) == len(means):  # ties between leaders are resolved by index
+        assert got == _informative_oracle(samples, c)
+    assert evidence_test_informative(_table(samples, scale), 0, c, TQ, 0.1) == got
+    # it differs from the balanced test only in where an undecided test's target goes
+    if evidence_test(ev, 0, c, TQ) == -1:  # no leader over the advice
+        assert got == -1
+    r = evidence_refutes(ev, 0, c, TQ)
+    if r >= 0:  # refuted: both execute the refuting option
+        assert got == r
+
+
+def test_informative_test_stops_where_more_tries_cannot_decide():
+    noisy = [-20, -50, -25, -45, -30, -40, -22, -48, -28, -42, -35, -35]  # 12 targets, mean ~-35
+    exact = [-37.0] * 5
+    # the leader (option 1, noisy) has reached the constant step and the advice (0) is
+    # exact: the balanced test keeps measuring the leader, the informative one follows
+    ev = _table([exact * 3, noisy, []])
+    assert ev[EV_N, 0, 1] == 12 and ev[EV_N, 0, 0] == 15
+    assert evidence_test(ev, 0, 0, TQ) == 1
+    assert evidence_test_informative(ev, 0, 0, TQ, 0.1) == -1
+    # ... and where only the advice's next target can still shrink its error, the advice
+    assert evidence_test_informative(_table([exact, noisy, []]), 0, 0, TQ, 0.1) == 0
+    # a leader with few targets is still measured
+    assert evidence_test_informative(_table([exact, [-20, -30], []]), 0, 0, TQ, 0.1) == 1
+    assert evidence_test_informative(_table([exact, [-25], []]), 0, 0, TQ, 0.1) == 1
+    # the advice with few targets against a leader at the constant step: the advice
+    assert evidence_test_informative(_table([[-37, -36], noisy, []]), 0, 0, TQ, 0.1) == 0
+
+
+def test_algorithm1_informative_and_knn_fallback_branches():
+    def ctl(**kw):
+        return Algorithm1(categorical=CAT, confidence="evidence", **kw)
+
+    near = [((1, 7, 3, 0), 2)]  # an instruction at S: the k-NN is confident there
+    noisy = [-20, -50, -25, -45, -30, -40, -22, -48, -28, -42, -35, -35]
+    sat = {(S, 0): noisy, (S, 2): [-37.0] * 5}
+    assert _decide(ctl(advice_test="balanced"), near, sat) == (0, Q_LEARNER)
+    assert _decide(ctl(advice_test="informative"), near, sat) == (2, MODEL)
+    # the k-NN fallback: the model is not confident (another shape and arm state) and
+    # option 1 has no target: the k-NN's option instead of Q's greedy one
+    far = [((0, 2, 12, 1), 1)]
+    untried = {(S, 0): [-40, -44], (S, 2): [-30, -35]}
+    assert _decide(ctl(fallback="knn"), far, untried) == (1, MODEL)
+    assert _decide(ctl(fallback="evidence"), far, untried) == (0, Q_LEARNER)
+    # every option tried: the highest evidence mean, as the evidence fallback
+    tried = {(S, 0): [-40, -44], (S, 1): [-39], (S, 2): [-30, -35]}
+    assert _decide(ctl(fallback="knn"), far, tried) == (2, Q_LEARNER)
+    with pytest.raises(MLNValueError, match="advice_test"):
+        SMDPQLearner().fit(ENV, 1, controller=ctl(advice_test="x"))
+
+
+@pytest.mark.parametrize(
+    "kw", [{"advice_test": "informative"}, {"fallback": "knn"}, {"advice_test": "thompson"},
+           {"bootstrap": "followed"},
+           {"advice_test": "informative", "fallback": "knn"}],
+)  # fmt: skip
+def test_candidate_runs_same_in_both_loops(kw):
+    sol = transporter_value_iteration()
+    results = []
+    for compiled in (True, False):
+        ins = OptimalInstructor(sol.best_option, zeta=0.3, cutoff=60, n_options=3)
+        ctl = Algorithm1(categorical=CAT, confidence="evidence", **kw)
+        L = SMDPQLearner(seed=5).fit(ENV, 150, controller=ctl, instructor=ins, compiled=compiled)
+        results.append((L, ctl))
+    (La, ca), (Lb, cb) = results
+    np.testing.assert_array_equal(La.history_["return"], Lb.history_["return"])
+    np.testing.assert_array_equal(ca._evs[0], cb._evs[0])
+    np.testing.assert_array_equal(ca._rl[0], cb._rl[0])
+
+
+def _thompson_oracle(samples, c):
+    """The probability that the Thompson test measures the leader next (1/0 where it is sure)."""
+    if not samples[c]:
+        return None
+    means = {a: np.mean(s) for a, s in enumerate(samples) if s}
+    lead = [a for a in means if a != c and means[a] > means[c]]
+    if not lead:
+        return None
+    b = max(lead, key=lambda a: (means[a], -a))
+    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+        return b, 1.0
+
+    def se2(s):
+        return np.inf if len(s) < 2 else np.var(s, ddof=1) / len(s)
+
+    sb, sc = se2(samples[b]), se2(samples[c])
+    if np.isinf(sb) or np.isinf(sc):
+        return b, float(sb >= sc)
+    if sb + sc == 0:
+        return b, 1.0
+    return b, float(stats.norm.cdf((means[b] - means[c]) / np.sqrt(sb + sc)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    samples=st.lists(st.lists(st.integers(-60, -20), max_size=10), min_size=3, max_size=3),
+    c=st.integers(0, 2),
+)
+def test_thompson_test_measures_the_leader_with_the_probability_that_it_is_better(samples, c):
+    means = [np.mean(s) for s in samples if s]
+    if len(set(means)) != len(means):  # ties between leaders are resolved by index
+        return
+    ev = _table(samples)
+    rng = np.random.default_rng(0)
+    draws = [evidence_test_thompson(ev, 0, c, TQ, rng) for _ in range(400)]
+    want = _thompson_oracle(samples, c)
+    if want is None:
+        assert set(draws) == {-1}
+        return
+    b, p = want
+    assert set(draws) <= {b, c}
+    share = np.mean([d == b for d in draws])
+    assert abs(share - p) <= 4 * np.sqrt(p * (1 - p) / 400) + 1e-9
+    # the scale of the rewards does not change the draws
+    rng2 = np.random.default_rng(0)
+    big = _table(samples, 4.0)
+    assert [evidence_test_thompson(big, 0, c, TQ, rng2) for _ in range(400)] == draws
+
+
+def test_followed_bootstrap_folds_the_chosen_options_mean_else_the_best():
+    from mlnlite.instruct.arbitration import EV_MEAN, evidence_settle_followed
+
+    def evs(ev):
+        pend = np.array([0, 1, 1], dtype=np.int64)  # option 1 ran from state key 0, waiting
+        pend_r = np.array([-5.0, 1.0])  # its reward and discount
+        pobs = np.array([1, 2, 3, 0], dtype=np.int64)  # the state it reached (key 1 here)
+        return (ev, pend, pend_r, pobs, TQ, np.array([0.1, 1.0]))
+
+    obs = np.array([1, 2, 3, 0], dtype=np.int64)
+    ev = np.zeros((4, 2, 3))
+    evidence_fold(ev, 1, 0, -10.0, 0.1)  # at the state reached: option 0 at -10, option 2 at -4
+    evidence_fold(ev, 1, 2, -4.0, 0.1)
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs, 1, 0, 0, 1)  # option 0 is chosen there: -5 + -10
+    assert e[0][EV_N, 0, 1] == 1 and e[0][EV_MEAN, 0, 1] == -15.0
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs, 1, 1, 0, 1)  # option 1 has no target there: the best, -4
+    assert e[0][EV_MEAN, 0, 1] == -9.0
+    e = evs(ev.copy())
+    evidence_settle_followed(e, obs + 1, 1, 0, 0, 1)  # not the state the option reached
+    assert e[0][EV_N, 0, 1] == 0
+    e = evs(np.zeros((4, 2, 3)))
+    evidence_settle_followed(e, obs, 1, 0, 0, 1)  # no evidence where it arrived: left out
+    assert e[0][EV_N, 0, 1] == 0

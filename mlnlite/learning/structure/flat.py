@@ -26,8 +26,7 @@ import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
 from mlnlite.learning.structure.flat_kernels import extend_flat
-from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
-from mlnlite.learning.structure.kernels import column_nonzeros
+from mlnlite.learning.structure.groundings import Grounded, Grounder, Table, column_from_rows
 
 __all__ = ["FlatGrounded", "FlatGrounder"]
 
@@ -250,31 +249,15 @@ class FlatGrounder:
         gr = self.gr
         clause, V, w, sp = g.clause, g.V, g.w, g.seg_ptr
         n0 = int(sp[1])
-        violated = bool(g.seg_j) and n0 > 0
-        if violated:
-            if len(g.seg_j) == 1:
-                rows0 = gr._rows(clause[g.seg_j[0]], _Rows(V, g.db, 0, n0)).reshape(-1, 1)
-            else:
-                rows0 = np.stack(
-                    [gr._rows(clause[j], _Rows(V, g.db, 0, n0)) for j in g.seg_j], axis=1
-                )
-            w0 = w[:n0]
-        else:
-            rows0, w0 = _NO_ROWS0, _NO_W
+        violated = (
+            [gr._rows(clause[j], _Rows(V, g.db, 0, n0)) for j in g.seg_j] if n0 > 0 else []
+        )
         parts = []
         for k, j in enumerate(g.seg_j):
             a, b = int(sp[k + 1]), int(sp[k + 2])
             if b > a:
                 parts.append((gr._rows(clause[j], _Rows(V, g.db, a, b)), w[a:b]))
-        if len(parts) == 1:
-            rows1, w1 = parts[0]
-        elif parts:
-            rows1 = np.concatenate([r for r, _ in parts])
-            w1 = np.concatenate([x for _, x in parts])
-        else:
-            rows1, w1 = _NO_ROWS1, _NO_W
-        return column_nonzeros(gr.world.n_rows, rows0, w0, violated, rows1, w1, ptr, atoms,
-                               blocks)  # fmt: skip
+        return column_from_rows(gr.world.n_rows, violated, w[:n0], parts, ptr, atoms, blocks)
 
 
 class _Rows:
@@ -299,9 +282,6 @@ class _Columns:
         return self.V[v, self.a : self.b]
 
 
-_NO_ROWS0 = np.zeros((0, 1), dtype=np.int64)
-_NO_ROWS1 = np.zeros(0, dtype=np.int64)
-_NO_W = np.zeros(0)
 
 
 def _bits(variables: Iterable[int]) -> int:

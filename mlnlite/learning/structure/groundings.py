@@ -67,7 +67,8 @@ from mlnlite.learning.structure.kernels import (
 from mlnlite.learning.structure.world import World
 
 __all__ = [
-    "Grounded", "Grounder", "Table", "TooManyRowsError", "hide_flags", "hideable", "samples_for",
+    "Grounded", "Grounder", "Table", "TooManyRowsError", "column_from_rows", "hide_flags",
+    "hideable", "samples_for",
 ]
 
 
@@ -517,25 +518,11 @@ class Grounder:
         (:func:`~mlnlite.learning.structure.kernels.column_nonzeros`), the same floats.
         """
         qlits = [lit for lit in g.clause if lit.pred in self.query]
-        violated = bool(qlits) and g.t0.n > 0
-        if violated:
-            if len(qlits) == 1:  # np.stack's checks cost more than the rows (a view here)
-                rows0 = self._rows(qlits[0], g.t0).reshape(-1, 1)
-            else:
-                rows0 = np.stack([self._rows(lit, g.t0) for lit in qlits], axis=1)
-            w0 = g.t0.w
-        else:
-            rows0, w0 = _NO_ROWS0, _NO_W
+        violated = [self._rows(lit, g.t0) for lit in qlits] if qlits and g.t0.n else []
         parts = [(self._rows(g.clause[j], tj), tj.w) for j, tj in g.t1.items() if tj.n]
-        if len(parts) == 1:
-            rows1, w1 = parts[0]
-        elif parts:
-            rows1 = np.concatenate([r for r, _ in parts])
-            w1 = np.concatenate([w for _, w in parts])
-        else:
-            rows1, w1 = _NO_ROWS1, _NO_W
-        n = self.world.n_rows
-        return column_nonzeros(n, rows0, w0, violated, rows1, w1, ptr, atoms, blocks)
+        return column_from_rows(
+            self.world.n_rows, violated, g.t0.w, parts, ptr, atoms, blocks
+        )  # fmt: skip
 
     def _rows(self, lit: Lit, t: Table) -> np.ndarray:
         """Return the move row of ``lit``'s (non-evidence) atom per row of ``t``, ``-1`` if none."""
@@ -550,6 +537,37 @@ class Grounder:
 _NO_ROWS0 = np.zeros((0, 1), dtype=np.int64)
 _NO_ROWS1 = np.zeros(0, dtype=np.int64)
 _NO_W = np.zeros(0)
+
+
+def column_from_rows(
+    n_rows: int,
+    violated: list[np.ndarray],
+    w0: np.ndarray,
+    parts: list[tuple[np.ndarray, np.ndarray]],
+    ptr: np.ndarray,
+    atoms: np.ndarray,
+    blocks: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return a column's non-zeros from its groundings' move rows (one compiled call).
+
+    ``violated``: per query literal, its move row in each violated grounding (``t0``,
+    weights ``w0``); empty where there is none. ``parts``: per literal with groundings
+    in ``t1``, the move rows and the weights of those groundings. Shared by
+    :meth:`Grounder.column_nonzeros` and the flat groundings' ``column``.
+    """
+    if violated:
+        # one literal: a view (np.stack's checks cost more than the rows)
+        rows0 = violated[0].reshape(-1, 1) if len(violated) == 1 else np.stack(violated, axis=1)
+    else:
+        rows0, w0 = _NO_ROWS0, _NO_W
+    if len(parts) == 1:
+        rows1, w1 = parts[0]
+    elif parts:
+        rows1 = np.concatenate([r for r, _ in parts])
+        w1 = np.concatenate([w for _, w in parts])
+    else:
+        rows1, w1 = _NO_ROWS1, _NO_W
+    return column_nonzeros(n_rows, rows0, w0, bool(violated), rows1, w1, ptr, atoms, blocks)
 
 
 def hide_flags(clause: Clause, query: set[str], start: int = 0) -> tuple[bool, ...]:
