@@ -1,15 +1,19 @@
-"""Compiled grounding step of structure learning: one literal added to a whole grounding.
+"""Compiled grounding step of structure learning: a literal without new variables.
 
-What :meth:`~mlnlite.learning.structure.groundings.Grounder.extend` does with
-numpy calls per table (bind, join, expansion, summing out, the tautology and
-duplicate rules of two literals of one predicate), done here in one call over a
-*flat* grounding (:mod:`mlnlite.learning.structure.flat`): every binding table of
-the clause (``t0`` then the ``t1`` tables in clause order) stacked as segments of
-one table, variables as rows of one integer matrix. The rows come out in the order
-the numpy path builds them and the weights are the same float operations, so the
-tables are equal element for element (the tests compare them). A sampled
-expansion is not done here: the kernel reports it and the caller takes the numpy
-path for that step (its random draws are numpy's).
+Most of the search's steps add a literal whose variables the clause has already
+bound (85% of the Sorter's). For those, what
+:meth:`~mlnlite.learning.structure.groundings.Grounder.extend` does with numpy
+calls per table (keep the rows where the literal is false; for the literal's own
+``t1``, ``t0``'s rows where it is true; drop tautologies of two literals of one
+predicate) is done here in one call over a *flat* grounding
+(:mod:`mlnlite.learning.structure.flat`): every binding table of the clause
+(``t0`` then the ``t1`` tables in clause order) stacked as segments of one table,
+variables as rows of one integer matrix. The kernel returns the indices of the
+rows to keep, in the order the numpy path builds them, and the caller gathers
+them, so the tables are equal element for element (the tests compare them).
+Returning indices rather than built arrays keeps its compile time under a
+second. Every other step (joins, expansions, summing out, sampled expansions,
+duplicate merges) takes the numpy path, so random draws are numpy's.
 
 Literal arguments are codes: a variable's number (``>= 0``) or ``-1 - c`` for the
 constant of row ``c`` of ``cpos`` (its type position per database, ``-1`` absent).

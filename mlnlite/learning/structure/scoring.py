@@ -92,7 +92,7 @@ class Scorer:
         arg_types = {n: d.arg_types for n, d in mln.predicates.items()}
         self.world = world
         self.grounder = Grounder(world, arg_types, budget=budget, n_samples=n_samples, rng=self.rng)
-        # The search's groundings are flat (one compiled call per literal; flat.py).
+        # The search's groundings are flat (flat.py): most literals added by one compiled call.
         self.flat = FlatGrounder(self.grounder)
         self.prior_precision = 0.0 if prior_stddev is None else 1.0 / float(prior_stddev) ** 2
         # Term weights: one over the predicate's number of terms in all the databases
