@@ -86,22 +86,38 @@ def test_pairwise_test_is_welchs_and_ignores_the_scale(b, c, scale):
         assert se2 == pytest.approx(np.var(b, ddof=1) / len(b) * scale**2, abs=1e-9)
 
 
-def _balanced_oracle(samples, c):
-    """The balanced test written out from its definition (docs/DOMAINS.md, session 9)."""
+def _leader(samples, c):
+    """The measured option of highest mean above the advice ``c`` (lowest index on ties).
+
+    Returns ``(b, beats)``, ``beats`` whether ``b`` beats ``c`` by Welch's test; None
+    where ``c`` has no target or no option leads it. The common start of the tests'
+    definitions written out below.
+    """
     if not samples[c]:
-        return -1
+        return None
     means = {a: np.mean(s) for a, s in enumerate(samples) if s}
     lead = [a for a in means if a != c and means[a] > means[c]]
     if not lead:
-        return -1
+        return None
     b = max(lead, key=lambda a: (means[a], -a))
-    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+    return b, _welch_beats(np.array(samples[b], float), np.array(samples[c], float))
+
+
+def _se2(s):
+    """A sample mean's squared standard error (inf below two samples)."""
+    return np.inf if len(s) < 2 else np.var(s, ddof=1) / len(s)
+
+
+def _balanced_oracle(samples, c):
+    """The balanced test written out from its definition (docs/DOMAINS.md, session 9)."""
+    led = _leader(samples, c)
+    if led is None:
+        return -1
+    b, beats = led
+    if beats:
         return b
 
-    def se2(s):
-        return np.inf if len(s) < 2 else np.var(s, ddof=1) / len(s)
-
-    return b if se2(samples[b]) >= se2(samples[c]) else c
+    return b if _se2(samples[b]) >= _se2(samples[c]) else c
 
 
 SAMPLE0 = st.lists(st.integers(-60, -20), min_size=0, max_size=10)
@@ -480,14 +496,11 @@ def test_se2_gain_is_the_targets_variance_times_the_drop_in_squared_weights(xs, 
 
 def _informative_oracle(samples, c, alpha=0.1):
     """The informative test written out (steps 1/n: at most 1/alpha targets per option)."""
-    if not samples[c]:
+    led = _leader(samples, c)
+    if led is None:
         return -1
-    means = {a: np.mean(s) for a, s in enumerate(samples) if s}
-    lead = [a for a in means if a != c and means[a] > means[c]]
-    if not lead:
-        return -1
-    b = max(lead, key=lambda a: (means[a], -a))
-    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+    b, beats = led
+    if beats:
         return b
 
     def gain(s):
@@ -589,25 +602,20 @@ def test_candidate_runs_same_in_both_loops(kw):
 
 def _thompson_oracle(samples, c):
     """The probability that the Thompson test measures the leader next (1/0 where it is sure)."""
-    if not samples[c]:
+    led = _leader(samples, c)
+    if led is None:
         return None
-    means = {a: np.mean(s) for a, s in enumerate(samples) if s}
-    lead = [a for a in means if a != c and means[a] > means[c]]
-    if not lead:
-        return None
-    b = max(lead, key=lambda a: (means[a], -a))
-    if _welch_beats(np.array(samples[b], float), np.array(samples[c], float)):
+    b, beats = led
+    if beats:
         return b, 1.0
 
-    def se2(s):
-        return np.inf if len(s) < 2 else np.var(s, ddof=1) / len(s)
-
-    sb, sc = se2(samples[b]), se2(samples[c])
+    sb, sc = _se2(samples[b]), _se2(samples[c])
     if np.isinf(sb) or np.isinf(sc):
         return b, float(sb >= sc)
     if sb + sc == 0:
         return b, 1.0
-    return b, float(stats.norm.cdf((means[b] - means[c]) / np.sqrt(sb + sc)))
+    gap = np.mean(samples[b]) - np.mean(samples[c])
+    return b, float(stats.norm.cdf(gap / np.sqrt(sb + sc)))
 
 
 @settings(max_examples=60, deadline=None)
