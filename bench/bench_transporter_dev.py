@@ -40,7 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
-from domains.solvers import transporter_policy_value, transporter_value_iteration
+from domains.solvers import (
+    transporter_option_values,
+    transporter_policy_value,
+    transporter_value_iteration,
+)
 from domains.transporter import option_outcomes
 from mlnlite.instruct import SMDPQLearner
 from mlnlite.instruct.arbitration import (
@@ -118,20 +122,12 @@ _OUTCOMES = {s: [option_outcomes(PARAMS, s, a) for a in range(3)] for s in STATE
 _STARTS = [(sh, w, 0, 0) for sh in PARAMS.shapes for w in range(PARAMS.max_weight + 1)]
 
 
-def _evaluate(pi: dict) -> tuple[dict, float]:
+def _evaluate(pi: dict) -> tuple[np.ndarray, float]:
     """Return the option values and start value of eps-greedy around ``pi[s]`` (distributions)."""
-    v, q = {}, {}
-    for pos in range(PARAMS.length - 1, -1, -1):
-        for s in STATES:
-            if s[2] != pos:
-                continue
-            qs = np.array([
-                sum(p * (-t + v.get(n, 0.0)) for p, n, t in _OUTCOMES[s][a])
-                for a in range(3)
-            ])  # fmt: skip
-            q[s] = qs
-            v[s] = float(((1 - EPS) * pi[s] + EPS / 3) @ qs)
-    return q, float(np.mean([v[s] for s in _STARTS]))
+    probs = np.zeros((*SOL.policy.shape, 3))
+    for s in STATES:
+        probs[s] = pi[s]
+    return transporter_option_values(PARAMS, probs, EPS)
 
 
 def _visits(pi: dict) -> dict:

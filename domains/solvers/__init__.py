@@ -14,6 +14,7 @@ from domains.solvers.sorter import SorterPolicy, SorterSolution, sorter_optimum
 from domains.solvers.transporter import (
     TransporterSolution,
     single_option_values,
+    transporter_option_values,
     transporter_policy_value,
     transporter_slope_blind_policy,
     transporter_value_iteration,
@@ -27,6 +28,7 @@ __all__ = [
     "game_value_iteration",
     "single_option_values",
     "sorter_optimum",
+    "transporter_option_values",
     "transporter_policy_value",
     "transporter_slope_blind_policy",
     "transporter_value_iteration",

@@ -48,7 +48,9 @@ def _sweep(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Backward induction over position; evaluates ``policy`` if given, else optimises.
 
-    With ``epsilon`` > 0 the evaluated behaviour is epsilon-greedy around the policy.
+    ``policy`` is an option per state, or (one more axis of 3) a distribution over
+    the options per state. With ``epsilon`` > 0 the evaluated behaviour is
+    epsilon-greedy around the policy.
     """
     pr = params
     shape_n, w_n, L = 3, pr.max_weight + 1, pr.length
@@ -57,6 +59,7 @@ def _sweep(
     t = np.zeros((shape_n, w_n, L + 1, 2))  # expected remaining time under the chosen option
     qt = np.zeros_like(q)
     g = pr.gamma
+    stochastic = policy is not None and np.ndim(policy) == 5
     # Every option moves at least 1 ft, so positions > pos are final when pos is swept.
     for pos in range(L - 1, -1, -1):
         for shape in pr.shapes:
@@ -69,14 +72,19 @@ def _sweep(
                             tim += prob * (tau + t[nxt])
                         q[shape, w, pos, arm, a] = val
                         qt[shape, w, pos, arm, a] = tim
-                    a_star = (
-                        int(policy[shape, w, pos, arm])
-                        if policy is not None
-                        else int(np.argmax(q[shape, w, pos, arm]))
-                    )
                     qs, ts = q[shape, w, pos, arm], qt[shape, w, pos, arm]
-                    v[shape, w, pos, arm] = (1 - epsilon) * qs[a_star] + epsilon * qs.mean()
-                    t[shape, w, pos, arm] = (1 - epsilon) * ts[a_star] + epsilon * ts.mean()
+                    if stochastic:
+                        pi = policy[shape, w, pos, arm]
+                        qa, ta = float(pi @ qs), float(pi @ ts)
+                    else:
+                        a_star = (
+                            int(policy[shape, w, pos, arm])
+                            if policy is not None
+                            else int(np.argmax(q[shape, w, pos, arm]))
+                        )
+                        qa, ta = qs[a_star], ts[a_star]
+                    v[shape, w, pos, arm] = (1 - epsilon) * qa + epsilon * qs.mean()
+                    t[shape, w, pos, arm] = (1 - epsilon) * ta + epsilon * ts.mean()
     return q, v, t
 
 
@@ -150,3 +158,30 @@ def transporter_policy_value(
     """
     _, v, _ = _sweep(params, policy, epsilon)
     return v, _start_mean(params, v)
+
+
+def transporter_option_values(
+    params: TransporterParams, policy: np.ndarray, epsilon: float = 0.0
+) -> tuple[np.ndarray, float]:
+    """Evaluate a stochastic (or epsilon-greedy around it) policy exactly, per option.
+
+    Parameters
+    ----------
+    params : TransporterParams
+        The configuration.
+    policy : numpy.ndarray
+        A distribution over the 3 options per state, shaped ``[3, max_weight + 1,
+        length + 1, 2, 3]`` (a one-hot row is a deterministic choice; ties split).
+    epsilon : float
+        Evaluate the epsilon-greedy behaviour around ``policy``.
+
+    Returns
+    -------
+    option_values : numpy.ndarray
+        Per state and option, the value of taking the option once and following
+        the behaviour after it (shaped as ``policy``).
+    start_value : float
+        The behaviour's expected return from the start distribution.
+    """
+    q, v, _ = _sweep(params, np.asarray(policy, dtype=np.float64), epsilon)
+    return q, _start_mean(params, v)

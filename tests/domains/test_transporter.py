@@ -5,7 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from domains.solvers import transporter_policy_value, transporter_value_iteration
+from domains.solvers import (
+    transporter_option_values,
+    transporter_policy_value,
+    transporter_value_iteration,
+)
 from domains.transporter import (
     CUBE,
     CYLINDER,
@@ -141,6 +145,36 @@ def test_epsilon_greedy_evaluation(solution):
     other = np.zeros_like(solution.policy)
     v1 = transporter_policy_value(pr, other, 1.0)[1]
     assert v1 == pytest.approx(transporter_policy_value(pr, solution.policy, 1.0)[1])
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    length=st.integers(2, 6),
+    max_weight=st.integers(0, 4),
+    epsilon=st.sampled_from([0.0, 0.07, 0.5]),
+    seed=st.integers(0, 2**16),
+)
+def test_stochastic_evaluation_agrees_with_the_deterministic_one(length, max_weight, epsilon, seed):
+    pr = TransporterParams(length=length, slope=(1, length - 1), max_move=1, max_weight=max_weight)
+    sol = transporter_value_iteration(pr)
+    pol = np.random.default_rng(seed).integers(0, 3, sol.policy.shape)
+    # a one-hot distribution is the deterministic choice
+    q, start = transporter_option_values(pr, np.eye(3)[pol], epsilon)
+    assert start == pytest.approx(transporter_policy_value(pr, pol, epsilon)[1], abs=1e-9)
+    # an option's value is its outcome's time plus the behaviour's value after it
+    v, _ = transporter_policy_value(pr, pol, epsilon)
+    s = (int(pr.shapes[0]), max_weight, 0, 0)
+    for a in range(3):
+        want = sum(p * (-t + v[n]) for p, n, t in option_outcomes(pr, s, a))
+        assert q[s][a] == pytest.approx(want, abs=1e-9)
+    # the uniform distribution without exploration is the uniform random policy
+    uniform = np.full((*sol.policy.shape, 3), 1.0 / 3.0)
+    assert transporter_option_values(pr, uniform)[1] == pytest.approx(
+        transporter_policy_value(pr, pol, 1.0)[1], abs=1e-9
+    )
+    # the optimal policy's option values without exploration are value iteration's
+    q_opt, _ = transporter_option_values(pr, np.eye(3)[sol.policy])
+    np.testing.assert_allclose(q_opt, sol.q, atol=1e-9)
 
 
 @settings(max_examples=15, deadline=None)
