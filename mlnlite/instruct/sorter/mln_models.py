@@ -198,7 +198,10 @@ def model_text(
 # sorter_atoms per state: every fit reads its instructed states seven times (five
 # structure searches, the weights, the queries), and each time cost a quarter of a
 # millisecond of numpy scalar reads per state. A state's atoms depend on its array only.
+# About 8 KB per state (tracemalloc, session 12); a run of experiment 2 adds ~5,000
+# (the queried states) and each later run ~66, so the bound keeps it under ~160 MB.
 _STATE_ATOMS: dict[tuple, tuple[tuple[str, tuple[str, ...], bool], ...]] = {}
+_STATE_ATOMS_LIMIT = 20_000
 
 
 def state_atoms(obs: np.ndarray) -> tuple[tuple[str, tuple[str, ...], bool], ...]:
@@ -207,7 +210,7 @@ def state_atoms(obs: np.ndarray) -> tuple[tuple[str, tuple[str, ...], bool], ...
     key = (arr.dtype.str, arr.shape, arr.tobytes())
     out = _STATE_ATOMS.get(key)
     if out is None:
-        if len(_STATE_ATOMS) >= 100_000:
+        if len(_STATE_ATOMS) >= _STATE_ATOMS_LIMIT:
             _STATE_ATOMS.clear()
         out = _STATE_ATOMS[key] = tuple(sorter_atoms(arr))
     return out
