@@ -74,8 +74,12 @@ def _all_components(network: GroundNetwork, max_worlds: int):
     clause_label = lab[first_atom] if network.n_clauses else lab[:0]
 
     def order(labs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # Per component its items (ascending, a stable sort) and where they start:
+        # counts summed up (what a searchsorted of the sorted labels gives, cheaper).
         o = np.argsort(labs, kind="stable").astype(np.int64)
-        return o, np.searchsorted(labs[o], np.arange(k + 1)).astype(np.int64)
+        bounds = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(np.bincount(labs, minlength=k), out=bounds[1:])
+        return o, bounds
 
     ao, abound = order(lab)
     co, cbound = order(clause_label)
@@ -95,7 +99,9 @@ def _all_components(network: GroundNetwork, max_worlds: int):
     # Summed in the order of each component's smallest atom, as the per-component loop.
     first = np.full(k, network.n_atoms, dtype=np.int64)
     np.minimum.at(first, lab, np.arange(network.n_atoms))
-    return probs, float(sum(log_z[np.argsort(first, kind="stable")].tolist())), k
+    # np.cumsum adds one after another, as the loop's ``log_z += lz`` (a sum() of a list).
+    in_order = log_z[np.argsort(first, kind="stable")]
+    return probs, float(np.cumsum(in_order)[-1]) if k else 0.0, k
 
 
 def exact_marginals(network: GroundNetwork, max_worlds: int = DEFAULT_MAX_WORLDS) -> Marginals:
