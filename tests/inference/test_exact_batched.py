@@ -61,3 +61,19 @@ def test_batched_exact_equals_one_call_per_component(nets):
     np.testing.assert_array_equal(got.probabilities, want)
     assert got.stats["log_z"] == pytest.approx(want_lz, rel=1e-12, abs=1e-12)
     assert got.stats["components"] == len(components(net))
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.one_of(networks(), block_networks(max_worlds=60)), min_size=2, max_size=8),
+    st.lists(st.integers(0, 7), min_size=10, max_size=60),
+)
+def test_work_arrays_reused_across_many_components_of_mixed_sizes(nets, picks):
+    # Many components, large and small in turn, each renumbered into the work
+    # arrays the one before left: nothing of an earlier component may leak.
+    net = _disjoint_union([nets[i % len(nets)] for i in picks])
+    try:
+        want, _ = _per_component(net)
+    except MLNError:
+        return
+    np.testing.assert_array_equal(exact_marginals(net).probabilities, want)
