@@ -166,6 +166,67 @@ class EvidenceTables:
         return key
 
 
+class EvidenceCache:
+    """Loaded evidence kept between groundings of the same, unchanged database.
+
+    Loading a :class:`~mlnlite.logic.database.Database` turns every atom's
+    constant names into ids, one dictionary look-up per argument (about 0.07 s
+    for the 128,000 atoms of 4,836 states); a caller that grounds one database
+    again and again (other models, refitted weights) passes one cache to
+    :func:`~mlnlite.grounding.ground` (``evidence_cache``) and pays it once.
+    A predicate's atoms are found by identity (the database's own table of
+    that predicate, and its size) and by the constants, in order, of its
+    argument types; the loaded arrays are the ones :func:`load_atoms` computes.
+    The database must not change while it is cached (a changed value of an
+    atom is not noticed); bounded: past ``max_entries`` tables it starts again
+    empty.
+    """
+
+    def __init__(self, max_entries: int = 64) -> None:
+        self.max_entries = max_entries
+        self._tables: dict[tuple, tuple[object, tuple[np.ndarray | None, ...]]] = {}
+        self.hits = 0  # tables reused, for the tests
+        self.built = 0  # tables loaded
+
+    def load(
+        self,
+        ev: EvidenceTables,
+        t: PredicateTable,
+        atoms: dict[tuple[str, ...], float | None],
+        as_labels: bool,
+        type_names: dict[str, tuple[str, ...]],
+    ) -> None:
+        """:func:`load_atoms` of ``atoms`` into ``t``, or the arrays loaded before."""
+        key = (
+            id(atoms),
+            len(atoms),
+            t.decl.arg_types,
+            as_labels,
+            tuple(type_names[ty] for ty in t.decl.arg_types),
+        )
+        hit = self._tables.get(key)
+        if hit is not None and hit[0] is atoms:
+            self.hits += 1
+            if as_labels:
+                t.label_true, t.label_unknown = hit[1]
+            else:
+                t.true_keys, t.false_keys, t.soft_keys, t.soft_probs, t.unknown_keys = hit[1]
+            return
+        load_atoms(ev, t, atoms, as_labels)
+        self.built += 1
+        if len(self._tables) >= self.max_entries:
+            self._tables.clear()
+        arrays = (
+            (t.label_true, t.label_unknown)
+            if as_labels
+            else (t.true_keys, t.false_keys, t.soft_keys, t.soft_probs, t.unknown_keys)
+        )
+        for a in arrays:
+            if a is not None:
+                a.flags.writeable = False  # shared by every grounding that hits
+        self._tables[key] = (atoms, arrays)  # the atoms held: their id stays theirs
+
+
 def build_evidence(
     mln: MLN,
     db: Database,
@@ -176,6 +237,7 @@ def build_evidence(
     training: bool = False,
     domains: Domains | None = None,
     open_unmentioned: bool = False,
+    cache: EvidenceCache | None = None,
 ) -> EvidenceTables:
     """Index ``db`` against ``mln`` for grounding.
 
@@ -183,7 +245,8 @@ def build_evidence(
     predicates: their database atoms become labels, not evidence. With
     ``open_unmentioned``, a non-query predicate the database never mentions is
     open-world (outside training) unless ``closed_world`` names it; by default
-    it is closed-world, as in Alchemy.
+    it is closed-world, as in Alchemy. ``cache``: atoms loaded from this
+    database before are taken from it (:class:`EvidenceCache`).
     """
     domains = domains or Domains.build(mln, [db])
     query = list(query)
@@ -191,8 +254,16 @@ def build_evidence(
     ev = evidence_skeleton(mln, domains, query, closed_world, open_world, mentioned,
                            training=training, open_unmentioned=open_unmentioned)
     query_preds = {q.predicate for q in query}
+    if cache is not None:
+        names = domains.constant_names
+        type_names = {ty: tuple(names[c] for c in ids) for ty, ids in domains.of_type.items()}
+        type_names.update({ty: () for ty in mln.types if ty not in type_names})
     for name, atoms in db.atoms.items():
-        load_atoms(ev, ev.predicates[name], atoms, training and name in query_preds)
+        as_labels = training and name in query_preds
+        if cache is not None and atoms and name in ev.predicates:
+            cache.load(ev, ev.predicates[name], atoms, as_labels, type_names)
+        else:
+            load_atoms(ev, ev.predicates[name], atoms, as_labels)
     finish_evidence(ev, query)
     type_position = ev.type_position
     for fname, values in db.functions.items():

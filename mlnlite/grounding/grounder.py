@@ -21,6 +21,7 @@ import numpy as np
 from mlnlite._sorted_sets import union, unique
 from mlnlite.errors import GroundingTooLargeError, MLNTimeLimitError, UnsatisfiableError
 from mlnlite.grounding.evidence import (
+    EvidenceCache,
     EvidenceTables,
     PredicateTable,
     QuerySpec,
@@ -94,6 +95,7 @@ def _prepare(
     training: bool,
     domains: Domains | None = None,
     open_unmentioned: bool = False,
+    evidence_cache: EvidenceCache | None = None,
 ) -> _Prepared:
     db = db if db is not None else Database()
     specs = query_specs(mln, query)
@@ -108,6 +110,7 @@ def _prepare(
         training=training,
         domains=domains,
         open_unmentioned=open_unmentioned,
+        cache=evidence_cache,
     )
     plans = [ClausePlan(c, ev) for c in clauses]
     return _Prepared(mln, ev, clauses, plans)
@@ -172,6 +175,7 @@ def ground(
     max_memory: float | None = None,
     deadline: float = math.inf,
     grounder: str = "memory",
+    evidence_cache: EvidenceCache | None = None,
 ) -> GroundNetwork:
     """Ground ``mln`` given evidence ``db``.
 
@@ -214,6 +218,10 @@ def ground(
         ``"memory"`` (default): joins in numpy; ``"duckdb"``: every clause's joins
         in DuckDB (:mod:`mlnlite.grounding.sql`; the same network); ``"auto"``:
         DuckDB where the join plans' bound exceeds the memory budget.
+    evidence_cache
+        An :class:`~mlnlite.grounding.evidence.EvidenceCache`: ``db``'s atoms loaded
+        by an earlier call with this cache are not loaded again (``db`` must not
+        have changed since). The in-memory grounder only.
     """
     if grounder not in ("memory", "duckdb", "auto"):
         raise ValueError(f"grounder must be 'memory', 'duckdb' or 'auto', not {grounder!r}")
@@ -237,7 +245,8 @@ def ground(
     # evidence to estimate, take its index instead of indexing again.
     prep = _take_chosen(_prepare_key(mln, db, query, closed_world, open_world, training,
                                      domains, open_unmentioned)) or _prepare(
-        mln, db, query, closed_world, open_world, training, domains, open_unmentioned)
+        mln, db, query, closed_world, open_world, training, domains, open_unmentioned,
+        evidence_cache)
     total_bound = sum(p.estimate for p in prep.plans)
     if on_estimate is not None:
         on_estimate(float(total_bound))
@@ -638,6 +647,7 @@ class _NetworkBuilder:
         is_query = np.zeros(total, dtype=bool)
         truth = np.full(total, -1, dtype=np.int8) if self.training else None
         block_lists: list[np.ndarray] = []
+        block_sizes: list[np.ndarray] = []
         for t in tables:
             keys = pred_keys[t.index]
             lo = offsets[t.index]
@@ -659,8 +669,11 @@ class _NetworkBuilder:
                         lab[is_member(keys, t.label_unknown)] = -1
                     truth[lo : lo + len(keys)] = lab
             if t.decl.block_args and not t.closed_world:
-                block_lists.extend(block_groups(t, keys, lo, self.ev, self.training))
-        block_ptr = np.concatenate([[0], np.cumsum([len(b) for b in block_lists])]).astype(np.int64)
+                atoms, sizes = block_group_arrays(t, keys, lo, self.ev, self.training)
+                block_lists.append(atoms)
+                block_sizes.append(sizes)
+        sizes = np.concatenate(block_sizes) if block_sizes else np.zeros(0, np.int64)
+        block_ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         block_atoms = np.concatenate(block_lists) if block_lists else np.zeros(0, np.int64)
         net = GroundNetwork(
             atom_predicate=atom_pred,
@@ -787,10 +800,16 @@ def unique_rows(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uniq, inverse.ravel()
 
 
-def block_groups(
+def block_group_arrays(
     t: PredicateTable, keys: np.ndarray, offset: int, ev: EvidenceTables, training: bool
-) -> list[np.ndarray]:
-    """Group a block predicate's unknown atoms by their non-block arguments."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Group a block predicate's unknown atoms by their non-block arguments.
+
+    Returns ``(atoms, sizes)``: the groups one after another (atoms ``offset +``
+    position in ``keys``), and each group's size; :func:`block_groups` as two
+    arrays, without one array per group (a block per state of a batch of
+    thousands).
+    """
     block_pos = list(t.decl.block_args)
     group = keys.copy()
     for i in block_pos:
@@ -798,11 +817,20 @@ def block_groups(
     order = np.argsort(group, kind="stable")
     g_sorted = group[order]
     bounds = np.flatnonzero(np.diff(g_sorted)) + 1
-    groups = np.split(order, bounds)
-    out = [offset + g.astype(np.int64) for g in groups if len(g)]
     if not training:
         _check_blocks_alive(t, unique(g_sorted), ev)
-    return out
+    if len(order) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    sizes = np.diff(np.concatenate([[0], bounds, [len(order)]])).astype(np.int64)
+    return offset + order.astype(np.int64), sizes
+
+
+def block_groups(
+    t: PredicateTable, keys: np.ndarray, offset: int, ev: EvidenceTables, training: bool
+) -> list[np.ndarray]:
+    """Group a block predicate's unknown atoms by their non-block arguments."""
+    atoms, sizes = block_group_arrays(t, keys, offset, ev, training)
+    return np.split(atoms, np.cumsum(sizes)[:-1]) if len(sizes) else []
 
 
 def _check_blocks_alive(t: PredicateTable, unknown_groups: np.ndarray, ev: EvidenceTables) -> None:

@@ -470,9 +470,6 @@ class SorterMLN:
         entities : sequence of int
             The entity each instruction pointed at (its Phi reading).
         """
-        from mlnlite.io import Database, parse_mln
-        from mlnlite.learning.learner import ConvergenceWarning, GenerativeLearner
-
         if not len(states) == len(options) == len(entities) or len(states) == 0:
             raise MLNValueError(
                 "SorterMLN.fit needs as many options and entities as states, at least one."
@@ -489,6 +486,26 @@ class SorterMLN:
                     **{"index_cache": states_index, **self.structure_options},
                 )  # fmt: skip
                 m.text = model_text(kind, hard + found, "learned")
+        self._fit_weights(states, options, entities)
+        self._joint = None
+        self.n_instructions_ = len(states)
+        digest = hashlib.sha256()
+        for m in self._models.values():
+            digest.update(np.round(m.weights, 10).tobytes())  # type: ignore[union-attr]
+        self.fingerprint_ = digest.hexdigest()[:16]
+        self._table_index.clear()
+        self._pi_rows.clear()
+        self._phi_rows.clear()
+        self._patterns.clear()
+        return self
+
+    def _fit_weights(
+        self, states: Sequence[np.ndarray], options: Sequence[int], entities: Sequence[int]
+    ) -> None:
+        """Learn every model's weights (its clauses are ``m.text``)."""
+        from mlnlite.io import Database, parse_mln
+        from mlnlite.learning.learner import ConvergenceWarning, GenerativeLearner
+
         for kind, m in self._models.items():
             db = Database(source="<instructions>")
             for k, (s, o, e) in enumerate(zip(states, options, entities, strict=True)):
@@ -514,17 +531,6 @@ class SorterMLN:
                 LearnedClause(kind, without_state_argument(c), float(w), bool(h))
                 for c, w, h in zip(learner.clauses_, learner.weights_, learner.hard_, strict=True)
             ]
-        self._joint = None
-        self.n_instructions_ = len(states)
-        digest = hashlib.sha256()
-        for m in self._models.values():
-            digest.update(np.round(m.weights, 10).tobytes())  # type: ignore[union-attr]
-        self.fingerprint_ = digest.hexdigest()[:16]
-        self._table_index.clear()
-        self._pi_rows.clear()
-        self._phi_rows.clear()
-        self._patterns.clear()
-        return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "fingerprint_"):
@@ -558,7 +564,8 @@ class SorterMLN:
         joint = parse_mln(self._joint_text(), filename="<learned Sorter models>")
         names = {_JOINT_NAME[k]: k for k in self._models}
         db, domains = _state_evidence(states, joint)
-        net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES, domains=domains)
+        net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES,
+                     domains=domains, evidence_cache=_evidence_cache())  # fmt: skip
         probs = marginals(net, sampler="exact").probabilities
         ent_index = {e: i for i, e in enumerate(ENTITIES)}
         state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
@@ -688,6 +695,18 @@ class SorterMLN:
 # experiment queries the same reachable states (its colour patterns'), and building
 # them (the atoms, then interning every constant of every atom) was most of a query.
 _EVIDENCE: dict[bytes, tuple[object, object]] = {}
+# Their atoms as the grounder loads them (constant names to ids, ~0.07 s for the ~5,000
+# states of a run): the same databases, never changed, so loaded once per process.
+_LOADED = None
+
+
+def _evidence_cache():  # noqa: ANN202 - mlnlite.grounding is imported late, as in query
+    global _LOADED
+    if _LOADED is None:
+        from mlnlite.grounding import EvidenceCache
+
+        _LOADED = EvidenceCache()
+    return _LOADED
 
 
 def _state_evidence(states: Sequence[np.ndarray], mln: object) -> tuple[object, object]:
