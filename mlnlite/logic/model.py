@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 from mlnlite.errors import MLNDeclarationError, MLNTypeError, SourceLocation
 from mlnlite.logic.database import Database
@@ -149,9 +150,42 @@ class Domains:
             for c in consts:
                 d.add(t, c)
         for db in databases:
-            for t, c in typed_constants(mln, db):
+            d._add_atoms_constants(mln, db)
+            for ty, consts in db.type_constants.items():
+                for c in consts:
+                    d.add(ty, c)
+            for t, c in _function_constants(mln, db):
                 d.add(t, c)
         return d
+
+    def _add_atoms_constants(self, mln: MLN, db: Database) -> None:
+        """``add`` every argument of every atom of ``db``, in order (``typed_constants``'s).
+
+        The same numbering as one ``add`` per argument, with the common case (a
+        constant its type already holds: nearly every argument of a database)
+        one set look-up; ``add`` cost a microsecond per argument, and a
+        database of 20,000 atoms has 50,000 arguments.
+        """
+        names_of: dict[str, set[str]] = {}
+        for t, ids in self.of_type.items():
+            names_of[t] = {self.constant_names[c] for c in ids}
+        add = self.add
+        for pred, table in db.atoms.items():
+            decl = mln.predicates.get(pred)
+            if decl is None:
+                continue
+            types = decl.arg_types
+            known = [names_of.setdefault(t, set()) for t in types]
+            n = min((len(a) for a in table), default=0)  # zip's reach into short rows
+            if n == len(types) and all(
+                known[i].issuperset(map(itemgetter(i), table)) for i in range(n)
+            ):
+                continue  # nothing new in this table (one pass per column, in C)
+            for args in table:
+                for c, seen, t in zip(args, known, types, strict=False):
+                    if c not in seen:
+                        add(t, c)
+                        seen.add(c)
 
 
 def typed_constants(mln: MLN, db: Database) -> Iterator[tuple[str, str]]:
@@ -165,6 +199,10 @@ def typed_constants(mln: MLN, db: Database) -> Iterator[tuple[str, str]]:
     for ty, consts in db.type_constants.items():
         for c in consts:
             yield ty, c
+    yield from _function_constants(mln, db)
+
+
+def _function_constants(mln: MLN, db: Database) -> Iterator[tuple[str, str]]:
     for fname, table in db.functions.items():
         fd = mln.functions.get(fname)
         if fd is None:
