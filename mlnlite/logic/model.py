@@ -176,7 +176,7 @@ class Domains:
                 continue
             types = decl.arg_types
             known = [names_of.setdefault(t, set()) for t in types]
-            n = min((len(a) for a in table), default=0)  # zip's reach into short rows
+            n = min(map(len, table), default=0)  # zip's reach into short rows
             if n == len(types) and all(
                 known[i].issuperset(map(itemgetter(i), table)) for i in range(n)
             ):

@@ -92,6 +92,24 @@ P_WRONG, P_ACTION = 5, 6
 
 
 @numba.njit(cache=True)
+def fill_index(index, keys: np.ndarray, rows: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+    """Set ``index[keys[i]] = rows[i]`` for every ``i``.
+
+    A typed dict filled from Python costs microseconds per item; a table has thousands.
+    """
+    for i in range(len(keys)):
+        index[keys[i]] = rows[i]
+
+
+@numba.njit(cache=True)
+def carry_rows(old_index, old_q: np.ndarray, new_index, new_q: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+    """Copy ``old_q``'s row of every key of ``old_index`` that ``new_index`` has to its new row."""
+    for k, r in old_index.items():
+        if k in new_index:
+            new_q[new_index[k]] = old_q[r]
+
+
+@numba.njit(cache=True)
 def _q_dist(
     code: int,
     q: np.ndarray,

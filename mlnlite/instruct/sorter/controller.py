@@ -427,13 +427,11 @@ class Algorithm2(KernelController):
         assert self.mln_ is not None
         index, self._pi_tab, self._att_tab = self.mln_.tables()
         mi = qk.new_index()
-        for k, r in index.items():
-            mi[k] = r
+        kn.fill_index(mi, np.fromiter(index, np.int64, len(index)),
+                      np.fromiter(index.values(), np.int64, len(index)))  # fmt: skip
         # The relational Q-learner's rows follow the model rows: carry its values over.
         qr = np.full((max(1, len(self._pi_tab)), 8), self._q0)
-        for k, r in self._mi.items():
-            if k in mi:
-                qr[mi[k]] = self._qr[r]
+        kn.carry_rows(self._mi, self._qr, mi, qr)
         self._mi, self._qr = mi, qr
 
     def _ensure_compiled(self, obs: np.ndarray) -> None:

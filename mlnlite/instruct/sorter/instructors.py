@@ -72,16 +72,21 @@ class SorterInstructor:
         Returns ``(index, options, entities)``: ``index`` maps a relational key
         to a row of ``options`` (the meant option) and ``entities`` (where to point).
         """
-        index = Dict.empty(key_type=types.int64, value_type=types.int64)
+        from mlnlite.instruct.sorter._kernels import fill_index
+
+        rows: dict[int, int] = {}
         opts: list[int] = []
         ents: list[int] = []
         for p in patterns:
             for k, a, x in self._pattern_rule(tuple(int(c) for c in p)):
-                if k in index:
+                if k in rows:
                     continue
-                index[k] = len(opts)
+                rows[k] = len(opts)
                 opts.append(a)
                 ents.append(x)
+        index = Dict.empty(key_type=types.int64, value_type=types.int64)
+        fill_index(index, np.fromiter(rows, np.int64, len(rows)),
+                   np.fromiter(rows.values(), np.int64, len(rows)))  # fmt: skip
         return index, np.array(opts, dtype=np.int64), np.array(ents, dtype=np.int64)
 
     def _pattern_rule(self, pattern: tuple[int, ...]) -> list[tuple[int, int, int]]:

@@ -28,6 +28,7 @@ refitting the MLNs after such episodes.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from typing import Any
@@ -64,13 +65,20 @@ def start_patterns(env: SorterEnv, starts: np.ndarray | None) -> list[tuple[int,
             pats.add(_canonical_colors(cols))
         return sorted(pats)
     if env.random_start:
-        pats = {
-            _canonical_colors(c)
-            for c in itertools.product(range(env.draw_colors), repeat=6)
-            if has_solution(c)
-        }
-        return sorted(pats)
+        return list(_random_start_patterns(int(env.draw_colors)))
     return [_canonical_colors(env.start_colors)]
+
+
+@functools.lru_cache(maxsize=16)
+def _random_start_patterns(draw_colors: int) -> tuple[tuple[int, ...], ...]:
+    # Every solvable colouring of a random start, up to renaming: a function of the
+    # palette's size, searched once per process (4,096 colourings of 4 colours).
+    pats = {
+        _canonical_colors(c)
+        for c in itertools.product(range(draw_colors), repeat=6)
+        if has_solution(c)
+    }
+    return tuple(sorted(pats))
 
 
 class SorterIFLearner:

@@ -453,8 +453,10 @@ class SorterMLN:
         }
         self._joint: str | None = None
         self._table_index: dict[int, int] = {}
+        # The compiled answers: one block of rows per compile call, joined when read.
         self._pi_rows: list[np.ndarray] = []
         self._phi_rows: list[np.ndarray] = []
+        self._joined: tuple[np.ndarray, np.ndarray] | None = None
         self._patterns: set[tuple[int, ...]] = set()
 
     # ---------------------------------------------------------------- fitting
@@ -496,6 +498,7 @@ class SorterMLN:
         self._table_index.clear()
         self._pi_rows.clear()
         self._phi_rows.clear()
+        self._joined = None
         self._patterns.clear()
         return self
 
@@ -506,14 +509,21 @@ class SorterMLN:
         from mlnlite.io import Database, parse_mln
         from mlnlite.learning.learner import ConvergenceWarning, GenerativeLearner
 
+        # The states' evidence is every model's: built once, copied per model, which
+        # then adds its labels. Every state lists every evidence predicate, so the
+        # tables come in the order one database per model, state by state, gave them
+        # (the evidence predicates, then the labels' predicate), atoms in state order.
+        evidence = Database(source="<instructions>")
+        for k, s in enumerate(states):
+            for p, a, v in state_database_lines(np.asarray(s), f"S{k}"):
+                evidence.set(p, a, 1.0 if v else 0.0)
+        carrying = [bool(np.asarray(s)[1] > 0) for s in states]
         for kind, m in self._models.items():
             db = Database(source="<instructions>")
-            for k, (s, o, e) in enumerate(zip(states, options, entities, strict=True)):
+            db.atoms = {p: dict(table) for p, table in evidence.atoms.items()}
+            for k, (o, e) in enumerate(zip(options, entities, strict=True)):
                 name = f"S{k}"
-                for p, a, v in state_database_lines(np.asarray(s), name):
-                    db.set(p, a, 1.0 if v else 0.0)
-                carrying = bool(np.asarray(s)[1] > 0)
-                for p, a, v in _labels(kind, int(o), int(e), carrying, self.structure):
+                for p, a, v in _labels(kind, int(o), int(e), carrying[k], self.structure):
                     db.set(p, (name, *a), 1.0 if v else 0.0)
             mln = parse_mln(m.text, filename=f"<Sorter {kind} model>")
             learner = GenerativeLearner(
@@ -563,17 +573,16 @@ class SorterMLN:
         # them, so the network splits into the same components as five groundings.
         joint = parse_mln(self._joint_text(), filename="<learned Sorter models>")
         names = {_JOINT_NAME[k]: k for k in self._models}
-        db, domains = _state_evidence(states, joint)
+        db, domains, columns = _state_evidence(states, joint)
         net = ground(joint, db, query=list(names), closed_world=_STATE_PREDICATES,
                      domains=domains, evidence_cache=_evidence_cache())  # fmt: skip
         probs = marginals(net, sampler="exact").probabilities
-        ent_index = {e: i for i, e in enumerate(ENTITIES)}
-        state_of = {c: int(c[1:]) for c in net.constant_names if c[:1] == "S" and c[1:].isdigit()}
-        col_of = {c: ent_index[c] for c in net.constant_names if c in ent_index}
-
         # Per constant its state and entity column: the answers go in by array indexing.
-        state_arr = np.array([state_of.get(c, -1) for c in net.constant_names], dtype=np.int64)
-        col_arr = np.array([col_of.get(c, -1) for c in net.constant_names], dtype=np.int64)
+        # The network's constants are the domains' (grounding appends any it adds).
+        if len(net.constant_names) == len(columns[0]):
+            state_arr, col_arr = columns
+        else:
+            state_arr, col_arr = _constant_columns(net.constant_names)
 
         def put(preds: np.ndarray, args: np.ndarray, values: np.ndarray) -> None:
             for pred, pname in enumerate(net.predicate_names):
@@ -629,35 +638,41 @@ class SorterMLN:
         reachable from a start at an object with that colouring is queried once.
         Patterns compiled before are skipped.
         """
-        from domains.sorter import reachable_states
-
         self._check_fitted()
         todo: list[np.ndarray] = []
         keys: dict[int, None] = {}  # insertion-ordered; a list made this quadratic
+        index = self._table_index
         for p in patterns:
             canon = _canonical(tuple(int(c) for c in p))
             if canon in self._patterns:
                 continue
             self._patterns.add(canon)
-            for s in reachable_states(canon):
-                k = int(relational_key(s))
-                if k not in self._table_index and k not in keys:
+            for k, s in zip(*_pattern_states(canon), strict=True):
+                if k not in index and k not in keys:
                     keys[k] = None
                     todo.append(s)
         if not todo:
             return
         pi, att = self.query(todo)
-        for k, prow, arow in zip(keys, pi, att, strict=True):
-            self._table_index[k] = len(self._pi_rows)
-            self._pi_rows.append(prow)
-            self._phi_rows.append(arow)
+        base = sum(len(b) for b in self._pi_rows)
+        index.update(zip(keys, range(base, base + len(keys)), strict=True))
+        self._pi_rows.append(pi)
+        self._phi_rows.append(att)
+        self._joined = None
+
+    def _rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return every compiled pi row and attend row (the blocks joined, kept until changed)."""
+        if self._joined is None:
+            pi = np.concatenate(self._pi_rows) if self._pi_rows else np.zeros((0, 8))
+            att = np.concatenate(self._phi_rows) if self._phi_rows else np.zeros((0, 6))
+            self._joined = (pi, att)
+        return self._joined
 
     def tables(self) -> tuple[dict[int, int], np.ndarray, np.ndarray]:
         """Return the compiled lookup: ``{relational key: row}``, pi rows, attend rows."""
         self._check_fitted()
-        pi = np.array(self._pi_rows).reshape(-1, 8)
-        att = np.array(self._phi_rows).reshape(-1, 6)
-        return dict(self._table_index), pi, att
+        pi, att = self._rows()
+        return dict(self._table_index), pi.copy(), att.copy()
 
     def predict_proba(self, obs: np.ndarray) -> np.ndarray:
         """Return the pi-model's action policy at one state (compiled table when it has it)."""
@@ -665,7 +680,7 @@ class SorterMLN:
         row = self._table_index.get(k)
         if row is None:
             return self.query([obs])[0][0]
-        return self._pi_rows[row].copy()
+        return self._rows()[0][row].copy()
 
     def predict_attend(self, obs: np.ndarray) -> np.ndarray:
         """Return the Phi-model's ``P(Attend(x))`` over ``O1 .. B3`` at one state."""
@@ -673,7 +688,7 @@ class SorterMLN:
         row = self._table_index.get(k)
         if row is None:
             return self.query([obs])[1][0]
-        return self._phi_rows[row].copy()
+        return self._rows()[1][row].copy()
 
     def predict(self, obs: np.ndarray) -> int:
         """Return the pi-model's most probable option (lowest index among ties)."""
@@ -694,7 +709,7 @@ class SorterMLN:
 # The states' evidence and its constants per process: every fit of every run of an
 # experiment queries the same reachable states (its colour patterns'), and building
 # them (the atoms, then interning every constant of every atom) was most of a query.
-_EVIDENCE: dict[bytes, tuple[object, object]] = {}
+_EVIDENCE: dict[bytes, tuple[object, object, tuple[np.ndarray, np.ndarray]]] = {}
 # Their atoms as the grounder loads them (constant names to ids, ~0.07 s for the ~5,000
 # states of a run): the same databases, never changed, so loaded once per process.
 _LOADED = None
@@ -709,8 +724,23 @@ def _evidence_cache():  # noqa: ANN202 - mlnlite.grounding is imported late, as 
     return _LOADED
 
 
-def _state_evidence(states: Sequence[np.ndarray], mln: object) -> tuple[object, object]:
-    """Return the database of ``states`` (true atoms) and a fresh copy of its domains.
+def _constant_columns(names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Return per constant its state (``S<k>``: k) and its entity column (-1: neither)."""
+    ent_index = {e: i for i, e in enumerate(ENTITIES)}
+    state_arr = np.array(
+        [int(c[1:]) if c[:1] == "S" and c[1:].isdigit() else -1 for c in names], dtype=np.int64
+    )
+    col_arr = np.array([ent_index.get(c, -1) for c in names], dtype=np.int64)
+    return state_arr, col_arr
+
+
+def _state_evidence(
+    states: Sequence[np.ndarray], mln: object
+) -> tuple[object, object, tuple[np.ndarray, np.ndarray]]:
+    """Return the database of ``states`` (true atoms), a fresh copy of its domains, and columns.
+
+    The columns are per constant of the domains its state and entity column
+    (:func:`_constant_columns`), kept with the evidence.
 
     The domains depend on the model only through its types (every Sorter model
     declares the same evidence predicates, types ``st``, ``ent``, ``color`` and
@@ -739,15 +769,37 @@ def _state_evidence(states: Sequence[np.ndarray], mln: object) -> tuple[object, 
                     db.set(p, a, 1.0)
         if len(_EVIDENCE) >= 8:
             _EVIDENCE.clear()
-        hit = (db, Domains.build(mln, [db]))  # type: ignore[arg-type]
+        d = Domains.build(mln, [db])  # type: ignore[arg-type]
+        hit = (db, d, _constant_columns(d.constant_names))
         _EVIDENCE[key] = hit
-    db, d = hit
+    db, d, columns = hit
     copy = Domains(
         constant_names=list(d.constant_names),  # type: ignore[attr-defined]
         constant_ids=dict(d.constant_ids),  # type: ignore[attr-defined]
         of_type={t: list(v) for t, v in d.of_type.items()},  # type: ignore[attr-defined]
     )
-    return db, copy
+    return db, copy, columns
+
+
+# Per colour pattern its reachable states and their relational keys: a function of the
+# pattern, and every fit of every run of an experiment compiles the same patterns.
+_PATTERN_STATES: dict[tuple[int, ...], tuple[tuple[int, ...], tuple[np.ndarray, ...]]] = {}
+
+
+def _pattern_states(canon: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[np.ndarray, ...]]:
+    """Return the relational keys and the states (read-only) reachable with a colouring."""
+    hit = _PATTERN_STATES.get(canon)
+    if hit is None:
+        from domains.sorter import reachable_states
+
+        states = tuple(reachable_states(canon))
+        keys = tuple(int(relational_key(s)) for s in states)
+        for s in states:
+            s.flags.writeable = False  # shared by every compile
+        if len(_PATTERN_STATES) >= 4096:
+            _PATTERN_STATES.clear()
+        hit = _PATTERN_STATES[canon] = (keys, states)
+    return hit
 
 
 def _canonical(colors: tuple[int, ...]) -> tuple[int, ...]:
