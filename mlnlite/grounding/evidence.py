@@ -327,12 +327,15 @@ def evidence_skeleton(
     if integers is not None:
         const_is_int, const_int = integers()
     else:
-        const_is_int = np.array([_is_int(c) for c in domains.constant_names], dtype=bool)
-        const_int = np.array(
-            [int(c) if ok else 0
-             for c, ok in zip(domains.constant_names, const_is_int, strict=True)],
-            dtype=np.int64,
-        )
+        # Most names start with a letter: _is_int only for those that may be numbers.
+        names = domains.constant_names
+        const_is_int = np.array(
+            [(c[:1] == "-" or c[:1].isdigit()) and _is_int(c) for c in names],
+            dtype=bool, ndmin=1,
+        )  # fmt: skip
+        const_int = np.zeros(len(names), dtype=np.int64)
+        for i in np.flatnonzero(const_is_int):
+            const_int[i] = int(names[i])
     tables: dict[str, PredicateTable] = {}
     warnings: list[str] = []
     for index, (name, decl) in enumerate(mln.predicates.items()):

@@ -536,6 +536,14 @@ class _NetworkBuilder:
                 ids += offsets[int(p)] + 1
                 enc[ok, j] = 2 * ids + (0 if signs[j] else 1)
             del keys
+            if enc.shape[1] > 1:
+                # A literal evidence removed from every grounding (a column of zeros)
+                # takes no part in any row: dropped before the row sorts.
+                used = enc.any(axis=0)
+                if not used.any():
+                    continue  # every row empty (add() keeps none such; for safety)
+                if not used.all():
+                    enc = enc[:, used]
             mat, counts = _canonical_codes(enc)
             del enc
             if len(mat) == 0:

@@ -38,45 +38,50 @@ def forced_values(net: GroundNetwork) -> np.ndarray:
     """
     n = net.n_atoms
     value = np.full(n, -1, dtype=np.int8)
-    lits = net.clause_lits.astype(np.int64)
+    ptr = net.clause_ptr
+    nonempty = np.diff(ptr) > 0
+    hard_rows = np.flatnonzero(net.hard & nonempty)
+    # Only hard clauses force anything: their literals, gathered once (rows in order).
+    lens = (ptr[hard_rows + 1] - ptr[hard_rows]).astype(np.int64)
+    h_ptr = np.zeros(len(hard_rows) + 1, dtype=np.int64)
+    np.cumsum(lens, out=h_ptr[1:])
+    lit_at = np.arange(h_ptr[-1], dtype=np.int64) + np.repeat(ptr[hard_rows] - h_ptr[:-1], lens)
+    lits = net.clause_lits[lit_at].astype(np.int64)
     atom = np.abs(lits) - 1
     positive = lits > 0
-    starts = net.clause_ptr[:-1]
-    nonempty = np.diff(net.clause_ptr) > 0
-    hard_rows = np.flatnonzero(net.hard & nonempty)
+    row_of_lit = np.repeat(np.arange(len(hard_rows)), lens)
+    if net.n_blocks:
+        bptr = net.block_ptr[:-1]
+        owner = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr))
     while True:
         v = value[atom]
         lit_true = (v >= 0) & ((v == 1) == positive)
         lit_open = v < 0
-        if len(lits):
-            sat = np.logical_or.reduceat(lit_true, starts) & nonempty
-            n_open = np.add.reduceat(lit_open.astype(np.int64), starts) * nonempty
+        if len(hard_rows):
+            sat = np.logical_or.reduceat(lit_true, h_ptr[:-1])
+            n_open = np.add.reduceat(lit_open.astype(np.int64), h_ptr[:-1])
         else:
-            sat = np.zeros(net.n_clauses, bool)
-            n_open = np.zeros(net.n_clauses, np.int64)
-        dead = hard_rows[~sat[hard_rows] & (n_open[hard_rows] == 0)]
+            sat = np.zeros(0, bool)
+            n_open = np.zeros(0, np.int64)
+        dead = hard_rows[~sat & (n_open == 0)]
         if len(dead):
             _unsat_clause(net, int(dead[0]))
-        units = hard_rows[~sat[hard_rows] & (n_open[hard_rows] == 1)]
+        is_unit = ~sat & (n_open == 1)
+        units = hard_rows[is_unit]
         forced_atoms: list[np.ndarray] = []
         forced_vals: list[np.ndarray] = []
         if len(units):
             # The open literal of each unit clause.
-            row_of_lit = np.repeat(np.arange(net.n_clauses), np.diff(net.clause_ptr))
-            is_unit = np.zeros(net.n_clauses, dtype=bool)
-            is_unit[units] = True
             mask = is_unit[row_of_lit] & lit_open
             forced_atoms.append(atom[mask])
             forced_vals.append(positive[mask].astype(np.int8))
         if net.n_blocks:
             bv = value[net.block_atoms]
-            bptr = net.block_ptr[:-1]
             n_true = np.add.reduceat((bv == 1).astype(np.int64), bptr)
             n_unk = np.add.reduceat((bv < 0).astype(np.int64), bptr)
             bad = np.flatnonzero((n_true > 1) | ((n_true == 0) & (n_unk == 0)))
             if len(bad):
                 _unsat_block(net, int(bad[0]))
-            owner = np.repeat(np.arange(net.n_blocks), np.diff(net.block_ptr))
             off = (n_true[owner] == 1) & (bv < 0)
             on = (n_true[owner] == 0) & (n_unk[owner] == 1) & (bv < 0)
             forced_atoms += [
