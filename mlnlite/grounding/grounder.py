@@ -740,20 +740,30 @@ def _canonical_codes(enc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     keep = np.flatnonzero(enc[:, -1] != 0)
     if len(keep) == 0:
         return enc[:0], np.zeros(0)
-    key = _pack_rows(enc)
-    if key is None:
+    packed = _pack(enc)
+    if packed is None:
         uniq, inverse = unique_rows(enc[keep])
         return uniq.astype(enc.dtype, copy=False), np.bincount(inverse, minlength=len(uniq))
     # One int64 per row: unique on the keys, and copy out only the distinct rows.
+    key, lo, span = packed
     key = key[keep]
+    dense = _dense_unique(key, span)
+    if dense is not None:
+        uk, inverse = dense
+        uniq = _unpack(uk, lo, span, enc.dtype)
+        return uniq, np.bincount(inverse, minlength=len(uniq))
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     del key
     uniq = enc[keep[first]]
     return uniq, np.bincount(inverse.ravel(), minlength=len(uniq))
 
 
-def _pack_rows(mat: np.ndarray) -> np.ndarray | None:
-    """Return one int64 per row that orders rows lexicographically, or None if too wide."""
+def _pack(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Return ``(key, lo, span)``: one int64 per row ordering rows lexicographically.
+
+    Column ``j`` is the mixed-radix digit ``mat[:, j] - lo[j]`` of base ``span[j]``;
+    None when the product of the spans does not fit.
+    """
     lo = mat.min(axis=0).astype(np.int64)
     span = mat.max(axis=0).astype(np.int64) - lo + 1
     if float(np.prod(span.astype(np.float64))) >= 2.0**62:
@@ -763,7 +773,39 @@ def _pack_rows(mat: np.ndarray) -> np.ndarray | None:
         key *= span[j]
         key += mat[:, j]
         key -= lo[j]
-    return key
+    return key, lo, span
+
+
+def _pack_rows(mat: np.ndarray) -> np.ndarray | None:
+    """Return one int64 per row that orders rows lexicographically, or None if too wide."""
+    packed = _pack(mat)
+    return None if packed is None else packed[0]
+
+
+def _dense_unique(key: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Return ``np.unique(key, return_inverse=True)`` by flags over the key range, or None.
+
+    Only where the range (the product of ``span``) is at most a few times the
+    number of keys: then one pass over flags replaces a sort.
+    """
+    n_keys = float(np.prod(span.astype(np.float64)))
+    if len(key) == 0 or n_keys > 4 * len(key) + 65536:
+        return None
+    flags = np.zeros(int(n_keys), dtype=bool)
+    flags[key] = True
+    rank = np.cumsum(flags, dtype=np.int64)
+    rank -= 1
+    return np.flatnonzero(flags), rank[key]
+
+
+def _unpack(keys: np.ndarray, lo: np.ndarray, span: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """Return the rows of packed keys (:func:`_pack`'s inverse), as ``dtype``."""
+    out = np.empty((len(keys), len(span)), dtype=dtype)
+    rest = keys.copy()
+    for j in range(len(span) - 1, -1, -1):
+        out[:, j] = rest % span[j] + lo[j]
+        rest //= span[j]
+    return out
 
 
 def _join(parts: list[np.ndarray]) -> np.ndarray:
@@ -793,15 +835,13 @@ def unique_rows(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mat = mat.astype(np.int64)
     if len(mat) == 0:
         return mat, np.zeros(0, dtype=np.int64)
-    lo = mat.min(axis=0).astype(np.int64)
-    span = mat.max(axis=0).astype(np.int64) - lo + 1
-    if float(np.prod(span.astype(np.float64))) < 2.0**62:
-        # Column by column, so an int32 matrix is never copied whole to int64.
-        key = np.zeros(len(mat), dtype=np.int64)
-        for j in range(mat.shape[1]):
-            key *= span[j]
-            key += mat[:, j]
-            key -= lo[j]
+    packed = _pack(mat)  # column by column: an int32 matrix is never copied whole to int64
+    if packed is not None:
+        key, lo, span = packed
+        dense = _dense_unique(key, span)
+        if dense is not None:
+            uk, inverse = dense
+            return _unpack(uk, lo, span, mat.dtype), inverse
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
         return mat[first], inverse.ravel()
     uniq, inverse = np.unique(mat, axis=0, return_inverse=True)

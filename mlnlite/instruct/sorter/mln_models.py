@@ -586,8 +586,10 @@ class SorterMLN:
 
         def put(preds: np.ndarray, args: np.ndarray, values: np.ndarray) -> None:
             for pred, pname in enumerate(net.predicate_names):
+                if pname not in names:
+                    continue
                 sel = preds == pred
-                if pname not in names or not sel.any():
+                if not sel.any():
                     continue
                 out, a = raw[names[pname]], args[sel]
                 out[state_arr[a[:, 0]], col_arr[a[:, 1]] if out.shape[1] == 6 else 0] = values[sel]
