@@ -89,6 +89,9 @@ _STATE_PREDICATES = (
     "isBasket",
 )
 
+# The state predicates whose false atoms the weight fits keep (see SorterMLN._fit_weights).
+_NUMBERING = ("isCarrying", "Carrying")
+
 # Background knowledge (thesis 4.2.2), hard in every model.
 BACKGROUND = ("isBasket(a) => !isObject(a).",)
 
@@ -513,10 +516,15 @@ class SorterMLN:
         # then adds its labels. Every state lists every evidence predicate, so the
         # tables come in the order one database per model, state by state, gave them
         # (the evidence predicates, then the labels' predicate), atoms in state order.
+        # Training reads every evidence predicate closed-world, so a false atom need
+        # not be listed -- but the first listed ones number the constants: isCarrying
+        # (every state) and Carrying (every object) stay whole, so the domains are
+        # the ones the whole database gave (colours only in Color, true atoms).
         evidence = Database(source="<instructions>")
         for k, s in enumerate(states):
             for p, a, v in state_database_lines(np.asarray(s), f"S{k}"):
-                evidence.set(p, a, 1.0 if v else 0.0)
+                if v or p in _NUMBERING:
+                    evidence.set(p, a, 1.0 if v else 0.0)
         carrying = [bool(np.asarray(s)[1] > 0) for s in states]
         for kind, m in self._models.items():
             db = Database(source="<instructions>")
