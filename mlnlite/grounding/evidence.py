@@ -100,6 +100,9 @@ class PredicateTable:
     query_keys: np.ndarray | None = None  # sorted; None = every atom of a query predicate
     label_true: np.ndarray | None = None  # training: keys true in the database
     label_unknown: np.ndarray | None = None  # training: keys '?' in the database
+    # What the join plans derive from this table's evidence alone (candidate atoms,
+    # fan-outs), shared by every table an EvidenceCache loads from the same entry.
+    shared: dict | None = field(default=None, repr=False, compare=False)
 
     def values(self, keys: np.ndarray) -> np.ndarray:
         """Return TRUE/FALSE/UNKNOWN (int8) for each key."""
@@ -184,7 +187,7 @@ class EvidenceCache:
 
     def __init__(self, max_entries: int = 64) -> None:
         self.max_entries = max_entries
-        self._tables: dict[tuple, tuple[object, tuple[np.ndarray | None, ...]]] = {}
+        self._tables: dict[tuple, tuple[object, tuple[np.ndarray | None, ...], dict]] = {}
         self.hits = 0  # tables reused, for the tests
         self.built = 0  # tables loaded
 
@@ -194,9 +197,14 @@ class EvidenceCache:
         t: PredicateTable,
         atoms: dict[tuple[str, ...], float | None],
         as_labels: bool,
-        type_names: dict[str, tuple[str, ...]],
+        type_names: dict[str, tuple],
     ) -> None:
-        """:func:`load_atoms` of ``atoms`` into ``t``, or the arrays loaded before."""
+        """:func:`load_atoms` of ``atoms`` into ``t``, or the arrays loaded before.
+
+        ``type_names``: per type its constants' ids and names, in order (the key).
+        The table also gets the entry's ``shared`` store of what join plans derive
+        from its evidence (see :func:`mlnlite.grounding.joins._shared`).
+        """
         key = (
             id(atoms),
             len(atoms),
@@ -211,6 +219,7 @@ class EvidenceCache:
                 t.label_true, t.label_unknown = hit[1]
             else:
                 t.true_keys, t.false_keys, t.soft_keys, t.soft_probs, t.unknown_keys = hit[1]
+                t.shared = hit[2]
             return
         load_atoms(ev, t, atoms, as_labels)
         self.built += 1
@@ -224,7 +233,10 @@ class EvidenceCache:
         for a in arrays:
             if a is not None:
                 a.flags.writeable = False  # shared by every grounding that hits
-        self._tables[key] = (atoms, arrays)  # the atoms held: their id stays theirs
+        shared: dict = {}
+        if not as_labels:
+            t.shared = shared
+        self._tables[key] = (atoms, arrays, shared)  # the atoms held: their id stays theirs
 
 
 def build_evidence(
@@ -256,8 +268,10 @@ def build_evidence(
     query_preds = {q.predicate for q in query}
     if cache is not None:
         names = domains.constant_names
-        type_names = {ty: tuple(names[c] for c in ids) for ty, ids in domains.of_type.items()}
-        type_names.update({ty: () for ty in mln.types if ty not in type_names})
+        type_names = {
+            ty: (tuple(ids), tuple(names[c] for c in ids)) for ty, ids in domains.of_type.items()
+        }
+        type_names.update({ty: ((), ()) for ty in mln.types if ty not in type_names})
     for name, atoms in db.atoms.items():
         as_labels = training and name in query_preds
         if cache is not None and atoms and name in ev.predicates:

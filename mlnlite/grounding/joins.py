@@ -528,17 +528,26 @@ def _shared(ev: EvidenceTables, key: tuple[object, ...], table: PredicateTable,
 
     An entry is reused only while its table holds the same key arrays, so a
     table whose evidence was replaced is never answered from a stale entry.
+    A table an :class:`~mlnlite.grounding.evidence.EvidenceCache` loaded keeps
+    its entries in the cache's store (``table.shared``), shared by later
+    groundings of the same evidence: the key without the table's place in the
+    model (``key[1]``), whose values depend on the evidence and domains alone.
     """
-    hit = ev.plan_cache.get(key)
+    store = table.shared
+    if store is None:
+        store, owner = ev.plan_cache, table
+    else:
+        key, owner = (key[0], *key[2:]), None
+    hit = store.get(key)
     if (
         hit is not None
-        and hit[0] is table
+        and (owner is None or hit[0] is owner)
         and hit[1] is table.true_keys
         and hit[2] is table.unknown_keys
     ):
         return hit[3]
     value = make()
-    ev.plan_cache[key] = (table, table.true_keys, table.unknown_keys, value)
+    store[key] = (owner, table.true_keys, table.unknown_keys, value)
     return value
 
 

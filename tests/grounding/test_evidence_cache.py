@@ -3,7 +3,9 @@
 The oracle is the grounder without a cache (itself checked against a naive
 reference in ``test_grounder_oracle``): random small models and databases
 (hypothesis), grounded for inference and for training, every array of the
-network equal, the second grounding taking every table from the cache.
+network equal, the second grounding taking every table from the cache; and
+other models (predicates declared in another order) grounded on the same
+evidence with the same cache, whose join plans share what they derive from it.
 """
 
 from __future__ import annotations
@@ -68,6 +70,28 @@ def test_cached_grounding_equals_uncached(case):
         loaded = sum(1 for atoms in db.atoms.values() if atoms)
         assert cache.hits - hits == loaded  # the second grounding loaded nothing
         assert cache.built - built <= loaded
+
+
+@settings(max_examples=60, deadline=None)
+@given(models(), models())
+def test_one_cache_serves_other_models_of_the_same_evidence(case, other):
+    # The second model declares the predicates in another order (their tables other
+    # places in the model) and has other clauses: the plans' shared entries, keyed
+    # without the place, must still give the uncached network.
+    rules, evidence, query, cw, ow, open_unmentioned = case
+    rules2 = other[0]
+    mln = parse_mln(DECLS + rules + "\n")
+    decls2 = "t = {A, B, C}\nS(t, t)\nR(t, t)\nQ(t)\nP(t)\n"
+    mln2 = parse_mln(decls2 + rules2 + "\n")
+    db = parse_db(evidence, mln)
+    cache = EvidenceCache()
+    kw = {"open_unmentioned": open_unmentioned}
+    for model in (mln, mln2, mln):
+        try:
+            want = ground(model, db, query, cw, ow, **kw)
+        except UnsatisfiableError:
+            continue
+        _same_network(ground(model, db, query, cw, ow, evidence_cache=cache, **kw), want)
 
 
 def test_cache_keys_on_the_database_and_the_constants_order():
