@@ -513,13 +513,14 @@ class SorterMLN:
         from mlnlite.learning.learner import ConvergenceWarning, GenerativeLearner
 
         # The states' evidence is every model's: built once, copied per model, which
-        # then adds its labels. Every state lists every evidence predicate, so the
-        # tables come in the order one database per model, state by state, gave them
-        # (the evidence predicates, then the labels' predicate), atoms in state order.
-        # Training reads every evidence predicate closed-world, so a false atom need
-        # not be listed -- but the first listed ones number the constants: isCarrying
-        # (every state) and Carrying (every object) stay whole, so the domains are
-        # the ones the whole database gave (colours only in Color, true atoms).
+        # then adds its labels (after the evidence, atoms in state order, as one
+        # database per model built state by state had them). Training reads every
+        # evidence predicate closed-world, so a false atom need not be listed -- but
+        # the atoms listed first number the constants: isCarrying (every state, in
+        # order) and Carrying (every object) stay whole, so the domains are the ones
+        # the whole database gave (colours come only from Color's true atoms, and the
+        # other predicates name no new constant); a table's place among the tables
+        # numbers nothing.
         evidence = Database(source="<instructions>")
         for k, s in enumerate(states):
             for p, a, v in state_database_lines(np.asarray(s), f"S{k}"):
