@@ -758,6 +758,7 @@ def _state_evidence(
     no constants), which are part of the key, so a cached copy is the one
     ``ground`` would build: the same constants in the same order.
     """
+    global _LOADED
     from mlnlite.io import Database
     from mlnlite.logic.model import Domains
 
@@ -780,6 +781,7 @@ def _state_evidence(
                     db.set(p, a, 1.0)
         if len(_EVIDENCE) >= 8:
             _EVIDENCE.clear()
+            _LOADED = None  # its tables are of the databases dropped here
         d = Domains.build(mln, [db])  # type: ignore[arg-type]
         hit = (db, d, _constant_columns(d.constant_names))
         _EVIDENCE[key] = hit
