@@ -25,8 +25,8 @@ from collections.abc import Iterable
 import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
-from mlnlite.learning.structure.flat_kernels import extend_flat
-from mlnlite.learning.structure.groundings import Grounded, Grounder, Table, column_from_rows
+from mlnlite.learning.structure.flat_kernels import extend_flat, flat_column
+from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
 
 __all__ = ["FlatGrounded", "FlatGrounder"]
 
@@ -98,6 +98,8 @@ class FlatGrounder:
         parts, off = [], 0
         self.base = np.zeros((len(preds), n_db), dtype=np.int64)
         self.strides = np.zeros((len(preds), n_db, A), dtype=np.int64)
+        self.pred_arity = np.array([len(gr.arg_types[p]) for p in preds], dtype=np.int64)
+        self.row_base = np.zeros((len(preds), n_db), dtype=np.int64)  # moves: query atoms only
         for i, p in enumerate(preds):
             self.truth_off[i] = off
             parts.append(world.truth[p])
@@ -105,6 +107,8 @@ class FlatGrounder:
             self.base[i] = world.base[p]
             k = len(gr.arg_types[p])
             self.strides[i, :, :k] = world.strides[p]
+            if p in world.row_base:
+                self.row_base[i] = world.row_base[p]
         self.truth = np.concatenate(parts) if parts else np.zeros(0, dtype=bool)
         self._const: dict[tuple[str, str], int] = {}
         self.cpos = np.zeros((0, n_db), dtype=np.int64)
@@ -243,45 +247,12 @@ class FlatGrounder:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return :meth:`Grounder.column_nonzeros` of the flat grounding (the same arrays).
 
-        The same kernels on the segments' rows (views of the flat table), so no kernel
-        of its own to compile.
+        One compiled call (:func:`~mlnlite.learning.structure.flat_kernels.flat_column`).
         """
-        gr = self.gr
-        clause, V, w, sp = g.clause, g.V, g.w, g.seg_ptr
-        n0 = int(sp[1])
-        violated = (
-            [gr._rows(clause[j], _Rows(V, g.db, 0, n0)) for j in g.seg_j] if n0 > 0 else []
-        )
-        parts = []
-        for k, j in enumerate(g.seg_j):
-            a, b = int(sp[k + 1]), int(sp[k + 2])
-            if b > a:
-                parts.append((gr._rows(clause[j], _Rows(V, g.db, a, b)), w[a:b]))
-        return column_from_rows(gr.world.n_rows, violated, w[:n0], parts, ptr, atoms, blocks)
-
-
-class _Rows:
-    """The rows ``a:b`` of a flat table as :meth:`Grounder._rows` reads a table."""
-
-    __slots__ = ("cols", "db")
-
-    def __init__(self, V: np.ndarray, db: np.ndarray, a: int, b: int) -> None:
-        self.cols = _Columns(V, a, b)
-        self.db = db[a:b]
-
-
-class _Columns:
-    """Variable ``v``'s column: row ``v`` of the flat table, rows ``a:b`` (a view)."""
-
-    __slots__ = ("V", "a", "b")
-
-    def __init__(self, V: np.ndarray, a: int, b: int) -> None:
-        self.V, self.a, self.b = V, a, b
-
-    def __getitem__(self, v: int) -> np.ndarray:
-        return self.V[v, self.a : self.b]
-
-
+        return flat_column(
+            g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_args, self.pred_arity, self.base,
+            self.strides, self.cpos, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
+        )  # fmt: skip
 
 
 def _bits(variables: Iterable[int]) -> int:

@@ -27,6 +27,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from mlnlite.learning.structure.kernels import column_nonzeros
+
 
 @numba.njit(cache=True, error_model="numpy")
 def _key(
@@ -101,3 +103,41 @@ def extend_flat(
                 n += 1
         ptr[g + 1] = n
     return src[:n], ptr
+
+
+@numba.njit(cache=True, error_model="numpy")
+def flat_column(
+    V, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
+    n, ptr, atoms, blocks,
+):  # fmt: skip
+    """Return a flat grounding's column non-zeros: ``Grounder.column_nonzeros``' arrays.
+
+    Segment ``g >= 1`` is the ``t1`` table of the clause's ``g``-th non-evidence
+    literal; in every ``t0`` row each such literal's move row is a column of the
+    violated groundings' rows. The rows are found here and summed by
+    :func:`~mlnlite.learning.structure.kernels.column_nonzeros`, in the numpy path's
+    order (the same floats).
+    """
+    n_seg = len(seg_ptr) - 1
+    n_q = n_seg - 1
+    n0 = seg_ptr[1]
+    violated = n_q > 0 and n0 > 0
+    if violated:
+        rows0 = np.empty((n0, n_q), dtype=np.int64)
+        for g in range(1, n_seg):
+            p = seg_pred[g]
+            for i in range(n0):
+                d = db[i]
+                k = _key(p, seg_args[g], pred_arity[p], V, i, d, base, strides, cpos)
+                rows0[i, g - 1] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
+    else:
+        rows0 = np.zeros((0, 1), dtype=np.int64)
+    rows1 = np.empty(len(w) - n0, dtype=np.int64)
+    for g in range(1, n_seg):
+        p = seg_pred[g]
+        for i in range(seg_ptr[g], seg_ptr[g + 1]):
+            d = db[i]
+            k = _key(p, seg_args[g], pred_arity[p], V, i, d, base, strides, cpos)
+            rows1[i - n0] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
+    w0 = w[:n0] if violated else w[:0]
+    return column_nonzeros(n, rows0, w0, violated, rows1, w[n0:], ptr, atoms, blocks)
