@@ -39,6 +39,7 @@ from scipy.optimize import minimize
 
 from mlnlite.errors import MLNValueError, check_param
 from mlnlite.grounding.network import GroundNetwork
+from mlnlite.learning._blas import one_blas_thread
 from mlnlite.learning.exact import DEFAULT_MAX_WORLDS, log2_worlds
 from mlnlite.learning.optimizers import (
     GaussianPrior,
@@ -433,14 +434,17 @@ class GenerativeLearner(_Learner):
             self._finish(OptimizeResult(init.copy(), 0, [], True, "nothing to learn"))
             return
         try:
-            res = minimize(
-                negative,
-                init[L],
-                jac=True,
-                method="L-BFGS-B",
-                callback=callback,
-                options={"maxiter": self.max_iter, "ftol": self.conv_thresh, "gtol": 1e-8},
-            )
+            # One BLAS thread: L-BFGS-B's vectors, one entry per weight, are too short
+            # for a second one to help (learning/_blas.py).
+            with one_blas_thread():
+                res = minimize(
+                    negative,
+                    init[L],
+                    jac=True,
+                    method="L-BFGS-B",
+                    callback=callback,
+                    options={"maxiter": self.max_iter, "ftol": self.conv_thresh, "gtol": 1e-8},
+                )
         except KeyboardInterrupt:
             # Ctrl-C: keep the last iterate L-BFGS-B accepted; the caller writes it.
             if bar is not None:

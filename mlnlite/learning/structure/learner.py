@@ -70,6 +70,7 @@ from typing import Any
 import numpy as np
 
 from mlnlite.errors import MLNEvidenceError, MLNValueError, check_param
+from mlnlite.learning._blas import one_blas_thread
 from mlnlite.learning.structure.clauses import (
     Clause,
     Lit,
@@ -419,7 +420,9 @@ class StructureLearner:
         )
         deadline = np.inf if self.time_limit is None else t0 + float(self.time_limit)
         self.search_log_: list[dict] = []
-        with _InterruptsAsKeyboard():
+        # The search's thousands of refits are L-BFGS-B problems of a few weights: one
+        # BLAS thread (learning/_blas.py).
+        with _InterruptsAsKeyboard(), one_blas_thread():
             res = beam_search(
                 scorer,
                 model,
