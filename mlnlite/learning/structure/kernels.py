@@ -176,29 +176,70 @@ def _softplus(x: float) -> float:
     return np.log1p(np.exp(x))
 
 
+# Most distinct (z, c) pairs a binary search looks up row by row; past this many the
+# rows are their own pairs (the lookup is linear in the pairs found so far).
+_MAX_PAIRS = 48
+
+
+@numba.njit(cache=True)
+def _distinct_pairs(z: np.ndarray, c: np.ndarray) -> tuple:
+    """Return ``(pair, uz, uc)``: row ``r``'s pair index and the distinct ``(z, c)`` pairs.
+
+    A candidate's rows repeat a few ``(z, c)`` pairs (the Sorter's: about 6 pairs
+    over 227 rows on average): the gain's exponentials and logarithms are computed
+    once per pair. With more than ``_MAX_PAIRS`` pairs every row is its own pair.
+    Equal floats give equal terms (``-0.0`` and ``0.0`` too: ``softplus(-0.0 - c u)``
+    and ``softplus(0.0 - c u)`` are the same float, and so is the probability).
+    """
+    n = len(z)
+    pair = np.empty(n, dtype=np.int64)
+    uz = np.empty(min(n, _MAX_PAIRS))
+    uc = np.empty(min(n, _MAX_PAIRS))
+    k = 0
+    for r in range(n):
+        j = 0
+        while j < k and not (uz[j] == z[r] and uc[j] == c[r]):
+            j += 1
+        if j == k:
+            if k == _MAX_PAIRS:
+                return np.arange(n), z, c
+            uz[k] = z[r]
+            uc[k] = c[r]
+            k += 1
+        pair[r] = j
+    return pair, uz[:k], uc[:k]
+
+
 @numba.njit(cache=True)
 def _binary_at(
-    z: np.ndarray, c: np.ndarray, a: np.ndarray, sp_z: np.ndarray, precision: float, u: float
-) -> tuple[float, float, float]:
+    pair: np.ndarray, uz: np.ndarray, uc: np.ndarray, c: np.ndarray, a: np.ndarray,
+    sp_z: np.ndarray, precision: float, u: float, sp_u: np.ndarray, p_u: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
     """Return the gain at ``u`` and its first and second derivatives, in one pass.
 
-    ``sp_z`` is ``softplus(z)`` (the same at every ``u``). The flipped world's
-    probability reuses the softplus' ``exp(-x)`` where ``x > 0``: the same floats as
-    computing the gain and the slope apart, with fewer exponentials.
+    Row ``r``'s ``(z, c)`` is pair ``pair[r]`` of ``uz, uc`` (:func:`_distinct_pairs`);
+    ``sp_z`` is ``softplus(uz)`` (the same at every ``u``); ``sp_u``, ``p_u`` are
+    work arrays, one entry per pair. Each pair's softplus and flipped-world
+    probability are computed once, the probability reusing the softplus'
+    ``exp(-x)`` where ``x > 0``; the rows are then summed in order, so the floats are
+    those of computing every row apart.
     """
+    for k in range(len(uz)):
+        x = uz[k] - uc[k] * u
+        if x > 0:
+            e = np.exp(-x)
+            sp_u[k] = x + np.log1p(e)
+            p_u[k] = 1.0 / (1.0 + e)
+        else:
+            sp_u[k] = np.log1p(np.exp(x))
+            p_u[k] = 1.0 / (1.0 + np.exp(-x))
     s = 0.0
     g = -precision * u
     h = -precision
-    for r in range(len(z)):
-        x = z[r] - c[r] * u
-        if x > 0:
-            e = np.exp(-x)
-            sp = x + np.log1p(e)
-            p = 1.0 / (1.0 + e)
-        else:
-            sp = np.log1p(np.exp(x))
-            p = 1.0 / (1.0 + np.exp(-x))
-        s += a[r] * (sp_z[r] - sp)
+    for r in range(len(c)):
+        k = pair[r]
+        p = p_u[k]
+        s += a[r] * (sp_z[k] - sp_u[k])
         g += a[r] * c[r] * p
         h -= a[r] * c[r] * c[r] * p * (1.0 - p)
     return s - 0.5 * precision * u * u, g, h
@@ -267,18 +308,22 @@ def _maximise(
     ``u = 0`` are the same for every trial and computed once.
     """
     if grouped:
+        pair, uz, uc = ptr, z, c  # unused: the grouped terms are summed per term
         base = np.empty(len(a))
         for t in range(len(a)):
             base[t] = _log1p_sum_exp(z, ptr[t], ptr[t + 1])
     else:
-        base = np.empty(len(z))
-        for r in range(len(z)):
-            base[r] = _softplus(z[r])
+        pair, uz, uc = _distinct_pairs(z, c)
+        base = np.empty(len(uz))
+        for k in range(len(uz)):
+            base[k] = _softplus(uz[k])
+    sp_u = np.empty(len(uz))
+    p_u = np.empty(len(uz))
 
     def at(u: float) -> tuple[float, float, float]:
         if grouped:
             return _grouped_at(z, c, ptr, a, base, precision, u)
-        return _binary_at(z, c, a, base, precision, u)
+        return _binary_at(pair, uz, uc, c, a, base, precision, u, sp_u, p_u)
 
     u = 0.0
     f, g, h = at(0.0)

@@ -145,6 +145,11 @@ def _columns(data, n):
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     scale = data.draw(st.sampled_from([0.1, 1.0, 5.0, 40.0]))
     z = rng.normal(0.0, scale, n)
+    # The search's rows repeat a few (z, c) pairs (kernels._distinct_pairs): draw z from
+    # a few values (0.0 and -0.0 among them), or from more than the pairs it looks up.
+    distinct = data.draw(st.sampled_from([None, 1, 3, 60]))
+    if distinct is not None:
+        z = rng.choice(np.concatenate([[0.0, -0.0], z[:distinct]]), n)
     c = rng.integers(-3, 4, n).astype(np.float64) * data.draw(st.sampled_from([1.0, 0.5, 7.0]))
     a = rng.uniform(0.0, 2.0, n) * data.draw(st.sampled_from([1.0, 1e-3]))
     precision = data.draw(st.sampled_from([0.0, 1e-4, 1.0]))
@@ -154,7 +159,7 @@ def _columns(data, n):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_binary_search_equals_the_former_kernel_bit_for_bit(data):
-    n = data.draw(st.integers(1, 60))
+    n = data.draw(st.integers(1, 200))
     z, c, a, precision = _columns(data, n)
     max_iter = data.draw(st.sampled_from([1, 3, 30]))
     want = _maximise(z, c, _NO_GROUPS, a, precision, max_iter, False)
