@@ -25,7 +25,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
-from mlnlite.learning.structure.flat_kernels import extend_flat, flat_column
+from mlnlite.learning.structure.flat_kernels import extend_flat, extend_flat_column, flat_column
 from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
 
 __all__ = ["FlatGrounded", "FlatGrounder"]
@@ -114,6 +114,7 @@ class FlatGrounder:
         self.cpos = np.zeros((0, n_db), dtype=np.int64)
         self._codes: dict[Lit, np.ndarray] = {}
         self._plans: dict[tuple, tuple | None] = {}
+        self._segment_arrays: dict[tuple[Lit, ...], tuple] = {}  # see _segments
         self._n_const = 0
 
     # ------------------------------------------------------------- literals
@@ -169,39 +170,51 @@ class FlatGrounder:
         """Return ``g`` as a :class:`FlatGrounded` (the same tables)."""
         if isinstance(g, FlatGrounded):
             return g
-        width = max([v + 1 for lit in g.clause for v in lit.variables()] + [0])
-        mask = 0
-        for v in g.t0.cols:
-            mask |= 1 << v
-        tabs = [g.t0] + [g.t1[j] for j in g.t1]
-        n = sum(t.n for t in tabs)
-        V = np.zeros((width, n), dtype=np.int64)
-        ptr = np.zeros(len(tabs) + 1, dtype=np.int64)
-        for k, t in enumerate(tabs):
-            ptr[k + 1] = ptr[k] + t.n
-            for v, col in t.cols.items():
-                V[v, ptr[k] : ptr[k + 1]] = col
+        bits = 0
+        for lit in g.clause:
+            bits |= _lit_bits(lit)
+        t0 = g.t0
+        tabs = [t0, *g.t1.values()]
+        mask = _bits(t0.cols)
+        bounds = [0]
+        for t in tabs:
+            bounds.append(bounds[-1] + t.n)
+        ptr = np.array(bounds, dtype=np.int64)
+        V = np.zeros((bits.bit_length(), int(ptr[-1])), dtype=np.int64)
+        if all(t.cols.keys() == t0.cols.keys() for t in tabs):  # every table binds the same
+            for v in t0.cols:
+                V[v] = np.concatenate([t.cols[v] for t in tabs]) if len(tabs) > 1 else t0.cols[v]
+        else:
+            for k, t in enumerate(tabs):
+                for v, col in t.cols.items():
+                    V[v, ptr[k] : ptr[k + 1]] = col
         seg_j = tuple(g.t1)
         return FlatGrounded(
             g.clause, V,
-            np.concatenate([t.db for t in tabs]).astype(np.int64),
-            np.concatenate([t.w for t in tabs]).astype(np.float64),
+            np.concatenate([t.db for t in tabs]).astype(np.int64, copy=False),
+            np.concatenate([t.w for t in tabs]).astype(np.float64, copy=False),
             np.concatenate([t.sample_flags() for t in tabs]),
             ptr, seg_j, *self._segments(g.clause, seg_j), mask,
             g.sampled, g.hidden_vars, g.hidden_preds,
         )  # fmt: skip
 
     def _segments(self, clause: Clause, seg_j: tuple[int, ...]) -> tuple:
-        A = self.max_arity
-        preds = np.full(len(seg_j) + 1, -1, dtype=np.int64)
-        pos = np.zeros(len(seg_j) + 1, dtype=bool)
-        args = np.zeros((len(seg_j) + 1, A), dtype=np.int64)
-        for g, j in enumerate(seg_j):
-            lit = clause[j]
-            preds[g + 1] = self.pred_id[lit.pred]
-            pos[g + 1] = lit.positive
-            args[g + 1] = self.codes(lit)
-        return preds, pos, args
+        """Return the segments' literal arrays (predicate, sign, argument codes), shared."""
+        key = tuple([clause[j] for j in seg_j])
+        out = self._segment_arrays.get(key)
+        if out is None:
+            if len(self._segment_arrays) >= 20_000:
+                self._segment_arrays.clear()
+            A = self.max_arity
+            preds = np.full(len(seg_j) + 1, -1, dtype=np.int64)
+            pos = np.zeros(len(seg_j) + 1, dtype=bool)
+            args = np.zeros((len(seg_j) + 1, A), dtype=np.int64)
+            for g, lit in enumerate(key):
+                preds[g + 1] = self.pred_id[lit.pred]
+                pos[g + 1] = lit.positive
+                args[g + 1] = self.codes(lit)
+            out = self._segment_arrays[key] = (preds, pos, args)
+        return out
 
     def extend(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
         """Return the groundings of ``g.clause + (lit,)`` and the largest table checked.
@@ -215,29 +228,64 @@ class FlatGrounder:
         TooManyRowsError
             When a table would exceed the grounder's ``row_cap`` (checked before it is built).
         """
-        gr = self.gr
-        if len(self._const) != self._n_const:
-            # The plans carry the constants' positions: made again.
-            self._plans.clear()
-            self._n_const = len(self._const)
-        key = (lit, g.mask)
-        plan = self._plans[key] if key in self._plans else self._plan(lit, g.mask)
-        if plan is not None and not hide:
+        plan = self._flat_plan(lit, g.mask, hide)
+        if plan is not None:
             src, ptr = extend_flat(
                 g.V, g.db, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, *plan
             )
             if len(ptr):
-                if plan[4]:  # a non-evidence literal: its t1 table is a new segment
-                    seg_j = g.seg_j + (len(g.clause),)
-                    seg = (np.append(g.seg_pred, plan[0]), np.append(g.seg_positive, plan[1]),
-                           np.vstack([g.seg_args, plan[2][None]]))  # fmt: skip
-                else:
-                    seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
-                V = g.V.take(src, axis=1)  # C order (V[:, src] need not be)
-                return FlatGrounded(
-                    g.clause + (lit,), V, g.db[src], g.w[src], g.s[src], ptr, seg_j, *seg,
-                    g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
-                ), 0  # fmt: skip
+                return self._gather(g, lit, plan, src, ptr), 0
+        return self._numpy_step(g, lit, hide)
+
+    def extend_column(
+        self, g: FlatGrounded, lit: Lit, hide: bool, ptr: np.ndarray, atoms: np.ndarray,
+        blocks: bool,
+    ) -> tuple[FlatGrounded, int, np.ndarray, np.ndarray]:  # fmt: skip
+        """Return :meth:`extend`'s groundings and peak and the new clause's :meth:`column`.
+
+        A flat step and its column are one compiled call
+        (:func:`~mlnlite.learning.structure.flat_kernels.extend_flat_column`).
+        """
+        plan = self._flat_plan(lit, g.mask, hide)
+        if plan is not None:
+            src, seg_ptr, rows, vals = extend_flat_column(
+                g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, *plan,
+                self.pred_arity, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
+            )  # fmt: skip
+            if len(seg_ptr):
+                return self._gather(g, lit, plan, src, seg_ptr), 0, rows, vals
+        out, peak = self._numpy_step(g, lit, hide)
+        return (out, peak, *self.column(out, ptr, atoms, blocks))
+
+    def _flat_plan(self, lit: Lit, mask: int, hide: bool) -> tuple | None:
+        """Return the flat kernel's arguments for the step (None: the numpy path's step)."""
+        if hide:
+            return None
+        if len(self._const) != self._n_const:
+            # The plans carry the constants' positions: made again.
+            self._plans.clear()
+            self._n_const = len(self._const)
+        key = (lit, mask)
+        return self._plans[key] if key in self._plans else self._plan(lit, mask)
+
+    def _gather(
+        self, g: FlatGrounded, lit: Lit, plan: tuple, src: np.ndarray, ptr: np.ndarray
+    ) -> FlatGrounded:
+        """Return the flat step's groundings: rows ``src`` of ``g``, segments ``ptr``."""
+        if plan[4]:  # a non-evidence literal: its t1 table is a new segment
+            seg_j = g.seg_j + (len(g.clause),)
+            seg = (np.append(g.seg_pred, plan[0]), np.append(g.seg_positive, plan[1]),
+                   np.vstack([g.seg_args, plan[2][None]]))  # fmt: skip
+        else:
+            seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
+        V = g.V.take(src, axis=1)  # C order (V[:, src] need not be)
+        return FlatGrounded(
+            g.clause + (lit,), V, g.db[src], g.w[src], g.s[src], ptr, seg_j, *seg,
+            g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
+        )  # fmt: skip
+
+    def _numpy_step(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
+        gr = self.gr
         gr.peak_rows = 0
         out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
         return out, gr.peak_rows

@@ -106,11 +106,11 @@ def extend_flat(
 
 
 @numba.njit(cache=True, error_model="numpy")
-def flat_column(
-    V, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
+def _column_of(
+    V, src, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
     n, ptr, atoms, blocks,
 ):  # fmt: skip
-    """Return a flat grounding's column non-zeros: ``Grounder.column_nonzeros``' arrays.
+    """Return the column non-zeros of the flat table whose row ``i`` is row ``src[i]`` of ``V``.
 
     Segment ``g >= 1`` is the ``t1`` table of the clause's ``g``-th non-evidence
     literal; in every ``t0`` row each such literal's move row is a column of the
@@ -127,17 +127,67 @@ def flat_column(
         for g in range(1, n_seg):
             p = seg_pred[g]
             for i in range(n0):
-                d = db[i]
-                k = _key(p, seg_args[g], pred_arity[p], V, i, d, base, strides, cpos)
+                j = src[i]
+                d = db[j]
+                k = _key(p, seg_args[g], pred_arity[p], V, j, d, base, strides, cpos)
                 rows0[i, g - 1] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
     else:
         rows0 = np.zeros((0, 1), dtype=np.int64)
-    rows1 = np.empty(len(w) - n0, dtype=np.int64)
+    rows1 = np.empty(len(src) - n0, dtype=np.int64)
     for g in range(1, n_seg):
         p = seg_pred[g]
         for i in range(seg_ptr[g], seg_ptr[g + 1]):
-            d = db[i]
-            k = _key(p, seg_args[g], pred_arity[p], V, i, d, base, strides, cpos)
+            j = src[i]
+            d = db[j]
+            k = _key(p, seg_args[g], pred_arity[p], V, j, d, base, strides, cpos)
             rows1[i - n0] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
-    w0 = w[:n0] if violated else w[:0]
-    return column_nonzeros(n, rows0, w0, violated, rows1, w[n0:], ptr, atoms, blocks)
+    w0 = w[src[:n0]] if violated else w[:0]
+    return column_nonzeros(n, rows0, w0, violated, rows1, w[src[n0:]], ptr, atoms, blocks)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def flat_column(
+    V, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
+    n, ptr, atoms, blocks,
+):  # fmt: skip
+    """Return a flat grounding's column non-zeros: ``Grounder.column_nonzeros``' arrays."""
+    src = np.arange(len(w))
+    return _column_of(
+        V, src, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
+        n, ptr, atoms, blocks,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def extend_flat_column(
+    V, db, w, seg_ptr, seg_pred, seg_positive, seg_args,
+    pred, positive, args, arity, is_query, truth, truth_off, base, strides, cpos,
+    pred_arity, row_base, n, ptr, atoms, blocks,
+):  # fmt: skip
+    """Return :func:`extend_flat`'s ``(src, ptr)`` and the new grounding's column, in one call.
+
+    The column is :func:`flat_column` of the table :func:`extend_flat`'s rows make,
+    read through ``src`` instead of gathered. ``ptr`` empty: the numpy path's step
+    (and no column).
+    """
+    src, out_ptr = extend_flat(
+        V, db, seg_ptr, seg_pred, seg_positive, seg_args,
+        pred, positive, args, arity, is_query, truth, truth_off, base, strides, cpos,
+    )  # fmt: skip
+    if len(out_ptr) == 0:
+        return src, out_ptr, np.zeros(0, dtype=np.int32), np.zeros(0)
+    if is_query:  # the new literal's t1 table is a new segment
+        n_seg = len(seg_pred)
+        preds = np.empty(n_seg + 1, dtype=np.int64)
+        preds[:n_seg] = seg_pred
+        preds[n_seg] = pred
+        seg = np.empty((n_seg + 1, seg_args.shape[1]), dtype=np.int64)
+        seg[:n_seg] = seg_args
+        seg[n_seg] = args
+    else:
+        preds, seg = seg_pred, seg_args
+    rows, vals = _column_of(
+        V, src, db, w, out_ptr, preds, seg, pred_arity, base, strides, cpos, row_base,
+        n, ptr, atoms, blocks,
+    )  # fmt: skip
+    return src, out_ptr, rows, vals

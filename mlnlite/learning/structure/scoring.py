@@ -172,12 +172,13 @@ class Scorer:
         return None, 0
 
     def _ground_from(
-        self, clause: Clause, start: FlatGrounded | None, k0: int
-    ) -> tuple[FlatGrounded, int, bool]:
+        self, clause: Clause, start: FlatGrounded | None, k0: int, with_column: bool = False
+    ) -> tuple[FlatGrounded, int, bool, tuple[np.ndarray, np.ndarray] | None]:
         """Ground ``clause`` from ``start`` (its first ``k0`` literals); see :meth:`ground`.
 
-        Returns the groundings, the largest table checked against the row cap, and
-        whether an expansion was sampled on the way.
+        Returns the groundings, the largest table checked against the row cap,
+        whether an expansion was sampled on the way, and with ``with_column`` the
+        column's non-zeros (made with the last step: :meth:`FlatGrounder.extend_column`).
         """
         gr = self.grounder
         n = len(clause)
@@ -192,17 +193,25 @@ class Scorer:
         if g is None:
             g = self.flat.empty()
         draws = gr.n_sampled
+        col = None
         for i in range(i0, n):
             if time.perf_counter() > self.deadline:
                 raise TimeoutError("time limit reached while grounding a candidate")
-            g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
+            if with_column and i == n - 1:
+                g, step_peak, *parts = self.flat.extend_column(
+                    g, clause[i], hide[i - k0], self._move_ptr, self._move_atoms,
+                    self.moves is not None,
+                )  # fmt: skip
+                col = (parts[0], parts[1])
+            else:
+                g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
             peak = max(peak, step_peak)
             if i < n - 1 and gr.n_sampled == draws:
                 self._remember_step((clause[: i + 1], hide[: i + 1 - k0], k0), start, g, peak)
         self.n_grounded += 1
         if g.sampled:
             self.sampled.add(clause)
-        return g, peak, gr.n_sampled != draws
+        return g, peak, gr.n_sampled != draws, col
 
     def _remember_step(
         self, key: tuple, start: FlatGrounded | None, g: FlatGrounded, peak: int
@@ -281,14 +290,17 @@ class Scorer:
                 self._columns.move_to_end(clause)
                 return seen[2], seen[3], seen[4]
         self.grounder.row_cap = cap
+        col = None
         try:
             if kept:
                 gs, peak, drew = self.ground(clause), np.inf, True  # no memo
             else:
-                gs, peak, drew = self._ground_from(clause, start, k0)
+                gs, peak, drew, col = self._ground_from(clause, start, k0, with_column=True)
         finally:
             self.grounder.row_cap = np.inf
-        rows, vals = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
+        if col is None:  # a kept clause: its cached groundings
+            col = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
+        rows, vals = col
         if not (kept or drew or gs.sampled):
             self._remember_column(clause, (start, peak, gs, rows, vals))
         return gs, rows, vals

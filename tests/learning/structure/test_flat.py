@@ -7,7 +7,10 @@
   constants (some absent from a database), zero-arity literals, summed-out literals
   and sampled expansions (with the same random draws), and refuse with
   :class:`TooManyRowsError` exactly the steps the numpy path refuses under a row cap;
-* :meth:`FlatGrounder.column` equals :meth:`Grounder.column_nonzeros` to the bit;
+* :meth:`FlatGrounder.column` equals :meth:`Grounder.column_nonzeros` to the bit, without
+  and with moves of several atoms (summed per move);
+* :meth:`FlatGrounder.extend_column` (the step and the column in one compiled call)
+  equals :meth:`FlatGrounder.extend` followed by :meth:`FlatGrounder.column`;
 * :func:`hide_flags_from` equals :func:`hide_flags`.
 """
 
@@ -86,10 +89,18 @@ def test_flat_steps_build_the_numpy_paths_tables(case):
                           rng=np.random.default_rng(seed))  # fmt: skip
     flat_gr = Grounder(world, arg_types, budget=budget, n_samples=3,
                        rng=np.random.default_rng(seed))  # fmt: skip
-    flat = FlatGrounder(flat_gr)
-    numpy_path.row_cap = flat_gr.row_cap = cap
-    want, got = numpy_path.empty(), flat.empty()
+    fused_gr = Grounder(world, arg_types, budget=budget, n_samples=3,
+                        rng=np.random.default_rng(seed))  # fmt: skip
+    flat, fused = FlatGrounder(flat_gr), FlatGrounder(fused_gr)
+    numpy_path.row_cap = flat_gr.row_cap = fused_gr.row_cap = cap
+    want, got, got2 = numpy_path.empty(), flat.empty(), fused.empty()
     no_moves = np.zeros(1, dtype=np.int64)
+    # Moves of one or two atoms (a random partition of the rows), as '!' blocks make them.
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(world.n_rows)
+    cuts = np.flatnonzero(rng.random(world.n_rows) < 0.6)
+    ptr = np.unique(np.concatenate([[0], cuts, [world.n_rows]])).astype(np.int64)
+    blocks = (ptr, order.astype(np.int64))  # every row in one move
     for i, lit in enumerate(clause):
         hide = hideable(clause, i, set(query))
         try:
@@ -97,6 +108,8 @@ def test_flat_steps_build_the_numpy_paths_tables(case):
         except TooManyRowsError:
             with pytest.raises(TooManyRowsError):
                 flat.extend(got, lit, hide)
+            with pytest.raises(TooManyRowsError):
+                fused.extend_column(got2, lit, hide, no_moves, no_moves, False)
             return
         got, peak = flat.extend(got, lit, hide)
         assert peak <= cap
@@ -106,8 +119,18 @@ def test_flat_steps_build_the_numpy_paths_tables(case):
         want_rows, want_vals = numpy_path.column_nonzeros(want, no_moves, no_moves, False)
         np.testing.assert_array_equal(rows, want_rows)
         np.testing.assert_array_equal(vals, want_vals)
+        b_rows, b_vals = flat.column(got, *blocks, True)
+        want_b = numpy_path.column_nonzeros(want, *blocks, True)
+        np.testing.assert_array_equal(b_rows, want_b[0])
+        np.testing.assert_array_equal(b_vals, want_b[1])
+        moves = (*blocks, True) if i % 2 else (no_moves, no_moves, False)  # both, in turn
+        got2, peak2, rows2, vals2 = fused.extend_column(got2, lit, hide, *moves)
+        assert peak2 == peak
+        _tables_equal(got2, want)
+        np.testing.assert_array_equal(rows2, want_b[0] if i % 2 else want_rows)
+        np.testing.assert_array_equal(vals2, want_b[1] if i % 2 else want_vals)
         _tables_equal(flat.of(want), want)  # the conversion keeps every table
-    assert numpy_path.n_sampled == flat_gr.n_sampled  # the same draws, in the same order
+    assert numpy_path.n_sampled == flat_gr.n_sampled == fused_gr.n_sampled  # the same draws
 
 
 @settings(max_examples=200, deadline=None)
