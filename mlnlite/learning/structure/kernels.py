@@ -495,15 +495,26 @@ def atom_move_rows(
 
 
 @numba.njit(cache=True)
+def softplus_all(z: np.ndarray) -> np.ndarray:
+    """Return ``softplus(z)`` per entry (the search's gain bounds read it at every candidate)."""
+    out = np.empty(len(z))
+    for i in range(len(z)):
+        out[i] = _softplus(z[i])
+    return out
+
+
+@numba.njit(cache=True)
 def one_weight_gain_bound(
-    z: np.ndarray, rows: np.ndarray, values: np.ndarray, term_weight: np.ndarray
+    sp_z: np.ndarray, rows: np.ndarray, values: np.ndarray, term_weight: np.ndarray
 ) -> float:
     """Return an upper bound on :func:`one_weight_gain_at`'s gain (one move per term).
 
     For ``u >= 0`` a row with ``c > 0`` adds ``a (softplus(z) - softplus(z - c u)) <=
     a softplus(z)``, a row with ``c < 0`` adds at most zero, and the prior subtracts;
     so the gain is at most the sum of ``a softplus(z)`` over the rows with ``c > 0``,
-    and for ``u <= 0`` over those with ``c < 0``. One pass, no search.
+    and for ``u <= 0`` over those with ``c < 0``. One pass, no search; ``sp_z`` is
+    :func:`softplus_all` of the model's log-odds ``z`` (the same for every candidate
+    of a round).
     """
     pos = 0.0
     neg = 0.0
@@ -512,7 +523,7 @@ def one_weight_gain_bound(
         if c == 0:
             continue
         r = rows[i]
-        s = term_weight[r] * _softplus(z[r])
+        s = term_weight[r] * sp_z[r]
         if c > 0:
             pos += s
         else:

@@ -38,6 +38,7 @@ from mlnlite.learning.structure.kernels import (
     one_weight_gain_blocks,
     one_weight_gain_blocks_bound,
     one_weight_gain_bound,
+    softplus_all,
 )
 from mlnlite.learning.structure.world import World
 from mlnlite.logic.model import MLN
@@ -144,6 +145,7 @@ class Scorer:
         self.sampled: set[Clause] = set()
         self.deadline = np.inf  # time.perf_counter() past which grounding raises TimeoutError
         self.candidate_row_cap = candidate_row_cap
+        self._softplus_z: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(0))  # see bound
 
     # ------------------------------------------------------------ grounding
     def ground(self, clause: Clause) -> FlatGrounded:
@@ -426,11 +428,14 @@ class Scorer:
         """Return an upper bound on :meth:`one_weight_parts`' gain.
 
         See :func:`~mlnlite.learning.structure.kernels.one_weight_gain_bound`; a
-        margin covers the rounding of both sums.
+        margin covers the rounding of both sums. ``softplus(z)`` is computed once per
+        ``z`` object (a round's log-odds, never changed in place).
         """
         c = np.asarray(values, dtype=np.float64)
         if self.moves is None:
-            b = one_weight_gain_bound(z, rows, c, self.term_weight)
+            if self._softplus_z[0] is not z:  # a new round's log-odds
+                self._softplus_z = (z, softplus_all(z))
+            b = one_weight_gain_bound(self._softplus_z[1], rows, c, self.term_weight)
         else:
             b = one_weight_gain_blocks_bound(
                 z, rows, c, self.move_term, self._term_start, self.alive, self.term_weight

@@ -143,6 +143,9 @@ class IndexCache:
         self._domain_ids: dict[tuple, int] = {}
         self.hits = 0  # tables reused, for the tests and the benchmark
         self.built = 0  # tables loaded
+        # Per predicate, its world arrays over a list of shared tables (by the tables'
+        # identities; the tables are held, so the identities stay theirs).
+        self._arrays: dict[tuple[int, ...], tuple[list, tuple]] = {}
 
     def _model_key(self, mln: MLN) -> tuple:
         """Return the model's key, its types' key, and per predicate its declaration's key.
@@ -195,6 +198,17 @@ class IndexCache:
             if not any(db.functions for db in databases):  # functions' constants: not keyed
                 self._domains[key] = out
         return out
+
+    def predicate_arrays(self, tabs: list) -> tuple | None:
+        """Return the world arrays made before over these very tables (None: not made)."""
+        hit = self._arrays.get(tuple(map(id, tabs)))
+        return None if hit is None else hit[1]
+
+    def keep_predicate_arrays(self, tabs: list, arrays: tuple) -> None:
+        """Remember a predicate's world arrays over ``tabs`` (``build_world`` reads them only)."""
+        if len(self._arrays) >= 1_000:
+            self._arrays.clear()
+        self._arrays[tuple(map(id, tabs))] = (list(tabs), arrays)
 
     def evidence(self, mln: MLN, db: Database, domains: Domains) -> EvidenceTables:
         """Return :func:`build_evidence` of ``db`` (every predicate closed-world), shared."""
@@ -291,24 +305,12 @@ def build_world(
     strides, base, truth, true_pos, true_db = {}, {}, {}, {}, {}
     for name, decl in mln.predicates.items():
         tabs = [ev.predicates[name] for ev in evs]
-        n_atoms = np.array([t.n_atoms for t in tabs], dtype=np.int64)
-        base[name] = np.concatenate([[0], np.cumsum(n_atoms)[:-1]]).astype(np.int64)
-        strides[name] = np.array([t.strides for t in tabs], dtype=np.int64).reshape(
-            n_db, decl.arity
-        )
-        tv = np.zeros(int(n_atoms.sum()), dtype=bool)
-        # Every database's true atoms at once (hundreds of small databases: the Sorter's
-        # states): per atom its database's strides and domain sizes.
-        keys = np.concatenate([t.true_keys for t in tabs]).astype(np.int64)
-        adb = np.repeat(
-            np.arange(n_db, dtype=np.int64), [len(t.true_keys) for t in tabs]
-        )  # fmt: skip
-        tv[base[name][adb] + keys] = True
-        sizes = np.array([[len(dom) for dom in t.domains] for t in tabs], dtype=np.int64)
-        sizes = np.maximum(sizes.reshape(n_db, decl.arity), 1)
-        truth[name] = tv
-        true_pos[name] = (keys[:, None] // strides[name][adb]) % sizes[adb]
-        true_db[name] = adb
+        arrays = None if index_cache is None else index_cache.predicate_arrays(tabs)
+        if arrays is None:
+            arrays = _predicate_arrays(tabs, decl.arity)
+            if index_cache is not None:
+                index_cache.keep_predicate_arrays(tabs, arrays)
+        base[name], strides[name], truth[name], true_pos[name], true_db[name] = arrays
     row_base = {p: np.zeros(n_db, dtype=np.int64) for p in query}
     pred_parts, db_parts = [], []
     n = 0
@@ -329,6 +331,30 @@ def build_world(
     )  # fmt: skip
     world.moves, world.move_term, world.term_predicate = _terms_and_moves(world, mln, databases)
     return world
+
+
+def _predicate_arrays(tabs: list, arity: int) -> tuple[np.ndarray, ...]:
+    """Return one predicate's world arrays over its tables (one per database).
+
+    ``(base, strides, truth, true_pos, true_db)``: each database's first index in the
+    dense truth array, its strides, the truth array, and the true atoms' argument
+    positions and databases.
+    """
+    n_db = len(tabs)
+    n_atoms = np.array([t.n_atoms for t in tabs], dtype=np.int64)
+    base = np.concatenate([[0], np.cumsum(n_atoms)[:-1]]).astype(np.int64)
+    strides = np.array([t.strides for t in tabs], dtype=np.int64).reshape(n_db, arity)
+    tv = np.zeros(int(n_atoms.sum()), dtype=bool)
+    # Every database's true atoms at once (hundreds of small databases: the Sorter's
+    # states): per atom its database's strides and domain sizes.
+    keys = np.concatenate([t.true_keys for t in tabs]).astype(np.int64)
+    adb = np.repeat(
+        np.arange(n_db, dtype=np.int64), [len(t.true_keys) for t in tabs]
+    )  # fmt: skip
+    tv[base[adb] + keys] = True
+    sizes = np.array([[len(dom) for dom in t.domains] for t in tabs], dtype=np.int64)
+    sizes = np.maximum(sizes.reshape(n_db, arity), 1)
+    return base, strides, tv, (keys[:, None] // strides[adb]) % sizes[adb], adb
 
 
 def _terms_and_moves(

@@ -237,13 +237,17 @@ def test_one_call_scoring_equals_gathering_then_searching(data):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_the_gain_bound_bounds_the_searched_gain(data):
-    from mlnlite.learning.structure.kernels import one_weight_gain_at, one_weight_gain_bound
+    from mlnlite.learning.structure.kernels import (
+        one_weight_gain_at,
+        one_weight_gain_bound,
+        softplus_all,
+    )
 
     n = data.draw(st.integers(1, 60))
     z, c, a, precision = _columns(data, n)
     rows = np.arange(n, dtype=np.int32)
     _, gain = one_weight_gain_at(z, rows, c, a, np.ones(n, bool), precision, 30)
-    assert gain <= one_weight_gain_bound(z, rows, c, a) * (1 + 1e-9) + 1e-12
+    assert gain <= one_weight_gain_bound(softplus_all(z), rows, c, a) * (1 + 1e-9) + 1e-12
 
 
 @settings(max_examples=150, deadline=None)
