@@ -1,4 +1,4 @@
-"""Groundings as one flat table; a literal without new variables added by one compiled call.
+"""Groundings as one flat table; most steps and the column by compiled calls returning rows.
 
 :class:`~mlnlite.learning.structure.groundings.Grounded` keeps a clause's binding
 tables (``t0`` and one ``t1`` per non-evidence literal) as dictionaries of numpy
@@ -6,18 +6,26 @@ columns, and :meth:`Grounder.extend` adds a literal with a dozen numpy calls per
 table: with the Sorter's small worlds those calls, not the rows, were the search's
 cost (session 11: ~100 us per candidate). :class:`FlatGrounded` holds the same
 tables stacked as segments of one table (``V``: one row of type positions per
-variable, ``db``, ``w``, the sample flags ``s``). Most steps of a search add a literal
-whose variables are all bound (85% of the Sorter's): each segment keeps the rows
-where the literal is false, the literal's own ``t1`` table takes ``t0``'s rows where
-it is true, and tautologies are dropped. :class:`FlatGrounder` does those with one
-call of :func:`~mlnlite.learning.structure.flat_kernels.extend_flat`, which returns
-the rows to keep, in the numpy path's order (the tests compare the tables). The
-other steps (joins, expansions, sums, duplicate merges) take the numpy path on the
-tables; so do the sampled ones, whose draws are then numpy's. A kernel for all of
-them was tried in session 12: it compiled in 14-20 s, too long for a fresh worker.
-The column is counted by the numpy path's kernels on the flat table's rows.
-"""
+variable, ``db``, ``w``, the sample flags ``s``). :class:`FlatGrounder` takes these
+steps with one call of a kernel of :mod:`~mlnlite.learning.structure.flat_kernels`
+each, which returns the rows to keep (or to pair), in the numpy path's order (the
+tests compare the tables):
 
+* a literal whose variables are all bound (85% of the Sorter's steps): each segment
+  keeps the rows where the literal is false, the literal's own ``t1`` table takes
+  ``t0``'s rows where it is true, and tautologies are dropped (``extend_flat``;
+  with the clause's column in the same call, ``extend_flat_column``);
+* an evidence literal whose new variables are summed out (``sum_out_flat``) or,
+  negated in the clause, joined with its true atoms (``join_flat``; each segment's
+  size checked against the row cap before it is built).
+
+The other steps (domain expansions, sampled ones among them, whose draws are then
+numpy's; a non-evidence literal with new variables; duplicate merges) take the
+numpy path on the tables. A kernel for every step was tried in session 12: it
+compiled in 14-20 s, too long for a fresh worker; kernels that return indices
+compile in about a second each. The column is ``flat_column`` (the numpy path's
+count kernels, reading the flat table).
+"""
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -25,7 +33,13 @@ from collections.abc import Iterable
 import numpy as np
 
 from mlnlite.learning.structure.clauses import Clause, Lit
-from mlnlite.learning.structure.flat_kernels import extend_flat, extend_flat_column, flat_column
+from mlnlite.learning.structure.flat_kernels import (
+    extend_flat,
+    extend_flat_column,
+    flat_column,
+    join_flat,
+    sum_out_flat,
+)
 from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
 
 __all__ = ["FlatGrounded", "FlatGrounder"]
@@ -115,6 +129,8 @@ class FlatGrounder:
         self._codes: dict[Lit, np.ndarray] = {}
         self._plans: dict[tuple, tuple | None] = {}
         self._segment_arrays: dict[tuple[Lit, ...], tuple] = {}  # see _segments
+        self._bindings: dict[tuple, np.ndarray] = {}  # see _n_bindings
+        self._join_plans: dict[tuple, tuple] = {}  # see _join_plan
         self._n_const = 0
 
     # ------------------------------------------------------------- literals
@@ -284,7 +300,90 @@ class FlatGrounder:
             g.mask, g.sampled, g.hidden_vars, g.hidden_preds,
         )  # fmt: skip
 
+    def _sum_out(self, g: FlatGrounded, lit: Lit) -> FlatGrounded:
+        """Return the step summing out ``lit``'s new variables (``hide``): one compiled call.
+
+        ``Grounder.extend``'s ``hide`` branch, every segment alike: each row weighted by
+        its number of bindings giving the atom the value that keeps the clause false.
+        """
+        bound_vars, keys, _, _, new, n_bindings = self._join_plan(lit, g.mask)
+        false_atoms = lit.positive  # the clause stays false where the atom is false
+        src, ptr, w = sum_out_flat(
+            g.V, g.db, g.w, g.seg_ptr, bound_vars, self.gr._radix, keys, n_bindings,
+            false_atoms,
+        )  # fmt: skip
+        return FlatGrounded(
+            g.clause + (lit,), g.V.take(src, axis=1), g.db[src], w, g.s[src], ptr, g.seg_j,
+            g.seg_pred, g.seg_positive, g.seg_args, g.mask, g.sampled,
+            g.hidden_vars | new, g.hidden_preds | {lit.pred},
+        )  # fmt: skip
+
+    def _join_plan(self, lit: Lit, mask: int) -> tuple:
+        """Return what a join or sum of ``lit`` over a table binding ``mask`` reads, made once.
+
+        ``(bound_vars, keys, order, columns, new, n_bindings)``: the bound variables of
+        the join key (``Grounder._match``'s order), the true atoms' sorted keys and their
+        order, per new variable the true atoms' column for it, the new variables, and
+        per database their number of bindings (``Grounder._sum_out``'s N).
+        """
+        plan = self._join_plans.get((lit, mask))
+        if plan is None:
+            first, bound, (atoms, order, keys) = self.gr.match_plan(lit, _BoundVars(mask))
+            bound_vars = [v for v, b in zip(first, bound, strict=True) if b]
+            new = [v for v in first if not mask >> v & 1]  # dict.fromkeys(variables) order
+            columns = {v: np.ascontiguousarray(atoms[:, first[v]]) for v in new}
+            plan = self._join_plans[(lit, mask)] = (
+                np.array(bound_vars, dtype=np.int64), keys, order, columns, frozenset(new),
+                self._n_bindings(lit, tuple(new)),
+            )  # fmt: skip
+        return plan
+
+    def _n_bindings(self, lit: Lit, new: tuple[int, ...]) -> np.ndarray:
+        """Return per database the number of bindings of ``new`` (``Grounder._sum_out``'s N)."""
+        key = (lit, new)
+        out = self._bindings.get(key)
+        if out is None:
+            types = self.gr.arg_types[lit.pred]
+            var_type = {a: types[p] for p, a in enumerate(lit.args) if isinstance(a, int)}
+            out = np.ones(self.gr.world.n_db)
+            for v in new:  # the products in the numpy path's order
+                out *= self.gr.world.type_size[var_type[v]]
+            self._bindings[key] = out
+        return out
+
+    def _join(self, g: FlatGrounded, lit: Lit) -> tuple[FlatGrounded, int]:
+        """Return the step binding ``lit``'s new variables to its true atoms: one compiled call.
+
+        ``Grounder.extend`` for an evidence literal negated in the clause (the clause
+        stays false where its atom is true): every segment joined with the true atoms
+        (``Grounder._join_true``), each segment's size checked against the row cap
+        before it is built.
+        """
+        gr = self.gr
+        bound_vars, keys, order, columns, new, _ = self._join_plan(lit, g.mask)
+        left, right, ptr, totals = join_flat(
+            g.V, g.db, g.seg_ptr, bound_vars, gr._radix, keys, order, float(gr.row_cap)
+        )  # fmt: skip
+        for total in totals.tolist():  # Grounder._check_rows, table by table
+            gr._check_rows(total, lit)
+        width = max(g.V.shape[0], max(new) + 1)
+        V = np.zeros((width, len(left)), dtype=np.int64)
+        V[: g.V.shape[0]] = g.V.take(left, axis=1)
+        for v, col in columns.items():
+            V[v] = col[right]
+        return FlatGrounded(
+            g.clause + (lit,), V, g.db[left], g.w[left], g.s[left], ptr, g.seg_j,
+            g.seg_pred, g.seg_positive, g.seg_args, g.mask | _bits(new), g.sampled,
+            g.hidden_vars, g.hidden_preds,
+        ), int(totals.max(initial=0))  # fmt: skip
+
     def _numpy_step(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
+        if lit.pred not in self.gr.query and any(not g.mask >> v & 1 for v in lit.variables()):
+            # an evidence literal with new variables
+            if hide:  # (hideable)
+                return self._sum_out(g, lit), 0
+            if not lit.positive:
+                return self._join(g, lit)
         gr = self.gr
         gr.peak_rows = 0
         out = self.of(gr.extend(_as_grounded(g), lit, hide=hide))
@@ -301,6 +400,21 @@ class FlatGrounder:
             g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_args, self.pred_arity, self.base,
             self.strides, self.cpos, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
         )  # fmt: skip
+
+
+_NO_COUNTS = np.zeros(0)
+
+
+class _BoundVars:
+    """The variables whose bit is set in ``mask``, as a container (``v in bound``)."""
+
+    __slots__ = ("mask",)
+
+    def __init__(self, mask: int) -> None:
+        self.mask = mask
+
+    def __contains__(self, v: object) -> bool:
+        return bool(self.mask >> v & 1)  # type: ignore[operator]
 
 
 def _bits(variables: Iterable[int]) -> int:

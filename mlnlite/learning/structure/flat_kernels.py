@@ -1,4 +1,4 @@
-"""Compiled grounding step of structure learning: a literal without new variables.
+"""Compiled grounding steps of structure learning over flat groundings, returning rows.
 
 Most of the search's steps add a literal whose variables the clause has already
 bound (85% of the Sorter's). For those, what
@@ -8,12 +8,16 @@ calls per table (keep the rows where the literal is false; for the literal's own
 predicate) is done here in one call over a *flat* grounding
 (:mod:`mlnlite.learning.structure.flat`): every binding table of the clause
 (``t0`` then the ``t1`` tables in clause order) stacked as segments of one table,
-variables as rows of one integer matrix. The kernel returns the indices of the
-rows to keep, in the order the numpy path builds them, and the caller gathers
-them, so the tables are equal element for element (the tests compare them).
-Returning indices rather than built arrays keeps its compile time under a
-second. Every other step (joins, expansions, summing out, sampled expansions,
-duplicate merges) takes the numpy path, so random draws are numpy's.
+variables as rows of one integer matrix (``extend_flat``). An evidence literal's
+new variables summed out (``sum_out_flat``) or joined with its true atoms
+(``join_flat``) take one call each too, and so does the clause's column
+(``flat_column``, ``extend_flat_column``). The kernels return the indices of the
+rows to keep (or to pair), in the order the numpy path builds them, and the caller
+gathers them, so the tables are equal element for element (the tests compare
+them). Returning indices rather than built arrays keeps each one's compile time
+about a second. Domain expansions (sampled ones among them), a non-evidence
+literal's new variables and duplicate merges take the numpy path, so random draws
+are numpy's.
 
 Literal arguments are codes: a variable's number (``>= 0``) or ``-1 - c`` for the
 constant of row ``c`` of ``cpos`` (its type position per database, ``-1`` absent).
@@ -21,7 +25,6 @@ constant of row ``c`` of ``cpos`` (its type position per database, ``-1`` absent
 Edit note: numba ``cache=True`` does not notice changes in callees in other files;
 clear ``__pycache__/*.nb*`` after editing kernels used elsewhere.
 """
-
 from __future__ import annotations
 
 import numba
@@ -191,3 +194,79 @@ def extend_flat_column(
         n, ptr, atoms, blocks,
     )  # fmt: skip
     return src, out_ptr, rows, vals
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sum_out_flat(V, db, w, seg_ptr, bound_vars, radix, keys, n_bindings, false_atoms):
+    """Return the rows and weights of a summed-out step: ``Grounder._sum_out`` on every segment.
+
+    Row ``i``'s bindings of the literal's new variables giving its atom the summed
+    value are counted: the true atoms agreeing with the row (``keys``: the sorted
+    join keys of the literal's true atoms, the row's key its database then its
+    ``bound_vars`` in mixed radix ``radix``), or with ``false_atoms`` the rest of the
+    ``n_bindings[db]`` bindings. A row with a positive count is kept, its weight times
+    the count. Returns ``(src, ptr, w)``: the kept rows, the segments' bounds, the
+    new weights (the numpy path's products, in its order).
+    """
+    n = len(w)
+    src = np.empty(n, dtype=np.int64)
+    w_out = np.empty(n)
+    ptr = np.zeros(len(seg_ptr), dtype=np.int64)
+    k = 0
+    for g in range(len(seg_ptr) - 1):
+        for i in range(seg_ptr[g], seg_ptr[g + 1]):
+            key = db[i]
+            for v in bound_vars:
+                key = key * radix + V[v, i]
+            count = float(
+                np.searchsorted(keys, key, side="right") - np.searchsorted(keys, key)
+            )  # fmt: skip
+            if false_atoms:
+                count = n_bindings[db[i]] - count
+            if count > 0:
+                src[k] = i
+                w_out[k] = w[i] * count
+                k += 1
+        ptr[g + 1] = k
+    return src[:k], ptr, w_out[:k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def join_flat(V, db, seg_ptr, bound_vars, radix, keys, order, row_cap):
+    """Return a join step's row pairs: ``Grounder._join_true`` on every segment.
+
+    Row ``i`` is paired with every true atom of the literal agreeing with it
+    (``keys``: the atoms' sorted join keys, ``order`` the atoms in that order; the
+    row's key is its database then its ``bound_vars`` in mixed radix ``radix``),
+    rows in order, each row's atoms in key order. Returns ``(left, right, ptr,
+    totals)``: the input row and the atom of every output row, the output segments'
+    bounds, and each segment's row count; ``left`` empty when a segment would have
+    more than ``row_cap`` rows (counted before any pair is made).
+    """
+    n = len(db)
+    n_seg = len(seg_ptr) - 1
+    lo = np.empty(n, dtype=np.int64)
+    hi = np.empty(n, dtype=np.int64)
+    totals = np.zeros(n_seg, dtype=np.int64)
+    for g in range(n_seg):
+        for i in range(seg_ptr[g], seg_ptr[g + 1]):
+            key = db[i]
+            for v in bound_vars:
+                key = key * radix + V[v, i]
+            lo[i] = np.searchsorted(keys, key)
+            hi[i] = np.searchsorted(keys, key, side="right")
+            totals[g] += hi[i] - lo[i]
+    ptr = np.zeros(n_seg + 1, dtype=np.int64)
+    for g in range(n_seg):
+        if totals[g] > row_cap:
+            return lo[:0], lo[:0], ptr, totals
+        ptr[g + 1] = ptr[g] + totals[g]
+    left = np.empty(ptr[n_seg], dtype=np.int64)
+    right = np.empty(ptr[n_seg], dtype=np.int64)
+    k = 0
+    for i in range(n):
+        for j in range(lo[i], hi[i]):
+            left[k] = i
+            right[k] = order[j]
+            k += 1
+    return left, right, ptr, totals

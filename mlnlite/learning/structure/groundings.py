@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Container
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -282,19 +283,7 @@ class Grounder:
         the range ``lo:hi`` of matching atoms in that order, and the first argument
         position of each variable.
         """
-        first: dict[int, int] = {}
-        shape: list[object] = []  # per argument: a constant, or the first position of its variable
-        for p, a in enumerate(lit.args):
-            if isinstance(a, str):
-                shape.append(a)
-            else:
-                shape.append(first.setdefault(a, p))
-        bound = tuple(v in t.cols for v in first)
-        key = (lit.pred, tuple(shape), bound)
-        hit = self._matches.get(key)
-        if hit is None:
-            hit = self._matches[key] = self._match_side(lit, first, bound)
-        atoms, order, rs = hit
+        first, bound, (atoms, order, rs) = self.match_plan(lit, t.cols)
         # Join on the database and the bound variables: one integer key per side.
         left = t.db
         for v, b in zip(first, bound, strict=True):
@@ -303,6 +292,28 @@ class Grounder:
         lo = np.searchsorted(rs, left, side="left")
         hi = np.searchsorted(rs, left, side="right")
         return atoms, order, lo, hi, first
+
+    def match_plan(
+        self, lit: Lit, bound_vars: Container[int]
+    ) -> tuple[dict[int, int], tuple[bool, ...], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Return how ``lit`` joins a table binding ``bound_vars``: see :meth:`_match`.
+
+        ``(first, bound, side)``: the first argument position of each variable, whether
+        each is bound, and :meth:`_match_side` (made once per literal shape).
+        """
+        first: dict[int, int] = {}
+        shape: list[object] = []  # per argument: a constant, or the first position of its variable
+        for p, a in enumerate(lit.args):
+            if isinstance(a, str):
+                shape.append(a)
+            else:
+                shape.append(first.setdefault(a, p))
+        bound = tuple(v in bound_vars for v in first)
+        key = (lit.pred, tuple(shape), bound)
+        hit = self._matches.get(key)
+        if hit is None:
+            hit = self._matches[key] = self._match_side(lit, first, bound)
+        return first, bound, hit
 
     def _match_side(
         self, lit: Lit, first: dict[int, int], bound: tuple[bool, ...]

@@ -1,7 +1,8 @@
 """The flat groundings and their compiled step against the numpy path they replace (session 12).
 
-* :meth:`FlatGrounder.extend` (one compiled call for a literal without new variables,
-  the numpy path for the others) must build, step by step, the tables
+* :meth:`FlatGrounder.extend` (compiled calls for a literal without new variables and for
+  an evidence literal summed out or joined, the numpy path for the others) must build,
+  step by step, the tables
   :meth:`Grounder.extend` builds (element for element, in the same order, the same
   weights and sample flags) for random clauses with repeated predicates of both signs,
   constants (some absent from a database), zero-arity literals, summed-out literals
