@@ -290,8 +290,7 @@ class FlatGrounder:
         """Return the flat step's groundings: rows ``src`` of ``g``, segments ``ptr``."""
         if plan[4]:  # a non-evidence literal: its t1 table is a new segment
             seg_j = g.seg_j + (len(g.clause),)
-            seg = (np.append(g.seg_pred, plan[0]), np.append(g.seg_positive, plan[1]),
-                   np.vstack([g.seg_args, plan[2][None]]))  # fmt: skip
+            seg = self._segments(g.clause + (lit,), seg_j)
         else:
             seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
         V = g.V.take(src, axis=1)  # C order (V[:, src] need not be)
