@@ -259,35 +259,76 @@ def _log1p_sum_exp(y: np.ndarray, lo: int, hi: int) -> float:
 
 
 @numba.njit(cache=True)
+def _distinct_terms(z: np.ndarray, c: np.ndarray, ptr: np.ndarray) -> tuple:
+    """Return ``(term, reps)``: term ``t``'s index among the distinct terms and one term of each.
+
+    Two terms are the same when their moves' ``(z, c)`` agree in order (then every
+    float of their gain is the same): the Sorter's ``!`` block terms repeat a few
+    such sequences. With more than ``_MAX_PAIRS`` distinct terms each term is its own.
+    """
+    nt = len(ptr) - 1
+    term = np.empty(nt, dtype=np.int64)
+    reps = np.empty(min(nt, _MAX_PAIRS), dtype=np.int64)
+    k = 0
+    for t in range(nt):
+        lo, hi = ptr[t], ptr[t + 1]
+        j = 0
+        while j < k:
+            r = reps[j]
+            if ptr[r + 1] - ptr[r] == hi - lo:
+                same = True
+                for q in range(hi - lo):
+                    if z[lo + q] != z[ptr[r] + q] or c[lo + q] != c[ptr[r] + q]:
+                        same = False
+                        break
+                if same:
+                    break
+            j += 1
+        if j == k:
+            if k == _MAX_PAIRS:
+                return np.arange(nt), np.arange(nt)
+            reps[k] = t
+            k += 1
+        term[t] = j
+    return term, reps[:k]
+
+
+@numba.njit(cache=True)
 def _grouped_at(
-    z: np.ndarray,
-    c: np.ndarray,
-    ptr: np.ndarray,
-    a: np.ndarray,
-    norm_z: np.ndarray,
-    precision: float,
-    u: float,
-) -> tuple[float, float, float]:
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, term: np.ndarray,
+    reps: np.ndarray, norm_z: np.ndarray, precision: float, u: float, norm_u: np.ndarray,
+    m1_u: np.ndarray, m2_u: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
     """:func:`_binary_at` for terms of several moves; ``norm_z`` is each term's normaliser at 0.
 
-    The normaliser at ``u`` serves the gain and both derivatives.
+    Term ``t`` is distinct term ``term[t]``, whose representative is ``reps[term[t]]``
+    (:func:`_distinct_terms`); ``norm_z``, ``norm_u``, ``m1_u``, ``m2_u`` hold one entry
+    per distinct term. Each distinct term's normaliser at ``u`` and the first two
+    moments of its moves' probabilities are computed once; the terms are then summed
+    in order, so the floats are those of computing every term apart.
     """
     y = z - c * u
-    s = 0.0
-    g = -precision * u
-    h = -precision
-    for t in range(len(a)):
+    for kk in range(len(reps)):
+        t = reps[kk]
         lo, hi = ptr[t], ptr[t + 1]
         norm = _log1p_sum_exp(y, lo, hi)
-        s += a[t] * (norm_z[t] - norm)
         m1 = 0.0
         m2 = 0.0
         for k in range(lo, hi):
             p = np.exp(y[k] - norm)
             m1 += p * c[k]
             m2 += p * c[k] * c[k]
-        g += a[t] * m1
-        h -= a[t] * (m2 - m1 * m1)
+        norm_u[kk] = norm
+        m1_u[kk] = m1
+        m2_u[kk] = m2
+    s = 0.0
+    g = -precision * u
+    h = -precision
+    for t in range(len(a)):
+        k = term[t]
+        s += a[t] * (norm_z[k] - norm_u[k])
+        g += a[t] * m1_u[k]
+        h -= a[t] * (m2_u[k] - m1_u[k] * m1_u[k])
     return s - 0.5 * precision * u * u, g, h
 
 
@@ -307,23 +348,28 @@ def _maximise(
     which the next Newton step uses when the point is accepted; the values at
     ``u = 0`` are the same for every trial and computed once.
     """
+    # Rows (binary) or terms (grouped) that repeat one another are evaluated once:
+    # ``pair`` maps each to its distinct one, ``base`` is each distinct one's value at 0.
     if grouped:
-        pair, uz, uc = ptr, z, c  # unused: the grouped terms are summed per term
-        base = np.empty(len(a))
-        for t in range(len(a)):
-            base[t] = _log1p_sum_exp(z, ptr[t], ptr[t + 1])
+        pair, reps = _distinct_terms(z, c, ptr)
+        uz, uc = z, c  # unused
+        base = np.empty(len(reps))
+        for k in range(len(reps)):
+            base[k] = _log1p_sum_exp(z, ptr[reps[k]], ptr[reps[k] + 1])
     else:
         pair, uz, uc = _distinct_pairs(z, c)
+        reps = pair  # unused
         base = np.empty(len(uz))
         for k in range(len(uz)):
             base[k] = _softplus(uz[k])
-    sp_u = np.empty(len(uz))
-    p_u = np.empty(len(uz))
+    w1 = np.empty(len(base))  # work arrays, one entry per distinct row or term
+    w2 = np.empty(len(base))
+    w3 = np.empty(len(base))
 
     def at(u: float) -> tuple[float, float, float]:
         if grouped:
-            return _grouped_at(z, c, ptr, a, base, precision, u)
-        return _binary_at(pair, uz, uc, c, a, base, precision, u, sp_u, p_u)
+            return _grouped_at(z, c, ptr, a, pair, reps, base, precision, u, w1, w2, w3)
+        return _binary_at(pair, uz, uc, c, a, base, precision, u, w1, w2)
 
     u = 0.0
     f, g, h = at(0.0)

@@ -170,9 +170,19 @@ def test_binary_search_equals_the_former_kernel_bit_for_bit(data):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_grouped_search_equals_the_former_kernel_bit_for_bit(data):
-    sizes = data.draw(st.lists(st.integers(1, 5), min_size=1, max_size=12))
+    sizes = data.draw(st.lists(st.integers(1, 5), min_size=1, max_size=60))
     ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     z, c, _, precision = _columns(data, int(ptr[-1]))
+    if data.draw(st.booleans()):
+        # Terms that repeat a few terms' moves (kernels._distinct_terms): each term copies
+        # the moves of one of the first few terms of its size.
+        rng = np.random.default_rng(len(sizes))
+        for t in range(len(sizes)):
+            same = [r for r in range(min(t, 3)) if sizes[r] == sizes[t]]
+            if same:
+                r = same[rng.integers(len(same))]
+                z[ptr[t] : ptr[t + 1]] = z[ptr[r] : ptr[r + 1]]
+                c[ptr[t] : ptr[t + 1]] = c[ptr[r] : ptr[r + 1]]
     a = np.random.default_rng(len(sizes)).uniform(0.0, 2.0, len(sizes))
     max_iter = data.draw(st.sampled_from([1, 3, 30]))
     want = _maximise(z, c, ptr, a, precision, max_iter, True)
