@@ -42,7 +42,7 @@ from mlnlite.learning.structure.flat_kernels import (
 )
 from mlnlite.learning.structure.groundings import Grounded, Grounder, Table
 
-__all__ = ["FlatGrounded", "FlatGrounder"]
+__all__ = ["FlatGrounded", "FlatGrounder", "PendingFlat"]
 
 
 class FlatGrounded:
@@ -96,6 +96,36 @@ class FlatGrounded:
     def t1(self) -> dict[int, Table]:
         """Per non-evidence literal ``j``, the groundings with only literal ``j`` true."""
         return {j: self._table(g + 1) for g, j in enumerate(self.seg_j)}
+
+
+class PendingFlat:
+    """A flat step's groundings, gathered when first read.
+
+    :meth:`FlatGrounder.extend_column` scores a candidate by its column; only the
+    few candidates the search keeps have their groundings read (their refinements
+    extend them), so the rows are gathered (:meth:`FlatGrounder._gather`) on the
+    first read of anything but ``clause``, ``sampled`` and ``rows``.
+    """
+
+    __slots__ = ("_step", "_flat", "clause", "sampled", "rows")
+
+    def __init__(self, grounder, parent, lit, plan, src, ptr) -> None:  # fmt: skip
+        self._step: tuple | None = (grounder, parent, lit, plan, src, ptr)
+        self._flat: FlatGrounded | None = None
+        self.clause: Clause = parent.clause + (lit,)
+        self.sampled: bool = parent.sampled
+        self.rows: int = len(src)
+
+    def flat(self) -> FlatGrounded:
+        """Return the groundings (gathered once)."""
+        if self._flat is None:
+            grounder, parent, lit, plan, src, ptr = self._step  # type: ignore[misc]
+            self._flat = grounder._gather(parent, lit, plan, src, ptr)
+            self._step = None  # the parent is no longer held
+        return self._flat
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.flat(), name)
 
 
 class FlatGrounder:
@@ -186,6 +216,8 @@ class FlatGrounder:
         """Return ``g`` as a :class:`FlatGrounded` (the same tables)."""
         if isinstance(g, FlatGrounded):
             return g
+        if isinstance(g, PendingFlat):
+            return g.flat()
         bits = 0
         for lit in g.clause:
             bits |= _lit_bits(lit)
@@ -256,11 +288,12 @@ class FlatGrounder:
     def extend_column(
         self, g: FlatGrounded, lit: Lit, hide: bool, ptr: np.ndarray, atoms: np.ndarray,
         blocks: bool,
-    ) -> tuple[FlatGrounded, int, np.ndarray, np.ndarray]:  # fmt: skip
+    ) -> tuple[FlatGrounded | PendingFlat, int, np.ndarray, np.ndarray]:  # fmt: skip
         """Return :meth:`extend`'s groundings and peak and the new clause's :meth:`column`.
 
         A flat step and its column are one compiled call
-        (:func:`~mlnlite.learning.structure.flat_kernels.extend_flat_column`).
+        (:func:`~mlnlite.learning.structure.flat_kernels.extend_flat_column`); its
+        groundings are gathered when first read (:class:`PendingFlat`).
         """
         plan = self._flat_plan(lit, g.mask, hide)
         if plan is not None:
@@ -269,7 +302,7 @@ class FlatGrounder:
                 self.pred_arity, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
             )  # fmt: skip
             if len(seg_ptr):
-                return self._gather(g, lit, plan, src, seg_ptr), 0, rows, vals
+                return PendingFlat(self, g, lit, plan, src, seg_ptr), 0, rows, vals
         out, peak = self._numpy_step(g, lit, hide)
         return (out, peak, *self.column(out, ptr, atoms, blocks))
 
