@@ -662,11 +662,18 @@ def one_weight_gain_blocks_bound(
         return 0.0
     terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
     y = z[moves]
+    # Each distinct term's two differences once (the same floats for equal terms).
+    term, reps = _distinct_terms(y, cc, ptr)
+    up = np.empty(len(reps))
+    down = np.empty(len(reps))
+    for k in range(len(reps)):
+        lo, hi = ptr[reps[k]], ptr[reps[k] + 1]
+        full = _log1p_sum_exp(y, lo, hi)
+        up[k] = full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0)
+        down[k] = full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0)
     pos = 0.0
     neg = 0.0
     for t in range(len(terms)):
-        lo, hi = ptr[t], ptr[t + 1]
-        full = _log1p_sum_exp(y, lo, hi)
-        pos += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0))
-        neg += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0))
+        pos += term_weight[terms[t]] * up[term[t]]
+        neg += term_weight[terms[t]] * down[term[t]]
     return max(pos, neg)

@@ -13,7 +13,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mlnlite.learning.structure.kernels import one_weight_gain, one_weight_gain_grouped
+from mlnlite.learning.structure.kernels import (
+    _log1p_sum_exp_where,
+    _nonzero_live,
+    one_weight_gain,
+    one_weight_gain_grouped,
+    touched_terms,
+)
 
 # ---- the former kernels (mlnlite/learning/structure/kernels.py at c8ff121), the oracle
 
@@ -282,3 +288,42 @@ def test_the_block_gain_bound_bounds_the_searched_gain(data):
     _, gain = one_weight_gain_blocks(*args, precision, 30)
     bound = one_weight_gain_blocks_bound(*args)
     assert gain <= bound * (1 + 1e-9) + 1e-9
+
+
+@numba.njit
+def _former_blocks_bound(z, rows, values, move_term, term_start, alive, term_weight):
+    """The block gain bound as it was before its terms were deduplicated (session 12)."""
+    r, c = _nonzero_live(rows, values, alive)
+    if len(r) == 0:
+        return 0.0
+    terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
+    y = z[moves]
+    pos = 0.0
+    neg = 0.0
+    for t in range(len(terms)):
+        lo, hi = ptr[t], ptr[t + 1]
+        full = _log1p_sum_exp(y, lo, hi)
+        pos += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0))
+        neg += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0))
+    return max(pos, neg)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_the_block_gain_bound_equals_the_former_kernel_bit_for_bit(data):
+    from mlnlite.learning.structure.kernels import one_weight_gain_blocks_bound
+
+    # Terms of equal size repeat a few values of z (so some repeat whole), up to 60 terms.
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=60))
+    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
+    n_moves = len(move_term)
+    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
+    z, _, _, _ = _columns(data, n_moves)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    term_weight = rng.uniform(0, 2, len(sizes))
+    rows = np.flatnonzero(rng.random(n_moves) < 0.8).astype(np.int32)
+    values = rng.integers(-1, 2, len(rows)).astype(np.float64)
+    alive = rng.random(n_moves) < 0.95
+    args = (z, rows, values, move_term, term_start, alive, term_weight)
+    want = _former_blocks_bound(*args)
+    assert np.float64(one_weight_gain_blocks_bound(*args)).tobytes() == np.float64(want).tobytes()
