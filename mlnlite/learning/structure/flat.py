@@ -13,8 +13,7 @@ tests compare the tables):
 
 * a literal whose variables are all bound (85% of the Sorter's steps): each segment
   keeps the rows where the literal is false, the literal's own ``t1`` table takes
-  ``t0``'s rows where it is true, and tautologies are dropped (``extend_flat``;
-  with the clause's column in the same call, ``extend_flat_column``);
+  ``t0``'s rows where it is true, and tautologies are dropped (``extend_flat``);
 * an evidence literal whose new variables are summed out (``sum_out_flat``) or,
   negated in the clause, joined with its true atoms (``join_flat``; each segment's
   size checked against the row cap before it is built).
@@ -24,7 +23,7 @@ numpy's; a non-evidence literal with new variables; duplicate merges) take the
 numpy path on the tables. A kernel for every step was tried in session 12: it
 compiled in 14-20 s, too long for a fresh worker; kernels that return indices
 compile in about a second each. The column is ``flat_column`` (the numpy path's
-count kernels, reading the flat table).
+count kernels, reading the flat table, or a step's rows before they are gathered).
 """
 from __future__ import annotations
 
@@ -35,7 +34,6 @@ import numpy as np
 from mlnlite.learning.structure.clauses import Clause, Lit
 from mlnlite.learning.structure.flat_kernels import (
     extend_flat,
-    extend_flat_column,
     flat_column,
     join_flat,
     sum_out_flat,
@@ -107,20 +105,25 @@ class PendingFlat:
     first read of anything but ``clause``, ``sampled`` and ``rows``.
     """
 
-    __slots__ = ("_step", "_flat", "clause", "sampled", "rows")
+    __slots__ = ("_step", "_flat", "_segments", "clause", "sampled", "rows")
 
     def __init__(self, grounder, parent, lit, plan, src, ptr) -> None:  # fmt: skip
         self._step: tuple | None = (grounder, parent, lit, plan, src, ptr)
         self._flat: FlatGrounded | None = None
+        self._segments = grounder._step_segments(parent, lit, plan)
         self.clause: Clause = parent.clause + (lit,)
         self.sampled: bool = parent.sampled
         self.rows: int = len(src)
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the segments' literal arrays (predicate, sign, argument codes)."""
+        return self._segments[1]
 
     def flat(self) -> FlatGrounded:
         """Return the groundings (gathered once)."""
         if self._flat is None:
             grounder, parent, lit, plan, src, ptr = self._step  # type: ignore[misc]
-            self._flat = grounder._gather(parent, lit, plan, src, ptr)
+            self._flat = grounder._gather(parent, lit, plan, src, ptr, self._segments)
             self._step = None  # the parent is no longer held
         return self._flat
 
@@ -291,18 +294,24 @@ class FlatGrounder:
     ) -> tuple[FlatGrounded | PendingFlat, int, np.ndarray, np.ndarray]:  # fmt: skip
         """Return :meth:`extend`'s groundings and peak and the new clause's :meth:`column`.
 
-        A flat step and its column are one compiled call
-        (:func:`~mlnlite.learning.structure.flat_kernels.extend_flat_column`); its
-        groundings are gathered when first read (:class:`PendingFlat`).
+        A flat step's column is counted on its parent's rows (``flat_column`` through
+        the step's row indices); its groundings are gathered when first read
+        (:class:`PendingFlat`): most candidates' never are.
         """
         plan = self._flat_plan(lit, g.mask, hide)
         if plan is not None:
-            src, seg_ptr, rows, vals = extend_flat_column(
-                g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, *plan,
-                self.pred_arity, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
-            )  # fmt: skip
+            src, seg_ptr = extend_flat(
+                g.V, g.db, g.seg_ptr, g.seg_pred, g.seg_positive, g.seg_args, *plan
+            )
             if len(seg_ptr):
-                return PendingFlat(self, g, lit, plan, src, seg_ptr), 0, rows, vals
+                step = PendingFlat(self, g, lit, plan, src, seg_ptr)
+                seg_pred, _, seg_args = step.segments()
+                rows, vals = flat_column(
+                    g.V, src, g.db, g.w, seg_ptr, seg_pred, seg_args, self.pred_arity,
+                    self.base, self.strides, self.cpos, self.row_base, self.gr.world.n_rows,
+                    ptr, atoms, blocks,
+                )  # fmt: skip
+                return step, 0, rows, vals
         out, peak = self._numpy_step(g, lit, hide)
         return (out, peak, *self.column(out, ptr, atoms, blocks))
 
@@ -317,15 +326,19 @@ class FlatGrounder:
         key = (lit, mask)
         return self._plans[key] if key in self._plans else self._plan(lit, mask)
 
-    def _gather(
-        self, g: FlatGrounded, lit: Lit, plan: tuple, src: np.ndarray, ptr: np.ndarray
-    ) -> FlatGrounded:
-        """Return the flat step's groundings: rows ``src`` of ``g``, segments ``ptr``."""
+    def _step_segments(self, g: FlatGrounded, lit: Lit, plan: tuple) -> tuple:
+        """Return a flat step's ``seg_j`` and segment arrays (predicate, sign, arguments)."""
         if plan[4]:  # a non-evidence literal: its t1 table is a new segment
             seg_j = g.seg_j + (len(g.clause),)
-            seg = self._segments(g.clause + (lit,), seg_j)
-        else:
-            seg_j, seg = g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
+            return seg_j, self._segments(g.clause + (lit,), seg_j)
+        return g.seg_j, (g.seg_pred, g.seg_positive, g.seg_args)
+
+    def _gather(
+        self, g: FlatGrounded, lit: Lit, plan: tuple, src: np.ndarray, ptr: np.ndarray,
+        segments: tuple | None = None,
+    ) -> FlatGrounded:  # fmt: skip
+        """Return the flat step's groundings: rows ``src`` of ``g``, segments ``ptr``."""
+        seg_j, seg = segments or self._step_segments(g, lit, plan)
         V = g.V.take(src, axis=1)  # C order (V[:, src] need not be)
         return FlatGrounded(
             g.clause + (lit,), V, g.db[src], g.w[src], g.s[src], ptr, seg_j, *seg,
@@ -429,8 +442,9 @@ class FlatGrounder:
         One compiled call (:func:`~mlnlite.learning.structure.flat_kernels.flat_column`).
         """
         return flat_column(
-            g.V, g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_args, self.pred_arity, self.base,
-            self.strides, self.cpos, self.row_base, self.gr.world.n_rows, ptr, atoms, blocks,
+            g.V, np.arange(len(g.w)), g.db, g.w, g.seg_ptr, g.seg_pred, g.seg_args,
+            self.pred_arity, self.base, self.strides, self.cpos, self.row_base,
+            self.gr.world.n_rows, ptr, atoms, blocks,
         )  # fmt: skip
 
 

@@ -11,7 +11,7 @@ predicate) is done here in one call over a *flat* grounding
 variables as rows of one integer matrix (``extend_flat``). An evidence literal's
 new variables summed out (``sum_out_flat``) or joined with its true atoms
 (``join_flat``) take one call each too, and so does the clause's column
-(``flat_column``, ``extend_flat_column``). The kernels return the indices of the
+(``flat_column``). The kernels return the indices of the
 rows to keep (or to pair), in the order the numpy path builds them, and the caller
 gathers them, so the tables are equal element for element (the tests compare
 them). Returning indices rather than built arrays keeps each one's compile time
@@ -109,24 +109,29 @@ def extend_flat(
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _column_of(
+def flat_column(
     V, src, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
     n, ptr, atoms, blocks,
 ):  # fmt: skip
-    """Return the column non-zeros of the flat table whose row ``i`` is row ``src[i]`` of ``V``.
+    """Return a flat grounding's column non-zeros: ``Grounder.column_nonzeros``' arrays.
 
-    Segment ``g >= 1`` is the ``t1`` table of the clause's ``g``-th non-evidence
-    literal; in every ``t0`` row each such literal's move row is a column of the
-    violated groundings' rows. The rows are found here and summed by
-    :func:`~mlnlite.learning.structure.kernels.column_nonzeros`, in the numpy path's
-    order (the same floats).
+    The grounding's row ``i`` is row ``src[i]`` of ``V``, ``db``, ``w`` (a step's rows
+    before they are gathered: :class:`~mlnlite.learning.structure.flat.PendingFlat`),
+    its segments ``seg_ptr``. Segment ``g >= 1`` is the ``t1`` table of the clause's
+    ``g``-th non-evidence literal; in every ``t0`` row each such literal's move row
+    is a column of the violated groundings' rows. The rows are found here and summed
+    by :func:`~mlnlite.learning.structure.kernels.column_nonzeros`, in the numpy
+    path's order (the same floats).
     """
     n_seg = len(seg_ptr) - 1
     n_q = n_seg - 1
     n0 = seg_ptr[1]
     violated = n_q > 0 and n0 > 0
+    rows0 = np.empty((n0 if violated else 0, max(n_q, 1)), dtype=np.int64)
+    w0 = np.empty(n0 if violated else 0)
     if violated:
-        rows0 = np.empty((n0, n_q), dtype=np.int64)
+        for i in range(n0):
+            w0[i] = w[src[i]]
         for g in range(1, n_seg):
             p = seg_pred[g]
             for i in range(n0):
@@ -134,9 +139,9 @@ def _column_of(
                 d = db[j]
                 k = _key(p, seg_args[g], pred_arity[p], V, j, d, base, strides, cpos)
                 rows0[i, g - 1] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
-    else:
-        rows0 = np.zeros((0, 1), dtype=np.int64)
-    rows1 = np.empty(len(src) - n0, dtype=np.int64)
+    n1 = len(src) - n0
+    rows1 = np.empty(n1, dtype=np.int64)
+    w1 = np.empty(n1)
     for g in range(1, n_seg):
         p = seg_pred[g]
         for i in range(seg_ptr[g], seg_ptr[g + 1]):
@@ -144,56 +149,8 @@ def _column_of(
             d = db[j]
             k = _key(p, seg_args[g], pred_arity[p], V, j, d, base, strides, cpos)
             rows1[i - n0] = row_base[p, d] + k - base[p, d] if k >= 0 else -1
-    w0 = w[src[:n0]] if violated else w[:0]
-    return column_nonzeros(n, rows0, w0, violated, rows1, w[src[n0:]], ptr, atoms, blocks)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def flat_column(
-    V, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
-    n, ptr, atoms, blocks,
-):  # fmt: skip
-    """Return a flat grounding's column non-zeros: ``Grounder.column_nonzeros``' arrays."""
-    src = np.arange(len(w))
-    return _column_of(
-        V, src, db, w, seg_ptr, seg_pred, seg_args, pred_arity, base, strides, cpos, row_base,
-        n, ptr, atoms, blocks,
-    )  # fmt: skip
-
-
-@numba.njit(cache=True, error_model="numpy")
-def extend_flat_column(
-    V, db, w, seg_ptr, seg_pred, seg_positive, seg_args,
-    pred, positive, args, arity, is_query, truth, truth_off, base, strides, cpos,
-    pred_arity, row_base, n, ptr, atoms, blocks,
-):  # fmt: skip
-    """Return :func:`extend_flat`'s ``(src, ptr)`` and the new grounding's column, in one call.
-
-    The column is :func:`flat_column` of the table :func:`extend_flat`'s rows make,
-    read through ``src`` instead of gathered. ``ptr`` empty: the numpy path's step
-    (and no column).
-    """
-    src, out_ptr = extend_flat(
-        V, db, seg_ptr, seg_pred, seg_positive, seg_args,
-        pred, positive, args, arity, is_query, truth, truth_off, base, strides, cpos,
-    )  # fmt: skip
-    if len(out_ptr) == 0:
-        return src, out_ptr, np.zeros(0, dtype=np.int32), np.zeros(0)
-    if is_query:  # the new literal's t1 table is a new segment
-        n_seg = len(seg_pred)
-        preds = np.empty(n_seg + 1, dtype=np.int64)
-        preds[:n_seg] = seg_pred
-        preds[n_seg] = pred
-        seg = np.empty((n_seg + 1, seg_args.shape[1]), dtype=np.int64)
-        seg[:n_seg] = seg_args
-        seg[n_seg] = args
-    else:
-        preds, seg = seg_pred, seg_args
-    rows, vals = _column_of(
-        V, src, db, w, out_ptr, preds, seg, pred_arity, base, strides, cpos, row_base,
-        n, ptr, atoms, blocks,
-    )  # fmt: skip
-    return src, out_ptr, rows, vals
+            w1[i - n0] = w[j]
+    return column_nonzeros(n, rows0, w0, violated, rows1, w1, ptr, atoms, blocks)
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -176,38 +176,9 @@ def _softplus(x: float) -> float:
     return np.log1p(np.exp(x))
 
 
-# Most distinct (z, c) pairs a binary search looks up row by row; past this many the
-# rows are their own pairs (the lookup is linear in the pairs found so far).
+# Most distinct rows or terms a one-weight search looks up one by one; past this many
+# each is its own (the lookup is linear in those found so far).
 _MAX_PAIRS = 48
-
-
-@numba.njit(cache=True)
-def _distinct_pairs(z: np.ndarray, c: np.ndarray) -> tuple:
-    """Return ``(pair, uz, uc)``: row ``r``'s pair index and the distinct ``(z, c)`` pairs.
-
-    A candidate's rows repeat a few ``(z, c)`` pairs (the Sorter's: about 6 pairs
-    over 227 rows on average): the gain's exponentials and logarithms are computed
-    once per pair. With more than ``_MAX_PAIRS`` pairs every row is its own pair.
-    Equal floats give equal terms (``-0.0`` and ``0.0`` too: ``softplus(-0.0 - c u)``
-    and ``softplus(0.0 - c u)`` are the same float, and so is the probability).
-    """
-    n = len(z)
-    pair = np.empty(n, dtype=np.int64)
-    uz = np.empty(min(n, _MAX_PAIRS))
-    uc = np.empty(min(n, _MAX_PAIRS))
-    k = 0
-    for r in range(n):
-        j = 0
-        while j < k and not (uz[j] == z[r] and uc[j] == c[r]):
-            j += 1
-        if j == k:
-            if k == _MAX_PAIRS:
-                return np.arange(n), z, c
-            uz[k] = z[r]
-            uc[k] = c[r]
-            k += 1
-        pair[r] = j
-    return pair, uz[:k], uc[:k]
 
 
 @numba.njit(cache=True)
@@ -217,7 +188,9 @@ def _binary_at(
 ) -> tuple[float, float, float]:  # fmt: skip
     """Return the gain at ``u`` and its first and second derivatives, in one pass.
 
-    Row ``r``'s ``(z, c)`` is pair ``pair[r]`` of ``uz, uc`` (:func:`_distinct_pairs`);
+    Row ``r``'s ``(z, c)`` is pair ``pair[r]`` of ``uz, uc`` (the distinct rows,
+    :func:`_distinct_terms` of one-move terms: the Sorter's candidates repeat about 6
+    pairs over 227 rows on average; ``-0.0`` and ``0.0`` give the same floats);
     ``sp_z`` is ``softplus(uz)`` (the same at every ``u``); ``sp_u``, ``p_u`` are
     work arrays, one entry per pair. Each pair's softplus and flipped-world
     probability are computed once, the probability reusing the softplus'
@@ -356,9 +329,9 @@ def _maximise(
         base = np.empty(len(reps))
         for k in range(len(reps)):
             base[k] = _log1p_sum_exp(z, ptr[reps[k]], ptr[reps[k] + 1])
-    else:
-        pair, uz, uc = _distinct_pairs(z, c)
-        reps = pair  # unused
+    else:  # the rows as terms of one move each: distinct rows are distinct (z, c) pairs
+        pair, reps = _distinct_terms(z, c, np.arange(len(z) + 1))
+        uz, uc = z[reps], c[reps]
         base = np.empty(len(uz))
         for k in range(len(uz)):
             base[k] = _softplus(uz[k])

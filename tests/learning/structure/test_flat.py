@@ -10,8 +10,9 @@
   :class:`TooManyRowsError` exactly the steps the numpy path refuses under a row cap;
 * :meth:`FlatGrounder.column` equals :meth:`Grounder.column_nonzeros` to the bit, without
   and with moves of several atoms (summed per move);
-* :meth:`FlatGrounder.extend_column` (the step and the column in one compiled call)
-  equals :meth:`FlatGrounder.extend` followed by :meth:`FlatGrounder.column`;
+* :meth:`FlatGrounder.extend_column` (the step, and the column counted on its rows before
+  they are gathered) equals :meth:`FlatGrounder.extend` followed by
+  :meth:`FlatGrounder.column`;
 * :func:`hide_flags_from` equals :func:`hide_flags`.
 """
 

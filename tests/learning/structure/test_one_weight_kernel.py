@@ -151,7 +151,7 @@ def _columns(data, n):
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     scale = data.draw(st.sampled_from([0.1, 1.0, 5.0, 40.0]))
     z = rng.normal(0.0, scale, n)
-    # The search's rows repeat a few (z, c) pairs (kernels._distinct_pairs): draw z from
+    # The search's rows repeat a few (z, c) pairs (kernels._distinct_terms): draw z from
     # a few values (0.0 and -0.0 among them), or from more than the pairs it looks up.
     distinct = data.draw(st.sampled_from([None, 1, 3, 60]))
     if distinct is not None:
