@@ -185,9 +185,12 @@ def _linking(
         return
     types = variable_types(c1, mln) or {}
     used = {(lit.pred, lit.args) for lit in c1}
+    of_type: dict[str, list[int]] = {}  # the variables of each type, in the clause's order
+    for v, t in types.items():
+        of_type.setdefault(t, []).append(v)
     for pred in predicates:
         arg_types = mln.predicates[pred].arg_types
-        choices = [[v for v, t in types.items() if t == ty] for ty in arg_types]
+        choices = [of_type.get(ty, []) for ty in arg_types]
         for args in itertools.product(*choices):
             if not new.isdisjoint(args):
                 yield from _both_signs(c1, pred, args, used, blocks)
