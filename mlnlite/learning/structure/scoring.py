@@ -498,7 +498,8 @@ def lbfgsb(
         w0,
         jac=True,
         method="L-BFGS-B",
-        callback=stop_at_deadline,
+        # No deadline, no callback: scipy inspects a callback's signature at every call.
+        callback=stop_at_deadline if np.isfinite(deadline) else None,
         options={"maxiter": max_iter, "ftol": ftol, "gtol": 1e-8},
     )
     return np.asarray(res.x), float(res.fun)
