@@ -356,10 +356,13 @@ class Scorer:
             ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
             self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
         _, mt, shared = self._terms
-        if self.moves is None and isinstance(D, sp.csc_matrix) and D.has_canonical_format:
+        if isinstance(D, sp.csc_matrix) and D.has_canonical_format:
             # The CSC matrix as it is: its product with a vector adds each row's entries
             # in column order from zero, as the CSR product does (the same floats), and
-            # its arrays are the CSR arrays of the transpose (_PLL).
+            # its arrays are the CSR arrays of the transpose (_PLL). With blocks, its
+            # live rows (the CSR path's D.tocsr()[alive], the same entries in order).
+            if self.moves is not None:
+                D = _live_rows(D, self.alive)
             out = _PLL(D, mt, self.term_weight, D.shape[1])
         else:
             D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
@@ -460,6 +463,18 @@ class _PLL(PseudoLikelihood):
         else:
             DT = D.T.tocsr()
         object.__setattr__(self, "_DT", DT)
+
+
+def _live_rows(D: sp.csc_matrix, alive: np.ndarray) -> sp.csc_matrix:
+    """Return ``D``'s rows where ``alive`` (renumbered in order), still CSC and canonical."""
+    keep = alive[D.indices]
+    kept = np.zeros(len(keep) + 1, dtype=np.int64)
+    np.cumsum(keep, out=kept[1:])
+    renumber = np.cumsum(alive) - 1
+    return sp.csc_matrix(
+        (D.data[keep], renumber[D.indices[keep]].astype(D.indices.dtype), kept[D.indptr]),
+        shape=(int(alive.sum()), D.shape[1]),
+    )
 
 
 def lbfgsb(

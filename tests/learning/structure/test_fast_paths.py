@@ -59,6 +59,33 @@ def test_refit_objective_on_the_csc_matrix_equals_the_csr_one_bit_for_bit(n, k, 
     np.testing.assert_array_equal(got[1], want[1])
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 5), st.integers(0, 2**32 - 1))
+def test_refit_objective_of_live_block_moves_equals_the_csr_one_bit_for_bit(n, k, seed):
+    # With blocks a refit reads the live rows of the CSC matrix (scoring._live_rows); the
+    # former path took them from the CSR matrix (D.tocsr()[alive]).
+    rng = np.random.default_rng(seed)
+    mln = parse_mln(DECL)
+    world = build_world(mln, [parse_db("Smokes(A)", mln)], ["Smokes"])
+    scorer = Scorer(world, mln)
+    cols = []
+    for _ in range(k):
+        rows = np.flatnonzero(rng.random(n) < 0.5).astype(np.int32)
+        cols.append(column_matrix(rows, rng.normal(size=len(rows)) * 3, n))
+    D = sp.hstack(cols, format="csc")
+    mt = np.sort(rng.integers(0, max(1, n // 2), n)).astype(np.int64)  # terms of 1+ moves
+    alive = rng.random(n) < 0.7
+    a = rng.random(int(mt.max()) + 1)
+    scorer.move_term, scorer.term_weight = mt, a
+    scorer.moves, scorer.alive = sp.identity(n, format="csr"), alive  # blocks: any moves
+    scorer._terms = None
+    w = rng.normal(size=k)
+    got = scorer.pll(D).value_and_grad(w)
+    want = PseudoLikelihood(D.tocsr()[alive], mt[alive], a, k).value_and_grad(w)
+    assert got[0] == want[0]
+    np.testing.assert_array_equal(got[1], want[1])
+
+
 @settings(max_examples=200, deadline=None)
 @given(clauses(max_literals=2), clauses(max_literals=2))
 def test_a_literal_compares_hashes_and_orders_as_its_field_tuple(c1, c2):
