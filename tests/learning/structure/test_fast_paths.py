@@ -35,18 +35,22 @@ def test_canonical_fast_path_equals_the_search_over_orderings(clause, rnd):
     assert clauses_module._canonical(tuple(shuffled)) == clauses_module._canonical(clause)
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.integers(1, 40), st.integers(1, 5), st.integers(0, 2**32 - 1))
-def test_refit_objective_on_the_csc_matrix_equals_the_csr_one_bit_for_bit(n, k, seed):
+def _refit_case(n: int, k: int, seed: int) -> tuple:
+    """Return a scorer, an ``n x k`` CSC move matrix as the search builds it, and a rng."""
     rng = np.random.default_rng(seed)
     mln = parse_mln(DECL)
     world = build_world(mln, [parse_db("Smokes(A)", mln)], ["Smokes"])
-    scorer = Scorer(world, mln)
     cols = []
     for _ in range(k):  # columns as the search builds them: ascending rows, no zeros
         rows = np.flatnonzero(rng.random(n) < 0.5).astype(np.int32)
         cols.append(column_matrix(rows, rng.normal(size=len(rows)) * 3, n))
-    D = sp.hstack(cols, format="csc")
+    return Scorer(world, mln), sp.hstack(cols, format="csc"), rng
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 5), st.integers(0, 2**32 - 1))
+def test_refit_objective_on_the_csc_matrix_equals_the_csr_one_bit_for_bit(n, k, seed):
+    scorer, D, rng = _refit_case(n, k, seed)
     mt = np.arange(n, dtype=np.int64)
     a = rng.random(n)
     scorer.move_term, scorer.term_weight = mt, a
@@ -64,15 +68,7 @@ def test_refit_objective_on_the_csc_matrix_equals_the_csr_one_bit_for_bit(n, k, 
 def test_refit_objective_of_live_block_moves_equals_the_csr_one_bit_for_bit(n, k, seed):
     # With blocks a refit reads the live rows of the CSC matrix (scoring._live_rows); the
     # former path took them from the CSR matrix (D.tocsr()[alive]).
-    rng = np.random.default_rng(seed)
-    mln = parse_mln(DECL)
-    world = build_world(mln, [parse_db("Smokes(A)", mln)], ["Smokes"])
-    scorer = Scorer(world, mln)
-    cols = []
-    for _ in range(k):
-        rows = np.flatnonzero(rng.random(n) < 0.5).astype(np.int32)
-        cols.append(column_matrix(rows, rng.normal(size=len(rows)) * 3, n))
-    D = sp.hstack(cols, format="csc")
+    scorer, D, rng = _refit_case(n, k, seed)
     mt = np.sort(rng.integers(0, max(1, n // 2), n)).astype(np.int64)  # terms of 1+ moves
     alive = rng.random(n) < 0.7
     a = rng.random(int(mt.max()) + 1)

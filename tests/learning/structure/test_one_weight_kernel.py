@@ -266,6 +266,21 @@ def test_the_gain_bound_bounds_the_searched_gain(data):
     assert gain <= one_weight_gain_bound(softplus_all(z), rows, c, a) * (1 + 1e-9) + 1e-12
 
 
+def _block_case(data, max_terms, p_row, max_value, p_alive):
+    """Draw a block column's arguments (``one_weight_gain_blocks``' first seven) and a precision."""
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=max_terms))
+    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
+    n_moves = len(move_term)
+    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
+    z, _, _, precision = _columns(data, n_moves)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    term_weight = rng.uniform(0, 2, len(sizes))
+    rows = np.flatnonzero(rng.random(n_moves) < p_row).astype(np.int32)
+    values = rng.integers(-max_value, max_value + 1, len(rows)).astype(np.float64)
+    alive = rng.random(n_moves) < p_alive
+    return (z, rows, values, move_term, term_start, alive, term_weight), precision
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_the_block_gain_bound_bounds_the_searched_gain(data):
@@ -274,17 +289,7 @@ def test_the_block_gain_bound_bounds_the_searched_gain(data):
         one_weight_gain_blocks_bound,
     )
 
-    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=15))
-    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
-    n_moves = len(move_term)
-    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
-    z, _, _, precision = _columns(data, n_moves)
-    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
-    term_weight = rng.uniform(0, 2, len(sizes))
-    rows = np.flatnonzero(rng.random(n_moves) < 0.6).astype(np.int32)
-    values = rng.integers(-3, 4, len(rows)).astype(np.float64)
-    alive = rng.random(n_moves) < 0.9
-    args = (z, rows, values, move_term, term_start, alive, term_weight)
+    args, precision = _block_case(data, 15, 0.6, 3, 0.9)
     _, gain = one_weight_gain_blocks(*args, precision, 30)
     bound = one_weight_gain_blocks_bound(*args)
     assert gain <= bound * (1 + 1e-9) + 1e-9
@@ -313,17 +318,7 @@ def _former_blocks_bound(z, rows, values, move_term, term_start, alive, term_wei
 def test_the_block_gain_bound_equals_the_former_kernel_bit_for_bit(data):
     from mlnlite.learning.structure.kernels import one_weight_gain_blocks_bound
 
-    # Terms of equal size repeat a few values of z (so some repeat whole), up to 60 terms.
-    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=60))
-    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
-    n_moves = len(move_term)
-    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
-    z, _, _, _ = _columns(data, n_moves)
-    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
-    term_weight = rng.uniform(0, 2, len(sizes))
-    rows = np.flatnonzero(rng.random(n_moves) < 0.8).astype(np.int32)
-    values = rng.integers(-1, 2, len(rows)).astype(np.float64)
-    alive = rng.random(n_moves) < 0.95
-    args = (z, rows, values, move_term, term_start, alive, term_weight)
+    # Up to 60 terms, values in -1..1: with z drawn from a few values, whole terms repeat.
+    args, _ = _block_case(data, 60, 0.8, 1, 0.95)
     want = _former_blocks_bound(*args)
     assert np.float64(one_weight_gain_blocks_bound(*args)).tobytes() == np.float64(want).tobytes()
