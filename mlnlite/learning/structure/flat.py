@@ -25,6 +25,7 @@ compiled in 14-20 s, too long for a fresh worker; kernels that return indices
 compile in about a second each. The column is ``flat_column`` (the numpy path's
 count kernels, reading the flat table, or a step's rows before they are gathered).
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -423,6 +424,11 @@ class FlatGrounder:
         ), int(totals.max(initial=0))  # fmt: skip
 
     def _numpy_step(self, g: FlatGrounded, lit: Lit, hide: bool) -> tuple[FlatGrounded, int]:
+        """Return a step with new variables, or a merge: the numpy path's, on the tables.
+
+        An evidence literal's new variables summed out or joined with its true atoms
+        take their compiled calls instead (:meth:`_sum_out`, :meth:`_join`).
+        """
         if lit.pred not in self.gr.query and any(not g.mask >> v & 1 for v in lit.variables()):
             # an evidence literal with new variables
             if hide:  # (hideable)
