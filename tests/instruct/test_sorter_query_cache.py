@@ -61,3 +61,43 @@ def test_remembered_state_atoms_equal_sorter_atoms():
         assert list(mm.state_atoms(s.copy())) == want  # remembered: the same list again
     a, b = states[0], states[1]
     assert mm.state_atoms(a) != mm.state_atoms(b)  # the key is the state, not the shape
+
+
+def test_structure_search_databases_equal_their_atoms_set_one_by_one(monkeypatch):
+    # Session 13: learn_templates copies each state's evidence tables (kept per process)
+    # and sets the labels; the oracle sets structure_databases' atoms one by one. The
+    # tables must be equal in content and order (the search's index keys them by order).
+    from mlnlite.io import Database
+    from mlnlite.learning.structure import StructureLearner
+
+    rng = np.random.default_rng(5)
+    pool = reachable_states((0, 1, 2, 0, 1, 2)) + reachable_states((0, 0, 1, 1, 0, 2))
+    states = [pool[i] for i in rng.choice(len(pool), 12, replace=False)]
+    states += states[:2]  # a state instructed twice
+    options = [int(o) for o in rng.integers(0, 8, len(states))]
+    entities = [gesture_for_option(s, o) for s, o in zip(states, options, strict=True)]
+    seen: list = []
+
+    def record(self, mln, dbs):
+        seen.append(dbs)
+        raise StopIteration  # the databases are all this test reads
+
+    monkeypatch.setattr(StructureLearner, "fit", record)
+    for kind in mm._QUERY:
+        if kind == "Drop":  # the tables made afresh for one model, remembered for others
+            mm._STATE_TABLES.clear()
+        try:
+            mm.learn_templates(kind, states, options, entities)
+        except StopIteration:
+            pass
+        want = []
+        for atoms in mm.structure_databases(kind, states, options, entities):
+            db = Database()
+            for p, a, v in atoms:
+                db.set(p, a, 1.0 if v else 0.0)
+            want.append(db.atoms)
+        got = [db.atoms for db in seen[-1]]
+        assert [list(t) for t in got] == [list(t) for t in want]  # predicates in order
+        for g, w in zip(got, want, strict=True):
+            for p in w:
+                assert list(g[p].items()) == list(w[p].items())  # atoms and values in order

@@ -272,6 +272,31 @@ def structure_model_text(kind: str) -> str:
     return "\n".join([decl.rstrip(), query, *dict.fromkeys(background)]) + "\n"
 
 
+# A state's evidence as Database tables ({predicate: {arguments: value}}), per state
+# array: the five structure searches of a fit build one database per instructed state
+# each, and setting its ~100 atoms one by one cost ~0.05 s per fit. Only instructed
+# states come here (about 66 per run), so the bound is small.
+_STATE_TABLES: dict[tuple, dict[str, dict[tuple[str, ...], float]]] = {}
+_STATE_TABLES_LIMIT = 2_000
+
+
+def _state_tables(obs: np.ndarray) -> dict[str, dict[tuple[str, ...], float]]:
+    """Return the tables ``Database.set`` makes of :func:`state_atoms` (shared: copy them)."""
+    arr = np.asarray(obs)
+    key = (arr.dtype.str, arr.shape, arr.tobytes())
+    out = _STATE_TABLES.get(key)
+    if out is None:
+        if len(_STATE_TABLES) >= _STATE_TABLES_LIMIT:
+            _STATE_TABLES.clear()
+        from mlnlite.io import Database
+
+        db = Database()
+        for p, a, v in state_atoms(arr):
+            db.set(p, a, 1.0 if v else 0.0)
+        out = _STATE_TABLES[key] = db.atoms
+    return out
+
+
 def structure_databases(
     kind: str,
     states: Sequence[np.ndarray],
@@ -308,9 +333,14 @@ def learn_templates(
 
     mln = parse_mln(structure_model_text(kind), filename=f"<Sorter {kind} structure>")
     dbs = []
-    for k, atoms in enumerate(structure_databases(kind, states, options, entities)):
-        db = Database(source=f"<instructed state {k}>")
-        for p, a, v in atoms:
+    for k, (s, o, e) in enumerate(zip(states, options, entities, strict=True)):
+        # structure_databases' atoms set in order: the state's tables copied, then labels.
+        obs = np.asarray(s)
+        db = Database(
+            atoms={p: dict(t) for p, t in _state_tables(obs).items()},
+            source=f"<instructed state {k}>",
+        )
+        for p, a, v in _labels(kind, int(o), int(e), bool(obs[1] > 0), "learned"):
             db.set(p, a, 1.0 if v else 0.0)
         dbs.append(db)
     opts = {**SEARCH_DEFAULTS, **structure_options}
