@@ -1,6 +1,7 @@
 """The Sorter models' query with the states' evidence kept per process answers as without it."""
 
 import numpy as np
+import pytest
 
 from domains.sorter import SorterEnv, reachable_states
 from mlnlite.instruct.sorter import SorterIFLearner
@@ -78,18 +79,19 @@ def test_structure_search_databases_equal_their_atoms_set_one_by_one(monkeypatch
     entities = [gesture_for_option(s, o) for s, o in zip(states, options, strict=True)]
     seen: list = []
 
+    class Captured(Exception):
+        """The databases are all this test reads: the search does not run."""
+
     def record(self, mln, dbs):
         seen.append(dbs)
-        raise StopIteration  # the databases are all this test reads
+        raise Captured
 
     monkeypatch.setattr(StructureLearner, "fit", record)
     for kind in mm._QUERY:
         if kind == "Drop":  # the tables made afresh for one model, remembered for others
             mm._STATE_TABLES.clear()
-        try:
+        with pytest.raises(Captured):
             mm.learn_templates(kind, states, options, entities)
-        except StopIteration:
-            pass
         want = []
         for atoms in mm.structure_databases(kind, states, options, entities):
             db = Database()
