@@ -79,18 +79,18 @@ def test_structure_search_databases_equal_their_atoms_set_one_by_one(monkeypatch
     entities = [gesture_for_option(s, o) for s, o in zip(states, options, strict=True)]
     seen: list = []
 
-    class Captured(Exception):
+    class CapturedError(Exception):
         """The databases are all this test reads: the search does not run."""
 
     def record(self, mln, dbs):
         seen.append(dbs)
-        raise Captured
+        raise CapturedError
 
     monkeypatch.setattr(StructureLearner, "fit", record)
     for kind in mm._QUERY:
         if kind == "Drop":  # the tables made afresh for one model, remembered for others
             mm._STATE_TABLES.clear()
-        with pytest.raises(Captured):
+        with pytest.raises(CapturedError):
             mm.learn_templates(kind, states, options, entities)
         want = []
         for atoms in mm.structure_databases(kind, states, options, entities):
