@@ -71,6 +71,7 @@ import numpy as np
 
 from mlnlite.errors import MLNEvidenceError, MLNValueError, check_param
 from mlnlite.learning._blas import one_blas_thread
+from mlnlite.learning._gc import gc_frozen
 from mlnlite.learning.structure.clauses import (
     Clause,
     Lit,
@@ -421,8 +422,9 @@ class StructureLearner:
         deadline = np.inf if self.time_limit is None else t0 + float(self.time_limit)
         self.search_log_: list[dict] = []
         # The search's thousands of refits are L-BFGS-B problems of a few weights: one
-        # BLAS thread (learning/_blas.py).
-        with _InterruptsAsKeyboard(), one_blas_thread():
+        # BLAS thread (learning/_blas.py); the process' older objects out of the
+        # collector's way while the search allocates (learning/_gc.py).
+        with _InterruptsAsKeyboard(), one_blas_thread(), gc_frozen():
             res = beam_search(
                 scorer,
                 model,
