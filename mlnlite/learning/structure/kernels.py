@@ -176,29 +176,43 @@ def _softplus(x: float) -> float:
     return np.log1p(np.exp(x))
 
 
+# Most distinct rows or terms a one-weight search looks up one by one; past this many
+# each is its own (the lookup is linear in those found so far).
+_MAX_PAIRS = 48
+
+
 @numba.njit(cache=True)
 def _binary_at(
-    z: np.ndarray, c: np.ndarray, a: np.ndarray, sp_z: np.ndarray, precision: float, u: float
-) -> tuple[float, float, float]:
+    pair: np.ndarray, uz: np.ndarray, uc: np.ndarray, c: np.ndarray, a: np.ndarray,
+    sp_z: np.ndarray, precision: float, u: float, sp_u: np.ndarray, p_u: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
     """Return the gain at ``u`` and its first and second derivatives, in one pass.
 
-    ``sp_z`` is ``softplus(z)`` (the same at every ``u``). The flipped world's
-    probability reuses the softplus' ``exp(-x)`` where ``x > 0``: the same floats as
-    computing the gain and the slope apart, with fewer exponentials.
+    Row ``r``'s ``(z, c)`` is pair ``pair[r]`` of ``uz, uc`` (the distinct rows,
+    :func:`_distinct_terms` of one-move terms: the Sorter's candidates repeat about 6
+    pairs over 227 rows on average; ``-0.0`` and ``0.0`` give the same floats);
+    ``sp_z`` is ``softplus(uz)`` (the same at every ``u``); ``sp_u``, ``p_u`` are
+    work arrays, one entry per pair. Each pair's softplus and flipped-world
+    probability are computed once, the probability reusing the softplus'
+    ``exp(-x)`` where ``x > 0``; the rows are then summed in order, so the floats are
+    those of computing every row apart.
     """
+    for k in range(len(uz)):
+        x = uz[k] - uc[k] * u
+        if x > 0:
+            e = np.exp(-x)
+            sp_u[k] = x + np.log1p(e)
+            p_u[k] = 1.0 / (1.0 + e)
+        else:
+            sp_u[k] = np.log1p(np.exp(x))
+            p_u[k] = 1.0 / (1.0 + np.exp(-x))
     s = 0.0
     g = -precision * u
     h = -precision
-    for r in range(len(z)):
-        x = z[r] - c[r] * u
-        if x > 0:
-            e = np.exp(-x)
-            sp = x + np.log1p(e)
-            p = 1.0 / (1.0 + e)
-        else:
-            sp = np.log1p(np.exp(x))
-            p = 1.0 / (1.0 + np.exp(-x))
-        s += a[r] * (sp_z[r] - sp)
+    for r in range(len(c)):
+        k = pair[r]
+        p = p_u[k]
+        s += a[r] * (sp_z[k] - sp_u[k])
         g += a[r] * c[r] * p
         h -= a[r] * c[r] * c[r] * p * (1.0 - p)
     return s - 0.5 * precision * u * u, g, h
@@ -218,35 +232,76 @@ def _log1p_sum_exp(y: np.ndarray, lo: int, hi: int) -> float:
 
 
 @numba.njit(cache=True)
+def _distinct_terms(z: np.ndarray, c: np.ndarray, ptr: np.ndarray) -> tuple:
+    """Return ``(term, reps)``: term ``t``'s index among the distinct terms and one term of each.
+
+    Two terms are the same when their moves' ``(z, c)`` agree in order (then every
+    float of their gain is the same): the Sorter's ``!`` block terms repeat a few
+    such sequences. With more than ``_MAX_PAIRS`` distinct terms each term is its own.
+    """
+    nt = len(ptr) - 1
+    term = np.empty(nt, dtype=np.int64)
+    reps = np.empty(min(nt, _MAX_PAIRS), dtype=np.int64)
+    k = 0
+    for t in range(nt):
+        lo, hi = ptr[t], ptr[t + 1]
+        j = 0
+        while j < k:
+            r = reps[j]
+            if ptr[r + 1] - ptr[r] == hi - lo:
+                same = True
+                for q in range(hi - lo):
+                    if z[lo + q] != z[ptr[r] + q] or c[lo + q] != c[ptr[r] + q]:
+                        same = False
+                        break
+                if same:
+                    break
+            j += 1
+        if j == k:
+            if k == _MAX_PAIRS:
+                return np.arange(nt), np.arange(nt)
+            reps[k] = t
+            k += 1
+        term[t] = j
+    return term, reps[:k]
+
+
+@numba.njit(cache=True)
 def _grouped_at(
-    z: np.ndarray,
-    c: np.ndarray,
-    ptr: np.ndarray,
-    a: np.ndarray,
-    norm_z: np.ndarray,
-    precision: float,
-    u: float,
-) -> tuple[float, float, float]:
+    z: np.ndarray, c: np.ndarray, ptr: np.ndarray, a: np.ndarray, term: np.ndarray,
+    reps: np.ndarray, norm_z: np.ndarray, precision: float, u: float, norm_u: np.ndarray,
+    m1_u: np.ndarray, m2_u: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
     """:func:`_binary_at` for terms of several moves; ``norm_z`` is each term's normaliser at 0.
 
-    The normaliser at ``u`` serves the gain and both derivatives.
+    Term ``t`` is distinct term ``term[t]``, whose representative is ``reps[term[t]]``
+    (:func:`_distinct_terms`); ``norm_z``, ``norm_u``, ``m1_u``, ``m2_u`` hold one entry
+    per distinct term. Each distinct term's normaliser at ``u`` and the first two
+    moments of its moves' probabilities are computed once; the terms are then summed
+    in order, so the floats are those of computing every term apart.
     """
     y = z - c * u
-    s = 0.0
-    g = -precision * u
-    h = -precision
-    for t in range(len(a)):
+    for kk in range(len(reps)):
+        t = reps[kk]
         lo, hi = ptr[t], ptr[t + 1]
         norm = _log1p_sum_exp(y, lo, hi)
-        s += a[t] * (norm_z[t] - norm)
         m1 = 0.0
         m2 = 0.0
         for k in range(lo, hi):
             p = np.exp(y[k] - norm)
             m1 += p * c[k]
             m2 += p * c[k] * c[k]
-        g += a[t] * m1
-        h -= a[t] * (m2 - m1 * m1)
+        norm_u[kk] = norm
+        m1_u[kk] = m1
+        m2_u[kk] = m2
+    s = 0.0
+    g = -precision * u
+    h = -precision
+    for t in range(len(a)):
+        k = term[t]
+        s += a[t] * (norm_z[k] - norm_u[k])
+        g += a[t] * m1_u[k]
+        h -= a[t] * (m2_u[k] - m1_u[k] * m1_u[k])
     return s - 0.5 * precision * u * u, g, h
 
 
@@ -266,19 +321,28 @@ def _maximise(
     which the next Newton step uses when the point is accepted; the values at
     ``u = 0`` are the same for every trial and computed once.
     """
+    # Rows (binary) or terms (grouped) that repeat one another are evaluated once:
+    # ``pair`` maps each to its distinct one, ``base`` is each distinct one's value at 0.
     if grouped:
-        base = np.empty(len(a))
-        for t in range(len(a)):
-            base[t] = _log1p_sum_exp(z, ptr[t], ptr[t + 1])
-    else:
-        base = np.empty(len(z))
-        for r in range(len(z)):
-            base[r] = _softplus(z[r])
+        pair, reps = _distinct_terms(z, c, ptr)
+        uz, uc = z, c  # unused
+        base = np.empty(len(reps))
+        for k in range(len(reps)):
+            base[k] = _log1p_sum_exp(z, ptr[reps[k]], ptr[reps[k] + 1])
+    else:  # the rows as terms of one move each: distinct rows are distinct (z, c) pairs
+        pair, reps = _distinct_terms(z, c, np.arange(len(z) + 1))
+        uz, uc = z[reps], c[reps]
+        base = np.empty(len(uz))
+        for k in range(len(uz)):
+            base[k] = _softplus(uz[k])
+    w1 = np.empty(len(base))  # work arrays, one entry per distinct row or term
+    w2 = np.empty(len(base))
+    w3 = np.empty(len(base))
 
     def at(u: float) -> tuple[float, float, float]:
         if grouped:
-            return _grouped_at(z, c, ptr, a, base, precision, u)
-        return _binary_at(z, c, a, base, precision, u)
+            return _grouped_at(z, c, ptr, a, pair, reps, base, precision, u, w1, w2, w3)
+        return _binary_at(pair, uz, uc, c, a, base, precision, u, w1, w2)
 
     u = 0.0
     f, g, h = at(0.0)
@@ -450,15 +514,26 @@ def atom_move_rows(
 
 
 @numba.njit(cache=True)
+def softplus_all(z: np.ndarray) -> np.ndarray:
+    """Return ``softplus(z)`` per entry (the search's gain bounds read it at every candidate)."""
+    out = np.empty(len(z))
+    for i in range(len(z)):
+        out[i] = _softplus(z[i])
+    return out
+
+
+@numba.njit(cache=True)
 def one_weight_gain_bound(
-    z: np.ndarray, rows: np.ndarray, values: np.ndarray, term_weight: np.ndarray
+    sp_z: np.ndarray, rows: np.ndarray, values: np.ndarray, term_weight: np.ndarray
 ) -> float:
     """Return an upper bound on :func:`one_weight_gain_at`'s gain (one move per term).
 
     For ``u >= 0`` a row with ``c > 0`` adds ``a (softplus(z) - softplus(z - c u)) <=
     a softplus(z)``, a row with ``c < 0`` adds at most zero, and the prior subtracts;
     so the gain is at most the sum of ``a softplus(z)`` over the rows with ``c > 0``,
-    and for ``u <= 0`` over those with ``c < 0``. One pass, no search.
+    and for ``u <= 0`` over those with ``c < 0``. One pass, no search; ``sp_z`` is
+    :func:`softplus_all` of the model's log-odds ``z`` (the same for every candidate
+    of a round).
     """
     pos = 0.0
     neg = 0.0
@@ -467,7 +542,7 @@ def one_weight_gain_bound(
         if c == 0:
             continue
         r = rows[i]
-        s = term_weight[r] * _softplus(z[r])
+        s = term_weight[r] * sp_z[r]
         if c > 0:
             pos += s
         else:
@@ -560,11 +635,18 @@ def one_weight_gain_blocks_bound(
         return 0.0
     terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
     y = z[moves]
+    # Each distinct term's two differences once (the same floats for equal terms).
+    term, reps = _distinct_terms(y, cc, ptr)
+    up = np.empty(len(reps))
+    down = np.empty(len(reps))
+    for k in range(len(reps)):
+        lo, hi = ptr[reps[k]], ptr[reps[k] + 1]
+        full = _log1p_sum_exp(y, lo, hi)
+        up[k] = full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0)
+        down[k] = full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0)
     pos = 0.0
     neg = 0.0
     for t in range(len(terms)):
-        lo, hi = ptr[t], ptr[t + 1]
-        full = _log1p_sum_exp(y, lo, hi)
-        pos += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0))
-        neg += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0))
+        pos += term_weight[terms[t]] * up[term[t]]
+        neg += term_weight[terms[t]] * down[term[t]]
     return max(pos, neg)

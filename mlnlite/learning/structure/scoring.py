@@ -38,6 +38,7 @@ from mlnlite.learning.structure.kernels import (
     one_weight_gain_blocks,
     one_weight_gain_blocks_bound,
     one_weight_gain_bound,
+    softplus_all,
 )
 from mlnlite.learning.structure.world import World
 from mlnlite.logic.model import MLN
@@ -144,6 +145,7 @@ class Scorer:
         self.sampled: set[Clause] = set()
         self.deadline = np.inf  # time.perf_counter() past which grounding raises TimeoutError
         self.candidate_row_cap = candidate_row_cap
+        self._softplus_z: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(0))  # see bound
 
     # ------------------------------------------------------------ grounding
     def ground(self, clause: Clause) -> FlatGrounded:
@@ -172,12 +174,13 @@ class Scorer:
         return None, 0
 
     def _ground_from(
-        self, clause: Clause, start: FlatGrounded | None, k0: int
-    ) -> tuple[FlatGrounded, int, bool]:
+        self, clause: Clause, start: FlatGrounded | None, k0: int, with_column: bool = False
+    ) -> tuple[FlatGrounded, int, bool, tuple[np.ndarray, np.ndarray] | None]:
         """Ground ``clause`` from ``start`` (its first ``k0`` literals); see :meth:`ground`.
 
-        Returns the groundings, the largest table checked against the row cap, and
-        whether an expansion was sampled on the way.
+        Returns the groundings, the largest table checked against the row cap,
+        whether an expansion was sampled on the way, and with ``with_column`` the
+        column's non-zeros (made with the last step: :meth:`FlatGrounder.extend_column`).
         """
         gr = self.grounder
         n = len(clause)
@@ -192,17 +195,25 @@ class Scorer:
         if g is None:
             g = self.flat.empty()
         draws = gr.n_sampled
+        col = None
         for i in range(i0, n):
             if time.perf_counter() > self.deadline:
                 raise TimeoutError("time limit reached while grounding a candidate")
-            g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
+            if with_column and i == n - 1:
+                g, step_peak, *parts = self.flat.extend_column(
+                    g, clause[i], hide[i - k0], self._move_ptr, self._move_atoms,
+                    self.moves is not None,
+                )  # fmt: skip
+                col = (parts[0], parts[1])
+            else:
+                g, step_peak = self.flat.extend(g, clause[i], hide[i - k0])
             peak = max(peak, step_peak)
             if i < n - 1 and gr.n_sampled == draws:
                 self._remember_step((clause[: i + 1], hide[: i + 1 - k0], k0), start, g, peak)
         self.n_grounded += 1
         if g.sampled:
             self.sampled.add(clause)
-        return g, peak, gr.n_sampled != draws
+        return g, peak, gr.n_sampled != draws, col
 
     def _remember_step(
         self, key: tuple, start: FlatGrounded | None, g: FlatGrounded, peak: int
@@ -281,14 +292,17 @@ class Scorer:
                 self._columns.move_to_end(clause)
                 return seen[2], seen[3], seen[4]
         self.grounder.row_cap = cap
+        col = None
         try:
             if kept:
                 gs, peak, drew = self.ground(clause), np.inf, True  # no memo
             else:
-                gs, peak, drew = self._ground_from(clause, start, k0)
+                gs, peak, drew, col = self._ground_from(clause, start, k0, with_column=True)
         finally:
             self.grounder.row_cap = np.inf
-        rows, vals = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
+        if col is None:  # a kept clause: its cached groundings
+            col = self.flat.column(gs, self._move_ptr, self._move_atoms, self.moves is not None)
+        rows, vals = col
         if not (kept or drew or gs.sampled):
             self._remember_column(clause, (start, peak, gs, rows, vals))
         return gs, rows, vals
@@ -342,10 +356,13 @@ class Scorer:
             ref = PseudoLikelihood(sp.csr_matrix((len(mt), 0)), mt, self.term_weight, 0)
             self._terms = (key, mt, {a: getattr(ref, a) for a in _PLL.SHARED})
         _, mt, shared = self._terms
-        if self.moves is None and isinstance(D, sp.csc_matrix) and D.has_canonical_format:
+        if isinstance(D, sp.csc_matrix) and D.has_canonical_format:
             # The CSC matrix as it is: its product with a vector adds each row's entries
             # in column order from zero, as the CSR product does (the same floats), and
-            # its arrays are the CSR arrays of the transpose (_PLL).
+            # its arrays are the CSR arrays of the transpose (_PLL). With blocks, its
+            # live rows (the CSR path's D.tocsr()[alive], the same entries in order).
+            if self.moves is not None:
+                D = _live_rows(D, self.alive)
             out = _PLL(D, mt, self.term_weight, D.shape[1])
         else:
             D = D.tocsr() if self.moves is None else D.tocsr()[self.alive]
@@ -414,11 +431,14 @@ class Scorer:
         """Return an upper bound on :meth:`one_weight_parts`' gain.
 
         See :func:`~mlnlite.learning.structure.kernels.one_weight_gain_bound`; a
-        margin covers the rounding of both sums.
+        margin covers the rounding of both sums. ``softplus(z)`` is computed once per
+        ``z`` object (a round's log-odds, never changed in place).
         """
         c = np.asarray(values, dtype=np.float64)
         if self.moves is None:
-            b = one_weight_gain_bound(z, rows, c, self.term_weight)
+            if self._softplus_z[0] is not z:  # a new round's log-odds
+                self._softplus_z = (z, softplus_all(z))
+            b = one_weight_gain_bound(self._softplus_z[1], rows, c, self.term_weight)
         else:
             b = one_weight_gain_blocks_bound(
                 z, rows, c, self.move_term, self._term_start, self.alive, self.term_weight
@@ -443,6 +463,18 @@ class _PLL(PseudoLikelihood):
         else:
             DT = D.T.tocsr()
         object.__setattr__(self, "_DT", DT)
+
+
+def _live_rows(D: sp.csc_matrix, alive: np.ndarray) -> sp.csc_matrix:
+    """Return ``D``'s rows where ``alive`` (renumbered in order), still CSC and canonical."""
+    keep = alive[D.indices]
+    kept = np.zeros(len(keep) + 1, dtype=np.int64)
+    np.cumsum(keep, out=kept[1:])
+    renumber = np.cumsum(alive) - 1
+    return sp.csc_matrix(
+        (D.data[keep], renumber[D.indices[keep]].astype(D.indices.dtype), kept[D.indptr]),
+        shape=(int(alive.sum()), D.shape[1]),
+    )
 
 
 def lbfgsb(
@@ -481,7 +513,8 @@ def lbfgsb(
         w0,
         jac=True,
         method="L-BFGS-B",
-        callback=stop_at_deadline,
+        # No deadline, no callback: scipy inspects a callback's signature at every call.
+        callback=stop_at_deadline if np.isfinite(deadline) else None,
         options={"maxiter": max_iter, "ftol": ftol, "gtol": 1e-8},
     )
     return np.asarray(res.x), float(res.fun)

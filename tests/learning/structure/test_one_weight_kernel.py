@@ -13,7 +13,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mlnlite.learning.structure.kernels import one_weight_gain, one_weight_gain_grouped
+from mlnlite.learning.structure.kernels import (
+    _log1p_sum_exp_where,
+    _nonzero_live,
+    one_weight_gain,
+    one_weight_gain_grouped,
+    touched_terms,
+)
 
 # ---- the former kernels (mlnlite/learning/structure/kernels.py at c8ff121), the oracle
 
@@ -145,6 +151,11 @@ def _columns(data, n):
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     scale = data.draw(st.sampled_from([0.1, 1.0, 5.0, 40.0]))
     z = rng.normal(0.0, scale, n)
+    # The search's rows repeat a few (z, c) pairs (kernels._distinct_terms): draw z from
+    # a few values (0.0 and -0.0 among them), or from more than the pairs it looks up.
+    distinct = data.draw(st.sampled_from([None, 1, 3, 60]))
+    if distinct is not None:
+        z = rng.choice(np.concatenate([[0.0, -0.0], z[:distinct]]), n)
     c = rng.integers(-3, 4, n).astype(np.float64) * data.draw(st.sampled_from([1.0, 0.5, 7.0]))
     a = rng.uniform(0.0, 2.0, n) * data.draw(st.sampled_from([1.0, 1e-3]))
     precision = data.draw(st.sampled_from([0.0, 1e-4, 1.0]))
@@ -154,7 +165,7 @@ def _columns(data, n):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_binary_search_equals_the_former_kernel_bit_for_bit(data):
-    n = data.draw(st.integers(1, 60))
+    n = data.draw(st.integers(1, 200))
     z, c, a, precision = _columns(data, n)
     max_iter = data.draw(st.sampled_from([1, 3, 30]))
     want = _maximise(z, c, _NO_GROUPS, a, precision, max_iter, False)
@@ -165,9 +176,19 @@ def test_binary_search_equals_the_former_kernel_bit_for_bit(data):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_grouped_search_equals_the_former_kernel_bit_for_bit(data):
-    sizes = data.draw(st.lists(st.integers(1, 5), min_size=1, max_size=12))
+    sizes = data.draw(st.lists(st.integers(1, 5), min_size=1, max_size=60))
     ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     z, c, _, precision = _columns(data, int(ptr[-1]))
+    if data.draw(st.booleans()):
+        # Terms that repeat a few terms' moves (kernels._distinct_terms): each term copies
+        # the moves of one of the first few terms of its size.
+        rng = np.random.default_rng(len(sizes))
+        for t in range(len(sizes)):
+            same = [r for r in range(min(t, 3)) if sizes[r] == sizes[t]]
+            if same:
+                r = same[rng.integers(len(same))]
+                z[ptr[t] : ptr[t + 1]] = z[ptr[r] : ptr[r + 1]]
+                c[ptr[t] : ptr[t + 1]] = c[ptr[r] : ptr[r + 1]]
     a = np.random.default_rng(len(sizes)).uniform(0.0, 2.0, len(sizes))
     max_iter = data.draw(st.sampled_from([1, 3, 30]))
     want = _maximise(z, c, ptr, a, precision, max_iter, True)
@@ -232,13 +253,32 @@ def test_one_call_scoring_equals_gathering_then_searching(data):
 @settings(max_examples=150, deadline=None)
 @given(st.data())
 def test_the_gain_bound_bounds_the_searched_gain(data):
-    from mlnlite.learning.structure.kernels import one_weight_gain_at, one_weight_gain_bound
+    from mlnlite.learning.structure.kernels import (
+        one_weight_gain_at,
+        one_weight_gain_bound,
+        softplus_all,
+    )
 
     n = data.draw(st.integers(1, 60))
     z, c, a, precision = _columns(data, n)
     rows = np.arange(n, dtype=np.int32)
     _, gain = one_weight_gain_at(z, rows, c, a, np.ones(n, bool), precision, 30)
-    assert gain <= one_weight_gain_bound(z, rows, c, a) * (1 + 1e-9) + 1e-12
+    assert gain <= one_weight_gain_bound(softplus_all(z), rows, c, a) * (1 + 1e-9) + 1e-12
+
+
+def _block_case(data, max_terms, p_row, max_value, p_alive):
+    """Draw a block column's arguments (``one_weight_gain_blocks``' first seven) and a precision."""
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=max_terms))
+    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
+    n_moves = len(move_term)
+    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
+    z, _, _, precision = _columns(data, n_moves)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    term_weight = rng.uniform(0, 2, len(sizes))
+    rows = np.flatnonzero(rng.random(n_moves) < p_row).astype(np.int32)
+    values = rng.integers(-max_value, max_value + 1, len(rows)).astype(np.float64)
+    alive = rng.random(n_moves) < p_alive
+    return (z, rows, values, move_term, term_start, alive, term_weight), precision
 
 
 @settings(max_examples=150, deadline=None)
@@ -249,17 +289,36 @@ def test_the_block_gain_bound_bounds_the_searched_gain(data):
         one_weight_gain_blocks_bound,
     )
 
-    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=15))
-    move_term = np.repeat(np.arange(len(sizes)), sizes).astype(np.int64)
-    n_moves = len(move_term)
-    term_start = np.searchsorted(move_term, np.arange(len(sizes) + 1)).astype(np.int64)
-    z, _, _, precision = _columns(data, n_moves)
-    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
-    term_weight = rng.uniform(0, 2, len(sizes))
-    rows = np.flatnonzero(rng.random(n_moves) < 0.6).astype(np.int32)
-    values = rng.integers(-3, 4, len(rows)).astype(np.float64)
-    alive = rng.random(n_moves) < 0.9
-    args = (z, rows, values, move_term, term_start, alive, term_weight)
+    args, precision = _block_case(data, 15, 0.6, 3, 0.9)
     _, gain = one_weight_gain_blocks(*args, precision, 30)
     bound = one_weight_gain_blocks_bound(*args)
     assert gain <= bound * (1 + 1e-9) + 1e-9
+
+
+@numba.njit
+def _former_blocks_bound(z, rows, values, move_term, term_start, alive, term_weight):
+    """The block gain bound as it was before its terms were deduplicated (session 12)."""
+    r, c = _nonzero_live(rows, values, alive)
+    if len(r) == 0:
+        return 0.0
+    terms, moves, ptr, cc = touched_terms(r, c, move_term, term_start, alive)
+    y = z[moves]
+    pos = 0.0
+    neg = 0.0
+    for t in range(len(terms)):
+        lo, hi = ptr[t], ptr[t + 1]
+        full = _log1p_sum_exp(y, lo, hi)
+        pos += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, 1.0))
+        neg += term_weight[terms[t]] * (full - _log1p_sum_exp_where(y, cc, lo, hi, -1.0))
+    return max(pos, neg)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_the_block_gain_bound_equals_the_former_kernel_bit_for_bit(data):
+    from mlnlite.learning.structure.kernels import one_weight_gain_blocks_bound
+
+    # Up to 60 terms, values in -1..1: with z drawn from a few values, whole terms repeat.
+    args, _ = _block_case(data, 60, 0.8, 1, 0.95)
+    want = _former_blocks_bound(*args)
+    assert np.float64(one_weight_gain_blocks_bound(*args)).tobytes() == np.float64(want).tobytes()
