@@ -236,7 +236,7 @@ class PseudoLikelihood:
         w = np.asarray(w, dtype=np.float64)
         if len(self.move_term) == 0:
             return self.constant, np.zeros(self.n_origins)
-        z = -(self.D @ w)  # log-odds of each moved world against the observed one
+        z = -self._moves_times(w)  # log-odds of each moved world against the observed one
         terms, starts, sizes = self._terms, self._starts, self._sizes  # type: ignore[attr-defined]
         # The observed world contributes exp(0); stabilise with max(0, max z).
         if len(terms) == len(z):
@@ -251,8 +251,16 @@ class PseudoLikelihood:
             lse_m = np.repeat(lse, sizes)
         value = self.constant - float(self.term_weight[terms] @ lse)
         p = np.exp(z - lse_m)  # conditional probability of each moved world
-        grad = np.asarray(self._DT @ (self._a_m * p)).ravel()  # type: ignore[attr-defined]
+        grad = self._clauses_times(self._a_m * p)  # type: ignore[attr-defined]
         return value, grad
+
+    def _moves_times(self, w: np.ndarray) -> np.ndarray:
+        """Return ``D @ w`` (one entry per move)."""
+        return self.D @ w
+
+    def _clauses_times(self, x: np.ndarray) -> np.ndarray:
+        """Return ``D.T @ x`` (one entry per clause)."""
+        return np.asarray(self._DT @ x).ravel()  # type: ignore[attr-defined]
 
     def value(self, w: np.ndarray) -> float:
         """Return the weighted pseudo-log-likelihood at ``w``."""

@@ -650,3 +650,39 @@ def one_weight_gain_blocks_bound(
         pos += term_weight[terms[t]] * up[term[t]]
         neg += term_weight[terms[t]] * down[term[t]]
     return max(pos, neg)
+
+
+@numba.njit(cache=True)
+def csc_times(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, n: int, w: np.ndarray
+) -> np.ndarray:
+    """Return ``D @ w`` for the ``n``-row CSC matrix ``D``: each row's entries in column order.
+
+    scipy's CSC product adds them the same way (from zero, column by column), and so
+    does its CSR product of a canonical matrix: the same floats.
+    """
+    out = np.zeros(n)
+    for j in range(len(indptr) - 1):
+        wj = w[j]
+        for k in range(indptr[j], indptr[j + 1]):
+            out[indices[k]] += data[k] * wj
+    return out
+
+
+@numba.njit(cache=True)
+def csc_transpose_times(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray
+) -> np.ndarray:
+    """Return ``D.T @ x`` for the CSC matrix ``D``: each column's entries in row order.
+
+    The CSC arrays are the CSR arrays of ``D.T``, whose scipy product sums each row
+    in this order from zero: the same floats.
+    """
+    m = len(indptr) - 1
+    out = np.empty(m)
+    for j in range(m):
+        s = 0.0
+        for k in range(indptr[j], indptr[j + 1]):
+            s += data[k] * x[indices[k]]
+        out[j] = s
+    return out

@@ -33,6 +33,8 @@ from mlnlite.learning.structure.clauses import Clause, clause_text
 from mlnlite.learning.structure.flat import FlatGrounded, FlatGrounder, hide_flags_from
 from mlnlite.learning.structure.groundings import Grounded, Grounder
 from mlnlite.learning.structure.kernels import (
+    csc_times,
+    csc_transpose_times,
     move_sums,
     one_weight_gain_at,
     one_weight_gain_blocks,
@@ -451,18 +453,31 @@ class _PLL(PseudoLikelihood):
 
     ``PseudoLikelihood`` derives the structure from the move terms (``np.unique``,
     the per-move weights) at every construction: the refits' is always the same.
-    Only the transpose depends on the matrix, made here as ``PseudoLikelihood`` makes it.
+    A canonical CSC matrix is read as it is by two compiled products (scipy's
+    ``@`` cost more in its checks than in its sums at the search's sizes): ``D @ w``
+    adds each row's entries in column order from zero, as scipy's CSC and CSR
+    products do, and ``D.T @ x`` each column's entries in row order, as scipy's
+    product of the transpose's CSR arrays does; the same floats (the tests compare).
     """
 
     SHARED = ("_terms", "_starts", "_sizes", "_a_m")
 
     def __post_init__(self) -> None:
         D = self.D
-        if isinstance(D, sp.csc_matrix):  # canonical: D.T.tocsr()'s arrays, not rebuilt
-            DT = sp.csr_matrix((D.data, D.indices, D.indptr), shape=D.shape[::-1])
-        else:
-            DT = D.T.tocsr()
-        object.__setattr__(self, "_DT", DT)
+        if not isinstance(D, sp.csc_matrix):
+            object.__setattr__(self, "_DT", D.T.tocsr())
+
+    def _moves_times(self, w: np.ndarray) -> np.ndarray:
+        D = self.D
+        if not isinstance(D, sp.csc_matrix):
+            return super()._moves_times(w)
+        return csc_times(D.indptr, D.indices, D.data, D.shape[0], np.asarray(w, dtype=np.float64))
+
+    def _clauses_times(self, x: np.ndarray) -> np.ndarray:
+        D = self.D
+        if not isinstance(D, sp.csc_matrix):
+            return super()._clauses_times(x)
+        return csc_transpose_times(D.indptr, D.indices, D.data, x)
 
 
 def _live_rows(D: sp.csc_matrix, alive: np.ndarray) -> sp.csc_matrix:
