@@ -16,6 +16,69 @@ from mlnlite.inference.kernels.evaluate import satisfies
 
 
 @njit(cache=True)
+def _world_log_weight(
+    n_free: int, free_atoms: np.ndarray, n_blocks: int, block_ptr: np.ndarray,
+    block_atoms: np.ndarray, digit: np.ndarray, truth: np.ndarray, n_clauses: int,
+    clause_ptr: np.ndarray, clause_lits: np.ndarray, weights: np.ndarray, hard: np.ndarray,
+) -> float:  # fmt: skip
+    """Set ``truth`` to the world of ``digit`` and return its log-weight (``-inf``: invalid).
+
+    The soft clauses' weights are added in clause order; the first broken hard
+    clause stops the sum.
+    """
+    for i in range(n_free):
+        truth[free_atoms[i]] = digit[i] == 1
+    for b in range(n_blocks):
+        for k in range(block_ptr[b], block_ptr[b + 1]):
+            truth[block_atoms[k]] = k - block_ptr[b] == digit[n_free + b]
+    lw = 0.0
+    for c in range(n_clauses):
+        sat = satisfies(clause_ptr, clause_lits, c, truth)
+        if hard[c]:
+            if not sat:
+                return -np.inf
+        elif sat:
+            lw += weights[c]
+    return lw
+
+
+@njit(cache=True)
+def _add_world(
+    lw: float, m: float, z: float, truth: np.ndarray, sums: np.ndarray, n_atoms: int
+) -> tuple[float, float]:
+    """Add a valid world of log-weight ``lw`` to ``z`` and the atoms' ``sums`` (scaled by ``m``).
+
+    Returns the new ``(m, z)``: the sums are kept relative to ``exp(m)``, the largest
+    log-weight so far, and rescaled when a larger one comes.
+    """
+    if lw > m:
+        scale = np.exp(m - lw) if m > -np.inf else 0.0
+        z *= scale
+        for a in range(n_atoms):
+            sums[a] *= scale
+        m = lw
+    e = np.exp(lw - m)
+    z += e
+    for a in range(n_atoms):
+        if truth[a]:
+            sums[a] += e
+    return m, z
+
+
+@njit(cache=True)
+def _next_world(digit: np.ndarray, radix: np.ndarray, n_digits: int) -> bool:
+    """Advance ``digit`` to the next world in mixed radix; False past the last one."""
+    i = 0
+    while i < n_digits:
+        digit[i] += 1
+        if digit[i] < radix[i]:
+            return True
+        digit[i] = 0
+        i += 1
+    return False
+
+
+@njit(cache=True)
 def enumerate_worlds(
     n_atoms: int,
     clause_ptr: np.ndarray,
@@ -50,44 +113,17 @@ def enumerate_worlds(
     n_valid = 0
     n_clauses = len(clause_ptr) - 1
     while True:
-        for i in range(n_free):
-            truth[free_atoms[i]] = digit[i] == 1
-        for b in range(n_blocks):
-            for k in range(block_ptr[b], block_ptr[b + 1]):
-                truth[block_atoms[k]] = k - block_ptr[b] == digit[n_free + b]
-        lw = 0.0
-        for c in range(n_clauses):
-            sat = satisfies(clause_ptr, clause_lits, c, truth)
-            if hard[c]:
-                if not sat:
-                    lw = -np.inf
-                    break
-            elif sat:
-                lw += weights[c]
+        lw = _world_log_weight(
+            n_free, free_atoms, n_blocks, block_ptr, block_atoms, digit, truth,
+            n_clauses, clause_ptr, clause_lits, weights, hard,
+        )  # fmt: skip
         if lw > -np.inf:
             n_valid += 1
             if lw > best_lw:
                 best_lw = lw
                 best_state[:] = truth
-            if lw > m:
-                scale = np.exp(m - lw) if m > -np.inf else 0.0
-                z *= scale
-                sums *= scale
-                m = lw
-            e = np.exp(lw - m)
-            z += e
-            for a in range(n_atoms):
-                if truth[a]:
-                    sums[a] += e
-        # next world
-        i = 0
-        while i < n_digits:
-            digit[i] += 1
-            if digit[i] < radix[i]:
-                break
-            digit[i] = 0
-            i += 1
-        if i == n_digits:
+            m, z = _add_world(lw, m, z, truth, sums, n_atoms)
+        if not _next_world(digit, radix, n_digits):
             break
     if n_valid == 0:
         return -np.inf, sums, best_lw, best_state, 0
@@ -137,42 +173,14 @@ def _enumerate_into(
     z = 0.0
     n_valid = 0
     while True:
-        for i in range(n_free):
-            truth[free_atoms[i]] = digit[i] == 1
-        for b in range(n_blocks):
-            for k in range(block_ptr[b], block_ptr[b + 1]):
-                truth[block_atoms[k]] = k - block_ptr[b] == digit[n_free + b]
-        lw = 0.0
-        for c in range(n_clauses):
-            sat = satisfies(clause_ptr, clause_lits, c, truth)
-            if hard[c]:
-                if not sat:
-                    lw = -np.inf
-                    break
-            elif sat:
-                lw += weights[c]
+        lw = _world_log_weight(
+            n_free, free_atoms, n_blocks, block_ptr, block_atoms, digit, truth,
+            n_clauses, clause_ptr, clause_lits, weights, hard,
+        )  # fmt: skip
         if lw > -np.inf:
             n_valid += 1
-            if lw > m:
-                scale = np.exp(m - lw) if m > -np.inf else 0.0
-                z *= scale
-                for a in range(n_atoms):
-                    sums[a] *= scale
-                m = lw
-            e = np.exp(lw - m)
-            z += e
-            for a in range(n_atoms):
-                if truth[a]:
-                    sums[a] += e
-        # next world
-        i = 0
-        while i < n_digits:
-            digit[i] += 1
-            if digit[i] < radix[i]:
-                break
-            digit[i] = 0
-            i += 1
-        if i == n_digits:
+            m, z = _add_world(lw, m, z, truth, sums, n_atoms)
+        if not _next_world(digit, radix, n_digits):
             break
     if n_valid == 0:
         return -np.inf, 0

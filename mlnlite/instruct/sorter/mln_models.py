@@ -58,8 +58,9 @@ from __future__ import annotations
 import hashlib
 import re
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -207,16 +208,21 @@ _STATE_ATOMS: dict[tuple, tuple[tuple[str, tuple[str, ...], bool], ...]] = {}
 _STATE_ATOMS_LIMIT = 20_000
 
 
-def state_atoms(obs: np.ndarray) -> tuple[tuple[str, tuple[str, ...], bool], ...]:
-    """Return :func:`domains.sorter.sorter_atoms` of ``obs`` (remembered; not to be changed)."""
+def _per_state(cache: dict, limit: int, obs: np.ndarray, make: Callable) -> Any:
+    """Return ``make(obs)`` remembered in ``cache`` by the state's array (cleared at ``limit``)."""
     arr = np.asarray(obs)
     key = (arr.dtype.str, arr.shape, arr.tobytes())
-    out = _STATE_ATOMS.get(key)
+    out = cache.get(key)
     if out is None:
-        if len(_STATE_ATOMS) >= _STATE_ATOMS_LIMIT:
-            _STATE_ATOMS.clear()
-        out = _STATE_ATOMS[key] = tuple(sorter_atoms(arr))
+        if len(cache) >= limit:
+            cache.clear()
+        out = cache[key] = make(arr)
     return out
+
+
+def state_atoms(obs: np.ndarray) -> tuple[tuple[str, tuple[str, ...], bool], ...]:
+    """Return :func:`domains.sorter.sorter_atoms` of ``obs`` (remembered; not to be changed)."""
+    return _per_state(_STATE_ATOMS, _STATE_ATOMS_LIMIT, obs, lambda a: tuple(sorter_atoms(a)))
 
 
 def state_database_lines(obs: np.ndarray, name: str) -> list[tuple[str, tuple[str, ...], bool]]:
@@ -285,19 +291,16 @@ _STATE_TABLES_LIMIT = 2_000
 
 def _state_tables(obs: np.ndarray) -> dict[str, dict[tuple[str, ...], float]]:
     """Return the tables ``Database.set`` makes of :func:`state_atoms` (shared: copy them)."""
-    arr = np.asarray(obs)
-    key = (arr.dtype.str, arr.shape, arr.tobytes())
-    out = _STATE_TABLES.get(key)
-    if out is None:
-        if len(_STATE_TABLES) >= _STATE_TABLES_LIMIT:
-            _STATE_TABLES.clear()
+
+    def make(arr: np.ndarray) -> dict[str, dict[tuple[str, ...], float]]:
         from mlnlite.io import Database
 
         db = Database()
         for p, a, v in state_atoms(arr):
             db.set(p, a, 1.0 if v else 0.0)
-        out = _STATE_TABLES[key] = db.atoms
-    return out
+        return db.atoms
+
+    return _per_state(_STATE_TABLES, _STATE_TABLES_LIMIT, obs, make)
 
 
 def structure_databases(
